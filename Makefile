@@ -1,0 +1,20 @@
+# The two set-up commands of the README: `make demo` (the main job) and
+# `make test` (the test suite). Both fetch MuJoCo first if it is missing.
+CARGO ?= cargo
+
+.PHONY: demo test mujoco bench lint
+
+mujoco: .mujoco/lib/libmujoco.so
+
+.mujoco/lib/libmujoco.so:
+	./scripts/setup-mujoco.sh
+
+demo: mujoco
+	$(CARGO) run --release -- demo
+
+test: mujoco
+	$(CARGO) test --release --workspace --all-targets
+
+lint: mujoco
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --workspace --all-targets -- -D warnings

@@ -1,0 +1,208 @@
+//! Settings of the fall-recovery task, with the paper's values as defaults.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{EnvError, Result};
+
+/// Every setting of [`super::FallRecoveryEnv`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FallRecoveryConfig {
+    /// Control period (s): 20 Hz.
+    pub control_dt: f64,
+    /// Largest commanded joint velocity (rad/s): the action bound, 2π.
+    pub max_joint_velocity: f64,
+    /// Truncation: episode length in simulated seconds (paper 10 s; the
+    /// reference env used 5 s).
+    pub episode_seconds: f64,
+    /// Termination when |trunk pitch| exceeds this (degrees).
+    pub max_trunk_pitch_deg: f64,
+    /// Termination when |gyro pitch rate| exceeds this (rad/s). The paper
+    /// prints 25°/s, which would end every get-up; 7.5 rad/s is the reference env's.
+    pub max_pitch_rate: f64,
+    /// Whether the two termination rules are on.
+    pub terminate: bool,
+    /// Delay of the trunk orientation, gyro and head height in the observation (s).
+    pub observation_delay: f64,
+    /// Window of the finite difference giving q̇ (s).
+    pub velocity_window: f64,
+    /// Get-up success: final head height within this fraction of the standing height.
+    pub success_tolerance: f64,
+    /// Initial falls.
+    pub falls: FallConfig,
+    /// Domain randomisation.
+    pub randomization: RandomizationConfig,
+}
+
+impl Default for FallRecoveryConfig {
+    fn default() -> Self {
+        Self {
+            control_dt: 0.05,
+            max_joint_velocity: 2.0 * std::f64::consts::PI,
+            episode_seconds: 10.0,
+            max_trunk_pitch_deg: 135.0,
+            max_pitch_rate: 7.5,
+            terminate: true,
+            observation_delay: 0.05,
+            velocity_window: 0.03,
+            success_tolerance: 0.2,
+            falls: FallConfig::default(),
+            randomization: RandomizationConfig::default(),
+        }
+    }
+}
+
+/// How initial falls are made.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FallConfig {
+    /// Trunk pitch drawn uniformly in ±this (degrees).
+    pub trunk_pitch_deg: f64,
+    /// Height of the trunk when dropped (m).
+    pub drop_height: f64,
+    /// Simulated time to let the fall settle (s).
+    pub settle_seconds: f64,
+    /// Training episodes draw their fall from this many seeded falls per
+    /// robot, each generated once on demand and then cached.
+    pub pool_size: u64,
+    /// Seed of the training pool of falls.
+    pub seed: u64,
+}
+
+impl Default for FallConfig {
+    fn default() -> Self {
+        Self {
+            trunk_pitch_deg: 90.0,
+            drop_height: 0.4,
+            settle_seconds: 2.0,
+            pool_size: 1000,
+            seed: 0,
+        }
+    }
+}
+
+/// FRASA's domain randomisation: each part can be switched off or rescaled.
+/// A range `[a, b]` draws uniformly; `[1, 1]` (or `enabled = false`) disables it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RandomizationConfig {
+    /// Master switch.
+    pub enabled: bool,
+    /// Control period ratio (scales the physics timestep).
+    pub control_period_ratio: [f64; 2],
+    /// Floor sliding friction.
+    pub floor_friction: [f64; 2],
+    /// Trunk mass (and inertia) factor.
+    pub trunk_mass: [f64; 2],
+    /// Trunk centre-of-mass offset on each axis (m), ±.
+    pub trunk_com_offset: f64,
+    /// Servo supply voltage (V), scaling gain, bias and force range over `nominal_voltage`.
+    pub voltage: [f64; 2],
+    /// Nominal servo voltage (V).
+    pub nominal_voltage: f64,
+    /// Joint damping factor.
+    pub damping: [f64; 2],
+    /// Joint friction loss factor.
+    pub frictionloss: [f64; 2],
+    /// Calibration offset of each joint's servo (degrees), ±.
+    pub joint_offset_deg: f64,
+}
+
+impl Default for RandomizationConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            control_period_ratio: [0.98, 1.02],
+            floor_friction: [0.25, 1.5],
+            trunk_mass: [0.8, 1.2],
+            trunk_com_offset: 0.005,
+            voltage: [13.8, 16.8],
+            nominal_voltage: 15.0,
+            damping: [0.8, 1.2],
+            frictionloss: [0.8, 1.2],
+            joint_offset_deg: 1.5,
+        }
+    }
+}
+
+impl RandomizationConfig {
+    /// No randomisation at all.
+    pub fn off() -> Self {
+        Self { enabled: false, ..Self::default() }
+    }
+}
+
+impl FallRecoveryConfig {
+    /// Number of physics substeps per control step for a model timestep.
+    pub fn substeps(&self, timestep: f64) -> usize {
+        ((self.control_dt / timestep).round() as usize).max(1)
+    }
+
+    /// Maximum number of control steps in an episode.
+    pub fn max_steps(&self) -> usize {
+        (self.episode_seconds / self.control_dt).round() as usize
+    }
+
+    /// Checks every value, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name: &str, value: f64, allowed: &str| {
+            Err(EnvError::InvalidSetting {
+                name: name.into(),
+                value: value.to_string(),
+                allowed: allowed.into(),
+            })
+        };
+        let positive = [
+            ("control_dt", self.control_dt),
+            ("max_joint_velocity", self.max_joint_velocity),
+            ("episode_seconds", self.episode_seconds),
+            ("max_trunk_pitch_deg", self.max_trunk_pitch_deg),
+            ("max_pitch_rate", self.max_pitch_rate),
+            ("falls.settle_seconds", self.falls.settle_seconds),
+            ("randomization.nominal_voltage", self.randomization.nominal_voltage),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(name, v, "must be a positive finite number");
+            }
+        }
+        for (name, v) in [
+            ("observation_delay", self.observation_delay),
+            ("velocity_window", self.velocity_window),
+            ("falls.drop_height", self.falls.drop_height),
+            ("randomization.trunk_com_offset", self.randomization.trunk_com_offset),
+            ("randomization.joint_offset_deg", self.randomization.joint_offset_deg),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, v, "must be a finite number >= 0");
+            }
+        }
+        if !(0.0..=180.0).contains(&self.falls.trunk_pitch_deg) {
+            return bad("falls.trunk_pitch_deg", self.falls.trunk_pitch_deg, "must be in [0, 180]");
+        }
+        if !(0.0..1.0).contains(&self.success_tolerance) {
+            return bad("success_tolerance", self.success_tolerance, "must be in [0, 1)");
+        }
+        if self.falls.pool_size == 0 {
+            return bad("falls.pool_size", 0.0, "must be at least 1");
+        }
+        let r = &self.randomization;
+        for (name, [lo, hi]) in [
+            ("randomization.control_period_ratio", r.control_period_ratio),
+            ("randomization.floor_friction", r.floor_friction),
+            ("randomization.trunk_mass", r.trunk_mass),
+            ("randomization.voltage", r.voltage),
+            ("randomization.damping", r.damping),
+            ("randomization.frictionloss", r.frictionloss),
+        ] {
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi) {
+                return Err(EnvError::InvalidSetting {
+                    name: name.into(),
+                    value: format!("[{lo}, {hi}]"),
+                    allowed: "a range [low, high] with 0 < low <= high".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+}

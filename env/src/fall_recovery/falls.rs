@@ -1,0 +1,168 @@
+//! Initial states: arbitrary falls, generated reproducibly from a seed and
+//! cached per robot (per morphology: the key is the model's content hash).
+//!
+//! A fall is made as the reference env makes it: random targets for the
+//! sagittal joints (uniform in each ctrlrange, the same on both sides), the
+//! other servos at zero and the shoulder rolls at ∓5°, the trunk pitched
+//! uniformly in ±90° and dropped from 0.4 m, then 2 s of simulation with the
+//! servos holding those targets. That costs 1000 substeps, so each fall is
+//! generated once and kept; a reset from the cache only copies a state.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_model::traits::ModelType;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::config::FallConfig;
+use crate::robot::CompiledRobot;
+
+/// A settled fall: the state an episode starts from.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SettledState {
+    /// Positions.
+    pub qpos: Vec<f64>,
+    /// Velocities.
+    pub qvel: Vec<f64>,
+    /// The servo targets (one per actuator) the fall settled with.
+    pub ctrl: Vec<f64>,
+}
+
+/// Identifies one fall: the robot's content hash, the pool's seed, the index in the pool.
+pub type FallKey = (String, u64, u64);
+
+/// A thread-safe cache of settled falls, shared by the envs of a vector env.
+#[derive(Default)]
+pub struct FallCache {
+    states: Mutex<HashMap<FallKey, Arc<SettledState>>>,
+}
+
+impl FallCache {
+    /// An empty cache.
+    pub fn new() -> Arc<Self> {
+        Arc::new(Self::default())
+    }
+
+    /// The fall `index` of the pool `seed` for `robot`, generated on first use.
+    pub fn get(&self, robot: &CompiledRobot, config: &FallConfig, seed: u64, index: u64) -> Arc<SettledState> {
+        let key = (robot.hash.clone(), seed, index);
+        if let Some(s) = self.states.lock().expect("fall cache lock").get(&key) {
+            return s.clone();
+        }
+        // Generated outside the lock: another thread may do the same fall at
+        // the same time, and both get the identical (deterministic) state.
+        let state = Arc::new(generate_fall(robot, config, seed, index));
+        self.states.lock().expect("fall cache lock").entry(key).or_insert(state).clone()
+    }
+
+    /// Number of cached falls.
+    pub fn len(&self) -> usize {
+        self.states.lock().expect("fall cache lock").len()
+    }
+
+    /// Whether the cache is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Generates fall `index` of pool `seed`, reproducibly.
+pub fn generate_fall(robot: &CompiledRobot, config: &FallConfig, seed: u64, index: u64) -> SettledState {
+    // A fall that blows up (rare: a deep initial interpenetration) is redrawn
+    // from the next sub-seed, so the result is still a function of (seed, index).
+    for attempt in 0..16u64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (attempt << 56));
+        if let Some(s) = try_fall(robot, config, &mut rng) {
+            return s;
+        }
+    }
+    // Sixteen failures in a row means the model itself is unstable lying
+    // still; fall back to the model's default pose so the env still runs and
+    // flags the instability in its own step checks.
+    let data = MjData::new(&robot.model);
+    SettledState {
+        qpos: data.qpos().to_vec(),
+        qvel: data.qvel().to_vec(),
+        ctrl: data.ctrl().to_vec(),
+    }
+}
+
+/// Servo targets of a random fall: sagittal pairs uniform in the left
+/// actuator's ctrlrange (clipped to the right's), shoulder rolls fixed, the
+/// rest zero (clipped to their ranges).
+pub fn random_fall_targets<R: Rng>(robot: &CompiledRobot, rng: &mut R) -> Vec<f64> {
+    let model = &robot.model;
+    let ranges = model.actuator_ctrlrange();
+    let clip = |a: usize, v: f64| {
+        let [lo, hi] = ranges[a];
+        if model.actuator_ctrllimited()[a] { v.clamp(lo, hi) } else { v }
+    };
+    let mut ctrl: Vec<f64> = (0..model.ffi().nu as usize).map(|a| clip(a, 0.0)).collect();
+    for (&l, &r) in robot.ids.left_actuators.iter().zip(&robot.ids.right_actuators) {
+        let [lo, hi] = ranges[l];
+        let t = rng.random_range(lo..=hi);
+        ctrl[l] = t;
+        ctrl[r] = clip(r, t);
+    }
+    for &(a, t) in &robot.ids.shoulder_roll {
+        ctrl[a] = clip(a, t);
+    }
+    ctrl
+}
+
+fn try_fall(robot: &CompiledRobot, config: &FallConfig, rng: &mut ChaCha8Rng) -> Option<SettledState> {
+    let model = &robot.model;
+    let ids = &robot.ids;
+    let mut data = MjData::new(model);
+    let ctrl = random_fall_targets(robot, rng);
+    let pitch = rng.random_range(-config.trunk_pitch_deg..=config.trunk_pitch_deg).to_radians();
+    {
+        let qpos = data.qpos_mut();
+        for (a, q) in ids.actuator_qpos.iter().enumerate() {
+            if let Some(q) = q {
+                qpos[*q] = ctrl[a];
+            }
+        }
+        let f = ids.free_qpos;
+        qpos[f..f + 3].copy_from_slice(&[0.0, 0.0, config.drop_height]);
+        qpos[f + 3..f + 7].copy_from_slice(&[(pitch / 2.0).cos(), 0.0, (pitch / 2.0).sin(), 0.0]);
+    }
+    data.ctrl_mut().copy_from_slice(&ctrl);
+    // Lift the robot out of the floor if the drawn pose reaches below it
+    // (long-legged robots pitched upright at 0.4 m).
+    for _ in 0..8 {
+        data.forward();
+        let depth = floor_penetration(&data, ids.floor_geoms.as_slice());
+        if depth <= 0.0 {
+            break;
+        }
+        data.qpos_mut()[ids.free_qpos + 2] += depth + 0.01;
+    }
+    let steps = (config.settle_seconds / model.opt().timestep).round() as usize;
+    for _ in 0..steps {
+        data.step();
+    }
+    let finite = data.qpos().iter().chain(data.qvel()).all(|v| v.is_finite());
+    let calm = data.qvel().iter().all(|v| v.abs() < 100.0);
+    (finite && calm).then(|| SettledState {
+        qpos: data.qpos().to_vec(),
+        qvel: data.qvel().to_vec(),
+        ctrl,
+    })
+}
+
+/// Deepest penetration (m, positive) of any geom into a floor geom.
+fn floor_penetration<M: ModelType>(data: &MjData<M>, floors: &[usize]) -> f64 {
+    let mut depth: f64 = 0.0;
+    for i in 0..data.ffi().ncon as usize {
+        // SAFETY: i < ncon.
+        let c = unsafe { &*data.ffi().contact.add(i) };
+        let on_floor = floors.iter().any(|&f| c.geom[0] == f as i32 || c.geom[1] == f as i32);
+        if on_floor {
+            depth = depth.max(-c.dist);
+        }
+    }
+    depth
+}

@@ -1,0 +1,369 @@
+//! The paper's fall-recovery task on any humanoid with a [`RobotProfile`].
+//!
+//! [`FallRecoveryEnv`] runs at 20 Hz over MuJoCo's 2 ms physics: each
+//! 5-d action (joint velocities for `elbow, shoulder_pitch, hip_pitch, knee,
+//! ankle_pitch`, the same on both sides) is integrated into position targets,
+//! clipped to ±(v_max·dt) around the current target and to the servo's
+//! ctrlrange, and interpolated linearly over the 25 substeps while MuJoCo's
+//! position servos track it. Episodes start from a cached random fall
+//! ([`falls`]) with FRASA's domain randomisation ([`randomization`]); the
+//! observation is assembled in [`observation`], the reward in [`reward`].
+//!
+//! An env holds a *pool* of robots (several designs, or the morphologies of a
+//! priority buffer) and runs each episode on one of them, drawn by its seeded
+//! generator or chosen through [`FallResetOptions`].
+//!
+//! [`RobotProfile`]: crate::profile::RobotProfile
+
+pub mod config;
+pub mod evaluation;
+pub mod falls;
+pub mod observation;
+pub mod randomization;
+pub mod reward;
+
+use std::sync::Arc;
+
+use mujoco_rs::mujoco_c::mjtWarning;
+use mujoco_rs::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+pub use config::{FallConfig, FallRecoveryConfig, RandomizationConfig};
+pub use evaluation::{EvalSummary, evaluate};
+pub use falls::{FallCache, SettledState};
+pub use randomization::Randomization;
+pub use reward::{RewardInputs, RewardTerms};
+
+use crate::core::{Env, Info, Step};
+use crate::error::{EnvError, Result};
+use crate::robot::CompiledRobot;
+use crate::sim::trunk_rpy;
+use crate::space::BoxSpace;
+use observation::{History, Sample};
+
+/// Which fall an episode starts from: index `index` of the pool seeded `seed`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FallId {
+    /// Seed of the pool of falls.
+    pub seed: u64,
+    /// Index in that pool.
+    pub index: u64,
+}
+
+/// Extra arguments of [`FallRecoveryEnv::reset`].
+#[derive(Clone, Debug, Default)]
+pub struct FallResetOptions {
+    /// Run the episode on this robot (e.g. a morphology) instead of one drawn from the pool.
+    pub robot: Option<Arc<CompiledRobot>>,
+    /// Start from this fall instead of a random one of the training pool.
+    pub fall: Option<FallId>,
+}
+
+/// The simulation of the current episode: a private model copy (domain
+/// randomisation edits it) and its data.
+struct Episode {
+    robot: Arc<CompiledRobot>,
+    data: MjData<Box<MjModel>>,
+    /// Servo targets of the sagittal joints (left side; the right follows).
+    targets: [f64; 5],
+    previous_action: [f64; 5],
+    /// Calibration offset of every actuator, added to what it is sent.
+    offsets: Vec<f64>,
+    history: History,
+    substeps: usize,
+    delay: usize,
+    window: usize,
+    steps: usize,
+    finished: bool,
+}
+
+/// The fall-recovery environment (see the module docs).
+pub struct FallRecoveryEnv {
+    config: FallRecoveryConfig,
+    pool: Vec<Arc<CompiledRobot>>,
+    falls: Arc<FallCache>,
+    rng: ChaCha8Rng,
+    observation_space: BoxSpace,
+    action_space: BoxSpace,
+    episode: Option<Episode>,
+}
+
+impl FallRecoveryEnv {
+    /// An env over a pool of compiled robots.
+    pub fn new(pool: Vec<Arc<CompiledRobot>>, config: FallRecoveryConfig) -> Result<Self> {
+        config.validate()?;
+        if pool.is_empty() {
+            return Err(EnvError::Other("a fall-recovery env needs at least one robot".into()));
+        }
+        let v = config.max_joint_velocity as f32;
+        Ok(Self {
+            observation_space: observation::observation_space(v),
+            action_space: BoxSpace::uniform(5, -v, v),
+            config,
+            pool,
+            falls: FallCache::new(),
+            rng: ChaCha8Rng::seed_from_u64(0),
+            episode: None,
+        })
+    }
+
+    /// An env over robots given by name (see [`crate::robots::resolve`]).
+    pub fn from_names<S: AsRef<str>>(names: &[S], config: FallRecoveryConfig) -> Result<Self> {
+        let pool = names
+            .iter()
+            .map(|n| CompiledRobot::from_profile(Arc::new(crate::robots::resolve(n.as_ref())?)))
+            .collect::<Result<Vec<_>>>()?;
+        Self::new(pool, config)
+    }
+
+    /// Shares a fall cache (the vector env gives all its envs one).
+    pub fn with_fall_cache(mut self, cache: Arc<FallCache>) -> Self {
+        self.falls = cache;
+        self
+    }
+
+    /// The fall cache.
+    pub fn fall_cache(&self) -> &Arc<FallCache> {
+        &self.falls
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &FallRecoveryConfig {
+        &self.config
+    }
+
+    /// The robots episodes are drawn from.
+    pub fn pool(&self) -> &[Arc<CompiledRobot>] {
+        &self.pool
+    }
+
+    /// Replaces the pool (e.g. with a new priority buffer's morphologies).
+    pub fn set_pool(&mut self, pool: Vec<Arc<CompiledRobot>>) -> Result<()> {
+        if pool.is_empty() {
+            return Err(EnvError::Other("a fall-recovery env needs at least one robot".into()));
+        }
+        self.pool = pool;
+        Ok(())
+    }
+
+    /// The robot of the current episode.
+    pub fn current_robot(&self) -> Option<&Arc<CompiledRobot>> {
+        self.episode.as_ref().map(|e| &e.robot)
+    }
+
+    /// MuJoCo data of the current episode (for inspection and tests).
+    pub fn data(&self) -> Option<&MjData<Box<MjModel>>> {
+        self.episode.as_ref().map(|e| &e.data)
+    }
+
+    /// The current sagittal servo targets.
+    pub fn targets(&self) -> Option<[f64; 5]> {
+        self.episode.as_ref().map(|e| e.targets)
+    }
+
+    fn sample(robot: &CompiledRobot, data: &MjData<Box<MjModel>>) -> Sample {
+        let ids = &robot.ids;
+        let qpos = data.qpos();
+        let site_xpos = data.site_xpos();
+        let xmat = &data.site_xmat()[ids.trunk_site];
+        let sd = data.sensordata();
+        let g = ids.gyro_adr;
+        let feet = 0.5 * (site_xpos[ids.foot_sites[0]][2] + site_xpos[ids.foot_sites[1]][2]);
+        Sample {
+            q: ids.left_qpos.map(|a| qpos[a]),
+            rpy: trunk_rpy(xmat),
+            gyro: [sd[g], sd[g + 1], sd[g + 2]],
+            head_height: site_xpos[ids.camera_site][2] - feet,
+        }
+    }
+
+    fn observe(e: &Episode) -> Vec<f32> {
+        let q = e.robot.ids.left_qpos.map(|a| e.data.qpos()[a]);
+        let dt = e.data.model().opt().timestep;
+        observation::assemble(&e.history, &q, &e.targets, &e.previous_action, e.delay, e.window, dt)
+    }
+
+    fn unstable(data: &MjData<Box<MjModel>>) -> bool {
+        let w = &data.ffi().warning;
+        let bad = [mjtWarning::mjWARN_BADQACC, mjtWarning::mjWARN_BADQVEL, mjtWarning::mjWARN_BADQPOS];
+        bad.iter().any(|&k| w[k as usize].number > 0)
+            || data.qvel().iter().any(|v| !v.is_finite() || v.abs() > 1e4)
+            || data.qpos().iter().any(|v| !v.is_finite())
+    }
+
+    fn head_success(&self, head_height: f64, robot: &CompiledRobot) -> bool {
+        let standing = robot.profile.standing_head_height;
+        (head_height - standing).abs() <= self.config.success_tolerance * standing
+    }
+}
+
+impl Env for FallRecoveryEnv {
+    type Options = FallResetOptions;
+
+    fn observation_space(&self) -> &BoxSpace {
+        &self.observation_space
+    }
+
+    fn action_space(&self) -> &BoxSpace {
+        &self.action_space
+    }
+
+    fn reset(&mut self, seed: Option<u64>, options: Option<&FallResetOptions>) -> Result<(Vec<f32>, Info)> {
+        if let Some(seed) = seed {
+            self.rng = ChaCha8Rng::seed_from_u64(seed);
+        }
+        let options = options.cloned().unwrap_or_default();
+        // Always draw the robot and the fall, so the generator's stream does
+        // not depend on which options were given.
+        let drawn_robot = self.rng.random_range(0..self.pool.len());
+        let drawn_fall = self.rng.random_range(0..self.config.falls.pool_size);
+        let robot = options.robot.unwrap_or_else(|| self.pool[drawn_robot].clone());
+        let fall = options.fall.unwrap_or(FallId {
+            seed: self.config.falls.seed,
+            index: drawn_fall,
+        });
+        let state = self.falls.get(&robot, &self.config.falls, fall.seed, fall.index);
+        let randomization = Randomization::sample(&robot, &self.config.randomization, &mut self.rng);
+
+        // Reuse the model copy while the robot stays the same: only the
+        // randomised fields change between episodes.
+        let mut data = match self.episode.take() {
+            Some(e) if Arc::ptr_eq(&e.robot, &robot) || e.robot.hash == robot.hash => e.data,
+            _ => {
+                MjData::new(Box::new(robot.model.clone()))
+            }
+        };
+        // SAFETY: `apply` only rewrites parameter values (timestep, friction,
+        // masses, gains, damping); no size or address table changes.
+        randomization.apply(&robot, unsafe { data.model_mut() });
+        data.reset();
+        data.qpos_mut().copy_from_slice(&state.qpos);
+        data.qvel_mut().copy_from_slice(&state.qvel);
+        let offsets = randomization.joint_offsets.clone();
+        let ctrl: Vec<f64> = state.ctrl.iter().zip(&offsets).map(|(c, o)| c + o).collect();
+        data.ctrl_mut().copy_from_slice(&ctrl);
+        data.forward();
+
+        let timestep = data.model().opt().timestep;
+        let substeps = self.config.substeps(robot.model.opt().timestep);
+        let delay = (self.config.observation_delay / timestep).round() as usize;
+        let window = ((self.config.velocity_window / timestep).round() as usize).max(1);
+        let first = Self::sample(&robot, &data);
+        let episode = Episode {
+            targets: robot.ids.left_actuators.map(|a| state.ctrl[a]),
+            previous_action: [0.0; 5],
+            offsets,
+            history: History::new(delay.max(window) + 1, first),
+            substeps,
+            delay,
+            window,
+            steps: 0,
+            finished: false,
+            robot,
+            data,
+        };
+        let obs = Self::observe(&episode);
+        let mut info = Info::default();
+        info.scalars.insert("head_height", first.head_height);
+        info.scalars.insert("fall_index", fall.index as f64);
+        self.episode = Some(episode);
+        Ok((obs, info))
+    }
+
+    fn step(&mut self, action: &[f32]) -> Result<Step> {
+        self.action_space.validate_action(action)?;
+        let vmax = self.config.max_joint_velocity;
+        let dt = self.config.control_dt;
+        let e = self
+            .episode
+            .as_mut()
+            .ok_or_else(|| EnvError::State("step called before reset".into()))?;
+        if e.finished {
+            return Err(EnvError::State("step called after the episode ended: call reset first".into()));
+        }
+        let a: [f64; 5] = std::array::from_fn(|i| (action[i] as f64).clamp(-vmax, vmax));
+        let ids = &e.robot.ids;
+        let ranges = e.robot.model.actuator_ctrlrange();
+        let start = e.targets;
+        let goal: [f64; 5] = std::array::from_fn(|i| {
+            let [lo, hi] = ranges[ids.left_actuators[i]];
+            (start[i] + a[i] * dt).clamp(start[i] - vmax * dt, start[i] + vmax * dt).clamp(lo, hi)
+        });
+
+        let n = e.substeps;
+        let mut unstable = false;
+        for k in 1..=n {
+            let alpha = k as f64 / n as f64;
+            {
+                let ctrl = e.data.ctrl_mut();
+                for i in 0..5 {
+                    let t = start[i] + (goal[i] - start[i]) * alpha;
+                    let (l, r) = (ids.left_actuators[i], ids.right_actuators[i]);
+                    let [rlo, rhi] = ranges[r];
+                    ctrl[l] = t + e.offsets[l];
+                    ctrl[r] = t.clamp(rlo, rhi) + e.offsets[r];
+                }
+            }
+            e.data.step();
+            if Self::unstable(&e.data) {
+                unstable = true;
+                break;
+            }
+            e.history.push(Self::sample(&e.robot, &e.data));
+        }
+        e.targets = goal;
+        e.steps += 1;
+        let mut info = Info::default();
+        if unstable {
+            // The state is garbage: end the episode with zero reward and the
+            // last good observation; the next reset starts from a clean state.
+            e.finished = true;
+            info.unstable = true;
+            info.scalars.insert("success", 0.0);
+            let obs = Self::observe(e);
+            let obs = obs.into_iter().map(|v| if v.is_finite() { v } else { 0.0 }).collect();
+            return Ok(Step {
+                obs,
+                reward: 0.0,
+                terminated: false,
+                truncated: true,
+                info,
+            });
+        }
+
+        let now = *e.history.newest();
+        let pitch = now.rpy[1];
+        let pitch_rate = e.data.sensordata()[ids.gyro_adr + 1];
+        let terms = reward::reward_terms(&RewardInputs {
+            head_height: now.head_height,
+            trunk_pitch: pitch,
+            action: a,
+            previous_action: e.previous_action,
+            self_collision_force: reward::self_collision_force(&e.data),
+        });
+        e.previous_action = a;
+        let obs = Self::observe(e);
+        let terminated = self.config.terminate
+            && (pitch.abs() > self.config.max_trunk_pitch_deg.to_radians() || pitch_rate.abs() > self.config.max_pitch_rate);
+        let truncated = !terminated && e.steps >= self.config.max_steps();
+        e.finished = terminated || truncated;
+        for (k, v) in RewardTerms::KEYS.iter().zip(terms.values()) {
+            info.scalars.insert(k, v);
+        }
+        info.scalars.insert("head_height", now.head_height);
+        info.scalars.insert("trunk_pitch", pitch);
+        if e.finished {
+            let robot = e.robot.clone();
+            let success = self.head_success(now.head_height, &robot);
+            info.scalars.insert("success", if success { 1.0 } else { 0.0 });
+        }
+        Ok(Step {
+            obs,
+            reward: terms.total(),
+            terminated,
+            truncated,
+            info,
+        })
+    }
+}

@@ -1,0 +1,33 @@
+//! # robocraft-env
+//!
+//! The simulation side of RoboCraft: a Gymnasium-style [`Env`] trait with
+//! [`BoxSpace`]s, the MuJoCo wrapper ([`sim`], [`robot`]), the paper's
+//! fall-recovery task ([`fall_recovery::FallRecoveryEnv`]), robot profiles
+//! ([`profile`]) and where robots are found ([`robots`]), and a threaded
+//! [`vector::VectorEnv`].
+//!
+//! Where things are:
+//! - the reward: [`fall_recovery::reward`];
+//! - the observation layout: [`fall_recovery::observation`];
+//! - the initial falls and their cache: [`fall_recovery::falls`];
+//! - domain randomisation: [`fall_recovery::randomization`].
+
+pub mod core;
+pub mod error;
+pub mod fall_recovery;
+pub mod fsutil;
+pub mod profile;
+pub mod robot;
+pub mod robots;
+pub mod sim;
+pub mod space;
+pub mod vector;
+
+pub use crate::core::{Env, Info, Step};
+pub use error::{EnvError, Result};
+pub use profile::RobotProfile;
+pub use robot::CompiledRobot;
+pub use space::BoxSpace;
+
+/// The MuJoCo bindings, for users who need the raw model or data.
+pub use mujoco_rs;

@@ -1,0 +1,269 @@
+//! Robot profiles: everything the env needs to know about one humanoid.
+//!
+//! A profile is a small TOML file beside the robot's MJCF. It names the sites
+//! the observation and reward read, the five sagittal actuator pairs the
+//! action drives (in the reference env's order `elbow, shoulder_pitch,
+//! hip_pitch, knee, ankle_pitch`), the standing head height, and the groups of
+//! links and joints the design space scales. Every name has the default of
+//! the shared conventions (see the README), so a profile for a conventional
+//! model only needs `name`, `mjcf` and `standing_head_height`; a model with
+//! other names maps them here.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{EnvError, Result};
+
+/// The five sagittal joints, in the reference env's action order.
+pub const SAGITTAL_JOINTS: [&str; 5] = ["elbow", "shoulder_pitch", "hip_pitch", "knee", "ankle_pitch"];
+
+/// Everything robot-specific that the env reads.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotProfile {
+    /// Short name (`sigmaban`, `bez2`, ...).
+    pub name: String,
+    /// The MJCF file, relative to the profile's folder (or absolute). It may
+    /// be the robot alone: the env adds a floor when the model has none.
+    pub mjcf: PathBuf,
+    /// Head height above the feet when standing (m): the success threshold
+    /// and the standing pose check use it.
+    pub standing_head_height: f64,
+    /// Where the model came from (free text, shown by `robocraft robots`).
+    #[serde(default)]
+    pub source: String,
+    /// Notes on how the model was built (fixes, fitted shapes).
+    #[serde(default)]
+    pub notes: Vec<String>,
+    /// Site names.
+    #[serde(default)]
+    pub sites: SiteNames,
+    /// Sensor names.
+    #[serde(default)]
+    pub sensors: SensorNames,
+    /// Actuator names.
+    #[serde(default)]
+    pub actuators: ActuatorNames,
+    /// Name of the floating base's free joint.
+    #[serde(default = "default_free_joint")]
+    pub free_joint: String,
+    /// Groups of links the design space scales together (a left link and its
+    /// right twin share one group). Empty: derived from the actuated joints
+    /// (see the design-space module).
+    #[serde(default)]
+    pub link_groups: Vec<LinkGroup>,
+    /// Groups of joints whose servo stiffness and damping scale together.
+    /// Empty: one group per left/right actuated joint pair.
+    #[serde(default)]
+    pub joint_groups: Vec<JointGroup>,
+    /// Bounds of the design-space parameters.
+    #[serde(default)]
+    pub design_bounds: DesignBounds,
+    /// Folder of the profile file (set when loaded, not stored).
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+}
+
+fn default_free_joint() -> String {
+    "root".into()
+}
+
+/// Site names (defaults: the shared conventions).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SiteNames {
+    /// Site whose rotation gives trunk roll, pitch and yaw.
+    pub trunk: String,
+    /// Site at the head (camera): head height.
+    pub camera: String,
+    /// Left foot site.
+    pub left_foot: String,
+    /// Right foot site.
+    pub right_foot: String,
+}
+
+impl Default for SiteNames {
+    fn default() -> Self {
+        Self {
+            trunk: "trunk".into(),
+            camera: "camera".into(),
+            left_foot: "left_foot".into(),
+            right_foot: "right_foot".into(),
+        }
+    }
+}
+
+/// Sensor names (defaults: the shared conventions).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorNames {
+    /// The 3-axis gyro on the IMU site.
+    pub gyro: String,
+}
+
+impl Default for SensorNames {
+    fn default() -> Self {
+        Self { gyro: "gyro".into() }
+    }
+}
+
+/// Actuator names.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ActuatorNames {
+    /// Left sagittal actuators, in [`SAGITTAL_JOINTS`] order.
+    pub left: [String; 5],
+    /// Right sagittal actuators, in [`SAGITTAL_JOINTS`] order.
+    pub right: [String; 5],
+    /// Left and right shoulder roll actuators, held at `shoulder_roll_targets`
+    /// (empty when the robot has none).
+    pub shoulder_roll: Vec<String>,
+    /// Targets of the shoulder roll actuators (rad): ∓5°, arms in.
+    pub shoulder_roll_targets: Vec<f64>,
+}
+
+impl Default for ActuatorNames {
+    fn default() -> Self {
+        let side = |s: &str| SAGITTAL_JOINTS.map(|j| format!("{s}_{j}"));
+        Self {
+            left: side("left"),
+            right: side("right"),
+            shoulder_roll: vec!["left_shoulder_roll".into(), "right_shoulder_roll".into()],
+            shoulder_roll_targets: vec![-5f64.to_radians(), 5f64.to_radians()],
+        }
+    }
+}
+
+/// Links scaled together by the design space.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkGroup {
+    /// Group name (used in parameter names, e.g. `thigh.scale_z`).
+    pub name: String,
+    /// The bodies of the group: one, or a left body and its right twin.
+    pub bodies: Vec<String>,
+}
+
+/// Joints whose servo parameters are scaled together.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointGroup {
+    /// Group name (used in parameter names, e.g. `knee.stiffness`).
+    pub name: String,
+    /// The joints (a left joint and its right twin).
+    pub joints: Vec<String>,
+}
+
+/// Bounds of the design-space scale factors (the centre is the initial design).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DesignBounds {
+    /// Link size scale along each axis.
+    pub size: [f64; 2],
+    /// Link mass scale.
+    pub mass: [f64; 2],
+    /// Servo stiffness (kp) scale.
+    pub stiffness: [f64; 2],
+    /// Joint damping scale.
+    pub damping: [f64; 2],
+    /// Per-parameter overrides, e.g. `"thigh.scale_z" = [0.9, 1.3]`.
+    pub overrides: std::collections::BTreeMap<String, [f64; 2]>,
+}
+
+impl Default for DesignBounds {
+    fn default() -> Self {
+        Self {
+            size: [0.8, 1.2],
+            mass: [0.8, 1.2],
+            stiffness: [0.5, 1.5],
+            damping: [0.5, 1.5],
+            overrides: Default::default(),
+        }
+    }
+}
+
+impl RobotProfile {
+    /// A profile for a model that follows the shared conventions.
+    pub fn conventional(name: &str, mjcf: impl Into<PathBuf>, standing_head_height: f64) -> Self {
+        Self {
+            name: name.into(),
+            mjcf: mjcf.into(),
+            standing_head_height,
+            source: String::new(),
+            notes: Vec::new(),
+            sites: SiteNames::default(),
+            sensors: SensorNames::default(),
+            actuators: ActuatorNames::default(),
+            free_joint: default_free_joint(),
+            link_groups: Vec::new(),
+            joint_groups: Vec::new(),
+            design_bounds: DesignBounds::default(),
+            base_dir: PathBuf::new(),
+        }
+    }
+
+    /// Reads a profile TOML; `mjcf` is resolved against the file's folder.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| EnvError::io(path, e))?;
+        let mut profile: RobotProfile = toml::from_str(&text).map_err(|e| EnvError::Profile {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        profile.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        profile.validate(path)?;
+        Ok(profile)
+    }
+
+    /// Writes the profile as TOML.
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
+        let path = path.as_ref();
+        let text = toml::to_string_pretty(self).map_err(|e| EnvError::Profile {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        crate::fsutil::write_atomic(path, text.as_bytes())
+    }
+
+    /// The MJCF file's full path.
+    pub fn mjcf_path(&self) -> PathBuf {
+        if self.mjcf.is_absolute() {
+            self.mjcf.clone()
+        } else {
+            self.base_dir.join(&self.mjcf)
+        }
+    }
+
+    fn validate(&self, path: &Path) -> Result<()> {
+        let bad = |message: String| EnvError::Profile {
+            path: path.to_owned(),
+            message,
+        };
+        if !(self.standing_head_height.is_finite() && self.standing_head_height > 0.05 && self.standing_head_height < 5.0) {
+            return Err(bad(format!(
+                "field 'standing_head_height' = {} must be a height in metres in (0.05, 5)",
+                self.standing_head_height
+            )));
+        }
+        if self.actuators.shoulder_roll.len() != self.actuators.shoulder_roll_targets.len() {
+            return Err(bad(format!(
+                "fields 'actuators.shoulder_roll' ({} names) and 'actuators.shoulder_roll_targets' ({} values) must have one length",
+                self.actuators.shoulder_roll.len(),
+                self.actuators.shoulder_roll_targets.len()
+            )));
+        }
+        let b = &self.design_bounds;
+        for (field, [lo, hi]) in [("size", b.size), ("mass", b.mass), ("stiffness", b.stiffness), ("damping", b.damping)]
+            .into_iter()
+            .chain(b.overrides.iter().map(|(k, v)| (k.as_str(), *v)))
+        {
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= 1.0 && hi >= 1.0) {
+                return Err(bad(format!(
+                    "design bound '{field}' = [{lo}, {hi}] must be positive scale factors with low <= 1 <= high"
+                )));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,99 @@
+//! Where robots come from: the bundled ones in `assets/robots/<name>/`, the
+//! public reference models in `../shared/robots/uhg/` (`uhg:<name>`), or a
+//! user's own profile TOML (a path).
+//!
+//! [`resolve`] turns any of these into a [`RobotProfile`]; the env compiles it.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{EnvError, Result};
+use crate::profile::RobotProfile;
+
+/// The paper's seven robots, in its table order.
+pub const BUNDLED: [&str; 7] = ["bez1", "bez2", "bez3", "op3_rot", "sigmaban", "wolfgang", "nugus"];
+
+/// Standing head heights above the feet (m) of the reference models, as the
+/// reference env uses them (reference README).
+pub const REFERENCE_HEAD_HEIGHTS: [(&str, f64); 7] = [
+    ("sigmaban", 0.67),
+    ("bez2", 0.54),
+    ("bez3", 0.62),
+    ("op3_rot", 0.49199),
+    ("bez1", 0.48084),
+    ("wolfgang", 0.76730),
+    ("nugus", 0.80869),
+];
+
+/// The folder of bundled assets: `$ROBOCRAFT_ASSETS`, else the repository's `assets/`.
+pub fn assets_dir() -> PathBuf {
+    std::env::var_os("ROBOCRAFT_ASSETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets"))
+}
+
+/// The folder of the public reference models: `$ROBOCRAFT_REFERENCE_DIR`,
+/// else `../shared/robots/uhg` beside the repository. `None` if absent.
+pub fn reference_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("ROBOCRAFT_REFERENCE_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/robots/uhg"));
+    dir.is_dir().then_some(dir)
+}
+
+/// The profile of a reference model (`scene_<name>.xml`, which adds the floor).
+pub fn reference_profile(name: &str) -> Result<RobotProfile> {
+    let Some(&(_, height)) = REFERENCE_HEAD_HEIGHTS.iter().find(|(n, _)| *n == name) else {
+        return Err(unknown(&format!("uhg:{name}")));
+    };
+    let dir = reference_dir().ok_or_else(|| {
+        EnvError::Other(format!(
+            "reference model 'uhg:{name}' asked for, but the reference folder ../shared/robots/uhg \
+             (or $ROBOCRAFT_REFERENCE_DIR) is absent"
+        ))
+    })?;
+    let mut p = RobotProfile::conventional(name, dir.join(format!("scene_{name}.xml")), height);
+    p.source = format!("public reference model {}", dir.join(format!("{name}.xml")).display());
+    Ok(p)
+}
+
+/// Resolves a robot name: a path to a profile TOML, `uhg:<name>` for a
+/// reference model, or a bundled robot's name.
+pub fn resolve(name: &str) -> Result<RobotProfile> {
+    if let Some(r) = name.strip_prefix("uhg:") {
+        return reference_profile(r);
+    }
+    let as_path = Path::new(name);
+    if name.ends_with(".toml") || as_path.is_file() {
+        return RobotProfile::load(as_path);
+    }
+    let bundled = assets_dir().join("robots").join(name).join("profile.toml");
+    if bundled.is_file() {
+        return RobotProfile::load(bundled);
+    }
+    Err(unknown(name))
+}
+
+/// Names of the robots that resolve here (bundled ones first).
+pub fn available() -> Vec<String> {
+    let mut names: Vec<String> = BUNDLED
+        .iter()
+        .filter(|n| assets_dir().join("robots").join(n).join("profile.toml").is_file())
+        .map(|n| n.to_string())
+        .collect();
+    if reference_dir().is_some() {
+        names.extend(REFERENCE_HEAD_HEIGHTS.iter().map(|(n, _)| format!("uhg:{n}")));
+    }
+    names
+}
+
+fn unknown(name: &str) -> EnvError {
+    let known = available();
+    EnvError::UnknownRobot {
+        name: name.into(),
+        known: if known.is_empty() {
+            "none found (no bundled robots, no reference folder); a path to a profile TOML also works".into()
+        } else {
+            format!("{} (or a path to a profile TOML)", known.join(", "))
+        },
+    }
+}

@@ -1,0 +1,113 @@
+//! The MuJoCo simulation wrapper: loading and compiling robot models with
+//! clear errors, the load-time fixes the public models need, the canonical
+//! XML that names a model by content hash, and small frame helpers.
+//!
+//! Everything that touches MuJoCo's C structures lives here or in
+//! [`crate::robot`], so that the task code reads as the paper states it.
+
+use std::path::Path;
+
+use mujoco_rs::prelude::*;
+use sha2::{Digest, Sha256};
+
+use crate::error::{EnvError, Result};
+
+pub use mujoco_rs::prelude::{MjData, MjModel, MjSpec};
+
+/// Parses an MJCF file into an editable spec (MuJoCo's message on failure).
+pub fn load_spec(path: &Path) -> Result<MjSpec> {
+    if !path.exists() {
+        return Err(EnvError::Mujoco {
+            source_name: path.display().to_string(),
+            message: "file not found".into(),
+        });
+    }
+    MjSpec::from_xml(path).map_err(|e| EnvError::Mujoco {
+        source_name: path.display().to_string(),
+        message: e.to_string(),
+    })
+}
+
+/// Parses MJCF text into an editable spec.
+pub fn load_spec_str(xml: &str, source_name: &str) -> Result<MjSpec> {
+    MjSpec::from_xml_string(xml).map_err(|e| EnvError::Mujoco {
+        source_name: source_name.into(),
+        message: e.to_string(),
+    })
+}
+
+/// Compiles a spec. A mesh MuJoCo rejects as too thin for a volume inertia
+/// ("mesh volume is too small: NAME", e.g. NUGUS's foot shell) is switched to
+/// `inertia="shell"` (MuJoCo's own advice) and the compile retried.
+pub fn compile_spec(spec: &mut MjSpec, source_name: &str) -> Result<MjModel> {
+    let mut fixed = Vec::new();
+    loop {
+        match spec.compile() {
+            Ok(model) => return Ok(model),
+            Err(e) => {
+                let message = e.to_string();
+                if let Some(mesh) = thin_mesh_name(&message)
+                    && !fixed.contains(&mesh)
+                    && let Some(m) = spec.mesh_mut(&mesh)
+                {
+                    m.set_inertia(mujoco_rs::mujoco_c::mjtMeshInertia::mjMESH_INERTIA_SHELL);
+                    fixed.push(mesh);
+                    continue;
+                }
+                return Err(EnvError::Mujoco {
+                    source_name: source_name.into(),
+                    message,
+                });
+            }
+        }
+    }
+}
+
+fn thin_mesh_name(message: &str) -> Option<String> {
+    let rest = message.split("mesh volume is too small:").nth(1)?;
+    let name = rest.split_whitespace().next()?.trim_matches(|c: char| c == '\'' || c == '"' || c == '.');
+    (!name.is_empty()).then(|| name.to_string())
+}
+
+/// Whether the spec's world body already holds a plane (a floor).
+pub fn has_floor(spec: &MjSpec) -> bool {
+    spec.geom_iter().any(|g| g.type_() == MjtGeomBase::mjGEOM_PLANE)
+}
+
+/// Adds a floor plane named `floor` (and a light) to a spec that has none:
+/// the bundled robot files hold the robot alone.
+pub fn add_floor(spec: &mut MjSpec) {
+    let world = spec.world_body_mut();
+    let floor = world.add_geom();
+    floor.set_type(MjtGeomBase::mjGEOM_PLANE);
+    *floor.size_mut() = [0.0, 0.0, 0.05];
+    let _ = floor.set_name("floor");
+    let light = world.add_light();
+    *light.pos_mut() = [0.0, 0.0, 3.5];
+}
+
+/// MuJoCo's own XML of a compiled spec: the canonical text of a model.
+pub fn canonical_xml(spec: &MjSpec) -> Result<String> {
+    let mut size = 1 << 20;
+    loop {
+        match spec.save_xml_string(size) {
+            Ok(s) => return Ok(s),
+            Err(MjEditError::XmlBufferTooSmall { required_size }) => size = required_size + 1,
+            Err(e) => return Err(EnvError::Other(format!("MuJoCo could not write the model's XML: {e}"))),
+        }
+    }
+}
+
+/// SHA-256 of `text`, as lowercase hex: the name of a model file.
+pub fn content_hash(text: &str) -> String {
+    let digest = Sha256::digest(text.as_bytes());
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Roll, pitch and yaw of a rotation matrix (row-major, MuJoCo's `xmat`), as
+/// the reference env defines them: pitch = −atan2(R[6], R[8]),
+/// roll = atan2(R[7], R[8]), yaw = atan2(R[3], R[0]).
+#[inline]
+pub fn trunk_rpy(r: &[f64; 9]) -> [f64; 3] {
+    [r[7].atan2(r[8]), -r[6].atan2(r[8]), r[3].atan2(r[0])]
+}

@@ -1,0 +1,2 @@
+//! The `robocraft` command line.
+fn main() {}
