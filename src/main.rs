@@ -1,2 +1,61 @@
-//! The `robocraft` command line.
-fn main() {}
+//! The `robocraft` command line: co-design, training, evaluation, robots and
+//! benchmarks. Each subcommand lives in its own file under `commands/`.
+
+mod commands;
+
+use clap::{Parser, Subcommand};
+
+/// Humanoid brain-body co-design for fall recovery.
+#[derive(Parser)]
+#[command(name = "robocraft", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The README's main job: a short demo on a bundled robot.
+    Demo(commands::demo::Args),
+    /// List the bundled robots.
+    Robots(commands::robots::Args),
+    /// Import a humanoid MJCF as a mesh-free bundled-style robot with a profile.
+    Import(commands::import::Args),
+    /// Roll out a policy on a robot and report.
+    Rollout(commands::rollout::Args),
+    /// Train a policy (SAC or CrossQ).
+    Train(commands::train::Args),
+    /// Evaluate a policy checkpoint on a robot.
+    Eval(commands::eval::Args),
+    /// Show a robot's design space.
+    Space(commands::space::Args),
+    /// Write one morphology of a robot.
+    Morph(commands::morph::Args),
+    /// Run co-design (Algorithm 1).
+    Codesign(commands::codesign::Args),
+    /// Build reports from co-design runs.
+    Report(commands::report::Args),
+    /// Benchmarks (env, learner, searchers, design space).
+    Bench(commands::bench::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(a) => commands::demo::run(a),
+        Command::Robots(a) => commands::robots::run(a),
+        Command::Import(a) => commands::import::run(a),
+        Command::Rollout(a) => commands::rollout::run(a),
+        Command::Train(a) => commands::train::run(a),
+        Command::Eval(a) => commands::eval::run(a),
+        Command::Space(a) => commands::space::run(a),
+        Command::Morph(a) => commands::morph::run(a),
+        Command::Codesign(a) => commands::codesign::run(a),
+        Command::Report(a) => commands::report::run(a),
+        Command::Bench(a) => commands::bench::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("robocraft: error: {e:#}");
+        std::process::exit(1);
+    }
+}

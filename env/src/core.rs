@@ -74,7 +74,11 @@ pub trait Env: Send {
 
     /// Starts an episode. With `Some(seed)` the env's random generator is
     /// re-seeded first, so the episode (and the ones after it) are reproducible.
-    fn reset(&mut self, seed: Option<u64>, options: Option<&Self::Options>) -> Result<(Vec<f32>, Info)>;
+    fn reset(
+        &mut self,
+        seed: Option<u64>,
+        options: Option<&Self::Options>,
+    ) -> Result<(Vec<f32>, Info)>;
 
     /// Applies `action` for one control period.
     fn step(&mut self, action: &[f32]) -> Result<Step>;

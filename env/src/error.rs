@@ -41,7 +41,9 @@ pub enum EnvError {
         message: String,
     },
     /// A robot profile names something the model does not have.
-    #[error("profile {profile}: {kind} '{name}' named in field '{field}' does not exist in the model {model}")]
+    #[error(
+        "profile {profile}: {kind} '{name}' named in field '{field}' does not exist in the model {model}"
+    )]
     MissingElement {
         /// The profile file (or robot name).
         profile: String,

@@ -16,7 +16,13 @@ use serde::{Deserialize, Serialize};
 use crate::error::{EnvError, Result};
 
 /// The five sagittal joints, in the reference env's action order.
-pub const SAGITTAL_JOINTS: [&str; 5] = ["elbow", "shoulder_pitch", "hip_pitch", "knee", "ankle_pitch"];
+pub const SAGITTAL_JOINTS: [&str; 5] = [
+    "elbow",
+    "shoulder_pitch",
+    "hip_pitch",
+    "knee",
+    "ankle_pitch",
+];
 
 /// Everything robot-specific that the env reads.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -104,7 +110,9 @@ pub struct SensorNames {
 
 impl Default for SensorNames {
     fn default() -> Self {
-        Self { gyro: "gyro".into() }
+        Self {
+            gyro: "gyro".into(),
+        }
     }
 }
 
@@ -240,7 +248,10 @@ impl RobotProfile {
             path: path.to_owned(),
             message,
         };
-        if !(self.standing_head_height.is_finite() && self.standing_head_height > 0.05 && self.standing_head_height < 5.0) {
+        if !(self.standing_head_height.is_finite()
+            && self.standing_head_height > 0.05
+            && self.standing_head_height < 5.0)
+        {
             return Err(bad(format!(
                 "field 'standing_head_height' = {} must be a height in metres in (0.05, 5)",
                 self.standing_head_height
@@ -254,9 +265,14 @@ impl RobotProfile {
             )));
         }
         let b = &self.design_bounds;
-        for (field, [lo, hi]) in [("size", b.size), ("mass", b.mass), ("stiffness", b.stiffness), ("damping", b.damping)]
-            .into_iter()
-            .chain(b.overrides.iter().map(|(k, v)| (k.as_str(), *v)))
+        for (field, [lo, hi]) in [
+            ("size", b.size),
+            ("mass", b.mass),
+            ("stiffness", b.stiffness),
+            ("damping", b.damping),
+        ]
+        .into_iter()
+        .chain(b.overrides.iter().map(|(k, v)| (k.as_str(), *v)))
         {
             if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= 1.0 && hi >= 1.0) {
                 return Err(bad(format!(

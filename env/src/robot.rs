@@ -78,7 +78,11 @@ impl CompiledRobot {
 
     /// Compiles an (edited) spec of the profile's robot: the design space
     /// uses this for morphologies.
-    pub fn from_spec(profile: Arc<RobotProfile>, spec: &mut MjSpec, source_name: &str) -> Result<Arc<Self>> {
+    pub fn from_spec(
+        profile: Arc<RobotProfile>,
+        spec: &mut MjSpec,
+        source_name: &str,
+    ) -> Result<Arc<Self>> {
         if !sim::has_floor(spec) {
             sim::add_floor(spec);
         }
@@ -86,7 +90,12 @@ impl CompiledRobot {
         let xml = sim::canonical_xml(spec)?;
         let hash = sim::content_hash(&xml);
         let ids = resolve(&profile, &model, source_name)?;
-        Ok(Arc::new(Self { profile, model, hash, ids }))
+        Ok(Arc::new(Self {
+            profile,
+            model,
+            hash,
+            ids,
+        }))
     }
 
     /// Total mass of the robot (kg).
@@ -104,7 +113,9 @@ fn resolve(profile: &RobotProfile, model: &MjModel, source_name: &str) -> Result
         model: source_name.into(),
     };
     let find = |obj: MjtObjBase, kind: &'static str, name: &str, field: &str| {
-        model.name_to_id(obj, name).ok_or_else(|| missing(kind, name, field))
+        model
+            .name_to_id(obj, name)
+            .ok_or_else(|| missing(kind, name, field))
     };
     let site = |name: &str, field: &str| find(MjtObjBase::mjOBJ_SITE, "site", name, field);
     let trunk_site = site(&profile.sites.trunk, "sites.trunk")?;
@@ -113,7 +124,12 @@ fn resolve(profile: &RobotProfile, model: &MjModel, source_name: &str) -> Result
         site(&profile.sites.left_foot, "sites.left_foot")?,
         site(&profile.sites.right_foot, "sites.right_foot")?,
     ];
-    let gyro = find(MjtObjBase::mjOBJ_SENSOR, "sensor", &profile.sensors.gyro, "sensors.gyro")?;
+    let gyro = find(
+        MjtObjBase::mjOBJ_SENSOR,
+        "sensor",
+        &profile.sensors.gyro,
+        "sensors.gyro",
+    )?;
     let gyro_adr = model.sensor_adr()[gyro] as usize;
 
     let actuator_qpos: Vec<Option<usize>> = (0..model.ffi().nu as usize)
@@ -137,7 +153,8 @@ fn resolve(profile: &RobotProfile, model: &MjModel, source_name: &str) -> Result
     let mut right_actuators = [0; 5];
     for i in 0..5 {
         left_actuators[i] = actuator(&profile.actuators.left[i], format!("actuators.left[{i}]"))?;
-        right_actuators[i] = actuator(&profile.actuators.right[i], format!("actuators.right[{i}]"))?;
+        right_actuators[i] =
+            actuator(&profile.actuators.right[i], format!("actuators.right[{i}]"))?;
     }
     let left_qpos = left_actuators.map(|a| actuator_qpos[a].expect("checked above"));
     // Shoulder roll actuators are optional: robots without them simply skip.
@@ -146,10 +163,19 @@ fn resolve(profile: &RobotProfile, model: &MjModel, source_name: &str) -> Result
         .shoulder_roll
         .iter()
         .zip(&profile.actuators.shoulder_roll_targets)
-        .filter_map(|(name, &t)| model.name_to_id(MjtObjBase::mjOBJ_ACTUATOR, name).map(|id| (id, t)))
+        .filter_map(|(name, &t)| {
+            model
+                .name_to_id(MjtObjBase::mjOBJ_ACTUATOR, name)
+                .map(|id| (id, t))
+        })
         .collect();
 
-    let free = find(MjtObjBase::mjOBJ_JOINT, "joint", &profile.free_joint, "free_joint")?;
+    let free = find(
+        MjtObjBase::mjOBJ_JOINT,
+        "joint",
+        &profile.free_joint,
+        "free_joint",
+    )?;
     if model.jnt_type()[free] != MjtJoint::mjJNT_FREE {
         return Err(EnvError::Profile {
             path: profile.base_dir.clone(),
@@ -163,7 +189,9 @@ fn resolve(profile: &RobotProfile, model: &MjModel, source_name: &str) -> Result
     let free_dof = model.jnt_dofadr()[free] as usize;
     let base_body = model.jnt_bodyid()[free] as usize;
     let floor_geoms = (0..model.ffi().ngeom as usize)
-        .filter(|&g| model.geom_bodyid()[g] == 0 && model.geom_type()[g] == MjtGeomBase::mjGEOM_PLANE)
+        .filter(|&g| {
+            model.geom_bodyid()[g] == 0 && model.geom_type()[g] == MjtGeomBase::mjGEOM_PLANE
+        })
         .collect();
     let joint_dofs = (0..model.ffi().nv as usize)
         .filter(|&d| !(free_dof..free_dof + 6).contains(&d))

@@ -10,7 +10,9 @@ use crate::error::{EnvError, Result};
 use crate::profile::RobotProfile;
 
 /// The paper's seven robots, in its table order.
-pub const BUNDLED: [&str; 7] = ["bez1", "bez2", "bez3", "op3_rot", "sigmaban", "wolfgang", "nugus"];
+pub const BUNDLED: [&str; 7] = [
+    "bez1", "bez2", "bez3", "op3_rot", "sigmaban", "wolfgang", "nugus",
+];
 
 /// Standing head heights above the feet (m) of the reference models, as the
 /// reference env uses them (reference README).
@@ -52,7 +54,10 @@ pub fn reference_profile(name: &str) -> Result<RobotProfile> {
         ))
     })?;
     let mut p = RobotProfile::conventional(name, dir.join(format!("scene_{name}.xml")), height);
-    p.source = format!("public reference model {}", dir.join(format!("{name}.xml")).display());
+    p.source = format!(
+        "public reference model {}",
+        dir.join(format!("{name}.xml")).display()
+    );
     Ok(p)
 }
 
@@ -77,11 +82,21 @@ pub fn resolve(name: &str) -> Result<RobotProfile> {
 pub fn available() -> Vec<String> {
     let mut names: Vec<String> = BUNDLED
         .iter()
-        .filter(|n| assets_dir().join("robots").join(n).join("profile.toml").is_file())
+        .filter(|n| {
+            assets_dir()
+                .join("robots")
+                .join(n)
+                .join("profile.toml")
+                .is_file()
+        })
         .map(|n| n.to_string())
         .collect();
     if reference_dir().is_some() {
-        names.extend(REFERENCE_HEAD_HEIGHTS.iter().map(|(n, _)| format!("uhg:{n}")));
+        names.extend(
+            REFERENCE_HEAD_HEIGHTS
+                .iter()
+                .map(|(n, _)| format!("uhg:{n}")),
+        );
     }
     names
 }

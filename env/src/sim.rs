@@ -65,13 +65,17 @@ pub fn compile_spec(spec: &mut MjSpec, source_name: &str) -> Result<MjModel> {
 
 fn thin_mesh_name(message: &str) -> Option<String> {
     let rest = message.split("mesh volume is too small:").nth(1)?;
-    let name = rest.split_whitespace().next()?.trim_matches(|c: char| c == '\'' || c == '"' || c == '.');
+    let name = rest
+        .split_whitespace()
+        .next()?
+        .trim_matches(|c: char| c == '\'' || c == '"' || c == '.');
     (!name.is_empty()).then(|| name.to_string())
 }
 
 /// Whether the spec's world body already holds a plane (a floor).
 pub fn has_floor(spec: &MjSpec) -> bool {
-    spec.geom_iter().any(|g| g.type_() == MjtGeomBase::mjGEOM_PLANE)
+    spec.geom_iter()
+        .any(|g| g.type_() == MjtGeomBase::mjGEOM_PLANE)
 }
 
 /// Adds a floor plane named `floor` (and a light) to a spec that has none:
@@ -93,7 +97,11 @@ pub fn canonical_xml(spec: &MjSpec) -> Result<String> {
         match spec.save_xml_string(size) {
             Ok(s) => return Ok(s),
             Err(MjEditError::XmlBufferTooSmall { required_size }) => size = required_size + 1,
-            Err(e) => return Err(EnvError::Other(format!("MuJoCo could not write the model's XML: {e}"))),
+            Err(e) => {
+                return Err(EnvError::Other(format!(
+                    "MuJoCo could not write the model's XML: {e}"
+                )));
+            }
         }
     }
 }

@@ -17,7 +17,11 @@ pub struct BoxSpace {
 impl BoxSpace {
     /// A box from its bounds. Panics only on programmer error (lengths differ).
     pub fn new(low: Vec<f32>, high: Vec<f32>) -> Self {
-        assert_eq!(low.len(), high.len(), "BoxSpace bounds must have one length");
+        assert_eq!(
+            low.len(),
+            high.len(),
+            "BoxSpace bounds must have one length"
+        );
         Self { low, high }
     }
 
@@ -34,8 +38,7 @@ impl BoxSpace {
     /// Whether `x` has the right length and lies inside the bounds.
     pub fn contains(&self, x: &[f32]) -> bool {
         x.len() == self.dim()
-            && x
-                .iter()
+            && x.iter()
                 .zip(self.low.iter().zip(&self.high))
                 .all(|(v, (lo, hi))| v >= lo && v <= hi)
     }

@@ -68,7 +68,12 @@ pub struct VectorEnv<E: Env + 'static> {
     auto_reset: bool,
 }
 
-fn worker_loop<E: Env>(first: usize, mut envs: Vec<E>, rx: Receiver<Command<E>>, tx: Sender<Result<Reply>>) {
+fn worker_loop<E: Env>(
+    first: usize,
+    mut envs: Vec<E>,
+    rx: Receiver<Command<E>>,
+    tx: Sender<Result<Reply>>,
+) {
     let mut finished = vec![true; envs.len()];
     let act_dim = envs.first().map(|e| e.action_space().dim()).unwrap_or(0);
     while let Ok(cmd) = rx.recv() {
@@ -104,7 +109,14 @@ fn worker_loop<E: Env>(first: usize, mut envs: Vec<E>, rx: Receiver<Command<E>>,
                             finished[k] = true;
                         }
                     }
-                    out.push((obs, step.reward, step.terminated, step.truncated, info, true));
+                    out.push((
+                        obs,
+                        step.reward,
+                        step.terminated,
+                        step.truncated,
+                        info,
+                        true,
+                    ));
                 }
                 Ok(Reply::Step(out))
             })(),
@@ -120,11 +132,17 @@ impl<E: Env + 'static> VectorEnv<E> {
     /// Spreads `envs` over `threads` worker threads (at most one per env).
     pub fn new(envs: Vec<E>, threads: usize) -> Result<Self> {
         let n_envs = envs.len();
-        let first_env = envs.first().ok_or_else(|| EnvError::Other("a vector env needs at least one env".into()))?;
+        let first_env = envs
+            .first()
+            .ok_or_else(|| EnvError::Other("a vector env needs at least one env".into()))?;
         let observation_space = first_env.observation_space().clone();
         let action_space = first_env.action_space().clone();
-        if envs.iter().any(|e| e.observation_space() != &observation_space || e.action_space() != &action_space) {
-            return Err(EnvError::Other("all envs of a vector env must share their spaces".into()));
+        if envs.iter().any(|e| {
+            e.observation_space() != &observation_space || e.action_space() != &action_space
+        }) {
+            return Err(EnvError::Other(
+                "all envs of a vector env must share their spaces".into(),
+            ));
         }
         let threads = threads.clamp(1, n_envs);
         let mut workers = Vec::with_capacity(threads);
@@ -199,7 +217,9 @@ impl<E: Env + 'static> VectorEnv<E> {
 
     /// Resets every env: env `i` gets seed `seed + i` when `seed` is given.
     pub fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Vec<Info>)> {
-        let requests = (0..self.n_envs).map(|i| (i, seed.map(|s| s.wrapping_add(i as u64)), None)).collect();
+        let requests = (0..self.n_envs)
+            .map(|i| (i, seed.map(|s| s.wrapping_add(i as u64)), None))
+            .collect();
         let results = self.reset_envs(requests)?;
         let dim = self.observation_space.dim();
         let mut obs = vec![0f32; self.n_envs * dim];
@@ -213,13 +233,24 @@ impl<E: Env + 'static> VectorEnv<E> {
 
     /// Resets the listed envs with their own seeds and options; returns
     /// `(env index, observation, info)` for each.
-    pub fn reset_envs(&mut self, requests: Vec<ResetRequest<E::Options>>) -> Result<Vec<(usize, Vec<f32>, Info)>> {
-        let mut per_worker: Vec<Vec<ResetRequest<E::Options>>> = (0..self.workers.len()).map(|_| Vec::new()).collect();
+    pub fn reset_envs(
+        &mut self,
+        requests: Vec<ResetRequest<E::Options>>,
+    ) -> Result<Vec<(usize, Vec<f32>, Info)>> {
+        let mut per_worker: Vec<Vec<ResetRequest<E::Options>>> =
+            (0..self.workers.len()).map(|_| Vec::new()).collect();
         for r in requests {
             if r.0 >= self.n_envs {
-                return Err(EnvError::Other(format!("env index {} out of range (0..{})", r.0, self.n_envs)));
+                return Err(EnvError::Other(format!(
+                    "env index {} out of range (0..{})",
+                    r.0, self.n_envs
+                )));
             }
-            let w = self.workers.iter().position(|w| r.0 < w.first + w.count).expect("index checked");
+            let w = self
+                .workers
+                .iter()
+                .position(|w| r.0 < w.first + w.count)
+                .expect("index checked");
             per_worker[w].push(r);
         }
         let mut sent = Vec::new();
@@ -251,8 +282,14 @@ impl<E: Env + 'static> VectorEnv<E> {
             });
         }
         for w in 0..self.workers.len() {
-            let (a, b) = (self.workers[w].first, self.workers[w].first + self.workers[w].count);
-            self.exchange(w, Command::Step(actions[a * act_dim..b * act_dim].to_vec(), self.auto_reset))?;
+            let (a, b) = (
+                self.workers[w].first,
+                self.workers[w].first + self.workers[w].count,
+            );
+            self.exchange(
+                w,
+                Command::Step(actions[a * act_dim..b * act_dim].to_vec(), self.auto_reset),
+            )?;
         }
         let dim = self.observation_space.dim();
         let mut out = VectorStep {
@@ -299,7 +336,9 @@ impl<E: Env + 'static> VectorEnv<E> {
             self.exchange(
                 w,
                 Command::Call(Box::new(move |envs: &mut [E]| {
-                    envs.iter_mut().enumerate().try_for_each(|(k, e)| f(first + k, e))
+                    envs.iter_mut()
+                        .enumerate()
+                        .try_for_each(|(k, e)| f(first + k, e))
                 })),
             )?;
         }

@@ -128,7 +128,10 @@ impl Default for RandomizationConfig {
 impl RandomizationConfig {
     /// No randomisation at all.
     pub fn off() -> Self {
-        Self { enabled: false, ..Self::default() }
+        Self {
+            enabled: false,
+            ..Self::default()
+        }
     }
 }
 
@@ -159,7 +162,10 @@ impl FallRecoveryConfig {
             ("max_trunk_pitch_deg", self.max_trunk_pitch_deg),
             ("max_pitch_rate", self.max_pitch_rate),
             ("falls.settle_seconds", self.falls.settle_seconds),
-            ("randomization.nominal_voltage", self.randomization.nominal_voltage),
+            (
+                "randomization.nominal_voltage",
+                self.randomization.nominal_voltage,
+            ),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -170,18 +176,32 @@ impl FallRecoveryConfig {
             ("observation_delay", self.observation_delay),
             ("velocity_window", self.velocity_window),
             ("falls.drop_height", self.falls.drop_height),
-            ("randomization.trunk_com_offset", self.randomization.trunk_com_offset),
-            ("randomization.joint_offset_deg", self.randomization.joint_offset_deg),
+            (
+                "randomization.trunk_com_offset",
+                self.randomization.trunk_com_offset,
+            ),
+            (
+                "randomization.joint_offset_deg",
+                self.randomization.joint_offset_deg,
+            ),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, v, "must be a finite number >= 0");
             }
         }
         if !(0.0..=180.0).contains(&self.falls.trunk_pitch_deg) {
-            return bad("falls.trunk_pitch_deg", self.falls.trunk_pitch_deg, "must be in [0, 180]");
+            return bad(
+                "falls.trunk_pitch_deg",
+                self.falls.trunk_pitch_deg,
+                "must be in [0, 180]",
+            );
         }
         if !(0.0..1.0).contains(&self.success_tolerance) {
-            return bad("success_tolerance", self.success_tolerance, "must be in [0, 1)");
+            return bad(
+                "success_tolerance",
+                self.success_tolerance,
+                "must be in [0, 1)",
+            );
         }
         if self.falls.pool_size == 0 {
             return bad("falls.pool_size", 0.0, "must be at least 1");

@@ -91,7 +91,13 @@ impl EpisodeRecord {
 
 /// The reset seed and fall of evaluation episode `i` of a set seeded `seed`.
 pub fn evaluation_episode(seed: u64, i: u64) -> (u64, FallId) {
-    (seed.wrapping_mul(1_000_003).wrapping_add(i), FallId { seed: seed ^ 0xE7A1_5EED, index: i })
+    (
+        seed.wrapping_mul(1_000_003).wrapping_add(i),
+        FallId {
+            seed: seed ^ 0xE7A1_5EED,
+            index: i,
+        },
+    )
 }
 
 /// Evaluates `policy` (observation → action) on `robot` (or the env's pool)
@@ -106,7 +112,10 @@ pub fn evaluate<P: FnMut(&[f32]) -> Vec<f32>>(
     let mut records = Vec::with_capacity(episodes);
     for i in 0..episodes as u64 {
         let (reset_seed, fall) = evaluation_episode(seed, i);
-        let options = FallResetOptions { robot: robot.clone(), fall: Some(fall) };
+        let options = FallResetOptions {
+            robot: robot.clone(),
+            fall: Some(fall),
+        };
         let (mut obs, _) = env.reset(Some(reset_seed), Some(&options))?;
         let mut rec = EpisodeRecord::default();
         loop {
@@ -120,5 +129,8 @@ pub fn evaluate<P: FnMut(&[f32]) -> Vec<f32>>(
         }
         records.push(rec);
     }
-    Ok(EvalSummary::from_episodes(&records, env.config().episode_seconds))
+    Ok(EvalSummary::from_episodes(
+        &records,
+        env.config().episode_seconds,
+    ))
 }

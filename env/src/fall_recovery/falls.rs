@@ -46,7 +46,13 @@ impl FallCache {
     }
 
     /// The fall `index` of the pool `seed` for `robot`, generated on first use.
-    pub fn get(&self, robot: &CompiledRobot, config: &FallConfig, seed: u64, index: u64) -> Arc<SettledState> {
+    pub fn get(
+        &self,
+        robot: &CompiledRobot,
+        config: &FallConfig,
+        seed: u64,
+        index: u64,
+    ) -> Arc<SettledState> {
         let key = (robot.hash.clone(), seed, index);
         if let Some(s) = self.states.lock().expect("fall cache lock").get(&key) {
             return s.clone();
@@ -54,7 +60,12 @@ impl FallCache {
         // Generated outside the lock: another thread may do the same fall at
         // the same time, and both get the identical (deterministic) state.
         let state = Arc::new(generate_fall(robot, config, seed, index));
-        self.states.lock().expect("fall cache lock").entry(key).or_insert(state).clone()
+        self.states
+            .lock()
+            .expect("fall cache lock")
+            .entry(key)
+            .or_insert(state)
+            .clone()
     }
 
     /// Number of cached falls.
@@ -69,11 +80,18 @@ impl FallCache {
 }
 
 /// Generates fall `index` of pool `seed`, reproducibly.
-pub fn generate_fall(robot: &CompiledRobot, config: &FallConfig, seed: u64, index: u64) -> SettledState {
+pub fn generate_fall(
+    robot: &CompiledRobot,
+    config: &FallConfig,
+    seed: u64,
+    index: u64,
+) -> SettledState {
     // A fall that blows up (rare: a deep initial interpenetration) is redrawn
     // from the next sub-seed, so the result is still a function of (seed, index).
     for attempt in 0..16u64 {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (attempt << 56));
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (attempt << 56),
+        );
         if let Some(s) = try_fall(robot, config, &mut rng) {
             return s;
         }
@@ -97,10 +115,19 @@ pub fn random_fall_targets<R: Rng>(robot: &CompiledRobot, rng: &mut R) -> Vec<f6
     let ranges = model.actuator_ctrlrange();
     let clip = |a: usize, v: f64| {
         let [lo, hi] = ranges[a];
-        if model.actuator_ctrllimited()[a] { v.clamp(lo, hi) } else { v }
+        if model.actuator_ctrllimited()[a] {
+            v.clamp(lo, hi)
+        } else {
+            v
+        }
     };
     let mut ctrl: Vec<f64> = (0..model.ffi().nu as usize).map(|a| clip(a, 0.0)).collect();
-    for (&l, &r) in robot.ids.left_actuators.iter().zip(&robot.ids.right_actuators) {
+    for (&l, &r) in robot
+        .ids
+        .left_actuators
+        .iter()
+        .zip(&robot.ids.right_actuators)
+    {
         let [lo, hi] = ranges[l];
         let t = rng.random_range(lo..=hi);
         ctrl[l] = t;
@@ -112,12 +139,18 @@ pub fn random_fall_targets<R: Rng>(robot: &CompiledRobot, rng: &mut R) -> Vec<f6
     ctrl
 }
 
-fn try_fall(robot: &CompiledRobot, config: &FallConfig, rng: &mut ChaCha8Rng) -> Option<SettledState> {
+fn try_fall(
+    robot: &CompiledRobot,
+    config: &FallConfig,
+    rng: &mut ChaCha8Rng,
+) -> Option<SettledState> {
     let model = &robot.model;
     let ids = &robot.ids;
     let mut data = MjData::new(model);
     let ctrl = random_fall_targets(robot, rng);
-    let pitch = rng.random_range(-config.trunk_pitch_deg..=config.trunk_pitch_deg).to_radians();
+    let pitch = rng
+        .random_range(-config.trunk_pitch_deg..=config.trunk_pitch_deg)
+        .to_radians();
     {
         let qpos = data.qpos_mut();
         for (a, q) in ids.actuator_qpos.iter().enumerate() {
@@ -159,7 +192,9 @@ fn floor_penetration<M: ModelType>(data: &MjData<M>, floors: &[usize]) -> f64 {
     for i in 0..data.ffi().ncon as usize {
         // SAFETY: i < ncon.
         let c = unsafe { &*data.ffi().contact.add(i) };
-        let on_floor = floors.iter().any(|&f| c.geom[0] == f as i32 || c.geom[1] == f as i32);
+        let on_floor = floors
+            .iter()
+            .any(|&f| c.geom[0] == f as i32 || c.geom[1] == f as i32);
         if on_floor {
             depth = depth.max(-c.dist);
         }

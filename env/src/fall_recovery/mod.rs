@@ -94,7 +94,9 @@ impl FallRecoveryEnv {
     pub fn new(pool: Vec<Arc<CompiledRobot>>, config: FallRecoveryConfig) -> Result<Self> {
         config.validate()?;
         if pool.is_empty() {
-            return Err(EnvError::Other("a fall-recovery env needs at least one robot".into()));
+            return Err(EnvError::Other(
+                "a fall-recovery env needs at least one robot".into(),
+            ));
         }
         let v = config.max_joint_velocity as f32;
         Ok(Self {
@@ -141,7 +143,9 @@ impl FallRecoveryEnv {
     /// Replaces the pool (e.g. with a new priority buffer's morphologies).
     pub fn set_pool(&mut self, pool: Vec<Arc<CompiledRobot>>) -> Result<()> {
         if pool.is_empty() {
-            return Err(EnvError::Other("a fall-recovery env needs at least one robot".into()));
+            return Err(EnvError::Other(
+                "a fall-recovery env needs at least one robot".into(),
+            ));
         }
         self.pool = pool;
         Ok(())
@@ -155,6 +159,12 @@ impl FallRecoveryEnv {
     /// MuJoCo data of the current episode (for inspection and tests).
     pub fn data(&self) -> Option<&MjData<Box<MjModel>>> {
         self.episode.as_ref().map(|e| &e.data)
+    }
+
+    /// Mutable MuJoCo data of the current episode, for tests and tools that
+    /// construct a state mid-episode (call `forward()` after editing it).
+    pub fn data_mut(&mut self) -> Option<&mut MjData<Box<MjModel>>> {
+        self.episode.as_mut().map(|e| &mut e.data)
     }
 
     /// The current sagittal servo targets.
@@ -181,12 +191,24 @@ impl FallRecoveryEnv {
     fn observe(e: &Episode) -> Vec<f32> {
         let q = e.robot.ids.left_qpos.map(|a| e.data.qpos()[a]);
         let dt = e.data.model().opt().timestep;
-        observation::assemble(&e.history, &q, &e.targets, &e.previous_action, e.delay, e.window, dt)
+        observation::assemble(
+            &e.history,
+            &q,
+            &e.targets,
+            &e.previous_action,
+            e.delay,
+            e.window,
+            dt,
+        )
     }
 
     fn unstable(data: &MjData<Box<MjModel>>) -> bool {
         let w = &data.ffi().warning;
-        let bad = [mjtWarning::mjWARN_BADQACC, mjtWarning::mjWARN_BADQVEL, mjtWarning::mjWARN_BADQPOS];
+        let bad = [
+            mjtWarning::mjWARN_BADQACC,
+            mjtWarning::mjWARN_BADQVEL,
+            mjtWarning::mjWARN_BADQPOS,
+        ];
         bad.iter().any(|&k| w[k as usize].number > 0)
             || data.qvel().iter().any(|v| !v.is_finite() || v.abs() > 1e4)
             || data.qpos().iter().any(|v| !v.is_finite())
@@ -209,7 +231,11 @@ impl Env for FallRecoveryEnv {
         &self.action_space
     }
 
-    fn reset(&mut self, seed: Option<u64>, options: Option<&FallResetOptions>) -> Result<(Vec<f32>, Info)> {
+    fn reset(
+        &mut self,
+        seed: Option<u64>,
+        options: Option<&FallResetOptions>,
+    ) -> Result<(Vec<f32>, Info)> {
         if let Some(seed) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(seed);
         }
@@ -218,21 +244,24 @@ impl Env for FallRecoveryEnv {
         // not depend on which options were given.
         let drawn_robot = self.rng.random_range(0..self.pool.len());
         let drawn_fall = self.rng.random_range(0..self.config.falls.pool_size);
-        let robot = options.robot.unwrap_or_else(|| self.pool[drawn_robot].clone());
+        let robot = options
+            .robot
+            .unwrap_or_else(|| self.pool[drawn_robot].clone());
         let fall = options.fall.unwrap_or(FallId {
             seed: self.config.falls.seed,
             index: drawn_fall,
         });
-        let state = self.falls.get(&robot, &self.config.falls, fall.seed, fall.index);
-        let randomization = Randomization::sample(&robot, &self.config.randomization, &mut self.rng);
+        let state = self
+            .falls
+            .get(&robot, &self.config.falls, fall.seed, fall.index);
+        let randomization =
+            Randomization::sample(&robot, &self.config.randomization, &mut self.rng);
 
         // Reuse the model copy while the robot stays the same: only the
         // randomised fields change between episodes.
         let mut data = match self.episode.take() {
             Some(e) if Arc::ptr_eq(&e.robot, &robot) || e.robot.hash == robot.hash => e.data,
-            _ => {
-                MjData::new(Box::new(robot.model.clone()))
-            }
+            _ => MjData::new(Box::new(robot.model.clone())),
         };
         // SAFETY: `apply` only rewrites parameter values (timestep, friction,
         // masses, gains, damping); no size or address table changes.
@@ -241,7 +270,12 @@ impl Env for FallRecoveryEnv {
         data.qpos_mut().copy_from_slice(&state.qpos);
         data.qvel_mut().copy_from_slice(&state.qvel);
         let offsets = randomization.joint_offsets.clone();
-        let ctrl: Vec<f64> = state.ctrl.iter().zip(&offsets).map(|(c, o)| c + o).collect();
+        let ctrl: Vec<f64> = state
+            .ctrl
+            .iter()
+            .zip(&offsets)
+            .map(|(c, o)| c + o)
+            .collect();
         data.ctrl_mut().copy_from_slice(&ctrl);
         data.forward();
 
@@ -280,7 +314,9 @@ impl Env for FallRecoveryEnv {
             .as_mut()
             .ok_or_else(|| EnvError::State("step called before reset".into()))?;
         if e.finished {
-            return Err(EnvError::State("step called after the episode ended: call reset first".into()));
+            return Err(EnvError::State(
+                "step called after the episode ended: call reset first".into(),
+            ));
         }
         let a: [f64; 5] = std::array::from_fn(|i| (action[i] as f64).clamp(-vmax, vmax));
         let ids = &e.robot.ids;
@@ -288,7 +324,9 @@ impl Env for FallRecoveryEnv {
         let start = e.targets;
         let goal: [f64; 5] = std::array::from_fn(|i| {
             let [lo, hi] = ranges[ids.left_actuators[i]];
-            (start[i] + a[i] * dt).clamp(start[i] - vmax * dt, start[i] + vmax * dt).clamp(lo, hi)
+            (start[i] + a[i] * dt)
+                .clamp(start[i] - vmax * dt, start[i] + vmax * dt)
+                .clamp(lo, hi)
         });
 
         let n = e.substeps;
@@ -322,7 +360,10 @@ impl Env for FallRecoveryEnv {
             info.unstable = true;
             info.scalars.insert("success", 0.0);
             let obs = Self::observe(e);
-            let obs = obs.into_iter().map(|v| if v.is_finite() { v } else { 0.0 }).collect();
+            let obs = obs
+                .into_iter()
+                .map(|v| if v.is_finite() { v } else { 0.0 })
+                .collect();
             return Ok(Step {
                 obs,
                 reward: 0.0,
@@ -345,7 +386,8 @@ impl Env for FallRecoveryEnv {
         e.previous_action = a;
         let obs = Self::observe(e);
         let terminated = self.config.terminate
-            && (pitch.abs() > self.config.max_trunk_pitch_deg.to_radians() || pitch_rate.abs() > self.config.max_pitch_rate);
+            && (pitch.abs() > self.config.max_trunk_pitch_deg.to_radians()
+                || pitch_rate.abs() > self.config.max_pitch_rate);
         let truncated = !terminated && e.steps >= self.config.max_steps();
         e.finished = terminated || truncated;
         for (k, v) in RewardTerms::KEYS.iter().zip(terms.values()) {
@@ -356,7 +398,8 @@ impl Env for FallRecoveryEnv {
         if e.finished {
             let robot = e.robot.clone();
             let success = self.head_success(now.head_height, &robot);
-            info.scalars.insert("success", if success { 1.0 } else { 0.0 });
+            info.scalars
+                .insert("success", if success { 1.0 } else { 0.0 });
         }
         Ok(Step {
             obs,

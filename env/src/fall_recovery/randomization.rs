@@ -36,11 +36,19 @@ pub struct Randomization {
 }
 
 fn draw<R: Rng>(rng: &mut R, [lo, hi]: [f64; 2]) -> f64 {
-    if lo < hi { rng.random_range(lo..=hi) } else { lo }
+    if lo < hi {
+        rng.random_range(lo..=hi)
+    } else {
+        lo
+    }
 }
 
 fn sym<R: Rng>(rng: &mut R, half: f64) -> f64 {
-    if half > 0.0 { rng.random_range(-half..=half) } else { 0.0 }
+    if half > 0.0 {
+        rng.random_range(-half..=half)
+    } else {
+        0.0
+    }
 }
 
 impl Randomization {
@@ -60,7 +68,11 @@ impl Randomization {
     }
 
     /// Draws one episode's randomisation (the nominal one if disabled).
-    pub fn sample<R: Rng>(robot: &CompiledRobot, config: &RandomizationConfig, rng: &mut R) -> Self {
+    pub fn sample<R: Rng>(
+        robot: &CompiledRobot,
+        config: &RandomizationConfig,
+        rng: &mut R,
+    ) -> Self {
         if !config.enabled {
             return Self::nominal(robot);
         }
@@ -107,8 +119,11 @@ impl Randomization {
             // SAFETY: a < nu; these arrays have one row per actuator.
             unsafe {
                 let m = model.ffi_mut();
-                *m.actuator_gainprm.add(a * mujoco_rs::mujoco_c::mjNGAIN as usize) = gain[0] * v;
-                let bp = m.actuator_biasprm.add(a * mujoco_rs::mujoco_c::mjNBIAS as usize);
+                *m.actuator_gainprm
+                    .add(a * mujoco_rs::mujoco_c::mjNGAIN as usize) = gain[0] * v;
+                let bp = m
+                    .actuator_biasprm
+                    .add(a * mujoco_rs::mujoco_c::mjNBIAS as usize);
                 *bp.add(1) = bias[1] * v;
                 *bp.add(2) = bias[2] * v;
             }

@@ -45,7 +45,13 @@ pub struct RewardTerms {
 
 impl RewardTerms {
     /// Names of the terms in the info breakdown, in field order.
-    pub const KEYS: [&'static str; 5] = ["reward/up", "reward/pitch", "reward/vel", "reward/var", "reward/collision"];
+    pub const KEYS: [&'static str; 5] = [
+        "reward/up",
+        "reward/pitch",
+        "reward/vel",
+        "reward/var",
+        "reward/collision",
+    ];
 
     /// The reward: the unweighted sum.
     pub fn total(&self) -> f64 {
@@ -67,7 +73,11 @@ pub fn reward_terms(x: &RewardInputs) -> RewardTerms {
     let h = x.head_height;
     RewardTerms {
         up: (-10.0 * (h - 1.0).powi(2)).exp(),
-        pitch: if h > 0.4 { (-10.0 * x.trunk_pitch.powi(2)).exp() } else { 0.0 },
+        pitch: if h > 0.4 {
+            (-10.0 * x.trunk_pitch.powi(2)).exp()
+        } else {
+            0.0
+        },
         vel: 0.1 * (-norm(x.action.iter().copied())).exp(),
         var: 0.05 * (-norm(x.action.iter().zip(&x.previous_action).map(|(a, b)| a - b))).exp(),
         collision: 0.1 * (-x.self_collision_force).exp(),

@@ -1,0 +1,497 @@
+//! Tests of the fall-recovery env on a small conventional humanoid
+//! (tests/data/mini_humanoid.xml): observation layout, reward terms,
+//! termination, truncation, determinism, action clipping, the vector env,
+//! instability handling and bad input.
+
+use std::sync::Arc;
+
+use rand::SeedableRng;
+use robocraft_env::fall_recovery::observation::{self, OBS_DIM};
+use robocraft_env::fall_recovery::reward::{RewardInputs, reward_terms, self_collision_force};
+use robocraft_env::fall_recovery::{
+    FallCache, FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions, RandomizationConfig,
+};
+use robocraft_env::vector::VectorEnv;
+use robocraft_env::{CompiledRobot, Env, EnvError, RobotProfile};
+
+fn data_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data")
+}
+
+fn robot() -> Arc<CompiledRobot> {
+    let profile = RobotProfile::load(data_dir().join("mini_humanoid.toml")).unwrap();
+    CompiledRobot::from_profile(Arc::new(profile)).unwrap()
+}
+
+fn config(randomize: bool) -> FallRecoveryConfig {
+    let mut c = FallRecoveryConfig::default();
+    if !randomize {
+        c.randomization = RandomizationConfig::off();
+    }
+    c.falls.pool_size = 8;
+    c
+}
+
+fn env(randomize: bool) -> FallRecoveryEnv {
+    FallRecoveryEnv::new(vec![robot()], config(randomize)).unwrap()
+}
+
+#[test]
+fn observation_layout_and_bounds() {
+    let mut env = env(true);
+    let (obs, info) = env.reset(Some(3), None).unwrap();
+    assert_eq!(obs.len(), OBS_DIM);
+    assert!(env.observation_space().contains(&obs), "{obs:?}");
+    let r = env.current_robot().unwrap().clone();
+    let data = env.data().unwrap();
+    for i in 0..5 {
+        assert_eq!(
+            obs[observation::Q.start + i],
+            data.qpos()[r.ids.left_qpos[i]] as f32
+        );
+        assert_eq!(
+            obs[observation::QDOT.start + i],
+            0.0,
+            "no motion recorded yet at reset"
+        );
+        assert_eq!(
+            obs[observation::TARGETS.start + i],
+            env.targets().unwrap()[i] as f32
+        );
+        assert_eq!(obs[observation::PREV_ACTION.start + i], 0.0);
+    }
+    let xpos = data.site_xpos();
+    let h = xpos[r.ids.camera_site][2]
+        - 0.5 * (xpos[r.ids.foot_sites[0]][2] + xpos[r.ids.foot_sites[1]][2]);
+    assert!((obs[observation::HEAD_HEIGHT] as f64 - h).abs() < 1e-6);
+    assert_eq!(info.get("head_height"), Some(h));
+
+    let action = [0.5f32, -1.0, 2.0, 0.25, -0.75];
+    let s = env.step(&action).unwrap();
+    assert!(env.observation_space().contains(&s.obs));
+    assert_eq!(
+        &s.obs[observation::PREV_ACTION],
+        &action[..],
+        "the previous action is the one just applied"
+    );
+    assert_eq!(
+        &s.obs[observation::TARGETS],
+        &env.targets().unwrap().map(|t| t as f32)[..]
+    );
+}
+
+#[test]
+fn reward_terms_match_hand_computed_values() {
+    let x = RewardInputs {
+        head_height: 0.8,
+        trunk_pitch: 0.1,
+        action: [1.0, 0.0, 0.0, 0.0, 0.0],
+        previous_action: [0.0, 0.0, 0.0, 0.0, 1.0],
+        self_collision_force: 0.5,
+    };
+    let t = reward_terms(&x);
+    let close = |a: f64, b: f64| assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+    close(t.up, (-10.0f64 * 0.2 * 0.2).exp());
+    close(t.pitch, (-10.0f64 * 0.01).exp());
+    close(t.vel, 0.1 * (-1.0f64).exp());
+    close(t.var, 0.05 * (-(2.0f64).sqrt()).exp());
+    close(t.collision, 0.1 * (-0.5f64).exp());
+    close(t.total(), t.up + t.pitch + t.vel + t.var + t.collision);
+    // Below 0.4 m the pitch term is off; at h = 1 the upright term is 1.
+    let low = reward_terms(&RewardInputs {
+        head_height: 0.39,
+        ..x
+    });
+    assert_eq!(low.pitch, 0.0);
+    assert_eq!(
+        reward_terms(&RewardInputs {
+            head_height: 1.0,
+            ..x
+        })
+        .up,
+        1.0
+    );
+}
+
+#[test]
+fn reward_in_info_matches_the_state() {
+    let mut env = env(false);
+    env.reset(Some(5), None).unwrap();
+    let a = [1.0f32, 0.5, -0.5, 0.0, 0.2];
+    let s = env.step(&a).unwrap();
+    let r = env.current_robot().unwrap().clone();
+    let data = env.data().unwrap();
+    // The state after the step: head height and pitch from the sites.
+    let xpos = data.site_xpos();
+    let h = xpos[r.ids.camera_site][2]
+        - 0.5 * (xpos[r.ids.foot_sites[0]][2] + xpos[r.ids.foot_sites[1]][2]);
+    let m = data.site_xmat()[r.ids.trunk_site];
+    let pitch = -m[6].atan2(m[8]);
+    let an = a.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
+    let f = self_collision_force(data);
+    let close = |k: &str, v: f64| {
+        assert!(
+            (s.info.get(k).unwrap() - v).abs() < 1e-9,
+            "{k}: {} vs {v}",
+            s.info.get(k).unwrap()
+        )
+    };
+    close("reward/up", (-10.0 * (h - 1.0).powi(2)).exp());
+    close(
+        "reward/pitch",
+        if h > 0.4 {
+            (-10.0 * pitch * pitch).exp()
+        } else {
+            0.0
+        },
+    );
+    close("reward/vel", 0.1 * (-an).exp());
+    close("reward/var", 0.05 * (-an).exp()); // previous action was zero
+    close("reward/collision", 0.1 * (-f).exp());
+    let sum: f64 = [
+        "reward/up",
+        "reward/pitch",
+        "reward/vel",
+        "reward/var",
+        "reward/collision",
+    ]
+    .iter()
+    .map(|k| s.info.get(k).unwrap())
+    .sum();
+    assert!((s.reward - sum).abs() < 1e-12);
+}
+
+#[test]
+fn self_collision_counts_only_robot_robot_contacts() {
+    let mut env = env(false);
+    env.reset(Some(1), None).unwrap();
+    let r = env.current_robot().unwrap().clone();
+    let data = env.data_mut().unwrap();
+    // Standing upright, arms hanging: only the feet touch the floor.
+    let f = r.ids.free_qpos;
+    data.qpos_mut().fill(0.0);
+    data.qpos_mut()[f..f + 7].copy_from_slice(&[0.0, 0.0, 0.46, 1.0, 0.0, 0.0, 0.0]);
+    data.forward();
+    assert_eq!(self_collision_force(data), 0.0);
+    // Swing the left arm across the torso: now robot geoms press on each other.
+    let model = data.model().clone();
+    let roll = model.jnt_qposadr()[model
+        .name_to_id(
+            robocraft_env::mujoco_rs::prelude::MjtObjBase::mjOBJ_JOINT,
+            "left_shoulder_roll",
+        )
+        .unwrap()] as usize;
+    data.qpos_mut()[roll] = -1.2;
+    data.forward();
+    assert!(
+        self_collision_force(data) > 0.0,
+        "the arm inside the torso is a self-collision"
+    );
+}
+
+#[test]
+fn terminates_when_trunk_flips_past_135_degrees() {
+    for (terminate, expected) in [(true, true), (false, false)] {
+        let mut c = config(false);
+        c.terminate = terminate;
+        c.max_pitch_rate = 1e9; // isolate the pitch rule
+        let mut env = FallRecoveryEnv::new(vec![robot()], c).unwrap();
+        env.reset(Some(2), None).unwrap();
+        let r = env.current_robot().unwrap().clone();
+        let data = env.data_mut().unwrap();
+        let theta = 170f64.to_radians();
+        let f = r.ids.free_qpos;
+        data.qpos_mut()[f..f + 7].copy_from_slice(&[
+            0.0,
+            0.0,
+            1.0,
+            (theta / 2.0).cos(),
+            0.0,
+            (theta / 2.0).sin(),
+            0.0,
+        ]);
+        data.qvel_mut().fill(0.0);
+        data.forward();
+        let s = env.step(&[0.0; 5]).unwrap();
+        assert_eq!(
+            s.terminated,
+            expected,
+            "terminate={terminate}: pitch {:?}",
+            s.info.get("trunk_pitch")
+        );
+        assert!(s.info.get("trunk_pitch").unwrap().abs() > 135f64.to_radians());
+    }
+}
+
+#[test]
+fn truncates_at_the_set_duration() {
+    let mut c = config(true);
+    c.episode_seconds = 1.0;
+    c.terminate = false;
+    let mut env = FallRecoveryEnv::new(vec![robot()], c).unwrap();
+    env.reset(Some(9), None).unwrap();
+    for i in 1..=20 {
+        let s = env.step(&[0.3, -0.3, 0.1, 0.0, 0.0]).unwrap();
+        assert!(!s.terminated);
+        assert_eq!(s.truncated, i == 20, "step {i}");
+    }
+    assert!(
+        matches!(env.step(&[0.0; 5]), Err(EnvError::State(_))),
+        "stepping a finished episode is an error"
+    );
+}
+
+fn rollout(env: &mut FallRecoveryEnv, seed: u64, steps: usize) -> Vec<(Vec<f32>, f64)> {
+    let (obs, _) = env.reset(Some(seed), None).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let space = env.action_space().clone();
+    let mut out = vec![(obs, 0.0)];
+    for _ in 0..steps {
+        let s = env.step(&space.sample(&mut rng)).unwrap();
+        out.push((s.obs.clone(), s.reward));
+        if s.done() {
+            break;
+        }
+    }
+    out
+}
+
+#[test]
+fn same_seed_same_trajectory_bit_for_bit() {
+    let mut a = env(true);
+    let mut b = env(true);
+    let ta = rollout(&mut a, 42, 60);
+    let tb = rollout(&mut b, 42, 60);
+    assert_eq!(ta, tb);
+    // Re-seeding the same env replays it too, and another seed differs.
+    assert_eq!(rollout(&mut a, 42, 60), ta);
+    assert_ne!(rollout(&mut a, 43, 60), ta);
+}
+
+#[test]
+fn actions_are_clipped_to_the_step_limit_and_the_ctrlrange() {
+    let mut c = config(false);
+    c.terminate = false; // flailing at full speed may trip the pitch-rate rule
+    let mut env = FallRecoveryEnv::new(vec![robot()], c).unwrap();
+    env.reset(Some(4), None).unwrap();
+    let r = env.current_robot().unwrap().clone();
+    let ranges: Vec<[f64; 2]> = r
+        .ids
+        .left_actuators
+        .iter()
+        .map(|&a| r.model.actuator_ctrlrange()[a])
+        .collect();
+    let limit = 2.0 * std::f64::consts::PI * 0.05;
+    for _ in 0..40 {
+        let before = env.targets().unwrap();
+        // Far beyond the action bound: the target moves by at most 2π·dt.
+        env.step(&[100.0, 100.0, -100.0, 100.0, -100.0]).unwrap();
+        let after = env.targets().unwrap();
+        for i in 0..5 {
+            let [lo, hi] = ranges[i];
+            let dir = if i == 2 || i == 4 { -1.0 } else { 1.0 };
+            let expected = (before[i] + dir * limit).clamp(lo, hi);
+            assert!(
+                (after[i] - expected).abs() < 1e-12,
+                "joint {i}: {} vs {expected}",
+                after[i]
+            );
+            assert!(after[i] >= lo && after[i] <= hi);
+        }
+    }
+    // After 40 steps of 0.314 rad every target sits at its range's end.
+    let t = env.targets().unwrap();
+    assert_eq!(t[0], ranges[0][1]);
+    assert_eq!(t[2], ranges[2][0]);
+}
+
+#[test]
+fn vector_env_matches_sequential_envs() {
+    let mut c = config(true);
+    c.episode_seconds = 0.5; // several auto-resets within the test
+    let make = || FallRecoveryEnv::new(vec![robot()], c.clone()).unwrap();
+    let n = 3;
+    let mut seq: Vec<FallRecoveryEnv> = (0..n).map(|_| make()).collect();
+    let mut venv = VectorEnv::new((0..n).map(|_| make()).collect(), 2).unwrap();
+    let (vobs, _) = venv.reset(Some(100)).unwrap();
+    let mut sobs: Vec<f32> = Vec::new();
+    for (i, e) in seq.iter_mut().enumerate() {
+        sobs.extend(e.reset(Some(100 + i as u64), None).unwrap().0);
+    }
+    assert_eq!(vobs, sobs);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let space = venv.action_space().clone();
+    let mut resets = 0;
+    for _ in 0..25 {
+        let actions: Vec<f32> = (0..n).flat_map(|_| space.sample(&mut rng)).collect();
+        let v = venv.step(&actions).unwrap();
+        for (i, e) in seq.iter_mut().enumerate() {
+            let s = e.step(&actions[i * 5..(i + 1) * 5]).unwrap();
+            assert_eq!(v.rewards[i], s.reward);
+            assert_eq!(
+                (v.terminated[i], v.truncated[i]),
+                (s.terminated, s.truncated)
+            );
+            if s.done() {
+                resets += 1;
+                assert_eq!(v.infos[i].final_observation.as_deref(), Some(&s.obs[..]));
+                let (next, _) = e.reset(None, None).unwrap();
+                assert_eq!(&v.obs[i * OBS_DIM..(i + 1) * OBS_DIM], &next[..]);
+            } else {
+                assert_eq!(&v.obs[i * OBS_DIM..(i + 1) * OBS_DIM], &s.obs[..]);
+            }
+        }
+    }
+    assert!(resets >= n, "the test must cross episode boundaries");
+}
+
+#[test]
+fn unstable_physics_ends_the_episode_and_the_next_reset_is_clean() {
+    let mut env = env(false);
+    env.reset(Some(6), None).unwrap();
+    let data = env.data_mut().unwrap();
+    data.qvel_mut().fill(1e9);
+    let s = env.step(&[0.0; 5]).unwrap();
+    assert!(s.info.unstable);
+    assert!(s.truncated && !s.terminated);
+    assert!(s.obs.iter().all(|v| v.is_finite()));
+    let (obs, _) = env.reset(Some(6), None).unwrap();
+    assert!(obs.iter().all(|v| v.is_finite()));
+    let s = env.step(&[0.0; 5]).unwrap();
+    assert!(!s.info.unstable);
+}
+
+#[test]
+fn falls_are_reproducible_and_cached() {
+    let r = robot();
+    let c = config(false);
+    let cache = FallCache::new();
+    let a = cache.get(&r, &c.falls, 11, 3);
+    let b = robocraft_env::fall_recovery::falls::generate_fall(&r, &c.falls, 11, 3);
+    assert_eq!(*a, b);
+    assert_eq!(cache.len(), 1);
+    assert_ne!(*cache.get(&r, &c.falls, 11, 4), b);
+    assert_eq!(cache.len(), 2);
+    // A settled fall lies on the floor: the trunk is low and nearly still.
+    assert!(b.qpos[2] < 0.3, "trunk height {}", b.qpos[2]);
+    assert!(b.qvel.iter().all(|v| v.abs() < 1.0), "{:?}", b.qvel);
+    // An episode started from a given fall starts from that state.
+    let mut env = FallRecoveryEnv::new(vec![r.clone()], c).unwrap();
+    let opts = FallResetOptions {
+        fall: Some(FallId { seed: 11, index: 3 }),
+        ..Default::default()
+    };
+    env.reset(Some(0), Some(&opts)).unwrap();
+    assert_eq!(env.data().unwrap().qpos(), &b.qpos[..]);
+}
+
+#[test]
+fn bad_actions_are_clear_errors() {
+    let mut env = env(false);
+    env.reset(Some(0), None).unwrap();
+    let e = env.step(&[0.0; 4]).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            EnvError::ActionLength {
+                expected: 5,
+                got: 4
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("has 4 components"));
+    for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        let e = env.step(&[0.0, 0.0, bad, 0.0, 0.0]).unwrap_err();
+        assert!(
+            matches!(e, EnvError::NonFiniteAction { index: 2, .. }),
+            "{e}"
+        );
+    }
+    // The episode goes on after a rejected action.
+    env.step(&[0.0; 5]).unwrap();
+    let mut fresh = self::env(false);
+    assert!(matches!(fresh.step(&[0.0; 5]), Err(EnvError::State(_))));
+}
+
+#[test]
+fn unknown_robot_is_a_clear_error() {
+    let Err(e) = FallRecoveryEnv::from_names(&["no_such_robot"], FallRecoveryConfig::default())
+    else {
+        panic!("an unknown robot must not load");
+    };
+    let msg = e.to_string();
+    assert!(matches!(e, EnvError::UnknownRobot { .. }));
+    assert!(
+        msg.contains("no_such_robot") && msg.contains("profile TOML"),
+        "{msg}"
+    );
+}
+
+fn profile_with(edit: impl FnOnce(&mut RobotProfile)) -> RobotProfile {
+    let mut p = RobotProfile::load(data_dir().join("mini_humanoid.toml")).unwrap();
+    edit(&mut p);
+    p
+}
+
+#[test]
+fn profile_naming_a_missing_site_or_actuator_is_a_clear_error() {
+    let p = profile_with(|p| p.sites.camera = "eye".into());
+    let msg = CompiledRobot::from_profile(Arc::new(p))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("site 'eye'") && msg.contains("sites.camera"),
+        "{msg}"
+    );
+    let p = profile_with(|p| p.actuators.left[3] = "left_kneee".into());
+    let msg = CompiledRobot::from_profile(Arc::new(p))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("actuator 'left_kneee'") && msg.contains("actuators.left[3]"),
+        "{msg}"
+    );
+    let p = profile_with(|p| p.sensors.gyro = "imu".into());
+    let msg = CompiledRobot::from_profile(Arc::new(p))
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("sensor 'imu'"), "{msg}");
+}
+
+#[test]
+fn malformed_mjcf_surfaces_mujocos_message() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("bad.xml"),
+        "<mujoco><worldbody><body name='a'><geom type='sphere'/></body></worldbody>",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("bad.toml"),
+        "name = \"bad\"\nmjcf = \"bad.xml\"\nstanding_head_height = 0.5\n",
+    )
+    .unwrap();
+    let p = RobotProfile::load(dir.path().join("bad.toml")).unwrap();
+    let msg = CompiledRobot::from_profile(Arc::new(p))
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("bad.xml") && msg.contains("MuJoCo"), "{msg}");
+    assert!(
+        msg.to_lowercase().contains("xml") || msg.contains("Error"),
+        "MuJoCo's own message: {msg}"
+    );
+    // A bad profile value names the field.
+    std::fs::write(
+        dir.path().join("neg.toml"),
+        "name = \"x\"\nmjcf = \"bad.xml\"\nstanding_head_height = -1\n",
+    )
+    .unwrap();
+    let msg = RobotProfile::load(dir.path().join("neg.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("standing_head_height") && msg.contains("-1"),
+        "{msg}"
+    );
+}

@@ -1,0 +1,192 @@
+//! `robocraft bench`: benchmarks that print their figures. Every comparison
+//! is a ratio of two figures measured in the same run.
+//!
+//! - `env`: µs per control step against the raw cost of the same 25
+//!   `mj_step`s on the same model and state, resets per second from the fall
+//!   cache, and vector-env throughput with 1 and 2 threads.
+
+use std::time::Instant;
+
+use anyhow::Context;
+use rand::SeedableRng;
+use robocraft_env::fall_recovery::{FallId, FallRecoveryEnv, FallResetOptions};
+use robocraft_env::mujoco_rs::prelude::*;
+use robocraft_env::vector::VectorEnv;
+use robocraft_env::{Env, robots};
+
+/// Arguments of `robocraft bench`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// What to measure.
+    #[command(subcommand)]
+    pub what: What,
+}
+
+/// The benchmarks.
+#[derive(clap::Subcommand)]
+pub enum What {
+    /// The fall-recovery env.
+    Env(EnvArgs),
+}
+
+/// Arguments of `robocraft bench env`.
+#[derive(clap::Args)]
+pub struct EnvArgs {
+    /// Robot to measure.
+    #[arg(long, default_value = "sigmaban")]
+    pub robot: String,
+    /// Control steps per measurement.
+    #[arg(long, default_value_t = 400)]
+    pub steps: usize,
+    /// Envs in the vector-env measurement.
+    #[arg(long, default_value_t = 8)]
+    pub envs: usize,
+}
+
+/// Runs the command.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.what {
+        What::Env(a) => bench_env(a),
+    }
+}
+
+fn make(robot: &str) -> anyhow::Result<FallRecoveryEnv> {
+    let name = if robots::resolve(robot).is_ok() {
+        robot.to_string()
+    } else {
+        format!("uhg:{robot}")
+    };
+    FallRecoveryEnv::from_names(&[name.as_str()], Default::default())
+        .with_context(|| format!("loading robot '{robot}'"))
+}
+
+fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
+    let mut env = make(&a.robot)?;
+    let name = env.pool()[0].profile.name.clone();
+    println!(
+        "robocraft bench env --robot {} ({} control steps per figure)",
+        a.robot, a.steps
+    );
+    let fall = FallId { seed: 0, index: 0 };
+    let opts = FallResetOptions {
+        fall: Some(fall),
+        ..Default::default()
+    };
+
+    // 1. Control steps with zero action, against the raw 25 mj_steps from the
+    //    same state with the same (constant) servo targets: the physics is
+    //    identical, so the difference is the env's own overhead.
+    let zero = [0f32; 5];
+    let mut env_us = Vec::new();
+    let mut raw_us = Vec::new();
+    let mut done_steps = 0;
+    while done_steps < a.steps {
+        env.reset(Some(1), Some(&opts))?;
+        let data = env.data().expect("reset");
+        let mut raw = MjData::new(Box::new(data.model().clone()));
+        raw.qpos_mut().copy_from_slice(data.qpos());
+        raw.qvel_mut().copy_from_slice(data.qvel());
+        raw.ctrl_mut().copy_from_slice(data.ctrl());
+        raw.qacc_warmstart_mut()
+            .copy_from_slice(data.qacc_warmstart());
+        let substeps = env.config().substeps(env.pool()[0].model.opt().timestep);
+        let n = (a.steps - done_steps).min(env.config().max_steps());
+        let t = Instant::now();
+        for _ in 0..n {
+            let s = env.step(&zero)?;
+            if s.done() {
+                break;
+            }
+        }
+        env_us.push(t.elapsed().as_secs_f64() * 1e6 / n as f64);
+        let t = Instant::now();
+        for _ in 0..n * substeps {
+            raw.step();
+        }
+        raw_us.push(t.elapsed().as_secs_f64() * 1e6 / n as f64);
+        done_steps += n;
+    }
+    let env_step = median(&mut env_us);
+    let raw_step = median(&mut raw_us);
+    println!("  control step (env)           {env_step:>10.1} µs");
+    println!("  25 raw mj_step, same state   {raw_step:>10.1} µs");
+    println!(
+        "  ratio env / raw              {:>10.3}  (target ≤ 1.05)",
+        env_step / raw_step
+    );
+
+    // 2. Resets from the cache (the falls are generated once, then copied).
+    let pool = 50u64;
+    for i in 0..pool {
+        env.reset(
+            Some(i),
+            Some(&FallResetOptions {
+                fall: Some(FallId { seed: 0, index: i }),
+                ..Default::default()
+            }),
+        )?;
+    }
+    let n = 2000;
+    let t = Instant::now();
+    for i in 0..n {
+        let o = FallResetOptions {
+            fall: Some(FallId {
+                seed: 0,
+                index: i % pool,
+            }),
+            ..Default::default()
+        };
+        env.reset(Some(i), Some(&o))?;
+    }
+    let reset_us = t.elapsed().as_secs_f64() * 1e6 / n as f64;
+    println!(
+        "  reset from the fall cache    {reset_us:>10.1} µs  ({:.0} resets/s; target ≤ 1 ms)",
+        1e6 / reset_us
+    );
+
+    // 3. Vector env throughput with 1 and 2 threads, random actions.
+    let mut rates = Vec::new();
+    for threads in [1usize, 2] {
+        let cache = env.fall_cache().clone();
+        let envs = (0..a.envs)
+            .map(|_| make(&a.robot).map(|e| e.with_fall_cache(cache.clone())))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let mut venv = VectorEnv::new(envs, threads)?;
+        venv.reset(Some(7))?;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let space = venv.action_space().clone();
+        let steps = (a.steps / a.envs).max(20);
+        // Warm-up: fill the fall cache so both runs measure stepping.
+        for _ in 0..steps / 4 {
+            let acts: Vec<f32> = (0..a.envs).flat_map(|_| space.sample(&mut rng)).collect();
+            venv.step(&acts)?;
+        }
+        let t = Instant::now();
+        for _ in 0..steps {
+            let acts: Vec<f32> = (0..a.envs).flat_map(|_| space.sample(&mut rng)).collect();
+            venv.step(&acts)?;
+        }
+        let rate = (steps * a.envs) as f64 / t.elapsed().as_secs_f64();
+        println!(
+            "  vector env, {} envs, {threads} thread(s) {rate:>8.0} control steps/s",
+            a.envs
+        );
+        rates.push(rate);
+    }
+    println!(
+        "  speed-up 2 threads / 1       {:>10.2}  (target ≥ 1.7)",
+        rates[1] / rates[0]
+    );
+    println!(
+        "  ({name}; machine: {} cores)",
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    );
+    Ok(())
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}

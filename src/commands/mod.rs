@@ -1,0 +1,13 @@
+//! One module per subcommand: its arguments (clap) and its `run`.
+
+pub mod bench;
+pub mod codesign;
+pub mod demo;
+pub mod eval;
+pub mod import;
+pub mod morph;
+pub mod report;
+pub mod robots;
+pub mod rollout;
+pub mod space;
+pub mod train;
