@@ -1,0 +1,67 @@
+//! A hand-written policy against the `Env` trait: a proportional controller
+//! that drives the five sagittal servo targets towards a crouch and then a
+//! standing pose, reading only the observation (no morphology information).
+//!
+//! ```text
+//! cargo run --release --example custom_agent -- [robot] [episodes]
+//! ```
+//! It shows the shape of an agent: anything that maps an observation to an
+//! action can run on any `Env`; compare its return with `random_agent`.
+
+use robocraft_env::Env;
+use robocraft_env::fall_recovery::observation::{RPY, TARGETS};
+use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
+
+/// Anything that acts on observations.
+trait Agent {
+    fn act(&mut self, obs: &[f32]) -> Vec<f32>;
+}
+
+/// Tucks the legs (knees bent, hips flexed) while the trunk is far from
+/// upright, then extends towards the zero pose; gains in 1/s.
+struct PoseController {
+    gain: f32,
+    max_speed: f32,
+}
+
+impl Agent for PoseController {
+    fn act(&mut self, obs: &[f32]) -> Vec<f32> {
+        let pitch = obs[RPY.start + 1];
+        // elbow, shoulder_pitch, hip_pitch, knee, ankle_pitch
+        let crouch = [0.0, 0.0, -1.2, 2.0, -0.9];
+        let stand = [0.0; 5];
+        let goal = if pitch.abs() > 0.6 { crouch } else { stand };
+        (0..5)
+            .map(|i| (self.gain * (goal[i] - obs[TARGETS.start + i])).clamp(-self.max_speed, self.max_speed))
+            .collect()
+    }
+}
+
+/// Runs one episode of any agent on any env; returns (return, steps).
+fn run_episode<E: Env>(env: &mut E, agent: &mut impl Agent, seed: u64) -> robocraft_env::Result<(f64, usize)> {
+    let (mut obs, _) = env.reset(Some(seed), None)?;
+    let (mut ret, mut steps) = (0.0, 0);
+    loop {
+        let step = env.step(&agent.act(&obs))?;
+        ret += step.reward;
+        steps += 1;
+        if step.terminated || step.truncated {
+            return Ok((ret, steps));
+        }
+        obs = step.obs;
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let robot = args.next().unwrap_or_else(|| "sigmaban".into());
+    let episodes: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(3);
+    let robot = if robocraft_env::robots::resolve(&robot).is_ok() { robot } else { format!("uhg:{robot}") };
+    let mut env = FallRecoveryEnv::from_names(&[robot.as_str()], FallRecoveryConfig::default())?;
+    let mut agent = PoseController { gain: 4.0, max_speed: 6.0 };
+    for episode in 0..episodes {
+        let (ret, steps) = run_episode(&mut env, &mut agent, episode)?;
+        println!("episode {episode}: return {ret:7.2} over {steps} steps");
+    }
+    Ok(())
+}
