@@ -83,3 +83,18 @@ pub trait Env: Send {
     /// Applies `action` for one control period.
     fn step(&mut self, action: &[f32]) -> Result<Step>;
 }
+
+/// A policy over batches: `n` observations in, `n` actions out, both flat
+/// row-major. Agents implement it (deterministic mode for evaluation), and
+/// so can hand-written controllers; [`crate::fall_recovery::evaluation`]
+/// runs one over a [`crate::vector::VectorEnv`] with one call per step.
+pub trait Policy {
+    /// Actions for `n` observations (`obs.len() == n × obs_dim`).
+    fn act(&mut self, obs: &[f32], n: usize) -> Vec<f32>;
+}
+
+impl<F: FnMut(&[f32], usize) -> Vec<f32>> Policy for F {
+    fn act(&mut self, obs: &[f32], n: usize) -> Vec<f32> {
+        self(obs, n)
+    }
+}

@@ -16,6 +16,7 @@ pub mod core;
 pub mod error;
 pub mod fall_recovery;
 pub mod fsutil;
+pub mod import;
 pub mod profile;
 pub mod robot;
 pub mod robots;
@@ -23,7 +24,7 @@ pub mod sim;
 pub mod space;
 pub mod vector;
 
-pub use crate::core::{Env, Info, Step};
+pub use crate::core::{Env, Info, Policy, Step};
 pub use error::{EnvError, Result};
 pub use profile::RobotProfile;
 pub use robot::CompiledRobot;

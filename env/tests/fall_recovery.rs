@@ -495,3 +495,35 @@ fn malformed_mjcf_surfaces_mujocos_message() {
         "{msg}"
     );
 }
+
+#[test]
+fn batched_evaluation_equals_sequential_evaluation() {
+    use robocraft_env::fall_recovery::{evaluate, evaluate_batched};
+    let mut c = config(true);
+    c.episode_seconds = 1.0;
+    let r = robot();
+    // A deterministic policy that depends on the observation.
+    let policy_one = |obs: &[f32]| -> Vec<f32> {
+        (0..5)
+            .map(|i| (obs[10 + i] * -2.0).clamp(-6.0, 6.0))
+            .collect()
+    };
+    let mut env = FallRecoveryEnv::new(vec![r.clone()], c.clone()).unwrap();
+    let seq = evaluate(&mut env, Some(r.clone()), 5, 77, policy_one).unwrap();
+    let mut venv = VectorEnv::new(
+        (0..3)
+            .map(|_| FallRecoveryEnv::new(vec![r.clone()], c.clone()).unwrap())
+            .collect(),
+        2,
+    )
+    .unwrap();
+    let mut batched = |obs: &[f32], n: usize| -> Vec<f32> {
+        (0..n)
+            .flat_map(|k| policy_one(&obs[k * OBS_DIM..(k + 1) * OBS_DIM]))
+            .collect()
+    };
+    let par = evaluate_batched(&mut venv, &mut batched, r, 5, 77, c.episode_seconds).unwrap();
+    assert_eq!(seq, par);
+    assert_eq!(par.episodes, 5);
+    assert!(par.mean_length > 0.0);
+}

@@ -5,9 +5,10 @@
 use std::sync::Arc;
 
 use super::{FallId, FallRecoveryEnv, FallResetOptions, RewardTerms};
-use crate::core::Env;
+use crate::core::{Env, Policy};
 use crate::error::Result;
 use crate::robot::CompiledRobot;
+use crate::vector::VectorEnv;
 
 /// The result of an evaluation.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -133,4 +134,78 @@ pub fn evaluate<P: FnMut(&[f32]) -> Vec<f32>>(
         &records,
         env.config().episode_seconds,
     ))
+}
+
+/// Evaluates a batched policy on `robot` over `episodes` seeded falls (the
+/// same falls as [`evaluate`]), running the episodes in parallel on the
+/// vector env's workers with one policy call per step for all running ones.
+/// The vector env's auto-reset is switched off for the duration.
+pub fn evaluate_batched(
+    venv: &mut VectorEnv<FallRecoveryEnv>,
+    policy: &mut dyn Policy,
+    robot: Arc<CompiledRobot>,
+    episodes: usize,
+    seed: u64,
+    episode_seconds: f64,
+) -> Result<EvalSummary> {
+    venv.set_auto_reset(false);
+    let n_envs = venv.num_envs();
+    let obs_dim = venv.observation_space().dim();
+    let act_dim = venv.action_space().dim();
+    let mut records = Vec::with_capacity(episodes);
+    let mut next = 0usize;
+    while next < episodes {
+        let batch = (episodes - next).min(n_envs);
+        let requests = (0..batch)
+            .map(|k| {
+                let (reset_seed, fall) = evaluation_episode(seed, (next + k) as u64);
+                (
+                    k,
+                    Some(reset_seed),
+                    Some(FallResetOptions {
+                        robot: Some(robot.clone()),
+                        fall: Some(fall),
+                    }),
+                )
+            })
+            .collect();
+        let mut obs = vec![0f32; n_envs * obs_dim];
+        for (k, o, _) in venv.reset_envs(requests)? {
+            obs[k * obs_dim..(k + 1) * obs_dim].copy_from_slice(&o);
+        }
+        let mut running: Vec<bool> = (0..n_envs).map(|k| k < batch).collect();
+        let mut recs = vec![EpisodeRecord::default(); batch];
+        while running.iter().any(|&r| r) {
+            // One policy call for the envs still running, in env order.
+            let live: Vec<usize> = (0..n_envs).filter(|&k| running[k]).collect();
+            let live_obs: Vec<f32> = live
+                .iter()
+                .flat_map(|&k| obs[k * obs_dim..(k + 1) * obs_dim].iter().copied())
+                .collect();
+            let live_act = policy.act(&live_obs, live.len());
+            let mut actions = vec![0f32; n_envs * act_dim];
+            for (j, &k) in live.iter().enumerate() {
+                actions[k * act_dim..(k + 1) * act_dim]
+                    .copy_from_slice(&live_act[j * act_dim..(j + 1) * act_dim]);
+            }
+            let out = venv.step(&actions)?;
+            for &k in &live {
+                let step = crate::core::Step {
+                    obs: out.obs[k * obs_dim..(k + 1) * obs_dim].to_vec(),
+                    reward: out.rewards[k],
+                    terminated: out.terminated[k],
+                    truncated: out.truncated[k],
+                    info: out.infos[k].clone(),
+                };
+                recs[k].add(&step);
+                if step.done() {
+                    running[k] = false;
+                }
+                obs[k * obs_dim..(k + 1) * obs_dim].copy_from_slice(&step.obs);
+            }
+        }
+        records.extend(recs);
+        next += batch;
+    }
+    Ok(EvalSummary::from_episodes(&records, episode_seconds))
 }

@@ -30,7 +30,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 pub use config::{FallConfig, FallRecoveryConfig, RandomizationConfig};
-pub use evaluation::{EvalSummary, evaluate};
+pub use evaluation::{EvalSummary, evaluate, evaluate_batched};
 pub use falls::{FallCache, SettledState};
 pub use randomization::Randomization;
 pub use reward::{RewardInputs, RewardTerms};
