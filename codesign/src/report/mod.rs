@@ -1,0 +1,124 @@
+//! Experiment reports: the paper's three research questions from finished
+//! co-design runs, as CSV, Markdown and PNG plots.
+//!
+//! - RQ1 (`rq1.*`): base J(π0, ψ0) against the final J(πN, ψN) for each
+//!   searcher and robot, with the relative gain;
+//! - RQ2 (`rq2.*`, `decomposition.png`): ΔJ split into the control and
+//!   morphology contributions (Eqs. 2-1 and 2-2 with d = N_i);
+//! - RQ3 (`rq3.*`): (pretrained − base) / (finetuned − base), comparing the
+//!   best run without finetuning against the best finetuned run;
+//! - `curve_<robot>.png`: best score per iteration per searcher;
+//!   `parameters_<robot>_<searcher>.png`: initial vs optimised parameters.
+
+pub mod plots;
+pub mod tables;
+
+use std::path::{Path, PathBuf};
+
+use crate::result::RunResult;
+
+/// Errors of report building.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A run folder without a readable `result.json`.
+    #[error("{path}: {message}")]
+    Run {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// Writing an output failed.
+    #[error("writing {path}: {message}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// Reads `result.json` of each run folder (a folder without one is an error
+/// naming it: the run has not finished).
+pub fn load_results(dirs: &[PathBuf]) -> Result<Vec<RunResult>, ReportError> {
+    dirs.iter()
+        .map(|d| {
+            let path = d.join("result.json");
+            let text = std::fs::read_to_string(&path).map_err(|e| ReportError::Run {
+                path: path.clone(),
+                message: format!(
+                    "{e} (has the run finished? `robocraft codesign --resume {}` finishes it)",
+                    d.display()
+                ),
+            })?;
+            serde_json::from_str(&text).map_err(|e| ReportError::Run {
+                path,
+                message: e.to_string(),
+            })
+        })
+        .collect()
+}
+
+/// What [`write_report`] produced.
+#[derive(Clone, Debug, Default)]
+pub struct ReportFiles {
+    /// Every file written.
+    pub files: Vec<PathBuf>,
+    /// The Markdown summary.
+    pub markdown: PathBuf,
+}
+
+pub(crate) fn write_file(path: &Path, text: &str) -> Result<(), ReportError> {
+    robocraft_env::fsutil::write_atomic(path, text.as_bytes()).map_err(|e| ReportError::Write {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })
+}
+
+/// Writes the RQ1-RQ3 tables (CSV and one Markdown file) and the plots into `out`.
+pub fn write_report(results: &[RunResult], out: &Path) -> Result<ReportFiles, ReportError> {
+    std::fs::create_dir_all(out).map_err(|e| ReportError::Write {
+        path: out.to_owned(),
+        message: e.to_string(),
+    })?;
+    let mut files = Vec::new();
+    let rq1 = tables::rq1(results);
+    let rq2 = tables::rq2(results);
+    let rq3 = tables::rq3(results);
+    for (name, table) in [("rq1", &rq1), ("rq2", &rq2), ("rq3", &rq3)] {
+        let p = out.join(format!("{name}.csv"));
+        write_file(&p, &table.to_csv())?;
+        files.push(p);
+    }
+    let mut md = String::from("# RoboCraft co-design report\n\n");
+    let settings: Vec<String> = results
+        .iter()
+        .map(|r| format!("{}/{}{}: preset {}, {} iterations, episodes of {} s, final evaluations over {} falls, seed {}",
+            r.robot, r.searcher, if r.finetune { "" } else { " (no finetuning)" }, r.preset, r.iterations, r.episode_seconds, r.final_episodes, r.seed))
+        .collect();
+    md.push_str("Runs:\n\n");
+    for s in settings {
+        md.push_str(&format!("- {s}\n"));
+    }
+    md.push_str("\n## RQ1: effectiveness (mean episode return)\n\n");
+    md.push_str(&rq1.to_markdown());
+    md.push_str("\n## RQ2: control vs morphology (Eqs. 2-1 and 2-2, d = N_i)\n\n");
+    md.push_str(&rq2.to_markdown());
+    md.push_str(
+        "\n## RQ3: pretrained vs finetuned evaluator, (pretrained − base) / (finetuned − base)\n\n",
+    );
+    md.push_str(&rq3.to_markdown());
+    let plots = plots::write_plots(results, out)?;
+    if !plots.is_empty() {
+        md.push_str("\n## Plots\n\n");
+        for p in &plots {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+            md.push_str(&format!("![{name}]({name})\n\n"));
+        }
+    }
+    files.extend(plots);
+    let markdown = out.join("report.md");
+    write_file(&markdown, &md)?;
+    files.push(markdown.clone());
+    Ok(ReportFiles { files, markdown })
+}

@@ -1,0 +1,246 @@
+//! PNG plots of the reports (plotters, bitmap backend).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use super::ReportError;
+use crate::result::RunResult;
+
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+fn err(path: &Path, e: impl std::fmt::Display) -> ReportError {
+    ReportError::Write {
+        path: path.to_owned(),
+        message: e.to_string(),
+    }
+}
+
+/// Writes every plot; returns their paths.
+pub fn write_plots(results: &[RunResult], out: &Path) -> Result<Vec<PathBuf>, ReportError> {
+    let mut files = Vec::new();
+    let mut by_robot: BTreeMap<&str, Vec<&RunResult>> = BTreeMap::new();
+    for r in results {
+        by_robot.entry(&r.robot).or_default().push(r);
+    }
+    for (robot, runs) in &by_robot {
+        let p = out.join(format!("curve_{robot}.png"));
+        curve_plot(robot, runs, &p)?;
+        files.push(p);
+        for r in runs.iter().filter(|r| !r.parameters.is_empty()) {
+            let suffix = if r.finetune {
+                String::new()
+            } else {
+                "_pretrained".into()
+            };
+            let p = out.join(format!("parameters_{robot}_{}{suffix}.png", r.searcher));
+            parameter_plot(r, &p)?;
+            files.push(p);
+        }
+    }
+    if results.iter().any(|r| r.finetune) {
+        let p = out.join("decomposition.png");
+        decomposition_plot(results, &p)?;
+        files.push(p);
+    }
+    Ok(files)
+}
+
+fn label(r: &RunResult) -> String {
+    if r.finetune {
+        r.searcher.clone()
+    } else {
+        format!("{} (pretrained only)", r.searcher)
+    }
+}
+
+/// Best buffer score per iteration, one line per run of the robot.
+fn curve_plot(robot: &str, runs: &[&RunResult], path: &Path) -> Result<(), ReportError> {
+    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let n = runs.iter().map(|r| r.curve.len()).max().unwrap_or(1).max(2);
+    let values: Vec<f64> = runs
+        .iter()
+        .flat_map(|r| r.curve.iter().map(|c| c.best))
+        .collect();
+    let (lo, hi) = bounds(&values);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("{robot}: best score per iteration"),
+            ("sans-serif", 26),
+        )
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..(n - 1) as f64, lo..hi)
+        .map_err(|e| err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .y_desc("best J in the buffer")
+        .draw()
+        .map_err(|e| err(path, e))?;
+    for (k, r) in runs.iter().enumerate() {
+        let colour = COLOURS[k % COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(
+                r.curve.iter().map(|c| (c.iteration as f64, c.best)),
+                colour.stroke_width(2),
+            ))
+            .map_err(|e| err(path, e))?
+            .label(label(r))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(path, e))?;
+    root.present().map_err(|e| err(path, e))
+}
+
+/// The RQ2 decomposition as stacked bars (control below, morphology above).
+fn decomposition_plot(results: &[RunResult], path: &Path) -> Result<(), ReportError> {
+    let runs: Vec<&RunResult> = results.iter().filter(|r| r.finetune).collect();
+    let root = BitMapBackend::new(path, (160 + 110 * runs.len() as u32, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let mut values = vec![0.0];
+    for r in &runs {
+        let d = r.decomposition;
+        values.extend([
+            d.control,
+            d.morphology,
+            d.control + d.morphology,
+            d.control.min(0.0) + d.morphology.min(0.0),
+        ]);
+        values.push(d.control.max(0.0) + d.morphology.max(0.0));
+    }
+    let (lo, hi) = bounds(&values);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "ΔJ: control (red) and morphology (teal)",
+            ("sans-serif", 22),
+        )
+        .margin(15)
+        .x_label_area_size(70)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..runs.len() as f64, lo..hi)
+        .map_err(|e| err(path, e))?;
+    let names: Vec<String> = runs
+        .iter()
+        .map(|r| format!("{}/{}", r.robot, r.searcher))
+        .collect();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(runs.len().max(1))
+        .x_label_formatter(&|x| names.get(x.floor() as usize).cloned().unwrap_or_default())
+        .y_desc("contribution to ΔJ")
+        .draw()
+        .map_err(|e| err(path, e))?;
+    let red = RGBColor(214, 39, 40);
+    let teal = RGBColor(0, 128, 128);
+    for (k, r) in runs.iter().enumerate() {
+        let d = r.decomposition;
+        let x0 = k as f64 + 0.2;
+        let x1 = k as f64 + 0.8;
+        // Stack each part on the side of zero it belongs to.
+        let (mut pos, mut neg) = (0.0, 0.0);
+        for (v, colour) in [(d.control, red), (d.morphology, teal)] {
+            let (a, b) = if v >= 0.0 {
+                let a = pos;
+                pos += v;
+                (a, pos)
+            } else {
+                let a = neg;
+                neg += v;
+                (neg, a)
+            };
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x0, a), (x1, b)],
+                    colour.filled(),
+                )))
+                .map_err(|e| err(path, e))?;
+        }
+    }
+    root.present().map_err(|e| err(path, e))
+}
+
+/// Initial (grey) vs optimised (blue) value of each parameter.
+fn parameter_plot(r: &RunResult, path: &Path) -> Result<(), ReportError> {
+    let n = r.parameters.len();
+    let root = BitMapBackend::new(path, ((220 + 30 * n) as u32, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let values: Vec<f64> = r
+        .parameters
+        .iter()
+        .flat_map(|p| [p.initial, p.optimised])
+        .chain([0.0])
+        .collect();
+    let (lo, hi) = bounds(&values);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{} / {}: initial vs optimised parameters",
+                r.robot,
+                label(r)
+            ),
+            ("sans-serif", 20),
+        )
+        .margin(15)
+        .x_label_area_size(150)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..n as f64, lo.min(0.0)..hi)
+        .map_err(|e| err(path, e))?;
+    let names: Vec<String> = r.parameters.iter().map(|p| p.name.clone()).collect();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n.max(1))
+        .x_label_style(
+            ("sans-serif", 12)
+                .into_font()
+                .transform(FontTransform::Rotate90),
+        )
+        .x_label_formatter(&|x| names.get(x.floor() as usize).cloned().unwrap_or_default())
+        .y_desc("value (scale factor)")
+        .draw()
+        .map_err(|e| err(path, e))?;
+    let grey = RGBColor(160, 160, 160);
+    for (k, p) in r.parameters.iter().enumerate() {
+        let x = k as f64;
+        chart
+            .draw_series([
+                Rectangle::new([(x + 0.1, 0.0), (x + 0.45, p.initial)], grey.filled()),
+                Rectangle::new(
+                    [(x + 0.5, 0.0), (x + 0.85, p.optimised)],
+                    COLOURS[0].filled(),
+                ),
+            ])
+            .map_err(|e| err(path, e))?;
+    }
+    root.present().map_err(|e| err(path, e))
+}
+
+fn bounds(values: &[f64]) -> (f64, f64) {
+    let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !lo.is_finite() || !hi.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-3);
+    (lo - pad, hi + pad)
+}

@@ -1,0 +1,169 @@
+//! The RQ1-RQ3 tables, rendered as CSV and Markdown.
+
+use std::collections::BTreeMap;
+
+use crate::decomposition::rq3_ratio;
+use crate::result::RunResult;
+
+/// A small table of strings.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Table {
+    /// Column headers.
+    pub header: Vec<String>,
+    /// Rows.
+    pub rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    /// CSV text (fields with commas or quotes are quoted).
+    pub fn to_csv(&self) -> String {
+        let quote = |s: &String| {
+            if s.contains([',', '"', '\n']) {
+                format!("\"{}\"", s.replace('"', "\"\""))
+            } else {
+                s.clone()
+            }
+        };
+        std::iter::once(&self.header)
+            .chain(&self.rows)
+            .map(|r| r.iter().map(quote).collect::<Vec<_>>().join(","))
+            .collect::<Vec<_>>()
+            .join("\n")
+            + "\n"
+    }
+
+    /// A Markdown table.
+    pub fn to_markdown(&self) -> String {
+        if self.rows.is_empty() {
+            return "(no runs for this table)\n".into();
+        }
+        let mut s = format!(
+            "| {} |\n|{}|\n",
+            self.header.join(" | "),
+            vec!["---"; self.header.len()].join("|")
+        );
+        for r in &self.rows {
+            s.push_str(&format!("| {} |\n", r.join(" | ")));
+        }
+        s
+    }
+}
+
+fn f2(v: f64) -> String {
+    format!("{v:.2}")
+}
+
+/// RQ1: one row per (robot, searcher) of the finetuned runs.
+pub fn rq1(results: &[RunResult]) -> Table {
+    let mut t = Table {
+        header: [
+            "robot",
+            "searcher",
+            "base J(π0,ψ0)",
+            "final J(πN,ψN)",
+            "gain %",
+            "base success",
+            "final success",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: Vec::new(),
+    };
+    for r in results.iter().filter(|r| r.finetune) {
+        t.rows.push(vec![
+            r.robot.clone(),
+            r.searcher.clone(),
+            f2(r.base()),
+            f2(r.final_score()),
+            format!("{:+.1}", r.gain_percent()),
+            format!("{:.0} %", 100.0 * r.success.pi0_psi0),
+            format!("{:.0} %", 100.0 * r.success.pin_psin),
+        ]);
+    }
+    t
+}
+
+/// RQ2: the decomposition of each finetuned run.
+pub fn rq2(results: &[RunResult]) -> Table {
+    let mut t = Table {
+        header: [
+            "robot",
+            "searcher",
+            "J(π0,ψ0)",
+            "J(π0,ψN)",
+            "J(πN,ψ0)",
+            "J(πN,ψN)",
+            "ΔJ",
+            "control",
+            "morphology",
+            "control share",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: Vec::new(),
+    };
+    for r in results.iter().filter(|r| r.finetune) {
+        let e = r.evaluations;
+        let d = r.decomposition;
+        let share = if d.delta.abs() > 1e-12 {
+            format!("{:.2}", d.control / d.delta)
+        } else {
+            "-".into()
+        };
+        t.rows.push(vec![
+            r.robot.clone(),
+            r.searcher.clone(),
+            f2(e.pi0_psi0),
+            f2(e.pi0_psin),
+            f2(e.pin_psi0),
+            f2(e.pin_psin),
+            f2(d.delta),
+            f2(d.control),
+            f2(d.morphology),
+            share,
+        ]);
+    }
+    t
+}
+
+/// RQ3: per robot, the best run without finetuning against the best finetuned run.
+pub fn rq3(results: &[RunResult]) -> Table {
+    let mut t = Table {
+        header: [
+            "robot",
+            "base",
+            "pretrained only (best)",
+            "finetuned (best)",
+            "ratio",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: Vec::new(),
+    };
+    let mut by_robot: BTreeMap<&str, (Vec<&RunResult>, Vec<&RunResult>)> = BTreeMap::new();
+    for r in results {
+        let e = by_robot.entry(&r.robot).or_default();
+        if r.finetune { e.0.push(r) } else { e.1.push(r) }
+    }
+    for (robot, (fine, pre)) in by_robot {
+        let (Some(f), Some(p)) = (best_run(&fine), best_run(&pre)) else {
+            continue;
+        };
+        let base = f.base();
+        let ratio = rq3_ratio(base, p.final_score(), f.final_score()).map_or("-".into(), f2);
+        t.rows.push(vec![
+            robot.to_string(),
+            f2(base),
+            f2(p.final_score()),
+            f2(f.final_score()),
+            ratio,
+        ]);
+    }
+    t
+}
+
+fn best_run<'a>(runs: &[&'a RunResult]) -> Option<&'a RunResult> {
+    runs.iter()
+        .copied()
+        .max_by(|a, b| a.final_score().total_cmp(&b.final_score()))
+}

@@ -1,0 +1,82 @@
+//! What a finished co-design run records in `result.json`: the inputs of
+//! every report (RQ1 table, RQ2 decomposition, RQ3 ratio, the plots).
+
+use serde::{Deserialize, Serialize};
+
+use crate::decomposition::{Decomposition, FourEvaluations};
+
+/// One design-space parameter of the best morphology.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ParameterValue {
+    /// Parameter name (`thigh.scale_z`, `knee.stiffness`, ...).
+    pub name: String,
+    /// Value of the initial design (the centre of the box).
+    pub initial: f64,
+    /// Value of the optimised morphology.
+    pub optimised: f64,
+}
+
+/// One iteration's scores.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IterationSummary {
+    /// Iteration index i.
+    pub iteration: usize,
+    /// Best score in the buffer after the update.
+    pub best: f64,
+    /// Mean score of the buffer after the update.
+    pub buffer_mean: f64,
+    /// Scores of this iteration's new samples.
+    pub samples: Vec<f64>,
+}
+
+/// The result of one co-design run on one robot with one searcher.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    /// Robot name.
+    pub robot: String,
+    /// Searcher kind.
+    pub searcher: String,
+    /// Whether the policy was finetuned (false: the RQ3 ablation).
+    pub finetune: bool,
+    /// Preset name.
+    pub preset: String,
+    /// Seed.
+    pub seed: u64,
+    /// Episode length used (s).
+    pub episode_seconds: f64,
+    /// N_i.
+    pub iterations: usize,
+    /// Number of falls of the final evaluations.
+    pub final_episodes: usize,
+    /// J(π0|πN, ψ0|ψN) over the final evaluation falls.
+    pub evaluations: FourEvaluations,
+    /// Success rates in the same four cases.
+    pub success: FourEvaluations,
+    /// ΔJ split into control and morphology.
+    pub decomposition: Decomposition,
+    /// Content hash of the best morphology.
+    pub best_hash: String,
+    /// Its parameters against the initial design's.
+    pub parameters: Vec<ParameterValue>,
+    /// Per-iteration scores.
+    pub curve: Vec<IterationSummary>,
+    /// Wall time of the run (s).
+    pub wall_seconds: f64,
+}
+
+impl RunResult {
+    /// Base: J(π0, ψ0).
+    pub fn base(&self) -> f64 {
+        self.evaluations.pi0_psi0
+    }
+
+    /// Final: J(πN, ψN) (πN = π0 without finetuning).
+    pub fn final_score(&self) -> f64 {
+        self.evaluations.pin_psin
+    }
+
+    /// Relative gain of the final over the base, in percent.
+    pub fn gain_percent(&self) -> f64 {
+        100.0 * (self.final_score() - self.base()) / self.base().abs().max(1e-9)
+    }
+}

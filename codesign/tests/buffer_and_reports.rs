@@ -1,0 +1,218 @@
+//! The priority buffer (exactly the top-K of the union after re-evaluation),
+//! the RQ2 decomposition (its parts sum to ΔJ) and the report files.
+
+use rand::{Rng, SeedableRng};
+use robocraft_codesign::decomposition::{FourEvaluations, rq3_ratio};
+use robocraft_codesign::priority_buffer::{PriorityBuffer, Scored};
+use robocraft_codesign::report::{load_results, write_report};
+use robocraft_codesign::result::{IterationSummary, ParameterValue, RunResult};
+
+fn scored(rng: &mut impl Rng, tag: usize) -> Scored {
+    Scored {
+        point: vec![rng.random(), rng.random()],
+        hash: format!("h{tag}"),
+        score: rng.random_range(0.0..100.0),
+    }
+}
+
+#[test]
+fn buffer_is_exactly_the_top_k_of_the_union_after_reevaluation() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for trial in 0..200 {
+        let k = 1 + trial % 6;
+        let mut buffer = PriorityBuffer::new(k);
+        let first: Vec<Scored> = (0..10).map(|i| scored(&mut rng, i)).collect();
+        buffer.update(Vec::new(), &first);
+        let mut expected: Vec<f64> = first.iter().map(|s| s.score).collect();
+        expected.sort_by(|a, b| b.total_cmp(a));
+        assert_eq!(
+            buffer.members.iter().map(|m| m.score).collect::<Vec<_>>(),
+            expected[..k.min(10)]
+        );
+        // Next iteration: the members get new scores, new samples arrive.
+        let rescored: Vec<Scored> = buffer
+            .members
+            .iter()
+            .map(|m| Scored {
+                score: rng.random_range(0.0..100.0),
+                ..m.clone()
+            })
+            .collect();
+        let samples: Vec<Scored> = (100..110).map(|i| scored(&mut rng, i)).collect();
+        let mut union: Vec<f64> = rescored.iter().chain(&samples).map(|s| s.score).collect();
+        union.sort_by(|a, b| b.total_cmp(a));
+        buffer.update(rescored.clone(), &samples);
+        assert_eq!(buffer.members.len(), k);
+        assert_eq!(
+            buffer.members.iter().map(|m| m.score).collect::<Vec<_>>(),
+            union[..k]
+        );
+        // Old scores never survive: every member carries its re-evaluated score.
+        for m in &buffer.members {
+            let source = rescored
+                .iter()
+                .chain(&samples)
+                .find(|s| s.hash == m.hash)
+                .unwrap();
+            assert_eq!(source.score, m.score);
+        }
+        assert!(buffer.best().unwrap().score >= buffer.mean_score());
+    }
+}
+
+#[test]
+fn a_duplicate_morphology_counts_once() {
+    let mut b = PriorityBuffer::new(3);
+    let s = |h: &str, score| Scored {
+        point: vec![0.5],
+        hash: h.into(),
+        score,
+    };
+    b.update(vec![s("a", 5.0)], &[s("a", 9.0), s("b", 1.0)]);
+    assert_eq!(
+        b.members
+            .iter()
+            .map(|m| m.hash.as_str())
+            .collect::<Vec<_>>(),
+        ["a", "b"]
+    );
+    assert_eq!(
+        b.members[0].score, 5.0,
+        "the re-evaluated member keeps its own score"
+    );
+}
+
+#[test]
+fn decomposition_parts_sum_to_delta_j() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    for _ in 0..1000 {
+        let e = FourEvaluations {
+            pi0_psi0: rng.random_range(0.0..200.0),
+            pi0_psin: rng.random_range(0.0..200.0),
+            pin_psi0: rng.random_range(0.0..200.0),
+            pin_psin: rng.random_range(0.0..200.0),
+        };
+        let d = e.decompose();
+        assert_eq!(d.delta, e.pin_psin - e.pi0_psi0);
+        // Exact in exact arithmetic (the cross terms cancel); in f64 up to rounding.
+        assert!(
+            (d.control + d.morphology - d.delta).abs() <= 1e-12 * d.delta.abs().max(1.0),
+            "{d:?}"
+        );
+        // Against the paper's step (b2) written out: each part is one half of ΔJ's split.
+        let half_a = 0.5 * ((e.pin_psin - e.pi0_psin) + (e.pi0_psin - e.pi0_psi0));
+        let half_b = 0.5 * ((e.pin_psin - e.pin_psi0) + (e.pin_psi0 - e.pi0_psi0));
+        assert!((half_a + half_b - d.delta).abs() < 1e-9);
+    }
+    // Policy-only gain: all of ΔJ is control.
+    let e = FourEvaluations {
+        pi0_psi0: 10.0,
+        pi0_psin: 10.0,
+        pin_psi0: 30.0,
+        pin_psin: 30.0,
+    };
+    let d = e.decompose();
+    assert_eq!((d.control, d.morphology), (20.0, 0.0));
+    assert_eq!(rq3_ratio(10.0, 20.0, 30.0), Some(0.5));
+    assert_eq!(rq3_ratio(10.0, 20.0, 10.0), None);
+}
+
+fn result(robot: &str, searcher: &str, finetune: bool, final_score: f64) -> RunResult {
+    let evaluations = FourEvaluations {
+        pi0_psi0: 50.0,
+        pi0_psin: 60.0,
+        pin_psi0: 70.0,
+        pin_psin: final_score,
+    };
+    RunResult {
+        robot: robot.into(),
+        searcher: searcher.into(),
+        finetune,
+        preset: "quick".into(),
+        seed: 0,
+        episode_seconds: 10.0,
+        iterations: 3,
+        final_episodes: 20,
+        evaluations,
+        success: FourEvaluations {
+            pi0_psi0: 0.1,
+            pi0_psin: 0.2,
+            pin_psi0: 0.3,
+            pin_psin: 0.4,
+        },
+        decomposition: evaluations.decompose(),
+        best_hash: "abc".into(),
+        parameters: vec![
+            ParameterValue {
+                name: "thigh.scale_z".into(),
+                initial: 1.0,
+                optimised: 1.15,
+            },
+            ParameterValue {
+                name: "knee.damping".into(),
+                initial: 1.0,
+                optimised: 0.7,
+            },
+        ],
+        curve: (0..3)
+            .map(|i| IterationSummary {
+                iteration: i,
+                best: 55.0 + i as f64,
+                buffer_mean: 52.0,
+                samples: vec![40.0, 50.0],
+            })
+            .collect(),
+        wall_seconds: 1.0,
+    }
+}
+
+#[test]
+fn report_writes_tables_and_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut run_dirs = Vec::new();
+    for (i, r) in [
+        result("bez1", "evo", true, 90.0),
+        result("bez1", "cmaes", true, 80.0),
+        result("bez1", "evo", false, 70.0),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let d = dir.path().join(format!("run{i}"));
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("result.json"), serde_json::to_string(r).unwrap()).unwrap();
+        run_dirs.push(d);
+    }
+    let results = load_results(&run_dirs).unwrap();
+    let out = dir.path().join("report");
+    let files = write_report(&results, &out).unwrap();
+    let rq1 = std::fs::read_to_string(out.join("rq1.csv")).unwrap();
+    assert!(rq1.contains("bez1,evo,50.00,90.00,+80.0"), "{rq1}");
+    assert_eq!(rq1.lines().count(), 3, "header + the two finetuned runs");
+    let rq3 = std::fs::read_to_string(out.join("rq3.csv")).unwrap();
+    // (70 − 50) / (90 − 50) with the best finetuned run.
+    assert!(rq3.contains("bez1,50.00,70.00,90.00,0.50"), "{rq3}");
+    let rq2 = std::fs::read_to_string(out.join("rq2.csv")).unwrap();
+    // ΔJ = 90 − 50 = 40; control = ½[(90 − 60) + (70 − 50)] = 25; morphology = ½[(90 − 70) + (60 − 50)] = 15.
+    assert!(
+        rq2.contains("bez1,evo,50.00,60.00,70.00,90.00,40.00,25.00,15.00,0.62"),
+        "{rq2}"
+    );
+    for name in [
+        "curve_bez1.png",
+        "decomposition.png",
+        "parameters_bez1_evo.png",
+        "report.md",
+    ] {
+        let p = out.join(name);
+        assert!(files.files.contains(&p), "{name} listed");
+        assert!(std::fs::metadata(&p).unwrap().len() > 100, "{name} written");
+    }
+    let png = std::fs::read(out.join("curve_bez1.png")).unwrap();
+    assert_eq!(&png[..4], b"\x89PNG");
+    // A run folder without a result is a clear error naming it.
+    let e = load_results(&[dir.path().join("missing")])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("missing") && e.contains("result.json"), "{e}");
+}
