@@ -1,1 +1,35 @@
-//! Agents.
+//! # robocraft-agents
+//!
+//! The control side of RoboCraft: SAC and CrossQ (paper Section IV-A and
+//! its setup), the replay buffer, the trainer, checkpoints and TensorBoard
+//! logging.
+//!
+//! Where things are:
+//! - the update of both algorithms: [`agent`]; its networks: [`mlp`], with
+//!   batch renormalisation in [`brn`], the squashed Gaussian in [`squash`],
+//!   the optimiser in [`adam`], the matrix products in [`linalg`];
+//! - settings with the paper's defaults: [`config`];
+//! - acting on batches: [`policy`];
+//! - the replay buffer: [`replay`].
+
+pub mod adam;
+pub mod agent;
+pub mod brn;
+pub mod config;
+pub mod error;
+pub mod eval;
+pub mod linalg;
+pub mod mlp;
+pub mod policy;
+pub mod replay;
+pub mod simd;
+pub mod squash;
+pub mod tensorboard;
+pub mod trainer;
+
+pub use agent::{Agent, UpdateMetrics};
+pub use config::{AgentConfig, Algorithm};
+pub use error::{AgentError, Result};
+pub use policy::{Policy, PolicyHandle};
+pub use replay::{Batch, ReplayBuffer};
+pub use trainer::{Progress, Trainer, TrainerConfig};

@@ -22,6 +22,7 @@ pub mod robot;
 pub mod robots;
 pub mod sim;
 pub mod space;
+pub mod tasks;
 pub mod vector;
 
 pub use crate::core::{Env, Info, Policy, Step};

@@ -1,0 +1,616 @@
+//! The SAC / CrossQ agent: actor, twin critics, optimisers, entropy
+//! coefficient, and one gradient update.
+//!
+//! # The update
+//! Both algorithms minimise, for each critic `k`,
+//! `½ E[(Q_k(s, a) − y)²]` with the soft target
+//! `y = r + γ (1 − terminated) (min_k Q'_k(s', a') − α log π(a'|s'))`,
+//! `a' ~ π(·|s')`, and the actor loss `E[α log π(a|s) − min_k Q_k(s, a)]`
+//! with `a ~ π(·|s)` reparameterised ([`crate::squash`]). The entropy
+//! coefficient `α = exp(log α)` follows sbx: its loss is
+//! `α · (H − H_target)` with `H = −E[log π]`, minimised by Adam on `log α`.
+//!
+//! * **SAC**: `Q'` are target critics, moved towards the critics by Polyak
+//!   averaging (τ) after every update; the actor and α update every
+//!   `policy_delay` (1) updates.
+//! * **CrossQ**: no target networks; batch renormalisation in every
+//!   network; `(s, a)` and `(s', a')` go through each critic in **one**
+//!   training-mode forward pass over the concatenated batch (2B rows), so
+//!   that the normalisation statistics cover both distributions; `Q'` is
+//!   that pass's second half with the gradient stopped. The next actions
+//!   come from the actor in evaluation mode; in the actor loss the critics
+//!   are in evaluation mode. Adam β1 = 0.5, actor and α every 3 updates.
+//!
+//! # Speed
+//! The forward and backward passes are written out ([`crate::mlp`]) on
+//! `gemm`, with every buffer kept across updates. The two critics are
+//! independent networks applied to the same input: they run as one batched
+//! computation, one critic per rayon thread (each thread running its
+//! matrix products single-threaded), which on two cores beats splitting
+//! each product across the cores. [`crate::candle_ref`] holds the same
+//! update in candle's tensor ops, the reference the tests compare against.
+
+use std::sync::{Arc, Mutex};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::adam::Adam;
+use crate::config::{AgentConfig, Algorithm};
+use crate::error::{AgentError, Result};
+use crate::linalg::resolve_threads;
+use crate::mlp::{Mlp, MlpCache, MlpSpec, Mode};
+use crate::replay::Batch;
+use crate::squash;
+
+/// What one update reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdateMetrics {
+    /// Critic loss (sum over the two critics of ½ mean squared TD error).
+    pub critic_loss: f32,
+    /// Actor loss, when the actor was updated.
+    pub actor_loss: Option<f32>,
+    /// Entropy-coefficient loss, when α was updated.
+    pub ent_coef_loss: Option<f32>,
+    /// α used by this update.
+    pub ent_coef: f32,
+    /// Mean Q of the batch's state-actions (both critics).
+    pub mean_q: f32,
+    /// Policy entropy estimate `−mean log π` when the actor was updated.
+    pub entropy: Option<f32>,
+}
+
+/// Buffers reused across updates.
+#[derive(Default)]
+struct Workspace {
+    actor_next: MlpCache,
+    actor_train: MlpCache,
+    critic: [MlpCache; 2],
+    critic_eval: [MlpCache; 2],
+    target: [MlpCache; 2],
+    actor_grads: Vec<f32>,
+    critic_grads: [Vec<f32>; 2],
+    x: Vec<f32>,
+    x_next: Vec<f32>,
+    eps: Vec<f32>,
+    actions: Vec<f32>,
+    log_prob: Vec<f32>,
+    target_q: Vec<f32>,
+    d_q: [Vec<f32>; 2],
+    d_x: [Vec<f32>; 2],
+    d_actions: Vec<f32>,
+    d_raw: Vec<f32>,
+}
+
+/// A SAC or CrossQ agent (see the module docs).
+pub struct Agent {
+    config: AgentConfig,
+    obs_dim: usize,
+    act_dim: usize,
+    action_low: Vec<f32>,
+    action_high: Vec<f32>,
+    actor: Mlp,
+    critics: [Mlp; 2],
+    targets: Option<[Mlp; 2]>,
+    actor_opt: Adam,
+    critic_opts: [Adam; 2],
+    log_alpha: f32,
+    alpha_opt: Adam,
+    n_updates: u64,
+    noise_rng: ChaCha8Rng,
+    act_rng: Mutex<ChaCha8Rng>,
+    threads: usize,
+    pool: Arc<rayon::ThreadPool>,
+    ws: Workspace,
+}
+
+/// Runs `f` on both halves of a pair, in parallel when `threads > 1`.
+fn par_pair<T: Send, R: Send>(threads: usize, pair: [T; 2], f: impl Fn(usize, T) -> R + Sync) -> [R; 2] {
+    let [a, b] = pair;
+    if threads > 1 {
+        let (ra, rb) = rayon::join(|| f(0, a), || f(1, b));
+        [ra, rb]
+    } else {
+        [f(0, a), f(1, b)]
+    }
+}
+
+fn fill_normal(rng: &mut ChaCha8Rng, out: &mut Vec<f32>, n: usize) {
+    out.resize(n, 0.0);
+    for v in out.iter_mut() {
+        *v = StandardNormal.sample(rng);
+    }
+}
+
+/// Writes rows `[obs | actions]` into `x` starting at row `at`.
+fn concat_rows(x: &mut [f32], at: usize, obs: &[f32], actions: &[f32], rows: usize, o: usize, a: usize) {
+    let w = o + a;
+    for r in 0..rows {
+        let dst = &mut x[(at + r) * w..(at + r + 1) * w];
+        dst[..o].copy_from_slice(&obs[r * o..(r + 1) * o]);
+        dst[o..].copy_from_slice(&actions[r * a..(r + 1) * a]);
+    }
+}
+
+impl Agent {
+    /// A fresh agent for observations of `obs_dim` components and actions
+    /// bounded by `action_low`, `action_high` (finite), weights drawn from
+    /// `config.seed`.
+    pub fn new(config: AgentConfig, obs_dim: usize, action_low: Vec<f32>, action_high: Vec<f32>) -> Result<Self> {
+        config.validate("agent")?;
+        let act_dim = action_low.len();
+        if obs_dim == 0 || act_dim == 0 {
+            return Err(AgentError::Other(format!(
+                "an agent needs at least one observation and one action component (got {obs_dim} and {act_dim})"
+            )));
+        }
+        if action_high.len() != act_dim
+            || action_low.iter().zip(&action_high).any(|(l, h)| !(l.is_finite() && h.is_finite() && l < h))
+        {
+            return Err(AgentError::Other(format!(
+                "the action space must be a bounded box with low < high in every component (low {action_low:?}, high {action_high:?})"
+            )));
+        }
+        let mut init_rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let bn = config.batch_norm();
+        let actor = Mlp::new(
+            MlpSpec {
+                input: obs_dim,
+                hidden: config.actor_hidden.clone(),
+                output: 2 * act_dim,
+                batch_norm: bn,
+            },
+            config.brn.clone(),
+            &mut init_rng,
+        );
+        let critic_spec = MlpSpec {
+            input: obs_dim + act_dim,
+            hidden: config.critic_hidden.clone(),
+            output: 1,
+            batch_norm: bn,
+        };
+        let critics = [
+            Mlp::new(critic_spec.clone(), config.brn.clone(), &mut init_rng),
+            Mlp::new(critic_spec, config.brn.clone(), &mut init_rng),
+        ];
+        let targets = (config.algorithm == Algorithm::Sac).then(|| critics.clone());
+        let adam = config.adam();
+        let threads = resolve_threads(config.threads);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("robocraft-learner-{i}"))
+            .build()
+            .map_err(|e| AgentError::Other(format!("starting the learner's {threads} threads: {e}")))?;
+        Ok(Self {
+            actor_opt: Adam::new(adam, actor.num_params()),
+            critic_opts: [Adam::new(adam, critics[0].num_params()), Adam::new(adam, critics[1].num_params())],
+            log_alpha: config.ent_coef_init.ln(),
+            alpha_opt: Adam::new(config.alpha_adam(), 1),
+            n_updates: 0,
+            noise_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x6e6f_6973_6521),
+            act_rng: Mutex::new(ChaCha8Rng::seed_from_u64(config.seed ^ 0x6163_7421)),
+            obs_dim,
+            act_dim,
+            action_low,
+            action_high,
+            actor,
+            critics,
+            targets,
+            config,
+            threads,
+            pool: Arc::new(pool),
+            ws: Workspace::default(),
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    /// Observation width.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// Action width.
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+
+    /// Lower action bounds (env units).
+    pub fn action_low(&self) -> &[f32] {
+        &self.action_low
+    }
+
+    /// Upper action bounds (env units).
+    pub fn action_high(&self) -> &[f32] {
+        &self.action_high
+    }
+
+    /// The actor network.
+    pub fn actor(&self) -> &Mlp {
+        &self.actor
+    }
+
+    /// The two critics.
+    pub fn critics(&self) -> &[Mlp; 2] {
+        &self.critics
+    }
+
+    /// The target critics (SAC).
+    pub fn targets(&self) -> Option<&[Mlp; 2]> {
+        self.targets.as_ref()
+    }
+
+    /// Current entropy coefficient α.
+    pub fn ent_coef(&self) -> f32 {
+        self.log_alpha.exp()
+    }
+
+    /// Gradient updates done.
+    pub fn n_updates(&self) -> u64 {
+        self.n_updates
+    }
+
+    /// Threads of the update.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// Every piece of state, mutably, for checkpoint loading.
+    pub(crate) fn state_mut(&mut self) -> AgentStateMut<'_> {
+        AgentStateMut {
+            actor: &mut self.actor,
+            critics: &mut self.critics,
+            targets: self.targets.as_mut(),
+            actor_opt: &mut self.actor_opt,
+            critic_opts: &mut self.critic_opts,
+            alpha_opt: &mut self.alpha_opt,
+            log_alpha: &mut self.log_alpha,
+            n_updates: &mut self.n_updates,
+            noise_rng: &mut self.noise_rng,
+            act_rng: self.act_rng.get_mut().unwrap_or_else(|e| e.into_inner()),
+        }
+    }
+
+    /// Every piece of state, for checkpoint saving.
+    pub(crate) fn state(&self) -> AgentState<'_> {
+        AgentState {
+            actor: &self.actor,
+            critics: &self.critics,
+            targets: self.targets.as_ref(),
+            actor_opt: &self.actor_opt,
+            critic_opts: &self.critic_opts,
+            alpha_opt: &self.alpha_opt,
+            log_alpha: self.log_alpha,
+            n_updates: self.n_updates,
+            noise_rng: self.noise_rng.clone(),
+            act_rng: self.act_rng.lock().unwrap_or_else(|e| e.into_inner()).clone(),
+        }
+    }
+
+    /// Policy actions in [−1, 1] for `n` observations (`obs`: n × obs_dim):
+    /// `tanh(μ)` when `deterministic`, else a sample drawn with `rng`.
+    pub fn act_normalized(&self, obs: &[f32], n: usize, deterministic: bool, rng: &mut ChaCha8Rng) -> Result<Vec<f32>> {
+        if obs.len() != n * self.obs_dim {
+            return Err(AgentError::Shape {
+                what: format!("observations for {n} rows"),
+                expected: n * self.obs_dim,
+                got: obs.len(),
+            });
+        }
+        let mut cache = MlpCache::default();
+        self.actor.forward_eval(obs, n, &mut cache, 1);
+        let mut actions = vec![0f32; n * self.act_dim];
+        if deterministic {
+            squash::deterministic(cache.output(), n, self.act_dim, &mut actions);
+        } else {
+            let mut eps = Vec::new();
+            fill_normal(rng, &mut eps, n * self.act_dim);
+            let mut lp = vec![0f32; n];
+            squash::sample(cache.output(), n, self.act_dim, &eps, &mut actions, &mut lp);
+        }
+        Ok(actions)
+    }
+
+    /// Maps actions from [−1, 1] to the env's bounds.
+    pub fn scale_actions(&self, normalized: &[f32]) -> Vec<f32> {
+        normalized
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                let j = i % self.act_dim;
+                let (lo, hi) = (self.action_low[j], self.action_high[j]);
+                lo + 0.5 * (a.clamp(-1.0, 1.0) + 1.0) * (hi - lo)
+            })
+            .collect()
+    }
+
+    /// Actions in env units, using the agent's own acting generator for samples.
+    pub fn act(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>> {
+        let mut rng = self.act_rng.lock().unwrap_or_else(|e| e.into_inner());
+        let a = self.act_normalized(obs, n, deterministic, &mut rng)?;
+        Ok(self.scale_actions(&a))
+    }
+
+    /// One gradient update on `batch` (see the module docs).
+    pub fn update(&mut self, batch: &Batch) -> Result<UpdateMetrics> {
+        let b = batch.rows;
+        let (o, a) = (self.obs_dim, self.act_dim);
+        for (what, got, expected) in [
+            ("batch observations", batch.obs.len(), b * o),
+            ("batch next observations", batch.next_obs.len(), b * o),
+            ("batch actions", batch.actions.len(), b * a),
+            ("batch rewards", batch.rewards.len(), b),
+            ("batch terminated flags", batch.terminated.len(), b),
+        ] {
+            if got != expected {
+                return Err(AgentError::Shape {
+                    what: what.into(),
+                    expected,
+                    got,
+                });
+            }
+        }
+        if b == 0 {
+            return Err(AgentError::Other("an update needs a batch of at least one row".into()));
+        }
+        let pool = self.pool.clone();
+        Ok(pool.install(|| self.update_inner(batch)))
+    }
+
+    fn update_inner(&mut self, batch: &Batch) -> UpdateMetrics {
+        let mut metrics = match self.config.algorithm {
+            Algorithm::CrossQ => self.critic_step_crossq(batch),
+            Algorithm::Sac => self.critic_step_sac(batch),
+        };
+        if self.n_updates % self.config.policy_delay() as u64 == 0 {
+            let (actor_loss, entropy, alpha_loss) = self.actor_step(&batch.obs, batch.rows);
+            metrics.actor_loss = Some(actor_loss);
+            metrics.entropy = Some(entropy);
+            metrics.ent_coef_loss = alpha_loss;
+        }
+        if let Some(targets) = self.targets.as_mut() {
+            for (t, c) in targets.iter_mut().zip(&self.critics) {
+                t.soft_update_from(c, self.config.tau);
+            }
+        }
+        self.n_updates += 1;
+        metrics
+    }
+
+    /// Next actions and their log-probabilities from the actor in eval mode
+    /// (into `ws.actions`, `ws.log_prob`).
+    fn next_actions(&mut self, next_obs: &[f32], b: usize) {
+        let a = self.act_dim;
+        let ws = &mut self.ws;
+        self.actor.forward_eval(next_obs, b, &mut ws.actor_next, self.threads);
+        fill_normal(&mut self.noise_rng, &mut ws.eps, b * a);
+        ws.actions.resize(b * a, 0.0);
+        ws.log_prob.resize(b, 0.0);
+        squash::sample(ws.actor_next.output(), b, a, &ws.eps, &mut ws.actions, &mut ws.log_prob);
+    }
+
+    /// Gradient of the critic loss for current rows `0..b` of each critic's
+    /// output against `ws.target_q`; returns (loss, mean Q).
+    fn critic_loss_grads(&mut self, b: usize, total_rows: usize) -> (f32, f32) {
+        let ws = &mut self.ws;
+        let mut loss = 0.0f32;
+        let mut sum_q = 0.0f32;
+        for k in 0..2 {
+            let q = ws.critic[k].output();
+            let d = &mut ws.d_q[k];
+            d.clear();
+            d.resize(total_rows, 0.0);
+            let mut l = 0.0f32;
+            for i in 0..b {
+                let e = q[i] - ws.target_q[i];
+                l += e * e;
+                d[i] = e / b as f32;
+                sum_q += q[i];
+            }
+            loss += 0.5 * l / b as f32;
+        }
+        (loss, sum_q / (2 * b) as f32)
+    }
+
+    /// Backward and Adam step of both critics from `ws.d_q`.
+    fn critic_backward_step(&mut self) {
+        let threads = self.threads;
+        let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
+        let ws = &mut self.ws;
+        let [c0, c1] = &mut self.critics;
+        let [o0, o1] = &mut self.critic_opts;
+        let [k0, k1] = &mut ws.critic;
+        let [g0, g1] = &mut ws.critic_grads;
+        let [d0, d1] = &ws.d_q;
+        par_pair(threads, [(c0, o0, k0, g0, d0), (c1, o1, k1, g1, d1)], |_, (c, opt, cache, g, d)| {
+            g.resize(c.num_params(), 0.0);
+            c.backward(cache, d, Some(g), None, inner);
+            opt.step(c.params_mut(), g);
+        });
+    }
+
+    fn critic_step_crossq(&mut self, batch: &Batch) -> UpdateMetrics {
+        let b = batch.rows;
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let alpha = self.ent_coef();
+        self.next_actions(&batch.next_obs, b);
+        // One joint batch: rows 0..b are (s, a), rows b..2b are (s', a').
+        let ws = &mut self.ws;
+        ws.x.resize(2 * b * (o + a), 0.0);
+        concat_rows(&mut ws.x, 0, &batch.obs, &batch.actions, b, o, a);
+        concat_rows(&mut ws.x, b, &batch.next_obs, &ws.actions, b, o, a);
+        let threads = self.threads;
+        let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
+        {
+            let [c0, c1] = &mut self.critics;
+            let [k0, k1] = &mut ws.critic;
+            let x = &ws.x;
+            par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| {
+                c.forward(x, 2 * b, Mode::Train, cache, inner);
+            });
+        }
+        let gamma = self.config.gamma;
+        ws.target_q.resize(b, 0.0);
+        {
+            let (q0, q1) = (ws.critic[0].output(), ws.critic[1].output());
+            for i in 0..b {
+                let next = q0[b + i].min(q1[b + i]) - alpha * ws.log_prob[i];
+                ws.target_q[i] = batch.rewards[i] + gamma * (1.0 - batch.terminated[i]) * next;
+            }
+        }
+        let (critic_loss, mean_q) = self.critic_loss_grads(b, 2 * b);
+        self.critic_backward_step();
+        UpdateMetrics {
+            critic_loss,
+            ent_coef: alpha,
+            mean_q,
+            ..Default::default()
+        }
+    }
+
+    fn critic_step_sac(&mut self, batch: &Batch) -> UpdateMetrics {
+        let b = batch.rows;
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let alpha = self.ent_coef();
+        self.next_actions(&batch.next_obs, b);
+        let threads = self.threads;
+        let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
+        let ws = &mut self.ws;
+        ws.x_next.resize(b * (o + a), 0.0);
+        concat_rows(&mut ws.x_next, 0, &batch.next_obs, &ws.actions, b, o, a);
+        ws.x.resize(b * (o + a), 0.0);
+        concat_rows(&mut ws.x, 0, &batch.obs, &batch.actions, b, o, a);
+        {
+            let targets = self.targets.as_ref().expect("SAC has target critics");
+            let [t0, t1] = targets;
+            let [tk0, tk1] = &mut ws.target;
+            let [c0, c1] = &mut self.critics;
+            let [k0, k1] = &mut ws.critic;
+            let (x, x_next) = (&ws.x, &ws.x_next);
+            par_pair(threads, [(t0, tk0, c0, k0), (t1, tk1, c1, k1)], |_, (t, tcache, c, cache)| {
+                t.forward_eval(x_next, b, tcache, inner);
+                c.forward(x, b, Mode::Train, cache, inner);
+            });
+        }
+        let gamma = self.config.gamma;
+        ws.target_q.resize(b, 0.0);
+        {
+            let (q0, q1) = (ws.target[0].output(), ws.target[1].output());
+            for i in 0..b {
+                let next = q0[i].min(q1[i]) - alpha * ws.log_prob[i];
+                ws.target_q[i] = batch.rewards[i] + gamma * (1.0 - batch.terminated[i]) * next;
+            }
+        }
+        let (critic_loss, mean_q) = self.critic_loss_grads(b, b);
+        self.critic_backward_step();
+        UpdateMetrics {
+            critic_loss,
+            ent_coef: alpha,
+            mean_q,
+            ..Default::default()
+        }
+    }
+
+    /// Actor update (and α's); returns (actor loss, entropy, α loss).
+    fn actor_step(&mut self, obs: &[f32], b: usize) -> (f32, f32, Option<f32>) {
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let alpha = self.ent_coef();
+        let threads = self.threads;
+        let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
+        let ws = &mut self.ws;
+        self.actor.forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
+        fill_normal(&mut self.noise_rng, &mut ws.eps, b * a);
+        ws.actions.resize(b * a, 0.0);
+        ws.log_prob.resize(b, 0.0);
+        squash::sample(ws.actor_train.output(), b, a, &ws.eps, &mut ws.actions, &mut ws.log_prob);
+        ws.x.resize(b * (o + a), 0.0);
+        concat_rows(&mut ws.x, 0, obs, &ws.actions, b, o, a);
+        {
+            let [c0, c1] = &self.critics;
+            let [k0, k1] = &mut ws.critic_eval;
+            let x = &ws.x;
+            par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| c.forward_eval(x, b, cache, inner));
+        }
+        // loss = mean(α log π − min_k Q_k); the min's gradient goes to the smaller critic.
+        let mut loss = 0.0f32;
+        let mut sum_lp = 0.0f32;
+        for k in 0..2 {
+            ws.d_q[k].clear();
+            ws.d_q[k].resize(b, 0.0);
+        }
+        {
+            let (q0, q1) = (ws.critic_eval[0].output(), ws.critic_eval[1].output());
+            for i in 0..b {
+                let (qmin, k) = if q0[i] <= q1[i] { (q0[i], 0) } else { (q1[i], 1) };
+                loss += alpha * ws.log_prob[i] - qmin;
+                sum_lp += ws.log_prob[i];
+                ws.d_q[k][i] = -1.0 / b as f32;
+            }
+        }
+        let actor_loss = loss / b as f32;
+        let entropy = -sum_lp / b as f32;
+        {
+            let [c0, c1] = &self.critics;
+            let [k0, k1] = &mut ws.critic_eval;
+            let [dx0, dx1] = &mut ws.d_x;
+            let [d0, d1] = &ws.d_q;
+            par_pair(threads, [(c0, k0, dx0, d0), (c1, k1, dx1, d1)], |_, (c, cache, dx, d)| {
+                dx.resize(b * (o + a), 0.0);
+                c.backward(cache, d, None, Some(dx), inner);
+            });
+        }
+        ws.d_actions.resize(b * a, 0.0);
+        for i in 0..b {
+            for j in 0..a {
+                let at = i * (o + a) + o + j;
+                ws.d_actions[i * a + j] = ws.d_x[0][at] + ws.d_x[1][at];
+            }
+        }
+        ws.d_raw.resize(b * 2 * a, 0.0);
+        squash::backward(ws.actor_train.output(), &ws.eps, b, a, &ws.d_actions, alpha / b as f32, &mut ws.d_raw);
+        ws.actor_grads.resize(self.actor.num_params(), 0.0);
+        self.actor.backward(&mut ws.actor_train, &ws.d_raw, Some(&mut ws.actor_grads), None, threads);
+        self.actor_opt.step(self.actor.params_mut(), &ws.actor_grads);
+
+        let alpha_loss = self.config.learn_ent_coef.then(|| {
+            let target = self.config.target_entropy(a);
+            // d/d(log α) of α (H − H_target) is α (H − H_target).
+            let grad = alpha * (entropy - target);
+            self.alpha_opt.step(std::slice::from_mut(&mut self.log_alpha), &[grad]);
+            alpha * (entropy - target)
+        });
+        (actor_loss, entropy, alpha_loss)
+    }
+}
+
+/// Borrowed state of an agent, for checkpoints.
+pub(crate) struct AgentState<'a> {
+    pub actor: &'a Mlp,
+    pub critics: &'a [Mlp; 2],
+    pub targets: Option<&'a [Mlp; 2]>,
+    pub actor_opt: &'a Adam,
+    pub critic_opts: &'a [Adam; 2],
+    pub alpha_opt: &'a Adam,
+    pub log_alpha: f32,
+    pub n_updates: u64,
+    pub noise_rng: ChaCha8Rng,
+    pub act_rng: ChaCha8Rng,
+}
+
+/// Mutably borrowed state of an agent, for checkpoint loading.
+pub(crate) struct AgentStateMut<'a> {
+    pub actor: &'a mut Mlp,
+    pub critics: &'a mut [Mlp; 2],
+    pub targets: Option<&'a mut [Mlp; 2]>,
+    pub actor_opt: &'a mut Adam,
+    pub critic_opts: &'a mut [Adam; 2],
+    pub alpha_opt: &'a mut Adam,
+    pub log_alpha: &'a mut f32,
+    pub n_updates: &'a mut u64,
+    pub noise_rng: &'a mut ChaCha8Rng,
+    pub act_rng: &'a mut ChaCha8Rng,
+}

@@ -1,0 +1,211 @@
+//! The settings of an agent (networks, losses, optimisers), with the
+//! paper's values as defaults.
+//!
+//! Paper (Section V, setup): SAC augmented with CrossQ, MLP hidden sizes
+//! [512, 512, 256], learning rate 1e-3, γ = 0.99. CrossQ's own settings
+//! (Bhatt et al., 2024, as sbx implements them): batch renormalisation in
+//! actor and critics, no target networks, Adam β1 = 0.5, policy delay 3.
+//! Plain SAC keeps target networks (τ = 0.005), Adam β1 = 0.9 and updates
+//! the actor at every step. Settings that differ between the two are
+//! `Option`s whose `None` means "the algorithm's default".
+
+use serde::{Deserialize, Serialize};
+
+use crate::adam::AdamConfig;
+use crate::brn::BrnConfig;
+use crate::error::{AgentError, Result};
+
+/// Which off-policy algorithm an agent runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algorithm {
+    /// Soft Actor-Critic (Haarnoja et al., 2018) with target critics.
+    Sac,
+    /// CrossQ (Bhatt et al., 2024): SAC with batch renormalisation, no target
+    /// networks and a joint forward pass of current and next state-actions.
+    #[serde(rename = "crossq")]
+    CrossQ,
+}
+
+impl std::fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Algorithm::Sac => "sac",
+            Algorithm::CrossQ => "crossq",
+        })
+    }
+}
+
+impl std::str::FromStr for Algorithm {
+    type Err = AgentError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "sac" => Ok(Algorithm::Sac),
+            "crossq" => Ok(Algorithm::CrossQ),
+            _ => Err(AgentError::setting("algorithm", s, "must be 'sac' or 'crossq'")),
+        }
+    }
+}
+
+/// Every setting of an [`crate::agent::Agent`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentConfig {
+    /// SAC or CrossQ.
+    pub algorithm: Algorithm,
+    /// Hidden layer widths of the actor.
+    pub actor_hidden: Vec<usize>,
+    /// Hidden layer widths of each of the two critics.
+    pub critic_hidden: Vec<usize>,
+    /// Learning rate of the actor, the critics and the entropy coefficient.
+    pub lr: f32,
+    /// Discount factor.
+    pub gamma: f32,
+    /// Minibatch size.
+    pub batch_size: usize,
+    /// Polyak rate of the target critics (SAC only).
+    pub tau: f32,
+    /// Actor (and entropy coefficient) updates every this many critic
+    /// updates; default 3 for CrossQ, 1 for SAC.
+    pub policy_delay: Option<u32>,
+    /// Adam's β1 for the actor and the critics; default 0.5 for CrossQ, 0.9 for SAC.
+    pub adam_beta1: Option<f32>,
+    /// Adam's β2.
+    pub adam_beta2: f32,
+    /// Initial entropy coefficient α.
+    pub ent_coef_init: f32,
+    /// Learn α towards the target entropy (automatic entropy tuning).
+    pub learn_ent_coef: bool,
+    /// Target entropy; default −(action dimension).
+    pub target_entropy: Option<f32>,
+    /// Batch renormalisation settings (CrossQ).
+    pub brn: BrnConfig,
+    /// Threads of the update (0: `RAYON_NUM_THREADS`, else every core).
+    pub threads: usize,
+    /// Seed of the weight initialisation and of the update's noise.
+    pub seed: u64,
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        Self::crossq()
+    }
+}
+
+impl AgentConfig {
+    /// The paper's CrossQ settings.
+    pub fn crossq() -> Self {
+        Self {
+            algorithm: Algorithm::CrossQ,
+            actor_hidden: vec![512, 512, 256],
+            critic_hidden: vec![512, 512, 256],
+            lr: 1e-3,
+            gamma: 0.99,
+            batch_size: 256,
+            tau: 0.005,
+            policy_delay: None,
+            adam_beta1: None,
+            adam_beta2: 0.999,
+            ent_coef_init: 1.0,
+            learn_ent_coef: true,
+            target_entropy: None,
+            brn: BrnConfig::default(),
+            threads: 0,
+            seed: 0,
+        }
+    }
+
+    /// The paper's network sizes and rates with plain SAC.
+    pub fn sac() -> Self {
+        Self {
+            algorithm: Algorithm::Sac,
+            ..Self::crossq()
+        }
+    }
+
+    /// Default settings for `algorithm`.
+    pub fn for_algorithm(algorithm: Algorithm) -> Self {
+        match algorithm {
+            Algorithm::Sac => Self::sac(),
+            Algorithm::CrossQ => Self::crossq(),
+        }
+    }
+
+    /// Whether the networks have batch renormalisation (CrossQ).
+    pub fn batch_norm(&self) -> bool {
+        self.algorithm == Algorithm::CrossQ
+    }
+
+    /// The policy delay in force.
+    pub fn policy_delay(&self) -> u32 {
+        self.policy_delay.unwrap_or(match self.algorithm {
+            Algorithm::CrossQ => 3,
+            Algorithm::Sac => 1,
+        })
+    }
+
+    /// Adam's settings for the actor and the critics.
+    pub fn adam(&self) -> AdamConfig {
+        AdamConfig {
+            lr: self.lr,
+            beta1: self.adam_beta1.unwrap_or(match self.algorithm {
+                Algorithm::CrossQ => 0.5,
+                Algorithm::Sac => 0.9,
+            }),
+            beta2: self.adam_beta2,
+            eps: 1e-8,
+        }
+    }
+
+    /// Adam's settings for the entropy coefficient (sbx: default Adam).
+    pub fn alpha_adam(&self) -> AdamConfig {
+        AdamConfig {
+            lr: self.lr,
+            beta1: 0.9,
+            beta2: self.adam_beta2,
+            eps: 1e-8,
+        }
+    }
+
+    /// The target entropy for an action space of `act_dim` components.
+    pub fn target_entropy(&self, act_dim: usize) -> f32 {
+        self.target_entropy.unwrap_or(-(act_dim as f32))
+    }
+
+    /// Checks every value, naming the first bad one (`prefix` is where the
+    /// settings sit in the config file, e.g. `agent`).
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        let name = |f: &str| if prefix.is_empty() { f.to_string() } else { format!("{prefix}.{f}") };
+        for (field, widths) in [("actor_hidden", &self.actor_hidden), ("critic_hidden", &self.critic_hidden)] {
+            if widths.is_empty() || widths.iter().any(|&w| w == 0 || w > 65_536) {
+                return Err(AgentError::setting(
+                    name(field),
+                    format!("{widths:?}"),
+                    "must list at least one layer width, each in 1..=65536",
+                ));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return Err(AgentError::setting(name("gamma"), self.gamma, "must be in [0, 1]"));
+        }
+        if self.batch_size == 0 {
+            return Err(AgentError::setting(name("batch_size"), 0, "must be at least 1"));
+        }
+        if !(0.0..=1.0).contains(&self.tau) {
+            return Err(AgentError::setting(name("tau"), self.tau, "must be in [0, 1]"));
+        }
+        if self.policy_delay == Some(0) {
+            return Err(AgentError::setting(name("policy_delay"), 0, "must be at least 1"));
+        }
+        if !(self.ent_coef_init.is_finite() && self.ent_coef_init > 0.0) {
+            return Err(AgentError::setting(name("ent_coef_init"), self.ent_coef_init, "must be a positive finite number"));
+        }
+        if let Some(t) = self.target_entropy
+            && !t.is_finite()
+        {
+            return Err(AgentError::setting(name("target_entropy"), t, "must be a finite number"));
+        }
+        self.adam().validate(&name("adam"))?;
+        self.brn.validate(&name("brn"))
+    }
+}

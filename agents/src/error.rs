@@ -1,0 +1,96 @@
+//! The error type of the agents crate.
+//!
+//! Bad settings, unreadable or mismatched checkpoints and env failures are
+//! all [`AgentError`]s whose message names the file, field or tensor, the
+//! value found and what was expected.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong while building, training, saving or loading an agent.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    /// A setting outside its allowed range.
+    #[error("setting '{name}' = {value} is invalid: {allowed}")]
+    InvalidSetting {
+        /// The setting's name (as in the config file).
+        name: String,
+        /// The value given, as text.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+    /// A checkpoint that cannot be used: missing or corrupt files, or one made
+    /// for other networks than the ones asked for.
+    #[error("checkpoint {path}: {message}")]
+    Checkpoint {
+        /// The checkpoint file or folder.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A config file that does not parse.
+    #[error("config {path}: {message}")]
+    Config {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+    /// Input data of the wrong shape (observations, actions, batches).
+    #[error("{what}: expected {expected} values, got {got}")]
+    Shape {
+        /// What was being passed.
+        what: String,
+        /// The length required.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] robocraft_env::EnvError),
+    /// candle failed (the reference implementation).
+    #[error("candle: {0}")]
+    Candle(#[from] candle_core::Error),
+    /// File system errors, with the path involved.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path being read or written.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// Anything else, with a message.
+    #[error("{0}")]
+    Other(String),
+}
+
+/// Result type of the agents crate.
+pub type Result<T, E = AgentError> = std::result::Result<T, E>;
+
+impl AgentError {
+    /// Wraps an I/O error with the path it concerns.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        AgentError::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// A checkpoint error about `path`.
+    pub fn checkpoint(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        AgentError::Checkpoint {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+
+    /// An invalid setting.
+    pub fn setting(name: impl Into<String>, value: impl ToString, allowed: impl Into<String>) -> Self {
+        AgentError::InvalidSetting {
+            name: name.into(),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+}

@@ -1,0 +1,161 @@
+//! Dense linear algebra on row-major `f32` slices: the matrix products of the
+//! fused learner, on the `gemm` crate (the kernels candle's CPU backend uses).
+//!
+//! Calling `gemm` directly, rather than through candle tensors, lets a
+//! transposed operand be a stride instead of a copy, lets a product write
+//! into a buffer that lives across updates, and lets a gradient accumulate
+//! into its destination: the three costs that dominate candle's CPU update
+//! at these sizes. `gemm` splits the k dimension into blocks that do not
+//! depend on the thread count or on the number of rows, so a row's result is
+//! the same whether it is computed alone or in a batch, on one thread or
+//! several (tested in `tests/engine.rs`).
+
+use gemm::Parallelism;
+
+use crate::simd::simd_kernel;
+
+/// Whether a matrix operand is used as stored or transposed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Op {
+    /// As stored (row-major).
+    N,
+    /// Transposed: the stored matrix is the transpose of the operand.
+    T,
+}
+
+/// `c[m×n] = a[m×k] · b[k×n]` (or `c += ...` with `accumulate`), all row-major.
+///
+/// With [`Op::T`], `a` is stored as `k×m` (resp. `b` as `n×k`) and used
+/// transposed, without a copy. `threads > 1` lets `gemm` split the product
+/// over the current rayon pool.
+///
+/// # Panics
+/// If a slice is shorter than its shape requires (a programming error: the
+/// callers size every buffer from the network's layout).
+#[allow(clippy::too_many_arguments)]
+pub fn matmul(
+    m: usize,
+    n: usize,
+    k: usize,
+    a: &[f32],
+    a_op: Op,
+    b: &[f32],
+    b_op: Op,
+    c: &mut [f32],
+    accumulate: bool,
+    threads: usize,
+) {
+    assert!(a.len() >= m * k, "matmul: lhs has {} values, needs {}", a.len(), m * k);
+    assert!(b.len() >= k * n, "matmul: rhs has {} values, needs {}", b.len(), k * n);
+    assert!(c.len() >= m * n, "matmul: dst has {} values, needs {}", c.len(), m * n);
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        if !accumulate {
+            c[..m * n].fill(0.0);
+        }
+        return;
+    }
+    // (row stride, column stride) of each operand as gemm sees it.
+    let (a_rs, a_cs) = match a_op {
+        Op::N => (k as isize, 1),
+        Op::T => (1, m as isize),
+    };
+    let (b_rs, b_cs) = match b_op {
+        Op::N => (n as isize, 1),
+        Op::T => (1, k as isize),
+    };
+    let parallelism = if threads > 1 { Parallelism::Rayon(threads) } else { Parallelism::None };
+    // SAFETY: the asserts above bound every index gemm reads or writes:
+    // a (m×k), b (k×n) and c (m×n) with the strides computed for their layouts.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c.as_mut_ptr(),
+            1,
+            n as isize,
+            accumulate,
+            a.as_ptr(),
+            a_cs,
+            a_rs,
+            b.as_ptr(),
+            b_cs,
+            b_rs,
+            if accumulate { 1.0 } else { 0.0 },
+            1.0,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+    }
+}
+
+/// `y[rows×n] = x[rows×k] · w[k×n]` with `w` stored row-major `[in, out]`.
+pub fn linear_forward(x: &[f32], rows: usize, w: &[f32], k: usize, n: usize, y: &mut [f32], threads: usize) {
+    matmul(rows, n, k, x, Op::N, w, Op::N, y, false, threads);
+}
+
+simd_kernel! {
+    /// Sum over rows of a `rows×n` matrix, written into `out[n]`.
+    pub fn column_sums(x: &[f32], rows: usize, n: usize, out: &mut [f32]) {
+        let out = &mut out[..n];
+        out.fill(0.0);
+        for row in x[..rows * n].chunks_exact(n) {
+            for (o, v) in out.iter_mut().zip(row) {
+                *o += v;
+            }
+        }
+    }
+}
+
+simd_kernel! {
+    /// Adds `b[n]` to every row of `x[rows×n]` and applies ReLU in place.
+    pub fn bias_relu(x: &mut [f32], rows: usize, b: &[f32]) {
+        let n = b.len();
+        for row in x[..rows * n].chunks_exact_mut(n) {
+            for (v, bias) in row.iter_mut().zip(b) {
+                *v = (*v + bias).max(0.0);
+            }
+        }
+    }
+}
+
+simd_kernel! {
+    /// Adds `b[n]` to every row of `x[rows×n]`.
+    pub fn add_bias(x: &mut [f32], rows: usize, b: &[f32]) {
+        let n = b.len();
+        for row in x[..rows * n].chunks_exact_mut(n) {
+            for (v, bias) in row.iter_mut().zip(b) {
+                *v += bias;
+            }
+        }
+    }
+}
+
+simd_kernel! {
+    /// Zeroes the gradient `g` where the ReLU output `h` was zero.
+    pub fn relu_mask(g: &mut [f32], h: &[f32]) {
+        for (g, h) in g.iter_mut().zip(h) {
+            // A select, not a branch, so that the loop vectorises.
+            *g = if *h > 0.0 { *g } else { 0.0 };
+        }
+    }
+}
+
+/// The number of rayon threads to use: `requested`, or rayon's default
+/// (`RAYON_NUM_THREADS`, else the available cores) when it is 0.
+pub fn resolve_threads(requested: usize) -> usize {
+    if requested > 0 {
+        requested
+    } else {
+        std::env::var("RAYON_NUM_THREADS")
+            .ok()
+            .and_then(|s| s.parse::<usize>().ok())
+            .filter(|&n| n > 0)
+            .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+    }
+}

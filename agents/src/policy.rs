@@ -1,0 +1,136 @@
+//! Policies that act on batches of observations: the [`Policy`] trait, and
+//! [`PolicyHandle`], a snapshot of an agent's actor that can be cloned
+//! into evaluation threads while the agent keeps training.
+//!
+//! A `PolicyHandle` also implements [`robocraft_env::Policy`]
+//! (deterministic actions), so it plugs into
+//! `robocraft_env::fall_recovery::evaluation::evaluate_batched`.
+
+use std::sync::{Arc, Mutex};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::agent::Agent;
+use crate::error::{AgentError, Result};
+use crate::mlp::{Mlp, MlpCache};
+use crate::squash;
+
+/// A stochastic policy over batches of observations.
+pub trait Policy: Send + Sync {
+    /// Observation width.
+    fn obs_dim(&self) -> usize;
+    /// Action width.
+    fn act_dim(&self) -> usize;
+    /// Actions in env units for `n` observations (`obs`: n × obs_dim, row
+    /// major): the mode of the policy when `deterministic`, else a sample.
+    /// One batched forward pass serves all rows; a row's action does not
+    /// depend on the other rows.
+    fn act(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>>;
+}
+
+/// A snapshot of an agent's actor (see the module docs).
+#[derive(Clone)]
+pub struct PolicyHandle {
+    actor: Arc<Mlp>,
+    act_dim: usize,
+    low: Arc<[f32]>,
+    high: Arc<[f32]>,
+    rng: Arc<Mutex<ChaCha8Rng>>,
+}
+
+impl PolicyHandle {
+    /// A snapshot of `agent`'s actor; its samples come from a generator seeded `seed`.
+    pub fn from_agent(agent: &Agent, seed: u64) -> Self {
+        Self {
+            actor: Arc::new(agent.actor().clone()),
+            act_dim: agent.act_dim(),
+            low: agent.action_low().into(),
+            high: agent.action_high().into(),
+            rng: Arc::new(Mutex::new(ChaCha8Rng::seed_from_u64(seed))),
+        }
+    }
+
+    /// The actor network.
+    pub fn actor(&self) -> &Mlp {
+        &self.actor
+    }
+
+    /// Actions in [−1, 1] before scaling to the env's bounds.
+    pub fn act_normalized(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>> {
+        let obs_dim = self.actor.spec().input;
+        if obs.len() != n * obs_dim {
+            return Err(AgentError::Shape {
+                what: format!("observations for {n} rows"),
+                expected: n * obs_dim,
+                got: obs.len(),
+            });
+        }
+        let mut cache = MlpCache::default();
+        self.actor.forward_eval(obs, n, &mut cache, 1);
+        let a = self.act_dim;
+        let mut actions = vec![0f32; n * a];
+        if deterministic {
+            squash::deterministic(cache.output(), n, a, &mut actions);
+        } else {
+            let eps: Vec<f32> = {
+                let mut rng = self.rng.lock().unwrap_or_else(|e| e.into_inner());
+                (0..n * a).map(|_| StandardNormal.sample(&mut *rng)).collect()
+            };
+            let mut lp = vec![0f32; n];
+            squash::sample(cache.output(), n, a, &eps, &mut actions, &mut lp);
+        }
+        Ok(actions)
+    }
+
+    fn scale(&self, normalized: &mut [f32]) {
+        let a = self.act_dim;
+        for (i, v) in normalized.iter_mut().enumerate() {
+            let (lo, hi) = (self.low[i % a], self.high[i % a]);
+            *v = lo + 0.5 * (v.clamp(-1.0, 1.0) + 1.0) * (hi - lo);
+        }
+    }
+}
+
+impl Policy for PolicyHandle {
+    fn obs_dim(&self) -> usize {
+        self.actor.spec().input
+    }
+
+    fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+
+    fn act(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>> {
+        let mut a = self.act_normalized(obs, n, deterministic)?;
+        self.scale(&mut a);
+        Ok(a)
+    }
+}
+
+impl Policy for Agent {
+    fn obs_dim(&self) -> usize {
+        Agent::obs_dim(self)
+    }
+
+    fn act_dim(&self) -> usize {
+        Agent::act_dim(self)
+    }
+
+    fn act(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>> {
+        Agent::act(self, obs, n, deterministic)
+    }
+}
+
+/// Deterministic actions for the env crate's evaluation helpers.
+///
+/// # Panics
+/// If `obs` does not hold `n` observations of the actor's width (the
+/// env-side trait has no error channel; the evaluation helpers always pass
+/// whole rows).
+impl robocraft_env::Policy for PolicyHandle {
+    fn act(&mut self, obs: &[f32], n: usize) -> Vec<f32> {
+        Policy::act(self, obs, n, true).unwrap_or_else(|e| panic!("policy: {e}"))
+    }
+}

@@ -1,0 +1,447 @@
+//! The off-policy training loop: collect transitions from a vector env
+//! with one batched policy call per step, store them, and update the agent.
+//!
+//! Each vector step gives `n_envs` transitions. Until `learning_starts`
+//! env steps the actions are uniform in the action box (SB3's warm-up);
+//! after that they are samples of the policy and the agent makes
+//! `updates_per_step` gradient updates per env step (update-to-data ratio,
+//! 1 for CrossQ), each on a minibatch drawn uniformly from the buffer.
+//!
+//! [`Trainer::run_steps`] can be called again and again (the co-design loop
+//! finetunes this way, swapping the env's robot pool with
+//! [`Trainer::set_pool`] in between). Checkpoints ([`crate::checkpoint`])
+//! are episode boundaries: saving one ends the running episodes (as a time
+//! limit would: they bootstrap) and restarts every env from a seed drawn
+//! from the trainer's generator and stored in the checkpoint. A run resumed
+//! from a checkpoint therefore continues exactly as the uninterrupted run
+//! does, transition for transition and update for update.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::agent::{Agent, UpdateMetrics};
+use crate::error::{AgentError, Result};
+use crate::replay::{Batch, ReplayBuffer};
+use crate::tensorboard::ScalarSink;
+use robocraft_env::Env;
+use robocraft_env::vector::VectorEnv;
+
+/// Settings of the training loop.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainerConfig {
+    /// Replay buffer capacity in transitions.
+    pub buffer_size: usize,
+    /// Env steps of uniform random actions before learning starts.
+    pub learning_starts: u64,
+    /// Gradient updates per env step (the update-to-data ratio).
+    pub updates_per_step: f64,
+    /// Seed of the exploration, minibatch and env-reset generators.
+    pub seed: u64,
+    /// Loss scalars are averaged and logged every this many env steps.
+    pub log_every: u64,
+}
+
+impl Default for TrainerConfig {
+    /// SB3 / sbx defaults: a buffer of 10⁶, 100 random steps first, one update per step.
+    fn default() -> Self {
+        Self {
+            buffer_size: 1_000_000,
+            learning_starts: 100,
+            updates_per_step: 1.0,
+            seed: 0,
+            log_every: 1000,
+        }
+    }
+}
+
+impl TrainerConfig {
+    /// Checks the values (`prefix` is their place in the config file).
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        let name = |f: &str| if prefix.is_empty() { f.to_string() } else { format!("{prefix}.{f}") };
+        if self.buffer_size == 0 {
+            return Err(AgentError::setting(name("buffer_size"), 0, "must be at least 1"));
+        }
+        if !(self.updates_per_step.is_finite() && self.updates_per_step >= 0.0) {
+            return Err(AgentError::setting(
+                name("updates_per_step"),
+                self.updates_per_step,
+                "must be a finite number >= 0",
+            ));
+        }
+        if self.log_every == 0 {
+            return Err(AgentError::setting(name("log_every"), 0, "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// A finished episode.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeStat {
+    /// Env steps (all envs) when it ended.
+    pub env_step: u64,
+    /// Return.
+    pub ret: f64,
+    /// Length in steps.
+    pub length: usize,
+    /// Whether it ended by a checkpoint or a pool change rather than by the env.
+    pub cut: bool,
+}
+
+/// What the progress callback sees after every vector step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Progress {
+    /// Env steps so far (all envs, this trainer's lifetime).
+    pub env_steps: u64,
+    /// Env steps at which the current `run_steps` call ends.
+    pub target: u64,
+    /// Episodes finished so far.
+    pub episodes: u64,
+    /// Return of the latest finished episode.
+    pub last_return: Option<f64>,
+    /// Mean return of the last (up to) 20 finished episodes.
+    pub mean_return: Option<f64>,
+    /// Env steps per second in this call.
+    pub steps_per_second: f64,
+    /// Gradient updates so far.
+    pub updates: u64,
+}
+
+/// Counters and generators that a checkpoint saves (with the agent and the buffer).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainerState {
+    /// Env steps so far.
+    pub env_steps: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Fractional gradient updates owed.
+    pub update_budget: f64,
+    /// Exploration and env-seed generator.
+    pub rng: ChaCha8Rng,
+    /// Minibatch generator.
+    pub sample_rng: ChaCha8Rng,
+    /// Seed the envs were last reset with (a resumed run resets them with it).
+    pub reset_seed: u64,
+    /// Recent finished episodes (for the progress display).
+    pub recent: VecDeque<EpisodeStat>,
+}
+
+/// Accumulated loss scalars between two log points.
+#[derive(Default)]
+struct MetricSums {
+    n: u64,
+    critic: f64,
+    q: f64,
+    alpha: f64,
+    actor: (f64, u64),
+    alpha_loss: (f64, u64),
+    entropy: (f64, u64),
+}
+
+impl MetricSums {
+    fn add(&mut self, m: &UpdateMetrics) {
+        self.n += 1;
+        self.critic += m.critic_loss as f64;
+        self.q += m.mean_q as f64;
+        self.alpha += m.ent_coef as f64;
+        for (acc, v) in [(&mut self.actor, m.actor_loss), (&mut self.alpha_loss, m.ent_coef_loss), (&mut self.entropy, m.entropy)] {
+            if let Some(v) = v {
+                acc.0 += v as f64;
+                acc.1 += 1;
+            }
+        }
+    }
+
+    fn log(&mut self, sink: &mut dyn ScalarSink, step: u64) {
+        if self.n == 0 {
+            return;
+        }
+        let n = self.n as f64;
+        sink.scalar("train/critic_loss", step, self.critic / n);
+        sink.scalar("train/mean_q", step, self.q / n);
+        sink.scalar("train/ent_coef", step, self.alpha / n);
+        for (tag, (s, k)) in [("train/actor_loss", self.actor), ("train/ent_coef_loss", self.alpha_loss), ("train/entropy", self.entropy)] {
+            if k > 0 {
+                sink.scalar(tag, step, s / k as f64);
+            }
+        }
+        *self = Self::default();
+    }
+}
+
+/// The training loop over a vector env (see the module docs).
+pub struct Trainer<E: Env + 'static> {
+    agent: Agent,
+    envs: VectorEnv<E>,
+    buffer: ReplayBuffer,
+    config: TrainerConfig,
+    state: TrainerState,
+    obs: Vec<f32>,
+    ep_returns: Vec<f64>,
+    ep_lengths: Vec<usize>,
+    batch: Batch,
+    sums: MetricSums,
+    last_metrics: Option<UpdateMetrics>,
+    logger: Option<Box<dyn ScalarSink>>,
+    episode_log: Vec<EpisodeStat>,
+}
+
+impl<E: Env + 'static> Trainer<E> {
+    /// A trainer with an empty buffer; the envs are reset from a seed drawn
+    /// from `config.seed`.
+    pub fn new(agent: Agent, envs: VectorEnv<E>, config: TrainerConfig) -> Result<Self> {
+        config.validate("trainer")?;
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let sample_rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x5a4d_504c_4553);
+        let reset_seed = rng.random();
+        let state = TrainerState {
+            env_steps: 0,
+            episodes: 0,
+            update_budget: 0.0,
+            rng,
+            sample_rng,
+            reset_seed,
+            recent: VecDeque::new(),
+        };
+        let buffer = ReplayBuffer::new(config.buffer_size, agent.obs_dim(), agent.act_dim())?;
+        Self::from_parts(agent, envs, buffer, config, state)
+    }
+
+    /// A trainer from saved parts (checkpoint loading); resets the envs with `state.reset_seed`.
+    pub fn from_parts(agent: Agent, mut envs: VectorEnv<E>, buffer: ReplayBuffer, config: TrainerConfig, state: TrainerState) -> Result<Self> {
+        config.validate("trainer")?;
+        let (o, a) = (envs.observation_space().dim(), envs.action_space().dim());
+        if o != agent.obs_dim() || a != agent.act_dim() {
+            return Err(AgentError::Other(format!(
+                "the envs have {o} observation and {a} action components, the agent was built for {} and {}",
+                agent.obs_dim(),
+                agent.act_dim()
+            )));
+        }
+        if buffer.obs_dim() != o || buffer.act_dim() != a {
+            return Err(AgentError::Other(format!(
+                "the replay buffer holds {}-d observations and {}-d actions, the envs have {o} and {a}",
+                buffer.obs_dim(),
+                buffer.act_dim()
+            )));
+        }
+        let n = envs.num_envs();
+        envs.set_auto_reset(true);
+        let (obs, _) = envs.reset(Some(state.reset_seed))?;
+        Ok(Self {
+            agent,
+            envs,
+            buffer,
+            config,
+            state,
+            obs,
+            ep_returns: vec![0.0; n],
+            ep_lengths: vec![0; n],
+            batch: Batch::default(),
+            sums: MetricSums::default(),
+            last_metrics: None,
+            logger: None,
+            episode_log: Vec::new(),
+        })
+    }
+
+    /// Sends scalars to `sink` (e.g. a TensorBoard [`crate::tensorboard::EventWriter`]).
+    pub fn set_logger(&mut self, sink: Option<Box<dyn ScalarSink>>) {
+        self.logger = sink;
+    }
+
+    /// The agent.
+    pub fn agent(&self) -> &Agent {
+        &self.agent
+    }
+
+    /// The agent, mutably.
+    pub fn agent_mut(&mut self) -> &mut Agent {
+        &mut self.agent
+    }
+
+    /// The vector env.
+    pub fn envs(&self) -> &VectorEnv<E> {
+        &self.envs
+    }
+
+    /// The vector env, mutably (changes to the envs take effect at once;
+    /// call [`Trainer::restart_episodes`] to start fresh episodes).
+    pub fn envs_mut(&mut self) -> &mut VectorEnv<E> {
+        &mut self.envs
+    }
+
+    /// The replay buffer.
+    pub fn buffer(&self) -> &ReplayBuffer {
+        &self.buffer
+    }
+
+    /// The replay buffer, mutably (e.g. to clear it between finetuning stages).
+    pub fn buffer_mut(&mut self) -> &mut ReplayBuffer {
+        &mut self.buffer
+    }
+
+    /// The loop settings.
+    pub fn config(&self) -> &TrainerConfig {
+        &self.config
+    }
+
+    /// Counters and generators.
+    pub fn state(&self) -> &TrainerState {
+        &self.state
+    }
+
+    /// Env steps so far.
+    pub fn env_steps(&self) -> u64 {
+        self.state.env_steps
+    }
+
+    /// Metrics of the latest update.
+    pub fn last_metrics(&self) -> Option<UpdateMetrics> {
+        self.last_metrics
+    }
+
+    /// Episodes finished since the last call (and forgets them).
+    pub fn take_episodes(&mut self) -> Vec<EpisodeStat> {
+        std::mem::take(&mut self.episode_log)
+    }
+
+    /// Gives the parts back (agent, envs, buffer).
+    pub fn into_parts(self) -> (Agent, VectorEnv<E>, ReplayBuffer) {
+        (self.agent, self.envs, self.buffer)
+    }
+
+    fn finish_episode(&mut self, i: usize, cut: bool) {
+        let stat = EpisodeStat {
+            env_step: self.state.env_steps,
+            ret: self.ep_returns[i],
+            length: self.ep_lengths[i],
+            cut,
+        };
+        self.ep_returns[i] = 0.0;
+        self.ep_lengths[i] = 0;
+        if cut {
+            return;
+        }
+        self.state.episodes += 1;
+        if let Some(l) = self.logger.as_mut() {
+            l.scalar("rollout/ep_return", stat.env_step, stat.ret);
+            l.scalar("rollout/ep_length", stat.env_step, stat.length as f64);
+        }
+        self.state.recent.push_back(stat);
+        while self.state.recent.len() > 20 {
+            self.state.recent.pop_front();
+        }
+        self.episode_log.push(stat);
+    }
+
+    /// Ends the running episodes (they are recorded as cut) and restarts
+    /// every env from a fresh seed drawn from the trainer's generator.
+    pub fn restart_episodes(&mut self) -> Result<()> {
+        for i in 0..self.envs.num_envs() {
+            if self.ep_lengths[i] > 0 {
+                self.finish_episode(i, true);
+            }
+        }
+        self.state.reset_seed = self.state.rng.random();
+        let (obs, _) = self.envs.reset(Some(self.state.reset_seed))?;
+        self.obs = obs;
+        Ok(())
+    }
+
+    /// Runs `n` more env steps (rounded up to whole vector steps), calling
+    /// `progress` after each vector step.
+    pub fn run_steps(&mut self, n: u64, progress: &mut dyn FnMut(&Progress)) -> Result<()> {
+        let n_envs = self.envs.num_envs();
+        let (o, a) = (self.agent.obs_dim(), self.agent.act_dim());
+        let target = self.state.env_steps + n;
+        let start = Instant::now();
+        let start_steps = self.state.env_steps;
+        let mut next_log = (self.state.env_steps / self.config.log_every + 1) * self.config.log_every;
+        while self.state.env_steps < target {
+            let actions = if self.state.env_steps < self.config.learning_starts {
+                (0..n_envs * a).map(|_| self.state.rng.random_range(-1.0f32..1.0)).collect()
+            } else {
+                self.agent.act_normalized(&self.obs, n_envs, false, &mut self.state.rng)?
+            };
+            let env_actions = self.agent.scale_actions(&actions);
+            let step = self.envs.step(&env_actions)?;
+            for i in 0..n_envs {
+                let next = step.infos[i]
+                    .final_observation
+                    .as_deref()
+                    .unwrap_or(&step.obs[i * o..(i + 1) * o]);
+                self.buffer.push(
+                    &self.obs[i * o..(i + 1) * o],
+                    &actions[i * a..(i + 1) * a],
+                    step.rewards[i] as f32,
+                    next,
+                    step.terminated[i],
+                )?;
+                self.ep_returns[i] += step.rewards[i];
+                self.ep_lengths[i] += 1;
+            }
+            self.state.env_steps += n_envs as u64;
+            for i in 0..n_envs {
+                if step.terminated[i] || step.truncated[i] {
+                    self.finish_episode(i, false);
+                }
+            }
+            self.obs = step.obs;
+
+            if self.state.env_steps >= self.config.learning_starts {
+                self.state.update_budget += n_envs as f64 * self.config.updates_per_step;
+                while self.state.update_budget >= 1.0 {
+                    self.state.update_budget -= 1.0;
+                    self.buffer
+                        .sample(self.agent.config().batch_size, &mut self.state.sample_rng, &mut self.batch);
+                    let m = self.agent.update(&self.batch)?;
+                    self.sums.add(&m);
+                    self.last_metrics = Some(m);
+                }
+            }
+
+            let elapsed = start.elapsed().as_secs_f64().max(1e-9);
+            let sps = (self.state.env_steps - start_steps) as f64 / elapsed;
+            if self.state.env_steps >= next_log {
+                next_log = (self.state.env_steps / self.config.log_every + 1) * self.config.log_every;
+                if let Some(l) = self.logger.as_mut() {
+                    self.sums.log(l.as_mut(), self.state.env_steps);
+                    l.scalar("time/steps_per_second", self.state.env_steps, sps);
+                    l.flush();
+                }
+            }
+            let recent = &self.state.recent;
+            progress(&Progress {
+                env_steps: self.state.env_steps,
+                target,
+                episodes: self.state.episodes,
+                last_return: recent.back().map(|e| e.ret),
+                mean_return: (!recent.is_empty()).then(|| recent.iter().map(|e| e.ret).sum::<f64>() / recent.len() as f64),
+                steps_per_second: sps,
+                updates: self.agent.n_updates(),
+            });
+        }
+        if let Some(l) = self.logger.as_mut() {
+            l.flush();
+        }
+        Ok(())
+    }
+}
+
+impl Trainer<robocraft_env::fall_recovery::FallRecoveryEnv> {
+    /// Replaces every env's robot pool (e.g. with the morphologies of the
+    /// co-design loop's priority buffer) and restarts the episodes on it.
+    pub fn set_pool(&mut self, pool: Vec<std::sync::Arc<robocraft_env::CompiledRobot>>) -> Result<()> {
+        if pool.is_empty() {
+            return Err(AgentError::Other("set_pool needs at least one robot".into()));
+        }
+        self.envs.for_each_env(move |_, env| env.set_pool(pool.clone()))?;
+        self.restart_episodes()
+    }
+}
