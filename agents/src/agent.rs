@@ -278,9 +278,6 @@ impl Agent {
     /// Every piece of state, for checkpoint saving.
     pub(crate) fn state(&self) -> AgentState<'_> {
         AgentState {
-            actor: &self.actor,
-            critics: &self.critics,
-            targets: self.targets.as_ref(),
             actor_opt: &self.actor_opt,
             critic_opts: &self.critic_opts,
             alpha_opt: &self.alpha_opt,
@@ -589,9 +586,6 @@ impl Agent {
 
 /// Borrowed state of an agent, for checkpoints.
 pub(crate) struct AgentState<'a> {
-    pub actor: &'a Mlp,
-    pub critics: &'a [Mlp; 2],
-    pub targets: Option<&'a [Mlp; 2]>,
     pub actor_opt: &'a Adam,
     pub critic_opts: &'a [Adam; 2],
     pub alpha_opt: &'a Adam,

@@ -15,6 +15,7 @@
 pub mod adam;
 pub mod agent;
 pub mod brn;
+pub mod checkpoint;
 pub mod config;
 pub mod error;
 pub mod eval;

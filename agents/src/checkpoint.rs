@@ -1,0 +1,529 @@
+//! Checkpoints: safetensors weights plus a JSON description, and the full
+//! training state for exact resume.
+//!
+//! An agent checkpoint is a folder:
+//! - `agent.json`: format and version, the [`AgentConfig`], the spaces, the
+//!   update counter, `log α`, the BRN clocks, Adam's step counts, the
+//!   generators' states, and the SHA-256 of each tensor file;
+//! - `weights.safetensors`: every network's parameters and running
+//!   statistics, named `<net>.<tensor>` with `<net>` one of `actor`,
+//!   `critic0`, `critic1` (and `target0`, `target1` for SAC), e.g.
+//!   `critic1.fc0.weight` (`[in, out]`), `actor.bn_in.mean`;
+//! - `optimizer.safetensors`: Adam's moments, `<net>.adam_m.<tensor>` and
+//!   `<net>.adam_v.<tensor>`.
+//!
+//! A trainer checkpoint adds `trainer.json` (the loop's settings, counters
+//! and generators, the replay buffer's position) and `replay.safetensors`
+//! (the filled part of the buffer). Every file is written atomically, and
+//! loading checks the hashes, the format, and every tensor's name, type and
+//! shape, so a truncated, corrupted or foreign checkpoint gives an error
+//! that names the file and what is wrong.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use rand_chacha::ChaCha8Rng;
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::agent::Agent;
+use crate::config::AgentConfig;
+use crate::error::{AgentError, Result};
+use crate::mlp::{Mlp, TensorSlot};
+use crate::policy::PolicyHandle;
+use crate::replay::ReplayBuffer;
+use crate::trainer::{Trainer, TrainerConfig, TrainerState};
+use robocraft_env::Env;
+use robocraft_env::vector::VectorEnv;
+
+/// The `format` field of `agent.json`.
+pub const AGENT_FORMAT: &str = "robocraft-agent";
+/// The `format` field of `trainer.json`.
+pub const TRAINER_FORMAT: &str = "robocraft-trainer";
+/// The version this code writes and reads.
+pub const VERSION: u32 = 1;
+
+const WEIGHTS: &str = "weights.safetensors";
+const OPTIMIZER: &str = "optimizer.safetensors";
+const REPLAY: &str = "replay.safetensors";
+
+/// `agent.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentMeta {
+    /// [`AGENT_FORMAT`].
+    pub format: String,
+    /// [`VERSION`].
+    pub version: u32,
+    /// The agent's settings.
+    pub config: AgentConfig,
+    /// Observation width.
+    pub obs_dim: usize,
+    /// Lower action bounds.
+    pub action_low: Vec<f32>,
+    /// Upper action bounds.
+    pub action_high: Vec<f32>,
+    /// Gradient updates done.
+    pub n_updates: u64,
+    /// `log α`.
+    pub log_alpha: f32,
+    /// BRN clocks: actor, critic0, critic1 (, target0, target1).
+    pub bn_steps: Vec<u64>,
+    /// Adam step counts: actor, critic0, critic1, α.
+    pub adam_steps: [u64; 4],
+    /// Adam moments of `log α` (m, v).
+    pub alpha_moments: [f32; 2],
+    /// The update's noise generator.
+    pub noise_rng: ChaCha8Rng,
+    /// The acting generator.
+    pub act_rng: ChaCha8Rng,
+    /// SHA-256 of each tensor file.
+    pub files: BTreeMap<String, String>,
+}
+
+/// `trainer.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainerMeta {
+    /// [`TRAINER_FORMAT`].
+    pub format: String,
+    /// [`VERSION`].
+    pub version: u32,
+    /// The loop's settings.
+    pub config: TrainerConfig,
+    /// Counters and generators.
+    pub state: TrainerState,
+    /// Replay buffer capacity.
+    pub buffer_capacity: usize,
+    /// Replay buffer write position.
+    pub buffer_position: usize,
+    /// SHA-256 of each file (the replay buffer's, if saved).
+    pub files: BTreeMap<String, String>,
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(v.len() * 4);
+    for x in v {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
+    out
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    robocraft_env::fsutil::write_atomic(path, bytes).map_err(AgentError::from)
+}
+
+/// A set of named f32 tensors to serialise.
+#[derive(Default)]
+struct TensorSet {
+    entries: Vec<(String, Vec<usize>, Vec<u8>)>,
+}
+
+impl TensorSet {
+    fn add(&mut self, name: String, shape: Vec<usize>, data: &[f32]) {
+        self.entries.push((name, shape, f32_bytes(data)));
+    }
+
+    fn add_slots(&mut self, prefix: &str, slots: &[TensorSlot], buf: &[f32]) {
+        for s in slots {
+            self.add(format!("{prefix}.{}", s.name), s.shape.clone(), &buf[s.range()]);
+        }
+    }
+
+    /// Serialises and writes the set; returns the file's SHA-256.
+    fn write(&self, path: &Path) -> Result<String> {
+        let views = self
+            .entries
+            .iter()
+            .map(|(n, shape, data)| {
+                TensorView::new(Dtype::F32, shape.clone(), data)
+                    .map(|v| (n.clone(), v))
+                    .map_err(|e| AgentError::checkpoint(path, format!("tensor '{n}': {e}")))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let bytes = safetensors::serialize(views, None).map_err(|e| AgentError::checkpoint(path, e.to_string()))?;
+        let hash = sha256_hex(&bytes);
+        write_file(path, &bytes)?;
+        Ok(hash)
+    }
+}
+
+/// A tensor file read and checked against its recorded hash.
+struct TensorFile {
+    path: PathBuf,
+    bytes: Vec<u8>,
+}
+
+impl TensorFile {
+    fn open(dir: &Path, name: &str, files: &BTreeMap<String, String>) -> Result<Self> {
+        let path = dir.join(name);
+        let bytes = std::fs::read(&path).map_err(|e| AgentError::checkpoint(&path, format!("cannot read: {e}")))?;
+        match files.get(name) {
+            Some(want) => {
+                let got = sha256_hex(&bytes);
+                if &got != want {
+                    return Err(AgentError::checkpoint(
+                        &path,
+                        format!("the file is corrupt: its SHA-256 is {got}, the checkpoint recorded {want}"),
+                    ));
+                }
+            }
+            None => {
+                return Err(AgentError::checkpoint(
+                    &path,
+                    "the checkpoint description does not list this file (incomplete checkpoint)",
+                ));
+            }
+        }
+        SafeTensors::deserialize(&bytes).map_err(|e| AgentError::checkpoint(&path, format!("not a valid safetensors file: {e}")))?;
+        Ok(Self { path, bytes })
+    }
+
+    fn tensors(&self) -> SafeTensors<'_> {
+        SafeTensors::deserialize(&self.bytes).expect("checked in open")
+    }
+
+    /// Copies tensor `name` of shape `shape` into `out`.
+    fn read_into(&self, st: &SafeTensors, name: &str, shape: &[usize], out: &mut [f32]) -> Result<()> {
+        let t = st.tensor(name).map_err(|_| {
+            AgentError::checkpoint(
+                &self.path,
+                format!("tensor '{name}' is missing: the checkpoint was made for other networks (sizes or algorithm)"),
+            )
+        })?;
+        if t.dtype() != Dtype::F32 {
+            return Err(AgentError::checkpoint(&self.path, format!("tensor '{name}' is {:?}, expected F32", t.dtype())));
+        }
+        if t.shape() != shape {
+            return Err(AgentError::checkpoint(
+                &self.path,
+                format!("tensor '{name}' has shape {:?} in the file, the network needs {shape:?}", t.shape()),
+            ));
+        }
+        for (o, c) in out.iter_mut().zip(t.data().chunks_exact(4)) {
+            *o = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        }
+        Ok(())
+    }
+
+    fn read_slots(&self, st: &SafeTensors, prefix: &str, slots: &[TensorSlot], buf: &mut [f32]) -> Result<()> {
+        for s in slots {
+            let r = s.range();
+            self.read_into(st, &format!("{prefix}.{}", s.name), &s.shape, &mut buf[r])?;
+        }
+        Ok(())
+    }
+
+    fn read_vec(&self, st: &SafeTensors, name: &str) -> Result<(Vec<usize>, Vec<f32>)> {
+        let t = st
+            .tensor(name)
+            .map_err(|_| AgentError::checkpoint(&self.path, format!("tensor '{name}' is missing")))?;
+        if t.dtype() != Dtype::F32 {
+            return Err(AgentError::checkpoint(&self.path, format!("tensor '{name}' is {:?}, expected F32", t.dtype())));
+        }
+        let v = t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        Ok((t.shape().to_vec(), v))
+    }
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        AgentError::checkpoint(
+            path,
+            if e.kind() == std::io::ErrorKind::NotFound {
+                "not found (is this a checkpoint folder?)".to_string()
+            } else {
+                format!("cannot read: {e}")
+            },
+        )
+    })?;
+    serde_json::from_str(&text).map_err(|e| AgentError::checkpoint(path, format!("malformed: {e}")))
+}
+
+fn nets(agent: &Agent) -> Vec<(String, &Mlp)> {
+    let mut v = vec![("actor".to_string(), agent.actor())];
+    for (k, c) in agent.critics().iter().enumerate() {
+        v.push((format!("critic{k}"), c));
+    }
+    if let Some(t) = agent.targets() {
+        for (k, c) in t.iter().enumerate() {
+            v.push((format!("target{k}"), c));
+        }
+    }
+    v
+}
+
+/// Writes an agent checkpoint into `dir` (created if needed).
+pub fn save_agent(agent: &Agent, dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| AgentError::io(dir, e))?;
+    let state = agent.state();
+    let mut weights = TensorSet::default();
+    let mut optim = TensorSet::default();
+    for (name, net) in nets(agent) {
+        weights.add_slots(&name, net.param_slots(), net.params());
+        weights.add_slots(&name, net.stat_slots(), net.stats());
+    }
+    let opts = [("actor", state.actor_opt, agent.actor()), ("critic0", &state.critic_opts[0], &agent.critics()[0]), ("critic1", &state.critic_opts[1], &agent.critics()[1])];
+    for (name, opt, net) in opts {
+        optim.add_slots(&format!("{name}.adam_m"), net.param_slots(), &opt.m);
+        optim.add_slots(&format!("{name}.adam_v"), net.param_slots(), &opt.v);
+    }
+    let mut files = BTreeMap::new();
+    files.insert(WEIGHTS.to_string(), weights.write(&dir.join(WEIGHTS))?);
+    files.insert(OPTIMIZER.to_string(), optim.write(&dir.join(OPTIMIZER))?);
+    let mut bn_steps: Vec<u64> = vec![agent.actor().bn_steps()];
+    bn_steps.extend(agent.critics().iter().map(|c| c.bn_steps()));
+    if let Some(t) = agent.targets() {
+        bn_steps.extend(t.iter().map(|c| c.bn_steps()));
+    }
+    let meta = AgentMeta {
+        format: AGENT_FORMAT.into(),
+        version: VERSION,
+        config: agent.config().clone(),
+        obs_dim: agent.obs_dim(),
+        action_low: agent.action_low().to_vec(),
+        action_high: agent.action_high().to_vec(),
+        n_updates: state.n_updates,
+        log_alpha: state.log_alpha,
+        bn_steps,
+        adam_steps: [state.actor_opt.t, state.critic_opts[0].t, state.critic_opts[1].t, state.alpha_opt.t],
+        alpha_moments: [state.alpha_opt.m[0], state.alpha_opt.v[0]],
+        noise_rng: state.noise_rng,
+        act_rng: state.act_rng,
+        files,
+    };
+    let json = serde_json::to_string_pretty(&meta).map_err(|e| AgentError::Other(e.to_string()))?;
+    write_file(&dir.join("agent.json"), json.as_bytes())
+}
+
+/// Reads and checks `agent.json`.
+pub fn read_agent_meta(dir: &Path) -> Result<AgentMeta> {
+    let path = dir.join("agent.json");
+    let meta: AgentMeta = read_json(&path)?;
+    if meta.format != AGENT_FORMAT {
+        return Err(AgentError::checkpoint(&path, format!("format '{}' is not '{AGENT_FORMAT}'", meta.format)));
+    }
+    if meta.version != VERSION {
+        return Err(AgentError::checkpoint(
+            &path,
+            format!("version {} cannot be read by this build (it reads version {VERSION})", meta.version),
+        ));
+    }
+    meta.config.validate("config").map_err(|e| AgentError::checkpoint(&path, e.to_string()))?;
+    Ok(meta)
+}
+
+/// What to restore from a checkpoint into an agent.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Restore {
+    /// Everything: exact resume.
+    All,
+    /// Networks and running statistics only (finetuning starts with fresh
+    /// optimisers, α from the checkpoint, counters at zero).
+    Weights,
+}
+
+/// Loads the agent saved in `dir` (its own settings; `threads` overrides
+/// the thread count, which does not change the results).
+pub fn load_agent(dir: &Path, threads: Option<usize>) -> Result<Agent> {
+    let meta = read_agent_meta(dir)?;
+    let mut config = meta.config.clone();
+    if let Some(t) = threads {
+        config.threads = t;
+    }
+    let mut agent = Agent::new(config, meta.obs_dim, meta.action_low.clone(), meta.action_high.clone())
+        .map_err(|e| AgentError::checkpoint(dir.join("agent.json"), e.to_string()))?;
+    restore(&mut agent, dir, &meta, Restore::All)?;
+    Ok(agent)
+}
+
+/// Loads the networks of the checkpoint in `dir` into `agent`, which must
+/// have the same networks (algorithm, sizes, spaces); with
+/// [`Restore::All`] also its optimisers, α, counters and generators.
+pub fn load_into(agent: &mut Agent, dir: &Path, what: Restore) -> Result<()> {
+    let meta = read_agent_meta(dir)?;
+    let path = dir.join("agent.json");
+    let (c, m) = (agent.config(), &meta.config);
+    let mismatch = |what: &str, ours: String, theirs: String| {
+        Err(AgentError::checkpoint(
+            &path,
+            format!("{what} differs: the checkpoint has {theirs}, this agent {ours}"),
+        ))
+    };
+    if c.algorithm != m.algorithm {
+        return mismatch("the algorithm", c.algorithm.to_string(), m.algorithm.to_string());
+    }
+    if c.actor_hidden != m.actor_hidden {
+        return mismatch("actor_hidden", format!("{:?}", c.actor_hidden), format!("{:?}", m.actor_hidden));
+    }
+    if c.critic_hidden != m.critic_hidden {
+        return mismatch("critic_hidden", format!("{:?}", c.critic_hidden), format!("{:?}", m.critic_hidden));
+    }
+    if agent.obs_dim() != meta.obs_dim || agent.act_dim() != meta.action_low.len() {
+        return mismatch(
+            "the observation/action width",
+            format!("{}/{}", agent.obs_dim(), agent.act_dim()),
+            format!("{}/{}", meta.obs_dim, meta.action_low.len()),
+        );
+    }
+    restore(agent, dir, &meta, what)
+}
+
+fn restore(agent: &mut Agent, dir: &Path, meta: &AgentMeta, what: Restore) -> Result<()> {
+    let json = dir.join("agent.json");
+    let weights = TensorFile::open(dir, WEIGHTS, &meta.files)?;
+    let wt = weights.tensors();
+    let expected_nets = 3 + if agent.targets().is_some() { 2 } else { 0 };
+    if meta.bn_steps.len() != expected_nets {
+        return Err(AgentError::checkpoint(
+            &json,
+            format!("bn_steps lists {} networks, the agent has {expected_nets}", meta.bn_steps.len()),
+        ));
+    }
+    let mut s = agent.state_mut();
+    let mut all: Vec<(String, &mut Mlp)> = vec![("actor".into(), &mut *s.actor)];
+    for (k, c) in s.critics.iter_mut().enumerate() {
+        all.push((format!("critic{k}"), c));
+    }
+    if let Some(t) = s.targets.as_mut() {
+        for (k, c) in t.iter_mut().enumerate() {
+            all.push((format!("target{k}"), c));
+        }
+    }
+    for ((name, net), &steps) in all.into_iter().zip(&meta.bn_steps) {
+        let (pslots, sslots) = (net.param_slots().to_vec(), net.stat_slots().to_vec());
+        weights.read_slots(&wt, &name, &pslots, net.params_mut())?;
+        weights.read_slots(&wt, &name, &sslots, net.stats_mut())?;
+        net.set_bn_steps(steps);
+    }
+    *s.log_alpha = meta.log_alpha;
+    if what == Restore::Weights {
+        return Ok(());
+    }
+    let optim = TensorFile::open(dir, OPTIMIZER, &meta.files)?;
+    let ot = optim.tensors();
+    let slots = agent_slots(s.actor);
+    optim.read_slots(&ot, "actor.adam_m", &slots, &mut s.actor_opt.m)?;
+    optim.read_slots(&ot, "actor.adam_v", &slots, &mut s.actor_opt.v)?;
+    for k in 0..2 {
+        let slots = agent_slots(&s.critics[k]);
+        let opt = &mut s.critic_opts[k];
+        optim.read_slots(&ot, &format!("critic{k}.adam_m"), &slots, &mut opt.m)?;
+        optim.read_slots(&ot, &format!("critic{k}.adam_v"), &slots, &mut opt.v)?;
+    }
+    s.actor_opt.t = meta.adam_steps[0];
+    s.critic_opts[0].t = meta.adam_steps[1];
+    s.critic_opts[1].t = meta.adam_steps[2];
+    s.alpha_opt.t = meta.adam_steps[3];
+    s.alpha_opt.m[0] = meta.alpha_moments[0];
+    s.alpha_opt.v[0] = meta.alpha_moments[1];
+    *s.n_updates = meta.n_updates;
+    *s.noise_rng = meta.noise_rng.clone();
+    *s.act_rng = meta.act_rng.clone();
+    Ok(())
+}
+
+fn agent_slots(net: &Mlp) -> Vec<TensorSlot> {
+    net.param_slots().to_vec()
+}
+
+/// Loads only the policy of the checkpoint in `dir` (for evaluation).
+pub fn load_policy(dir: &Path) -> Result<PolicyHandle> {
+    let agent = load_agent_weights(dir)?;
+    Ok(PolicyHandle::from_agent(&agent, 0))
+}
+
+/// Loads the networks of `dir` into an agent with the checkpoint's settings
+/// (optimisers fresh).
+pub fn load_agent_weights(dir: &Path) -> Result<Agent> {
+    let meta = read_agent_meta(dir)?;
+    let mut config = meta.config.clone();
+    config.threads = 1;
+    let mut agent = Agent::new(config, meta.obs_dim, meta.action_low.clone(), meta.action_high.clone())
+        .map_err(|e| AgentError::checkpoint(dir.join("agent.json"), e.to_string()))?;
+    restore(&mut agent, dir, &meta, Restore::Weights)?;
+    Ok(agent)
+}
+
+fn save_buffer(buffer: &ReplayBuffer, path: &Path) -> Result<String> {
+    let mut set = TensorSet::default();
+    for (name, data, width) in buffer.arrays() {
+        let rows = data.len() / width.max(1);
+        let shape = if width == 1 { vec![rows] } else { vec![rows, width] };
+        set.add(name.to_string(), shape, data);
+    }
+    set.write(path)
+}
+
+impl<E: Env + 'static> Trainer<E> {
+    /// Saves the whole training state into `dir`: the agent, the loop's
+    /// counters and generators, and (with `with_buffer`) the replay buffer,
+    /// which [`Trainer::resume`] needs. This is an episode boundary: the
+    /// running episodes end and the envs restart (see [`crate::trainer`]).
+    pub fn save(&mut self, dir: &Path, with_buffer: bool) -> Result<()> {
+        self.restart_episodes()?;
+        save_agent(self.agent(), dir)?;
+        let mut files = BTreeMap::new();
+        if with_buffer {
+            files.insert(REPLAY.to_string(), save_buffer(self.buffer(), &dir.join(REPLAY))?);
+        }
+        let meta = TrainerMeta {
+            format: TRAINER_FORMAT.into(),
+            version: VERSION,
+            config: self.config().clone(),
+            state: self.state().clone(),
+            buffer_capacity: self.buffer().capacity(),
+            buffer_position: self.buffer().position(),
+            files,
+        };
+        let json = serde_json::to_string_pretty(&meta).map_err(|e| AgentError::Other(e.to_string()))?;
+        write_file(&dir.join("trainer.json"), json.as_bytes())
+    }
+
+    /// Resumes the training state saved by [`Trainer::save`] in `dir` on
+    /// `envs` (built as for the original run). `threads` overrides the
+    /// agent's thread count (results do not depend on it).
+    pub fn resume(dir: &Path, envs: VectorEnv<E>, threads: Option<usize>) -> Result<Self> {
+        let path = dir.join("trainer.json");
+        let meta: TrainerMeta = read_json(&path)?;
+        if meta.format != TRAINER_FORMAT {
+            return Err(AgentError::checkpoint(&path, format!("format '{}' is not '{TRAINER_FORMAT}'", meta.format)));
+        }
+        if meta.version != VERSION {
+            return Err(AgentError::checkpoint(
+                &path,
+                format!("version {} cannot be read by this build (it reads version {VERSION})", meta.version),
+            ));
+        }
+        if !meta.files.contains_key(REPLAY) {
+            return Err(AgentError::checkpoint(
+                &path,
+                "this checkpoint has no replay buffer, so training cannot resume from it exactly \
+                 (it can still be used to finetune or evaluate)",
+            ));
+        }
+        let agent = load_agent(dir, threads)?;
+        let file = TensorFile::open(dir, REPLAY, &meta.files)?;
+        let st = file.tensors();
+        let mut arrays: [Vec<f32>; 5] = Default::default();
+        let names = ["obs", "next_obs", "actions", "rewards", "terminated"];
+        for (slot, name) in arrays.iter_mut().zip(names) {
+            *slot = file.read_vec(&st, name)?.1;
+        }
+        let buffer = ReplayBuffer::from_arrays(meta.buffer_capacity, agent.obs_dim(), agent.act_dim(), meta.buffer_position, arrays)
+            .map_err(|e| AgentError::checkpoint(&file.path, e.to_string()))?;
+        Trainer::from_parts(agent, envs, buffer, meta.config, meta.state)
+    }
+}
+
+/// Tensor names and shapes of a checkpoint's weights file (for inspection).
+pub fn list_tensors(dir: &Path) -> Result<HashMap<String, Vec<usize>>> {
+    let meta = read_agent_meta(dir)?;
+    let f = TensorFile::open(dir, WEIGHTS, &meta.files)?;
+    Ok(f.tensors().tensors().into_iter().map(|(n, v)| (n, v.shape().to_vec())).collect())
+}
