@@ -1,1 +1,2 @@
 //! Co-design.
+pub mod search;

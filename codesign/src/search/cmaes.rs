@@ -328,8 +328,7 @@ impl CmaEs {
         let h_sigma = ps_norm / (1.0 - (1.0 - p.c_sigma).powf(2.0 * g1)).sqrt()
             < (1.4 + 2.0 / (nf + 1.0)) * p.chi_n;
         let h = if h_sigma { 1.0 } else { 0.0 };
-        self.p_c = (1.0 - p.c_c) * &self.p_c
-            + h * (p.c_c * (2.0 - p.c_c) * p.mu_eff).sqrt() * &y_w;
+        self.p_c = (1.0 - p.c_c) * &self.p_c + h * (p.c_c * (2.0 - p.c_c) * p.mu_eff).sqrt() * &y_w;
 
         // Covariance matrix adaptation: rank-one plus rank-μ update.
         let delta_h = (1.0 - h) * p.c_c * (2.0 - p.c_c);

@@ -101,7 +101,11 @@ impl EvolutionaryConfig {
             self.mutation_strength,
             0.0..=10.0,
         )?;
-        check_range("evolutionary elite_fraction", self.elite_fraction, 0.0..=1.0)?;
+        check_range(
+            "evolutionary elite_fraction",
+            self.elite_fraction,
+            0.0..=1.0,
+        )?;
         if self.elites() >= self.population {
             return Err(SearchError::Config(format!(
                 "evolutionary elite_fraction = {} keeps the whole population: no offspring",
