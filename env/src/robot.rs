@@ -105,6 +105,18 @@ impl CompiledRobot {
 }
 
 fn resolve(profile: &RobotProfile, model: &MjModel, source_name: &str) -> Result<RobotIndices> {
+    // The most basic requirement first: a model without a floating base is
+    // not a humanoid that can fall, whatever its names.
+    if !(0..model.ffi().njnt as usize).any(|j| model.jnt_type()[j] == MjtJoint::mjJNT_FREE) {
+        return Err(EnvError::Mujoco {
+            source_name: source_name.into(),
+            message: format!(
+                "the model has no free joint: a robot for fall recovery needs a floating base \
+                 (<freejoint name=\"{}\"/> in its root body; the profile's field 'free_joint' names it)",
+                profile.free_joint
+            ),
+        });
+    }
     let missing = |kind: &'static str, name: &str, field: &str| EnvError::MissingElement {
         profile: profile.name.clone(),
         kind,

@@ -112,3 +112,35 @@ fn unknown(name: &str) -> EnvError {
         },
     }
 }
+
+/// One row of `robocraft robots`: a robot's headline figures.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotSummary {
+    /// The name it resolves by.
+    pub name: String,
+    /// Standing head height above the feet (m), from its profile.
+    pub standing_head_height: f64,
+    /// Total mass (kg).
+    pub mass: f64,
+    /// Degrees of freedom of its joints, the floating base's six excluded.
+    pub dof: usize,
+    /// Number of actuators (servos).
+    pub actuators: usize,
+    /// Where it came from (the profile's `source`).
+    pub source: String,
+}
+
+/// Compiles the robot `name` resolves to and reads its figures.
+pub fn summary(name: &str) -> Result<RobotSummary> {
+    let profile = std::sync::Arc::new(resolve(name)?);
+    let robot = crate::CompiledRobot::from_profile(profile.clone())?;
+    let nv = robot.model.ffi().nv as usize;
+    Ok(RobotSummary {
+        name: name.to_string(),
+        standing_head_height: profile.standing_head_height,
+        mass: robot.mass(),
+        dof: nv.saturating_sub(6),
+        actuators: robot.model.ffi().nu as usize,
+        source: profile.source.clone(),
+    })
+}

@@ -18,7 +18,8 @@
 //!    `type="mesh"` set `box` instead.
 //! 5. **Exclude** pairs of links whose fitted shapes touch in the zero pose
 //!    ([`exclusions`]).
-//! 6. **Write** the spec with MuJoCo's XML writer. Bodies (frames and
+//! 6. **Write** the spec with MuJoCo's XML writer (with the figures it
+//!    rounds to 6 digits put back at full precision, [`precision`]). Bodies (frames and
 //!    offsets), joints (axes, ranges, damping, armature, frictionloss), servo
 //!    classes and gains, sites, sensors, options and the model's own contact
 //!    exclusions are the spec's, untouched: nothing is re-typed by hand.
@@ -33,6 +34,8 @@
 pub mod exclusions;
 pub mod fit;
 pub mod from_figures;
+pub mod precision;
+pub mod standing;
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -307,11 +310,13 @@ pub fn import_mjcf(path: &Path, options: &ImportOptions) -> Result<Imported> {
             .map_err(|e| EnvError::Other(format!("could not delete a mesh asset: {e}")))?;
     }
     spec.compiler_mut().set_meshdir("");
+    // Default classes lose their mesh settings too: nothing in the result is a mesh.
     for class in classes {
-        if let Some(d) = spec.default_mut(&class)
-            && d.geom().type_() == MjtGeomBase::mjGEOM_MESH
-        {
-            d.geom_mut().set_type(MjtGeomBase::mjGEOM_BOX);
+        if let Some(d) = spec.default_mut(&class) {
+            if d.geom().type_() == MjtGeomBase::mjGEOM_MESH {
+                d.geom_mut().set_type(MjtGeomBase::mjGEOM_BOX);
+            }
+            *d.mesh_mut().scale_mut() = [1.0; 3];
         }
     }
     spec.set_modelname(&options.name);
@@ -339,7 +344,8 @@ pub fn import_mjcf(path: &Path, options: &ImportOptions) -> Result<Imported> {
         exclusions_added.push((n1, n2));
     }
     let imported = sim::compile_spec(&mut spec, &source_name)?;
-    let xml = sim::canonical_xml(&spec)?;
+    // MuJoCo's writer prints 6 digits: put the spec's exact figures back.
+    let xml = precision::restore(&sim::canonical_xml(&spec)?, &spec);
 
     // 6. The profile, checked by compiling as the env does.
     let standing_head_height = match options.standing_head_height {
