@@ -254,6 +254,13 @@ impl Agent {
         self.n_updates
     }
 
+    /// Gradients computed by the latest update (diagnostics and tests): the
+    /// actor's (from the latest update that stepped the actor) and each
+    /// critic's, in the layout of the networks' parameters.
+    pub fn last_gradients(&self) -> (&[f32], [&[f32]; 2]) {
+        (&self.ws.actor_grads, [&self.ws.critic_grads[0], &self.ws.critic_grads[1]])
+    }
+
     /// Threads of the update.
     pub fn threads(&self) -> usize {
         self.threads

@@ -15,6 +15,7 @@
 pub mod adam;
 pub mod agent;
 pub mod brn;
+pub mod candle_ref;
 pub mod checkpoint;
 pub mod config;
 pub mod error;
