@@ -10,13 +10,15 @@
 //! - the reward: [`fall_recovery::reward`];
 //! - the observation layout: [`fall_recovery::observation`];
 //! - the initial falls and their cache: [`fall_recovery::falls`];
-//! - domain randomisation: [`fall_recovery::randomization`].
+//! - domain randomisation: [`fall_recovery::randomization`];
+//! - the design space, morphologies and their store: [`morphology`].
 
 pub mod core;
 pub mod error;
 pub mod fall_recovery;
 pub mod fsutil;
 pub mod import;
+pub mod morphology;
 pub mod profile;
 pub mod robot;
 pub mod robots;

@@ -1,0 +1,52 @@
+//! The design space: morphology parameters applied to any humanoid MJCF.
+//!
+//! The morphology side of co-design (paper Section IV-B, Table I). A robot's
+//! [`DesignSpace`] has, for each link group, size scales along X, Y and Z and
+//! a mass scale, and for each joint group a servo-stiffness and a damping
+//! scale; a left link and its right twin share one group. A *design point*
+//! is one value per parameter (scale factors: the initial design is all
+//! ones, the centre of the box); searchers see the box as `[0, 1]^d`.
+//!
+//! - [`design_space`]: the parameters, their bounds and groups, points and
+//!   their normalised view, compiling a point into a [`CompiledRobot`];
+//! - [`apply`]: how a point edits the model through MuJoCo's own editor
+//!   (`MjSpec`): primitive sizes or mesh scales, attachment points of child
+//!   links, inertia following mass and size, servo gains and damping;
+//! - [`store`]: a folder keeping each morphology's canonical MJCF once, named
+//!   by its SHA-256;
+//! - [`cache`]: compiled morphologies by point and by hash, thread-safe.
+//!
+//! Morphology-parameterised reset: the fall-recovery env already runs an
+//! episode on any robot given in [`FallResetOptions::robot`], reuses its model
+//! copy while the robot's hash is unchanged, and keys its fall cache by that
+//! hash. A morphology is therefore passed as a compiled robot from the cache,
+//! so the env stays independent of design spaces and a vector env's workers
+//! can share one cache:
+//!
+//! ```no_run
+//! # use std::sync::Arc;
+//! # use robocraft_env::{Env, CompiledRobot, robots};
+//! # use robocraft_env::fall_recovery::{FallRecoveryEnv, FallRecoveryConfig};
+//! # use robocraft_env::morphology::MorphologyCache;
+//! # fn main() -> robocraft_env::Result<()> {
+//! let robot = CompiledRobot::from_profile(Arc::new(robots::resolve("uhg:sigmaban")?))?;
+//! let cache = MorphologyCache::for_robot(robot.clone())?;
+//! let point = cache.space().point_from(&[("knee.scale_z", 1.1)])?;
+//! let mut env = FallRecoveryEnv::new(vec![robot], FallRecoveryConfig::default())?;
+//! let (obs, _) = env.reset(Some(0), Some(&cache.reset_options(&point, None)?))?;
+//! # let _ = obs; Ok(()) }
+//! ```
+//!
+//! [`CompiledRobot`]: crate::robot::CompiledRobot
+//! [`FallResetOptions::robot`]: crate::fall_recovery::FallResetOptions
+
+pub mod apply;
+pub mod cache;
+pub mod design_space;
+pub mod store;
+
+pub use cache::{CacheStats, MorphologyCache};
+pub use design_space::{
+    DesignSpace, JointGroupInfo, LinkGroupInfo, Morphology, Parameter, ParameterKind,
+};
+pub use store::MorphologyStore;
