@@ -1,0 +1,640 @@
+//! Algorithm 1: iterative joint optimisation of the control policy and the
+//! morphology of one design.
+//!
+//! ```text
+//! π ← π0 (pretrained over the initial designs)
+//! for i in 0..N_i:
+//!     for j in 0..N_r:  S_i += N_s morphologies asked from the searcher Ω,
+//!                       each scored J(π_i, ψ) over the same seeded falls; tell Ω
+//!     if i = 0: B_0 = Top-K(S_0)
+//!     else:     re-evaluate B_{i−1} under π_i;  B_i = Top-K(B_{i−1} ∪ S_i)
+//!     finetune π_i on episodes of B_i's morphologies → π_{i+1}
+//! finally: J(π0|πN, ψ0|ψN) over held-out falls (RQ1, RQ2)
+//! ```
+//!
+//! A run is a folder (see [`RunPaths`]). Its progress is a small
+//! `state.json`, rewritten atomically after every finished evaluation, with
+//! the searcher's snapshot in a versioned file beside it; morphologies are
+//! stored once by content hash; the policy of each iteration is a
+//! checkpoint. A run killed at any point resumes with [`CodesignRun::resume`]
+//! and ends with exactly the result of an uninterrupted run: evaluations are
+//! pure functions of (policy, morphology, falls); an interrupted finetuning
+//! restarts from the iteration's checkpoint; and the uninterrupted run
+//! continues from the checkpoint it just wrote, like a resumed one does.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryEnv, evaluate_batched};
+use robocraft_env::morphology::{DesignSpace, MorphologyCache, MorphologyStore};
+use robocraft_env::vector::VectorEnv;
+use robocraft_env::{CompiledRobot, robots};
+use serde::{Deserialize, Serialize};
+
+use crate::config::CodesignConfig;
+use crate::controller::{Controller, ControllerError, ControllerLoader};
+use crate::decomposition::FourEvaluations;
+use crate::priority_buffer::{PriorityBuffer, Scored};
+use crate::result::{IterationSummary, ParameterValue, RunResult};
+use crate::search::{Searcher, SearcherState, make_searcher};
+
+/// Errors of a co-design run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Bad configuration.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    /// The env or the design space failed.
+    #[error(transparent)]
+    Env(#[from] robocraft_env::EnvError),
+    /// The searcher failed.
+    #[error(transparent)]
+    Search(#[from] crate::search::SearchError),
+    /// The policy side failed.
+    #[error("policy: {0}")]
+    Controller(ControllerError),
+    /// A run-folder problem.
+    #[error("{path}: {message}")]
+    Folder {
+        /// The path.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Result type of runs.
+pub type Result<T, E = RunError> = std::result::Result<T, E>;
+
+/// The files of a run folder.
+#[derive(Clone, Debug)]
+pub struct RunPaths {
+    /// The folder.
+    pub root: PathBuf,
+}
+
+impl RunPaths {
+    /// The run's settings (TOML).
+    pub fn config(&self) -> PathBuf {
+        self.root.join("config.toml")
+    }
+    /// Progress of the loop.
+    pub fn state(&self) -> PathBuf {
+        self.root.join("state.json")
+    }
+    /// Searcher snapshot number `v`.
+    pub fn searcher(&self, v: u64) -> PathBuf {
+        self.root.join("searcher").join(format!("{v:08}.json"))
+    }
+    /// Buffer and samples of iteration `i`.
+    pub fn iteration(&self, i: usize) -> PathBuf {
+        self.root.join("iterations").join(format!("{i:04}.json"))
+    }
+    /// Every evaluated morphology's MJCF, named by hash.
+    pub fn morphologies(&self) -> PathBuf {
+        self.root.join("morphologies")
+    }
+    /// Policy checkpoint π_i.
+    pub fn policy(&self, i: usize) -> PathBuf {
+        self.root.join("policy").join(format!("iter_{i:04}"))
+    }
+    /// TensorBoard event files.
+    pub fn tensorboard(&self) -> PathBuf {
+        self.root.join("tensorboard")
+    }
+    /// The best morphology's MJCF.
+    pub fn best_mjcf(&self) -> PathBuf {
+        self.root.join("best.xml")
+    }
+    /// The run's result (the reports' input).
+    pub fn result(&self) -> PathBuf {
+        self.root.join("result.json")
+    }
+    /// The run's own report folder.
+    pub fn report(&self) -> PathBuf {
+        self.root.join("report")
+    }
+}
+
+/// Where the loop is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+enum Stage {
+    Sample,
+    Rescore,
+    Finetune,
+    Final,
+    Done,
+}
+
+/// The final evaluations, in the order they are run.
+const FINALS: [&str; 4] = ["pi0_psi0", "pi0_psin", "pin_psi0", "pin_psin"];
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct LoopState {
+    iteration: usize,
+    stage: Stage,
+    round: usize,
+    /// Candidates asked in the current round (unit box), empty until asked.
+    candidates: Vec<Vec<f64>>,
+    /// Finished evaluations of the current round.
+    round_scores: Vec<Scored>,
+    /// Finished samples of the current iteration (all rounds told).
+    samples: Vec<Scored>,
+    /// Re-evaluated buffer members of the current iteration.
+    rescored: Vec<Scored>,
+    buffer: PriorityBuffer,
+    searcher_version: u64,
+    /// Current policy π_i, relative to the run folder (`None`: π0 itself).
+    policy: Option<PathBuf>,
+    curve: Vec<IterationSummary>,
+    finals: Vec<(String, EvalSummary)>,
+    evaluations_done: usize,
+    elapsed_seconds: f64,
+}
+
+/// What the loop reports as it goes (for progress bars and logs).
+#[derive(Clone, Debug)]
+pub enum Event {
+    /// One morphology was evaluated.
+    Evaluated {
+        /// Evaluations finished so far.
+        done: usize,
+        /// Evaluations in the whole run.
+        total: usize,
+        /// Its score.
+        score: f64,
+    },
+    /// An iteration's buffer was updated.
+    Iteration {
+        /// The iteration.
+        index: usize,
+        /// Best buffer score.
+        best: f64,
+        /// Mean buffer score.
+        mean: f64,
+    },
+    /// A stage started (free text).
+    Stage(String),
+}
+
+/// A co-design run (see the module docs).
+pub struct CodesignRun {
+    config: CodesignConfig,
+    paths: RunPaths,
+    space: Arc<DesignSpace>,
+    cache: MorphologyCache,
+    base: Arc<CompiledRobot>,
+    venv: VectorEnv<FallRecoveryEnv>,
+    loader: Box<dyn ControllerLoader>,
+    controller: Box<dyn Controller>,
+    searcher: Box<dyn Searcher>,
+    state: LoopState,
+    started: Instant,
+}
+
+fn folder_err(path: &Path, e: impl std::fmt::Display) -> RunError {
+    RunError::Folder {
+        path: path.to_owned(),
+        message: e.to_string(),
+    }
+}
+
+fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| folder_err(path, e))?;
+    robocraft_env::fsutil::write_atomic(path, text.as_bytes())?;
+    Ok(())
+}
+
+fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| folder_err(path, e))?;
+    serde_json::from_str(&text).map_err(|e| folder_err(path, format!("corrupt: {e}")))
+}
+
+impl CodesignRun {
+    /// Starts a new run in `dir` (which must not hold a run already).
+    pub fn start(
+        config: CodesignConfig,
+        dir: &Path,
+        pi0: &Path,
+        make_loader: &dyn Fn(&CodesignConfig) -> Box<dyn ControllerLoader>,
+    ) -> Result<Self> {
+        config.validate()?;
+        let loader = make_loader(&config);
+        let paths = RunPaths {
+            root: dir.to_owned(),
+        };
+        if paths.state().exists() {
+            return Err(folder_err(
+                dir,
+                "holds a run already: resume it with --resume, or choose another --out",
+            ));
+        }
+        let mut config = config;
+        config.policy = Some(pi0.to_owned());
+        std::fs::create_dir_all(dir).map_err(|e| folder_err(dir, e))?;
+        let text = toml::to_string_pretty(&config).map_err(|e| folder_err(&paths.config(), e))?;
+        robocraft_env::fsutil::write_atomic(paths.config(), text.as_bytes())?;
+        let controller = loader.load(pi0).map_err(RunError::Controller)?;
+        let (space, cache, base, venv) = Self::build(&config, &paths)?;
+        let searcher = make_searcher(config.searcher, space.dim(), config.seed, &config.searchers)?;
+        let state = LoopState {
+            iteration: 0,
+            stage: Stage::Sample,
+            round: 0,
+            candidates: Vec::new(),
+            round_scores: Vec::new(),
+            samples: Vec::new(),
+            rescored: Vec::new(),
+            buffer: PriorityBuffer::new(config.buffer_size),
+            searcher_version: 0,
+            policy: None,
+            curve: Vec::new(),
+            finals: Vec::new(),
+            evaluations_done: 0,
+            elapsed_seconds: 0.0,
+        };
+        let mut run = Self {
+            config,
+            paths,
+            space,
+            cache,
+            base,
+            venv,
+            loader,
+            controller,
+            searcher,
+            state,
+            started: Instant::now(),
+        };
+        run.save_searcher()?;
+        run.save_state()?;
+        Ok(run)
+    }
+
+    /// Resumes the run in `dir` where it stopped.
+    pub fn resume(
+        dir: &Path,
+        make_loader: &dyn Fn(&CodesignConfig) -> Box<dyn ControllerLoader>,
+    ) -> Result<Self> {
+        let paths = RunPaths {
+            root: dir.to_owned(),
+        };
+        if !paths.state().exists() {
+            return Err(folder_err(
+                dir,
+                "is not a co-design run folder (no state.json)",
+            ));
+        }
+        let text =
+            std::fs::read_to_string(paths.config()).map_err(|e| folder_err(&paths.config(), e))?;
+        let config: CodesignConfig =
+            toml::from_str(&text).map_err(|e| folder_err(&paths.config(), e))?;
+        config.validate()?;
+        let loader = make_loader(&config);
+        let state: LoopState = read_json(&paths.state())?;
+        let snapshot: SearcherState = read_json(&paths.searcher(state.searcher_version))?;
+        let searcher = snapshot.restore()?;
+        let policy = match &state.policy {
+            Some(p) => paths.root.join(p),
+            None => config
+                .policy
+                .clone()
+                .ok_or_else(|| folder_err(&paths.config(), "names no policy"))?,
+        };
+        let controller = loader.load(&policy).map_err(RunError::Controller)?;
+        let (space, cache, base, venv) = Self::build(&config, &paths)?;
+        Ok(Self {
+            config,
+            paths,
+            space,
+            cache,
+            base,
+            venv,
+            loader,
+            controller,
+            searcher,
+            state,
+            started: Instant::now(),
+        })
+    }
+
+    fn build(
+        config: &CodesignConfig,
+        paths: &RunPaths,
+    ) -> Result<(
+        Arc<DesignSpace>,
+        MorphologyCache,
+        Arc<CompiledRobot>,
+        VectorEnv<FallRecoveryEnv>,
+    )> {
+        let profile = Arc::new(robots::resolve(&config.robot)?);
+        let base = CompiledRobot::from_profile(profile)?;
+        let space = Arc::new(DesignSpace::for_robot(&base)?);
+        let cache = MorphologyCache::new(space.clone())
+            .with_store(MorphologyStore::open(paths.morphologies())?)
+            .with_capacity(256);
+        let envs = (0..config.envs)
+            .map(|_| FallRecoveryEnv::new(vec![base.clone()], config.env.clone()))
+            .collect::<robocraft_env::Result<Vec<_>>>()?;
+        let cache_falls = envs[0].fall_cache().clone();
+        let envs = envs
+            .into_iter()
+            .map(|e| e.with_fall_cache(cache_falls.clone()))
+            .collect();
+        let venv = VectorEnv::new(envs, config.threads)?;
+        Ok((space, cache, base, venv))
+    }
+
+    /// The run's folder layout.
+    pub fn paths(&self) -> &RunPaths {
+        &self.paths
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &CodesignConfig {
+        &self.config
+    }
+
+    fn save_state(&mut self) -> Result<()> {
+        self.state.elapsed_seconds += self.started.elapsed().as_secs_f64();
+        self.started = Instant::now();
+        write_json(&self.paths.state(), &self.state)
+    }
+
+    fn save_searcher(&self) -> Result<()> {
+        write_json(
+            &self.paths.searcher(self.state.searcher_version),
+            &self.searcher.state()?,
+        )
+    }
+
+    /// Writes a new searcher snapshot, then the state that points at it, then
+    /// drops the old snapshot: a kill between the two writes leaves the state
+    /// pointing at the previous, still present, snapshot.
+    fn commit_searcher(&mut self) -> Result<()> {
+        let old = self.state.searcher_version;
+        self.state.searcher_version += 1;
+        self.save_searcher()?;
+        self.save_state()?;
+        let _ = std::fs::remove_file(self.paths.searcher(old));
+        Ok(())
+    }
+
+    fn eval_seed(&self) -> u64 {
+        self.config.seed.wrapping_mul(31).wrapping_add(0x5EED)
+    }
+
+    fn final_seed(&self) -> u64 {
+        self.config.seed.wrapping_mul(31).wrapping_add(0xF17A1)
+    }
+
+    fn robot_at(&self, unit: &[f64]) -> Result<Arc<CompiledRobot>> {
+        let point = self.space.from_unit(unit)?;
+        Ok(self.cache.get_or_compile(&point)?)
+    }
+
+    fn evaluate(
+        &mut self,
+        controller: Option<&mut dyn Controller>,
+        robot: Arc<CompiledRobot>,
+        episodes: usize,
+        seed: u64,
+    ) -> Result<EvalSummary> {
+        let policy: &mut dyn robocraft_env::Policy = match controller {
+            Some(c) => c,
+            None => &mut *self.controller,
+        };
+        Ok(evaluate_batched(
+            &mut self.venv,
+            policy,
+            robot,
+            episodes,
+            seed,
+            self.config.env.episode_seconds,
+        )?)
+    }
+
+    fn score(&mut self, unit: &[f64]) -> Result<Scored> {
+        let robot = self.robot_at(unit)?;
+        let hash = robot.hash.clone();
+        let s = self.evaluate(None, robot, self.config.eval_episodes, self.eval_seed())?;
+        Ok(Scored {
+            point: unit.to_vec(),
+            hash,
+            score: s.mean_return,
+        })
+    }
+
+    /// Runs (or continues) the loop to the end and writes `result.json`.
+    pub fn run(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<RunResult> {
+        let total = self.config.total_evaluations();
+        while self.state.stage != Stage::Final && self.state.stage != Stage::Done {
+            let i = self.state.iteration;
+            match self.state.stage {
+                Stage::Sample => {
+                    while self.state.round < self.config.rounds {
+                        if self.state.candidates.is_empty() {
+                            self.state.candidates = self.searcher.ask(self.config.samples)?;
+                            self.commit_searcher()?;
+                        }
+                        while self.state.round_scores.len() < self.state.candidates.len() {
+                            let unit = self.state.candidates[self.state.round_scores.len()].clone();
+                            let s = self.score(&unit)?;
+                            self.state.evaluations_done += 1;
+                            on_event(Event::Evaluated {
+                                done: self.state.evaluations_done,
+                                total,
+                                score: s.score,
+                            });
+                            self.state.round_scores.push(s);
+                            self.save_state()?;
+                        }
+                        let scores: Vec<f64> =
+                            self.state.round_scores.iter().map(|s| s.score).collect();
+                        self.searcher.tell(&self.state.candidates, &scores)?;
+                        let finished = std::mem::take(&mut self.state.round_scores);
+                        self.state.samples.extend(finished);
+                        self.state.candidates.clear();
+                        self.state.round += 1;
+                        self.commit_searcher()?;
+                    }
+                    self.state.stage = Stage::Rescore;
+                    self.save_state()?;
+                }
+                Stage::Rescore => {
+                    let members = self.state.buffer.members.clone();
+                    if i > 0 {
+                        while self.state.rescored.len() < members.len() {
+                            let m = &members[self.state.rescored.len()];
+                            let s = self.score(&m.point)?;
+                            self.state.evaluations_done += 1;
+                            on_event(Event::Evaluated {
+                                done: self.state.evaluations_done,
+                                total,
+                                score: s.score,
+                            });
+                            self.state.rescored.push(s);
+                            self.save_state()?;
+                        }
+                    }
+                    let rescored = std::mem::take(&mut self.state.rescored);
+                    let samples = std::mem::take(&mut self.state.samples);
+                    self.state.buffer.update(rescored, &samples);
+                    let summary = IterationSummary {
+                        iteration: i,
+                        best: self.state.buffer.best().map_or(f64::NAN, |b| b.score),
+                        buffer_mean: self.state.buffer.mean_score(),
+                        samples: samples.iter().map(|s| s.score).collect(),
+                    };
+                    write_json(
+                        &self.paths.iteration(i),
+                        &serde_json::json!({ "iteration": i, "buffer": self.state.buffer, "samples": samples, "summary": summary }),
+                    )?;
+                    on_event(Event::Iteration {
+                        index: i,
+                        best: summary.best,
+                        mean: summary.buffer_mean,
+                    });
+                    self.state.curve.push(summary);
+                    self.state.round = 0;
+                    self.state.stage = Stage::Finetune;
+                    self.save_state()?;
+                }
+                Stage::Finetune => {
+                    if self.config.finetune {
+                        on_event(Event::Stage(format!("finetuning iteration {i}")));
+                        let pool = self
+                            .state
+                            .buffer
+                            .members
+                            .iter()
+                            .map(|m| self.robot_at(&m.point))
+                            .collect::<Result<Vec<_>>>()?;
+                        let seed = self
+                            .config
+                            .seed
+                            .wrapping_mul(1_000_003)
+                            .wrapping_add(i as u64);
+                        self.controller
+                            .finetune(pool, self.config.finetune_steps, seed)
+                            .map_err(RunError::Controller)?;
+                        let dir = self.paths.policy(i + 1);
+                        self.controller.save(&dir).map_err(RunError::Controller)?;
+                        // Continue from the checkpoint just written, exactly as a resumed run would.
+                        self.controller = self.loader.load(&dir).map_err(RunError::Controller)?;
+                        self.state.policy = Some(
+                            dir.strip_prefix(&self.paths.root)
+                                .unwrap_or(&dir)
+                                .to_owned(),
+                        );
+                    }
+                    self.state.iteration += 1;
+                    self.state.stage = if self.state.iteration >= self.config.iterations {
+                        Stage::Final
+                    } else {
+                        Stage::Sample
+                    };
+                    self.save_state()?;
+                }
+                Stage::Final | Stage::Done => unreachable!("the loop condition excludes them"),
+            }
+        }
+        if self.state.stage == Stage::Final {
+            self.final_evaluations(on_event)?;
+        }
+        let result: RunResult = read_json(&self.paths.result())?;
+        Ok(result)
+    }
+
+    fn final_evaluations(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<()> {
+        on_event(Event::Stage(format!(
+            "final evaluations over {} falls",
+            self.config.final_episodes
+        )));
+        let best = self
+            .state
+            .buffer
+            .best()
+            .cloned()
+            .ok_or_else(|| folder_err(&self.paths.root, "empty priority buffer"))?;
+        let psi_n = self.robot_at(&best.point)?;
+        let psi_0 = self.base.clone();
+        let pi0_path = self
+            .config
+            .policy
+            .clone()
+            .ok_or_else(|| folder_err(&self.paths.config(), "names no policy"))?;
+        let mut pi0 = self.loader.load(&pi0_path).map_err(RunError::Controller)?;
+        let (episodes, seed) = (self.config.final_episodes, self.final_seed());
+        for name in FINALS {
+            if self.state.finals.iter().any(|(n, _)| n == name) {
+                continue;
+            }
+            let robot = if name.ends_with("psi0") {
+                psi_0.clone()
+            } else {
+                psi_n.clone()
+            };
+            let s = if name.starts_with("pi0") {
+                self.evaluate(Some(&mut *pi0), robot, episodes, seed)?
+            } else {
+                self.evaluate(None, robot, episodes, seed)?
+            };
+            self.state.finals.push((name.to_string(), s));
+            self.save_state()?;
+        }
+        let get = |name: &str, f: fn(&EvalSummary) -> f64| {
+            self.state
+                .finals
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, s)| f(s))
+                .expect("all four were run")
+        };
+        let four = |f: fn(&EvalSummary) -> f64| FourEvaluations {
+            pi0_psi0: get("pi0_psi0", f),
+            pi0_psin: get("pi0_psin", f),
+            pin_psi0: get("pin_psi0", f),
+            pin_psin: get("pin_psin", f),
+        };
+        let evaluations = four(|s| s.mean_return);
+        let best_point = self.space.from_unit(&best.point)?;
+        let initial = self.space.initial();
+        let parameters = self
+            .space
+            .parameters()
+            .iter()
+            .zip(initial.iter().zip(&best_point))
+            .map(|(p, (a, b))| ParameterValue {
+                name: p.name.clone(),
+                initial: *a,
+                optimised: *b,
+            })
+            .collect();
+        let xml = self.cache.store().map(|s| s.read(&best.hash)).transpose()?;
+        if let Some(xml) = xml {
+            robocraft_env::fsutil::write_atomic(self.paths.best_mjcf(), xml.as_bytes())?;
+        }
+        let result = RunResult {
+            robot: self.config.robot.clone(),
+            searcher: self.config.searcher.as_str().into(),
+            finetune: self.config.finetune,
+            preset: format!("{:?}", self.config.preset).to_lowercase(),
+            seed: self.config.seed,
+            episode_seconds: self.config.env.episode_seconds,
+            iterations: self.config.iterations,
+            final_episodes: episodes,
+            evaluations,
+            success: four(|s| s.success_rate),
+            decomposition: evaluations.decompose(),
+            best_hash: best.hash.clone(),
+            parameters,
+            curve: self.state.curve.clone(),
+            wall_seconds: self.state.elapsed_seconds + self.started.elapsed().as_secs_f64(),
+        };
+        write_json(&self.paths.result(), &result)?;
+        self.state.stage = Stage::Done;
+        self.save_state()
+    }
+}

@@ -1,0 +1,45 @@
+//! The control side as the co-design loop sees it: a batched policy that can
+//! be finetuned on a pool of morphologies and saved to a checkpoint folder.
+//!
+//! The agents crate's learner implements it ([`crate::learner`]); the loop
+//! itself only needs these four operations, so other agents can drive
+//! co-design too.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use robocraft_env::{CompiledRobot, Policy};
+
+/// Errors of the control side, as text (they come from another crate).
+pub type ControllerError = Box<dyn std::error::Error + Send + Sync>;
+
+/// What finetuning reports.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FinetuneStats {
+    /// Environment steps taken.
+    pub steps: u64,
+    /// Mean return of the episodes finished while finetuning (NaN if none).
+    pub mean_return: f64,
+}
+
+/// A policy the loop can evaluate, finetune and checkpoint.
+pub trait Controller: Policy + Send {
+    /// Finetunes for `steps` environment steps on episodes drawn from `pool`
+    /// (the priority buffer's morphologies), reproducibly from `seed`.
+    fn finetune(
+        &mut self,
+        pool: Vec<Arc<CompiledRobot>>,
+        steps: u64,
+        seed: u64,
+    ) -> Result<FinetuneStats, ControllerError>;
+
+    /// Saves the policy to a checkpoint folder (atomically: a kill leaves
+    /// the previous checkpoint intact).
+    fn save(&self, dir: &Path) -> Result<(), ControllerError>;
+}
+
+/// Loads a controller from a checkpoint folder.
+pub trait ControllerLoader {
+    /// Loads the checkpoint at `dir`.
+    fn load(&self, dir: &Path) -> Result<Box<dyn Controller>, ControllerError>;
+}

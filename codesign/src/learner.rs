@@ -1,0 +1,168 @@
+//! The agents crate's learner (SAC / CrossQ) as the co-design loop's
+//! [`Controller`]: deterministic batched actions for evaluation, CrossQ
+//! finetuning on the priority buffer's morphologies, safetensors checkpoints.
+//!
+//! Each finetuning starts a fresh replay buffer and trainer from the current
+//! networks and optimiser state, seeded by the loop, so it is a pure function
+//! of (checkpoint, morphologies, steps, seed): what makes a killed run's
+//! finetuning redoable exactly.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use robocraft_agents::Agent;
+use robocraft_agents::checkpoint::{load_agent, save_agent};
+use robocraft_agents::trainer::{Trainer, TrainerConfig};
+use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
+use robocraft_env::vector::VectorEnv;
+use robocraft_env::{CompiledRobot, Policy};
+
+use crate::controller::{Controller, ControllerError, ControllerLoader, FinetuneStats};
+
+/// The shipped pretrained multi-design policy (`assets/policy/`), if present.
+pub fn shipped_policy() -> Result<PathBuf, ControllerError> {
+    let dir = robocraft_env::robots::assets_dir().join("policy");
+    if dir.join("agent.json").is_file() {
+        Ok(dir)
+    } else {
+        Err(format!(
+            "no pretrained policy at {}: pass --policy <checkpoint folder>, or train one with `robocraft train`",
+            dir.display()
+        )
+        .into())
+    }
+}
+
+/// A trained agent driving the co-design loop.
+pub struct AgentController {
+    agent: Option<Agent>,
+    env: FallRecoveryConfig,
+    envs: usize,
+    threads: usize,
+}
+
+impl AgentController {
+    /// Wraps an agent; finetuning runs `envs` envs with `env` settings on `threads` threads.
+    pub fn new(agent: Agent, env: FallRecoveryConfig, envs: usize, threads: usize) -> Self {
+        Self {
+            agent: Some(agent),
+            env,
+            envs,
+            threads,
+        }
+    }
+
+    fn agent(&self) -> &Agent {
+        self.agent
+            .as_ref()
+            .expect("the agent is only taken during finetuning")
+    }
+}
+
+impl Policy for AgentController {
+    fn act(&mut self, obs: &[f32], n: usize) -> Vec<f32> {
+        // Observations come from the env with the agent's own width: a
+        // shape error here is a programming error, not bad input.
+        self.agent()
+            .act(obs, n, true)
+            .unwrap_or_else(|e| panic!("policy: {e}"))
+    }
+}
+
+impl Controller for AgentController {
+    fn finetune(
+        &mut self,
+        pool: Vec<Arc<CompiledRobot>>,
+        steps: u64,
+        seed: u64,
+    ) -> Result<FinetuneStats, ControllerError> {
+        let envs = (0..self.envs)
+            .map(|_| FallRecoveryEnv::new(pool.clone(), self.env.clone()))
+            .collect::<robocraft_env::Result<Vec<_>>>()?;
+        let cache = envs[0].fall_cache().clone();
+        let envs = envs
+            .into_iter()
+            .map(|e| e.with_fall_cache(cache.clone()))
+            .collect();
+        let venv = VectorEnv::new(envs, self.threads)?;
+        let config = TrainerConfig {
+            buffer_size: (steps as usize).max(1024),
+            // The pretrained policy explores from the first step.
+            learning_starts: 0,
+            seed,
+            ..TrainerConfig::default()
+        };
+        let agent = self.agent.take().expect("agent present");
+        let mut trainer = Trainer::new(agent, venv, config)?;
+        let outcome = trainer.run_steps(steps, &mut |_| {});
+        let episodes = trainer.take_episodes();
+        let (agent, _, _) = trainer.into_parts();
+        self.agent = Some(agent);
+        outcome?;
+        let finished: Vec<f64> = episodes.iter().filter(|e| !e.cut).map(|e| e.ret).collect();
+        Ok(FinetuneStats {
+            steps,
+            mean_return: if finished.is_empty() {
+                f64::NAN
+            } else {
+                finished.iter().sum::<f64>() / finished.len() as f64
+            },
+        })
+    }
+
+    fn save(&self, dir: &Path) -> Result<(), ControllerError> {
+        // Written beside, then renamed: a kill never leaves a half checkpoint under `dir`.
+        let tmp = dir.with_extension("partial");
+        let _ = std::fs::remove_dir_all(&tmp);
+        save_agent(self.agent(), &tmp)?;
+        if dir.exists() {
+            std::fs::remove_dir_all(dir)?;
+        }
+        std::fs::rename(&tmp, dir)?;
+        Ok(())
+    }
+}
+
+/// Loads [`AgentController`]s from agent checkpoints.
+#[derive(Clone, Debug)]
+pub struct AgentLoader {
+    /// Env settings for finetuning.
+    pub env: FallRecoveryConfig,
+    /// Envs for finetuning.
+    pub envs: usize,
+    /// Threads for finetuning and acting.
+    pub threads: usize,
+}
+
+impl AgentLoader {
+    /// The loader of a co-design run: finetuning on the run's env settings.
+    pub fn for_run(config: &crate::config::CodesignConfig) -> Box<dyn ControllerLoader> {
+        Box::new(Self {
+            env: config.env.clone(),
+            envs: config.envs,
+            threads: config.threads,
+        })
+    }
+}
+
+impl Default for AgentLoader {
+    fn default() -> Self {
+        Self {
+            env: FallRecoveryConfig::default(),
+            envs: 4,
+            threads: 2,
+        }
+    }
+}
+
+impl ControllerLoader for AgentLoader {
+    fn load(&self, dir: &Path) -> Result<Box<dyn Controller>, ControllerError> {
+        let agent = load_agent(dir, Some(self.threads))?;
+        Ok(Box::new(AgentController::new(
+            agent,
+            self.env.clone(),
+            self.envs,
+            self.threads,
+        )))
+    }
+}

@@ -1,0 +1,278 @@
+//! End to end: `robocraft codesign` on a bundled robot with the quick preset
+//! (shrunk further by a config file), its run folder, reproducibility, and
+//! kill-and-resume: a run SIGKILLed mid-evaluation, mid-finetune and during
+//! the final evaluations resumes to exactly the uninterrupted run's result.
+//!
+//! The policy π0 is a small CrossQ agent ([64, 64]) saved untrained: the loop
+//! is tested for what it does with a policy, not for the policy's quality.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use robocraft_agents::checkpoint::save_agent;
+use robocraft_agents::{Agent, AgentConfig};
+
+const ROBOT: &str = "bez1";
+
+fn exe() -> &'static str {
+    env!("CARGO_BIN_EXE_robocraft")
+}
+
+fn small_policy(dir: &Path) -> PathBuf {
+    let mut config = AgentConfig::crossq();
+    config.actor_hidden = vec![64, 64];
+    config.critic_hidden = vec![64, 64];
+    config.batch_size = 64;
+    config.threads = 1;
+    let v = 2.0 * std::f32::consts::PI;
+    let agent = Agent::new(config, 27, vec![-v; 5], vec![v; 5]).unwrap();
+    let p = dir.join("pi0");
+    save_agent(&agent, &p).unwrap();
+    p
+}
+
+fn tiny_config(dir: &Path) -> PathBuf {
+    let p = dir.join("tiny.toml");
+    std::fs::write(
+        &p,
+        "iterations = 2\nrounds = 2\nsamples = 3\nbuffer_size = 2\neval_episodes = 2\nfinal_episodes = 3\n\
+         finetune_steps = 300\nenvs = 2\nthreads = 2\n[env]\nepisode_seconds = 1.5\n",
+    )
+    .unwrap();
+    p
+}
+
+fn codesign(args: &[&str]) -> Command {
+    let mut c = Command::new(exe());
+    c.arg("codesign")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    c
+}
+
+fn run_to_end(args: &[&str]) -> std::process::Output {
+    let out = codesign(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "robocraft codesign {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// The result without its wall time.
+fn result_of(dir: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("wall_seconds");
+    v
+}
+
+fn state_of(dir: &Path) -> Option<serde_json::Value> {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("state.json")).ok()?).ok()
+}
+
+fn skip_without_robot() -> bool {
+    if robocraft_env::robots::resolve(ROBOT).is_err() {
+        eprintln!("skipping: bundled robot {ROBOT} not found");
+        return true;
+    }
+    false
+}
+
+#[test]
+fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
+    if skip_without_robot() {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let pi0 = small_policy(tmp.path());
+    let cfg = tiny_config(tmp.path());
+    let common = [
+        "--robot",
+        ROBOT,
+        "--searcher",
+        "cmaes",
+        "--preset",
+        "quick",
+        "--seed",
+        "3",
+    ];
+    let with = |out: &Path| -> Vec<String> {
+        common
+            .iter()
+            .map(|s| s.to_string())
+            .chain([
+                "--policy".into(),
+                pi0.display().to_string(),
+                "--config".into(),
+                cfg.display().to_string(),
+                "--out".into(),
+                out.display().to_string(),
+            ])
+            .collect()
+    };
+
+    // 1. An uninterrupted run: the folder holds everything the issue lists.
+    let a = tmp.path().join("a");
+    let args: Vec<String> = with(&a);
+    let out = run_to_end(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("J(π0, ψ0)") && stdout.contains("report:"),
+        "{stdout}"
+    );
+    for f in [
+        "config.toml",
+        "state.json",
+        "result.json",
+        "best.xml",
+        "iterations/0000.json",
+        "iterations/0001.json",
+        "policy/iter_0001/agent.json",
+        "report/report.md",
+        "report/rq1.csv",
+    ] {
+        assert!(a.join(f).exists(), "{f} missing");
+    }
+    let morphs = std::fs::read_dir(a.join("morphologies")).unwrap().count();
+    assert!(
+        morphs >= 3,
+        "each evaluated morphology is stored once ({morphs})"
+    );
+    let it0: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("iterations/0000.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        it0["samples"].as_array().unwrap().len(),
+        6,
+        "N_r × N_s samples"
+    );
+    assert_eq!(
+        it0["buffer"]["members"].as_array().unwrap().len(),
+        2,
+        "K members"
+    );
+    let ra = result_of(&a);
+    let e = &ra["evaluations"];
+    let d = &ra["decomposition"];
+    let sum = d["control"].as_f64().unwrap() + d["morphology"].as_f64().unwrap();
+    assert!((sum - d["delta"].as_f64().unwrap()).abs() < 1e-9);
+    assert!(
+        (d["delta"].as_f64().unwrap()
+            - (e["pin_psin"].as_f64().unwrap() - e["pi0_psi0"].as_f64().unwrap()))
+        .abs()
+            < 1e-12
+    );
+
+    // 2. The same seed gives the same result.
+    let b = tmp.path().join("b");
+    let args: Vec<String> = with(&b);
+    run_to_end(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(result_of(&b), ra, "two runs with one seed differ");
+
+    // 3. SIGKILL at several points, resume each time: the same result.
+    let c = tmp.path().join("c");
+    let args: Vec<String> = with(&c);
+    let kill_when: [(&str, Box<dyn Fn(&serde_json::Value) -> bool>); 3] = [
+        (
+            "mid-evaluation",
+            Box::new(|s| {
+                s["evaluations_done"].as_u64().unwrap_or(0) >= 2 && s["stage"] == "Sample"
+            }),
+        ),
+        ("mid-finetune", Box::new(|s| s["stage"] == "Finetune")),
+        ("final evaluations", Box::new(|s| s["stage"] == "Final")),
+    ];
+    let mut first = true;
+    for (what, cond) in kill_when.iter() {
+        let mut child = if first {
+            codesign(&args.iter().map(String::as_str).collect::<Vec<_>>())
+                .spawn()
+                .unwrap()
+        } else {
+            codesign(&["--resume", c.to_str().unwrap()])
+                .spawn()
+                .unwrap()
+        };
+        first = false;
+        let t = Instant::now();
+        loop {
+            if let Some(s) = state_of(&c)
+                && cond(&s)
+            {
+                // Let it get into the stage's work before the kill.
+                std::thread::sleep(Duration::from_millis(150));
+                break;
+            }
+            if child.try_wait().unwrap().is_some() {
+                panic!("the run finished before the kill point '{what}'");
+            }
+            assert!(
+                t.elapsed() < Duration::from_secs(300),
+                "no '{what}' within 5 minutes"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        assert!(
+            !c.join("result.json").exists() || *what == "final evaluations",
+            "killed at {what}"
+        );
+    }
+    run_to_end(&["--resume", c.to_str().unwrap()]);
+    assert_eq!(
+        result_of(&c),
+        ra,
+        "the resumed run differs from the uninterrupted one"
+    );
+}
+
+#[test]
+fn bad_configs_are_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fail = |args: &[&str]| -> String {
+        let out = codesign(args).output().unwrap();
+        assert!(!out.status.success(), "{args:?} must fail");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let e = fail(&[
+        "--searcher",
+        "genetic",
+        "--out",
+        tmp.path().join("x").to_str().unwrap(),
+    ]);
+    assert!(
+        e.contains("genetic") && e.contains("evo") && e.contains("cmaes"),
+        "{e}"
+    );
+    for (toml, needle) in [
+        ("iterations = 0\n", "iterations"),
+        ("buffer_size = 9\nrounds = 1\nsamples = 4\n", "buffer_size"),
+        ("eval_episodes = 0\n", "eval_episodes"),
+    ] {
+        let p = tmp.path().join("bad.toml");
+        std::fs::write(&p, toml).unwrap();
+        let e = fail(&[
+            "--config",
+            p.to_str().unwrap(),
+            "--out",
+            tmp.path().join("y").to_str().unwrap(),
+        ]);
+        assert!(e.contains(needle), "{toml}: {e}");
+    }
+    let p = tmp.path().join("typo.toml");
+    std::fs::write(&p, "iteratoins = 3\n").unwrap();
+    let e = fail(&[
+        "--config",
+        p.to_str().unwrap(),
+        "--out",
+        tmp.path().join("z").to_str().unwrap(),
+    ]);
+    assert!(e.contains("iteratoins"), "{e}");
+    let e = fail(&["--resume", tmp.path().join("nothing").to_str().unwrap()]);
+    assert!(e.contains("not a co-design run folder"), "{e}");
+}
