@@ -32,13 +32,20 @@ impl Agent for PoseController {
         let stand = [0.0; 5];
         let goal = if pitch.abs() > 0.6 { crouch } else { stand };
         (0..5)
-            .map(|i| (self.gain * (goal[i] - obs[TARGETS.start + i])).clamp(-self.max_speed, self.max_speed))
+            .map(|i| {
+                (self.gain * (goal[i] - obs[TARGETS.start + i]))
+                    .clamp(-self.max_speed, self.max_speed)
+            })
             .collect()
     }
 }
 
 /// Runs one episode of any agent on any env; returns (return, steps).
-fn run_episode<E: Env>(env: &mut E, agent: &mut impl Agent, seed: u64) -> robocraft_env::Result<(f64, usize)> {
+fn run_episode<E: Env>(
+    env: &mut E,
+    agent: &mut impl Agent,
+    seed: u64,
+) -> robocraft_env::Result<(f64, usize)> {
     let (mut obs, _) = env.reset(Some(seed), None)?;
     let (mut ret, mut steps) = (0.0, 0);
     loop {
@@ -56,9 +63,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let robot = args.next().unwrap_or_else(|| "sigmaban".into());
     let episodes: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(3);
-    let robot = if robocraft_env::robots::resolve(&robot).is_ok() { robot } else { format!("uhg:{robot}") };
+    let robot = if robocraft_env::robots::resolve(&robot).is_ok() {
+        robot
+    } else {
+        format!("uhg:{robot}")
+    };
     let mut env = FallRecoveryEnv::from_names(&[robot.as_str()], FallRecoveryConfig::default())?;
-    let mut agent = PoseController { gain: 4.0, max_speed: 6.0 };
+    let mut agent = PoseController {
+        gain: 4.0,
+        max_speed: 6.0,
+    };
     for episode in 0..episodes {
         let (ret, steps) = run_episode(&mut env, &mut agent, episode)?;
         println!("episode {episode}: return {ret:7.2} over {steps} steps");

@@ -14,7 +14,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let robot = args.next().unwrap_or_else(|| "sigmaban".into());
     let episodes: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(3);
-    let robot = if robocraft_env::robots::resolve(&robot).is_ok() { robot } else { format!("uhg:{robot}") };
+    let robot = if robocraft_env::robots::resolve(&robot).is_ok() {
+        robot
+    } else {
+        format!("uhg:{robot}")
+    };
     let mut env = FallRecoveryEnv::from_names(&[robot.as_str()], FallRecoveryConfig::default())?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     for episode in 0..episodes {
@@ -27,7 +31,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             steps += 1;
             if step.terminated || step.truncated {
                 let h = step.info.get("head_height").unwrap_or(f64::NAN);
-                println!("episode {episode}: return {ret:7.2} over {steps} steps, final head height {h:.3} m");
+                println!(
+                    "episode {episode}: return {ret:7.2} over {steps} steps, final head height {h:.3} m"
+                );
                 break;
             }
         }
