@@ -1,29 +1,48 @@
-//! `robocraft demo`: the README's main job.
+//! `robocraft demo`: the README's main job — a quick co-design (Algorithm 1,
+//! `quick` preset) on a bundled robot, starting from the shipped pretrained
+//! policy, ending with the report's path and the headline numbers.
+
+use std::path::PathBuf;
+
+use robocraft_codesign::config::Preset;
 
 /// Arguments of `robocraft demo`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Robot to run on.
-    #[arg(long, default_value = "sigmaban")]
+    /// Robot to co-design.
+    #[arg(long, default_value = "bez1")]
     pub robot: String,
+    /// Morphology searcher.
+    #[arg(long, default_value = "evo")]
+    pub searcher: String,
+    /// Pretrained policy (default: the shipped one in assets/policy).
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// Parent folder of the demo's run folder.
+    #[arg(long, default_value = "runs")]
+    pub runs: PathBuf,
 }
 
-/// Runs the command: for now, roll out the zero and random policies on a robot.
+/// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let robot = if robocraft_env::robots::resolve(&args.robot).is_ok() {
-        args.robot
-    } else {
-        format!("uhg:{}", args.robot)
-    };
-    for policy in ["zero", "random"] {
-        super::rollout::run(super::rollout::Args {
-            robot: robot.clone(),
-            policy: policy.into(),
-            episodes: 5,
-            seed: 0,
-            episode_seconds: None,
-            no_randomization: false,
-        })?;
-    }
+    // A fresh folder each time: earlier demo runs are kept.
+    let out = (1..)
+        .map(|k| args.runs.join(format!("demo-{}-{k}", args.robot)))
+        .find(|p| !p.exists())
+        .expect("an unused folder name");
+    println!("robocraft demo: quick co-design of {} with the {} searcher into {}", args.robot, args.searcher, out.display());
+    let started = std::time::Instant::now();
+    super::codesign::run(super::codesign::Args {
+        robot: args.robot,
+        searcher: args.searcher,
+        preset: Preset::Quick,
+        policy: args.policy,
+        config: None,
+        seed: None,
+        no_finetune: false,
+        out: Some(out),
+        resume: None,
+    })?;
+    println!("  demo wall time: {:.0} s", started.elapsed().as_secs_f64());
     Ok(())
 }
