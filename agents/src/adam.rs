@@ -40,7 +40,9 @@ impl Default for AdamConfig {
 impl AdamConfig {
     /// Checks the values, naming the first bad one (`prefix` is the config path).
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        let bad = |field: &str, v: f32, allowed: &str| Err(AgentError::setting(format!("{prefix}.{field}"), v, allowed));
+        let bad = |field: &str, v: f32, allowed: &str| {
+            Err(AgentError::setting(format!("{prefix}.{field}"), v, allowed))
+        };
         if !(self.lr.is_finite() && self.lr > 0.0) {
             return bad("lr", self.lr, "must be a positive finite number");
         }
@@ -84,15 +86,30 @@ impl Adam {
     /// One step: `params` move against `grads`.
     pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
         assert_eq!(params.len(), self.m.len(), "Adam: parameter count changed");
-        assert_eq!(grads.len(), self.m.len(), "Adam: gradient count differs from the parameters");
+        assert_eq!(
+            grads.len(),
+            self.m.len(),
+            "Adam: gradient count differs from the parameters"
+        );
         self.t += 1;
-        let AdamConfig { lr, beta1, beta2, eps } = self.config;
+        let AdamConfig {
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } = self.config;
         // Bias corrections in f64 so that they stay exact for long runs.
         let c1 = 1.0 - (beta1 as f64).powf(self.t as f64);
         let c2 = 1.0 - (beta2 as f64).powf(self.t as f64);
         let step = (lr as f64 / c1) as f32;
         let inv_sqrt_c2 = (1.0 / c2.sqrt()) as f32;
-        adam_kernel(params, grads, &mut self.m, &mut self.v, [beta1, beta2, step, inv_sqrt_c2, eps]);
+        adam_kernel(
+            params,
+            grads,
+            &mut self.m,
+            &mut self.v,
+            [beta1, beta2, step, inv_sqrt_c2, eps],
+        );
     }
 }
 

@@ -106,7 +106,11 @@ pub struct Agent {
 }
 
 /// Runs `f` on both halves of a pair, in parallel when `threads > 1`.
-fn par_pair<T: Send, R: Send>(threads: usize, pair: [T; 2], f: impl Fn(usize, T) -> R + Sync) -> [R; 2] {
+fn par_pair<T: Send, R: Send>(
+    threads: usize,
+    pair: [T; 2],
+    f: impl Fn(usize, T) -> R + Sync,
+) -> [R; 2] {
     let [a, b] = pair;
     if threads > 1 {
         let (ra, rb) = rayon::join(|| f(0, a), || f(1, b));
@@ -124,7 +128,15 @@ fn fill_normal(rng: &mut ChaCha8Rng, out: &mut Vec<f32>, n: usize) {
 }
 
 /// Writes rows `[obs | actions]` into `x` starting at row `at`.
-fn concat_rows(x: &mut [f32], at: usize, obs: &[f32], actions: &[f32], rows: usize, o: usize, a: usize) {
+fn concat_rows(
+    x: &mut [f32],
+    at: usize,
+    obs: &[f32],
+    actions: &[f32],
+    rows: usize,
+    o: usize,
+    a: usize,
+) {
     let w = o + a;
     for r in 0..rows {
         let dst = &mut x[(at + r) * w..(at + r + 1) * w];
@@ -137,7 +149,12 @@ impl Agent {
     /// A fresh agent for observations of `obs_dim` components and actions
     /// bounded by `action_low`, `action_high` (finite), weights drawn from
     /// `config.seed`.
-    pub fn new(config: AgentConfig, obs_dim: usize, action_low: Vec<f32>, action_high: Vec<f32>) -> Result<Self> {
+    pub fn new(
+        config: AgentConfig,
+        obs_dim: usize,
+        action_low: Vec<f32>,
+        action_high: Vec<f32>,
+    ) -> Result<Self> {
         config.validate("agent")?;
         let act_dim = action_low.len();
         if obs_dim == 0 || act_dim == 0 {
@@ -146,7 +163,10 @@ impl Agent {
             )));
         }
         if action_high.len() != act_dim
-            || action_low.iter().zip(&action_high).any(|(l, h)| !(l.is_finite() && h.is_finite() && l < h))
+            || action_low
+                .iter()
+                .zip(&action_high)
+                .any(|(l, h)| !(l.is_finite() && h.is_finite() && l < h))
         {
             return Err(AgentError::Other(format!(
                 "the action space must be a bounded box with low < high in every component (low {action_low:?}, high {action_high:?})"
@@ -181,10 +201,15 @@ impl Agent {
             .num_threads(threads)
             .thread_name(|i| format!("robocraft-learner-{i}"))
             .build()
-            .map_err(|e| AgentError::Other(format!("starting the learner's {threads} threads: {e}")))?;
+            .map_err(|e| {
+                AgentError::Other(format!("starting the learner's {threads} threads: {e}"))
+            })?;
         Ok(Self {
             actor_opt: Adam::new(adam, actor.num_params()),
-            critic_opts: [Adam::new(adam, critics[0].num_params()), Adam::new(adam, critics[1].num_params())],
+            critic_opts: [
+                Adam::new(adam, critics[0].num_params()),
+                Adam::new(adam, critics[1].num_params()),
+            ],
             log_alpha: config.ent_coef_init.ln(),
             alpha_opt: Adam::new(config.alpha_adam(), 1),
             n_updates: 0,
@@ -258,7 +283,10 @@ impl Agent {
     /// actor's (from the latest update that stepped the actor) and each
     /// critic's, in the layout of the networks' parameters.
     pub fn last_gradients(&self) -> (&[f32], [&[f32]; 2]) {
-        (&self.ws.actor_grads, [&self.ws.critic_grads[0], &self.ws.critic_grads[1]])
+        (
+            &self.ws.actor_grads,
+            [&self.ws.critic_grads[0], &self.ws.critic_grads[1]],
+        )
     }
 
     /// Threads of the update.
@@ -291,13 +319,23 @@ impl Agent {
             log_alpha: self.log_alpha,
             n_updates: self.n_updates,
             noise_rng: self.noise_rng.clone(),
-            act_rng: self.act_rng.lock().unwrap_or_else(|e| e.into_inner()).clone(),
+            act_rng: self
+                .act_rng
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .clone(),
         }
     }
 
     /// Policy actions in [−1, 1] for `n` observations (`obs`: n × obs_dim):
     /// `tanh(μ)` when `deterministic`, else a sample drawn with `rng`.
-    pub fn act_normalized(&self, obs: &[f32], n: usize, deterministic: bool, rng: &mut ChaCha8Rng) -> Result<Vec<f32>> {
+    pub fn act_normalized(
+        &self,
+        obs: &[f32],
+        n: usize,
+        deterministic: bool,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Vec<f32>> {
         if obs.len() != n * self.obs_dim {
             return Err(AgentError::Shape {
                 what: format!("observations for {n} rows"),
@@ -359,7 +397,9 @@ impl Agent {
             }
         }
         if b == 0 {
-            return Err(AgentError::Other("an update needs a batch of at least one row".into()));
+            return Err(AgentError::Other(
+                "an update needs a batch of at least one row".into(),
+            ));
         }
         let pool = self.pool.clone();
         Ok(pool.install(|| self.update_inner(batch)))
@@ -390,11 +430,19 @@ impl Agent {
     fn next_actions(&mut self, next_obs: &[f32], b: usize) {
         let a = self.act_dim;
         let ws = &mut self.ws;
-        self.actor.forward_eval(next_obs, b, &mut ws.actor_next, self.threads);
+        self.actor
+            .forward_eval(next_obs, b, &mut ws.actor_next, self.threads);
         fill_normal(&mut self.noise_rng, &mut ws.eps, b * a);
         ws.actions.resize(b * a, 0.0);
         ws.log_prob.resize(b, 0.0);
-        squash::sample(ws.actor_next.output(), b, a, &ws.eps, &mut ws.actions, &mut ws.log_prob);
+        squash::sample(
+            ws.actor_next.output(),
+            b,
+            a,
+            &ws.eps,
+            &mut ws.actions,
+            &mut ws.log_prob,
+        );
     }
 
     /// Gradient of the critic loss for current rows `0..b` of each critic's
@@ -430,11 +478,15 @@ impl Agent {
         let [k0, k1] = &mut ws.critic;
         let [g0, g1] = &mut ws.critic_grads;
         let [d0, d1] = &ws.d_q;
-        par_pair(threads, [(c0, o0, k0, g0, d0), (c1, o1, k1, g1, d1)], |_, (c, opt, cache, g, d)| {
-            g.resize(c.num_params(), 0.0);
-            c.backward(cache, d, Some(g), None, inner);
-            opt.step(c.params_mut(), g);
-        });
+        par_pair(
+            threads,
+            [(c0, o0, k0, g0, d0), (c1, o1, k1, g1, d1)],
+            |_, (c, opt, cache, g, d)| {
+                g.resize(c.num_params(), 0.0);
+                c.backward(cache, d, Some(g), None, inner);
+                opt.step(c.params_mut(), g);
+            },
+        );
     }
 
     fn critic_step_crossq(&mut self, batch: &Batch) -> UpdateMetrics {
@@ -495,10 +547,14 @@ impl Agent {
             let [c0, c1] = &mut self.critics;
             let [k0, k1] = &mut ws.critic;
             let (x, x_next) = (&ws.x, &ws.x_next);
-            par_pair(threads, [(t0, tk0, c0, k0), (t1, tk1, c1, k1)], |_, (t, tcache, c, cache)| {
-                t.forward_eval(x_next, b, tcache, inner);
-                c.forward(x, b, Mode::Train, cache, inner);
-            });
+            par_pair(
+                threads,
+                [(t0, tk0, c0, k0), (t1, tk1, c1, k1)],
+                |_, (t, tcache, c, cache)| {
+                    t.forward_eval(x_next, b, tcache, inner);
+                    c.forward(x, b, Mode::Train, cache, inner);
+                },
+            );
         }
         let gamma = self.config.gamma;
         ws.target_q.resize(b, 0.0);
@@ -526,18 +582,28 @@ impl Agent {
         let threads = self.threads;
         let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
         let ws = &mut self.ws;
-        self.actor.forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
+        self.actor
+            .forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
         fill_normal(&mut self.noise_rng, &mut ws.eps, b * a);
         ws.actions.resize(b * a, 0.0);
         ws.log_prob.resize(b, 0.0);
-        squash::sample(ws.actor_train.output(), b, a, &ws.eps, &mut ws.actions, &mut ws.log_prob);
+        squash::sample(
+            ws.actor_train.output(),
+            b,
+            a,
+            &ws.eps,
+            &mut ws.actions,
+            &mut ws.log_prob,
+        );
         ws.x.resize(b * (o + a), 0.0);
         concat_rows(&mut ws.x, 0, obs, &ws.actions, b, o, a);
         {
             let [c0, c1] = &self.critics;
             let [k0, k1] = &mut ws.critic_eval;
             let x = &ws.x;
-            par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| c.forward_eval(x, b, cache, inner));
+            par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| {
+                c.forward_eval(x, b, cache, inner)
+            });
         }
         // loss = mean(α log π − min_k Q_k); the min's gradient goes to the smaller critic.
         let mut loss = 0.0f32;
@@ -549,7 +615,11 @@ impl Agent {
         {
             let (q0, q1) = (ws.critic_eval[0].output(), ws.critic_eval[1].output());
             for i in 0..b {
-                let (qmin, k) = if q0[i] <= q1[i] { (q0[i], 0) } else { (q1[i], 1) };
+                let (qmin, k) = if q0[i] <= q1[i] {
+                    (q0[i], 0)
+                } else {
+                    (q1[i], 1)
+                };
                 loss += alpha * ws.log_prob[i] - qmin;
                 sum_lp += ws.log_prob[i];
                 ws.d_q[k][i] = -1.0 / b as f32;
@@ -562,10 +632,14 @@ impl Agent {
             let [k0, k1] = &mut ws.critic_eval;
             let [dx0, dx1] = &mut ws.d_x;
             let [d0, d1] = &ws.d_q;
-            par_pair(threads, [(c0, k0, dx0, d0), (c1, k1, dx1, d1)], |_, (c, cache, dx, d)| {
-                dx.resize(b * (o + a), 0.0);
-                c.backward(cache, d, None, Some(dx), inner);
-            });
+            par_pair(
+                threads,
+                [(c0, k0, dx0, d0), (c1, k1, dx1, d1)],
+                |_, (c, cache, dx, d)| {
+                    dx.resize(b * (o + a), 0.0);
+                    c.backward(cache, d, None, Some(dx), inner);
+                },
+            );
         }
         ws.d_actions.resize(b * a, 0.0);
         for i in 0..b {
@@ -575,16 +649,32 @@ impl Agent {
             }
         }
         ws.d_raw.resize(b * 2 * a, 0.0);
-        squash::backward(ws.actor_train.output(), &ws.eps, b, a, &ws.d_actions, alpha / b as f32, &mut ws.d_raw);
+        squash::backward(
+            ws.actor_train.output(),
+            &ws.eps,
+            b,
+            a,
+            &ws.d_actions,
+            alpha / b as f32,
+            &mut ws.d_raw,
+        );
         ws.actor_grads.resize(self.actor.num_params(), 0.0);
-        self.actor.backward(&mut ws.actor_train, &ws.d_raw, Some(&mut ws.actor_grads), None, threads);
-        self.actor_opt.step(self.actor.params_mut(), &ws.actor_grads);
+        self.actor.backward(
+            &mut ws.actor_train,
+            &ws.d_raw,
+            Some(&mut ws.actor_grads),
+            None,
+            threads,
+        );
+        self.actor_opt
+            .step(self.actor.params_mut(), &ws.actor_grads);
 
         let alpha_loss = self.config.learn_ent_coef.then(|| {
             let target = self.config.target_entropy(a);
             // d/d(log α) of α (H − H_target) is α (H − H_target).
             let grad = alpha * (entropy - target);
-            self.alpha_opt.step(std::slice::from_mut(&mut self.log_alpha), &[grad]);
+            self.alpha_opt
+                .step(std::slice::from_mut(&mut self.log_alpha), &[grad]);
             alpha * (entropy - target)
         });
         (actor_loss, entropy, alpha_loss)

@@ -82,7 +82,9 @@ impl BrnConfig {
 
     /// Checks the values, naming the first bad one (`prefix` is the config path).
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        let bad = |field: &str, v: f32, allowed: &str| Err(AgentError::setting(format!("{prefix}.{field}"), v, allowed));
+        let bad = |field: &str, v: f32, allowed: &str| {
+            Err(AgentError::setting(format!("{prefix}.{field}"), v, allowed))
+        };
         if !(0.0..1.0).contains(&self.momentum) {
             return bad("momentum", self.momentum, "must be in [0, 1)");
         }
@@ -251,9 +253,19 @@ pub fn forward_train(
 }
 
 /// Evaluation-mode forward: `y = γ (x − μ) / σ + β` with the running statistics.
-pub fn forward_eval(x: &[f32], rows: usize, p: &BrnParams, running_mean: &[f32], running_var: &[f32], eps: f32, y: &mut [f32]) {
+pub fn forward_eval(
+    x: &[f32],
+    rows: usize,
+    p: &BrnParams,
+    running_mean: &[f32],
+    running_var: &[f32],
+    eps: f32,
+    y: &mut [f32],
+) {
     let n = p.scale.len();
-    let a: Vec<f32> = (0..n).map(|j| p.scale[j] / (running_var[j] + eps).sqrt()).collect();
+    let a: Vec<f32> = (0..n)
+        .map(|j| p.scale[j] / (running_var[j] + eps).sqrt())
+        .collect();
     let c: Vec<f32> = (0..n).map(|j| p.bias[j] - running_mean[j] * a[j]).collect();
     affine_rows(x, rows, &a, &c, y);
 }
@@ -283,16 +295,27 @@ pub fn backward_train(
     }
     // dx = (γ r / σ_B) (dy − mean(dy) − x̂ mean(dy x̂)).
     let inv_rows = 1.0 / rows as f32;
-    let k: Vec<f32> = (0..n).map(|j| scale[j] * aux.r[j] * aux.inv_std[j]).collect();
+    let k: Vec<f32> = (0..n)
+        .map(|j| scale[j] * aux.r[j] * aux.inv_std[j])
+        .collect();
     let m1: Vec<f32> = s1.iter().map(|s| s * inv_rows).collect();
     let m2: Vec<f32> = s2.iter().map(|s| s * inv_rows).collect();
     renorm_grad_rows(dy, xhat, rows, &k, &m1, &m2, dx);
 }
 
 /// Evaluation-mode backward to the input: `dx = dy · γ / σ`.
-pub fn backward_eval(dy: &[f32], rows: usize, scale: &[f32], running_var: &[f32], eps: f32, dx: &mut [f32]) {
+pub fn backward_eval(
+    dy: &[f32],
+    rows: usize,
+    scale: &[f32],
+    running_var: &[f32],
+    eps: f32,
+    dx: &mut [f32],
+) {
     let n = scale.len();
-    let a: Vec<f32> = (0..n).map(|j| scale[j] / (running_var[j] + eps).sqrt()).collect();
+    let a: Vec<f32> = (0..n)
+        .map(|j| scale[j] / (running_var[j] + eps).sqrt())
+        .collect();
     let zero = vec![0f32; n];
     affine_rows(dy, rows, &a, &zero, dx);
 }

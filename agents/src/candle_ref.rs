@@ -55,13 +55,28 @@ impl CandleMlp {
         let slots = m.param_slots().to_vec();
         let vars = slots
             .iter()
-            .map(|s| Ok(Var::from_tensor(&tensor(&m.params()[s.range()], &s.shape, dev)?)?))
+            .map(|s| {
+                Ok(Var::from_tensor(&tensor(
+                    &m.params()[s.range()],
+                    &s.shape,
+                    dev,
+                )?)?)
+            })
             .collect::<Result<Vec<_>>>()?;
-        let index = slots.iter().enumerate().map(|(i, s)| (s.name.clone(), i)).collect();
+        let index = slots
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.name.clone(), i))
+            .collect();
         let stat_slots = m.stat_slots().to_vec();
         let stats = stat_slots
             .iter()
-            .map(|s| Ok((s.name.clone(), tensor(&m.stats()[s.range()], &s.shape, dev)?)))
+            .map(|s| {
+                Ok((
+                    s.name.clone(),
+                    tensor(&m.stats()[s.range()], &s.shape, dev)?,
+                ))
+            })
             .collect::<Result<HashMap<_, _>>>()?;
         Ok(Self {
             spec: m.spec().clone(),
@@ -114,7 +129,13 @@ impl CandleMlp {
         Ok(out)
     }
 
-    fn brn_layer(&mut self, name: &str, x: &Tensor, mode: Mode, (r_max, d_max): (f32, f32)) -> Result<Tensor> {
+    fn brn_layer(
+        &mut self,
+        name: &str,
+        x: &Tensor,
+        mode: Mode,
+        (r_max, d_max): (f32, f32),
+    ) -> Result<Tensor> {
         let eps = self.brn.epsilon as f64;
         let scale = self.var(&format!("{name}.scale")).unsqueeze(0)?;
         let bias = self.var(&format!("{name}.bias")).unsqueeze(0)?;
@@ -123,18 +144,34 @@ impl CandleMlp {
         let rvar = self.stats[&vk].unsqueeze(0)?;
         let run_std = rvar.affine(1.0, eps)?.sqrt()?;
         match mode {
-            Mode::Eval => Ok(x.broadcast_sub(&rmean)?.broadcast_div(&run_std)?.broadcast_mul(&scale)?.broadcast_add(&bias)?),
+            Mode::Eval => Ok(x
+                .broadcast_sub(&rmean)?
+                .broadcast_div(&run_std)?
+                .broadcast_mul(&scale)?
+                .broadcast_add(&bias)?),
             Mode::Train => {
                 let mu = x.mean_keepdim(0)?;
                 let xc = x.broadcast_sub(&mu)?;
                 let var = xc.sqr()?.mean_keepdim(0)?;
                 let std = var.affine(1.0, eps)?.sqrt()?;
-                let r = std.detach().div(&run_std)?.clamp(1.0 / r_max as f64, r_max as f64)?;
-                let d = mu.detach().sub(&rmean)?.div(&run_std)?.clamp(-d_max as f64, d_max as f64)?;
-                let xhat = xc.broadcast_div(&std)?.broadcast_mul(&r)?.broadcast_add(&d)?;
+                let r = std
+                    .detach()
+                    .div(&run_std)?
+                    .clamp(1.0 / r_max as f64, r_max as f64)?;
+                let d = mu
+                    .detach()
+                    .sub(&rmean)?
+                    .div(&run_std)?
+                    .clamp(-d_max as f64, d_max as f64)?;
+                let xhat = xc
+                    .broadcast_div(&std)?
+                    .broadcast_mul(&r)?
+                    .broadcast_add(&d)?;
                 let m = self.brn.momentum as f64;
-                let new_mean = (rmean.affine(m, 0.0)? + mu.detach().affine(1.0 - m, 0.0)?)?.squeeze(0)?;
-                let new_var = (rvar.affine(m, 0.0)? + var.detach().affine(1.0 - m, 0.0)?)?.squeeze(0)?;
+                let new_mean =
+                    (rmean.affine(m, 0.0)? + mu.detach().affine(1.0 - m, 0.0)?)?.squeeze(0)?;
+                let new_var =
+                    (rvar.affine(m, 0.0)? + var.detach().affine(1.0 - m, 0.0)?)?.squeeze(0)?;
                 self.stats.insert(mk, new_mean);
                 self.stats.insert(vk, new_var);
                 Ok(xhat.broadcast_mul(&scale)?.broadcast_add(&bias)?)
@@ -162,7 +199,8 @@ impl CandleMlp {
                 h = self.brn_layer(&format!("bn{l}"), &h, mode, limits)?;
             }
         }
-        Ok(h.matmul(self.var("head.weight"))?.broadcast_add(&self.var("head.bias").unsqueeze(0)?)?)
+        Ok(h.matmul(self.var("head.weight"))?
+            .broadcast_add(&self.var("head.bias").unsqueeze(0)?)?)
     }
 
     /// Polyak averaging towards `other` (target networks).
@@ -187,8 +225,14 @@ pub struct CandleAdam {
 impl CandleAdam {
     /// Moments copied from a flat [`Adam`] whose layout follows `slots`.
     pub fn from_adam(adam: &Adam, slots: &[TensorSlot], dev: &Device) -> Result<Self> {
-        let m = slots.iter().map(|s| tensor(&adam.m[s.range()], &s.shape, dev)).collect::<Result<_>>()?;
-        let v = slots.iter().map(|s| tensor(&adam.v[s.range()], &s.shape, dev)).collect::<Result<_>>()?;
+        let m = slots
+            .iter()
+            .map(|s| tensor(&adam.m[s.range()], &s.shape, dev))
+            .collect::<Result<_>>()?;
+        let v = slots
+            .iter()
+            .map(|s| tensor(&adam.v[s.range()], &s.shape, dev))
+            .collect::<Result<_>>()?;
         Ok(Self {
             config: adam.config,
             m,
@@ -200,13 +244,20 @@ impl CandleAdam {
     /// One step of every variable that has a gradient in `grads`.
     pub fn step(&mut self, vars: &[Var], grads: &GradStore) -> Result<()> {
         self.t += 1;
-        let AdamConfig { lr, beta1, beta2, eps } = self.config;
+        let AdamConfig {
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } = self.config;
         let c1 = 1.0 - (beta1 as f64).powf(self.t as f64);
         let c2 = 1.0 - (beta2 as f64).powf(self.t as f64);
         let step = lr as f64 / c1;
         let inv_sqrt_c2 = 1.0 / c2.sqrt();
         for (i, var) in vars.iter().enumerate() {
-            let Some(g) = grads.get(var.as_tensor()) else { continue };
+            let Some(g) = grads.get(var.as_tensor()) else {
+                continue;
+            };
             let (b1, b2) = (beta1 as f64, beta2 as f64);
             self.m[i] = (self.m[i].affine(b1, 0.0)? + g.affine(1.0 - b1, 0.0)?)?;
             self.v[i] = (self.v[i].affine(b2, 0.0)? + g.sqr()?.affine(1.0 - b2, 0.0)?)?;
@@ -248,9 +299,15 @@ impl CandleAgent {
     /// A copy of `agent`'s whole state on `device`.
     pub fn from_agent(agent: &Agent, device: &Device) -> Result<Self> {
         let s = agent.state();
-        let critics = [CandleMlp::from_mlp(&agent.critics()[0], device)?, CandleMlp::from_mlp(&agent.critics()[1], device)?];
+        let critics = [
+            CandleMlp::from_mlp(&agent.critics()[0], device)?,
+            CandleMlp::from_mlp(&agent.critics()[1], device)?,
+        ];
         let targets = match agent.targets() {
-            Some([t0, t1]) => Some([CandleMlp::from_mlp(t0, device)?, CandleMlp::from_mlp(t1, device)?]),
+            Some([t0, t1]) => Some([
+                CandleMlp::from_mlp(t0, device)?,
+                CandleMlp::from_mlp(t1, device)?,
+            ]),
             None => None,
         };
         Ok(Self {
@@ -294,7 +351,9 @@ impl CandleAgent {
     }
 
     fn noise(&mut self, n: usize, shape: (usize, usize)) -> Result<Tensor> {
-        let v: Vec<f32> = (0..n).map(|_| StandardNormal.sample(&mut self.noise_rng)).collect();
+        let v: Vec<f32> = (0..n)
+            .map(|_| StandardNormal.sample(&mut self.noise_rng))
+            .collect();
         Ok(Tensor::from_vec(v, shape, &self.device)?)
     }
 
@@ -302,14 +361,20 @@ impl CandleAgent {
     fn sample(&self, raw: &Tensor, eps: &Tensor) -> Result<(Tensor, Tensor)> {
         let a = self.act_dim;
         let mean = raw.narrow(1, 0, a)?;
-        let log_std = raw.narrow(1, a, a)?.clamp(LOG_STD_MIN as f64, LOG_STD_MAX as f64)?;
+        let log_std = raw
+            .narrow(1, a, a)?
+            .clamp(LOG_STD_MIN as f64, LOG_STD_MAX as f64)?;
         let u = (mean + log_std.exp()?.mul(eps)?)?;
         let actions = u.tanh()?;
         // log(1 − tanh²u) = 2 (log 2 − u − softplus(−2u)); softplus(x) = max(x, 0) + log(1 + e^−|x|).
         let m2u = u.affine(-2.0, 0.0)?;
         let softplus = (m2u.relu()? + m2u.abs()?.neg()?.exp()?.affine(1.0, 1.0)?.log()?)?;
         let log1m = (u.neg()? - softplus)?.affine(2.0, 2.0 * std::f64::consts::LN_2)?;
-        let per_dim = ((eps.sqr()?.affine(-0.5, -0.5 * (2.0 * std::f64::consts::PI).ln())? - log_std)? - log1m)?;
+        let per_dim = ((eps
+            .sqr()?
+            .affine(-0.5, -0.5 * (2.0 * std::f64::consts::PI).ln())?
+            - log_std)?
+            - log1m)?;
         Ok((actions, per_dim.sum_keepdim(1)?))
     }
 
@@ -351,7 +416,11 @@ impl CandleAgent {
                     .iter_mut()
                     .map(|t| Ok(t.forward(&nxt, Mode::Eval)?.detach()))
                     .collect::<Result<Vec<_>>>()?;
-                let cur_q = self.critics.iter_mut().map(|c| c.forward(&cur, Mode::Train)).collect::<Result<Vec<_>>>()?;
+                let cur_q = self
+                    .critics
+                    .iter_mut()
+                    .map(|c| c.forward(&cur, Mode::Train))
+                    .collect::<Result<Vec<_>>>()?;
                 (cur_q, next_q)
             }
         };
@@ -395,7 +464,10 @@ impl CandleAgent {
             if self.config.learn_ent_coef {
                 let target = self.config.target_entropy(a);
                 let alpha = alpha as f32;
-                self.alpha_opt.step(std::slice::from_mut(&mut self.log_alpha), &[alpha * (entropy - target)]);
+                self.alpha_opt.step(
+                    std::slice::from_mut(&mut self.log_alpha),
+                    &[alpha * (entropy - target)],
+                );
                 metrics.ent_coef_loss = Some(alpha * (entropy - target));
             }
         }

@@ -103,7 +103,10 @@ pub struct TrainerMeta {
 }
 
 fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
 fn f32_bytes(v: &[f32]) -> Vec<u8> {
@@ -131,7 +134,11 @@ impl TensorSet {
 
     fn add_slots(&mut self, prefix: &str, slots: &[TensorSlot], buf: &[f32]) {
         for s in slots {
-            self.add(format!("{prefix}.{}", s.name), s.shape.clone(), &buf[s.range()]);
+            self.add(
+                format!("{prefix}.{}", s.name),
+                s.shape.clone(),
+                &buf[s.range()],
+            );
         }
     }
 
@@ -146,7 +153,8 @@ impl TensorSet {
                     .map_err(|e| AgentError::checkpoint(path, format!("tensor '{n}': {e}")))
             })
             .collect::<Result<Vec<_>>>()?;
-        let bytes = safetensors::serialize(views, None).map_err(|e| AgentError::checkpoint(path, e.to_string()))?;
+        let bytes = safetensors::serialize(views, None)
+            .map_err(|e| AgentError::checkpoint(path, e.to_string()))?;
         let hash = sha256_hex(&bytes);
         write_file(path, &bytes)?;
         Ok(hash)
@@ -162,14 +170,17 @@ struct TensorFile {
 impl TensorFile {
     fn open(dir: &Path, name: &str, files: &BTreeMap<String, String>) -> Result<Self> {
         let path = dir.join(name);
-        let bytes = std::fs::read(&path).map_err(|e| AgentError::checkpoint(&path, format!("cannot read: {e}")))?;
+        let bytes = std::fs::read(&path)
+            .map_err(|e| AgentError::checkpoint(&path, format!("cannot read: {e}")))?;
         match files.get(name) {
             Some(want) => {
                 let got = sha256_hex(&bytes);
                 if &got != want {
                     return Err(AgentError::checkpoint(
                         &path,
-                        format!("the file is corrupt: its SHA-256 is {got}, the checkpoint recorded {want}"),
+                        format!(
+                            "the file is corrupt: its SHA-256 is {got}, the checkpoint recorded {want}"
+                        ),
                     ));
                 }
             }
@@ -180,7 +191,9 @@ impl TensorFile {
                 ));
             }
         }
-        SafeTensors::deserialize(&bytes).map_err(|e| AgentError::checkpoint(&path, format!("not a valid safetensors file: {e}")))?;
+        SafeTensors::deserialize(&bytes).map_err(|e| {
+            AgentError::checkpoint(&path, format!("not a valid safetensors file: {e}"))
+        })?;
         Ok(Self { path, bytes })
     }
 
@@ -189,7 +202,13 @@ impl TensorFile {
     }
 
     /// Copies tensor `name` of shape `shape` into `out`.
-    fn read_into(&self, st: &SafeTensors, name: &str, shape: &[usize], out: &mut [f32]) -> Result<()> {
+    fn read_into(
+        &self,
+        st: &SafeTensors,
+        name: &str,
+        shape: &[usize],
+        out: &mut [f32],
+    ) -> Result<()> {
         let t = st.tensor(name).map_err(|_| {
             AgentError::checkpoint(
                 &self.path,
@@ -197,12 +216,18 @@ impl TensorFile {
             )
         })?;
         if t.dtype() != Dtype::F32 {
-            return Err(AgentError::checkpoint(&self.path, format!("tensor '{name}' is {:?}, expected F32", t.dtype())));
+            return Err(AgentError::checkpoint(
+                &self.path,
+                format!("tensor '{name}' is {:?}, expected F32", t.dtype()),
+            ));
         }
         if t.shape() != shape {
             return Err(AgentError::checkpoint(
                 &self.path,
-                format!("tensor '{name}' has shape {:?} in the file, the network needs {shape:?}", t.shape()),
+                format!(
+                    "tensor '{name}' has shape {:?} in the file, the network needs {shape:?}",
+                    t.shape()
+                ),
             ));
         }
         for (o, c) in out.iter_mut().zip(t.data().chunks_exact(4)) {
@@ -211,7 +236,13 @@ impl TensorFile {
         Ok(())
     }
 
-    fn read_slots(&self, st: &SafeTensors, prefix: &str, slots: &[TensorSlot], buf: &mut [f32]) -> Result<()> {
+    fn read_slots(
+        &self,
+        st: &SafeTensors,
+        prefix: &str,
+        slots: &[TensorSlot],
+        buf: &mut [f32],
+    ) -> Result<()> {
         for s in slots {
             let r = s.range();
             self.read_into(st, &format!("{prefix}.{}", s.name), &s.shape, &mut buf[r])?;
@@ -220,13 +251,20 @@ impl TensorFile {
     }
 
     fn read_vec(&self, st: &SafeTensors, name: &str) -> Result<(Vec<usize>, Vec<f32>)> {
-        let t = st
-            .tensor(name)
-            .map_err(|_| AgentError::checkpoint(&self.path, format!("tensor '{name}' is missing")))?;
+        let t = st.tensor(name).map_err(|_| {
+            AgentError::checkpoint(&self.path, format!("tensor '{name}' is missing"))
+        })?;
         if t.dtype() != Dtype::F32 {
-            return Err(AgentError::checkpoint(&self.path, format!("tensor '{name}' is {:?}, expected F32", t.dtype())));
+            return Err(AgentError::checkpoint(
+                &self.path,
+                format!("tensor '{name}' is {:?}, expected F32", t.dtype()),
+            ));
         }
-        let v = t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let v = t
+            .data()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
         Ok((t.shape().to_vec(), v))
     }
 }
@@ -268,7 +306,11 @@ pub fn save_agent(agent: &Agent, dir: &Path) -> Result<()> {
         weights.add_slots(&name, net.param_slots(), net.params());
         weights.add_slots(&name, net.stat_slots(), net.stats());
     }
-    let opts = [("actor", state.actor_opt, agent.actor()), ("critic0", &state.critic_opts[0], &agent.critics()[0]), ("critic1", &state.critic_opts[1], &agent.critics()[1])];
+    let opts = [
+        ("actor", state.actor_opt, agent.actor()),
+        ("critic0", &state.critic_opts[0], &agent.critics()[0]),
+        ("critic1", &state.critic_opts[1], &agent.critics()[1]),
+    ];
     for (name, opt, net) in opts {
         optim.add_slots(&format!("{name}.adam_m"), net.param_slots(), &opt.m);
         optim.add_slots(&format!("{name}.adam_v"), net.param_slots(), &opt.v);
@@ -291,7 +333,12 @@ pub fn save_agent(agent: &Agent, dir: &Path) -> Result<()> {
         n_updates: state.n_updates,
         log_alpha: state.log_alpha,
         bn_steps,
-        adam_steps: [state.actor_opt.t, state.critic_opts[0].t, state.critic_opts[1].t, state.alpha_opt.t],
+        adam_steps: [
+            state.actor_opt.t,
+            state.critic_opts[0].t,
+            state.critic_opts[1].t,
+            state.alpha_opt.t,
+        ],
         alpha_moments: [state.alpha_opt.m[0], state.alpha_opt.v[0]],
         noise_rng: state.noise_rng,
         act_rng: state.act_rng,
@@ -306,15 +353,23 @@ pub fn read_agent_meta(dir: &Path) -> Result<AgentMeta> {
     let path = dir.join("agent.json");
     let meta: AgentMeta = read_json(&path)?;
     if meta.format != AGENT_FORMAT {
-        return Err(AgentError::checkpoint(&path, format!("format '{}' is not '{AGENT_FORMAT}'", meta.format)));
+        return Err(AgentError::checkpoint(
+            &path,
+            format!("format '{}' is not '{AGENT_FORMAT}'", meta.format),
+        ));
     }
     if meta.version != VERSION {
         return Err(AgentError::checkpoint(
             &path,
-            format!("version {} cannot be read by this build (it reads version {VERSION})", meta.version),
+            format!(
+                "version {} cannot be read by this build (it reads version {VERSION})",
+                meta.version
+            ),
         ));
     }
-    meta.config.validate("config").map_err(|e| AgentError::checkpoint(&path, e.to_string()))?;
+    meta.config
+        .validate("config")
+        .map_err(|e| AgentError::checkpoint(&path, e.to_string()))?;
     Ok(meta)
 }
 
@@ -336,8 +391,13 @@ pub fn load_agent(dir: &Path, threads: Option<usize>) -> Result<Agent> {
     if let Some(t) = threads {
         config.threads = t;
     }
-    let mut agent = Agent::new(config, meta.obs_dim, meta.action_low.clone(), meta.action_high.clone())
-        .map_err(|e| AgentError::checkpoint(dir.join("agent.json"), e.to_string()))?;
+    let mut agent = Agent::new(
+        config,
+        meta.obs_dim,
+        meta.action_low.clone(),
+        meta.action_high.clone(),
+    )
+    .map_err(|e| AgentError::checkpoint(dir.join("agent.json"), e.to_string()))?;
     restore(&mut agent, dir, &meta, Restore::All)?;
     Ok(agent)
 }
@@ -356,13 +416,25 @@ pub fn load_into(agent: &mut Agent, dir: &Path, what: Restore) -> Result<()> {
         ))
     };
     if c.algorithm != m.algorithm {
-        return mismatch("the algorithm", c.algorithm.to_string(), m.algorithm.to_string());
+        return mismatch(
+            "the algorithm",
+            c.algorithm.to_string(),
+            m.algorithm.to_string(),
+        );
     }
     if c.actor_hidden != m.actor_hidden {
-        return mismatch("actor_hidden", format!("{:?}", c.actor_hidden), format!("{:?}", m.actor_hidden));
+        return mismatch(
+            "actor_hidden",
+            format!("{:?}", c.actor_hidden),
+            format!("{:?}", m.actor_hidden),
+        );
     }
     if c.critic_hidden != m.critic_hidden {
-        return mismatch("critic_hidden", format!("{:?}", c.critic_hidden), format!("{:?}", m.critic_hidden));
+        return mismatch(
+            "critic_hidden",
+            format!("{:?}", c.critic_hidden),
+            format!("{:?}", m.critic_hidden),
+        );
     }
     if agent.obs_dim() != meta.obs_dim || agent.act_dim() != meta.action_low.len() {
         return mismatch(
@@ -382,7 +454,10 @@ fn restore(agent: &mut Agent, dir: &Path, meta: &AgentMeta, what: Restore) -> Re
     if meta.bn_steps.len() != expected_nets {
         return Err(AgentError::checkpoint(
             &json,
-            format!("bn_steps lists {} networks, the agent has {expected_nets}", meta.bn_steps.len()),
+            format!(
+                "bn_steps lists {} networks, the agent has {expected_nets}",
+                meta.bn_steps.len()
+            ),
         ));
     }
     let mut s = agent.state_mut();
@@ -444,8 +519,13 @@ pub fn load_agent_weights(dir: &Path) -> Result<Agent> {
     let meta = read_agent_meta(dir)?;
     let mut config = meta.config.clone();
     config.threads = 1;
-    let mut agent = Agent::new(config, meta.obs_dim, meta.action_low.clone(), meta.action_high.clone())
-        .map_err(|e| AgentError::checkpoint(dir.join("agent.json"), e.to_string()))?;
+    let mut agent = Agent::new(
+        config,
+        meta.obs_dim,
+        meta.action_low.clone(),
+        meta.action_high.clone(),
+    )
+    .map_err(|e| AgentError::checkpoint(dir.join("agent.json"), e.to_string()))?;
     restore(&mut agent, dir, &meta, Restore::Weights)?;
     Ok(agent)
 }
@@ -454,7 +534,11 @@ fn save_buffer(buffer: &ReplayBuffer, path: &Path) -> Result<String> {
     let mut set = TensorSet::default();
     for (name, data, width) in buffer.arrays() {
         let rows = data.len() / width.max(1);
-        let shape = if width == 1 { vec![rows] } else { vec![rows, width] };
+        let shape = if width == 1 {
+            vec![rows]
+        } else {
+            vec![rows, width]
+        };
         set.add(name.to_string(), shape, data);
     }
     set.write(path)
@@ -470,7 +554,10 @@ impl<E: Env + 'static> Trainer<E> {
         save_agent(self.agent(), dir)?;
         let mut files = BTreeMap::new();
         if with_buffer {
-            files.insert(REPLAY.to_string(), save_buffer(self.buffer(), &dir.join(REPLAY))?);
+            files.insert(
+                REPLAY.to_string(),
+                save_buffer(self.buffer(), &dir.join(REPLAY))?,
+            );
         }
         let meta = TrainerMeta {
             format: TRAINER_FORMAT.into(),
@@ -481,7 +568,8 @@ impl<E: Env + 'static> Trainer<E> {
             buffer_position: self.buffer().position(),
             files,
         };
-        let json = serde_json::to_string_pretty(&meta).map_err(|e| AgentError::Other(e.to_string()))?;
+        let json =
+            serde_json::to_string_pretty(&meta).map_err(|e| AgentError::Other(e.to_string()))?;
         write_file(&dir.join("trainer.json"), json.as_bytes())
     }
 
@@ -492,12 +580,18 @@ impl<E: Env + 'static> Trainer<E> {
         let path = dir.join("trainer.json");
         let meta: TrainerMeta = read_json(&path)?;
         if meta.format != TRAINER_FORMAT {
-            return Err(AgentError::checkpoint(&path, format!("format '{}' is not '{TRAINER_FORMAT}'", meta.format)));
+            return Err(AgentError::checkpoint(
+                &path,
+                format!("format '{}' is not '{TRAINER_FORMAT}'", meta.format),
+            ));
         }
         if meta.version != VERSION {
             return Err(AgentError::checkpoint(
                 &path,
-                format!("version {} cannot be read by this build (it reads version {VERSION})", meta.version),
+                format!(
+                    "version {} cannot be read by this build (it reads version {VERSION})",
+                    meta.version
+                ),
             ));
         }
         if !meta.files.contains_key(REPLAY) {
@@ -515,8 +609,14 @@ impl<E: Env + 'static> Trainer<E> {
         for (slot, name) in arrays.iter_mut().zip(names) {
             *slot = file.read_vec(&st, name)?.1;
         }
-        let buffer = ReplayBuffer::from_arrays(meta.buffer_capacity, agent.obs_dim(), agent.act_dim(), meta.buffer_position, arrays)
-            .map_err(|e| AgentError::checkpoint(&file.path, e.to_string()))?;
+        let buffer = ReplayBuffer::from_arrays(
+            meta.buffer_capacity,
+            agent.obs_dim(),
+            agent.act_dim(),
+            meta.buffer_position,
+            arrays,
+        )
+        .map_err(|e| AgentError::checkpoint(&file.path, e.to_string()))?;
         Trainer::from_parts(agent, envs, buffer, meta.config, meta.state)
     }
 }
@@ -525,5 +625,9 @@ impl<E: Env + 'static> Trainer<E> {
 pub fn list_tensors(dir: &Path) -> Result<HashMap<String, Vec<usize>>> {
     let meta = read_agent_meta(dir)?;
     let f = TensorFile::open(dir, WEIGHTS, &meta.files)?;
-    Ok(f.tensors().tensors().into_iter().map(|(n, v)| (n, v.shape().to_vec())).collect())
+    Ok(f.tensors()
+        .tensors()
+        .into_iter()
+        .map(|(n, v)| (n, v.shape().to_vec()))
+        .collect())
 }

@@ -42,7 +42,11 @@ impl std::str::FromStr for Algorithm {
         match s.to_ascii_lowercase().as_str() {
             "sac" => Ok(Algorithm::Sac),
             "crossq" => Ok(Algorithm::CrossQ),
-            _ => Err(AgentError::setting("algorithm", s, "must be 'sac' or 'crossq'")),
+            _ => Err(AgentError::setting(
+                "algorithm",
+                s,
+                "must be 'sac' or 'crossq'",
+            )),
         }
     }
 }
@@ -175,8 +179,17 @@ impl AgentConfig {
     /// Checks every value, naming the first bad one (`prefix` is where the
     /// settings sit in the config file, e.g. `agent`).
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        let name = |f: &str| if prefix.is_empty() { f.to_string() } else { format!("{prefix}.{f}") };
-        for (field, widths) in [("actor_hidden", &self.actor_hidden), ("critic_hidden", &self.critic_hidden)] {
+        let name = |f: &str| {
+            if prefix.is_empty() {
+                f.to_string()
+            } else {
+                format!("{prefix}.{f}")
+            }
+        };
+        for (field, widths) in [
+            ("actor_hidden", &self.actor_hidden),
+            ("critic_hidden", &self.critic_hidden),
+        ] {
             if widths.is_empty() || widths.iter().any(|&w| w == 0 || w > 65_536) {
                 return Err(AgentError::setting(
                     name(field),
@@ -186,24 +199,48 @@ impl AgentConfig {
             }
         }
         if !(0.0..=1.0).contains(&self.gamma) {
-            return Err(AgentError::setting(name("gamma"), self.gamma, "must be in [0, 1]"));
+            return Err(AgentError::setting(
+                name("gamma"),
+                self.gamma,
+                "must be in [0, 1]",
+            ));
         }
         if self.batch_size == 0 {
-            return Err(AgentError::setting(name("batch_size"), 0, "must be at least 1"));
+            return Err(AgentError::setting(
+                name("batch_size"),
+                0,
+                "must be at least 1",
+            ));
         }
         if !(0.0..=1.0).contains(&self.tau) {
-            return Err(AgentError::setting(name("tau"), self.tau, "must be in [0, 1]"));
+            return Err(AgentError::setting(
+                name("tau"),
+                self.tau,
+                "must be in [0, 1]",
+            ));
         }
         if self.policy_delay == Some(0) {
-            return Err(AgentError::setting(name("policy_delay"), 0, "must be at least 1"));
+            return Err(AgentError::setting(
+                name("policy_delay"),
+                0,
+                "must be at least 1",
+            ));
         }
         if !(self.ent_coef_init.is_finite() && self.ent_coef_init > 0.0) {
-            return Err(AgentError::setting(name("ent_coef_init"), self.ent_coef_init, "must be a positive finite number"));
+            return Err(AgentError::setting(
+                name("ent_coef_init"),
+                self.ent_coef_init,
+                "must be a positive finite number",
+            ));
         }
         if let Some(t) = self.target_entropy
             && !t.is_finite()
         {
-            return Err(AgentError::setting(name("target_entropy"), t, "must be a finite number"));
+            return Err(AgentError::setting(
+                name("target_entropy"),
+                t,
+                "must be a finite number",
+            ));
         }
         self.adam().validate(&name("adam"))?;
         self.brn.validate(&name("brn"))

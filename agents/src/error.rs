@@ -86,7 +86,11 @@ impl AgentError {
     }
 
     /// An invalid setting.
-    pub fn setting(name: impl Into<String>, value: impl ToString, allowed: impl Into<String>) -> Self {
+    pub fn setting(
+        name: impl Into<String>,
+        value: impl ToString,
+        allowed: impl Into<String>,
+    ) -> Self {
         AgentError::InvalidSetting {
             name: name.into(),
             value: value.to_string(),

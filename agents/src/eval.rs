@@ -1,10 +1,22 @@
 //! Evaluating policies: episode returns on any [`Env`], and the paper's
 //! J(π, ψ) on the fall-recovery task over a seeded set of falls.
+//!
+//! The fall-recovery evaluation runs the episodes in parallel on a vector
+//! env with one batched policy call per step
+//! (`robocraft_env::fall_recovery::evaluation::evaluate_batched`); it
+//! uses the same falls as the env crate's sequential `evaluate`, and since a
+//! row's action does not depend on the batch, the same results.
 
-use robocraft_env::Env;
+use std::path::Path;
+use std::sync::Arc;
 
+use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig, FallRecoveryEnv, evaluation};
+use robocraft_env::vector::VectorEnv;
+use robocraft_env::{CompiledRobot, Env};
+
+use crate::checkpoint;
 use crate::error::Result;
-use crate::policy::Policy;
+use crate::policy::{Policy, PolicyHandle};
 
 /// Returns of `episodes` episodes of `policy` (deterministic actions when
 /// `deterministic`), episode `i` reset with seed `seed + i`.
@@ -57,5 +69,66 @@ pub fn random_returns<E: Env>(env: &mut E, episodes: usize, seed: u64) -> Result
 
 /// Mean of a slice (0 for an empty one).
 pub fn mean(x: &[f64]) -> f64 {
-    if x.is_empty() { 0.0 } else { x.iter().sum::<f64>() / x.len() as f64 }
+    if x.is_empty() {
+        0.0
+    } else {
+        x.iter().sum::<f64>() / x.len() as f64
+    }
+}
+
+/// J(π, ψ) of a deterministic policy on `robot` over `episodes` seeded
+/// falls, run on the envs of `envs` (their settings apply; auto-reset is
+/// switched off).
+pub fn evaluate_on_robot(
+    policy: &PolicyHandle,
+    robot: Arc<CompiledRobot>,
+    episodes: usize,
+    seed: u64,
+    envs: &mut VectorEnv<FallRecoveryEnv>,
+) -> Result<EvalSummary> {
+    let mut p = policy.clone();
+    let seconds = {
+        let cfg = std::sync::Mutex::new(0.0);
+        let cfg = Arc::new(cfg);
+        let c = cfg.clone();
+        envs.for_each_env(move |i, e| {
+            if i == 0 {
+                *c.lock().unwrap_or_else(|e| e.into_inner()) = e.config().episode_seconds;
+            }
+            Ok(())
+        })?;
+        let v = *cfg.lock().unwrap_or_else(|e| e.into_inner());
+        v
+    };
+    Ok(evaluation::evaluate_batched(envs, &mut p, robot, episodes, seed, seconds)?)
+}
+
+/// Evaluates the policy of the checkpoint in `checkpoint_dir` on the robot
+/// `robot` (a bundled name, `uhg:<name>` or a profile path) over
+/// `episodes` seeded falls, with `num_envs` envs in parallel.
+pub fn evaluate_checkpoint(
+    checkpoint_dir: &Path,
+    robot: &str,
+    episodes: usize,
+    seed: u64,
+    env_config: &FallRecoveryConfig,
+    num_envs: usize,
+) -> Result<EvalSummary> {
+    let policy = checkpoint::load_policy(checkpoint_dir)?;
+    let compiled = crate::train::compile_robots(&[robot.to_string()])?;
+    let n = num_envs.clamp(1, episodes.max(1));
+    let mut envs = crate::train::make_envs(&compiled, env_config, n, 0)?;
+    let obs_dim = envs.observation_space().dim();
+    if obs_dim != policy.obs_dim() || envs.action_space().dim() != policy.act_dim() {
+        return Err(crate::error::AgentError::checkpoint(
+            checkpoint_dir,
+            format!(
+                "the policy takes {}-d observations and gives {}-d actions, the fall-recovery env has {obs_dim} and {}",
+                policy.obs_dim(),
+                policy.act_dim(),
+                envs.action_space().dim()
+            ),
+        ));
+    }
+    evaluate_on_robot(&policy, compiled[0].clone(), episodes, seed, &mut envs)
 }

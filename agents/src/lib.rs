@@ -27,6 +27,7 @@ pub mod replay;
 pub mod simd;
 pub mod squash;
 pub mod tensorboard;
+pub mod train;
 pub mod trainer;
 
 pub use agent::{Agent, UpdateMetrics};

@@ -45,9 +45,24 @@ pub fn matmul(
     accumulate: bool,
     threads: usize,
 ) {
-    assert!(a.len() >= m * k, "matmul: lhs has {} values, needs {}", a.len(), m * k);
-    assert!(b.len() >= k * n, "matmul: rhs has {} values, needs {}", b.len(), k * n);
-    assert!(c.len() >= m * n, "matmul: dst has {} values, needs {}", c.len(), m * n);
+    assert!(
+        a.len() >= m * k,
+        "matmul: lhs has {} values, needs {}",
+        a.len(),
+        m * k
+    );
+    assert!(
+        b.len() >= k * n,
+        "matmul: rhs has {} values, needs {}",
+        b.len(),
+        k * n
+    );
+    assert!(
+        c.len() >= m * n,
+        "matmul: dst has {} values, needs {}",
+        c.len(),
+        m * n
+    );
     if m == 0 || n == 0 {
         return;
     }
@@ -66,7 +81,11 @@ pub fn matmul(
         Op::N => (n as isize, 1),
         Op::T => (1, k as isize),
     };
-    let parallelism = if threads > 1 { Parallelism::Rayon(threads) } else { Parallelism::None };
+    let parallelism = if threads > 1 {
+        Parallelism::Rayon(threads)
+    } else {
+        Parallelism::None
+    };
     // SAFETY: the asserts above bound every index gemm reads or writes:
     // a (m×k), b (k×n) and c (m×n) with the strides computed for their layouts.
     unsafe {
@@ -95,7 +114,15 @@ pub fn matmul(
 }
 
 /// `y[rows×n] = x[rows×k] · w[k×n]` with `w` stored row-major `[in, out]`.
-pub fn linear_forward(x: &[f32], rows: usize, w: &[f32], k: usize, n: usize, y: &mut [f32], threads: usize) {
+pub fn linear_forward(
+    x: &[f32],
+    rows: usize,
+    w: &[f32],
+    k: usize,
+    n: usize,
+    y: &mut [f32],
+    threads: usize,
+) {
     matmul(rows, n, k, x, Op::N, w, Op::N, y, false, threads);
 }
 
@@ -156,6 +183,10 @@ pub fn resolve_threads(requested: usize) -> usize {
             .ok()
             .and_then(|s| s.parse::<usize>().ok())
             .filter(|&n| n > 0)
-            .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+            .unwrap_or_else(|| {
+                std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1)
+            })
     }
 }

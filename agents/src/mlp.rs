@@ -158,35 +158,86 @@ impl Mlp {
         let mut stat_slots = Vec::new();
         let mut p = 0usize;
         let mut s = 0usize;
-        let slot = |slots: &mut Vec<TensorSlot>, at: &mut usize, name: String, shape: Vec<usize>| {
-            let offset = *at;
-            *at += shape.iter().product::<usize>();
-            slots.push(TensorSlot { name, shape, offset });
-            offset
-        };
-        let bn_layer = |name: &str, n: usize, ps: &mut Vec<TensorSlot>, ss: &mut Vec<TensorSlot>, p: &mut usize, s: &mut usize| BnIdx {
+        let slot =
+            |slots: &mut Vec<TensorSlot>, at: &mut usize, name: String, shape: Vec<usize>| {
+                let offset = *at;
+                *at += shape.iter().product::<usize>();
+                slots.push(TensorSlot {
+                    name,
+                    shape,
+                    offset,
+                });
+                offset
+            };
+        let bn_layer = |name: &str,
+                        n: usize,
+                        ps: &mut Vec<TensorSlot>,
+                        ss: &mut Vec<TensorSlot>,
+                        p: &mut usize,
+                        s: &mut usize| BnIdx {
             scale: slot(ps, p, format!("{name}.scale"), vec![n]),
             bias: slot(ps, p, format!("{name}.bias"), vec![n]),
             mean: slot(ss, s, format!("{name}.mean"), vec![n]),
             var: slot(ss, s, format!("{name}.var"), vec![n]),
         };
-        let bn_in = spec
-            .batch_norm
-            .then(|| bn_layer("bn_in", spec.input, &mut param_slots, &mut stat_slots, &mut p, &mut s));
+        let bn_in = spec.batch_norm.then(|| {
+            bn_layer(
+                "bn_in",
+                spec.input,
+                &mut param_slots,
+                &mut stat_slots,
+                &mut p,
+                &mut s,
+            )
+        });
         let mut layers = Vec::new();
         let mut width = spec.input;
         for (l, &h) in spec.hidden.iter().enumerate() {
-            let w = slot(&mut param_slots, &mut p, format!("fc{l}.weight"), vec![width, h]);
+            let w = slot(
+                &mut param_slots,
+                &mut p,
+                format!("fc{l}.weight"),
+                vec![width, h],
+            );
             let b = slot(&mut param_slots, &mut p, format!("fc{l}.bias"), vec![h]);
-            let bn = spec
-                .batch_norm
-                .then(|| bn_layer(&format!("bn{l}"), h, &mut param_slots, &mut stat_slots, &mut p, &mut s));
-            layers.push(LayerIdx { input: width, output: h, w, b, bn });
+            let bn = spec.batch_norm.then(|| {
+                bn_layer(
+                    &format!("bn{l}"),
+                    h,
+                    &mut param_slots,
+                    &mut stat_slots,
+                    &mut p,
+                    &mut s,
+                )
+            });
+            layers.push(LayerIdx {
+                input: width,
+                output: h,
+                w,
+                b,
+                bn,
+            });
             width = h;
         }
-        let w = slot(&mut param_slots, &mut p, "head.weight".into(), vec![width, spec.output]);
-        let b = slot(&mut param_slots, &mut p, "head.bias".into(), vec![spec.output]);
-        layers.push(LayerIdx { input: width, output: spec.output, w, b, bn: None });
+        let w = slot(
+            &mut param_slots,
+            &mut p,
+            "head.weight".into(),
+            vec![width, spec.output],
+        );
+        let b = slot(
+            &mut param_slots,
+            &mut p,
+            "head.bias".into(),
+            vec![spec.output],
+        );
+        layers.push(LayerIdx {
+            input: width,
+            output: spec.output,
+            w,
+            b,
+            bn: None,
+        });
 
         let mut params = vec![0f32; p];
         let mut stats = vec![0f32; s];
@@ -296,7 +347,14 @@ impl Mlp {
     /// Forward pass over `rows` rows of `input` (rows × input width). The
     /// output is in `cache.output()`. `Mode::Train` uses batch statistics
     /// and advances the running statistics and the BRN clock.
-    pub fn forward(&mut self, input: &[f32], rows: usize, mode: Mode, cache: &mut MlpCache, threads: usize) {
+    pub fn forward(
+        &mut self,
+        input: &[f32],
+        rows: usize,
+        mode: Mode,
+        cache: &mut MlpCache,
+        threads: usize,
+    ) {
         let limits = self.brn.limits(self.bn_steps);
         if mode == Mode::Train && self.spec.batch_norm {
             self.bn_steps += 1;
@@ -340,7 +398,14 @@ impl Mlp {
     /// output). Writes parameter gradients into `grads` (same layout as
     /// [`Mlp::params`]; train mode only) and the input gradient into
     /// `d_input` (rows × input) when given.
-    pub fn backward(&self, cache: &mut MlpCache, d_out: &[f32], grads: Option<&mut [f32]>, d_input: Option<&mut [f32]>, threads: usize) {
+    pub fn backward(
+        &self,
+        cache: &mut MlpCache,
+        d_out: &[f32],
+        grads: Option<&mut [f32]>,
+        d_input: Option<&mut [f32]>,
+        threads: usize,
+    ) {
         let mode = cache.mode.expect("backward needs a forward pass first");
         // Train-mode passes exist to train (parameter gradients through the
         // batch statistics); eval-mode passes only carry gradients to the input.
@@ -350,7 +415,12 @@ impl Mlp {
             "parameter gradients go with a training-mode forward, input gradients alone with an eval-mode one"
         );
         let rows = cache.rows;
-        let width = self.layers.iter().map(|l| l.output.max(l.input)).max().unwrap_or(0);
+        let width = self
+            .layers
+            .iter()
+            .map(|l| l.output.max(l.input))
+            .max()
+            .unwrap_or(0);
         grow(&mut cache.buf_a, rows * width);
         grow(&mut cache.buf_b, rows * width);
         let MlpCache {
@@ -375,7 +445,9 @@ impl Mlp {
                 let n = l.output;
                 match (l.bn, mode) {
                     (Some(bn), Mode::Train) => {
-                        let g = grads.as_deref_mut().expect("train-mode backward writes gradients");
+                        let g = grads
+                            .as_deref_mut()
+                            .expect("train-mode backward writes gradients");
                         let (gs, gb) = two_mut(g, bn.scale, bn.bias, n);
                         brn::backward_train(
                             &buf_a[..rows * n],
@@ -419,18 +491,64 @@ impl Mlp {
                     if need_dx && threads > 1 {
                         rayon::join(
                             || matmul(l.input, l.output, rows, x, Op::T, dpre, Op::N, gw, false, 1),
-                            || matmul(rows, l.input, l.output, dpre, Op::N, w, Op::T, &mut buf_a[..], false, threads - 1),
+                            || {
+                                matmul(
+                                    rows,
+                                    l.input,
+                                    l.output,
+                                    dpre,
+                                    Op::N,
+                                    w,
+                                    Op::T,
+                                    &mut buf_a[..],
+                                    false,
+                                    threads - 1,
+                                )
+                            },
                         );
                     } else {
-                        matmul(l.input, l.output, rows, x, Op::T, dpre, Op::N, gw, false, threads);
+                        matmul(
+                            l.input,
+                            l.output,
+                            rows,
+                            x,
+                            Op::T,
+                            dpre,
+                            Op::N,
+                            gw,
+                            false,
+                            threads,
+                        );
                         if need_dx {
-                            matmul(rows, l.input, l.output, dpre, Op::N, w, Op::T, buf_a, false, threads);
+                            matmul(
+                                rows,
+                                l.input,
+                                l.output,
+                                dpre,
+                                Op::N,
+                                w,
+                                Op::T,
+                                buf_a,
+                                false,
+                                threads,
+                            );
                         }
                     }
                 }
                 None => {
                     if need_dx {
-                        matmul(rows, l.input, l.output, dpre, Op::N, w, Op::T, buf_a, false, threads);
+                        matmul(
+                            rows,
+                            l.input,
+                            l.output,
+                            dpre,
+                            Op::N,
+                            w,
+                            Op::T,
+                            buf_a,
+                            false,
+                            threads,
+                        );
                     }
                 }
             }
@@ -439,7 +557,9 @@ impl Mlp {
         let n = self.spec.input;
         match (self.bn_in, mode) {
             (Some(bn), Mode::Train) => {
-                let g = grads.as_deref_mut().expect("train-mode backward writes gradients");
+                let g = grads
+                    .as_deref_mut()
+                    .expect("train-mode backward writes gradients");
                 let (gs, gb) = two_mut(g, bn.scale, bn.bias, n);
                 brn::backward_train(
                     &buf_a[..rows * n],
@@ -513,7 +633,12 @@ fn forward_impl(
     cache: &mut MlpCache,
     threads: usize,
 ) {
-    assert!(input.len() >= rows * spec.input, "forward: input has {} values, needs {}", input.len(), rows * spec.input);
+    assert!(
+        input.len() >= rows * spec.input,
+        "forward: input has {} values, needs {}",
+        input.len(),
+        rows * spec.input
+    );
     assert!(mode == Mode::Eval || matches!(stats, StatsRef::Mut(_)));
     cache.mode = Some(mode);
     cache.rows = rows;
@@ -563,7 +688,11 @@ fn forward_impl(
         let (before, rest) = cache.layers.split_at_mut(li);
         let lcache = &mut rest[0];
         let x: &[f32] = if li == 0 {
-            if bn_in.is_some() { &cache.in_y } else { &cache.input }
+            if bn_in.is_some() {
+                &cache.in_y
+            } else {
+                &cache.input
+            }
         } else if layers[li - 1].bn.is_some() {
             &before[li - 1].y
         } else {
@@ -571,7 +700,15 @@ fn forward_impl(
         };
         let n = l.output;
         grow(&mut lcache.h, rows * n);
-        linalg::linear_forward(x, rows, &params[l.w..l.w + l.input * n], l.input, n, &mut lcache.h, threads);
+        linalg::linear_forward(
+            x,
+            rows,
+            &params[l.w..l.w + l.input * n],
+            l.input,
+            n,
+            &mut lcache.h,
+            threads,
+        );
         if li + 1 == nl {
             linalg::add_bias(&mut lcache.h, rows, &params[l.b..l.b + n]);
             continue;

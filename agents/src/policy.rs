@@ -76,7 +76,9 @@ impl PolicyHandle {
         } else {
             let eps: Vec<f32> = {
                 let mut rng = self.rng.lock().unwrap_or_else(|e| e.into_inner());
-                (0..n * a).map(|_| StandardNormal.sample(&mut *rng)).collect()
+                (0..n * a)
+                    .map(|_| StandardNormal.sample(&mut *rng))
+                    .collect()
             };
             let mut lp = vec![0f32; n];
             squash::sample(cache.output(), n, a, &eps, &mut actions, &mut lp);

@@ -100,9 +100,20 @@ impl ReplayBuffer {
     }
 
     /// Adds one transition.
-    pub fn push(&mut self, obs: &[f32], action: &[f32], reward: f32, next_obs: &[f32], terminated: bool) -> Result<()> {
+    pub fn push(
+        &mut self,
+        obs: &[f32],
+        action: &[f32],
+        reward: f32,
+        next_obs: &[f32],
+        terminated: bool,
+    ) -> Result<()> {
         let (o, a) = (self.obs_dim, self.act_dim);
-        for (what, got, expected) in [("observation", obs.len(), o), ("next observation", next_obs.len(), o), ("action", action.len(), a)] {
+        for (what, got, expected) in [
+            ("observation", obs.len(), o),
+            ("next observation", next_obs.len(), o),
+            ("action", action.len(), a),
+        ] {
             if got != expected {
                 return Err(AgentError::Shape {
                     what: format!("replay buffer {what}"),
@@ -159,7 +170,13 @@ impl ReplayBuffer {
     }
 
     /// Rebuilds a buffer from saved arrays (see [`ReplayBuffer::arrays`]).
-    pub fn from_arrays(capacity: usize, obs_dim: usize, act_dim: usize, pos: usize, arrays: [Vec<f32>; 5]) -> Result<Self> {
+    pub fn from_arrays(
+        capacity: usize,
+        obs_dim: usize,
+        act_dim: usize,
+        pos: usize,
+        arrays: [Vec<f32>; 5],
+    ) -> Result<Self> {
         let mut b = Self::new(capacity, obs_dim, act_dim)?;
         let [obs, next_obs, actions, rewards, terminated] = arrays;
         let n = rewards.len();

@@ -35,7 +35,14 @@ pub fn log1m_tanh2(u: f32) -> f32 {
 /// Samples actions for `rows` rows of actor output `raw` (rows × 2A) with
 /// the standard normal draws `eps` (rows × A). Writes the actions (rows × A)
 /// and their log-probabilities (rows).
-pub fn sample(raw: &[f32], rows: usize, act_dim: usize, eps: &[f32], actions: &mut [f32], log_prob: &mut [f32]) {
+pub fn sample(
+    raw: &[f32],
+    rows: usize,
+    act_dim: usize,
+    eps: &[f32],
+    actions: &mut [f32],
+    log_prob: &mut [f32],
+) {
     for r in 0..rows {
         let out = &raw[r * 2 * act_dim..(r + 1) * 2 * act_dim];
         let (mean, log_std) = out.split_at(act_dim);

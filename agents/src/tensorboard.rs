@@ -39,7 +39,11 @@ pub fn crc32c(data: &[u8]) -> u32 {
         for (i, e) in t.iter_mut().enumerate() {
             let mut c = i as u32;
             for _ in 0..8 {
-                c = if c & 1 != 0 { (c >> 1) ^ 0x82F6_3B78 } else { c >> 1 };
+                c = if c & 1 != 0 {
+                    (c >> 1) ^ 0x82F6_3B78
+                } else {
+                    c >> 1
+                };
             }
             *e = c;
         }
@@ -98,7 +102,10 @@ fn version_event(wall_time: f64) -> Vec<u8> {
 }
 
 fn now() -> f64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
 }
 
 /// Writes one TensorBoard event file (see the module docs).
@@ -117,12 +124,19 @@ impl EventWriter {
         let host = std::fs::read_to_string("/etc/hostname")
             .ok()
             .map(|h| h.trim().to_string())
-            .filter(|h| !h.is_empty() && h.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '.'))
+            .filter(|h| {
+                !h.is_empty()
+                    && h.chars()
+                        .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '.')
+            })
             .unwrap_or_else(|| "robocraft".into());
         let secs = now() as u64;
         let mut n = 0;
         let path = loop {
-            let p = dir.join(format!("events.out.tfevents.{secs}.{host}.{}.{n}", std::process::id()));
+            let p = dir.join(format!(
+                "events.out.tfevents.{secs}.{host}.{}.{n}",
+                std::process::id()
+            ));
             if !p.exists() {
                 break p;
             }
@@ -151,7 +165,9 @@ impl EventWriter {
         rec.extend_from_slice(&masked_crc(&len).to_le_bytes());
         rec.extend_from_slice(data);
         rec.extend_from_slice(&masked_crc(data).to_le_bytes());
-        self.out.write_all(&rec).map_err(|e| AgentError::io(&self.path, e))
+        self.out
+            .write_all(&rec)
+            .map_err(|e| AgentError::io(&self.path, e))
     }
 
     /// Writes one scalar.
@@ -261,7 +277,9 @@ fn decode_event(data: &[u8], out: &mut Vec<ScalarRecord>) -> Option<()> {
             _ => {}
         }
     }
-    let Some(summary) = summary else { return Some(()) };
+    let Some(summary) = summary else {
+        return Some(());
+    };
     let mut s = Reader { b: summary, at: 0 };
     while !s.done() {
         if let (1, Field::Bytes(value)) = s.field()? {
@@ -275,7 +293,12 @@ fn decode_event(data: &[u8], out: &mut Vec<ScalarRecord>) -> Option<()> {
                 }
             }
             if let Some(value) = val {
-                out.push(ScalarRecord { wall_time, step, tag, value });
+                out.push(ScalarRecord {
+                    wall_time,
+                    step,
+                    tag,
+                    value,
+                });
             }
         }
     }
@@ -285,11 +308,15 @@ fn decode_event(data: &[u8], out: &mut Vec<ScalarRecord>) -> Option<()> {
 /// Reads every scalar of an event file, checking the record framing and CRCs.
 pub fn read_scalars(path: &Path) -> Result<Vec<ScalarRecord>> {
     let bytes = std::fs::read(path).map_err(|e| AgentError::io(path, e))?;
-    let bad = |at: usize, what: &str| AgentError::Other(format!("{}: {what} at byte {at}", path.display()));
+    let bad = |at: usize, what: &str| {
+        AgentError::Other(format!("{}: {what} at byte {at}", path.display()))
+    };
     let mut out = Vec::new();
     let mut at = 0usize;
     while at < bytes.len() {
-        let header = bytes.get(at..at + 12).ok_or_else(|| bad(at, "truncated record header"))?;
+        let header = bytes
+            .get(at..at + 12)
+            .ok_or_else(|| bad(at, "truncated record header"))?;
         let len_bytes = &header[..8];
         if masked_crc(len_bytes) != u32::from_le_bytes(header[8..12].try_into().expect("4 bytes")) {
             return Err(bad(at, "length CRC mismatch"));
@@ -315,7 +342,11 @@ pub fn read_dir_scalars(dir: &Path) -> Result<Vec<ScalarRecord>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|e| AgentError::io(dir, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("events.out.tfevents.")))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("events.out.tfevents."))
+        })
         .collect();
     files.sort();
     let mut out = Vec::new();

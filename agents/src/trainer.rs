@@ -62,9 +62,19 @@ impl Default for TrainerConfig {
 impl TrainerConfig {
     /// Checks the values (`prefix` is their place in the config file).
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        let name = |f: &str| if prefix.is_empty() { f.to_string() } else { format!("{prefix}.{f}") };
+        let name = |f: &str| {
+            if prefix.is_empty() {
+                f.to_string()
+            } else {
+                format!("{prefix}.{f}")
+            }
+        };
         if self.buffer_size == 0 {
-            return Err(AgentError::setting(name("buffer_size"), 0, "must be at least 1"));
+            return Err(AgentError::setting(
+                name("buffer_size"),
+                0,
+                "must be at least 1",
+            ));
         }
         if !(self.updates_per_step.is_finite() && self.updates_per_step >= 0.0) {
             return Err(AgentError::setting(
@@ -74,7 +84,11 @@ impl TrainerConfig {
             ));
         }
         if self.log_every == 0 {
-            return Err(AgentError::setting(name("log_every"), 0, "must be at least 1"));
+            return Err(AgentError::setting(
+                name("log_every"),
+                0,
+                "must be at least 1",
+            ));
         }
         Ok(())
     }
@@ -149,7 +163,11 @@ impl MetricSums {
         self.critic += m.critic_loss as f64;
         self.q += m.mean_q as f64;
         self.alpha += m.ent_coef as f64;
-        for (acc, v) in [(&mut self.actor, m.actor_loss), (&mut self.alpha_loss, m.ent_coef_loss), (&mut self.entropy, m.entropy)] {
+        for (acc, v) in [
+            (&mut self.actor, m.actor_loss),
+            (&mut self.alpha_loss, m.ent_coef_loss),
+            (&mut self.entropy, m.entropy),
+        ] {
             if let Some(v) = v {
                 acc.0 += v as f64;
                 acc.1 += 1;
@@ -165,7 +183,11 @@ impl MetricSums {
         sink.scalar("train/critic_loss", step, self.critic / n);
         sink.scalar("train/mean_q", step, self.q / n);
         sink.scalar("train/ent_coef", step, self.alpha / n);
-        for (tag, (s, k)) in [("train/actor_loss", self.actor), ("train/ent_coef_loss", self.alpha_loss), ("train/entropy", self.entropy)] {
+        for (tag, (s, k)) in [
+            ("train/actor_loss", self.actor),
+            ("train/ent_coef_loss", self.alpha_loss),
+            ("train/entropy", self.entropy),
+        ] {
             if k > 0 {
                 sink.scalar(tag, step, s / k as f64);
             }
@@ -213,7 +235,13 @@ impl<E: Env + 'static> Trainer<E> {
     }
 
     /// A trainer from saved parts (checkpoint loading); resets the envs with `state.reset_seed`.
-    pub fn from_parts(agent: Agent, mut envs: VectorEnv<E>, buffer: ReplayBuffer, config: TrainerConfig, state: TrainerState) -> Result<Self> {
+    pub fn from_parts(
+        agent: Agent,
+        mut envs: VectorEnv<E>,
+        buffer: ReplayBuffer,
+        config: TrainerConfig,
+        state: TrainerState,
+    ) -> Result<Self> {
         config.validate("trainer")?;
         let (o, a) = (envs.observation_space().dim(), envs.action_space().dim());
         if o != agent.obs_dim() || a != agent.act_dim() {
@@ -362,12 +390,16 @@ impl<E: Env + 'static> Trainer<E> {
         let target = self.state.env_steps + n;
         let start = Instant::now();
         let start_steps = self.state.env_steps;
-        let mut next_log = (self.state.env_steps / self.config.log_every + 1) * self.config.log_every;
+        let mut next_log =
+            (self.state.env_steps / self.config.log_every + 1) * self.config.log_every;
         while self.state.env_steps < target {
             let actions = if self.state.env_steps < self.config.learning_starts {
-                (0..n_envs * a).map(|_| self.state.rng.random_range(-1.0f32..1.0)).collect()
+                (0..n_envs * a)
+                    .map(|_| self.state.rng.random_range(-1.0f32..1.0))
+                    .collect()
             } else {
-                self.agent.act_normalized(&self.obs, n_envs, false, &mut self.state.rng)?
+                self.agent
+                    .act_normalized(&self.obs, n_envs, false, &mut self.state.rng)?
             };
             let env_actions = self.agent.scale_actions(&actions);
             let step = self.envs.step(&env_actions)?;
@@ -398,8 +430,11 @@ impl<E: Env + 'static> Trainer<E> {
                 self.state.update_budget += n_envs as f64 * self.config.updates_per_step;
                 while self.state.update_budget >= 1.0 {
                     self.state.update_budget -= 1.0;
-                    self.buffer
-                        .sample(self.agent.config().batch_size, &mut self.state.sample_rng, &mut self.batch);
+                    self.buffer.sample(
+                        self.agent.config().batch_size,
+                        &mut self.state.sample_rng,
+                        &mut self.batch,
+                    );
                     let m = self.agent.update(&self.batch)?;
                     self.sums.add(&m);
                     self.last_metrics = Some(m);
@@ -409,7 +444,8 @@ impl<E: Env + 'static> Trainer<E> {
             let elapsed = start.elapsed().as_secs_f64().max(1e-9);
             let sps = (self.state.env_steps - start_steps) as f64 / elapsed;
             if self.state.env_steps >= next_log {
-                next_log = (self.state.env_steps / self.config.log_every + 1) * self.config.log_every;
+                next_log =
+                    (self.state.env_steps / self.config.log_every + 1) * self.config.log_every;
                 if let Some(l) = self.logger.as_mut() {
                     self.sums.log(l.as_mut(), self.state.env_steps);
                     l.scalar("time/steps_per_second", self.state.env_steps, sps);
@@ -422,7 +458,8 @@ impl<E: Env + 'static> Trainer<E> {
                 target,
                 episodes: self.state.episodes,
                 last_return: recent.back().map(|e| e.ret),
-                mean_return: (!recent.is_empty()).then(|| recent.iter().map(|e| e.ret).sum::<f64>() / recent.len() as f64),
+                mean_return: (!recent.is_empty())
+                    .then(|| recent.iter().map(|e| e.ret).sum::<f64>() / recent.len() as f64),
                 steps_per_second: sps,
                 updates: self.agent.n_updates(),
             });
@@ -437,11 +474,17 @@ impl<E: Env + 'static> Trainer<E> {
 impl Trainer<robocraft_env::fall_recovery::FallRecoveryEnv> {
     /// Replaces every env's robot pool (e.g. with the morphologies of the
     /// co-design loop's priority buffer) and restarts the episodes on it.
-    pub fn set_pool(&mut self, pool: Vec<std::sync::Arc<robocraft_env::CompiledRobot>>) -> Result<()> {
+    pub fn set_pool(
+        &mut self,
+        pool: Vec<std::sync::Arc<robocraft_env::CompiledRobot>>,
+    ) -> Result<()> {
         if pool.is_empty() {
-            return Err(AgentError::Other("set_pool needs at least one robot".into()));
+            return Err(AgentError::Other(
+                "set_pool needs at least one robot".into(),
+            ));
         }
-        self.envs.for_each_env(move |_, env| env.set_pool(pool.clone()))?;
+        self.envs
+            .for_each_env(move |_, env| env.set_pool(pool.clone()))?;
         self.restart_episodes()
     }
 }

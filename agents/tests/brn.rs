@@ -14,7 +14,9 @@ fn batch() -> Vec<f32> {
         [10.0, 12.5, 9.0, 11.0, 8.5, 13.0],
         [-0.01, 0.02, 0.0, -0.03, 0.05, 0.01],
     ];
-    (0..ROWS).flat_map(|r| (0..N).map(move |j| cols[j][r] as f32)).collect()
+    (0..ROWS)
+        .flat_map(|r| (0..N).map(move |j| cols[j][r] as f32))
+        .collect()
 }
 
 /// The published formula in f64: returns (y, new running mean, new running var).
@@ -52,11 +54,18 @@ fn assert_close(what: &str, got: &[f32], want: &[f64], tol: f64) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
         let err = (*g as f64 - w).abs();
-        assert!(err <= tol * (1.0 + w.abs()), "{what}[{i}]: got {g}, closed form {w} (error {err:e})");
+        assert!(
+            err <= tol * (1.0 + w.abs()),
+            "{what}[{i}]: got {g}, closed form {w} (error {err:e})"
+        );
     }
 }
 
-fn run_train(step: u64, rmean: &[f32], rvar: &[f32]) -> (Vec<f32>, Vec<f32>, Vec<f32>, BrnAux, (f32, f32)) {
+fn run_train(
+    step: u64,
+    rmean: &[f32],
+    rvar: &[f32],
+) -> (Vec<f32>, Vec<f32>, Vec<f32>, BrnAux, (f32, f32)) {
     let cfg = BrnConfig {
         warmup_steps: 10,
         ramp_steps: 10,
@@ -73,7 +82,10 @@ fn run_train(step: u64, rmean: &[f32], rvar: &[f32]) -> (Vec<f32>, Vec<f32>, Vec
     brn::forward_train(
         &x,
         ROWS,
-        &BrnParams { scale: &scale, bias: &bias },
+        &BrnParams {
+            scale: &scale,
+            bias: &bias,
+        },
         &mut m,
         &mut v,
         limits,
@@ -82,7 +94,15 @@ fn run_train(step: u64, rmean: &[f32], rvar: &[f32]) -> (Vec<f32>, Vec<f32>, Vec
         &mut y,
         &mut aux,
     );
-    let (want_y, want_m, want_v) = closed_form(&x, &scale, &bias, rmean, rvar, (limits.0 as f64, limits.1 as f64), &cfg);
+    let (want_y, want_m, want_v) = closed_form(
+        &x,
+        &scale,
+        &bias,
+        rmean,
+        rvar,
+        (limits.0 as f64, limits.1 as f64),
+        &cfg,
+    );
     assert_close("train output", &y, &want_y, 1e-5);
     assert_close("running mean", &m, &want_m, 1e-6);
     assert_close("running var", &v, &want_v, 1e-6);
@@ -95,8 +115,16 @@ fn warm_up_is_batch_normalisation() {
     // anyway, so the output is plain batch normalisation.
     let (_, _, _, aux, limits) = run_train(3, &[5.0, -5.0, 1.0], &[0.01, 100.0, 4.0]);
     assert_eq!(limits, (1.0, 0.0));
-    assert!(aux.r.iter().all(|&r| r == 1.0), "r during warm-up: {:?}", aux.r);
-    assert!(aux.d.iter().all(|&d| d == 0.0), "d during warm-up: {:?}", aux.d);
+    assert!(
+        aux.r.iter().all(|&r| r == 1.0),
+        "r during warm-up: {:?}",
+        aux.r
+    );
+    assert!(
+        aux.d.iter().all(|&d| d == 0.0),
+        "d during warm-up: {:?}",
+        aux.d
+    );
 }
 
 #[test]
@@ -109,7 +137,11 @@ fn relaxed_limits_clip_the_corrections() {
     assert_eq!(limits, (2.0, 2.5));
     assert_eq!(aux.r[0], 2.0, "r of feature 0 is clipped to r_max");
     assert_eq!(aux.d[1], 2.5, "d of feature 1 is clipped to d_max");
-    assert!(aux.r[2] < 1.0 && aux.r[2] > 0.5, "feature 2's r is inside its limits: {}", aux.r[2]);
+    assert!(
+        aux.r[2] < 1.0 && aux.r[2] > 0.5,
+        "feature 2's r is inside its limits: {}",
+        aux.r[2]
+    );
 }
 
 #[test]
@@ -126,26 +158,60 @@ fn eval_mode_uses_running_statistics() {
     let bias = [0.1f32, -0.2, 0.3];
     let (m, v) = ([0.3f32, 10.5, 0.0], [2.0f32, 3.0, 0.001]);
     let mut y = vec![0.0; ROWS * N];
-    brn::forward_eval(&x, ROWS, &BrnParams { scale: &scale, bias: &bias }, &m, &v, cfg.epsilon, &mut y);
+    brn::forward_eval(
+        &x,
+        ROWS,
+        &BrnParams {
+            scale: &scale,
+            bias: &bias,
+        },
+        &m,
+        &v,
+        cfg.epsilon,
+        &mut y,
+    );
     let eps = cfg.epsilon as f64;
     let want: Vec<f64> = (0..ROWS * N)
         .map(|i| {
             let j = i % N;
-            scale[j] as f64 * (x[i] as f64 - m[j] as f64) / (v[j] as f64 + eps).sqrt() + bias[j] as f64
+            scale[j] as f64 * (x[i] as f64 - m[j] as f64) / (v[j] as f64 + eps).sqrt()
+                + bias[j] as f64
         })
         .collect();
     assert_close("eval output", &y, &want, 1e-5);
     // Eval mode is per row: one row alone gives the same values.
     let mut y0 = vec![0.0; N];
-    brn::forward_eval(&x[..N], 1, &BrnParams { scale: &scale, bias: &bias }, &m, &v, cfg.epsilon, &mut y0);
+    brn::forward_eval(
+        &x[..N],
+        1,
+        &BrnParams {
+            scale: &scale,
+            bias: &bias,
+        },
+        &m,
+        &v,
+        cfg.epsilon,
+        &mut y0,
+    );
     assert_eq!(&y0[..], &y[..N]);
 }
 
 #[test]
 fn invalid_settings_are_named() {
-    let cfg = BrnConfig { r_max: 0.5, ..BrnConfig::default() };
+    let cfg = BrnConfig {
+        r_max: 0.5,
+        ..BrnConfig::default()
+    };
     let e = cfg.validate("agent.brn").unwrap_err().to_string();
     assert!(e.contains("agent.brn.r_max") && e.contains("0.5"), "{e}");
-    let cfg = BrnConfig { momentum: 1.0, ..BrnConfig::default() };
-    assert!(cfg.validate("agent.brn").unwrap_err().to_string().contains("momentum"));
+    let cfg = BrnConfig {
+        momentum: 1.0,
+        ..BrnConfig::default()
+    };
+    assert!(
+        cfg.validate("agent.brn")
+            .unwrap_err()
+            .to_string()
+            .contains("momentum")
+    );
 }

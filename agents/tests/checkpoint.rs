@@ -7,7 +7,9 @@ use std::path::Path;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robocraft_agents::checkpoint::{self, Restore};
-use robocraft_agents::{Agent, AgentConfig, Algorithm, Batch, ReplayBuffer, Trainer, TrainerConfig, UpdateMetrics};
+use robocraft_agents::{
+    Agent, AgentConfig, Algorithm, Batch, ReplayBuffer, Trainer, TrainerConfig, UpdateMetrics,
+};
 use robocraft_env::Env;
 use robocraft_env::tasks::Pendulum;
 use robocraft_env::vector::VectorEnv;
@@ -32,7 +34,14 @@ fn random_buffer(o: usize, a: usize, n: usize, seed: u64) -> ReplayBuffer {
         let ob: Vec<f32> = (0..o).map(|_| rng.random_range(-1.0..1.0)).collect();
         let nb: Vec<f32> = (0..o).map(|_| rng.random_range(-1.0..1.0)).collect();
         let ac: Vec<f32> = (0..a).map(|_| rng.random_range(-1.0..1.0)).collect();
-        buf.push(&ob, &ac, rng.random_range(-1.0..1.0), &nb, rng.random_bool(0.1)).unwrap();
+        buf.push(
+            &ob,
+            &ac,
+            rng.random_range(-1.0..1.0),
+            &nb,
+            rng.random_bool(0.1),
+        )
+        .unwrap();
     }
     buf
 }
@@ -55,7 +64,12 @@ fn fingerprint(agent: &Agent) -> Vec<u32> {
     v
 }
 
-fn updates(agent: &mut Agent, buf: &ReplayBuffer, rng: &mut ChaCha8Rng, n: usize) -> Vec<UpdateMetrics> {
+fn updates(
+    agent: &mut Agent,
+    buf: &ReplayBuffer,
+    rng: &mut ChaCha8Rng,
+    n: usize,
+) -> Vec<UpdateMetrics> {
     let mut batch = Batch::default();
     (0..n)
         .map(|_| {
@@ -69,7 +83,13 @@ fn agent_resume(algorithm: Algorithm) {
     let dir = tempfile::tempdir().unwrap();
     let (o, a) = (6, 2);
     let buf = random_buffer(o, a, 500, 1);
-    let mut agent = Agent::new(small_config(algorithm, vec![16, 16]), o, vec![-1.0; a], vec![2.0; a]).unwrap();
+    let mut agent = Agent::new(
+        small_config(algorithm, vec![16, 16]),
+        o,
+        vec![-1.0; a],
+        vec![2.0; a],
+    )
+    .unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     // 7 updates: crosses the policy delay and the BRN warm-up.
     updates(&mut agent, &buf, &mut rng, 7);
@@ -81,8 +101,14 @@ fn agent_resume(algorithm: Algorithm) {
     assert_eq!(resumed.n_updates(), 7);
     let mut rng = saved_rng;
     let m_b = updates(&mut resumed, &buf, &mut rng, 4);
-    assert_eq!(m_a, m_b, "{algorithm}: the resumed updates report other losses");
-    assert!(fingerprint(&agent) == fingerprint(&resumed), "{algorithm}: resumed state differs");
+    assert_eq!(
+        m_a, m_b,
+        "{algorithm}: the resumed updates report other losses"
+    );
+    assert!(
+        fingerprint(&agent) == fingerprint(&resumed),
+        "{algorithm}: resumed state differs"
+    );
 }
 
 #[test]
@@ -118,7 +144,11 @@ fn resumed_training_run_matches_the_uninterrupted_one() {
     a.run_steps(600, &mut |_| {}).unwrap();
     a.save(dir.path(), true).unwrap();
     a.run_steps(400, &mut |_| {}).unwrap();
-    let eps_a: Vec<_> = a.take_episodes().into_iter().filter(|e| e.env_step > 600).collect();
+    let eps_a: Vec<_> = a
+        .take_episodes()
+        .into_iter()
+        .filter(|e| e.env_step > 600)
+        .collect();
 
     // Resume with another thread count: the results do not depend on it.
     let (_, envs) = pendulum_trainer(1);
@@ -129,12 +159,21 @@ fn resumed_training_run_matches_the_uninterrupted_one() {
     assert_eq!(a.env_steps(), b.env_steps());
     assert_eq!(a.buffer(), b.buffer(), "the replay buffers differ");
     assert_eq!(eps_a, eps_b, "the episodes after the checkpoint differ");
-    assert!(fingerprint(a.agent()) == fingerprint(b.agent()), "the agents differ after resuming");
+    assert!(
+        fingerprint(a.agent()) == fingerprint(b.agent()),
+        "the agents differ after resuming"
+    );
     assert_eq!(a.last_metrics(), b.last_metrics());
 }
 
 fn saved_agent(dir: &Path, hidden: Vec<usize>) -> Agent {
-    let agent = Agent::new(small_config(Algorithm::CrossQ, hidden), 3, vec![-2.0], vec![2.0]).unwrap();
+    let agent = Agent::new(
+        small_config(Algorithm::CrossQ, hidden),
+        3,
+        vec![-2.0],
+        vec![2.0],
+    )
+    .unwrap();
     checkpoint::save_agent(&agent, dir).unwrap();
     agent
 }
@@ -156,11 +195,17 @@ fn corrupt_checkpoint_is_reported() {
     bytes[last] ^= 0x40;
     std::fs::write(&w, &bytes).unwrap();
     let e = err_text(checkpoint::load_agent(dir.path(), None));
-    assert!(e.contains("weights.safetensors") && e.contains("corrupt"), "{e}");
+    assert!(
+        e.contains("weights.safetensors") && e.contains("corrupt"),
+        "{e}"
+    );
 
     std::fs::write(&w, &bytes[..bytes.len() / 2]).unwrap();
     let e = err_text(checkpoint::load_agent(dir.path(), None));
-    assert!(e.contains("weights.safetensors") && e.contains("corrupt"), "{e}");
+    assert!(
+        e.contains("weights.safetensors") && e.contains("corrupt"),
+        "{e}"
+    );
 
     std::fs::write(dir.path().join("agent.json"), "{ not json").unwrap();
     let e = err_text(checkpoint::load_agent(dir.path(), None));
@@ -175,36 +220,84 @@ fn corrupt_checkpoint_is_reported() {
 fn mismatched_checkpoint_is_reported() {
     let dir = tempfile::tempdir().unwrap();
     saved_agent(dir.path(), vec![8, 8]);
-    let mut other = Agent::new(small_config(Algorithm::CrossQ, vec![4, 4]), 3, vec![-2.0], vec![2.0]).unwrap();
-    let e = err_text(checkpoint::load_into(&mut other, dir.path(), Restore::Weights));
-    assert!(e.contains("actor_hidden") && e.contains("[8, 8]") && e.contains("[4, 4]"), "{e}");
-    let mut sac = Agent::new(small_config(Algorithm::Sac, vec![8, 8]), 3, vec![-2.0], vec![2.0]).unwrap();
+    let mut other = Agent::new(
+        small_config(Algorithm::CrossQ, vec![4, 4]),
+        3,
+        vec![-2.0],
+        vec![2.0],
+    )
+    .unwrap();
+    let e = err_text(checkpoint::load_into(
+        &mut other,
+        dir.path(),
+        Restore::Weights,
+    ));
+    assert!(
+        e.contains("actor_hidden") && e.contains("[8, 8]") && e.contains("[4, 4]"),
+        "{e}"
+    );
+    let mut sac = Agent::new(
+        small_config(Algorithm::Sac, vec![8, 8]),
+        3,
+        vec![-2.0],
+        vec![2.0],
+    )
+    .unwrap();
     let e = err_text(checkpoint::load_into(&mut sac, dir.path(), Restore::All));
-    assert!(e.contains("algorithm") && e.contains("crossq") && e.contains("sac"), "{e}");
+    assert!(
+        e.contains("algorithm") && e.contains("crossq") && e.contains("sac"),
+        "{e}"
+    );
 
     // A weights file of other networks under a description that claims these:
     // the tensor's name and both shapes are named.
     let small = tempfile::tempdir().unwrap();
     saved_agent(small.path(), vec![4, 8]);
-    std::fs::copy(small.path().join("weights.safetensors"), dir.path().join("weights.safetensors")).unwrap();
-    let mut meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("agent.json")).unwrap()).unwrap();
-    let small_meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(small.path().join("agent.json")).unwrap()).unwrap();
+    std::fs::copy(
+        small.path().join("weights.safetensors"),
+        dir.path().join("weights.safetensors"),
+    )
+    .unwrap();
+    let mut meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("agent.json")).unwrap())
+            .unwrap();
+    let small_meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(small.path().join("agent.json")).unwrap())
+            .unwrap();
     meta["files"]["weights.safetensors"] = small_meta["files"]["weights.safetensors"].clone();
-    std::fs::write(dir.path().join("agent.json"), serde_json::to_string(&meta).unwrap()).unwrap();
+    std::fs::write(
+        dir.path().join("agent.json"),
+        serde_json::to_string(&meta).unwrap(),
+    )
+    .unwrap();
     let e = err_text(checkpoint::load_agent(dir.path(), None));
-    assert!(e.contains("actor.fc0.weight") && e.contains("[3, 4]") && e.contains("[3, 8]"), "{e}");
+    assert!(
+        e.contains("actor.fc0.weight") && e.contains("[3, 4]") && e.contains("[3, 8]"),
+        "{e}"
+    );
 }
 
 #[test]
 fn resuming_needs_the_replay_buffer() {
     let dir = tempfile::tempdir().unwrap();
     let (agent, envs) = pendulum_trainer(1);
-    let mut t = Trainer::new(agent, envs, TrainerConfig { buffer_size: 1000, ..TrainerConfig::default() }).unwrap();
+    let mut t = Trainer::new(
+        agent,
+        envs,
+        TrainerConfig {
+            buffer_size: 1000,
+            ..TrainerConfig::default()
+        },
+    )
+    .unwrap();
     t.run_steps(50, &mut |_| {}).unwrap();
     t.save(dir.path(), false).unwrap();
     let (_, envs) = pendulum_trainer(1);
     let e = err_text(Trainer::resume(dir.path(), envs, None));
-    assert!(e.contains("trainer.json") && e.contains("no replay buffer"), "{e}");
+    assert!(
+        e.contains("trainer.json") && e.contains("no replay buffer"),
+        "{e}"
+    );
     // The same folder still serves as an agent checkpoint.
     assert!(checkpoint::load_agent(dir.path(), None).is_ok());
 }

@@ -20,7 +20,10 @@ fn assert_close(what: &str, got: &[f32], want: &[f32], rel: f32) {
     let scale = want.iter().fold(0f32, |m, v| m.max(v.abs()));
     let tol = rel * scale + 1e-7;
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!((g - w).abs() <= tol, "{what}[{i}]: fused {g}, candle {w} (tolerance {tol:e}, scale {scale:e})");
+        assert!(
+            (g - w).abs() <= tol,
+            "{what}[{i}]: fused {g}, candle {w} (tolerance {tol:e}, scale {scale:e})"
+        );
     }
 }
 
@@ -59,18 +62,42 @@ fn mlp_forward_and_backward_match_candle_autograd() {
             let g = (mode == Mode::Train).then_some(&mut grads[..]);
             net.backward(&mut cache, &d_out, g, Some(&mut d_in), 1);
 
-            let xt = candle_core::Var::from_tensor(&Tensor::from_slice(&x, (rows, 7), &Device::Cpu).unwrap()).unwrap();
+            let xt = candle_core::Var::from_tensor(
+                &Tensor::from_slice(&x, (rows, 7), &Device::Cpu).unwrap(),
+            )
+            .unwrap();
             let y = reference.forward(xt.as_tensor(), mode).unwrap();
             let dt = Tensor::from_slice(&d_out, (rows, 3), &Device::Cpu).unwrap();
-            let store = (y.clone() * dt).unwrap().sum_all().unwrap().backward().unwrap();
+            let store = (y.clone() * dt)
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .backward()
+                .unwrap();
             let y = y.flatten_all().unwrap().to_vec1::<f32>().unwrap();
             let tag = format!("batch_norm={batch_norm} {mode:?}");
             assert_close(&format!("{tag} output"), cache.output(), &y, 1e-5);
-            let want_din = store.get(xt.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+            let want_din = store
+                .get(xt.as_tensor())
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap();
             assert_close(&format!("{tag} input gradient"), &d_in, &want_din, 1e-4);
             if mode == Mode::Train {
-                assert_close(&format!("{tag} parameter gradients"), &grads, &reference.flat_grads(&store).unwrap(), 1e-4);
-                assert_close(&format!("{tag} running statistics"), net.stats(), &reference.flat_stats().unwrap(), 1e-5);
+                assert_close(
+                    &format!("{tag} parameter gradients"),
+                    &grads,
+                    &reference.flat_grads(&store).unwrap(),
+                    1e-4,
+                );
+                assert_close(
+                    &format!("{tag} running statistics"),
+                    net.stats(),
+                    &reference.flat_stats().unwrap(),
+                    1e-5,
+                );
             }
         }
     }
@@ -83,7 +110,13 @@ fn joint_forward_equals_two_separate_passes_in_eval_mode() {
     // Give the running statistics some history first.
     let mut cache = MlpCache::default();
     for _ in 0..5 {
-        net.forward(&random(32 * 7, &mut rng, 3.0), 32, Mode::Train, &mut cache, 1);
+        net.forward(
+            &random(32 * 7, &mut rng, 3.0),
+            32,
+            Mode::Train,
+            &mut cache,
+            1,
+        );
     }
     let (a, b) = (random(16 * 7, &mut rng, 1.0), random(16 * 7, &mut rng, 1.0));
     let joint: Vec<f32> = a.iter().chain(&b).copied().collect();
@@ -93,7 +126,11 @@ fn joint_forward_equals_two_separate_passes_in_eval_mode() {
     net.forward_eval(&a, 16, &mut ca, 1);
     net.forward_eval(&b, 16, &mut cb, 1);
     let separate: Vec<f32> = ca.output().iter().chain(cb.output()).copied().collect();
-    assert_eq!(cj.output(), &separate[..], "eval mode: joint and separate passes differ");
+    assert_eq!(
+        cj.output(),
+        &separate[..],
+        "eval mode: joint and separate passes differ"
+    );
 
     // In training mode they differ: the joint pass normalises with the
     // statistics of both halves together, which is the point of CrossQ's joint pass.
@@ -110,7 +147,9 @@ fn batch(rng: &mut ChaCha8Rng, rows: usize, o: usize, a: usize) -> Batch {
         actions: random(rows * a, rng, 1.0),
         rewards: random(rows, rng, 1.0),
         next_obs: random(rows * o, rng, 1.0),
-        terminated: (0..rows).map(|_| if rng.random_bool(0.2) { 1.0 } else { 0.0 }).collect(),
+        terminated: (0..rows)
+            .map(|_| if rng.random_bool(0.2) { 1.0 } else { 0.0 })
+            .collect(),
     }
 }
 
@@ -129,13 +168,28 @@ fn compare_updates(algorithm: Algorithm) {
         let mf = agent.update(&b).unwrap();
         let mc = reference.update(&b).unwrap();
         let tag = format!("{algorithm} update {step}");
-        assert!((mf.critic_loss - mc.critic_loss).abs() <= 1e-4 * mc.critic_loss.abs().max(1.0), "{tag}: critic loss {mf:?} vs {mc:?}");
-        assert!((mf.mean_q - mc.mean_q).abs() <= 1e-4 * mc.mean_q.abs().max(1.0), "{tag}: mean Q {mf:?} vs {mc:?}");
-        assert_eq!(mf.actor_loss.is_some(), mc.actor_loss.is_some(), "{tag}: policy delay");
+        assert!(
+            (mf.critic_loss - mc.critic_loss).abs() <= 1e-4 * mc.critic_loss.abs().max(1.0),
+            "{tag}: critic loss {mf:?} vs {mc:?}"
+        );
+        assert!(
+            (mf.mean_q - mc.mean_q).abs() <= 1e-4 * mc.mean_q.abs().max(1.0),
+            "{tag}: mean Q {mf:?} vs {mc:?}"
+        );
+        assert_eq!(
+            mf.actor_loss.is_some(),
+            mc.actor_loss.is_some(),
+            "{tag}: policy delay"
+        );
         let (actor_g, critic_g) = agent.last_gradients();
         let ref_g = reference.last_grads();
         for k in 0..2 {
-            assert_close(&format!("{tag} critic {k} gradients"), critic_g[k], &ref_g.critics[k], 2e-4);
+            assert_close(
+                &format!("{tag} critic {k} gradients"),
+                critic_g[k],
+                &ref_g.critics[k],
+                2e-4,
+            );
             assert_close(
                 &format!("{tag} critic {k} statistics"),
                 agent.critics()[k].stats(),
@@ -144,9 +198,20 @@ fn compare_updates(algorithm: Algorithm) {
             );
         }
         if let (Some(la), Some(lc)) = (mf.actor_loss, mc.actor_loss) {
-            assert!((la - lc).abs() <= 1e-4 * lc.abs().max(1.0), "{tag}: actor loss {la} vs {lc}");
-            assert_close(&format!("{tag} actor gradients"), actor_g, ref_g.actor.as_ref().unwrap(), 2e-4);
-            assert!((agent.ent_coef() - reference.ent_coef()).abs() < 1e-6, "{tag}: α");
+            assert!(
+                (la - lc).abs() <= 1e-4 * lc.abs().max(1.0),
+                "{tag}: actor loss {la} vs {lc}"
+            );
+            assert_close(
+                &format!("{tag} actor gradients"),
+                actor_g,
+                ref_g.actor.as_ref().unwrap(),
+                2e-4,
+            );
+            assert!(
+                (agent.ent_coef() - reference.ent_coef()).abs() < 1e-6,
+                "{tag}: α"
+            );
         }
     }
 }
@@ -174,9 +239,16 @@ fn updates_do_not_depend_on_the_thread_count() {
         for _ in 0..4 {
             out.push(agent.update(&batch(&mut rng, 64, 9, 3)).unwrap());
         }
-        (out, agent.actor().params().to_vec(), agent.critics()[1].params().to_vec())
+        (
+            out,
+            agent.actor().params().to_vec(),
+            agent.critics()[1].params().to_vec(),
+        )
     };
-    assert!(run(1) == run(2), "one and two threads give different updates");
+    assert!(
+        run(1) == run(2),
+        "one and two threads give different updates"
+    );
 }
 
 #[test]
@@ -191,7 +263,11 @@ fn acting_is_independent_of_the_batch() {
     let all = policy.act(&obs, 16, true).unwrap();
     for i in 0..16 {
         let one = policy.act(&obs[i * 27..(i + 1) * 27], 1, true).unwrap();
-        assert_eq!(&one[..], &all[i * 5..(i + 1) * 5], "row {i} acts differently alone and in a batch");
+        assert_eq!(
+            &one[..],
+            &all[i * 5..(i + 1) * 5],
+            "row {i} acts differently alone and in a batch"
+        );
     }
     assert!(all.iter().all(|a| a.abs() <= 6.28));
     // Wrong shapes are errors, not panics.

@@ -32,7 +32,8 @@ fn learn(algorithm: Algorithm) -> (f64, f64) {
     assert_eq!(trainer.env_steps(), BUDGET);
     let mut eval_env = Pendulum::new().unwrap();
     let policy = PolicyHandle::from_agent(trainer.agent(), 0);
-    let trained = eval::mean(&eval::episode_returns(&mut eval_env, &policy, 10, 10_000, true).unwrap());
+    let trained =
+        eval::mean(&eval::episode_returns(&mut eval_env, &policy, 10, 10_000, true).unwrap());
     let random = eval::mean(&eval::random_returns(&mut eval_env, 10, 10_000).unwrap());
     println!("{algorithm}: trained {trained:.1}, random {random:.1}");
     (trained, random)
@@ -41,11 +42,17 @@ fn learn(algorithm: Algorithm) -> (f64, f64) {
 #[test]
 fn sac_learns_the_pendulum_swing_up() {
     let (trained, random) = learn(Algorithm::Sac);
-    assert!(trained > random + MARGIN && trained > -400.0, "SAC: trained {trained:.1} vs random {random:.1}");
+    assert!(
+        trained > random + MARGIN && trained > -400.0,
+        "SAC: trained {trained:.1} vs random {random:.1}"
+    );
 }
 
 #[test]
 fn crossq_learns_the_pendulum_swing_up() {
     let (trained, random) = learn(Algorithm::CrossQ);
-    assert!(trained > random + MARGIN && trained > -400.0, "CrossQ: trained {trained:.1} vs random {random:.1}");
+    assert!(
+        trained > random + MARGIN && trained > -400.0,
+        "CrossQ: trained {trained:.1} vs random {random:.1}"
+    );
 }

@@ -1,0 +1,396 @@
+//! Training runs on the fall-recovery task: the entry point behind
+//! `robocraft train`.
+//!
+//! A run is a folder:
+//! - `config.toml`: the [`TrainConfig`] it was started with;
+//! - `events.out.tfevents.*`: TensorBoard scalars (episode return and
+//!   length, losses, α, mean Q, steps per second), one file per session;
+//! - `episodes.csv`: every finished training episode (`env_step, return, length`);
+//! - `checkpoints/step_<N>/`: agent checkpoints every `checkpoint_every`
+//!   env steps; the newest one (named in `checkpoints/latest`) also holds
+//!   the trainer state and the replay buffer, from which a killed run
+//!   resumes exactly;
+//! - `final/`: the final agent checkpoint;
+//! - `eval.json`: the final evaluation of the deterministic policy on every
+//!   training robot over a seeded set of falls (mean return, success rate,
+//!   per-term reward means).
+//!
+//! Calling [`train`] on a folder that holds a run resumes it (the config
+//! must be the same except `total_steps`, which may grow). Several robots
+//! make a multi-design run: every env holds all of them and draws one per
+//! episode, as the paper's pretraining does. `init_from` starts from a
+//! checkpoint's networks (finetuning).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::agent::Agent;
+use crate::checkpoint::{self, Restore};
+use crate::config::AgentConfig;
+use crate::error::{AgentError, Result};
+use crate::eval::evaluate_on_robot;
+use crate::linalg::resolve_threads;
+use crate::policy::PolicyHandle;
+use crate::tensorboard::EventWriter;
+use crate::trainer::{Trainer, TrainerConfig};
+use robocraft_env::fall_recovery::{EvalSummary, FallCache, FallRecoveryConfig, FallRecoveryEnv};
+use robocraft_env::vector::VectorEnv;
+use robocraft_env::{CompiledRobot, robots};
+
+/// Every setting of a training run; the defaults are the paper's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Robots (bundled names, `uhg:<name>` or profile paths); each episode
+    /// runs on one of them.
+    pub robots: Vec<String>,
+    /// Env steps to train for (all envs together).
+    pub total_steps: u64,
+    /// Envs stepped in parallel (one batched policy call serves them all).
+    pub num_envs: usize,
+    /// Worker threads of the vector env (0: one per core, at most one per env).
+    pub env_threads: usize,
+    /// Env steps between checkpoints.
+    pub checkpoint_every: u64,
+    /// Evaluation episodes per robot at the end (0: no evaluation).
+    pub eval_episodes: usize,
+    /// Seed of the evaluation falls.
+    pub eval_seed: u64,
+    /// Start from this checkpoint's networks (finetuning).
+    pub init_from: Option<PathBuf>,
+    /// The agent.
+    pub agent: AgentConfig,
+    /// The training loop.
+    pub trainer: TrainerConfig,
+    /// The fall-recovery task.
+    pub env: FallRecoveryConfig,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl TrainConfig {
+    /// The paper's pretraining: CrossQ, [512, 512, 256], lr 1e-3, γ 0.99,
+    /// 6·10⁵ env steps over the seven bundled designs.
+    pub fn paper() -> Self {
+        Self {
+            robots: robots::BUNDLED.iter().map(|s| s.to_string()).collect(),
+            total_steps: 600_000,
+            num_envs: 4,
+            env_threads: 0,
+            checkpoint_every: 50_000,
+            eval_episodes: 10,
+            eval_seed: 0,
+            init_from: None,
+            agent: AgentConfig::crossq(),
+            trainer: TrainerConfig::default(),
+            env: FallRecoveryConfig::default(),
+        }
+    }
+
+    /// A run of a few minutes on two cores (demos, smoke tests): one robot,
+    /// [256, 256] networks, 5000 env steps, 5 s episodes.
+    pub fn quick() -> Self {
+        let mut c = Self::paper();
+        c.robots = vec!["sigmaban".into()];
+        c.total_steps = 5000;
+        c.checkpoint_every = 2500;
+        c.eval_episodes = 4;
+        c.agent.actor_hidden = vec![256, 256];
+        c.agent.critic_hidden = vec![256, 256];
+        c.trainer.learning_starts = 1000;
+        c.trainer.buffer_size = 100_000;
+        c.env.episode_seconds = 5.0;
+        c
+    }
+
+    /// Reads a TOML file (missing fields keep their defaults).
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| AgentError::io(path, e))?;
+        Self::from_toml(&text).map_err(|e| match e {
+            AgentError::Config { message, .. } => AgentError::Config {
+                path: path.into(),
+                message,
+            },
+            e => e,
+        })
+    }
+
+    /// Parses TOML text.
+    pub fn from_toml(text: &str) -> Result<Self> {
+        toml::from_str(text).map_err(|e| AgentError::Config {
+            path: PathBuf::from("<config>"),
+            message: e.to_string(),
+        })
+    }
+
+    /// The config as TOML.
+    pub fn to_toml(&self) -> Result<String> {
+        toml::to_string_pretty(self).map_err(|e| AgentError::Other(format!("writing the config as TOML: {e}")))
+    }
+
+    /// Checks every value, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        if self.robots.is_empty() {
+            return Err(AgentError::setting("robots", "[]", "must name at least one robot"));
+        }
+        if self.num_envs == 0 || self.num_envs > 1024 {
+            return Err(AgentError::setting("num_envs", self.num_envs, "must be in 1..=1024"));
+        }
+        if self.checkpoint_every == 0 {
+            return Err(AgentError::setting("checkpoint_every", 0, "must be at least 1"));
+        }
+        self.agent.validate("agent")?;
+        self.trainer.validate("trainer")?;
+        self.env.validate()?;
+        Ok(())
+    }
+}
+
+/// What a run reports at its end.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainSummary {
+    /// The run folder.
+    pub run_dir: PathBuf,
+    /// Env steps done in total.
+    pub env_steps: u64,
+    /// Gradient updates in total.
+    pub updates: u64,
+    /// Training episodes finished in total.
+    pub episodes: u64,
+    /// Env step the run resumed from, if it did.
+    pub resumed_from: Option<u64>,
+    /// Wall-clock seconds of this session.
+    pub wall_seconds: f64,
+    /// Env steps per second of this session.
+    pub steps_per_second: f64,
+    /// Mean return of the last (up to 20) training episodes.
+    pub recent_return: Option<f64>,
+    /// The final checkpoint.
+    pub final_checkpoint: PathBuf,
+    /// Final evaluation per robot.
+    pub eval: Vec<RobotEval>,
+}
+
+/// The evaluation of a policy on one robot.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotEval {
+    /// Robot name as given.
+    pub robot: String,
+    /// The figures (reward terms in `robocraft_env::fall_recovery::RewardTerms::KEYS` order).
+    pub summary: EvalSummary,
+}
+
+/// Compiles robots by name.
+pub fn compile_robots(names: &[String]) -> Result<Vec<Arc<CompiledRobot>>> {
+    names
+        .iter()
+        .map(|n| Ok(CompiledRobot::from_profile(Arc::new(robots::resolve(n)?))?))
+        .collect()
+}
+
+/// A vector env of `n` fall-recovery envs over `pool`, sharing one fall cache.
+pub fn make_envs(pool: &[Arc<CompiledRobot>], config: &FallRecoveryConfig, n: usize, threads: usize) -> Result<VectorEnv<FallRecoveryEnv>> {
+    let cache = FallCache::new();
+    let envs = (0..n)
+        .map(|_| Ok(FallRecoveryEnv::new(pool.to_vec(), config.clone())?.with_fall_cache(cache.clone())))
+        .collect::<Result<Vec<_>>>()?;
+    let threads = if threads == 0 { resolve_threads(0).min(n) } else { threads };
+    Ok(VectorEnv::new(envs, threads)?)
+}
+
+fn latest_checkpoint(run_dir: &Path) -> Option<PathBuf> {
+    let name = std::fs::read_to_string(run_dir.join("checkpoints").join("latest")).ok()?;
+    let dir = run_dir.join("checkpoints").join(name.trim());
+    dir.join("trainer.json").is_file().then_some(dir)
+}
+
+/// Compares a saved run config with the new one: only `total_steps` may differ.
+fn check_same_run(saved: &TrainConfig, new: &TrainConfig, path: &Path) -> Result<()> {
+    let strip = |c: &TrainConfig| {
+        let mut c = c.clone();
+        c.total_steps = 0;
+        c.agent.threads = 0;
+        toml::Value::try_from(&c).ok()
+    };
+    let (a, b) = (strip(saved), strip(new));
+    if a == b {
+        return Ok(());
+    }
+    let differing = match (a, b) {
+        (Some(toml::Value::Table(a)), Some(toml::Value::Table(b))) => a
+            .keys()
+            .chain(b.keys())
+            .filter(|k| a.get(*k) != b.get(*k))
+            .cloned()
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect::<Vec<_>>()
+            .join(", "),
+        _ => "the config".into(),
+    };
+    Err(AgentError::Config {
+        path: path.into(),
+        message: format!(
+            "this folder holds a run with other settings ({differing} differ); resume it with its own config \
+             (only total_steps may change) or train into a new folder"
+        ),
+    })
+}
+
+/// Trains (or resumes training) into `run_dir` (see the module docs).
+/// `progress` shows an indicatif bar with steps/s and the latest return.
+pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<TrainSummary> {
+    config.validate()?;
+    std::fs::create_dir_all(run_dir).map_err(|e| AgentError::io(run_dir, e))?;
+    let config_path = run_dir.join("config.toml");
+    let resume_from = latest_checkpoint(run_dir);
+    if config_path.is_file() {
+        let saved = TrainConfig::load(&config_path)?;
+        check_same_run(&saved, config, &config_path)?;
+    }
+    robocraft_env::fsutil::write_atomic(&config_path, config.to_toml()?.as_bytes())?;
+
+    let pool = compile_robots(&config.robots)?;
+    let envs = make_envs(&pool, &config.env, config.num_envs, config.env_threads)?;
+    let mut trainer = match &resume_from {
+        Some(dir) => Trainer::resume(dir, envs, Some(config.agent.threads))?,
+        None => {
+            let space = envs.action_space().clone();
+            let mut agent = Agent::new(config.agent.clone(), envs.observation_space().dim(), space.low.clone(), space.high.clone())?;
+            if let Some(init) = &config.init_from {
+                checkpoint::load_into(&mut agent, init, Restore::Weights)?;
+            }
+            Trainer::new(agent, envs, config.trainer.clone())?
+        }
+    };
+    let resumed_from = resume_from.as_ref().map(|_| trainer.env_steps());
+    trainer.set_logger(Some(Box::new(EventWriter::create(run_dir)?)));
+
+    let bar = if progress {
+        indicatif::ProgressBar::new(config.total_steps)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}")
+            .map_err(|e| AgentError::Other(e.to_string()))?
+            .progress_chars("=> "),
+    );
+    bar.set_position(trainer.env_steps());
+
+    let mut csv = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(run_dir.join("episodes.csv"))
+        .map_err(|e| AgentError::io(run_dir.join("episodes.csv"), e))?;
+    if csv.metadata().map(|m| m.len() == 0).unwrap_or(true) {
+        writeln!(csv, "env_step,return,length").map_err(|e| AgentError::io(run_dir.join("episodes.csv"), e))?;
+    }
+
+    let start = Instant::now();
+    let start_steps = trainer.env_steps();
+    let ckpt_root = run_dir.join("checkpoints");
+    let mut previous_full = resume_from.clone();
+    let mut last_draw = Instant::now();
+    while trainer.env_steps() < config.total_steps {
+        let next_ckpt = (trainer.env_steps() / config.checkpoint_every + 1) * config.checkpoint_every;
+        let chunk = next_ckpt.min(config.total_steps) - trainer.env_steps();
+        trainer.run_steps(chunk, &mut |p| {
+            if last_draw.elapsed().as_secs_f64() > 0.2 || p.env_steps >= p.target {
+                last_draw = Instant::now();
+                bar.set_position(p.env_steps);
+                let ret = p.last_return.map(|r| format!("{r:.1}")).unwrap_or_else(|| "-".into());
+                let mean = p.mean_return.map(|r| format!("{r:.1}")).unwrap_or_else(|| "-".into());
+                bar.set_message(format!("{:.0} steps/s  return {ret} (mean of 20: {mean})  updates {}", p.steps_per_second, p.updates));
+            }
+        })?;
+        for e in trainer.take_episodes() {
+            writeln!(csv, "{},{},{}", e.env_step, e.ret, e.length).map_err(|e| AgentError::io(run_dir.join("episodes.csv"), e))?;
+        }
+        let at = trainer.env_steps();
+        if at % config.checkpoint_every == 0 || at >= config.total_steps {
+            let name = format!("step_{at:010}");
+            let dir = ckpt_root.join(&name);
+            trainer.save(&dir, true)?;
+            robocraft_env::fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
+            // Older checkpoints keep their networks but not the (large) resume state.
+            if let Some(prev) = previous_full.replace(dir.clone())
+                && prev != dir
+            {
+                let _ = std::fs::remove_file(prev.join("replay.safetensors"));
+                let _ = std::fs::remove_file(prev.join("trainer.json"));
+            }
+        }
+    }
+    bar.finish_and_clear();
+
+    let totals = TrainerTotals {
+        env_steps: trainer.env_steps(),
+        updates: trainer.agent().n_updates(),
+        episodes: trainer.state().episodes,
+        recent: mean_recent(&trainer),
+    };
+    let final_dir = run_dir.join("final");
+    checkpoint::save_agent(trainer.agent(), &final_dir)?;
+    let mut eval = Vec::new();
+    if config.eval_episodes > 0 {
+        let policy = PolicyHandle::from_agent(trainer.agent(), 0);
+        let (_, mut envs, _) = trainer.into_parts();
+        for (name, robot) in config.robots.iter().zip(&pool) {
+            let summary = evaluate_on_robot(&policy, robot.clone(), config.eval_episodes, config.eval_seed, &mut envs)?;
+            eval.push(RobotEval {
+                robot: name.clone(),
+                summary,
+            });
+        }
+        let json = serde_json::to_string_pretty(&eval).map_err(|e| AgentError::Other(e.to_string()))?;
+        robocraft_env::fsutil::write_atomic(run_dir.join("eval.json"), json.as_bytes())?;
+    }
+    Ok(summary_of(run_dir, start, start_steps, resumed_from, final_dir, eval, totals))
+}
+
+/// Totals taken from the trainer before it is taken apart.
+struct TrainerTotals {
+    env_steps: u64,
+    updates: u64,
+    episodes: u64,
+    recent: Option<f64>,
+}
+
+fn mean_recent<E: robocraft_env::Env + 'static>(t: &Trainer<E>) -> Option<f64> {
+    let r = &t.state().recent;
+    (!r.is_empty()).then(|| r.iter().map(|e| e.ret).sum::<f64>() / r.len() as f64)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn summary_of(
+    run_dir: &Path,
+    start: Instant,
+    start_steps: u64,
+    resumed_from: Option<u64>,
+    final_checkpoint: PathBuf,
+    eval: Vec<RobotEval>,
+    t: TrainerTotals,
+) -> TrainSummary {
+    let wall = start.elapsed().as_secs_f64();
+    TrainSummary {
+        run_dir: run_dir.into(),
+        env_steps: t.env_steps,
+        updates: t.updates,
+        episodes: t.episodes,
+        resumed_from,
+        wall_seconds: wall,
+        steps_per_second: (t.env_steps.saturating_sub(start_steps)) as f64 / wall.max(1e-9),
+        recent_return: t.recent,
+        final_checkpoint,
+        eval,
+    }
+}

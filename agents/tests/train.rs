@@ -1,0 +1,129 @@
+//! A small training run on a bundled robot through `train`: the run folder
+//! (config, TensorBoard events that read back to the episode log,
+//! checkpoints, final evaluation), resuming it to a larger budget, a
+//! changed config refused, finetuning from its checkpoint, and evaluating
+//! the checkpoint.
+
+use robocraft_agents::tensorboard::read_dir_scalars;
+use robocraft_agents::train::{TrainConfig, train};
+
+fn tiny() -> TrainConfig {
+    let mut c = TrainConfig::quick();
+    c.robots = vec!["sigmaban".into(), "bez1".into()];
+    c.total_steps = 240;
+    c.num_envs = 2;
+    c.checkpoint_every = 120;
+    c.eval_episodes = 2;
+    c.agent.actor_hidden = vec![32, 32];
+    c.agent.critic_hidden = vec![32, 32];
+    c.agent.batch_size = 32;
+    c.agent.threads = 1;
+    c.trainer.learning_starts = 60;
+    c.trainer.buffer_size = 10_000;
+    c.trainer.log_every = 40;
+    c.env.episode_seconds = 1.0;
+    c.env.falls.pool_size = 4;
+    c.env.falls.settle_seconds = 0.5;
+    c
+}
+
+#[test]
+fn train_resume_finetune_and_evaluate() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let cfg = tiny();
+    let s = train(&cfg, &run, false).unwrap();
+    assert_eq!(s.env_steps, 240);
+    assert_eq!(s.resumed_from, None);
+    assert!(s.updates > 0 && s.episodes >= 10, "{s:?}");
+    for f in ["config.toml", "episodes.csv", "eval.json", "final/agent.json", "final/weights.safetensors", "checkpoints/latest"] {
+        assert!(run.join(f).exists(), "{f} is missing");
+    }
+    // The older checkpoint keeps only its networks, the newest the full state.
+    assert!(!run.join("checkpoints/step_0000000120/replay.safetensors").exists());
+    assert!(run.join("checkpoints/step_0000000240/replay.safetensors").exists());
+    assert_eq!(s.eval.len(), 2);
+    assert_eq!(s.eval[0].summary.episodes, 2);
+    assert_eq!(s.eval[1].robot, "bez1");
+
+    // TensorBoard holds one ep_return per finished episode, equal to episodes.csv.
+    let csv = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
+    let rows: Vec<(u64, f64)> = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[1].parse().unwrap())
+        })
+        .collect();
+    let tb = read_dir_scalars(&run).unwrap();
+    let returns: Vec<_> = tb.iter().filter(|r| r.tag == "rollout/ep_return").collect();
+    assert_eq!(returns.len(), rows.len());
+    for (r, (step, ret)) in returns.iter().zip(&rows) {
+        assert_eq!(r.step, *step);
+        assert_eq!(r.value, *ret as f32);
+    }
+    for tag in ["train/critic_loss", "train/actor_loss", "train/ent_coef", "train/mean_q", "rollout/ep_length", "time/steps_per_second"] {
+        assert!(tb.iter().any(|r| r.tag == tag), "no '{tag}' scalar");
+    }
+
+    // Resume to a larger budget.
+    let mut more = cfg.clone();
+    more.total_steps = 360;
+    let s2 = train(&more, &run, false).unwrap();
+    assert_eq!(s2.resumed_from, Some(240));
+    assert_eq!(s2.env_steps, 360);
+    assert!(s2.updates > s.updates);
+
+    // Other settings in the same folder are refused, naming what differs.
+    let mut other = more.clone();
+    other.agent.lr = 3e-4;
+    let e = train(&other, &run, false).unwrap_err().to_string();
+    assert!(e.contains("agent") && e.contains("config.toml"), "{e}");
+
+    // Finetune on one robot from the final checkpoint.
+    let mut ft = tiny();
+    ft.robots = vec!["bez1".into()];
+    ft.init_from = Some(run.join("final"));
+    ft.total_steps = 120;
+    ft.eval_episodes = 0;
+    let s3 = train(&ft, &dir.path().join("finetune"), false).unwrap();
+    assert_eq!(s3.env_steps, 120);
+    assert!(s3.eval.is_empty());
+
+    // A checkpoint of other networks cannot seed a finetuning run.
+    let mut bad = ft.clone();
+    bad.agent.actor_hidden = vec![16];
+    let e = train(&bad, &dir.path().join("bad"), false).unwrap_err().to_string();
+    assert!(e.contains("actor_hidden"), "{e}");
+
+    // Evaluating the checkpoint gives the same figures as the run's own evaluation.
+    let ev = robocraft_agents::eval::evaluate_checkpoint(&run.join("checkpoints/step_0000000240"), "sigmaban", 2, cfg.eval_seed, &cfg.env, 2).unwrap();
+    assert_eq!(ev.episodes, 2);
+    let ev_final = robocraft_agents::eval::evaluate_checkpoint(&run.join("final"), "sigmaban", 2, more.eval_seed, &more.env, 1).unwrap();
+    assert_eq!(ev_final, s2.eval[0].summary, "batched evaluation with 1 and 2 envs differ");
+}
+
+#[test]
+fn config_files_are_checked() {
+    let c = TrainConfig::from_toml("total_steps = 1000\n[agent]\nalgorithm = \"sac\"\nactor_hidden = [64, 64]\n").unwrap();
+    assert_eq!(c.total_steps, 1000);
+    assert_eq!(c.agent.actor_hidden, vec![64, 64]);
+    assert_eq!(c.agent.critic_hidden, vec![512, 512, 256]);
+    assert_eq!(c.agent.policy_delay(), 1);
+    let e = TrainConfig::from_toml("[agent]\nlearning_rate = 1.0\n").unwrap_err().to_string();
+    assert!(e.contains("learning_rate"), "{e}");
+    let mut c = TrainConfig::paper();
+    c.agent.gamma = 1.5;
+    let e = c.validate().unwrap_err().to_string();
+    assert!(e.contains("agent.gamma") && e.contains("1.5"), "{e}");
+    let c = TrainConfig::paper();
+    assert_eq!(c.agent.actor_hidden, vec![512, 512, 256]);
+    assert_eq!(c.agent.lr, 1e-3);
+    assert_eq!(c.agent.gamma, 0.99);
+    assert_eq!(c.agent.policy_delay(), 3);
+    assert_eq!(c.agent.adam().beta1, 0.5);
+    assert_eq!(c.robots.len(), 7);
+    // The TOML round trip keeps every setting.
+    assert_eq!(TrainConfig::from_toml(&c.to_toml().unwrap()).unwrap(), c);
+}
