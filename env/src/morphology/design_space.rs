@@ -540,15 +540,19 @@ impl DesignSpace {
     }
 
     fn unknown(&self, name: &str, value: f64) -> EnvError {
-        let close: Vec<&str> = self
+        // The nearest names by edit distance, to catch typos.
+        let mut scored: Vec<(usize, &str)> = self
             .parameters
             .iter()
-            .map(|p| p.name.as_str())
-            .filter(|p| {
-                p.split('.').next() == name.split('.').next()
-                    || p.ends_with(name.split('.').next_back().unwrap_or(""))
-            })
-            .take(8)
+            .map(|p| (edit_distance(name, &p.name), p.name.as_str()))
+            .collect();
+        scored.sort();
+        let best = scored.first().map(|s| s.0).unwrap_or(0);
+        let close: Vec<&str> = scored
+            .iter()
+            .take_while(|(d, _)| *d <= best.max(1) && *d <= 1 + name.len() / 3)
+            .take(5)
+            .map(|(_, n)| *n)
             .collect();
         EnvError::InvalidSetting {
             name: name.into(),
@@ -559,7 +563,7 @@ impl DesignSpace {
                 if close.is_empty() {
                     String::new()
                 } else {
-                    format!("; similar: {}", close.join(", "))
+                    format!("; did you mean {}?", close.join(" or "))
                 },
                 self.profile.name,
                 self.dim()
@@ -597,6 +601,22 @@ impl DesignSpace {
         }
         out
     }
+}
+
+/// Levenshtein distance (for suggestions).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != *cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
 }
 
 fn check_value(p: &Parameter, v: f64) -> Result<()> {
