@@ -69,7 +69,6 @@ fn bench_apply_compile(name: &str, robot: &Arc<CompiledRobot>) -> Arc<DesignSpac
 fn bench_reset(name: &str, robot: &Arc<CompiledRobot>, space: &Arc<DesignSpace>) {
     let mut config = FallRecoveryConfig::default();
     config.falls.pool_size = 4;
-    let mut env = FallRecoveryEnv::new(vec![robot.clone()], config).unwrap();
     let cache = MorphologyCache::new(space.clone());
     let point = points(space, 1, 11).remove(0);
     let fall = |i: u64| {
@@ -78,64 +77,72 @@ fn bench_reset(name: &str, robot: &Arc<CompiledRobot>, space: &Arc<DesignSpace>)
             index: i % 4,
         })
     };
-    // Warm both: compile the morphology, generate its falls and the plain ones.
+    let plain = |i: u64| FallResetOptions {
+        robot: None,
+        fall: fall(i),
+    };
+    // The first reset on a new morphology compiles it and settles its fall.
+    let mut cached_env = FallRecoveryEnv::new(vec![robot.clone()], config.clone()).unwrap();
+    let t = Instant::now();
+    cached_env
+        .reset(
+            Some(0),
+            Some(&cache.reset_options(&point, fall(0)).unwrap()),
+        )
+        .unwrap();
+    let first = t.elapsed();
+    // A plain env whose pool is that same morphology: the same model and the
+    // same falls, so the two differ only by going through the cache.
+    let morph = cache.get_or_compile(&point).unwrap();
+    let mut plain_env = FallRecoveryEnv::new(vec![morph], config).unwrap();
     for i in 0..4 {
-        env.reset(
-            Some(i),
-            Some(&FallResetOptions {
-                robot: None,
-                fall: fall(i),
-            }),
-        )
-        .unwrap();
-        env.reset(
-            Some(i),
-            Some(&cache.reset_options(&point, fall(i)).unwrap()),
-        )
-        .unwrap();
-    }
-    let rounds = 300;
-    let (mut plain, mut cached) = (Duration::ZERO, Duration::ZERO);
-    // Interleaved blocks, so that both see the same machine load.
-    for block in 0..6u64 {
-        let t = Instant::now();
-        for i in 0..rounds / 6 {
-            env.reset(
+        plain_env.reset(Some(i), Some(&plain(i))).unwrap();
+        cached_env
+            .reset(
                 Some(i),
-                Some(&FallResetOptions {
-                    robot: None,
-                    fall: fall(i),
-                }),
-            )
-            .unwrap();
-        }
-        plain += t.elapsed();
-        let t = Instant::now();
-        for i in 0..rounds / 6 {
-            env.reset(
-                Some(i + block),
                 Some(&cache.reset_options(&point, fall(i)).unwrap()),
             )
             .unwrap();
+    }
+    let (blocks, per_block) = (10u64, 50u64);
+    let (mut t_plain, mut t_cached) = (Duration::ZERO, Duration::ZERO);
+    // Interleaved blocks, so that both see the same machine load.
+    for b in 0..blocks {
+        let t = Instant::now();
+        for i in 0..per_block {
+            plain_env
+                .reset(Some(b * per_block + i), Some(&plain(i)))
+                .unwrap();
         }
-        cached += t.elapsed();
+        t_plain += t.elapsed();
+        let t = Instant::now();
+        for i in 0..per_block {
+            let options = cache.reset_options(&point, fall(i)).unwrap();
+            cached_env
+                .reset(Some(b * per_block + i), Some(&options))
+                .unwrap();
+        }
+        t_cached += t.elapsed();
     }
     // Switching between two morphologies every episode copies a model each time.
     let other = points(space, 2, 13).remove(1);
     cache.get_or_compile(&other).unwrap();
+    let rounds = 100u64;
     let t = Instant::now();
     for i in 0..rounds {
         let p = if i % 2 == 0 { &point } else { &other };
-        env.reset(Some(i), Some(&cache.reset_options(p, fall(i)).unwrap()))
+        cached_env
+            .reset(Some(i), Some(&cache.reset_options(p, fall(i)).unwrap()))
             .unwrap();
     }
     let switching = t.elapsed();
-    let per = |d: Duration| d.as_secs_f64() * 1e6 / rounds as f64;
+    let n = (blocks * per_block) as f64;
     println!(
-        "{name:<14} reset: plain {:7.1} µs   cached morphology {:7.1} µs   alternating two morphologies {:7.1} µs   (compiles: {})",
-        per(plain),
-        per(cached),
-        per(switching),
+        "{name:<14} reset: plain {:7.1} µs   cached morphology {:7.1} µs   alternating two morphologies {:7.1} µs   first on a new morphology {:7.1} ms   (compiles: {})",
+        t_plain.as_secs_f64() * 1e6 / n,
+        t_cached.as_secs_f64() * 1e6 / n,
+        switching.as_secs_f64() * 1e6 / rounds as f64,
+        ms(first),
         cache.stats().compiles
     );
 }

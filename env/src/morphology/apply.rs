@@ -74,6 +74,13 @@
 //! joints' `damping` (and an actuator's own passive `damping`). Joint
 //! ranges, axes, armature and friction loss are kept.
 //!
+//! # Precision
+//!
+//! Every value written here is rounded as MuJoCo's XML writer prints it (6
+//! significant digits, 0 below 1e-12, unit quaternions at their printed
+//! fixpoint), so that the saved XML, the file the hash names, holds exactly
+//! the values the in-memory model was compiled from.
+//!
 //! Not scaled: equality-constraint anchors, tendon wrapping geometry other
 //! than through sites and geoms, and height fields.
 
