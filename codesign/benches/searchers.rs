@@ -5,9 +5,12 @@
 //!
 //! Run with `cargo bench -p robocraft-codesign --bench searchers`.
 //!
-//! Each figure is given as wall-clock time and as the CPU time of the
+//! Means are given as wall-clock time and as the CPU time of the
 //! benchmarking thread (Linux `/proc/thread-self/schedstat`), since on a
 //! shared machine the wall clock also counts time spent waiting for a core.
+//! That CPU clock advances in scheduler ticks, so single short rounds are
+//! reported by wall clock only, as the 99th percentile (the maximum mostly
+//! measures preemption by other processes).
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -54,37 +57,46 @@ impl Timing {
     }
 }
 
-/// Mean and worst (by CPU time) timing of a round over `rounds` rounds, after `warmup` rounds.
-fn time_rounds(s: &mut dyn Searcher, warmup: usize, rounds: usize) -> (Timing, Timing) {
+/// Mean timing and 99th-percentile wall-clock time of a round over
+/// `rounds` rounds, after `warmup` rounds.
+fn time_rounds(s: &mut dyn Searcher, warmup: usize, rounds: usize) -> (Timing, Duration) {
     let f = TestFunction::Sphere { dim: DIM };
     for _ in 0..warmup {
         round(s, f);
     }
-    let mut worst = Timing::default();
+    let mut walls = Vec::with_capacity(rounds);
     let mut total = Timing::default();
     for _ in 0..rounds {
         let t = Timing::of(|| round(s, f));
         total.wall += t.wall;
         total.cpu += t.cpu;
-        if t.cpu > worst.cpu {
-            worst = t;
-        }
+        walls.push(t.wall);
     }
     let mean = Timing {
         wall: total.wall / rounds as u32,
         cpu: total.cpu / rounds as u32,
     };
-    (mean, worst)
+    walls.sort();
+    let p99 = walls[(walls.len() * 99 / 100).min(walls.len() - 1)];
+    (mean, p99)
+}
+
+fn scale(unit: &str) -> f64 {
+    if unit == "ms" { 1e3 } else { 1e6 }
 }
 
 /// `wall X, cpu Y` in the given unit.
 fn show(t: Timing, unit: &str) -> String {
-    let scale = if unit == "ms" { 1e3 } else { 1e6 };
     format!(
         "wall {:8.1} {unit}, cpu {:8.1} {unit}",
-        t.wall.as_secs_f64() * scale,
-        t.cpu.as_secs_f64() * scale
+        t.wall.as_secs_f64() * scale(unit),
+        t.cpu.as_secs_f64() * scale(unit)
     )
+}
+
+/// A wall-clock duration in the given unit.
+fn show_wall(d: Duration, unit: &str) -> String {
+    format!("wall {:8.1} {unit}", d.as_secs_f64() * scale(unit))
 }
 
 fn main() {
@@ -93,11 +105,11 @@ fn main() {
 
     for kind in [SearcherKind::Evo, SearcherKind::Cmaes] {
         let mut s = make_searcher(kind, DIM, 1, &config).unwrap();
-        let (mean, worst) = time_rounds(s.as_mut(), 200, 5000);
+        let (mean, p99) = time_rounds(s.as_mut(), 200, 5000);
         println!(
-            "{kind:>5}: mean {} per round; worst round {} (5000 rounds; target ≤ 1000 µs)",
+            "{kind:>5}: mean {} per round; p99 round {} (5000 rounds; target ≤ 1000 µs)",
             show(mean, "µs"),
-            show(worst, "µs")
+            show_wall(p99, "µs")
         );
     }
 
@@ -115,11 +127,11 @@ fn main() {
         show(t, "ms")
     );
     // The warm-up round is the tail of the random initial design.
-    let (mean, worst) = time_rounds(s.as_mut(), 1, 5);
+    let (mean, p99) = time_rounds(s.as_mut(), 1, 5);
     println!(
-        "   bo: mean {} per round; worst round {} (3010..3060 observations, 5 rounds; target ≤ 1000 ms)",
+        "   bo: mean {} per round; p99 round {} (3010..3060 observations, 5 rounds; target ≤ 1000 ms)",
         show(mean, "ms"),
-        show(worst, "ms")
+        show_wall(p99, "ms")
     );
     let state = s.state().unwrap();
     let t = Timing::of(|| {
@@ -131,11 +143,11 @@ fn main() {
     );
 
     let mut s = make_searcher(SearcherKind::Rl, DIM, 1, &config).unwrap();
-    let (mean, worst) = time_rounds(s.as_mut(), 10, 100);
+    let (mean, p99) = time_rounds(s.as_mut(), 10, 100);
     println!(
-        "   rl: mean {} per round; worst round {} (100 rounds, {} updates per round)",
+        "   rl: mean {} per round; p99 round {} (100 rounds, {} updates per round)",
         show(mean, "ms"),
-        show(worst, "ms"),
+        show_wall(p99, "ms"),
         BATCH * config.rl.updates_per_observation
     );
 }

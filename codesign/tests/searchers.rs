@@ -220,6 +220,7 @@ fn every_searcher_keeps_candidates_in_the_box() {
         for dim in [1, 3, 12] {
             let mut s = searcher(kind, dim, 5);
             assert_eq!(s.dim(), dim);
+            assert!(s.ask(0).unwrap().is_empty());
             for n in [1, 7, 23, 60, 4] {
                 let xs = s.ask(n).unwrap();
                 assert_eq!(xs.len(), n);
@@ -358,12 +359,17 @@ fn bad_tells_are_clear_errors_and_change_nothing() {
 
 /// Every searcher resumes exactly from its serialised (JSON) state: the
 /// restored one asks bit for bit what the uninterrupted one asks. The
-/// snapshot is taken between an ask and its tell, mid-generation.
+/// snapshot is taken between an ask and its tell, mid-generation. BO is
+/// checked with the paper's fixed length scale and with a fitted one.
 #[test]
 fn every_searcher_resumes_exactly_from_serialised_state() {
     let f = TestFunction::Sphere { dim: 4 };
-    for kind in SearcherKind::ALL {
-        let mut a = searcher(kind, 4, 21);
+    let runs = SearcherKind::ALL
+        .iter()
+        .map(|&kind| (kind, SearcherConfig::default()))
+        .chain([(SearcherKind::Bo, bo_config_fitted())]);
+    for (kind, config) in runs {
+        let mut a = make_searcher(kind, 4, 21, &config).unwrap();
         let score = |xs: &[Vec<f64>]| xs.iter().map(|x| f.score(x)).collect::<Vec<_>>();
         // 7 rounds of 7: not a multiple of the population sizes (50, 45; λ = 8),
         // past BO's initial design and the RL warm-up.
