@@ -410,7 +410,10 @@ impl Agent {
             Algorithm::CrossQ => self.critic_step_crossq(batch),
             Algorithm::Sac => self.critic_step_sac(batch),
         };
-        if self.n_updates % self.config.policy_delay() as u64 == 0 {
+        if self
+            .n_updates
+            .is_multiple_of(self.config.policy_delay() as u64)
+        {
             let (actor_loss, entropy, alpha_loss) = self.actor_step(&batch.obs, batch.rows);
             metrics.actor_loss = Some(actor_loss);
             metrics.entropy = Some(entropy);

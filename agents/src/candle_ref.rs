@@ -446,7 +446,10 @@ impl CandleAgent {
         };
         self.last_grads.actor = None;
 
-        if self.n_updates % self.config.policy_delay() as u64 == 0 {
+        if self
+            .n_updates
+            .is_multiple_of(self.config.policy_delay() as u64)
+        {
             let raw = self.actor.forward(&obs, Mode::Train)?;
             let eps = self.noise(b * a, (b, a))?;
             let (a_pi, lp) = self.sample(&raw, &eps)?;

@@ -87,20 +87,19 @@ pub fn evaluate_on_robot(
     envs: &mut VectorEnv<FallRecoveryEnv>,
 ) -> Result<EvalSummary> {
     let mut p = policy.clone();
-    let seconds = {
-        let cfg = std::sync::Mutex::new(0.0);
-        let cfg = Arc::new(cfg);
-        let c = cfg.clone();
-        envs.for_each_env(move |i, e| {
-            if i == 0 {
-                *c.lock().unwrap_or_else(|e| e.into_inner()) = e.config().episode_seconds;
-            }
-            Ok(())
-        })?;
-        let v = *cfg.lock().unwrap_or_else(|e| e.into_inner());
-        v
-    };
-    Ok(evaluation::evaluate_batched(envs, &mut p, robot, episodes, seed, seconds)?)
+    // The episode length setting every env runs with (they share one config).
+    let seconds = Arc::new(std::sync::Mutex::new(0.0));
+    let slot = seconds.clone();
+    envs.for_each_env(move |i, e| {
+        if i == 0 {
+            *slot.lock().unwrap_or_else(|e| e.into_inner()) = e.config().episode_seconds;
+        }
+        Ok(())
+    })?;
+    let seconds = *seconds.lock().unwrap_or_else(|e| e.into_inner());
+    Ok(evaluation::evaluate_batched(
+        envs, &mut p, robot, episodes, seed, seconds,
+    )?)
 }
 
 /// Evaluates the policy of the checkpoint in `checkpoint_dir` on the robot

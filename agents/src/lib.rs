@@ -14,6 +14,7 @@
 
 pub mod adam;
 pub mod agent;
+pub mod bench;
 pub mod brn;
 pub mod candle_ref;
 pub mod checkpoint;

@@ -557,9 +557,7 @@ impl Mlp {
         let n = self.spec.input;
         match (self.bn_in, mode) {
             (Some(bn), Mode::Train) => {
-                let g = grads
-                    .as_deref_mut()
-                    .expect("train-mode backward writes gradients");
+                let g = grads.expect("train-mode backward writes gradients");
                 let (gs, gb) = two_mut(g, bn.scale, bn.bias, n);
                 brn::backward_train(
                     &buf_a[..rows * n],

@@ -133,19 +133,32 @@ impl TrainConfig {
 
     /// The config as TOML.
     pub fn to_toml(&self) -> Result<String> {
-        toml::to_string_pretty(self).map_err(|e| AgentError::Other(format!("writing the config as TOML: {e}")))
+        toml::to_string_pretty(self)
+            .map_err(|e| AgentError::Other(format!("writing the config as TOML: {e}")))
     }
 
     /// Checks every value, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         if self.robots.is_empty() {
-            return Err(AgentError::setting("robots", "[]", "must name at least one robot"));
+            return Err(AgentError::setting(
+                "robots",
+                "[]",
+                "must name at least one robot",
+            ));
         }
         if self.num_envs == 0 || self.num_envs > 1024 {
-            return Err(AgentError::setting("num_envs", self.num_envs, "must be in 1..=1024"));
+            return Err(AgentError::setting(
+                "num_envs",
+                self.num_envs,
+                "must be in 1..=1024",
+            ));
         }
         if self.checkpoint_every == 0 {
-            return Err(AgentError::setting("checkpoint_every", 0, "must be at least 1"));
+            return Err(AgentError::setting(
+                "checkpoint_every",
+                0,
+                "must be at least 1",
+            ));
         }
         self.agent.validate("agent")?;
         self.trainer.validate("trainer")?;
@@ -197,12 +210,23 @@ pub fn compile_robots(names: &[String]) -> Result<Vec<Arc<CompiledRobot>>> {
 }
 
 /// A vector env of `n` fall-recovery envs over `pool`, sharing one fall cache.
-pub fn make_envs(pool: &[Arc<CompiledRobot>], config: &FallRecoveryConfig, n: usize, threads: usize) -> Result<VectorEnv<FallRecoveryEnv>> {
+pub fn make_envs(
+    pool: &[Arc<CompiledRobot>],
+    config: &FallRecoveryConfig,
+    n: usize,
+    threads: usize,
+) -> Result<VectorEnv<FallRecoveryEnv>> {
     let cache = FallCache::new();
     let envs = (0..n)
-        .map(|_| Ok(FallRecoveryEnv::new(pool.to_vec(), config.clone())?.with_fall_cache(cache.clone())))
+        .map(|_| {
+            Ok(FallRecoveryEnv::new(pool.to_vec(), config.clone())?.with_fall_cache(cache.clone()))
+        })
         .collect::<Result<Vec<_>>>()?;
-    let threads = if threads == 0 { resolve_threads(0).min(n) } else { threads };
+    let threads = if threads == 0 {
+        resolve_threads(0).min(n)
+    } else {
+        threads
+    };
     Ok(VectorEnv::new(envs, threads)?)
 }
 
@@ -264,7 +288,12 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
         Some(dir) => Trainer::resume(dir, envs, Some(config.agent.threads))?,
         None => {
             let space = envs.action_space().clone();
-            let mut agent = Agent::new(config.agent.clone(), envs.observation_space().dim(), space.low.clone(), space.high.clone())?;
+            let mut agent = Agent::new(
+                config.agent.clone(),
+                envs.observation_space().dim(),
+                space.low.clone(),
+                space.high.clone(),
+            )?;
             if let Some(init) = &config.init_from {
                 checkpoint::load_into(&mut agent, init, Restore::Weights)?;
             }
@@ -280,9 +309,11 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
         indicatif::ProgressBar::hidden()
     };
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}")
-            .map_err(|e| AgentError::Other(e.to_string()))?
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}",
+        )
+        .map_err(|e| AgentError::Other(e.to_string()))?
+        .progress_chars("=> "),
     );
     bar.set_position(trainer.env_steps());
 
@@ -292,7 +323,8 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
         .open(run_dir.join("episodes.csv"))
         .map_err(|e| AgentError::io(run_dir.join("episodes.csv"), e))?;
     if csv.metadata().map(|m| m.len() == 0).unwrap_or(true) {
-        writeln!(csv, "env_step,return,length").map_err(|e| AgentError::io(run_dir.join("episodes.csv"), e))?;
+        writeln!(csv, "env_step,return,length")
+            .map_err(|e| AgentError::io(run_dir.join("episodes.csv"), e))?;
     }
 
     let start = Instant::now();
@@ -301,19 +333,30 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     let mut previous_full = resume_from.clone();
     let mut last_draw = Instant::now();
     while trainer.env_steps() < config.total_steps {
-        let next_ckpt = (trainer.env_steps() / config.checkpoint_every + 1) * config.checkpoint_every;
+        let next_ckpt =
+            (trainer.env_steps() / config.checkpoint_every + 1) * config.checkpoint_every;
         let chunk = next_ckpt.min(config.total_steps) - trainer.env_steps();
         trainer.run_steps(chunk, &mut |p| {
             if last_draw.elapsed().as_secs_f64() > 0.2 || p.env_steps >= p.target {
                 last_draw = Instant::now();
                 bar.set_position(p.env_steps);
-                let ret = p.last_return.map(|r| format!("{r:.1}")).unwrap_or_else(|| "-".into());
-                let mean = p.mean_return.map(|r| format!("{r:.1}")).unwrap_or_else(|| "-".into());
-                bar.set_message(format!("{:.0} steps/s  return {ret} (mean of 20: {mean})  updates {}", p.steps_per_second, p.updates));
+                let ret = p
+                    .last_return
+                    .map(|r| format!("{r:.1}"))
+                    .unwrap_or_else(|| "-".into());
+                let mean = p
+                    .mean_return
+                    .map(|r| format!("{r:.1}"))
+                    .unwrap_or_else(|| "-".into());
+                bar.set_message(format!(
+                    "{:.0} steps/s  return {ret} (mean of 20: {mean})  updates {}",
+                    p.steps_per_second, p.updates
+                ));
             }
         })?;
         for e in trainer.take_episodes() {
-            writeln!(csv, "{},{},{}", e.env_step, e.ret, e.length).map_err(|e| AgentError::io(run_dir.join("episodes.csv"), e))?;
+            writeln!(csv, "{},{},{}", e.env_step, e.ret, e.length)
+                .map_err(|e| AgentError::io(run_dir.join("episodes.csv"), e))?;
         }
         let at = trainer.env_steps();
         if at % config.checkpoint_every == 0 || at >= config.total_steps {
@@ -345,16 +388,31 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
         let policy = PolicyHandle::from_agent(trainer.agent(), 0);
         let (_, mut envs, _) = trainer.into_parts();
         for (name, robot) in config.robots.iter().zip(&pool) {
-            let summary = evaluate_on_robot(&policy, robot.clone(), config.eval_episodes, config.eval_seed, &mut envs)?;
+            let summary = evaluate_on_robot(
+                &policy,
+                robot.clone(),
+                config.eval_episodes,
+                config.eval_seed,
+                &mut envs,
+            )?;
             eval.push(RobotEval {
                 robot: name.clone(),
                 summary,
             });
         }
-        let json = serde_json::to_string_pretty(&eval).map_err(|e| AgentError::Other(e.to_string()))?;
+        let json =
+            serde_json::to_string_pretty(&eval).map_err(|e| AgentError::Other(e.to_string()))?;
         robocraft_env::fsutil::write_atomic(run_dir.join("eval.json"), json.as_bytes())?;
     }
-    Ok(summary_of(run_dir, start, start_steps, resumed_from, final_dir, eval, totals))
+    Ok(summary_of(
+        run_dir,
+        start,
+        start_steps,
+        resumed_from,
+        final_dir,
+        eval,
+        totals,
+    ))
 }
 
 /// Totals taken from the trainer before it is taken apart.

@@ -61,11 +61,7 @@ fn assert_close(what: &str, got: &[f32], want: &[f64], tol: f64) {
     }
 }
 
-fn run_train(
-    step: u64,
-    rmean: &[f32],
-    rvar: &[f32],
-) -> (Vec<f32>, Vec<f32>, Vec<f32>, BrnAux, (f32, f32)) {
+fn run_train(step: u64, rmean: &[f32], rvar: &[f32]) -> (BrnAux, (f32, f32)) {
     let cfg = BrnConfig {
         warmup_steps: 10,
         ramp_steps: 10,
@@ -106,14 +102,14 @@ fn run_train(
     assert_close("train output", &y, &want_y, 1e-5);
     assert_close("running mean", &m, &want_m, 1e-6);
     assert_close("running var", &v, &want_v, 1e-6);
-    (y, m, v, aux, limits)
+    (aux, limits)
 }
 
 #[test]
 fn warm_up_is_batch_normalisation() {
     // Running statistics far from the batch's: during warm-up r = 1 and d = 0
     // anyway, so the output is plain batch normalisation.
-    let (_, _, _, aux, limits) = run_train(3, &[5.0, -5.0, 1.0], &[0.01, 100.0, 4.0]);
+    let (aux, limits) = run_train(3, &[5.0, -5.0, 1.0], &[0.01, 100.0, 4.0]);
     assert_eq!(limits, (1.0, 0.0));
     assert!(
         aux.r.iter().all(|&r| r == 1.0),
@@ -133,7 +129,7 @@ fn relaxed_limits_clip_the_corrections() {
     // running variance is tiny (r would be large), the second's mean far off
     // (d would be large): both are clipped, and the output still matches
     // the closed form.
-    let (_, _, _, aux, limits) = run_train(15, &[5.0, -50.0, 0.0], &[0.01, 1.0, 0.002]);
+    let (aux, limits) = run_train(15, &[5.0, -50.0, 0.0], &[0.01, 1.0, 0.002]);
     assert_eq!(limits, (2.0, 2.5));
     assert_eq!(aux.r[0], 2.0, "r of feature 0 is clipped to r_max");
     assert_eq!(aux.d[1], 2.5, "d of feature 1 is clipped to d_max");
@@ -146,7 +142,7 @@ fn relaxed_limits_clip_the_corrections() {
 
 #[test]
 fn full_limits_after_the_ramp() {
-    let (_, _, _, _, limits) = run_train(25, &[0.4, 11.0, 0.0], &[2.0, 3.0, 0.001]);
+    let (_, limits) = run_train(25, &[0.4, 11.0, 0.0], &[2.0, 3.0, 0.001]);
     assert_eq!(limits, (3.0, 5.0));
 }
 

@@ -183,10 +183,10 @@ fn compare_updates(algorithm: Algorithm) {
         );
         let (actor_g, critic_g) = agent.last_gradients();
         let ref_g = reference.last_grads();
-        for k in 0..2 {
+        for (k, g) in critic_g.iter().enumerate() {
             assert_close(
                 &format!("{tag} critic {k} gradients"),
-                critic_g[k],
+                g,
                 &ref_g.critics[k],
                 2e-4,
             );
@@ -255,7 +255,13 @@ fn updates_do_not_depend_on_the_thread_count() {
 fn acting_is_independent_of_the_batch() {
     let mut cfg = AgentConfig::crossq();
     cfg.threads = 1;
-    let agent = Agent::new(cfg, 27, vec![-6.28; 5], vec![6.28; 5]).unwrap();
+    let agent = Agent::new(
+        cfg,
+        27,
+        vec![-std::f32::consts::TAU; 5],
+        vec![std::f32::consts::TAU; 5],
+    )
+    .unwrap();
     let policy = PolicyHandle::from_agent(&agent, 0);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let obs = random(16 * 27, &mut rng, 1.0);
@@ -269,7 +275,7 @@ fn acting_is_independent_of_the_batch() {
             "row {i} acts differently alone and in a batch"
         );
     }
-    assert!(all.iter().all(|a| a.abs() <= 6.28));
+    assert!(all.iter().all(|a| a.abs() <= std::f32::consts::TAU));
     // Wrong shapes are errors, not panics.
     assert!(policy.act(&obs[..20], 1, true).is_err());
     let _ = ReplayBuffer::new(1, 27, 5).unwrap();

@@ -36,12 +36,25 @@ fn train_resume_finetune_and_evaluate() {
     assert_eq!(s.env_steps, 240);
     assert_eq!(s.resumed_from, None);
     assert!(s.updates > 0 && s.episodes >= 10, "{s:?}");
-    for f in ["config.toml", "episodes.csv", "eval.json", "final/agent.json", "final/weights.safetensors", "checkpoints/latest"] {
+    for f in [
+        "config.toml",
+        "episodes.csv",
+        "eval.json",
+        "final/agent.json",
+        "final/weights.safetensors",
+        "checkpoints/latest",
+    ] {
         assert!(run.join(f).exists(), "{f} is missing");
     }
     // The older checkpoint keeps only its networks, the newest the full state.
-    assert!(!run.join("checkpoints/step_0000000120/replay.safetensors").exists());
-    assert!(run.join("checkpoints/step_0000000240/replay.safetensors").exists());
+    assert!(
+        !run.join("checkpoints/step_0000000120/replay.safetensors")
+            .exists()
+    );
+    assert!(
+        run.join("checkpoints/step_0000000240/replay.safetensors")
+            .exists()
+    );
     assert_eq!(s.eval.len(), 2);
     assert_eq!(s.eval[0].summary.episodes, 2);
     assert_eq!(s.eval[1].robot, "bez1");
@@ -63,7 +76,14 @@ fn train_resume_finetune_and_evaluate() {
         assert_eq!(r.step, *step);
         assert_eq!(r.value, *ret as f32);
     }
-    for tag in ["train/critic_loss", "train/actor_loss", "train/ent_coef", "train/mean_q", "rollout/ep_length", "time/steps_per_second"] {
+    for tag in [
+        "train/critic_loss",
+        "train/actor_loss",
+        "train/ent_coef",
+        "train/mean_q",
+        "rollout/ep_length",
+        "time/steps_per_second",
+    ] {
         assert!(tb.iter().any(|r| r.tag == tag), "no '{tag}' scalar");
     }
 
@@ -94,24 +114,50 @@ fn train_resume_finetune_and_evaluate() {
     // A checkpoint of other networks cannot seed a finetuning run.
     let mut bad = ft.clone();
     bad.agent.actor_hidden = vec![16];
-    let e = train(&bad, &dir.path().join("bad"), false).unwrap_err().to_string();
+    let e = train(&bad, &dir.path().join("bad"), false)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("actor_hidden"), "{e}");
 
     // Evaluating the checkpoint gives the same figures as the run's own evaluation.
-    let ev = robocraft_agents::eval::evaluate_checkpoint(&run.join("checkpoints/step_0000000240"), "sigmaban", 2, cfg.eval_seed, &cfg.env, 2).unwrap();
+    let ev = robocraft_agents::eval::evaluate_checkpoint(
+        &run.join("checkpoints/step_0000000240"),
+        "sigmaban",
+        2,
+        cfg.eval_seed,
+        &cfg.env,
+        2,
+    )
+    .unwrap();
     assert_eq!(ev.episodes, 2);
-    let ev_final = robocraft_agents::eval::evaluate_checkpoint(&run.join("final"), "sigmaban", 2, more.eval_seed, &more.env, 1).unwrap();
-    assert_eq!(ev_final, s2.eval[0].summary, "batched evaluation with 1 and 2 envs differ");
+    let ev_final = robocraft_agents::eval::evaluate_checkpoint(
+        &run.join("final"),
+        "sigmaban",
+        2,
+        more.eval_seed,
+        &more.env,
+        1,
+    )
+    .unwrap();
+    assert_eq!(
+        ev_final, s2.eval[0].summary,
+        "batched evaluation with 1 and 2 envs differ"
+    );
 }
 
 #[test]
 fn config_files_are_checked() {
-    let c = TrainConfig::from_toml("total_steps = 1000\n[agent]\nalgorithm = \"sac\"\nactor_hidden = [64, 64]\n").unwrap();
+    let c = TrainConfig::from_toml(
+        "total_steps = 1000\n[agent]\nalgorithm = \"sac\"\nactor_hidden = [64, 64]\n",
+    )
+    .unwrap();
     assert_eq!(c.total_steps, 1000);
     assert_eq!(c.agent.actor_hidden, vec![64, 64]);
     assert_eq!(c.agent.critic_hidden, vec![512, 512, 256]);
     assert_eq!(c.agent.policy_delay(), 1);
-    let e = TrainConfig::from_toml("[agent]\nlearning_rate = 1.0\n").unwrap_err().to_string();
+    let e = TrainConfig::from_toml("[agent]\nlearning_rate = 1.0\n")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("learning_rate"), "{e}");
     let mut c = TrainConfig::paper();
     c.agent.gamma = 1.5;

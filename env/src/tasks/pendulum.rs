@@ -151,7 +151,9 @@ impl Env for Pendulum {
             self.rng = ChaCha8Rng::seed_from_u64(seed);
         }
         self.data.reset();
-        let th = self.rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+        let th = self
+            .rng
+            .random_range(-std::f64::consts::PI..std::f64::consts::PI);
         let thdot = self.rng.random_range(-1.0..1.0);
         self.data.qpos_mut()[0] = th;
         self.data.qvel_mut()[0] = thdot;
@@ -164,7 +166,9 @@ impl Env for Pendulum {
     fn step(&mut self, action: &[f32]) -> Result<Step> {
         self.action_space.validate_action(action)?;
         if !self.started {
-            return Err(EnvError::State("step called before reset, or after the episode ended".into()));
+            return Err(EnvError::State(
+                "step called before reset, or after the episode ended".into(),
+            ));
         }
         let u = action[0].clamp(-self.config.max_torque, self.config.max_torque) as f64;
         let (th, thdot) = self.state();
@@ -182,7 +186,8 @@ impl Env for Pendulum {
             self.started = false;
         }
         let mut info = Info::default();
-        info.scalars.insert("angle", wrap_angle(self.data.qpos()[0]));
+        info.scalars
+            .insert("angle", wrap_angle(self.data.qpos()[0]));
         Ok(Step {
             obs: self.observe(),
             reward,

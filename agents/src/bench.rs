@@ -1,0 +1,335 @@
+//! `robocraft bench learner`: gradient updates per second of the learners
+//! at the paper's sizes, against the matrix-multiply rate of the same
+//! machine, and the cost of acting, all measured in one run.
+//!
+//! Figures: CrossQ (fused learner) with the requested threads and with one;
+//! SAC (fused); CrossQ in candle's tensor ops ([`crate::candle_ref`]); the
+//! `gemm` rate on a 512³ product; the floating-point work of one CrossQ
+//! update and hence the rate the matrix products alone would allow; the
+//! time of one batched deterministic forward for 16 envs. Each learner
+//! figure is the median of three rounds, the rounds of the different
+//! learners interleaved so that a noisy machine hits them alike.
+
+use std::fmt;
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::agent::Agent;
+use crate::candle_ref::CandleAgent;
+use crate::config::{AgentConfig, Algorithm};
+use crate::error::Result;
+use crate::linalg::{Op, matmul, resolve_threads};
+use crate::policy::{Policy, PolicyHandle};
+use crate::replay::{Batch, ReplayBuffer};
+
+/// What to measure.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BenchOptions {
+    /// Threads of the learner (0: every core).
+    pub threads: usize,
+    /// Seconds per learner per round.
+    pub seconds: f64,
+    /// Also time the candle reference (slow).
+    pub candle: bool,
+    /// Hidden layers of actor and critics.
+    pub hidden: Vec<usize>,
+    /// Minibatch size.
+    pub batch_size: usize,
+    /// Observation width (the fall-recovery task's 27).
+    pub obs_dim: usize,
+    /// Action width (5).
+    pub act_dim: usize,
+    /// Envs of the acting measurement.
+    pub act_rows: usize,
+}
+
+impl Default for BenchOptions {
+    /// The paper's networks and the measurement: [512, 512, 256], batch 256, 16 envs.
+    fn default() -> Self {
+        Self {
+            threads: 0,
+            seconds: 3.0,
+            candle: true,
+            hidden: vec![512, 512, 256],
+            batch_size: 256,
+            obs_dim: 27,
+            act_dim: 5,
+            act_rows: 16,
+        }
+    }
+}
+
+/// The figures (see the module docs).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LearnerBench {
+    /// The options measured.
+    pub options: BenchOptions,
+    /// Threads used.
+    pub threads: usize,
+    /// `gemm` rate on 512×512×512 with `threads` threads (GFLOP/s).
+    pub matmul_gflops: f64,
+    /// The same on one thread.
+    pub matmul_gflops_1t: f64,
+    /// Floating-point operations of one CrossQ update (policy delay included).
+    pub crossq_gflop_per_update: f64,
+    /// Updates per second the matrix products alone would allow at `matmul_gflops`.
+    pub crossq_matmul_limit: f64,
+    /// CrossQ updates per second (fused learner, `threads` threads).
+    pub crossq_updates_per_s: f64,
+    /// CrossQ updates per second on one thread.
+    pub crossq_updates_per_s_1t: f64,
+    /// SAC updates per second (fused learner).
+    pub sac_updates_per_s: f64,
+    /// CrossQ updates per second in candle ops (when measured).
+    pub candle_crossq_updates_per_s: Option<f64>,
+    /// One deterministic batched forward for `act_rows` envs (µs).
+    pub act_us: f64,
+    /// One stochastic batched forward for `act_rows` envs (µs).
+    pub act_stochastic_us: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+fn gemm_rate(threads: usize) -> f64 {
+    let n = 512;
+    let a = vec![0.5f32; n * n];
+    let b = vec![0.25f32; n * n];
+    let mut c = vec![0f32; n * n];
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a thread pool");
+    pool.install(|| {
+        for _ in 0..3 {
+            matmul(n, n, n, &a, Op::N, &b, Op::N, &mut c, false, threads);
+        }
+        let mut best = f64::MAX;
+        for _ in 0..5 {
+            let t = Instant::now();
+            for _ in 0..10 {
+                matmul(n, n, n, &a, Op::N, &b, Op::N, &mut c, false, threads);
+            }
+            best = best.min(t.elapsed().as_secs_f64() / 10.0);
+        }
+        2.0 * (n * n * n) as f64 / best / 1e9
+    })
+}
+
+fn filled_buffer(o: usize, a: usize) -> Result<ReplayBuffer> {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut buf = ReplayBuffer::new(20_000, o, a)?;
+    for _ in 0..20_000 {
+        let ob: Vec<f32> = (0..o).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let nb: Vec<f32> = (0..o).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let ac: Vec<f32> = (0..a).map(|_| rng.random_range(-1.0..1.0)).collect();
+        buf.push(
+            &ob,
+            &ac,
+            rng.random_range(-1.0..1.0),
+            &nb,
+            rng.random_bool(0.01),
+        )?;
+    }
+    Ok(buf)
+}
+
+/// Runs updates for about `seconds`; returns updates per second.
+fn time_updates(
+    update: &mut dyn FnMut(&Batch) -> Result<()>,
+    buf: &ReplayBuffer,
+    batch: usize,
+    seconds: f64,
+    rng: &mut ChaCha8Rng,
+) -> Result<f64> {
+    let mut b = Batch::default();
+    // Whole policy-delay cycles, so that every round has the same mix.
+    let t = Instant::now();
+    let mut n = 0u64;
+    while n < 6 || t.elapsed().as_secs_f64() < seconds {
+        for _ in 0..3 {
+            buf.sample(batch, rng, &mut b);
+            update(&b)?;
+            n += 1;
+        }
+    }
+    Ok(n as f64 / t.elapsed().as_secs_f64())
+}
+
+fn agent(algorithm: Algorithm, opts: &BenchOptions, threads: usize) -> Result<Agent> {
+    let mut cfg = AgentConfig::for_algorithm(algorithm);
+    cfg.actor_hidden = opts.hidden.clone();
+    cfg.critic_hidden = opts.hidden.clone();
+    cfg.batch_size = opts.batch_size;
+    cfg.threads = threads;
+    Agent::new(
+        cfg,
+        opts.obs_dim,
+        vec![-1.0; opts.act_dim],
+        vec![1.0; opts.act_dim],
+    )
+}
+
+/// Measures the figures of `robocraft bench learner`.
+pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
+    let threads = resolve_threads(opts.threads);
+    let (o, a, bsz) = (opts.obs_dim, opts.act_dim, opts.batch_size);
+    let buf = filled_buffer(o, a)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut crossq = agent(Algorithm::CrossQ, opts, threads)?;
+    let mut crossq_1t = agent(Algorithm::CrossQ, opts, 1)?;
+    let mut sac = agent(Algorithm::Sac, opts, threads)?;
+    let mut candle = if opts.candle {
+        Some(CandleAgent::from_agent(&crossq, &candle_core::Device::Cpu)?)
+    } else {
+        None
+    };
+    // Warm-up: buffers allocated, caches and branch predictors primed.
+    let mut b = Batch::default();
+    for _ in 0..3 {
+        buf.sample(bsz, &mut rng, &mut b);
+        crossq.update(&b)?;
+        crossq_1t.update(&b)?;
+        sac.update(&b)?;
+        if let Some(c) = candle.as_mut() {
+            c.update(&b)?;
+        }
+    }
+    let (mut cq, mut cq1, mut sc, mut cd) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..3 {
+        cq.push(time_updates(
+            &mut |b| crossq.update(b).map(|_| ()),
+            &buf,
+            bsz,
+            opts.seconds,
+            &mut rng,
+        )?);
+        cq1.push(time_updates(
+            &mut |b| crossq_1t.update(b).map(|_| ()),
+            &buf,
+            bsz,
+            opts.seconds,
+            &mut rng,
+        )?);
+        sc.push(time_updates(
+            &mut |b| sac.update(b).map(|_| ()),
+            &buf,
+            bsz,
+            opts.seconds,
+            &mut rng,
+        )?);
+        if let Some(c) = candle.as_mut() {
+            cd.push(time_updates(
+                &mut |b| c.update(b).map(|_| ()),
+                &buf,
+                bsz,
+                opts.seconds,
+                &mut rng,
+            )?);
+        }
+    }
+
+    // Work of one CrossQ update: the critics' joint pass (2B rows, forward and
+    // two backward products per layer), the next actions (B rows forward),
+    // and every `policy_delay` updates the actor step (actor forward and
+    // backward, critics' eval forward and input backward, B rows).
+    let macs_c = crossq.critics()[0].macs_per_row() as f64;
+    let macs_a = crossq.actor().macs_per_row() as f64;
+    let b = bsz as f64;
+    let delay = crossq.config().policy_delay() as f64;
+    let macs = 2.0 * 3.0 * 2.0 * b * macs_c
+        + b * macs_a
+        + (3.0 * b * macs_a + 2.0 * 2.0 * b * macs_c) / delay;
+    let gflop = 2.0 * macs / 1e9;
+    let matmul_gflops = gemm_rate(threads);
+    let matmul_gflops_1t = gemm_rate(1);
+
+    let policy = PolicyHandle::from_agent(&crossq, 0);
+    let obs: Vec<f32> = (0..opts.act_rows * o)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let time_act = |deterministic: bool| -> Result<f64> {
+        for _ in 0..20 {
+            policy.act(&obs, opts.act_rows, deterministic)?;
+        }
+        let mut samples = Vec::new();
+        for _ in 0..7 {
+            let t = Instant::now();
+            for _ in 0..200 {
+                policy.act(&obs, opts.act_rows, deterministic)?;
+            }
+            samples.push(t.elapsed().as_secs_f64() / 200.0 * 1e6);
+        }
+        Ok(median(samples))
+    };
+    Ok(LearnerBench {
+        options: opts.clone(),
+        threads,
+        matmul_gflops,
+        matmul_gflops_1t,
+        crossq_gflop_per_update: gflop,
+        crossq_matmul_limit: matmul_gflops / gflop,
+        crossq_updates_per_s: median(cq),
+        crossq_updates_per_s_1t: median(cq1),
+        sac_updates_per_s: median(sc),
+        candle_crossq_updates_per_s: (!cd.is_empty()).then(|| median(cd)),
+        act_us: time_act(true)?,
+        act_stochastic_us: time_act(false)?,
+    })
+}
+
+impl fmt::Display for LearnerBench {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let o = &self.options;
+        writeln!(
+            f,
+            "learner benchmark: actor and critics {:?}, batch {}, obs {}, actions {}, {} thread(s)",
+            o.hidden, o.batch_size, o.obs_dim, o.act_dim, self.threads
+        )?;
+        writeln!(
+            f,
+            "  matmul (gemm, 512x512x512):    {:7.1} GFLOP/s ({} threads), {:.1} GFLOP/s (1 thread)",
+            self.matmul_gflops, self.threads, self.matmul_gflops_1t
+        )?;
+        writeln!(
+            f,
+            "  CrossQ update work:            {:7.2} GFLOP -> matmul limit {:.1} updates/s",
+            self.crossq_gflop_per_update, self.crossq_matmul_limit
+        )?;
+        writeln!(
+            f,
+            "  CrossQ (fused):                {:7.1} updates/s ({:.1} ms; {:.0} % of the matmul limit)",
+            self.crossq_updates_per_s,
+            1e3 / self.crossq_updates_per_s,
+            100.0 * self.crossq_updates_per_s / self.crossq_matmul_limit
+        )?;
+        writeln!(
+            f,
+            "  CrossQ (fused, 1 thread):      {:7.1} updates/s",
+            self.crossq_updates_per_s_1t
+        )?;
+        writeln!(
+            f,
+            "  SAC (fused):                   {:7.1} updates/s",
+            self.sac_updates_per_s
+        )?;
+        if let Some(c) = self.candle_crossq_updates_per_s {
+            writeln!(
+                f,
+                "  CrossQ (candle ops, autograd): {:7.1} updates/s (fused is {:.1}x faster)",
+                c,
+                self.crossq_updates_per_s / c
+            )?;
+        }
+        writeln!(
+            f,
+            "  acting, {} envs in one forward: {:.1} us deterministic, {:.1} us sampled",
+            o.act_rows, self.act_us, self.act_stochastic_us
+        )
+    }
+}
