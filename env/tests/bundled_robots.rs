@@ -17,6 +17,7 @@ use robocraft_env::fall_recovery::{
     FallConfig, FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions,
 };
 use robocraft_env::import::{self, ImportOptions, standing};
+use robocraft_env::morphology::DesignSpace;
 use robocraft_env::mujoco_rs::prelude::*;
 use robocraft_env::profile::SAGITTAL_JOINTS;
 use robocraft_env::{CompiledRobot, Env, EnvError, RobotProfile, robots, sim};
@@ -369,7 +370,12 @@ fn twenty_seeded_random_falls_settle_with_no_nan() {
 /// the two envs step alternately, so both see the same machine load.
 #[test]
 fn control_step_is_no_slower_than_the_reference_model() {
-    let config = FallRecoveryConfig::default();
+    // Eight falls of 5 s (the reference env's episode length): the cost of a
+    // step depends on the pose, so more, shorter episodes average better.
+    let config = FallRecoveryConfig {
+        episode_seconds: 5.0,
+        ..Default::default()
+    };
     let mut slower = Vec::new();
     for name in robots::BUNDLED {
         let Some(_) = reference(name) else { return };
@@ -389,14 +395,14 @@ fn control_step_is_no_slower_than_the_reference_model() {
                 FallRecoveryEnv::from_names(&[format!("uhg:{name}")], config.clone()).unwrap();
             envs.push((env, Duration::ZERO, 0));
         }
-        for seed in 0..2u64 {
+        for index in 0..8u64 {
             let options = FallResetOptions {
                 robot: None,
-                fall: Some(FallId { seed, index: 0 }),
+                fall: Some(FallId { seed: 11, index }),
             };
             let mut live = vec![true; envs.len()];
             for (env, _, _) in envs.iter_mut() {
-                env.reset(Some(seed), Some(&options)).unwrap();
+                env.reset(Some(index), Some(&options)).unwrap();
             }
             while live.iter().any(|&l| l) {
                 for (i, (env, time, steps)) in envs.iter_mut().enumerate() {
@@ -644,6 +650,21 @@ fn a_users_robot_with_other_names_runs_in_the_fall_recovery_env() {
     );
     let hold = standing::hold(&robot, 2.0);
     assert!(hold.finite && (hold.last - h).abs() < 0.05 * h, "{hold:?}");
+    // Its listed groups make its design space: 6 link groups × 4 + 7 joint groups × 2.
+    let space = DesignSpace::for_robot(&robot).unwrap();
+    assert_eq!(space.link_groups().len(), 6);
+    assert_eq!(space.joint_groups().len(), 7);
+    assert_eq!(space.dim(), 6 * 4 + 7 * 2);
+    let thigh = space.index_of("thigh.scale_z").unwrap();
+    let p = &space.parameters()[thigh];
+    assert_eq!([p.low, p.high], [0.9, 1.3]);
+    let taller = space.point_from(&[("thigh.scale_z", 1.2)]).unwrap();
+    let grown = space.compile(&taller).unwrap();
+    let h_grown = standing::head_height(&grown, &standing::standing_data(&grown));
+    assert!(
+        h_grown > h + 0.01,
+        "longer thighs, higher head: {h_grown} vs {h}"
+    );
 }
 
 #[test]
