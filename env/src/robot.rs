@@ -86,6 +86,7 @@ impl CompiledRobot {
         if !sim::has_floor(spec) {
             sim::add_floor(spec);
         }
+        sim::ensure_arena(spec);
         let model = sim::compile_spec(spec, source_name)?;
         let xml = sim::canonical_xml(spec)?;
         let hash = sim::content_hash(&xml);

@@ -90,6 +90,19 @@ pub fn add_floor(spec: &mut MjSpec) {
     *light.pos_mut() = [0.0, 0.0, 3.5];
 }
 
+/// Smallest arena (bytes) a robot model gets. MuJoCo sizes the arena from
+/// the model when `<size memory>` is unset, and a humanoid lying on the floor
+/// in a tangle can need more contacts than that estimate allows; running out
+/// is a fatal MuJoCo error, so every robot gets at least this much.
+pub const MIN_ARENA_BYTES: u64 = 64 << 20;
+
+/// Raises the spec's arena to [`MIN_ARENA_BYTES`] unless it asks for more.
+pub fn ensure_arena(spec: &mut MjSpec) {
+    if (spec.memory() as i128) < MIN_ARENA_BYTES as i128 {
+        spec.set_memory(MIN_ARENA_BYTES as _);
+    }
+}
+
 /// MuJoCo's own XML of a compiled spec: the canonical text of a model.
 pub fn canonical_xml(spec: &MjSpec) -> Result<String> {
     let mut size = 1 << 20;
