@@ -9,6 +9,10 @@
 //! time of one batched deterministic forward for 16 envs. Each learner
 //! figure is the median of three rounds, the rounds of the different
 //! learners interleaved so that a noisy machine hits them alike.
+//!
+//! candle 0.11 runs its element-wise kernels on a thread pool that
+//! spin-waits for its workers; on a busy two-core machine that costs it a
+//! factor of about three, so measure it with `CANDLE_NUM_THREADS=1` too.
 
 use std::fmt;
 use std::time::Instant;
@@ -85,6 +89,9 @@ pub struct LearnerBench {
     pub sac_updates_per_s: f64,
     /// CrossQ updates per second in candle ops (when measured).
     pub candle_crossq_updates_per_s: Option<f64>,
+    /// `CANDLE_NUM_THREADS` in effect (candle's element-wise thread pool
+    /// spin-waits, which costs dearly on a busy two-core machine; `1` avoids it).
+    pub candle_num_threads: Option<String>,
     /// One deterministic batched forward for `act_rows` envs (µs).
     pub act_us: f64,
     /// One stochastic batched forward for `act_rows` envs (µs).
@@ -278,6 +285,7 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
         crossq_updates_per_s_1t: median(cq1),
         sac_updates_per_s: median(sc),
         candle_crossq_updates_per_s: (!cd.is_empty()).then(|| median(cd)),
+        candle_num_threads: std::env::var("CANDLE_NUM_THREADS").ok(),
         act_us: time_act(true)?,
         act_stochastic_us: time_act(false)?,
     })
@@ -321,9 +329,10 @@ impl fmt::Display for LearnerBench {
         if let Some(c) = self.candle_crossq_updates_per_s {
             writeln!(
                 f,
-                "  CrossQ (candle ops, autograd): {:7.1} updates/s (fused is {:.1}x faster)",
+                "  CrossQ (candle ops, autograd): {:7.1} updates/s (fused is {:.1}x faster; CANDLE_NUM_THREADS={})",
                 c,
-                self.crossq_updates_per_s / c
+                self.crossq_updates_per_s / c,
+                self.candle_num_threads.as_deref().unwrap_or("unset")
             )?;
         }
         writeln!(

@@ -201,10 +201,31 @@ simd_kernel! {
     }
 }
 
+simd_kernel! {
+    /// [`renorm_grad_rows`] followed by the ReLU mask of the layer below
+    /// (`mask` is its output: the gradient is kept where it is > 0), with
+    /// the column sums of the result (that layer's bias gradient) in `sums`.
+    #[allow(clippy::too_many_arguments)]
+    fn renorm_grad_rows_masked(dy: &[f32], xhat: &[f32], rows: usize, k: &[f32], m1: &[f32], m2: &[f32], mask: &[f32], dx: &mut [f32], sums: &mut [f32]) {
+        let n = k.len();
+        let (m1, m2, sums) = (&m1[..n], &m2[..n], &mut sums[..n]);
+        sums.fill(0.0);
+        for (((dr, hr), mr), xr) in dy[..rows * n].chunks_exact(n).zip(xhat[..rows * n].chunks_exact(n)).zip(mask[..rows * n].chunks_exact(n)).zip(dx[..rows * n].chunks_exact_mut(n)) {
+            for ((((((d, h), m), x), kv), (a, b)), s) in dr.iter().zip(hr).zip(mr).zip(xr.iter_mut()).zip(k).zip(m1.iter().zip(m2)).zip(sums.iter_mut()) {
+                let v = kv * (d - a - h * b);
+                let v = if *m > 0.0 { v } else { 0.0 };
+                *x = v;
+                *s += v;
+            }
+        }
+    }
+}
+
 /// Training-mode forward: normalises `x` (rows × n) with the batch
 /// statistics and the `(r_max, d_max)` limits, writes `x̂` (before `r`, `d`)
 /// and the output `y`, keeps `1/σ_B, r, d` in `aux`, and updates the running
-/// mean and variance.
+/// mean and variance. `sums`, when given, are the column sums of `x`
+/// (computed by the caller's previous pass).
 #[allow(clippy::too_many_arguments)]
 pub fn forward_train(
     x: &[f32],
@@ -217,13 +238,17 @@ pub fn forward_train(
     xhat: &mut [f32],
     y: &mut [f32],
     aux: &mut BrnAux,
+    sums: Option<&[f32]>,
 ) {
     let n = p.scale.len();
     aux.resize(n);
     let inv_rows = 1.0 / rows as f32;
     // Two passes (mean, then centred squares) keep the variance accurate in f32.
     let mut mean = vec![0f32; n];
-    crate::linalg::column_sums(x, rows, n, &mut mean);
+    match sums {
+        Some(s) => mean.copy_from_slice(&s[..n]),
+        None => crate::linalg::column_sums(x, rows, n, &mut mean),
+    }
     mean.iter_mut().for_each(|m| *m *= inv_rows);
     let mut var = vec![0f32; n];
     centred_squares(x, rows, &mean, &mut var);
@@ -272,7 +297,9 @@ pub fn forward_eval(
 
 /// Training-mode backward: from `dy` (rows × n) computes `dγ`, `dβ` and the
 /// gradient with respect to the layer input, `dx`, through the batch
-/// statistics (with `r`, `d` held constant).
+/// statistics (with `r`, `d` held constant). With `relu = Some((h, db))`,
+/// `dx` is also taken through the ReLU whose output `h` fed this layer, and
+/// its column sums (the preceding linear layer's bias gradient) go to `db`.
 #[allow(clippy::too_many_arguments)]
 pub fn backward_train(
     dy: &[f32],
@@ -283,6 +310,7 @@ pub fn backward_train(
     dscale: &mut [f32],
     dbias: &mut [f32],
     dx: &mut [f32],
+    relu: Option<(&[f32], &mut [f32])>,
 ) {
     let n = scale.len();
     // S1 = Σ dy, S2 = Σ dy·x̂ per feature.
@@ -300,7 +328,10 @@ pub fn backward_train(
         .collect();
     let m1: Vec<f32> = s1.iter().map(|s| s * inv_rows).collect();
     let m2: Vec<f32> = s2.iter().map(|s| s * inv_rows).collect();
-    renorm_grad_rows(dy, xhat, rows, &k, &m1, &m2, dx);
+    match relu {
+        Some((h, db)) => renorm_grad_rows_masked(dy, xhat, rows, &k, &m1, &m2, h, dx, db),
+        None => renorm_grad_rows(dy, xhat, rows, &k, &m1, &m2, dx),
+    }
 }
 
 /// Evaluation-mode backward to the input: `dx = dy · γ / σ`.

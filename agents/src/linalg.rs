@@ -152,6 +152,39 @@ simd_kernel! {
 }
 
 simd_kernel! {
+    /// [`bias_relu`] that also writes the column sums of the result into
+    /// `sums[n]` (the batch mean's numerator, saving a pass).
+    pub fn bias_relu_sums(x: &mut [f32], rows: usize, b: &[f32], sums: &mut [f32]) {
+        let n = b.len();
+        let sums = &mut sums[..n];
+        sums.fill(0.0);
+        for row in x[..rows * n].chunks_exact_mut(n) {
+            for ((v, bias), s) in row.iter_mut().zip(b).zip(sums.iter_mut()) {
+                let y = (*v + bias).max(0.0);
+                *v = y;
+                *s += y;
+            }
+        }
+    }
+}
+
+simd_kernel! {
+    /// `out = g` where the ReLU output `h > 0`, else 0, with the column sums
+    /// of `out` in `sums[n]` (the bias gradient).
+    pub fn relu_mask_sums(g: &[f32], h: &[f32], rows: usize, out: &mut [f32], sums: &mut [f32]) {
+        let n = sums.len();
+        sums.fill(0.0);
+        for ((gr, hr), or) in g[..rows * n].chunks_exact(n).zip(h[..rows * n].chunks_exact(n)).zip(out[..rows * n].chunks_exact_mut(n)) {
+            for (((gv, hv), ov), s) in gr.iter().zip(hr).zip(or.iter_mut()).zip(sums.iter_mut()) {
+                let v = if *hv > 0.0 { *gv } else { 0.0 };
+                *ov = v;
+                *s += v;
+            }
+        }
+    }
+}
+
+simd_kernel! {
     /// Adds `b[n]` to every row of `x[rows×n]`.
     pub fn add_bias(x: &mut [f32], rows: usize, b: &[f32]) {
         let n = b.len();

@@ -115,6 +115,8 @@ struct LayerCache {
     /// BRN output (the next layer's input) when the layer has BRN.
     y: Vec<f32>,
     aux: BrnAux,
+    /// Column sums of `h` (train mode with BRN).
+    sums: Vec<f32>,
 }
 
 /// The activations of a forward pass and scratch for the backward pass.
@@ -440,37 +442,63 @@ impl Mlp {
         for li in (0..nl).rev() {
             let l = self.layers[li];
             let is_head = li + 1 == nl;
+            // Whether the bias gradient of this layer is already in `grads`
+            // (summed by the fused pass below).
+            let mut bias_done = false;
             if !is_head {
-                // buf_a holds dL/d(layer output after BRN); take it back to the ReLU input.
+                // buf_a holds dL/d(layer output after BRN); take it back to
+                // the ReLU input (and sum the bias gradient on the way).
                 let n = l.output;
+                let h = &lc[li].h[..rows * n];
                 match (l.bn, mode) {
                     (Some(bn), Mode::Train) => {
                         let g = grads
                             .as_deref_mut()
                             .expect("train-mode backward writes gradients");
-                        let (gs, gb) = two_mut(g, bn.scale, bn.bias, n);
+                        // Layout: fc.weight, fc.bias, bn.scale, bn.bias.
+                        let (lower, upper) = g.split_at_mut(bn.scale);
+                        let (gs, gb) = upper.split_at_mut(bn.bias - bn.scale);
                         brn::backward_train(
                             &buf_a[..rows * n],
                             &lc[li].xhat,
                             rows,
                             &self.params[bn.scale..bn.scale + n],
                             &lc[li].aux,
-                            gs,
-                            gb,
+                            &mut gs[..n],
+                            &mut gb[..n],
+                            &mut buf_b[..rows * n],
+                            Some((h, &mut lower[l.b..l.b + n])),
+                        );
+                        bias_done = true;
+                    }
+                    (Some(bn), Mode::Eval) => {
+                        brn::backward_eval(
+                            &buf_a[..rows * n],
+                            rows,
+                            &self.params[bn.scale..bn.scale + n],
+                            &self.stats[bn.var..bn.var + n],
+                            self.brn.epsilon,
                             &mut buf_b[..rows * n],
                         );
+                        linalg::relu_mask(&mut buf_b[..rows * n], h);
                     }
-                    (Some(bn), Mode::Eval) => brn::backward_eval(
-                        &buf_a[..rows * n],
-                        rows,
-                        &self.params[bn.scale..bn.scale + n],
-                        &self.stats[bn.var..bn.var + n],
-                        self.brn.epsilon,
-                        &mut buf_b[..rows * n],
-                    ),
-                    (None, _) => buf_b[..rows * n].copy_from_slice(&buf_a[..rows * n]),
+                    (None, _) => match grads.as_deref_mut() {
+                        Some(g) => {
+                            linalg::relu_mask_sums(
+                                &buf_a[..rows * n],
+                                h,
+                                rows,
+                                &mut buf_b[..rows * n],
+                                &mut g[l.b..l.b + n],
+                            );
+                            bias_done = true;
+                        }
+                        None => {
+                            buf_b[..rows * n].copy_from_slice(&buf_a[..rows * n]);
+                            linalg::relu_mask(&mut buf_b[..rows * n], h);
+                        }
+                    },
                 }
-                linalg::relu_mask(&mut buf_b[..rows * n], &lc[li].h[..rows * n]);
             }
             // Input of this linear layer.
             let x: &[f32] = if li == 0 {
@@ -486,8 +514,9 @@ impl Mlp {
             match grads.as_deref_mut() {
                 Some(g) => {
                     let (gw, gb) = two_mut(g, l.w, l.b, l.input * l.output);
-                    let gb = &mut gb[..l.output];
-                    linalg::column_sums(dpre, rows, l.output, gb);
+                    if !bias_done {
+                        linalg::column_sums(dpre, rows, l.output, &mut gb[..l.output]);
+                    }
                     if need_dx && threads > 1 {
                         rayon::join(
                             || matmul(l.input, l.output, rows, x, Op::T, dpre, Op::N, gw, false, 1),
@@ -568,6 +597,7 @@ impl Mlp {
                     gs,
                     gb,
                     &mut buf_b[..rows * n],
+                    None,
                 );
                 if let Some(d) = d_input {
                     d[..rows * n].copy_from_slice(&buf_b[..rows * n]);
@@ -665,6 +695,7 @@ fn forward_impl(
                     &mut cache.in_xhat,
                     &mut cache.in_y,
                     &mut cache.in_aux,
+                    None,
                 );
             }
             _ => {
@@ -711,7 +742,14 @@ fn forward_impl(
             linalg::add_bias(&mut lcache.h, rows, &params[l.b..l.b + n]);
             continue;
         }
-        linalg::bias_relu(&mut lcache.h, rows, &params[l.b..l.b + n]);
+        // With batch statistics to come, the ReLU pass also sums the columns.
+        let train_bn = l.bn.is_some() && mode == Mode::Train;
+        if train_bn {
+            grow(&mut lcache.sums, n);
+            linalg::bias_relu_sums(&mut lcache.h, rows, &params[l.b..l.b + n], &mut lcache.sums);
+        } else {
+            linalg::bias_relu(&mut lcache.h, rows, &params[l.b..l.b + n]);
+        }
         if let Some(bn) = l.bn {
             grow(&mut lcache.y, rows * n);
             let p = BrnParams {
@@ -733,6 +771,7 @@ fn forward_impl(
                         &mut lcache.xhat,
                         &mut lcache.y,
                         &mut lcache.aux,
+                        Some(&lcache.sums[..n]),
                     );
                 }
                 _ => {

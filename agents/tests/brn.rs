@@ -89,6 +89,7 @@ fn run_train(step: u64, rmean: &[f32], rvar: &[f32]) -> (BrnAux, (f32, f32)) {
         &mut xhat,
         &mut y,
         &mut aux,
+        None,
     );
     let (want_y, want_m, want_v) = closed_form(
         &x,
