@@ -402,7 +402,14 @@ impl Agent {
             ));
         }
         let pool = self.pool.clone();
-        Ok(pool.install(|| self.update_inner(batch)))
+        let m = pool.install(|| self.update_inner(batch));
+        if !(m.critic_loss.is_finite() && m.actor_loss.is_none_or(f32::is_finite)) {
+            return Err(AgentError::Other(format!(
+                "training diverged at update {}: critic loss {}, actor loss {:?} (lower the learning rate, or resume from an earlier checkpoint)",
+                self.n_updates, m.critic_loss, m.actor_loss
+            )));
+        }
+        Ok(m)
     }
 
     fn update_inner(&mut self, batch: &Batch) -> UpdateMetrics {

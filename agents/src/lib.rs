@@ -7,10 +7,25 @@
 //! Where things are:
 //! - the update of both algorithms: [`agent`]; its networks: [`mlp`], with
 //!   batch renormalisation in [`brn`], the squashed Gaussian in [`squash`],
-//!   the optimiser in [`adam`], the matrix products in [`linalg`];
+//!   the optimiser in [`adam`], the matrix products in [`linalg`] and the
+//!   vectorised element-wise loops' dispatch in [`simd`];
+//! - the same update in candle's tensor ops with autograd, the tests'
+//!   reference and a device-generic learner: [`candle_ref`];
 //! - settings with the paper's defaults: [`config`];
-//! - acting on batches: [`policy`];
-//! - the replay buffer: [`replay`].
+//! - acting on batches: [`policy`]; evaluating: [`eval`];
+//! - the replay buffer: [`replay`]; the training loop: [`trainer`];
+//!   training runs (run folders, resume, finetuning): [`train`];
+//! - checkpoints and exact resume: [`checkpoint`]; TensorBoard: [`tensorboard`];
+//! - `robocraft bench learner`: [`bench`].
+//!
+//! ```no_run
+//! use robocraft_agents::train::{TrainConfig, train};
+//! let mut config = TrainConfig::quick();
+//! config.robots = vec!["sigmaban".into(), "bez1".into()];
+//! let summary = train(&config, std::path::Path::new("runs/quick"), true)?;
+//! println!("{:?}", summary.eval);
+//! # Ok::<(), robocraft_agents::AgentError>(())
+//! ```
 
 pub mod adam;
 pub mod agent;

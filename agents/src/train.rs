@@ -317,15 +317,29 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     );
     bar.set_position(trainer.env_steps());
 
+    // The episode log keeps what happened up to the step training restarts
+    // from (a killed session's later episodes are replayed, not repeated).
+    let csv_path = run_dir.join("episodes.csv");
+    let kept: String = std::fs::read_to_string(&csv_path)
+        .unwrap_or_default()
+        .lines()
+        .skip(1)
+        .filter(|l| {
+            l.split(',')
+                .next()
+                .and_then(|s| s.parse::<u64>().ok())
+                .is_some_and(|s| s <= trainer.env_steps())
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    robocraft_env::fsutil::write_atomic(
+        &csv_path,
+        format!("env_step,return,length\n{kept}").as_bytes(),
+    )?;
     let mut csv = std::fs::OpenOptions::new()
-        .create(true)
         .append(true)
-        .open(run_dir.join("episodes.csv"))
-        .map_err(|e| AgentError::io(run_dir.join("episodes.csv"), e))?;
-    if csv.metadata().map(|m| m.len() == 0).unwrap_or(true) {
-        writeln!(csv, "env_step,return,length")
-            .map_err(|e| AgentError::io(run_dir.join("episodes.csv"), e))?;
-    }
+        .open(&csv_path)
+        .map_err(|e| AgentError::io(&csv_path, e))?;
 
     let start = Instant::now();
     let start_steps = trainer.env_steps();

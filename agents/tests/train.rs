@@ -94,6 +94,15 @@ fn train_resume_finetune_and_evaluate() {
     assert_eq!(s2.resumed_from, Some(240));
     assert_eq!(s2.env_steps, 360);
     assert!(s2.updates > s.updates);
+    // The episode log continues without gaps or repeats: one row per episode.
+    let csv = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
+    let steps: Vec<u64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(steps.len() as u64, s2.episodes);
+    assert!(steps.windows(2).all(|w| w[0] <= w[1]));
 
     // Other settings in the same folder are refused, naming what differs.
     let mut other = more.clone();
