@@ -176,15 +176,13 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
     // 3. SIGKILL at several points, resume each time: the same result.
     let c = tmp.path().join("c");
     let args: Vec<String> = with(&c);
-    let kill_when: [(&str, Box<dyn Fn(&serde_json::Value) -> bool>); 3] = [
-        (
-            "mid-evaluation",
-            Box::new(|s| {
-                s["evaluations_done"].as_u64().unwrap_or(0) >= 2 && s["stage"] == "Sample"
-            }),
-        ),
-        ("mid-finetune", Box::new(|s| s["stage"] == "Finetune")),
-        ("final evaluations", Box::new(|s| s["stage"] == "Final")),
+    type KillPoint = fn(&serde_json::Value) -> bool;
+    let kill_when: [(&str, KillPoint); 3] = [
+        ("mid-evaluation", |s| {
+            s["evaluations_done"].as_u64().unwrap_or(0) >= 2 && s["stage"] == "Sample"
+        }),
+        ("mid-finetune", |s| s["stage"] == "Finetune"),
+        ("final evaluations", |s| s["stage"] == "Final"),
     ];
     let mut first = true;
     for (what, cond) in kill_when.iter() {

@@ -178,6 +178,15 @@ pub enum Event {
     Stage(String),
 }
 
+/// What a run builds from its config: the design space and its compiled
+/// morphologies, the initial design, and the evaluation envs.
+struct Parts {
+    space: Arc<DesignSpace>,
+    cache: MorphologyCache,
+    base: Arc<CompiledRobot>,
+    venv: VectorEnv<FallRecoveryEnv>,
+}
+
 /// A co-design run (see the module docs).
 pub struct CodesignRun {
     config: CodesignConfig,
@@ -236,7 +245,7 @@ impl CodesignRun {
         let text = toml::to_string_pretty(&config).map_err(|e| folder_err(&paths.config(), e))?;
         robocraft_env::fsutil::write_atomic(paths.config(), text.as_bytes())?;
         let controller = loader.load(pi0).map_err(RunError::Controller)?;
-        let (space, cache, base, venv) = Self::build(&config, &paths)?;
+        let Parts { space, cache, base, venv } = Self::build(&config, &paths)?;
         let searcher = make_searcher(config.searcher, space.dim(), config.seed, &config.searchers)?;
         let state = LoopState {
             iteration: 0,
@@ -303,7 +312,7 @@ impl CodesignRun {
                 .ok_or_else(|| folder_err(&paths.config(), "names no policy"))?,
         };
         let controller = loader.load(&policy).map_err(RunError::Controller)?;
-        let (space, cache, base, venv) = Self::build(&config, &paths)?;
+        let Parts { space, cache, base, venv } = Self::build(&config, &paths)?;
         Ok(Self {
             config,
             paths,
@@ -319,15 +328,7 @@ impl CodesignRun {
         })
     }
 
-    fn build(
-        config: &CodesignConfig,
-        paths: &RunPaths,
-    ) -> Result<(
-        Arc<DesignSpace>,
-        MorphologyCache,
-        Arc<CompiledRobot>,
-        VectorEnv<FallRecoveryEnv>,
-    )> {
+    fn build(config: &CodesignConfig, paths: &RunPaths) -> Result<Parts> {
         let profile = Arc::new(robots::resolve(&config.robot)?);
         let base = CompiledRobot::from_profile(profile)?;
         let space = Arc::new(DesignSpace::for_robot(&base)?);
@@ -338,12 +339,9 @@ impl CodesignRun {
             .map(|_| FallRecoveryEnv::new(vec![base.clone()], config.env.clone()))
             .collect::<robocraft_env::Result<Vec<_>>>()?;
         let cache_falls = envs[0].fall_cache().clone();
-        let envs = envs
-            .into_iter()
-            .map(|e| e.with_fall_cache(cache_falls.clone()))
-            .collect();
+        let envs = envs.into_iter().map(|e| e.with_fall_cache(cache_falls.clone())).collect();
         let venv = VectorEnv::new(envs, config.threads)?;
-        Ok((space, cache, base, venv))
+        Ok(Parts { space, cache, base, venv })
     }
 
     /// The run's folder layout.
