@@ -56,3 +56,55 @@ fn crossq_learns_the_pendulum_swing_up() {
         "CrossQ: trained {trained:.1} vs random {random:.1}"
     );
 }
+
+#[test]
+fn pendulum_task_matches_its_equations() {
+    let mut env = Pendulum::new().unwrap();
+    let (obs, _) = env.reset(Some(3), None).unwrap();
+    let (th, thdot) = env.state();
+    assert!((obs[0] as f64 - th.cos()).abs() < 1e-6 && (obs[2] as f64 - thdot).abs() < 1e-6);
+    // Seeded resets repeat; other seeds differ.
+    assert_eq!(env.reset(Some(3), None).unwrap().0, obs);
+    assert_ne!(env.reset(Some(4), None).unwrap().0, obs);
+
+    // θ̈ = 15 sin θ + 3u: the velocity change over one 50 ms step matches
+    // the equation at the starting state (to first order in dt).
+    for (seed, u) in [(0u64, 0.0f32), (5, 1.5), (9, -2.0)] {
+        let mut e = Pendulum::new().unwrap();
+        e.reset(Some(seed), None).unwrap();
+        let (th, thdot) = e.state();
+        let step = e.step(&[u]).unwrap();
+        let (_, thdot1) = e.state();
+        let acc = 15.0 * th.sin() + 3.0 * u as f64;
+        let measured = (thdot1 - thdot) / 0.05;
+        assert!(
+            (measured - acc).abs() < 0.15 * acc.abs().max(1.0) + 1.0,
+            "θ={th:.3}, u={u}: measured θ̈ {measured:.3}, equation {acc:.3}"
+        );
+        // Reward of the state before the step.
+        let wrapped = (th + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+            - std::f64::consts::PI;
+        let want = -(wrapped * wrapped + 0.1 * thdot * thdot + 0.001 * (u as f64).powi(2));
+        assert!((step.reward - want).abs() < 1e-9);
+    }
+    // 200 steps, truncated, never terminated; bad actions are errors.
+    let mut e = Pendulum::new().unwrap();
+    e.reset(Some(1), None).unwrap();
+    let mut n = 0;
+    loop {
+        let s = e.step(&[0.5]).unwrap();
+        n += 1;
+        assert!(!s.terminated);
+        if s.truncated {
+            break;
+        }
+    }
+    assert_eq!(n, 200);
+    assert!(
+        e.step(&[0.0]).is_err(),
+        "stepping after the end is an error"
+    );
+    e.reset(None, None).unwrap();
+    assert!(e.step(&[f32::NAN]).is_err());
+    assert!(e.step(&[0.0, 1.0]).is_err());
+}
