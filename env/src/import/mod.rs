@@ -26,8 +26,8 @@
 //!
 //! The profile ([`RobotProfile`]) names the sites and actuators (the
 //! conventions, or the names of a template profile), the standing head height
-//! (given, or measured in the zero pose), where the model came from and notes
-//! on how it was built. Before anything is returned, the result is compiled as
+//! (given, or measured in the standing pose of [`standing`]), where the model
+//! came from and notes on how it was built. Before anything is returned, the result is compiled as
 //! the env will compile it ([`CompiledRobot::from_spec`]), so a profile that
 //! names a missing site or actuator fails here, with the name.
 
@@ -56,8 +56,9 @@ use fit::{CandidateFrame, Primitive, PrimitiveKind, mat_t_mat, mat_to_quat, mat_
 pub struct ImportOptions {
     /// The robot's name: the profile's `name` and the MJCF's file stem.
     pub name: String,
-    /// Standing head height above the feet (m). `None`: measured in the zero
-    /// pose (camera site above the mean of the foot sites).
+    /// Standing head height above the feet (m). `None`: measured in the
+    /// standing pose of [`standing`] (all joints at 0, within the servo
+    /// ranges): the camera site above the mean of the foot sites.
     pub standing_head_height: Option<f64>,
     /// A profile whose names (sites, sensors, actuators, free joint, groups,
     /// bounds) the result takes over: for models that do not follow the
@@ -343,19 +344,17 @@ pub fn import_mjcf(path: &Path, options: &ImportOptions) -> Result<Imported> {
         e.set_bodyname2(&n2);
         exclusions_added.push((n1, n2));
     }
-    let imported = sim::compile_spec(&mut spec, &source_name)?;
+    // The writer needs the spec compiled as it now stands.
+    sim::compile_spec(&mut spec, &source_name)?;
     // MuJoCo's writer prints 6 digits: put the spec's exact figures back.
     let xml = precision::restore(&sim::canonical_xml(&spec)?, &spec);
 
-    // 6. The profile, checked by compiling as the env does.
-    let standing_head_height = match options.standing_head_height {
-        Some(h) => h,
-        None => zero_pose_head_height(&imported, &names, &source_name)?,
-    };
+    // 6. The profile, checked by compiling as the env does; the standing
+    // head height, when not given, is measured in the standing pose.
     let mut profile = names;
     profile.name = options.name.clone();
     profile.mjcf = PathBuf::from(format!("{}.xml", options.name));
-    profile.standing_head_height = standing_head_height;
+    profile.standing_head_height = options.standing_head_height.unwrap_or(1.0);
     profile.source = options
         .source
         .clone()
@@ -369,11 +368,15 @@ pub fn import_mjcf(path: &Path, options: &ImportOptions) -> Result<Imported> {
         path,
     );
     let mut check = sim::load_spec_str(&xml, &format!("{}.xml (imported)", options.name))?;
-    CompiledRobot::from_spec(
+    let robot = CompiledRobot::from_spec(
         Arc::new(profile.clone()),
         &mut check,
         &format!("{}.xml (imported from {source_name})", options.name),
     )?;
+    if options.standing_head_height.is_none() {
+        profile.standing_head_height =
+            standing::head_height(&robot, &standing::standing_data(&robot));
+    }
 
     Ok(Imported {
         xml,
@@ -550,28 +553,6 @@ fn default_classes(spec: &MjSpec) -> Result<Vec<String>> {
         }
     }
     Ok(names)
-}
-
-/// Camera site above the mean of the foot sites, all joints at 0.
-fn zero_pose_head_height(model: &MjModel, names: &RobotProfile, source_name: &str) -> Result<f64> {
-    let site = |n: &str, field: &str| {
-        model
-            .name_to_id(MjtObjBase::mjOBJ_SITE, n)
-            .ok_or_else(|| EnvError::MissingElement {
-                profile: names.name.clone(),
-                kind: "site",
-                name: n.into(),
-                field: field.into(),
-                model: source_name.into(),
-            })
-    };
-    let camera = site(&names.sites.camera, "sites.camera")?;
-    let left = site(&names.sites.left_foot, "sites.left_foot")?;
-    let right = site(&names.sites.right_foot, "sites.right_foot")?;
-    let mut data = MjData::new(model);
-    data.forward();
-    let z = |s: usize| data.site_xpos()[s][2];
-    Ok(z(camera) - 0.5 * (z(left) + z(right)))
 }
 
 fn notes(
