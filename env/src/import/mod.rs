@@ -192,8 +192,8 @@ pub fn import_mjcf(path: &Path, options: &ImportOptions) -> Result<Imported> {
         })
         .map(|m| m.name().to_string())
         .collect();
-    let template = options.names.clone();
-    let names = template
+    let names = options
+        .names
         .clone()
         .unwrap_or_else(|| RobotProfile::conventional(&options.name, "", 1.0));
     let root = floating_base(&reference, &names, &source_name)?;
@@ -225,7 +225,7 @@ pub fn import_mjcf(path: &Path, options: &ImportOptions) -> Result<Imported> {
 
     // 4. Mesh geoms → primitives.
     let mut zero = MjData::new(&reference);
-    zero.forward();
+    zero.forward_kinematics();
     let xmat = |b: usize| -> [[f64; 3]; 3] {
         let m = zero.xmat()[b];
         [[m[0], m[1], m[2]], [m[3], m[4], m[5]], [m[6], m[7], m[8]]]
