@@ -1,10 +1,15 @@
-//! `robocraft eval`: a policy checkpoint on a robot over seeded falls —
-//! mean return, get-up success rate and per-term reward means.
+//! `robocraft eval`: a policy checkpoint on robots over seeded falls —
+//! mean return, get-up success rate and per-term reward means — optionally
+//! next to a random and a zero-action policy on the same falls, as a
+//! Markdown table (the shipped policy's model card is made this way).
 
 use std::path::PathBuf;
 
-use robocraft_agents::eval::evaluate_checkpoint;
-use robocraft_env::fall_recovery::FallRecoveryConfig;
+use rand::SeedableRng;
+use robocraft_agents::checkpoint::load_policy;
+use robocraft_agents::eval::evaluate_on_robot;
+use robocraft_agents::train::{compile_robots, make_envs};
+use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig, evaluate_batched};
 
 /// Arguments of `robocraft eval`.
 #[derive(clap::Args)]
@@ -12,10 +17,10 @@ pub struct Args {
     /// Checkpoint folder (default: the shipped pretrained policy).
     #[arg(long)]
     pub policy: Option<PathBuf>,
-    /// Robots, comma separated.
+    /// Robots, comma separated, or `all` for the seven bundled ones.
     #[arg(long, value_delimiter = ',', default_value = "sigmaban")]
     pub robot: Vec<String>,
-    /// Number of seeded falls.
+    /// Number of seeded falls per robot.
     #[arg(long, default_value_t = 50)]
     pub episodes: usize,
     /// Seed of the set of falls.
@@ -27,21 +32,141 @@ pub struct Args {
     /// Parallel envs.
     #[arg(long, default_value_t = 8)]
     pub envs: usize,
+    /// Also evaluate a uniform random and a zero-action policy on the same falls.
+    #[arg(long)]
+    pub baselines: bool,
+    /// Write the results as a Markdown table to this file.
+    #[arg(long)]
+    pub markdown: Option<PathBuf>,
 }
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let policy = match args.policy {
+    let policy_dir = match args.policy.clone() {
         Some(p) => p,
-        None => robocraft_codesign::learner::shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?,
+        None => {
+            robocraft_codesign::learner::shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?
+        }
     };
+    let policy = load_policy(&policy_dir)?;
     let mut config = FallRecoveryConfig::default();
     if let Some(s) = args.episode_seconds {
         config.episode_seconds = s;
     }
-    for robot in &args.robot {
-        let s = evaluate_checkpoint(&policy, robot, args.episodes, args.seed, &config, args.envs)?;
-        super::rollout::print_summary(&format!("policy {} on {robot}", policy.display()), &s);
+    let robots: Vec<String> = if args.robot.iter().any(|r| r == "all") {
+        robocraft_env::robots::BUNDLED
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    } else {
+        args.robot.clone()
+    };
+    let mut rows = Vec::new();
+    for name in &robots {
+        let compiled = compile_robots(std::slice::from_ref(name))?;
+        let robot = compiled[0].clone();
+        let mut envs = make_envs(
+            &compiled,
+            &config,
+            args.envs.clamp(1, args.episodes.max(1)),
+            0,
+        )?;
+        let trained =
+            evaluate_on_robot(&policy, robot.clone(), args.episodes, args.seed, &mut envs)?;
+        super::rollout::print_summary(
+            &format!("policy {} on {name}", policy_dir.display()),
+            &trained,
+        );
+        let mut row = vec![(name.clone(), trained)];
+        if args.baselines {
+            let space = envs.action_space().clone();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
+            let mut random = |_: &[f32], n: usize| -> Vec<f32> {
+                (0..n).flat_map(|_| space.sample(&mut rng)).collect()
+            };
+            let r = evaluate_batched(
+                &mut envs,
+                &mut random,
+                robot.clone(),
+                args.episodes,
+                args.seed,
+                config.episode_seconds,
+            )?;
+            super::rollout::print_summary(&format!("random policy on {name}"), &r);
+            let mut zero = |_: &[f32], n: usize| -> Vec<f32> { vec![0.0; n * 5] };
+            let z = evaluate_batched(
+                &mut envs,
+                &mut zero,
+                robot,
+                args.episodes,
+                args.seed,
+                config.episode_seconds,
+            )?;
+            super::rollout::print_summary(&format!("zero-action policy on {name}"), &z);
+            row.push(("random".into(), r));
+            row.push(("zero".into(), z));
+        }
+        rows.push(row);
+    }
+    if let Some(path) = &args.markdown {
+        let md = markdown_table(&rows, &args, &policy_dir, &config);
+        robocraft_env::fsutil::write_atomic(path, md.as_bytes())?;
+        println!("table: {}", path.display());
     }
     Ok(())
+}
+
+fn markdown_table(
+    rows: &[Vec<(String, EvalSummary)>],
+    args: &Args,
+    policy: &std::path::Path,
+    config: &FallRecoveryConfig,
+) -> String {
+    let mut md = format!(
+        "Evaluation of `{}` over {} seeded falls per robot (seed {}), episodes of {} s, domain randomisation {}.\n\
+         Command: `robocraft eval --policy {} --robot {} --episodes {} --seed {}{}`\n\n",
+        policy.display(),
+        args.episodes,
+        args.seed,
+        config.episode_seconds,
+        if config.randomization.enabled {
+            "on"
+        } else {
+            "off"
+        },
+        policy.display(),
+        args.robot.join(","),
+        args.episodes,
+        args.seed,
+        if args.baselines { " --baselines" } else { "" },
+    );
+    if args.baselines {
+        md.push_str("| robot | policy return | policy success | random return | zero-action return | zero-action success | policy / random |\n|---|---|---|---|---|---|---|\n");
+        for row in rows {
+            let (name, p) = &row[0];
+            let (r, z) = (&row[1].1, &row[2].1);
+            md.push_str(&format!(
+                "| {name} | {:.2} ± {:.2} | {:.0} % | {:.2} | {:.2} | {:.0} % | {:.1}× |\n",
+                p.mean_return,
+                p.std_return,
+                100.0 * p.success_rate,
+                r.mean_return,
+                z.mean_return,
+                100.0 * z.success_rate,
+                p.mean_return / r.mean_return.max(1e-9)
+            ));
+        }
+    } else {
+        md.push_str("| robot | return | success |\n|---|---|---|\n");
+        for row in rows {
+            let (name, p) = &row[0];
+            md.push_str(&format!(
+                "| {name} | {:.2} ± {:.2} | {:.0} % |\n",
+                p.mean_return,
+                p.std_return,
+                100.0 * p.success_rate
+            ));
+        }
+    }
+    md
 }

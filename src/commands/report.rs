@@ -7,9 +7,12 @@ use robocraft_codesign::report::{load_results, write_report};
 /// Arguments of `robocraft report`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Run folders (each with a `result.json`).
-    #[arg(required = true)]
+    /// Co-design run folders (each with a `result.json`).
+    #[arg(required_unless_present = "training")]
     pub runs: Vec<PathBuf>,
+    /// A training run folder (from `robocraft train`): plot its learning curve instead.
+    #[arg(long)]
+    pub training: Option<PathBuf>,
     /// Output folder for the CSV, Markdown and PNG files.
     #[arg(long, default_value = "report")]
     pub out: PathBuf,
@@ -17,6 +20,17 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(run) = &args.training {
+        std::fs::create_dir_all(&args.out)?;
+        let png = args.out.join("learning_curve.png");
+        robocraft_codesign::report::plots::learning_curve(
+            &run.join("episodes.csv"),
+            &png,
+            &format!("training run {}", run.display()),
+        )?;
+        println!("learning curve: {}", png.display());
+        return Ok(());
+    }
     let results = load_results(&args.runs)?;
     let files = write_report(&results, &args.out)?;
     println!("{}", std::fs::read_to_string(&files.markdown)?);

@@ -244,3 +244,74 @@ fn bounds(values: &[f64]) -> (f64, f64) {
     let pad = ((hi - lo) * 0.08).max(1e-3);
     (lo - pad, hi + pad)
 }
+
+/// The learning curve of a training run: every episode's return (light
+/// dots) and the mean of the last 50 (line) against env steps, from the
+/// run's `episodes.csv` (`env_step,return,length`).
+pub fn learning_curve(episodes_csv: &Path, out: &Path, title: &str) -> Result<(), ReportError> {
+    let text = std::fs::read_to_string(episodes_csv).map_err(|e| ReportError::Run {
+        path: episodes_csv.to_owned(),
+        message: e.to_string(),
+    })?;
+    let points: Vec<(f64, f64)> = text
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let mut it = l.split(',');
+            Some((it.next()?.parse().ok()?, it.next()?.parse().ok()?))
+        })
+        .collect();
+    if points.is_empty() {
+        return Err(ReportError::Run {
+            path: episodes_csv.to_owned(),
+            message: "no finished episodes yet".into(),
+        });
+    }
+    let window = 50;
+    let smooth: Vec<(f64, f64)> = (0..points.len())
+        .map(|i| {
+            let from = i.saturating_sub(window - 1);
+            let slice = &points[from..=i];
+            (
+                points[i].0,
+                slice.iter().map(|p| p.1).sum::<f64>() / slice.len() as f64,
+            )
+        })
+        .collect();
+    let max_x = points.last().map_or(1.0, |p| p.0).max(1.0);
+    let (lo, hi) = bounds(&points.iter().map(|p| p.1).collect::<Vec<_>>());
+    let root = BitMapBackend::new(out, (900, 540)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(out, e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..max_x, lo.min(0.0)..hi)
+        .map_err(|e| err(out, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("env steps")
+        .y_desc("episode return")
+        .draw()
+        .map_err(|e| err(out, e))?;
+    chart
+        .draw_series(
+            points
+                .iter()
+                .map(|&(x, y)| Circle::new((x, y), 1, COLOURS[0].mix(0.25).filled())),
+        )
+        .map_err(|e| err(out, e))?;
+    chart
+        .draw_series(LineSeries::new(smooth, COLOURS[3].stroke_width(2)))
+        .map_err(|e| err(out, e))?
+        .label(format!("mean of the last {window} episodes"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLOURS[3].stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(out, e))?;
+    root.present().map_err(|e| err(out, e))
+}
