@@ -3,10 +3,14 @@
 //! Set `BENCH_SECONDS` to change the time per learner and round
 //! (default 3), `BENCH_THREADS` the thread count (default: every core),
 //! `BENCH_CANDLE=0` to skip the slow candle reference.
+//!
+//! Run by `cargo test --all-targets` (which does not pass `--bench`), it
+//! does a smoke run on small networks instead, in well under a second.
 
 fn main() {
     let env = |k: &str| std::env::var(k).ok();
-    let opts = robocraft_agents::bench::BenchOptions {
+    let full = std::env::args().any(|a| a == "--bench");
+    let mut opts = robocraft_agents::bench::BenchOptions {
         seconds: env("BENCH_SECONDS")
             .and_then(|s| s.parse().ok())
             .unwrap_or(3.0),
@@ -16,6 +20,11 @@ fn main() {
         candle: env("BENCH_CANDLE").map(|s| s != "0").unwrap_or(true),
         ..Default::default()
     };
+    if !full {
+        opts.seconds = 0.02;
+        opts.hidden = vec![32, 32];
+        opts.batch_size = 32;
+    }
     match robocraft_agents::bench::learner_bench(&opts) {
         Ok(r) => print!("{r}"),
         Err(e) => {

@@ -44,6 +44,9 @@ use crate::mlp::{Mlp, MlpCache, MlpSpec, Mode};
 use crate::replay::Batch;
 use crate::squash;
 
+/// Multiply-adds of one critic pass below which an update runs on one thread.
+const PARALLEL_WORK: usize = 1 << 20;
+
 /// What one update reports.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct UpdateMetrics {
@@ -101,6 +104,8 @@ pub struct Agent {
     noise_rng: ChaCha8Rng,
     act_rng: Mutex<ChaCha8Rng>,
     threads: usize,
+    /// Threads of the update in progress (1 for small networks).
+    active_threads: usize,
     pool: Arc<rayon::ThreadPool>,
     ws: Workspace,
 }
@@ -224,6 +229,7 @@ impl Agent {
             targets,
             config,
             threads,
+            active_threads: threads,
             pool: Arc::new(pool),
             ws: Workspace::default(),
         })
@@ -413,6 +419,15 @@ impl Agent {
     }
 
     fn update_inner(&mut self, batch: &Batch) -> UpdateMetrics {
+        // Small networks finish a pass faster than threads can hand work
+        // over: below about a million multiply-adds per critic pass, run on
+        // one thread (the results are the same either way).
+        let work = batch.rows * self.critics[0].macs_per_row();
+        self.active_threads = if work < PARALLEL_WORK {
+            1
+        } else {
+            self.threads
+        };
         let mut metrics = match self.config.algorithm {
             Algorithm::CrossQ => self.critic_step_crossq(batch),
             Algorithm::Sac => self.critic_step_sac(batch),
@@ -441,7 +456,7 @@ impl Agent {
         let a = self.act_dim;
         let ws = &mut self.ws;
         self.actor
-            .forward_eval(next_obs, b, &mut ws.actor_next, self.threads);
+            .forward_eval(next_obs, b, &mut ws.actor_next, self.active_threads);
         fill_normal(&mut self.noise_rng, &mut ws.eps, b * a);
         ws.actions.resize(b * a, 0.0);
         ws.log_prob.resize(b, 0.0);
@@ -480,7 +495,7 @@ impl Agent {
 
     /// Backward and Adam step of both critics from `ws.d_q`.
     fn critic_backward_step(&mut self) {
-        let threads = self.threads;
+        let threads = self.active_threads;
         let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
         let ws = &mut self.ws;
         let [c0, c1] = &mut self.critics;
@@ -509,7 +524,7 @@ impl Agent {
         ws.x.resize(2 * b * (o + a), 0.0);
         concat_rows(&mut ws.x, 0, &batch.obs, &batch.actions, b, o, a);
         concat_rows(&mut ws.x, b, &batch.next_obs, &ws.actions, b, o, a);
-        let threads = self.threads;
+        let threads = self.active_threads;
         let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
         {
             let [c0, c1] = &mut self.critics;
@@ -543,7 +558,7 @@ impl Agent {
         let (o, a) = (self.obs_dim, self.act_dim);
         let alpha = self.ent_coef();
         self.next_actions(&batch.next_obs, b);
-        let threads = self.threads;
+        let threads = self.active_threads;
         let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
         let ws = &mut self.ws;
         ws.x_next.resize(b * (o + a), 0.0);
@@ -589,7 +604,7 @@ impl Agent {
     fn actor_step(&mut self, obs: &[f32], b: usize) -> (f32, f32, Option<f32>) {
         let (o, a) = (self.obs_dim, self.act_dim);
         let alpha = self.ent_coef();
-        let threads = self.threads;
+        let threads = self.active_threads;
         let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
         let ws = &mut self.ws;
         self.actor

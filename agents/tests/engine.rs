@@ -230,8 +230,9 @@ fn sac_update_matches_candle_autograd() {
 fn updates_do_not_depend_on_the_thread_count() {
     let run = |threads: usize| {
         let mut cfg = AgentConfig::crossq();
-        cfg.actor_hidden = vec![96, 64];
-        cfg.critic_hidden = vec![96, 64];
+        // Large enough to run on several threads (over a million multiply-adds per pass).
+        cfg.actor_hidden = vec![256, 128];
+        cfg.critic_hidden = vec![256, 128];
         cfg.threads = threads;
         let mut agent = Agent::new(cfg, 9, vec![-1.0; 3], vec![1.0; 3]).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(4);
