@@ -245,7 +245,12 @@ impl CodesignRun {
         let text = toml::to_string_pretty(&config).map_err(|e| folder_err(&paths.config(), e))?;
         robocraft_env::fsutil::write_atomic(paths.config(), text.as_bytes())?;
         let controller = loader.load(pi0).map_err(RunError::Controller)?;
-        let Parts { space, cache, base, venv } = Self::build(&config, &paths)?;
+        let Parts {
+            space,
+            cache,
+            base,
+            venv,
+        } = Self::build(&config, &paths)?;
         let searcher = make_searcher(config.searcher, space.dim(), config.seed, &config.searchers)?;
         let state = LoopState {
             iteration: 0,
@@ -312,7 +317,12 @@ impl CodesignRun {
                 .ok_or_else(|| folder_err(&paths.config(), "names no policy"))?,
         };
         let controller = loader.load(&policy).map_err(RunError::Controller)?;
-        let Parts { space, cache, base, venv } = Self::build(&config, &paths)?;
+        let Parts {
+            space,
+            cache,
+            base,
+            venv,
+        } = Self::build(&config, &paths)?;
         Ok(Self {
             config,
             paths,
@@ -339,9 +349,17 @@ impl CodesignRun {
             .map(|_| FallRecoveryEnv::new(vec![base.clone()], config.env.clone()))
             .collect::<robocraft_env::Result<Vec<_>>>()?;
         let cache_falls = envs[0].fall_cache().clone();
-        let envs = envs.into_iter().map(|e| e.with_fall_cache(cache_falls.clone())).collect();
+        let envs = envs
+            .into_iter()
+            .map(|e| e.with_fall_cache(cache_falls.clone()))
+            .collect();
         let venv = VectorEnv::new(envs, config.threads)?;
-        Ok(Parts { space, cache, base, venv })
+        Ok(Parts {
+            space,
+            cache,
+            base,
+            venv,
+        })
     }
 
     /// The run's folder layout.

@@ -30,7 +30,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map(|k| args.runs.join(format!("demo-{}-{k}", args.robot)))
         .find(|p| !p.exists())
         .expect("an unused folder name");
-    println!("robocraft demo: quick co-design of {} with the {} searcher into {}", args.robot, args.searcher, out.display());
+    println!(
+        "robocraft demo: quick co-design of {} with the {} searcher into {}",
+        args.robot,
+        args.searcher,
+        out.display()
+    );
     let started = std::time::Instant::now();
     super::codesign::run(super::codesign::Args {
         robot: args.robot,

@@ -46,7 +46,9 @@ impl SimplePolicy {
     pub fn parse(name: &str, seed: u64) -> anyhow::Result<Self> {
         match name {
             "zero" => Ok(Self::Zero),
-            "random" => Ok(Self::Random(Box::new(rand_chacha::ChaCha8Rng::seed_from_u64(seed)))),
+            "random" => Ok(Self::Random(Box::new(
+                rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+            ))),
             other => anyhow::bail!(
                 "unknown policy '{other}': use 'zero' or 'random' (or `robocraft eval` for a checkpoint)"
             ),
