@@ -527,3 +527,28 @@ fn batched_evaluation_equals_sequential_evaluation() {
     assert_eq!(par.episodes, 5);
     assert!(par.mean_length > 0.0);
 }
+
+#[test]
+fn an_episode_does_not_depend_on_the_episodes_before_it() {
+    // A pool of two designs: envs keep model copies of both across resets,
+    // which must not change what a seeded episode does.
+    let pool = vec![
+        robot(),
+        CompiledRobot::from_profile(Arc::new(robocraft_env::robots::resolve("bez3").unwrap()))
+            .unwrap(),
+    ];
+    let mut c = config(true);
+    c.episode_seconds = 0.5;
+    let mut fresh = FallRecoveryEnv::new(pool.clone(), c.clone()).unwrap();
+    let mut used = FallRecoveryEnv::new(pool, c).unwrap();
+    for seed in 0..6 {
+        rollout(&mut used, 1000 + seed, 10);
+    }
+    for seed in [3, 4, 5] {
+        assert_eq!(
+            rollout(&mut used, seed, 10),
+            rollout(&mut fresh, seed, 10),
+            "seed {seed}"
+        );
+    }
+}

@@ -87,7 +87,13 @@ pub struct FallRecoveryEnv {
     observation_space: BoxSpace,
     action_space: BoxSpace,
     episode: Option<Episode>,
+    /// Model copies and data of recently used robots, by hash.
+    spare: Vec<(String, MjData<Box<MjModel>>)>,
 }
+
+/// How many robots' model copies an env keeps besides the current one (the
+/// seven designs of multi-design training fit).
+const SPARE_MODELS: usize = 8;
 
 impl FallRecoveryEnv {
     /// An env over a pool of compiled robots.
@@ -107,6 +113,7 @@ impl FallRecoveryEnv {
             falls: FallCache::new(),
             rng: ChaCha8Rng::seed_from_u64(0),
             episode: None,
+            spare: Vec::new(),
         })
     }
 
@@ -259,9 +266,18 @@ impl Env for FallRecoveryEnv {
 
         // Reuse the model copy while the robot stays the same: only the
         // randomised fields change between episodes.
-        let mut data = match self.episode.take() {
-            Some(e) if Arc::ptr_eq(&e.robot, &robot) || e.robot.hash == robot.hash => e.data,
-            _ => MjData::new(Box::new(robot.model.clone())),
+        // Keep the model copies of recent robots: a pool of several designs
+        // switches robot at most resets, and a copy costs milliseconds.
+        if let Some(e) = self.episode.take() {
+            self.spare.retain(|(h, _)| *h != e.robot.hash);
+            self.spare.push((e.robot.hash.clone(), e.data));
+            if self.spare.len() > SPARE_MODELS {
+                self.spare.remove(0);
+            }
+        }
+        let mut data = match self.spare.iter().position(|(h, _)| *h == robot.hash) {
+            Some(k) => self.spare.remove(k).1,
+            None => MjData::new(Box::new(robot.model.clone())),
         };
         // SAFETY: `apply` only rewrites parameter values (timestep, friction,
         // masses, gains, damping); no size or address table changes.
