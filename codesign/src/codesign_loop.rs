@@ -191,10 +191,7 @@ struct Parts {
 pub struct CodesignRun {
     config: CodesignConfig,
     paths: RunPaths,
-    space: Arc<DesignSpace>,
-    cache: MorphologyCache,
-    base: Arc<CompiledRobot>,
-    venv: VectorEnv<FallRecoveryEnv>,
+    parts: Parts,
     loader: Box<dyn ControllerLoader>,
     controller: Box<dyn Controller>,
     searcher: Box<dyn Searcher>,
@@ -245,13 +242,13 @@ impl CodesignRun {
         let text = toml::to_string_pretty(&config).map_err(|e| folder_err(&paths.config(), e))?;
         robocraft_env::fsutil::write_atomic(paths.config(), text.as_bytes())?;
         let controller = loader.load(pi0).map_err(RunError::Controller)?;
-        let Parts {
-            space,
-            cache,
-            base,
-            venv,
-        } = Self::build(&config, &paths)?;
-        let searcher = make_searcher(config.searcher, space.dim(), config.seed, &config.searchers)?;
+        let parts = Self::build(&config, &paths)?;
+        let searcher = make_searcher(
+            config.searcher,
+            parts.space.dim(),
+            config.seed,
+            &config.searchers,
+        )?;
         let state = LoopState {
             iteration: 0,
             stage: Stage::Sample,
@@ -271,10 +268,7 @@ impl CodesignRun {
         let mut run = Self {
             config,
             paths,
-            space,
-            cache,
-            base,
-            venv,
+            parts,
             loader,
             controller,
             searcher,
@@ -317,19 +311,11 @@ impl CodesignRun {
                 .ok_or_else(|| folder_err(&paths.config(), "names no policy"))?,
         };
         let controller = loader.load(&policy).map_err(RunError::Controller)?;
-        let Parts {
-            space,
-            cache,
-            base,
-            venv,
-        } = Self::build(&config, &paths)?;
+        let parts = Self::build(&config, &paths)?;
         Ok(Self {
             config,
             paths,
-            space,
-            cache,
-            base,
-            venv,
+            parts,
             loader,
             controller,
             searcher,
@@ -406,8 +392,8 @@ impl CodesignRun {
     }
 
     fn robot_at(&self, unit: &[f64]) -> Result<Arc<CompiledRobot>> {
-        let point = self.space.from_unit(unit)?;
-        Ok(self.cache.get_or_compile(&point)?)
+        let point = self.parts.space.from_unit(unit)?;
+        Ok(self.parts.cache.get_or_compile(&point)?)
     }
 
     fn evaluate(
@@ -422,7 +408,7 @@ impl CodesignRun {
             None => &mut *self.controller,
         };
         Ok(evaluate_batched(
-            &mut self.venv,
+            &mut self.parts.venv,
             policy,
             robot,
             episodes,
@@ -575,7 +561,7 @@ impl CodesignRun {
             .cloned()
             .ok_or_else(|| folder_err(&self.paths.root, "empty priority buffer"))?;
         let psi_n = self.robot_at(&best.point)?;
-        let psi_0 = self.base.clone();
+        let psi_0 = self.parts.base.clone();
         let pi0_path = self
             .config
             .policy
@@ -615,9 +601,10 @@ impl CodesignRun {
             pin_psin: get("pin_psin", f),
         };
         let evaluations = four(|s| s.mean_return);
-        let best_point = self.space.from_unit(&best.point)?;
-        let initial = self.space.initial();
+        let best_point = self.parts.space.from_unit(&best.point)?;
+        let initial = self.parts.space.initial();
         let parameters = self
+            .parts
             .space
             .parameters()
             .iter()
@@ -628,7 +615,12 @@ impl CodesignRun {
                 optimised: *b,
             })
             .collect();
-        let xml = self.cache.store().map(|s| s.read(&best.hash)).transpose()?;
+        let xml = self
+            .parts
+            .cache
+            .store()
+            .map(|s| s.read(&best.hash))
+            .transpose()?;
         if let Some(xml) = xml {
             robocraft_env::fsutil::write_atomic(self.paths.best_mjcf(), xml.as_bytes())?;
         }
