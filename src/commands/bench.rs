@@ -1,6 +1,8 @@
 //! `robocraft bench`: benchmarks that print their figures. Every comparison
 //! is a ratio of two figures measured in the same run.
 //!
+//! - `learner`: CrossQ / SAC gradient steps per second at the paper's sizes
+//!   against the matmul limit, and the acting cost (see `robocraft_agents::bench`);
 //! - `env`: µs per control step against the raw cost of the same 25
 //!   `mj_step`s on the same model and state, resets per second from the fall
 //!   cache, and vector-env throughput with 1 and 2 threads.
@@ -27,6 +29,22 @@ pub struct Args {
 pub enum What {
     /// The fall-recovery env.
     Env(EnvArgs),
+    /// The learner: CrossQ and SAC gradient steps per second, acting cost.
+    Learner(LearnerArgs),
+}
+
+/// Arguments of `robocraft bench learner`.
+#[derive(clap::Args)]
+pub struct LearnerArgs {
+    /// Learner threads (0: every core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Seconds per measurement.
+    #[arg(long, default_value_t = 3.0)]
+    pub seconds: f64,
+    /// Skip the (slow) candle reference implementation.
+    #[arg(long)]
+    pub no_candle: bool,
 }
 
 /// Arguments of `robocraft bench env`.
@@ -47,6 +65,16 @@ pub struct EnvArgs {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.what {
         What::Env(a) => bench_env(a),
+        What::Learner(a) => {
+            let opts = robocraft_agents::bench::BenchOptions {
+                threads: a.threads,
+                seconds: a.seconds,
+                candle: !a.no_candle,
+                ..Default::default()
+            };
+            print!("{}", robocraft_agents::bench::learner_bench(&opts)?);
+            Ok(())
+        }
     }
 }
 
