@@ -1,17 +1,24 @@
 //! A vector env: N envs stepped on worker threads, so one batched policy
 //! call serves all of them.
 //!
-//! The envs are split into contiguous chunks, one per worker thread (crossbeam
-//! channels carry the commands). Observations and actions are flat row-major
-//! buffers (`n_envs × dim`). With auto-reset on (the default), an env whose
-//! episode ended is reset at once: its row holds the first observation of the
-//! next episode, and its info keeps the final observation and info of the
-//! finished one. With auto-reset off, a finished env sits out the following
-//! steps (`active` is false) until [`VectorEnv::reset_envs`] restarts it.
+//! Worker threads share the envs and take them one at a time from a shared
+//! counter (crossbeam channels carry the jobs), so a thread that drew cheap
+//! steps (few contacts) goes on with the next env instead of waiting: the
+//! cost of a step varies a lot between a robot lying still and one in a
+//! tangle. Which thread steps an env does not change its results: every env
+//! has its own state and generator. Observations and actions are flat
+//! row-major buffers (`n_envs × dim`). With auto-reset on (the default), an
+//! env whose episode ended is reset at once: its row holds the first
+//! observation of the next episode, and its info keeps the final observation
+//! and info of the finished one. With auto-reset off, a finished env sits out
+//! the following steps (`active` is false) until [`VectorEnv::reset_envs`]
+//! restarts it.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 
-use crossbeam::channel::{Receiver, Sender, bounded};
+use crossbeam::channel::{Receiver, Sender, unbounded};
 
 use crate::core::{Env, Info};
 use crate::error::{EnvError, Result};
@@ -34,102 +41,158 @@ pub struct VectorStep {
     pub active: Vec<bool>,
 }
 
-/// A reset request for one env.
+/// A reset request for one env: its index, seed and options.
 pub type ResetRequest<O> = (usize, Option<u64>, Option<O>);
 
-type EnvCall<E> = Box<dyn FnOnce(&mut [E]) -> Result<()> + Send>;
+type EnvFn<E> = dyn Fn(usize, &mut E) -> Result<()> + Send + Sync;
 
-enum Command<E: Env> {
-    Reset(Vec<ResetRequest<E::Options>>),
-    Step(Vec<f32>, bool),
-    Call(EnvCall<E>),
+/// One env and whether its episode has ended (auto-reset off).
+struct Slot<E> {
+    env: E,
+    finished: bool,
 }
 
-enum Reply {
-    Reset(Vec<(usize, Vec<f32>, Info)>),
-    Step(Vec<(Vec<f32>, f64, bool, bool, Info, bool)>),
+/// What a job leaves for one env (or one reset request).
+enum Output {
+    Step {
+        obs: Vec<f32>,
+        reward: f64,
+        terminated: bool,
+        truncated: bool,
+        info: Info,
+        active: bool,
+    },
+    Reset {
+        index: usize,
+        obs: Vec<f32>,
+        info: Info,
+    },
     Done,
 }
 
-struct Worker<E: Env> {
-    first: usize,
-    count: usize,
-    tx: Sender<Command<E>>,
-    rx: Receiver<Result<Reply>>,
-    handle: Option<JoinHandle<()>>,
+/// A unit of work shared by all workers: items `0..len` are taken from `next`.
+struct Job<E: Env> {
+    kind: JobKind<E>,
+    len: usize,
+    next: AtomicUsize,
+    out: Vec<Mutex<Option<Result<Output>>>>,
+}
+
+enum JobKind<E: Env> {
+    Step {
+        actions: Vec<f32>,
+        act_dim: usize,
+        auto_reset: bool,
+    },
+    Reset(Vec<Mutex<Option<ResetRequest<E::Options>>>>),
+    Call(Arc<EnvFn<E>>),
+}
+
+struct Shared<E> {
+    slots: Vec<Mutex<Slot<E>>>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panic inside an env poisons only that env's lock; the job reports it.
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn run_item<E: Env>(shared: &Shared<E>, job: &Job<E>, k: usize) -> Result<Output> {
+    match &job.kind {
+        JobKind::Step {
+            actions,
+            act_dim,
+            auto_reset,
+        } => {
+            let mut slot = lock(&shared.slots[k]);
+            if slot.finished && !auto_reset {
+                return Ok(Output::Step {
+                    obs: Vec::new(),
+                    reward: 0.0,
+                    terminated: false,
+                    truncated: false,
+                    info: Info::default(),
+                    active: false,
+                });
+            }
+            let step = slot.env.step(&actions[k * act_dim..(k + 1) * act_dim])?;
+            let done = step.done();
+            let (mut obs, mut info) = (step.obs, step.info);
+            if done {
+                if *auto_reset {
+                    let (next, next_info) = slot.env.reset(None, None)?;
+                    let final_info = std::mem::replace(&mut info, next_info);
+                    info.final_info = Some(Box::new(final_info));
+                    info.final_observation = Some(std::mem::replace(&mut obs, next));
+                } else {
+                    slot.finished = true;
+                }
+            }
+            Ok(Output::Step {
+                obs,
+                reward: step.reward,
+                terminated: step.terminated,
+                truncated: step.truncated,
+                info,
+                active: true,
+            })
+        }
+        JobKind::Reset(requests) => {
+            let (index, seed, options) = lock(&requests[k])
+                .take()
+                .expect("each request is taken once");
+            let mut slot = lock(&shared.slots[index]);
+            let (obs, info) = slot.env.reset(seed, options.as_ref())?;
+            slot.finished = false;
+            Ok(Output::Reset { index, obs, info })
+        }
+        JobKind::Call(f) => {
+            let mut slot = lock(&shared.slots[k]);
+            f(k, &mut slot.env)?;
+            Ok(Output::Done)
+        }
+    }
+}
+
+fn worker_loop<E: Env>(shared: Arc<Shared<E>>, jobs: Receiver<Arc<Job<E>>>, done: Sender<()>) {
+    while let Ok(job) = jobs.recv() {
+        loop {
+            let k = job.next.fetch_add(1, Ordering::Relaxed);
+            if k >= job.len {
+                break;
+            }
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                run_item(&shared, &job, k)
+            }))
+            .unwrap_or_else(|p| {
+                let message = p
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_else(|| "a panic".into());
+                Err(EnvError::Worker { index: k, message })
+            });
+            *lock(&job.out[k]) = Some(result);
+        }
+        if done.send(()).is_err() {
+            break;
+        }
+    }
 }
 
 /// N envs on worker threads (see the module docs).
 pub struct VectorEnv<E: Env + 'static> {
-    workers: Vec<Worker<E>>,
+    jobs: Vec<Sender<Arc<Job<E>>>>,
+    done: Receiver<()>,
+    handles: Vec<JoinHandle<()>>,
     n_envs: usize,
     observation_space: BoxSpace,
     action_space: BoxSpace,
     auto_reset: bool,
 }
 
-fn worker_loop<E: Env>(
-    first: usize,
-    mut envs: Vec<E>,
-    rx: Receiver<Command<E>>,
-    tx: Sender<Result<Reply>>,
-) {
-    let mut finished = vec![true; envs.len()];
-    let act_dim = envs.first().map(|e| e.action_space().dim()).unwrap_or(0);
-    while let Ok(cmd) = rx.recv() {
-        let reply = match cmd {
-            Command::Reset(requests) => requests
-                .into_iter()
-                .map(|(i, seed, options)| {
-                    let local = i - first;
-                    let (obs, info) = envs[local].reset(seed, options.as_ref())?;
-                    finished[local] = false;
-                    Ok((i, obs, info))
-                })
-                .collect::<Result<Vec<_>>>()
-                .map(Reply::Reset),
-            Command::Step(actions, auto_reset) => (|| {
-                let mut out = Vec::with_capacity(envs.len());
-                for (k, env) in envs.iter_mut().enumerate() {
-                    if finished[k] && !auto_reset {
-                        out.push((Vec::new(), 0.0, false, false, Info::default(), false));
-                        continue;
-                    }
-                    let step = env.step(&actions[k * act_dim..(k + 1) * act_dim])?;
-                    let done = step.done();
-                    let mut info = step.info;
-                    let mut obs = step.obs;
-                    if done {
-                        if auto_reset {
-                            let (next, next_info) = env.reset(None, None)?;
-                            let final_info = std::mem::replace(&mut info, next_info);
-                            info.final_info = Some(Box::new(final_info));
-                            info.final_observation = Some(std::mem::replace(&mut obs, next));
-                        } else {
-                            finished[k] = true;
-                        }
-                    }
-                    out.push((
-                        obs,
-                        step.reward,
-                        step.terminated,
-                        step.truncated,
-                        info,
-                        true,
-                    ));
-                }
-                Ok(Reply::Step(out))
-            })(),
-            Command::Call(f) => f(&mut envs).map(|_| Reply::Done),
-        };
-        if tx.send(reply).is_err() {
-            break;
-        }
-    }
-}
-
 impl<E: Env + 'static> VectorEnv<E> {
-    /// Spreads `envs` over `threads` worker threads (at most one per env).
+    /// Steps `envs` on `threads` worker threads (at most one per env).
     pub fn new(envs: Vec<E>, threads: usize) -> Result<Self> {
         let n_envs = envs.len();
         let first_env = envs
@@ -144,30 +207,35 @@ impl<E: Env + 'static> VectorEnv<E> {
                 "all envs of a vector env must share their spaces".into(),
             ));
         }
+        let shared = Arc::new(Shared {
+            slots: envs
+                .into_iter()
+                .map(|env| {
+                    Mutex::new(Slot {
+                        env,
+                        finished: true,
+                    })
+                })
+                .collect(),
+        });
         let threads = threads.clamp(1, n_envs);
-        let mut workers = Vec::with_capacity(threads);
-        let mut rest = envs.into_iter();
-        let mut first = 0;
+        let (done_tx, done_rx) = unbounded();
+        let mut jobs = Vec::with_capacity(threads);
+        let mut handles = Vec::with_capacity(threads);
         for t in 0..threads {
-            let count = n_envs / threads + usize::from(t < n_envs % threads);
-            let chunk: Vec<E> = rest.by_ref().take(count).collect();
-            let (cmd_tx, cmd_rx) = bounded::<Command<E>>(1);
-            let (rep_tx, rep_rx) = bounded::<Result<Reply>>(1);
+            let (tx, rx) = unbounded();
+            let (shared, done) = (shared.clone(), done_tx.clone());
             let handle = std::thread::Builder::new()
                 .name(format!("robocraft-env-{t}"))
-                .spawn(move || worker_loop(first, chunk, cmd_rx, rep_tx))
+                .spawn(move || worker_loop(shared, rx, done))
                 .map_err(|e| EnvError::Other(format!("spawning a vector env worker: {e}")))?;
-            workers.push(Worker {
-                first,
-                count,
-                tx: cmd_tx,
-                rx: rep_rx,
-                handle: Some(handle),
-            });
-            first += count;
+            jobs.push(tx);
+            handles.push(handle);
         }
         Ok(Self {
-            workers,
+            jobs,
+            done: done_rx,
+            handles,
             n_envs,
             observation_space,
             action_space,
@@ -182,7 +250,7 @@ impl<E: Env + 'static> VectorEnv<E> {
 
     /// Number of worker threads.
     pub fn num_threads(&self) -> usize {
-        self.workers.len()
+        self.jobs.len()
     }
 
     /// Observation space of each env.
@@ -200,19 +268,25 @@ impl<E: Env + 'static> VectorEnv<E> {
         self.auto_reset = on;
     }
 
-    fn exchange(&self, w: usize, cmd: Command<E>) -> Result<()> {
-        self.workers[w].tx.send(cmd).map_err(|_| self.dead(w))
-    }
-
-    fn receive(&self, w: usize) -> Result<Reply> {
-        self.workers[w].rx.recv().map_err(|_| self.dead(w))?
-    }
-
-    fn dead(&self, w: usize) -> EnvError {
-        EnvError::Worker {
-            index: self.workers[w].first,
-            message: "the worker thread stopped (a panic in an env)".into(),
+    /// Runs a job on all workers and returns its outputs in item order
+    /// (the first error, if any item failed).
+    fn run(&self, kind: JobKind<E>, len: usize) -> Result<Vec<Output>> {
+        let job = Arc::new(Job {
+            kind,
+            len,
+            next: AtomicUsize::new(0),
+            out: (0..len).map(|_| Mutex::new(None)).collect(),
+        });
+        for tx in &self.jobs {
+            tx.send(job.clone()).map_err(|_| dead())?;
         }
+        for _ in &self.jobs {
+            self.done.recv().map_err(|_| dead())?;
+        }
+        job.out
+            .iter()
+            .map(|o| lock(o).take().unwrap_or_else(|| Err(dead())))
+            .collect()
     }
 
     /// Resets every env: env `i` gets seed `seed + i` when `seed` is given.
@@ -232,44 +306,29 @@ impl<E: Env + 'static> VectorEnv<E> {
     }
 
     /// Resets the listed envs with their own seeds and options; returns
-    /// `(env index, observation, info)` for each.
+    /// `(env index, observation, info)` for each, in request order.
     pub fn reset_envs(
         &mut self,
         requests: Vec<ResetRequest<E::Options>>,
     ) -> Result<Vec<(usize, Vec<f32>, Info)>> {
-        let mut per_worker: Vec<Vec<ResetRequest<E::Options>>> =
-            (0..self.workers.len()).map(|_| Vec::new()).collect();
-        for r in requests {
-            if r.0 >= self.n_envs {
-                return Err(EnvError::Other(format!(
-                    "env index {} out of range (0..{})",
-                    r.0, self.n_envs
-                )));
-            }
-            let w = self
-                .workers
-                .iter()
-                .position(|w| r.0 < w.first + w.count)
-                .expect("index checked");
-            per_worker[w].push(r);
+        if let Some(r) = requests.iter().find(|r| r.0 >= self.n_envs) {
+            return Err(EnvError::Other(format!(
+                "env index {} out of range (0..{})",
+                r.0, self.n_envs
+            )));
         }
-        let mut sent = Vec::new();
-        for (w, reqs) in per_worker.into_iter().enumerate() {
-            if !reqs.is_empty() {
-                self.exchange(w, Command::Reset(reqs))?;
-                sent.push(w);
-            }
-        }
-        let mut out = Vec::new();
-        let mut first_err = None;
-        for w in sent {
-            match self.receive(w) {
-                Ok(Reply::Reset(r)) => out.extend(r),
-                Ok(_) => unreachable!("a worker answers a reset with a reset"),
-                Err(e) => first_err = first_err.or(Some(e)),
-            }
-        }
-        first_err.map_or(Ok(out), Err)
+        let len = requests.len();
+        let outputs = self.run(
+            JobKind::Reset(requests.into_iter().map(|r| Mutex::new(Some(r))).collect()),
+            len,
+        )?;
+        Ok(outputs
+            .into_iter()
+            .filter_map(|o| match o {
+                Output::Reset { index, obs, info } => Some((index, obs, info)),
+                _ => None,
+            })
+            .collect())
     }
 
     /// Steps every env with its row of `actions` (`n_envs × act_dim`).
@@ -281,16 +340,12 @@ impl<E: Env + 'static> VectorEnv<E> {
                 got: actions.len(),
             });
         }
-        for w in 0..self.workers.len() {
-            let (a, b) = (
-                self.workers[w].first,
-                self.workers[w].first + self.workers[w].count,
-            );
-            self.exchange(
-                w,
-                Command::Step(actions[a * act_dim..b * act_dim].to_vec(), self.auto_reset),
-            )?;
-        }
+        let kind = JobKind::Step {
+            actions: actions.to_vec(),
+            act_dim,
+            auto_reset: self.auto_reset,
+        };
+        let outputs = self.run(kind, self.n_envs)?;
         let dim = self.observation_space.dim();
         let mut out = VectorStep {
             obs: vec![0f32; self.n_envs * dim],
@@ -300,67 +355,53 @@ impl<E: Env + 'static> VectorEnv<E> {
             infos: vec![Info::default(); self.n_envs],
             active: vec![false; self.n_envs],
         };
-        let mut first_err = None;
-        for w in 0..self.workers.len() {
-            let first = self.workers[w].first;
-            match self.receive(w) {
-                Ok(Reply::Step(rows)) => {
-                    for (k, (obs, r, term, trunc, info, active)) in rows.into_iter().enumerate() {
-                        let i = first + k;
-                        if active {
-                            out.obs[i * dim..(i + 1) * dim].copy_from_slice(&obs);
-                        }
-                        out.rewards[i] = r;
-                        out.terminated[i] = term;
-                        out.truncated[i] = trunc;
-                        out.infos[i] = info;
-                        out.active[i] = active;
-                    }
+        for (i, o) in outputs.into_iter().enumerate() {
+            if let Output::Step {
+                obs,
+                reward,
+                terminated,
+                truncated,
+                info,
+                active,
+            } = o
+            {
+                if active {
+                    out.obs[i * dim..(i + 1) * dim].copy_from_slice(&obs);
                 }
-                Ok(_) => unreachable!("a worker answers a step with a step"),
-                Err(e) => first_err = first_err.or(Some(e)),
+                out.rewards[i] = reward;
+                out.terminated[i] = terminated;
+                out.truncated[i] = truncated;
+                out.infos[i] = info;
+                out.active[i] = active;
             }
         }
-        first_err.map_or(Ok(out), Err)
+        Ok(out)
     }
 
-    /// Runs `f` on every env, in its worker thread (e.g. to swap the robot
-    /// pool of each env). `f` gets the env's global index.
+    /// Runs `f` on every env, in the worker threads (e.g. to swap the robot
+    /// pool of each env). `f` gets the env's index.
     pub fn for_each_env<F>(&mut self, f: F) -> Result<()>
     where
-        F: Fn(usize, &mut E) -> Result<()> + Send + Sync + Clone + 'static,
+        F: Fn(usize, &mut E) -> Result<()> + Send + Sync + 'static,
     {
-        for w in 0..self.workers.len() {
-            let first = self.workers[w].first;
-            let f = f.clone();
-            self.exchange(
-                w,
-                Command::Call(Box::new(move |envs: &mut [E]| {
-                    envs.iter_mut()
-                        .enumerate()
-                        .try_for_each(|(k, e)| f(first + k, e))
-                })),
-            )?;
-        }
-        let mut first_err = None;
-        for w in 0..self.workers.len() {
-            if let Err(e) = self.receive(w) {
-                first_err = first_err.or(Some(e));
-            }
-        }
-        first_err.map_or(Ok(()), Err)
+        self.run(JobKind::Call(Arc::new(f)), self.n_envs)
+            .map(|_| ())
+    }
+}
+
+fn dead() -> EnvError {
+    EnvError::Worker {
+        index: 0,
+        message: "a vector env worker thread stopped".into(),
     }
 }
 
 impl<E: Env + 'static> Drop for VectorEnv<E> {
     fn drop(&mut self) {
-        for w in &mut self.workers {
-            // Closing the command channel ends the worker's loop.
-            let (dead_tx, _) = bounded(1);
-            drop(std::mem::replace(&mut w.tx, dead_tx));
-            if let Some(h) = w.handle.take() {
-                let _ = h.join();
-            }
+        // Closing the job channels ends the workers' loops.
+        self.jobs.clear();
+        for h in self.handles.drain(..) {
+            let _ = h.join();
         }
     }
 }

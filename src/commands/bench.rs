@@ -95,53 +95,52 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
         "robocraft bench env --robot {} ({} control steps per figure)",
         a.robot, a.steps
     );
-    let fall = FallId { seed: 0, index: 0 };
-    let opts = FallResetOptions {
-        fall: Some(fall),
-        ..Default::default()
-    };
 
     // 1. Control steps with zero action, against the raw 25 mj_steps from the
     //    same state with the same (constant) servo targets: the physics is
-    //    identical, so the difference is the env's own overhead.
+    //    identical, so the difference is the env's own overhead. Each chunk
+    //    is timed several times, alternating env and raw, and the fastest
+    //    repetition of each counts (the least disturbed by other processes).
     let zero = [0f32; 5];
-    let mut env_us = Vec::new();
-    let mut raw_us = Vec::new();
-    let mut done_steps = 0;
+    let (mut env_total, mut raw_total, mut done_steps, mut chunk) = (0.0, 0.0, 0usize, 0u64);
     while done_steps < a.steps {
-        env.reset(Some(1), Some(&opts))?;
-        let data = env.data().expect("reset");
-        let mut raw = MjData::new(Box::new(data.model().clone()));
-        raw.qpos_mut().copy_from_slice(data.qpos());
-        raw.qvel_mut().copy_from_slice(data.qvel());
-        raw.ctrl_mut().copy_from_slice(data.ctrl());
-        raw.qacc_warmstart_mut()
-            .copy_from_slice(data.qacc_warmstart());
-        let substeps = env.config().substeps(env.pool()[0].model.opt().timestep);
-        let n = (a.steps - done_steps).min(env.config().max_steps());
-        let t = Instant::now();
-        for _ in 0..n {
-            let s = env.step(&zero)?;
-            if s.done() {
-                break;
+        let n = (a.steps - done_steps).min(env.config().max_steps()).min(100);
+        let (mut best_env, mut best_raw) = (f64::INFINITY, f64::INFINITY);
+        for _ in 0..5 {
+            let o = FallResetOptions { fall: Some(FallId { seed: 0, index: chunk }), ..Default::default() };
+            env.reset(Some(chunk), Some(&o))?;
+            let data = env.data().expect("reset");
+            let mut raw = MjData::new(Box::new(data.model().clone()));
+            raw.qpos_mut().copy_from_slice(data.qpos());
+            raw.qvel_mut().copy_from_slice(data.qvel());
+            raw.ctrl_mut().copy_from_slice(data.ctrl());
+            raw.qacc_warmstart_mut().copy_from_slice(data.qacc_warmstart());
+            let substeps = env.config().substeps(env.pool()[0].model.opt().timestep);
+            let t = Instant::now();
+            let mut taken = 0;
+            for _ in 0..n {
+                taken += 1;
+                if env.step(&zero)?.done() {
+                    break;
+                }
             }
+            best_env = best_env.min(t.elapsed().as_secs_f64());
+            let t = Instant::now();
+            for _ in 0..taken * substeps {
+                raw.step();
+            }
+            best_raw = best_raw.min(t.elapsed().as_secs_f64());
         }
-        env_us.push(t.elapsed().as_secs_f64() * 1e6 / n as f64);
-        let t = Instant::now();
-        for _ in 0..n * substeps {
-            raw.step();
-        }
-        raw_us.push(t.elapsed().as_secs_f64() * 1e6 / n as f64);
+        env_total += best_env;
+        raw_total += best_raw;
         done_steps += n;
+        chunk += 1;
     }
-    let env_step = median(&mut env_us);
-    let raw_step = median(&mut raw_us);
+    let env_step = env_total * 1e6 / done_steps as f64;
+    let raw_step = raw_total * 1e6 / done_steps as f64;
     println!("  control step (env)           {env_step:>10.1} µs");
     println!("  25 raw mj_step, same state   {raw_step:>10.1} µs");
-    println!(
-        "  ratio env / raw              {:>10.3}  (target ≤ 1.05)",
-        env_step / raw_step
-    );
+    println!("  ratio env / raw              {:>10.3}  (target ≤ 1.05)", env_step / raw_step);
 
     // 2. Resets from the cache (the falls are generated once, then copied).
     let pool = 50u64;
@@ -214,7 +213,3 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
-}
