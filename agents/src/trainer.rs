@@ -36,8 +36,13 @@ use robocraft_env::vector::VectorEnv;
 pub struct TrainerConfig {
     /// Replay buffer capacity in transitions.
     pub buffer_size: usize,
-    /// Env steps of uniform random actions before learning starts.
+    /// Env steps collected before learning starts (with uniform random
+    /// actions, or the policy's own when `random_warmup` is off).
     pub learning_starts: u64,
+    /// Act uniformly at random before `learning_starts` (off for
+    /// finetuning: a pretrained policy fills the buffer with its own actions).
+    #[serde(default = "default_true")]
+    pub random_warmup: bool,
     /// Gradient updates per env step (the update-to-data ratio).
     pub updates_per_step: f64,
     /// Seed of the exploration, minibatch and env-reset generators.
@@ -46,12 +51,17 @@ pub struct TrainerConfig {
     pub log_every: u64,
 }
 
+fn default_true() -> bool {
+    true
+}
+
 impl Default for TrainerConfig {
     /// SB3 / sbx defaults: a buffer of 10⁶, 100 random steps first, one update per step.
     fn default() -> Self {
         Self {
             buffer_size: 1_000_000,
             learning_starts: 100,
+            random_warmup: true,
             updates_per_step: 1.0,
             seed: 0,
             log_every: 1000,
@@ -393,7 +403,9 @@ impl<E: Env + 'static> Trainer<E> {
         let mut next_log =
             (self.state.env_steps / self.config.log_every + 1) * self.config.log_every;
         while self.state.env_steps < target {
-            let actions = if self.state.env_steps < self.config.learning_starts {
+            let actions = if self.config.random_warmup
+                && self.state.env_steps < self.config.learning_starts
+            {
                 (0..n_envs * a)
                     .map(|_| self.state.rng.random_range(-1.0f32..1.0))
                     .collect()

@@ -87,8 +87,10 @@ impl Controller for AgentController {
         let venv = VectorEnv::new(envs, self.threads)?;
         let config = TrainerConfig {
             buffer_size: (steps as usize).max(1024),
-            // The pretrained policy explores from the first step.
-            learning_starts: 0,
+            // The policy's own actions fill the fresh buffer first: updates
+            // on a handful of transitions would wreck the pretrained critic.
+            learning_starts: (steps / 4).clamp(1, 2048),
+            random_warmup: false,
             seed,
             ..TrainerConfig::default()
         };
