@@ -167,6 +167,34 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
             < 1e-12
     );
 
+    // TensorBoard: the buffer's best per iteration, as in the result's curve.
+    let scalars = robocraft_agents::tensorboard::read_dir_scalars(&a.join("tensorboard")).unwrap();
+    let best: Vec<(u64, f32)> = scalars
+        .iter()
+        .filter(|r| r.tag == "codesign/best")
+        .map(|r| (r.step, r.value))
+        .collect();
+    let curve: Vec<(u64, f32)> = ra["curve"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c["iteration"].as_u64().unwrap(),
+                c["best"].as_f64().unwrap() as f32,
+            )
+        })
+        .collect();
+    assert_eq!(best, curve);
+    assert_eq!(
+        scalars
+            .iter()
+            .filter(|r| r.tag.starts_with("codesign/sample_"))
+            .count(),
+        12,
+        "N_i × N_r × N_s sample scores"
+    );
+
     // 2. The same seed gives the same result.
     let b = tmp.path().join("b");
     let args: Vec<String> = with(&b);

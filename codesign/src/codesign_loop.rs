@@ -38,6 +38,7 @@ use crate::decomposition::FourEvaluations;
 use crate::priority_buffer::{PriorityBuffer, Scored};
 use crate::result::{IterationSummary, ParameterValue, RunResult};
 use crate::search::{Searcher, SearcherState, make_searcher};
+use robocraft_agents::tensorboard::{EventWriter, ScalarSink};
 
 /// Errors of a co-design run.
 #[derive(Debug, thiserror::Error)]
@@ -197,6 +198,8 @@ pub struct CodesignRun {
     searcher: Box<dyn Searcher>,
     state: LoopState,
     started: Instant,
+    /// TensorBoard scalars of this session (a new event file per session).
+    tensorboard: Option<EventWriter>,
 }
 
 fn folder_err(path: &Path, e: impl std::fmt::Display) -> RunError {
@@ -274,6 +277,7 @@ impl CodesignRun {
             searcher,
             state,
             started: Instant::now(),
+            tensorboard: None,
         };
         run.save_searcher()?;
         run.save_state()?;
@@ -321,6 +325,7 @@ impl CodesignRun {
             searcher,
             state,
             started: Instant::now(),
+            tensorboard: None,
         })
     }
 
@@ -381,6 +386,32 @@ impl CodesignRun {
         self.save_state()?;
         let _ = std::fs::remove_file(self.paths.searcher(old));
         Ok(())
+    }
+
+    /// TensorBoard: the buffer's best and mean, and every sample's score.
+    /// Logging never stops the run: a file that cannot be written is reported once.
+    fn log_iteration(&mut self, summary: &IterationSummary) {
+        if self.tensorboard.is_none() {
+            let dir = self.paths.tensorboard();
+            let _ = std::fs::create_dir_all(&dir);
+            match EventWriter::create(&dir) {
+                Ok(w) => self.tensorboard = Some(w),
+                Err(e) => {
+                    eprintln!("TensorBoard logging off: {e}");
+                    return;
+                }
+            }
+        }
+        let Some(tb) = self.tensorboard.as_mut() else {
+            return;
+        };
+        let step = summary.iteration as u64;
+        tb.scalar("codesign/best", step, summary.best);
+        tb.scalar("codesign/buffer_mean", step, summary.buffer_mean);
+        for (k, score) in summary.samples.iter().enumerate() {
+            tb.scalar(&format!("codesign/sample_{k:02}"), step, *score);
+        }
+        tb.flush();
     }
 
     fn eval_seed(&self) -> u64 {
@@ -493,6 +524,7 @@ impl CodesignRun {
                         &self.paths.iteration(i),
                         &serde_json::json!({ "iteration": i, "buffer": self.state.buffer, "samples": samples, "summary": summary }),
                     )?;
+                    self.log_iteration(&summary);
                     on_event(Event::Iteration {
                         index: i,
                         best: summary.best,
