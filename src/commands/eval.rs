@@ -109,7 +109,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rows.push(row);
     }
     if let Some(path) = &args.markdown {
-        let md = markdown_table(&rows, &args, &policy_dir, &config);
+        // Name the policy as the user gave it: the shipped one's absolute path is machine-specific.
+        let shown = args
+            .policy
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("assets/policy"));
+        let md = markdown_table(&rows, &args, &shown, &config);
         robocraft_env::fsutil::write_atomic(path, md.as_bytes())?;
         println!("table: {}", path.display());
     }
@@ -124,7 +129,7 @@ fn markdown_table(
 ) -> String {
     let mut md = format!(
         "Evaluation of `{}` over {} seeded falls per robot (seed {}), episodes of {} s, domain randomisation {}.\n\
-         Command: `robocraft eval --policy {} --robot {} --episodes {} --seed {}{}`\n\n",
+         Command: `robocraft eval --policy {} --robot {} --episodes {} --seed {}{} --markdown {}`\n\n",
         policy.display(),
         args.episodes,
         args.seed,
@@ -139,6 +144,10 @@ fn markdown_table(
         args.episodes,
         args.seed,
         if args.baselines { " --baselines" } else { "" },
+        args.markdown
+            .as_deref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default(),
     );
     if args.baselines {
         md.push_str("| robot | policy return | policy success | random return | zero-action return | zero-action success | policy / random |\n|---|---|---|---|---|---|---|\n");
