@@ -104,17 +104,26 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     let zero = [0f32; 5];
     let (mut env_total, mut raw_total, mut done_steps, mut chunk) = (0.0, 0.0, 0usize, 0u64);
     while done_steps < a.steps {
-        let n = (a.steps - done_steps).min(env.config().max_steps()).min(100);
+        let n = (a.steps - done_steps)
+            .min(env.config().max_steps())
+            .min(100);
         let (mut best_env, mut best_raw) = (f64::INFINITY, f64::INFINITY);
         for _ in 0..5 {
-            let o = FallResetOptions { fall: Some(FallId { seed: 0, index: chunk }), ..Default::default() };
+            let o = FallResetOptions {
+                fall: Some(FallId {
+                    seed: 0,
+                    index: chunk,
+                }),
+                ..Default::default()
+            };
             env.reset(Some(chunk), Some(&o))?;
             let data = env.data().expect("reset");
             let mut raw = MjData::new(Box::new(data.model().clone()));
             raw.qpos_mut().copy_from_slice(data.qpos());
             raw.qvel_mut().copy_from_slice(data.qvel());
             raw.ctrl_mut().copy_from_slice(data.ctrl());
-            raw.qacc_warmstart_mut().copy_from_slice(data.qacc_warmstart());
+            raw.qacc_warmstart_mut()
+                .copy_from_slice(data.qacc_warmstart());
             let substeps = env.config().substeps(env.pool()[0].model.opt().timestep);
             let t = Instant::now();
             let mut taken = 0;
@@ -140,7 +149,10 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     let raw_step = raw_total * 1e6 / done_steps as f64;
     println!("  control step (env)           {env_step:>10.1} µs");
     println!("  25 raw mj_step, same state   {raw_step:>10.1} µs");
-    println!("  ratio env / raw              {:>10.3}  (target ≤ 1.05)", env_step / raw_step);
+    println!(
+        "  ratio env / raw              {:>10.3}  (target ≤ 1.05)",
+        env_step / raw_step
+    );
 
     // 2. Resets from the cache (the falls are generated once, then copied).
     let pool = 50u64;
@@ -212,4 +224,3 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     );
     Ok(())
 }
-
