@@ -125,6 +125,34 @@ pub fn content_hash(text: &str) -> String {
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// Rotation matrix (row-major, `v_parent = R v_local`) of a MuJoCo
+/// quaternion (w, x, y, z), normalised first; the zero quaternion gives the identity.
+pub fn quat_to_mat(q: [f64; 4]) -> [[f64; 3]; 3] {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    let [w, x, y, z] = if n > 0.0 {
+        q.map(|c| c / n)
+    } else {
+        [1.0, 0.0, 0.0, 0.0]
+    };
+    [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ]
+}
+
 /// Roll, pitch and yaw of a rotation matrix (row-major, MuJoCo's `xmat`), as
 /// the reference env defines them: pitch = −atan2(R[6], R[8]),
 /// roll = atan2(R[7], R[8]), yaw = atan2(R[3], R[0]).

@@ -84,6 +84,7 @@
 //! Not scaled: equality-constraint anchors, tendon wrapping geometry other
 //! than through sites and geoms, and height fields.
 
+use crate::sim::quat_to_mat;
 use std::collections::HashMap;
 use std::ffi::c_char;
 
@@ -217,33 +218,6 @@ fn column(a: &M3, j: usize) -> [f64; 3] {
     [a[0][j], a[1][j], a[2][j]]
 }
 
-/// Rotation matrix of a MuJoCo quaternion (w, x, y, z), normalised first.
-fn quat_to_mat(q: &[f64; 4]) -> M3 {
-    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    let [w, x, y, z] = if n > 0.0 {
-        q.map(|c| c / n)
-    } else {
-        [1.0, 0.0, 0.0, 0.0]
-    };
-    [
-        [
-            1.0 - 2.0 * (y * y + z * z),
-            2.0 * (x * y - w * z),
-            2.0 * (x * z + w * y),
-        ],
-        [
-            2.0 * (x * y + w * z),
-            1.0 - 2.0 * (x * x + z * z),
-            2.0 * (y * z - w * x),
-        ],
-        [
-            2.0 * (x * z - w * y),
-            2.0 * (y * z + w * x),
-            1.0 - 2.0 * (x * x + y * y),
-        ],
-    ]
-}
-
 /// `Rᵀ diag(s) R`: the world-axis scaling `s` seen in a frame of rotation `R`.
 fn scaling_in_frame(r: &M3, s: &[f64; 3]) -> M3 {
     let sr: M3 = std::array::from_fn(|i| std::array::from_fn(|j| s[i] * r[i][j]));
@@ -297,7 +271,7 @@ impl Convention {
     /// The rotation an element's `quat` / alternative orientation stands for.
     fn rotation(&self, quat: &[f64; 4], alt: &MjsOrientation, what: &str) -> Result<M3> {
         if alt.type_ == mjtOrientation::mjORIENTATION_QUAT {
-            return Ok(quat_to_mat(quat));
+            return Ok(quat_to_mat(*quat));
         }
         let mut q = *quat;
         // SAFETY: `q` is a valid 4-array, `eulerseq` is NUL-terminated and
@@ -314,7 +288,7 @@ impl Convention {
                 "cannot resolve the orientation of {what}: {msg}"
             )));
         }
-        Ok(quat_to_mat(&q))
+        Ok(quat_to_mat(q))
     }
 }
 
@@ -981,7 +955,7 @@ mod tests {
     #[test]
     fn scaling_in_a_rotated_frame_is_symmetric_and_exact_on_aligned_axes() {
         // A frame rotated 90° about z: its x axis is the world's y.
-        let r = quat_to_mat(&[
+        let r = quat_to_mat([
             std::f64::consts::FRAC_1_SQRT_2,
             0.0,
             0.0,
@@ -1040,7 +1014,7 @@ mod tests {
 
     #[test]
     fn clamping_keeps_the_positive_part_of_a_second_moment() {
-        let r = quat_to_mat(&[0.9, 0.1, -0.3, 0.2]);
+        let r = quat_to_mat([0.9, 0.1, -0.3, 0.2]);
         let d: M3 = [[1.0, 0.0, 0.0], [0.0, -0.1, 0.0], [0.0, 0.0, 2.0]];
         let mut c = mul(&r, &mul(&d, &transpose(&r)));
         clamp_psd(&mut c);
