@@ -18,8 +18,13 @@
 //! Calling [`train`] on a folder that holds a run resumes it (the config
 //! must be the same except `total_steps`, which may grow). Several robots
 //! make a multi-design run: every env holds all of them and draws one per
-//! episode, as the paper's pretraining does. `init_from` starts from a
-//! checkpoint's networks (finetuning).
+//! episode, as the paper's pretraining does; a name listed twice is drawn
+//! twice as often. `init_from` starts from a checkpoint's networks
+//! (finetuning: fresh optimisers, an empty replay buffer). `continue_from`
+//! starts a new folder from a checkpoint's whole training state (networks,
+//! optimisers, α, replay buffer, step counters), so that a curriculum stage
+//! can change the task (robots, falls, standing starts) and carry on exactly
+//! where the previous stage stopped.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -62,6 +67,10 @@ pub struct TrainConfig {
     pub eval_seed: u64,
     /// Start from this checkpoint's networks (finetuning).
     pub init_from: Option<PathBuf>,
+    /// Start from this checkpoint's whole training state (one that holds
+    /// `trainer.json` and the replay buffer: the newest of a run); the agent
+    /// and trainer settings must be the checkpoint's.
+    pub continue_from: Option<PathBuf>,
     /// The agent.
     pub agent: AgentConfig,
     /// The training loop.
@@ -89,6 +98,7 @@ impl TrainConfig {
             eval_episodes: 10,
             eval_seed: 0,
             init_from: None,
+            continue_from: None,
             agent: AgentConfig::crossq(),
             trainer: TrainerConfig::default(),
             env: FallRecoveryConfig::default(),
@@ -158,6 +168,13 @@ impl TrainConfig {
                 "checkpoint_every",
                 0,
                 "must be at least 1",
+            ));
+        }
+        if let (Some(_), Some(c)) = (&self.init_from, &self.continue_from) {
+            return Err(AgentError::setting(
+                "continue_from",
+                c.display(),
+                "cannot be combined with init_from: continue_from already restores the networks",
             ));
         }
         self.agent.validate("agent")?;
@@ -236,6 +253,38 @@ fn latest_checkpoint(run_dir: &Path) -> Option<PathBuf> {
     dir.join("trainer.json").is_file().then_some(dir)
 }
 
+/// A continued stage keeps the checkpoint's agent and trainer: settings
+/// that say otherwise would be silently ignored, so they are an error.
+fn check_continued_settings<E: robocraft_env::Env + 'static>(
+    trainer: &Trainer<E>,
+    config: &TrainConfig,
+    dir: &Path,
+) -> Result<()> {
+    let mut theirs = trainer.agent().config().clone();
+    theirs.threads = config.agent.threads;
+    let differs = if theirs != config.agent {
+        Some("agent")
+    } else if trainer.config() != &config.trainer {
+        Some("trainer")
+    } else {
+        None
+    };
+    match differs {
+        None => Ok(()),
+        Some(section) => Err(AgentError::Config {
+            path: dir.join(if section == "agent" {
+                "agent.json"
+            } else {
+                "trainer.json"
+            }),
+            message: format!(
+                "continue_from keeps the checkpoint's [{section}] settings, but the config's [{section}] \
+                 section differs; copy the checkpoint's settings into the config"
+            ),
+        }),
+    }
+}
+
 /// Compares a saved run config with the new one: only `total_steps` may differ.
 fn check_same_run(saved: &TrainConfig, new: &TrainConfig, path: &Path) -> Result<()> {
     let strip = |c: &TrainConfig| {
@@ -284,9 +333,14 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
 
     let pool = compile_robots(&config.robots)?;
     let envs = make_envs(&pool, &config.env, config.num_envs, config.env_threads)?;
-    let mut trainer = match &resume_from {
-        Some(dir) => Trainer::resume(dir, envs, Some(config.agent.threads))?,
-        None => {
+    let mut trainer = match (&resume_from, &config.continue_from) {
+        (Some(dir), _) => Trainer::resume(dir, envs, Some(config.agent.threads))?,
+        (None, Some(dir)) => {
+            let trainer = Trainer::resume(dir, envs, Some(config.agent.threads))?;
+            check_continued_settings(&trainer, config, dir)?;
+            trainer
+        }
+        (None, None) => {
             let space = envs.action_space().clone();
             let mut agent = Agent::new(
                 config.agent.clone(),
@@ -401,7 +455,11 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     if config.eval_episodes > 0 {
         let policy = PolicyHandle::from_agent(trainer.agent(), 0);
         let (_, mut envs, _) = trainer.into_parts();
+        let mut seen = std::collections::HashSet::new();
         for (name, robot) in config.robots.iter().zip(&pool) {
+            if !seen.insert(name) {
+                continue; // a repeated name weights training, not the evaluation
+            }
             let summary = evaluate_on_robot(
                 &policy,
                 robot.clone(),

@@ -1,8 +1,9 @@
 //! A small training run on a bundled robot through `train`: the run folder
 //! (config, TensorBoard events that read back to the episode log,
 //! checkpoints, final evaluation), resuming it to a larger budget, a
-//! changed config refused, finetuning from its checkpoint, and evaluating
-//! the checkpoint.
+//! changed config refused, finetuning from its checkpoint, continuing its
+//! whole state in a new folder (a curriculum stage), and evaluating the
+//! checkpoint.
 
 use robocraft_agents::tensorboard::read_dir_scalars;
 use robocraft_agents::train::{TrainConfig, train};
@@ -87,10 +88,55 @@ fn train_resume_finetune_and_evaluate() {
         assert!(tb.iter().any(|r| r.tag == tag), "no '{tag}' scalar");
     }
 
-    // Resume to a larger budget.
+    // A curriculum stage continues the newest checkpoint's whole state in a
+    // new folder: with the task unchanged it is the same as resuming in place.
     let mut more = cfg.clone();
     more.total_steps = 360;
+    let mut stage = more.clone();
+    stage.continue_from = Some(run.join("checkpoints/step_0000000240"));
+    let continued = train(&stage, &dir.path().join("stage"), false).unwrap();
+    assert_eq!(continued.resumed_from, None);
+    assert_eq!(continued.env_steps, 360);
+    // ... and with another task (bez1 drawn twice as often) it carries on from 240,
+    // evaluating each robot once.
+    let mut weighted = stage.clone();
+    weighted.robots = vec!["bez1".into(), "bez1".into(), "sigmaban".into()];
+    let w = train(&weighted, &dir.path().join("weighted"), false).unwrap();
+    assert_eq!(w.env_steps, 360);
+    assert_eq!(w.eval.len(), 2, "{:?}", w.eval);
+    let csv = std::fs::read_to_string(dir.path().join("weighted/episodes.csv")).unwrap();
+    let first: u64 = csv
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        first > 240,
+        "the stage's episode log starts after the checkpoint: {first}"
+    );
+    // Settings the checkpoint overrides are refused, as is combining it with init_from.
+    let mut bad = stage.clone();
+    bad.agent.lr = 3e-4;
+    let e = train(&bad, &dir.path().join("bad-stage"), false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("[agent]") && e.contains("agent.json"), "{e}");
+    let mut both = stage.clone();
+    both.init_from = Some(run.join("final"));
+    let e = both.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("continue_from") && e.contains("init_from"),
+        "{e}"
+    );
+
+    // Resume to a larger budget.
     let s2 = train(&more, &run, false).unwrap();
+    assert_eq!(continued.updates, s2.updates);
+    assert_eq!(continued.eval, s2.eval, "continuing differs from resuming");
     assert_eq!(s2.resumed_from, Some(240));
     assert_eq!(s2.env_steps, 360);
     assert!(s2.updates > s.updates);

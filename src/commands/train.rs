@@ -28,6 +28,10 @@ pub struct Args {
     /// Finetune: start from this checkpoint's networks.
     #[arg(long)]
     pub init_from: Option<PathBuf>,
+    /// Next curriculum stage: start a new run from this checkpoint's whole
+    /// training state (networks, optimisers, replay buffer, counters).
+    #[arg(long)]
+    pub continue_from: Option<PathBuf>,
     /// Seed of the run.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -64,6 +68,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if args.init_from.is_some() {
         config.init_from = args.init_from.clone();
+    }
+    if args.continue_from.is_some() {
+        config.continue_from = args.continue_from.clone();
     }
     let summary = train(&config, &args.out, true)?;
     println!(
