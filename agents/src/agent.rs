@@ -240,6 +240,18 @@ impl Agent {
         &self.config
     }
 
+    /// Sets the learning rate of every optimiser (actor, critics, α),
+    /// keeping their moments: a later curriculum stage may train slower.
+    pub fn set_lr(&mut self, lr: f32) {
+        self.config.lr = lr;
+        for opt in std::iter::once(&mut self.actor_opt)
+            .chain(self.critic_opts.iter_mut())
+            .chain(std::iter::once(&mut self.alpha_opt))
+        {
+            opt.config.lr = lr;
+        }
+    }
+
     /// Observation width.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim

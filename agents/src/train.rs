@@ -23,8 +23,8 @@
 //! (finetuning: fresh optimisers, an empty replay buffer). `continue_from`
 //! starts a new folder from a checkpoint's whole training state (networks,
 //! optimisers, α, replay buffer, step counters), so that a curriculum stage
-//! can change the task (robots, falls, standing starts) and carry on exactly
-//! where the previous stage stopped.
+//! can change the task (robots, falls, standing starts) or the learning
+//! rate and carry on exactly where the previous stage stopped.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -69,7 +69,8 @@ pub struct TrainConfig {
     pub init_from: Option<PathBuf>,
     /// Start from this checkpoint's whole training state (one that holds
     /// `trainer.json` and the replay buffer: the newest of a run); the agent
-    /// and trainer settings must be the checkpoint's.
+    /// and trainer settings must be the checkpoint's, except the agent's
+    /// learning rate, which the new stage sets.
     pub continue_from: Option<PathBuf>,
     /// The agent.
     pub agent: AgentConfig,
@@ -253,8 +254,9 @@ fn latest_checkpoint(run_dir: &Path) -> Option<PathBuf> {
     dir.join("trainer.json").is_file().then_some(dir)
 }
 
-/// A continued stage keeps the checkpoint's agent and trainer: settings
-/// that say otherwise would be silently ignored, so they are an error.
+/// A continued stage keeps the checkpoint's agent (but for the learning
+/// rate, already applied) and trainer: settings that say otherwise would be
+/// silently ignored, so they are an error.
 fn check_continued_settings<E: robocraft_env::Env + 'static>(
     trainer: &Trainer<E>,
     config: &TrainConfig,
@@ -336,7 +338,8 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     let mut trainer = match (&resume_from, &config.continue_from) {
         (Some(dir), _) => Trainer::resume(dir, envs, Some(config.agent.threads))?,
         (None, Some(dir)) => {
-            let trainer = Trainer::resume(dir, envs, Some(config.agent.threads))?;
+            let mut trainer = Trainer::resume(dir, envs, Some(config.agent.threads))?;
+            trainer.agent_mut().set_lr(config.agent.lr);
             check_continued_settings(&trainer, config, dir)?;
             trainer
         }

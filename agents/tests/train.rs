@@ -120,11 +120,19 @@ fn train_resume_finetune_and_evaluate() {
     );
     // Settings the checkpoint overrides are refused, as is combining it with init_from.
     let mut bad = stage.clone();
-    bad.agent.lr = 3e-4;
+    bad.agent.tau = 0.01;
     let e = train(&bad, &dir.path().join("bad-stage"), false)
         .unwrap_err()
         .to_string();
     assert!(e.contains("[agent]") && e.contains("agent.json"), "{e}");
+    // A stage may lower the learning rate: it trains on, and its checkpoints say so.
+    let mut slower = stage.clone();
+    slower.agent.lr = 3e-4;
+    slower.total_steps = 300;
+    let sl = train(&slower, &dir.path().join("slower"), false).unwrap();
+    assert_eq!(sl.env_steps, 300);
+    let meta = std::fs::read_to_string(dir.path().join("slower/final/agent.json")).unwrap();
+    assert!(meta.contains("\"lr\": 0.0003"), "{meta}");
     let mut both = stage.clone();
     both.init_from = Some(run.join("final"));
     let e = both.validate().unwrap_err().to_string();
