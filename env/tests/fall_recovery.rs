@@ -622,3 +622,49 @@ fn standing_start_share_follows_the_probability() {
         "{err}"
     );
 }
+
+#[test]
+fn evaluation_reports_the_final_head_height_and_the_falls() {
+    use robocraft_env::fall_recovery::evaluate;
+    use robocraft_env::fall_recovery::evaluation::evaluation_episode;
+    let mut c = config(true);
+    c.episode_seconds = 1.0;
+    let r = robot();
+    let standing = r.profile.standing_head_height;
+    // Fast joint swings: some episodes end by the termination rule.
+    let policy = |obs: &[f32]| -> Vec<f32> {
+        let s = if obs[16] > 0.0 { 6.0 } else { -6.0 };
+        vec![s, -s, s, -s, s]
+    };
+    let mut env = FallRecoveryEnv::new(vec![r.clone()], c.clone()).unwrap();
+    let summary = evaluate(&mut env, Some(r.clone()), 6, 5, policy).unwrap();
+    // The same episodes stepped by hand.
+    let (mut ratio, mut ended) = (0.0, 0);
+    for i in 0..6 {
+        let (seed, fall) = evaluation_episode(5, i);
+        let options = FallResetOptions {
+            robot: Some(r.clone()),
+            fall: Some(fall),
+        };
+        let (mut obs, _) = env.reset(Some(seed), Some(&options)).unwrap();
+        loop {
+            let step = env.step(&policy(&obs)).unwrap();
+            if step.done() {
+                ratio += step.info.get("head_height").unwrap() / standing / 6.0;
+                ended += step.terminated as usize;
+                break;
+            }
+            obs = step.obs;
+        }
+    }
+    assert!((summary.mean_final_head_ratio - ratio).abs() < 1e-12);
+    assert!(summary.mean_final_head_ratio.abs() < 1.5, "{summary:?}");
+    assert!(summary.mean_final_head_ratio != 0.0, "{summary:?}");
+    assert!(ended > 0, "the swinging policy should end some episodes");
+    assert_eq!(summary.terminated_rate, ended as f64 / 6.0);
+    // Without the termination rule nothing ends early.
+    c.terminate = false;
+    let mut env = FallRecoveryEnv::new(vec![r.clone()], c).unwrap();
+    let free = evaluate(&mut env, Some(r), 6, 5, policy).unwrap();
+    assert_eq!(free.terminated_rate, 0.0);
+}

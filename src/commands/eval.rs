@@ -148,16 +148,28 @@ fn markdown_table(
             .map(|p| p.display().to_string())
             .unwrap_or_default(),
     );
+    md.push_str(&format!(
+        "Success: the head ends within {:.0} % of the standing height. Final head / standing: the mean final head height \
+         over the robot's standing head height. Ended by a fall: episodes stopped before the time limit by the \
+         termination rule (trunk pitch beyond {}° or pitch rate above {} rad/s).\n\n",
+        100.0 * config.success_tolerance,
+        config.max_trunk_pitch_deg,
+        config.max_pitch_rate
+    ));
     if args.baselines {
-        md.push_str("| robot | policy return | policy success | random return | zero-action return | zero-action success | policy / random |\n|---|---|---|---|---|---|---|\n");
+        md.push_str(
+            "| robot | policy return | policy success | final head / standing | ended by a fall | random return | zero-action return | zero-action success | policy / random |\n|---|---|---|---|---|---|---|---|---|\n",
+        );
         for row in rows {
             let (name, p) = &row[0];
             let (r, z) = (&row[1].1, &row[2].1);
             md.push_str(&format!(
-                "| {name} | {:.2} ± {:.2} | {:.0} % | {:.2} | {:.2} | {:.0} % | {:.1}× |\n",
+                "| {name} | {:.2} ± {:.2} | {:.0} % | {:.2} | {:.0} % | {:.2} | {:.2} | {:.0} % | {:.1}× |\n",
                 p.mean_return,
                 p.std_return,
                 100.0 * p.success_rate,
+                p.mean_final_head_ratio,
+                100.0 * p.terminated_rate,
                 r.mean_return,
                 z.mean_return,
                 100.0 * z.success_rate,
@@ -165,14 +177,16 @@ fn markdown_table(
             ));
         }
     } else {
-        md.push_str("| robot | return | success |\n|---|---|---|\n");
+        md.push_str("| robot | return | success | final head / standing | ended by a fall |\n|---|---|---|---|---|\n");
         for row in rows {
             let (name, p) = &row[0];
             md.push_str(&format!(
-                "| {name} | {:.2} ± {:.2} | {:.0} % |\n",
+                "| {name} | {:.2} ± {:.2} | {:.0} % | {:.2} | {:.0} % |\n",
                 p.mean_return,
                 p.std_return,
-                100.0 * p.success_rate
+                100.0 * p.success_rate,
+                p.mean_final_head_ratio,
+                100.0 * p.terminated_rate
             ));
         }
     }

@@ -94,6 +94,11 @@ pub fn print_summary(title: &str, s: &EvalSummary) {
         s.mean_return, s.std_return, s.episode_seconds
     );
     println!("  get-up success     {:.0} %", 100.0 * s.success_rate);
+    println!(
+        "  final head height  {:.2} × standing",
+        s.mean_final_head_ratio
+    );
+    println!("  ended by a fall    {:.0} %", 100.0 * s.terminated_rate);
     println!("  mean length        {:.1} steps", s.mean_length);
     for (k, v) in RewardTerms::KEYS.iter().zip(s.term_means) {
         println!("  {k:<18} {v:.4} per step");

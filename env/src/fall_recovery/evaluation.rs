@@ -21,6 +21,14 @@ pub struct EvalSummary {
     pub std_return: f64,
     /// Fraction of episodes ending with the head within the success tolerance of the standing height.
     pub success_rate: f64,
+    /// Mean over episodes of the final head height over the robot's
+    /// standing head height (1: standing; a kneeling robot ends lower).
+    #[serde(default)]
+    pub mean_final_head_ratio: f64,
+    /// Fraction of episodes ended by the termination rule (trunk pitched
+    /// past the limit, or the pitch rate over its limit) before the time limit.
+    #[serde(default)]
+    pub terminated_rate: f64,
     /// Mean episode length (control steps).
     pub mean_length: f64,
     /// Per-step mean of each reward term, in [`RewardTerms::KEYS`] order.
@@ -52,6 +60,8 @@ impl EvalSummary {
             mean_return: mean,
             std_return: var.sqrt(),
             success_rate: episodes.iter().filter(|e| e.success).count() as f64 / n,
+            mean_final_head_ratio: episodes.iter().map(|e| e.final_head_ratio).sum::<f64>() / n,
+            terminated_rate: episodes.iter().filter(|e| e.terminated).count() as f64 / n,
             mean_length: steps as f64 / n,
             term_means,
             unstable: episodes.iter().filter(|e| e.unstable).count(),
@@ -69,6 +79,10 @@ pub struct EpisodeRecord {
     pub length: usize,
     /// Get-up success at the end.
     pub success: bool,
+    /// Final head height over the standing head height.
+    pub final_head_ratio: f64,
+    /// Ended by the termination rule.
+    pub terminated: bool,
     /// Ended in unstable physics.
     pub unstable: bool,
     /// Sum over the episode of each reward term.
@@ -85,6 +99,8 @@ impl EpisodeRecord {
         }
         if step.done() {
             self.success = step.info.get("success") == Some(1.0);
+            self.final_head_ratio = step.info.get("head_ratio").unwrap_or(0.0);
+            self.terminated = step.terminated;
             self.unstable = step.info.unstable;
         }
     }

@@ -431,6 +431,10 @@ impl Env for FallRecoveryEnv {
             let success = self.head_success(now.head_height, &robot);
             info.scalars
                 .insert("success", if success { 1.0 } else { 0.0 });
+            info.scalars.insert(
+                "head_ratio",
+                now.head_height / robot.profile.standing_head_height,
+            );
         }
         Ok(Step {
             obs,
