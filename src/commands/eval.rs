@@ -151,7 +151,8 @@ fn markdown_table(
     md.push_str(&format!(
         "Success: the head ends within {:.0} % of the standing height. Final head / standing: the mean final head height \
          over the robot's standing head height. Ended by a fall: episodes stopped before the time limit by the \
-         termination rule (trunk pitch beyond {}° or pitch rate above {} rad/s).\n\n",
+         termination rule (trunk pitch beyond {}° or pitch rate above {} rad/s). Policy / random: the ratio of mean returns, \
+         truncated to two decimals.\n\n",
         100.0 * config.success_tolerance,
         config.max_trunk_pitch_deg,
         config.max_pitch_rate
@@ -164,7 +165,7 @@ fn markdown_table(
             let (name, p) = &row[0];
             let (r, z) = (&row[1].1, &row[2].1);
             md.push_str(&format!(
-                "| {name} | {:.2} ± {:.2} | {:.0} % | {:.2} | {:.0} % | {:.2} | {:.2} | {:.0} % | {:.1}× |\n",
+                "| {name} | {:.2} ± {:.2} | {:.0} % | {:.2} | {:.0} % | {:.2} | {:.2} | {:.0} % | {:.2}× |\n",
                 p.mean_return,
                 p.std_return,
                 100.0 * p.success_rate,
@@ -173,7 +174,8 @@ fn markdown_table(
                 r.mean_return,
                 z.mean_return,
                 100.0 * z.success_rate,
-                p.mean_return / r.mean_return.max(1e-9)
+                // Truncated, not rounded: a ratio of 2.999 must not read as 3.00.
+                (100.0 * p.mean_return / r.mean_return.max(1e-9)).floor() / 100.0
             ));
         }
     } else {
