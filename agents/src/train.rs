@@ -265,20 +265,16 @@ fn check_continued_settings<E: robocraft_env::Env + 'static>(
     let mut theirs = trainer.agent().config().clone();
     theirs.threads = config.agent.threads;
     let differs = if theirs != config.agent {
-        Some("agent")
+        Some(("agent", "agent.json"))
     } else if trainer.config() != &config.trainer {
-        Some("trainer")
+        Some(("trainer", "trainer.json"))
     } else {
         None
     };
     match differs {
         None => Ok(()),
-        Some(section) => Err(AgentError::Config {
-            path: dir.join(if section == "agent" {
-                "agent.json"
-            } else {
-                "trainer.json"
-            }),
+        Some((section, file)) => Err(AgentError::Config {
+            path: dir.join(file),
             message: format!(
                 "continue_from keeps the checkpoint's [{section}] settings, but the config's [{section}] \
                  section differs; copy the checkpoint's settings into the config"
