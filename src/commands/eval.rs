@@ -157,20 +157,24 @@ fn markdown_table(
         config.max_trunk_pitch_deg,
         config.max_pitch_rate
     ));
-    if args.baselines {
-        md.push_str(
-            "| robot | policy return | policy success | final head / standing | ended by a fall | random return | zero-action return | zero-action success | policy / random |\n|---|---|---|---|---|---|---|---|---|\n",
-        );
-        for row in rows {
-            let (name, p) = &row[0];
-            let (r, z) = (&row[1].1, &row[2].1);
+    md.push_str(if args.baselines {
+        "| robot | policy return | policy success | final head / standing | ended by a fall | random return | zero-action return | zero-action success | policy / random |\n|---|---|---|---|---|---|---|---|---|\n"
+    } else {
+        "| robot | return | success | final head / standing | ended by a fall |\n|---|---|---|---|---|\n"
+    });
+    for row in rows {
+        let (name, p) = &row[0];
+        md.push_str(&format!(
+            "| {name} | {:.2} ± {:.2} | {:.0} % | {:.2} | {:.0} % |",
+            p.mean_return,
+            p.std_return,
+            100.0 * p.success_rate,
+            p.mean_final_head_ratio,
+            100.0 * p.terminated_rate
+        ));
+        if let [_, (_, r), (_, z)] = &row[..] {
             md.push_str(&format!(
-                "| {name} | {:.2} ± {:.2} | {:.0} % | {:.2} | {:.0} % | {:.2} | {:.2} | {:.0} % | {:.2}× |\n",
-                p.mean_return,
-                p.std_return,
-                100.0 * p.success_rate,
-                p.mean_final_head_ratio,
-                100.0 * p.terminated_rate,
+                " {:.2} | {:.2} | {:.0} % | {:.2}× |",
                 r.mean_return,
                 z.mean_return,
                 100.0 * z.success_rate,
@@ -178,19 +182,7 @@ fn markdown_table(
                 (100.0 * p.mean_return / r.mean_return.max(1e-9)).floor() / 100.0
             ));
         }
-    } else {
-        md.push_str("| robot | return | success | final head / standing | ended by a fall |\n|---|---|---|---|---|\n");
-        for row in rows {
-            let (name, p) = &row[0];
-            md.push_str(&format!(
-                "| {name} | {:.2} ± {:.2} | {:.0} % | {:.2} | {:.0} % |\n",
-                p.mean_return,
-                p.std_return,
-                100.0 * p.success_rate,
-                p.mean_final_head_ratio,
-                100.0 * p.terminated_rate
-            ));
-        }
+        md.push('\n');
     }
     md
 }
