@@ -14,7 +14,8 @@
 //! - settings with the paper's defaults: [`config`];
 //! - acting on batches: [`policy`]; evaluating: [`eval`];
 //! - the replay buffer: [`replay`]; the training loop: [`trainer`];
-//!   training runs (run folders, resume, finetuning): [`train`];
+//!   training runs (run folders, resume, finetuning): [`train`], with their
+//!   per-episode log in [`episode_log`];
 //! - checkpoints and exact resume: [`checkpoint`]; TensorBoard: [`tensorboard`];
 //! - `robocraft bench learner`: [`bench`].
 //!
@@ -34,6 +35,7 @@ pub mod brn;
 pub mod candle_ref;
 pub mod checkpoint;
 pub mod config;
+pub mod episode_log;
 pub mod error;
 pub mod eval;
 pub mod linalg;

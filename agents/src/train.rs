@@ -4,8 +4,11 @@
 //! A run is a folder:
 //! - `config.toml`: the [`TrainConfig`] it was started with;
 //! - `events.out.tfevents.*`: TensorBoard scalars (episode return and
-//!   length, losses, α, mean Q, steps per second), one file per session;
-//! - `episodes.csv`: every finished training episode (`env_step, return, length`);
+//!   length, get-ups from falls, losses, α, mean Q, steps per second; per
+//!   design and checkpoint interval, `rollout/<robot>/ep_return` and
+//!   `rollout/<robot>/success` of the fall starts), one file per session;
+//! - `episodes.csv`: every finished training episode (step, return, length,
+//!   robot, start, success, final head ratio; see [`crate::episode_log`]);
 //! - `checkpoints/step_<N>/`: agent checkpoints every `checkpoint_every`
 //!   env steps; the newest one (named in `checkpoints/latest`) also holds
 //!   the trainer state and the replay buffer, from which a killed run
@@ -26,7 +29,6 @@
 //! can change the task (robots, falls, standing starts) or the learning
 //! rate and carry on exactly where the previous stage stopped.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -36,6 +38,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent::Agent;
 use crate::checkpoint::{self, Restore};
 use crate::config::AgentConfig;
+use crate::episode_log::{EpisodeLog, by_design};
 use crate::error::{AgentError, Result};
 use crate::eval::evaluate_on_robot;
 use crate::linalg::resolve_threads;
@@ -370,29 +373,11 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     );
     bar.set_position(trainer.env_steps());
 
-    // The episode log keeps what happened up to the step training restarts
-    // from (a killed session's later episodes are replayed, not repeated).
-    let csv_path = run_dir.join("episodes.csv");
-    let kept: String = std::fs::read_to_string(&csv_path)
-        .unwrap_or_default()
-        .lines()
-        .skip(1)
-        .filter(|l| {
-            l.split(',')
-                .next()
-                .and_then(|s| s.parse::<u64>().ok())
-                .is_some_and(|s| s <= trainer.env_steps())
-        })
-        .map(|l| format!("{l}\n"))
-        .collect();
-    robocraft_env::fsutil::write_atomic(
-        &csv_path,
-        format!("env_step,return,length\n{kept}").as_bytes(),
+    let mut episode_log = EpisodeLog::open(
+        &run_dir.join("episodes.csv"),
+        trainer.env_steps(),
+        &config.robots,
     )?;
-    let mut csv = std::fs::OpenOptions::new()
-        .append(true)
-        .open(&csv_path)
-        .map_err(|e| AgentError::io(&csv_path, e))?;
 
     let start = Instant::now();
     let start_steps = trainer.env_steps();
@@ -421,11 +406,15 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
                 ));
             }
         })?;
-        for e in trainer.take_episodes() {
-            writeln!(csv, "{},{},{}", e.env_step, e.ret, e.length)
-                .map_err(|e| AgentError::io(run_dir.join("episodes.csv"), e))?;
-        }
+        let episodes = trainer.take_episodes();
+        episode_log.append(&episodes)?;
         let at = trainer.env_steps();
+        for d in by_design(&episodes, &config.robots) {
+            trainer.log_scalar(&format!("rollout/{}/ep_return", d.robot), at, d.mean_return);
+            if let Some(rate) = d.success_rate {
+                trainer.log_scalar(&format!("rollout/{}/success", d.robot), at, rate);
+            }
+        }
         if at % config.checkpoint_every == 0 || at >= config.total_steps {
             let name = format!("step_{at:010}");
             let dir = ckpt_root.join(&name);

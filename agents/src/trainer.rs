@@ -27,8 +27,8 @@ use crate::agent::{Agent, UpdateMetrics};
 use crate::error::{AgentError, Result};
 use crate::replay::{Batch, ReplayBuffer};
 use crate::tensorboard::ScalarSink;
-use robocraft_env::Env;
 use robocraft_env::vector::VectorEnv;
+use robocraft_env::{Env, Info};
 
 /// Settings of the training loop.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -115,6 +115,18 @@ pub struct EpisodeStat {
     pub length: usize,
     /// Whether it ended by a checkpoint or a pool change rather than by the env.
     pub cut: bool,
+    /// Get-up success, where the env's last info reports it (`success`).
+    #[serde(default)]
+    pub success: Option<bool>,
+    /// Final over standing head height, where reported (`head_ratio`).
+    #[serde(default)]
+    pub head_ratio: Option<f64>,
+    /// Position of the design in the env's pool, where reported (`robot_index`).
+    #[serde(default)]
+    pub robot_index: Option<usize>,
+    /// Whether it started standing rather than fallen (`standing_start`).
+    #[serde(default)]
+    pub standing_start: bool,
 }
 
 /// What the progress callback sees after every vector step.
@@ -344,6 +356,13 @@ impl<E: Env + 'static> Trainer<E> {
         self.last_metrics
     }
 
+    /// Records a scalar through the logger, if one is set.
+    pub fn log_scalar(&mut self, tag: &str, step: u64, value: f64) {
+        if let Some(l) = self.logger.as_mut() {
+            l.scalar(tag, step, value);
+        }
+    }
+
     /// Episodes finished since the last call (and forgets them).
     pub fn take_episodes(&mut self) -> Vec<EpisodeStat> {
         std::mem::take(&mut self.episode_log)
@@ -354,12 +373,20 @@ impl<E: Env + 'static> Trainer<E> {
         (self.agent, self.envs, self.buffer)
     }
 
-    fn finish_episode(&mut self, i: usize, cut: bool) {
+    /// Records env `i`'s episode; `last` is the info of its last step
+    /// (none when it is cut).
+    fn finish_episode(&mut self, i: usize, last: Option<&Info>) {
+        let get = |key: &str| last.and_then(|info| info.get(key));
+        let cut = last.is_none();
         let stat = EpisodeStat {
             env_step: self.state.env_steps,
             ret: self.ep_returns[i],
             length: self.ep_lengths[i],
             cut,
+            success: get("success").map(|v| v > 0.5),
+            head_ratio: get("head_ratio"),
+            robot_index: get("robot_index").map(|v| v as usize),
+            standing_start: get("standing_start").is_some_and(|v| v > 0.5),
         };
         self.ep_returns[i] = 0.0;
         self.ep_lengths[i] = 0;
@@ -370,6 +397,13 @@ impl<E: Env + 'static> Trainer<E> {
         if let Some(l) = self.logger.as_mut() {
             l.scalar("rollout/ep_return", stat.env_step, stat.ret);
             l.scalar("rollout/ep_length", stat.env_step, stat.length as f64);
+            if let (Some(success), false) = (stat.success, stat.standing_start) {
+                l.scalar(
+                    "rollout/success",
+                    stat.env_step,
+                    f64::from(u8::from(success)),
+                );
+            }
         }
         self.state.recent.push_back(stat);
         while self.state.recent.len() > 20 {
@@ -383,7 +417,7 @@ impl<E: Env + 'static> Trainer<E> {
     pub fn restart_episodes(&mut self) -> Result<()> {
         for i in 0..self.envs.num_envs() {
             if self.ep_lengths[i] > 0 {
-                self.finish_episode(i, true);
+                self.finish_episode(i, None);
             }
         }
         self.state.reset_seed = self.state.rng.random();
@@ -433,7 +467,8 @@ impl<E: Env + 'static> Trainer<E> {
             self.state.env_steps += n_envs as u64;
             for i in 0..n_envs {
                 if step.terminated[i] || step.truncated[i] {
-                    self.finish_episode(i, false);
+                    let info = &step.infos[i];
+                    self.finish_episode(i, Some(info.final_info.as_deref().unwrap_or(info)));
                 }
             }
             self.obs = step.obs;

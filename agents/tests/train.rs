@@ -77,6 +77,40 @@ fn train_resume_finetune_and_evaluate() {
         assert_eq!(r.step, *step);
         assert_eq!(r.value, *ret as f32);
     }
+    // Each row names its design and start; per design and checkpoint
+    // interval, TensorBoard holds the fall starts' share of get-ups.
+    assert!(csv.starts_with("env_step,return,length,robot,start,success,head_ratio\n"));
+    let fields: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    for f in &fields {
+        assert!(["sigmaban", "bez1"].contains(&f[3]), "{f:?}");
+        assert_eq!(f[4], "fall", "standing starts are off: {f:?}");
+        assert!(["0", "1"].contains(&f[5]), "{f:?}");
+        let ratio: f64 = f[6].parse().unwrap();
+        // Head height is over the feet: slightly negative with the feet up.
+        assert!(ratio.abs() < 1.5, "{f:?}");
+    }
+    for (lo, hi) in [(0u64, 120u64), (120, 240)] {
+        for robot in ["sigmaban", "bez1"] {
+            let rows: Vec<_> = fields
+                .iter()
+                .filter(|f| f[3] == robot)
+                .filter(|f| (lo + 1..=hi).contains(&f[0].parse::<u64>().unwrap()))
+                .collect();
+            let tag = format!("rollout/{robot}/success");
+            let logged: Vec<_> = tb.iter().filter(|r| r.tag == tag && r.step == hi).collect();
+            if rows.is_empty() {
+                assert!(logged.is_empty(), "{tag} at {hi} without episodes");
+                continue;
+            }
+            let rate = rows.iter().filter(|f| f[5] == "1").count() as f64 / rows.len() as f64;
+            assert_eq!(logged.len(), 1, "{tag} at {hi}");
+            assert_eq!(logged[0].value, rate as f32, "{tag} at {hi}");
+        }
+    }
     for tag in [
         "train/critic_loss",
         "train/actor_loss",

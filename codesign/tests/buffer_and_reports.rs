@@ -216,3 +216,38 @@ fn report_writes_tables_and_plots() {
         .to_string();
     assert!(e.contains("missing") && e.contains("result.json"), "{e}");
 }
+
+#[test]
+fn training_get_up_curve_is_a_moving_share_per_design() {
+    use robocraft_codesign::report::plots::{SUCCESS_WINDOW, get_up_series, success_curve};
+    // bez1: 100 failed falls, then 50 get-ups, with standing starts and an
+    // old-format row between them that must not count; nugus: one get-up.
+    let mut csv = String::from("env_step,return,length,robot,start,success,head_ratio\n");
+    csv.push_str("1,1.0,200,,,,\n");
+    for i in 0..150 {
+        let up = u8::from(i >= 100);
+        csv.push_str(&format!("{},5.0,200,bez1,fall,{up},0.3\n", 10 + i));
+        csv.push_str(&format!("{},9.0,200,bez1,standing,1,1.0\n", 10 + i));
+    }
+    csv.push_str("500,50.0,200,nugus,fall,1,0.9\n");
+    let series = get_up_series(&csv);
+    assert_eq!(series.len(), 2);
+    let bez1 = &series[0].points;
+    assert_eq!((series[0].robot.as_str(), bez1.len()), ("bez1", 150));
+    assert_eq!(bez1[99], (109.0, 0.0));
+    // After 50 get-ups the last SUCCESS_WINDOW falls are half get-ups.
+    assert_eq!(bez1[149], (159.0, 50.0 / SUCCESS_WINDOW as f64));
+    assert_eq!(series[1].robot, "nugus");
+    assert_eq!(series[1].points, vec![(500.0, 1.0)]);
+
+    let dir = tempfile::tempdir().unwrap();
+    let (path, png) = (dir.path().join("episodes.csv"), dir.path().join("s.png"));
+    std::fs::write(&path, &csv).unwrap();
+    assert!(success_curve(&path, &png, "t").unwrap());
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+    // A log from before the columns existed has no get-up curve.
+    std::fs::write(&path, "env_step,return,length\n10,1.5,20\n").unwrap();
+    let old = dir.path().join("old.png");
+    assert!(!success_curve(&path, &old, "t").unwrap());
+    assert!(!old.exists());
+}

@@ -668,3 +668,50 @@ fn evaluation_reports_the_final_head_height_and_the_falls() {
     let free = evaluate(&mut env, Some(r), 6, 5, policy).unwrap();
     assert_eq!(free.terminated_rate, 0.0);
 }
+
+#[test]
+fn an_episodes_last_info_names_its_design_and_start() {
+    // Two designs of different heights: the final head ratio must be over
+    // the standing height of the design `robot_index` names.
+    let mut c = config(true);
+    c.episode_seconds = 0.5;
+    c.falls.pool_size = 3;
+    c.falls.standing_start_probability = 0.5;
+    let mut env = FallRecoveryEnv::from_names(&["bez1", "sigmaban"], c).unwrap();
+    env.reset(Some(3), None).unwrap();
+    let (mut seen, mut starts) = ([false; 2], [false; 2]);
+    for _ in 0..12 {
+        let (_, first) = env.reset(None, None).unwrap();
+        let last = loop {
+            let step = env.step(&[0.5; 5]).unwrap();
+            if step.done() {
+                break step.info;
+            }
+        };
+        let k = last.get("robot_index").expect("robot_index") as usize;
+        let standing = env.pool()[k].profile.standing_head_height;
+        assert_eq!(
+            last.get("head_ratio"),
+            Some(last.get("head_height").unwrap() / standing)
+        );
+        assert_eq!(last.get("standing_start"), first.get("standing_start"));
+        seen[k] = true;
+        starts[last.get("standing_start").unwrap() as usize] = true;
+    }
+    assert_eq!(seen, [true; 2], "both designs drawn");
+    assert_eq!(starts, [true; 2], "both kinds of start");
+    // A robot chosen through the options is not a pool draw.
+    let options = FallResetOptions {
+        robot: Some(env.pool()[1].clone()),
+        fall: None,
+    };
+    env.reset(Some(0), Some(&options)).unwrap();
+    let last = loop {
+        let step = env.step(&[0.0; 5]).unwrap();
+        if step.done() {
+            break step.info;
+        }
+    };
+    assert_eq!(last.get("robot_index"), None);
+    assert!(last.get("success").is_some());
+}

@@ -10,7 +10,8 @@ pub struct Args {
     /// Co-design run folders (each with a `result.json`).
     #[arg(required_unless_present = "training")]
     pub runs: Vec<PathBuf>,
-    /// A training run folder (from `robocraft train`): plot its learning curve instead.
+    /// A training run folder (from `robocraft train`): plot its learning
+    /// curve (and, per design, its get-ups from falls) instead.
     #[arg(long)]
     pub training: Option<PathBuf>,
     /// Output folder for the CSV, Markdown and PNG files.
@@ -29,6 +30,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &format!("training run {}", run.display()),
         )?;
         println!("learning curve: {}", png.display());
+        let png = args.out.join("success_curve.png");
+        if robocraft_codesign::report::plots::success_curve(
+            &run.join("episodes.csv"),
+            &png,
+            &format!("get-ups from falls, training run {}", run.display()),
+        )? {
+            println!("get-up curve: {}", png.display());
+        }
         return Ok(());
     }
     let results = load_results(&args.runs)?;

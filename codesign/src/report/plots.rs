@@ -3,18 +3,22 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::ReportError;
 use crate::result::RunResult;
 
-const COLOURS: [RGBColor; 6] = [
+const COLOURS: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
     RGBColor(214, 39, 40),
     RGBColor(148, 103, 189),
     RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
 ];
 
 fn err(path: &Path, e: impl std::fmt::Display) -> ReportError {
@@ -245,14 +249,47 @@ fn bounds(values: &[f64]) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// The learning curve of a training run: every episode's return (light
-/// dots) and the mean of the last 50 (line) against env steps, from the
-/// run's `episodes.csv` (`env_step,return,length`).
-pub fn learning_curve(episodes_csv: &Path, out: &Path, title: &str) -> Result<(), ReportError> {
-    let text = std::fs::read_to_string(episodes_csv).map_err(|e| ReportError::Run {
+/// The axes of a training-run plot: env steps against `y`, on a white `root`.
+fn training_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    out: &Path,
+    title: &str,
+    max_x: f64,
+    y: std::ops::Range<f64>,
+    y_desc: &str,
+) -> Result<
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    ReportError,
+> {
+    root.fill(&WHITE).map_err(|e| err(out, e))?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..max_x, y)
+        .map_err(|e| err(out, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("env steps")
+        .y_desc(y_desc)
+        .draw()
+        .map_err(|e| err(out, e))?;
+    Ok(chart)
+}
+
+fn read_episodes(episodes_csv: &Path) -> Result<String, ReportError> {
+    std::fs::read_to_string(episodes_csv).map_err(|e| ReportError::Run {
         path: episodes_csv.to_owned(),
         message: e.to_string(),
-    })?;
+    })
+}
+
+/// The learning curve of a training run: every episode's return (light
+/// dots) and the mean of the last 50 (line) against env steps, from the
+/// run's `episodes.csv` (`env_step,return,length,…`).
+pub fn learning_curve(episodes_csv: &Path, out: &Path, title: &str) -> Result<(), ReportError> {
+    let text = read_episodes(episodes_csv)?;
     let points: Vec<(f64, f64)> = text
         .lines()
         .skip(1)
@@ -281,20 +318,7 @@ pub fn learning_curve(episodes_csv: &Path, out: &Path, title: &str) -> Result<()
     let max_x = points.last().map_or(1.0, |p| p.0).max(1.0);
     let (lo, hi) = bounds(&points.iter().map(|p| p.1).collect::<Vec<_>>());
     let root = BitMapBackend::new(out, (900, 540)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(out, e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0f64..max_x, lo.min(0.0)..hi)
-        .map_err(|e| err(out, e))?;
-    chart
-        .configure_mesh()
-        .x_desc("env steps")
-        .y_desc("episode return")
-        .draw()
-        .map_err(|e| err(out, e))?;
+    let mut chart = training_chart(&root, out, title, max_x, lo.min(0.0)..hi, "episode return")?;
     chart
         .draw_series(
             points
@@ -314,4 +338,93 @@ pub fn learning_curve(episodes_csv: &Path, out: &Path, title: &str) -> Result<()
         .draw()
         .map_err(|e| err(out, e))?;
     root.present().map_err(|e| err(out, e))
+}
+
+/// One design's get-up curve: (env step, share of get-ups) per fall start.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GetUpSeries {
+    /// The design.
+    pub robot: String,
+    /// At each of its fall-start episodes, the share of get-ups among its
+    /// last [`SUCCESS_WINDOW`].
+    pub points: Vec<(f64, f64)>,
+}
+
+/// The series of [`success_curve`] from the text of an `episodes.csv`, per
+/// design in order of first appearance.
+pub fn get_up_series(episodes_csv_text: &str) -> Vec<GetUpSeries> {
+    let mut series: Vec<GetUpSeries> = Vec::new();
+    let mut outcomes: Vec<Vec<f64>> = Vec::new();
+    for line in episodes_csv_text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let (Some(step), Some(&robot), Some(&"fall"), Some(success)) = (
+            f.first().and_then(|s| s.parse::<f64>().ok()),
+            f.get(3),
+            f.get(4),
+            f.get(5).and_then(|s| s.parse::<f64>().ok()),
+        ) else {
+            continue;
+        };
+        if robot.is_empty() {
+            continue;
+        }
+        let k = series
+            .iter()
+            .position(|d| d.robot == robot)
+            .unwrap_or_else(|| {
+                series.push(GetUpSeries {
+                    robot: robot.to_owned(),
+                    points: Vec::new(),
+                });
+                outcomes.push(Vec::new());
+                series.len() - 1
+            });
+        outcomes[k].push(success);
+        let window = &outcomes[k][outcomes[k].len().saturating_sub(SUCCESS_WINDOW)..];
+        let share = window.iter().sum::<f64>() / window.len() as f64;
+        series[k].points.push((step, share));
+    }
+    series
+}
+
+/// How many of a design's latest fall-start episodes a point of the
+/// get-up curve averages.
+pub const SUCCESS_WINDOW: usize = 100;
+
+/// The get-up curve of a training run: per design, the share of get-ups
+/// among its last [`SUCCESS_WINDOW`] fall-start episodes against env steps,
+/// from the `robot`, `start` and `success` columns of the run's
+/// `episodes.csv`. Returns false, writing nothing, where the log has no
+/// such rows (a run logged before the columns existed).
+pub fn success_curve(episodes_csv: &Path, out: &Path, title: &str) -> Result<bool, ReportError> {
+    let designs = get_up_series(&read_episodes(episodes_csv)?);
+    if designs.is_empty() {
+        return Ok(false);
+    }
+    let max_x = designs
+        .iter()
+        .filter_map(|d| d.points.last().map(|p| p.0))
+        .fold(1.0, f64::max);
+    let root = BitMapBackend::new(out, (900, 540)).into_drawing_area();
+    let y_desc = format!("get-ups, last {SUCCESS_WINDOW} falls");
+    let mut chart = training_chart(&root, out, title, max_x, 0.0..1.0, &y_desc)?;
+    for (k, GetUpSeries { robot, points }) in designs.into_iter().enumerate() {
+        let colour = COLOURS[k % COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(points, colour.stroke_width(2)))
+            .map_err(|e| err(out, e))?
+            .label(robot)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(out, e))?;
+    root.present().map_err(|e| err(out, e))?;
+    Ok(true)
 }

@@ -13,6 +13,12 @@
 //! priority buffer) and runs each episode on one of them, drawn by its seeded
 //! generator or chosen through [`FallResetOptions`].
 //!
+//! Besides the reward terms, a step's [`Info`] holds `head_height` and
+//! `trunk_pitch`; the last step of an episode adds `success` (1 or 0: the
+//! head ends within the success tolerance of the standing height),
+//! `head_ratio` (final over standing head height), `standing_start` and,
+//! when the pool drew the robot, its position there as `robot_index`.
+//!
 //! [`RobotProfile`]: crate::profile::RobotProfile
 
 pub mod config;
@@ -76,6 +82,11 @@ struct Episode {
     window: usize,
     steps: usize,
     finished: bool,
+    /// Position of the robot in the pool, when the pool drew it (reported
+    /// at the episode's end so training logs can tell the designs apart).
+    pool_index: Option<usize>,
+    /// Whether the episode started standing rather than fallen.
+    standing_start: bool,
 }
 
 /// The fall-recovery environment (see the module docs).
@@ -225,6 +236,16 @@ impl FallRecoveryEnv {
         let standing = robot.profile.standing_head_height;
         (head_height - standing).abs() <= self.config.success_tolerance * standing
     }
+
+    /// What an episode's last info says about how it began: `standing_start`
+    /// (1 or 0) and, when the pool drew the robot, its position `robot_index`.
+    fn describe_episode(e: &Episode, info: &mut Info) {
+        let standing = if e.standing_start { 1.0 } else { 0.0 };
+        info.scalars.insert("standing_start", standing);
+        if let Some(k) = e.pool_index {
+            info.scalars.insert("robot_index", k as f64);
+        }
+    }
 }
 
 impl Env for FallRecoveryEnv {
@@ -255,6 +276,7 @@ impl Env for FallRecoveryEnv {
         // run without them is what it always was.
         let p_standing = self.config.falls.standing_start_probability;
         let drawn_standing = p_standing > 0.0 && self.rng.random_bool(p_standing);
+        let pool_index = options.robot.is_none().then_some(drawn_robot);
         let robot = options
             .robot
             .unwrap_or_else(|| self.pool[drawn_robot].clone());
@@ -319,6 +341,8 @@ impl Env for FallRecoveryEnv {
             window,
             steps: 0,
             finished: false,
+            pool_index,
+            standing_start: kind == StartKind::Standing,
             robot,
             data,
         };
@@ -390,6 +414,7 @@ impl Env for FallRecoveryEnv {
             e.finished = true;
             info.unstable = true;
             info.scalars.insert("success", 0.0);
+            Self::describe_episode(e, &mut info);
             let obs = Self::observe(e);
             let obs = obs
                 .into_iter()
@@ -427,6 +452,7 @@ impl Env for FallRecoveryEnv {
         info.scalars.insert("head_height", now.head_height);
         info.scalars.insert("trunk_pitch", pitch);
         if e.finished {
+            Self::describe_episode(e, &mut info);
             let robot = e.robot.clone();
             let success = self.head_success(now.head_height, &robot);
             info.scalars
