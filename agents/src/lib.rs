@@ -16,7 +16,8 @@
 //! - the replay buffer: [`replay`]; the training loop: [`trainer`];
 //!   training runs (run folders, resume, finetuning): [`train`], with their
 //!   per-episode log in [`episode_log`];
-//! - checkpoints and exact resume: [`checkpoint`]; TensorBoard: [`tensorboard`];
+//! - checkpoints and exact resume: [`checkpoint`]; averaging checkpoints
+//!   (SWA): [`averaging`]; TensorBoard: [`tensorboard`];
 //! - `robocraft bench learner`: [`bench`].
 //!
 //! ```no_run
@@ -30,6 +31,7 @@
 
 pub mod adam;
 pub mod agent;
+pub mod averaging;
 pub mod bench;
 pub mod brn;
 pub mod candle_ref;

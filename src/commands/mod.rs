@@ -1,5 +1,6 @@
 //! One module per subcommand: its arguments (clap) and its `run`.
 
+pub mod average;
 pub mod bench;
 pub mod codesign;
 pub mod demo;

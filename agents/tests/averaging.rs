@@ -1,0 +1,140 @@
+//! Checkpoint averaging: every network's parameters and running statistics
+//! are the element-wise mean, the newest checkpoint's counters are kept,
+//! and checkpoints that cannot be averaged give clear errors.
+
+use std::path::PathBuf;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robocraft_agents::averaging::average_checkpoints;
+use robocraft_agents::checkpoint;
+use robocraft_agents::{Agent, AgentConfig, Algorithm, Batch, ReplayBuffer};
+
+fn config(algorithm: Algorithm, hidden: usize) -> AgentConfig {
+    let mut c = AgentConfig::for_algorithm(algorithm);
+    c.actor_hidden = vec![hidden, hidden];
+    c.critic_hidden = vec![hidden, hidden];
+    c.batch_size = 16;
+    c.threads = 1;
+    c.brn.warmup_steps = 2;
+    c.brn.ramp_steps = 2;
+    c
+}
+
+fn buffer(o: usize, a: usize) -> ReplayBuffer {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut buf = ReplayBuffer::new(200, o, a).unwrap();
+    let mut v = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    for _ in 0..200 {
+        let (ob, ac, nb, r) = (v(o), v(a), v(o), v(1)[0]);
+        buf.push(&ob, &ac, r, &nb, false).unwrap();
+    }
+    buf
+}
+
+/// Each network's parameters and statistics, in the order the agent lists them.
+fn tensors(agent: &Agent) -> Vec<Vec<f32>> {
+    let mut nets = vec![agent.actor()];
+    nets.extend(agent.critics());
+    nets.extend(agent.targets().into_iter().flatten());
+    nets.iter()
+        .flat_map(|n| [n.params().to_vec(), n.stats().to_vec()])
+        .collect()
+}
+
+/// Three checkpoints of one agent, 5 updates apart.
+fn three_checkpoints(algorithm: Algorithm, root: &std::path::Path) -> (Vec<PathBuf>, Vec<Agent>) {
+    let (o, a) = (5, 2);
+    let buf = buffer(o, a);
+    let mut agent = Agent::new(config(algorithm, 8), o, vec![-1.0; a], vec![1.0; a]).unwrap();
+    let (mut rng, mut batch) = (ChaCha8Rng::seed_from_u64(1), Batch::default());
+    let mut dirs = Vec::new();
+    for k in 0..3 {
+        for _ in 0..5 {
+            buf.sample(16, &mut rng, &mut batch);
+            agent.update(&batch).unwrap();
+        }
+        let dir = root.join(format!("c{k}"));
+        checkpoint::save_agent(&agent, &dir).unwrap();
+        dirs.push(dir);
+    }
+    let loaded = dirs
+        .iter()
+        .map(|d| checkpoint::load_agent(d, None).unwrap())
+        .collect();
+    (dirs, loaded)
+}
+
+#[test]
+fn every_network_is_the_element_wise_mean() {
+    for algorithm in [Algorithm::CrossQ, Algorithm::Sac] {
+        let dir = tempfile::tempdir().unwrap();
+        let (dirs, agents) = three_checkpoints(algorithm, dir.path());
+        let mean = average_checkpoints(&dirs).unwrap();
+        let parts: Vec<_> = agents.iter().map(tensors).collect();
+        let got = tensors(&mean);
+        assert_eq!(got.len(), parts[0].len(), "{algorithm}");
+        let mut moved = 0;
+        for (t, mean_t) in got.iter().enumerate() {
+            for (i, &m) in mean_t.iter().enumerate() {
+                let want = (parts.iter().map(|p| f64::from(p[t][i])).sum::<f64>() / 3.0) as f32;
+                assert_eq!(m.to_bits(), want.to_bits(), "{algorithm}: tensor {t}[{i}]");
+                moved += usize::from(m != parts[2][t][i]);
+            }
+        }
+        assert!(
+            moved > 0,
+            "{algorithm}: the mean equals the newest checkpoint"
+        );
+        // The newest checkpoint's counters and α are kept, and the mean acts.
+        assert_eq!(mean.n_updates(), agents[2].n_updates());
+        assert_eq!(mean.ent_coef(), agents[2].ent_coef());
+        let act = mean.act(&[0.1; 5], 1, true).unwrap();
+        assert!(
+            act.iter().all(|x| x.is_finite() && x.abs() <= 1.0),
+            "{act:?}"
+        );
+        // Saved and loaded back, it is the same agent.
+        let out = dir.path().join("mean");
+        checkpoint::save_agent(&mean, &out).unwrap();
+        assert_eq!(tensors(&checkpoint::load_agent(&out, None).unwrap()), got);
+        // A checkpoint averaged with itself is itself, bit for bit.
+        let same = average_checkpoints(&[dirs[1].clone(), dirs[1].clone()]).unwrap();
+        assert_eq!(tensors(&same), parts[1], "{algorithm}");
+    }
+}
+
+#[test]
+fn checkpoints_that_cannot_be_averaged_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let (dirs, _) = three_checkpoints(Algorithm::CrossQ, dir.path());
+    let e = average_checkpoints(&dirs[..1]).err().unwrap().to_string();
+    assert!(e.contains("at least two"), "{e}");
+    let wider = Agent::new(
+        config(Algorithm::CrossQ, 12),
+        5,
+        vec![-1.0; 2],
+        vec![1.0; 2],
+    )
+    .unwrap();
+    let other = dir.path().join("wider");
+    checkpoint::save_agent(&wider, &other).unwrap();
+    let e = average_checkpoints(&[dirs[0].clone(), other.clone()])
+        .err()
+        .unwrap()
+        .to_string();
+    // The newest checkpoint sets the networks; the odd one out is named with both.
+    assert!(
+        e.contains("c0/agent.json")
+            && e.contains("wider")
+            && e.contains("[8, 8]")
+            && e.contains("[12, 12]")
+            && e.contains("same networks"),
+        "{e}"
+    );
+    let e = average_checkpoints(&[dirs[0].clone(), dir.path().join("missing")])
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("missing") && e.contains("not found"), "{e}");
+}
