@@ -13,11 +13,12 @@
 //! priority buffer) and runs each episode on one of them, drawn by its seeded
 //! generator or chosen through [`FallResetOptions`].
 //!
-//! Besides the reward terms, a step's [`Info`] holds `head_height` and
-//! `trunk_pitch`; the last step of an episode adds `success` (1 or 0: the
-//! head ends within the success tolerance of the standing height),
-//! `head_ratio` (final over standing head height), `standing_start` and,
-//! when the pool drew the robot, its position there as `robot_index`.
+//! The reset's [`Info`] and an episode's last step's say how it began:
+//! `standing_start` (1 or 0) and, when the pool drew the robot, its position
+//! there as `robot_index`. Besides the reward terms, every step's holds
+//! `head_height` and `trunk_pitch`, and the last one adds `success` (1 or 0:
+//! the head ends within the success tolerance of the standing height) and
+//! `head_ratio` (final over standing head height).
 //!
 //! [`RobotProfile`]: crate::profile::RobotProfile
 
@@ -237,8 +238,9 @@ impl FallRecoveryEnv {
         (head_height - standing).abs() <= self.config.success_tolerance * standing
     }
 
-    /// What an episode's last info says about how it began: `standing_start`
-    /// (1 or 0) and, when the pool drew the robot, its position `robot_index`.
+    /// How an episode began, for its reset's and its last step's info:
+    /// `standing_start` (1 or 0) and, when the pool drew the robot, its
+    /// position `robot_index`.
     fn describe_episode(e: &Episode, info: &mut Info) {
         let standing = if e.standing_start { 1.0 } else { 0.0 };
         info.scalars.insert("standing_start", standing);
@@ -350,12 +352,7 @@ impl Env for FallRecoveryEnv {
         let mut info = Info::default();
         info.scalars.insert("head_height", first.head_height);
         info.scalars.insert("fall_index", fall.index as f64);
-        let standing_start = if kind == StartKind::Standing {
-            1.0
-        } else {
-            0.0
-        };
-        info.scalars.insert("standing_start", standing_start);
+        Self::describe_episode(&episode, &mut info);
         self.episode = Some(episode);
         Ok((obs, info))
     }
