@@ -14,7 +14,7 @@
 //! The optimiser state, α, counters and generators are the newest
 //! (last-named) checkpoint's, so `init_from` finetunes from the average as
 //! from any checkpoint. The checkpoints must have the same networks
-//! (algorithm, sizes and spaces).
+//! (algorithm, sizes) and action bounds.
 
 use std::path::{Path, PathBuf};
 
@@ -72,28 +72,31 @@ fn networks(agent: &Agent) -> Vec<&Mlp> {
 
 fn check_same_networks(a: &Agent, b: &Agent, a_dir: &Path, b_dir: &Path) -> Result<()> {
     let (na, nb) = (networks(a), networks(b));
+    // The specs fix the observation and action sizes; the bounds scale the
+    // actions, so a mean over policies with other bounds would act wrongly.
     let same = a.config().algorithm == b.config().algorithm
-        && a.obs_dim() == b.obs_dim()
-        && a.act_dim() == b.act_dim()
         && na.len() == nb.len()
-        && na.iter().zip(&nb).all(|(x, y)| x.spec() == y.spec());
+        && na.iter().zip(&nb).all(|(x, y)| x.spec() == y.spec())
+        && a.action_low() == b.action_low()
+        && a.action_high() == b.action_high();
     if same {
         return Ok(());
     }
     let describe = |x: &Agent| {
         format!(
-            "{} with actor {:?}, critics {:?}, {} observations, {} actions",
+            "{} with actor {:?}, critics {:?}, {} observations, actions in {:?}..{:?}",
             x.config().algorithm,
             x.config().actor_hidden,
             x.config().critic_hidden,
             x.obs_dim(),
-            x.act_dim()
+            x.action_low(),
+            x.action_high()
         )
     };
     Err(AgentError::checkpoint(
         b_dir.join("agent.json"),
         format!(
-            "is {}, but {} is {}: only checkpoints with the same networks can be averaged",
+            "is {}, but {} is {}: only checkpoints with the same networks and action bounds can be averaged",
             describe(b),
             a_dir.display(),
             describe(a)

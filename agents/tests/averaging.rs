@@ -1,6 +1,7 @@
 //! Checkpoint averaging: every network's parameters and running statistics
 //! are the element-wise mean, the newest checkpoint's counters are kept,
-//! and checkpoints that cannot be averaged give clear errors.
+//! and checkpoints that cannot be averaged (too few, other networks or
+//! action bounds, missing) give clear errors.
 
 use std::path::PathBuf;
 
@@ -130,6 +131,18 @@ fn checkpoints_that_cannot_be_averaged_are_clear_errors() {
             && e.contains("[8, 8]")
             && e.contains("[12, 12]")
             && e.contains("same networks"),
+        "{e}"
+    );
+    // Same networks, other action bounds.
+    let bounds = Agent::new(config(Algorithm::CrossQ, 8), 5, vec![-2.0; 2], vec![2.0; 2]).unwrap();
+    let other = dir.path().join("bounds");
+    checkpoint::save_agent(&bounds, &other).unwrap();
+    let e = average_checkpoints(&[dirs[0].clone(), other])
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("[-2.0, -2.0]") && e.contains("same networks"),
         "{e}"
     );
     let e = average_checkpoints(&[dirs[0].clone(), dir.path().join("missing")])
