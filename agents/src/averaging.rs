@@ -15,13 +15,23 @@
 //! (last-named) checkpoint's, so `init_from` finetunes from the average as
 //! from any checkpoint. The checkpoints must have the same networks
 //! (algorithm, sizes) and action bounds.
+//!
+//! [`refresh_actor_statistics`] is SWA's batch-norm update for the actor:
+//! it re-estimates the running statistics on replayed observations. On the
+//! shipped policy's checkpoints it traded bez2's get-ups for sigmaban's
+//! (see the README's model card), so the shipped mean keeps the averaged
+//! statistics.
 
 use std::path::{Path, PathBuf};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 use crate::agent::Agent;
 use crate::checkpoint::{load_agent, load_agent_weights};
 use crate::error::{AgentError, Result};
-use crate::mlp::Mlp;
+use crate::mlp::{Mlp, MlpCache, Mode};
+use crate::replay::{Batch, ReplayBuffer};
 
 /// The mean of the checkpoints in `dirs` (at least two), as an agent with
 /// the last one's settings and optimiser state.
@@ -60,6 +70,49 @@ pub fn average_checkpoints(dirs: &[PathBuf]) -> Result<Agent> {
         store(net.stats_mut(), stats, n);
     }
     Ok(mean)
+}
+
+/// Re-estimates the actor's batch-renormalisation running statistics on
+/// `batches` minibatches of observations drawn from `buffer` (SWA's
+/// batch-norm update: the mean of several networks' statistics need not be
+/// the statistics of their mean's activations). Only acting reads them.
+/// The parameters and the BRN clock stay as they were; without batch
+/// renormalisation (SAC) nothing changes.
+pub fn refresh_actor_statistics(
+    agent: &mut Agent,
+    buffer: &ReplayBuffer,
+    batches: usize,
+    seed: u64,
+) -> Result<()> {
+    if buffer.is_empty() {
+        return Err(AgentError::Other(
+            "refreshing statistics needs a non-empty replay buffer".into(),
+        ));
+    }
+    if buffer.obs_dim() != agent.obs_dim() {
+        return Err(AgentError::Other(format!(
+            "the replay buffer holds {} observations per row, the agent takes {}",
+            buffer.obs_dim(),
+            agent.obs_dim()
+        )));
+    }
+    let (rows, threads) = (agent.config().batch_size, agent.threads());
+    let actor = agent.state_mut().actor;
+    if !actor.spec().batch_norm {
+        return Ok(());
+    }
+    let clock = actor.bn_steps();
+    let (mut rng, mut batch, mut cache) = (
+        ChaCha8Rng::seed_from_u64(seed),
+        Batch::default(),
+        MlpCache::default(),
+    );
+    for _ in 0..batches {
+        buffer.sample(rows, &mut rng, &mut batch);
+        actor.forward(&batch.obs, rows, Mode::Train, &mut cache, threads);
+    }
+    actor.set_bn_steps(clock);
+    Ok(())
 }
 
 /// The actor, the critics and (SAC) the target critics, in a fixed order.

@@ -348,25 +348,28 @@ pub fn save_agent(agent: &Agent, dir: &Path) -> Result<()> {
     write_file(&dir.join("agent.json"), json.as_bytes())
 }
 
+/// Checks the `format` and `version` fields of a checkpoint's JSON file.
+fn check_header(path: &Path, format: &str, expected: &str, version: u32) -> Result<()> {
+    if format != expected {
+        return Err(AgentError::checkpoint(
+            path,
+            format!("format '{format}' is not '{expected}'"),
+        ));
+    }
+    if version != VERSION {
+        return Err(AgentError::checkpoint(
+            path,
+            format!("version {version} cannot be read by this build (it reads version {VERSION})"),
+        ));
+    }
+    Ok(())
+}
+
 /// Reads and checks `agent.json`.
 pub fn read_agent_meta(dir: &Path) -> Result<AgentMeta> {
     let path = dir.join("agent.json");
     let meta: AgentMeta = read_json(&path)?;
-    if meta.format != AGENT_FORMAT {
-        return Err(AgentError::checkpoint(
-            &path,
-            format!("format '{}' is not '{AGENT_FORMAT}'", meta.format),
-        ));
-    }
-    if meta.version != VERSION {
-        return Err(AgentError::checkpoint(
-            &path,
-            format!(
-                "version {} cannot be read by this build (it reads version {VERSION})",
-                meta.version
-            ),
-        ));
-    }
+    check_header(&path, &meta.format, AGENT_FORMAT, meta.version)?;
     meta.config
         .validate("config")
         .map_err(|e| AgentError::checkpoint(&path, e.to_string()))?;
@@ -577,48 +580,55 @@ impl<E: Env + 'static> Trainer<E> {
     /// `envs` (built as for the original run). `threads` overrides the
     /// agent's thread count (results do not depend on it).
     pub fn resume(dir: &Path, envs: VectorEnv<E>, threads: Option<usize>) -> Result<Self> {
-        let path = dir.join("trainer.json");
-        let meta: TrainerMeta = read_json(&path)?;
-        if meta.format != TRAINER_FORMAT {
-            return Err(AgentError::checkpoint(
-                &path,
-                format!("format '{}' is not '{TRAINER_FORMAT}'", meta.format),
-            ));
-        }
-        if meta.version != VERSION {
-            return Err(AgentError::checkpoint(
-                &path,
-                format!(
-                    "version {} cannot be read by this build (it reads version {VERSION})",
-                    meta.version
-                ),
-            ));
-        }
-        if !meta.files.contains_key(REPLAY) {
-            return Err(AgentError::checkpoint(
-                &path,
-                "this checkpoint has no replay buffer, so training cannot resume from it exactly \
-                 (it can still be used to finetune or evaluate)",
-            ));
-        }
+        let meta = read_trainer_meta(dir)?;
         let agent = load_agent(dir, threads)?;
-        let file = TensorFile::open(dir, REPLAY, &meta.files)?;
-        let st = file.tensors();
-        let mut arrays: [Vec<f32>; 5] = Default::default();
-        let names = ["obs", "next_obs", "actions", "rewards", "terminated"];
-        for (slot, name) in arrays.iter_mut().zip(names) {
-            *slot = file.read_vec(&st, name)?.1;
-        }
-        let buffer = ReplayBuffer::from_arrays(
-            meta.buffer_capacity,
-            agent.obs_dim(),
-            agent.act_dim(),
-            meta.buffer_position,
-            arrays,
-        )
-        .map_err(|e| AgentError::checkpoint(&file.path, e.to_string()))?;
+        let buffer = replay_of(dir, &meta, agent.obs_dim(), agent.act_dim())?;
         Trainer::from_parts(agent, envs, buffer, meta.config, meta.state)
     }
+}
+
+/// Reads and checks `trainer.json`.
+fn read_trainer_meta(dir: &Path) -> Result<TrainerMeta> {
+    let path = dir.join("trainer.json");
+    let meta: TrainerMeta = read_json(&path)?;
+    check_header(&path, &meta.format, TRAINER_FORMAT, meta.version)?;
+    if !meta.files.contains_key(REPLAY) {
+        return Err(AgentError::checkpoint(
+            &path,
+            "this checkpoint has no replay buffer, so training cannot resume from it exactly \
+             (it can still be used to finetune or evaluate)",
+        ));
+    }
+    Ok(meta)
+}
+
+fn replay_of(
+    dir: &Path,
+    meta: &TrainerMeta,
+    obs_dim: usize,
+    act_dim: usize,
+) -> Result<ReplayBuffer> {
+    let file = TensorFile::open(dir, REPLAY, &meta.files)?;
+    let st = file.tensors();
+    let mut arrays: [Vec<f32>; 5] = Default::default();
+    let names = ["obs", "next_obs", "actions", "rewards", "terminated"];
+    for (slot, name) in arrays.iter_mut().zip(names) {
+        *slot = file.read_vec(&st, name)?.1;
+    }
+    ReplayBuffer::from_arrays(
+        meta.buffer_capacity,
+        obs_dim,
+        act_dim,
+        meta.buffer_position,
+        arrays,
+    )
+    .map_err(|e| AgentError::checkpoint(&file.path, e.to_string()))
+}
+
+/// The replay buffer of the trainer checkpoint in `dir` (a run's newest
+/// checkpoint holds one), for an agent with these spaces.
+pub fn load_replay(dir: &Path, obs_dim: usize, act_dim: usize) -> Result<ReplayBuffer> {
+    replay_of(dir, &read_trainer_meta(dir)?, obs_dim, act_dim)
 }
 
 /// Tensor names and shapes of a checkpoint's weights file (for inspection).

@@ -151,3 +151,72 @@ fn checkpoints_that_cannot_be_averaged_are_clear_errors() {
         .to_string();
     assert!(e.contains("missing") && e.contains("not found"), "{e}");
 }
+
+#[test]
+fn refreshed_statistics_follow_the_replayed_observations() {
+    use robocraft_agents::averaging::refresh_actor_statistics;
+    let (o, a) = (5, 2);
+    // Observations with per-component means 0, 1, ..., 4 and variance 4/3 (uniform ±2).
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let mut buf = ReplayBuffer::new(2000, o, a).unwrap();
+    for _ in 0..2000 {
+        let ob: Vec<f32> = (0..o)
+            .map(|k| k as f32 + rng.random_range(-2.0..2.0))
+            .collect();
+        buf.push(&ob, &[0.0; 2], 0.0, &ob, false).unwrap();
+    }
+    // Minibatches of 256 keep the running estimates' noise and bias small.
+    let mut c = config(Algorithm::CrossQ, 8);
+    c.batch_size = 256;
+    let mut agent = Agent::new(c, o, vec![-1.0; a], vec![1.0; a]).unwrap();
+    let (params, clock) = (agent.actor().params().to_vec(), agent.actor().bn_steps());
+    let slot = |agent: &Agent, name: &str| -> Vec<f32> {
+        let s = agent
+            .actor()
+            .stat_slots()
+            .iter()
+            .find(|s| s.name == name)
+            .unwrap()
+            .clone();
+        agent.actor().stats()[s.range()].to_vec()
+    };
+    assert!(
+        slot(&agent, "bn_in.mean").iter().all(|&m| m == 0.0),
+        "fresh statistics"
+    );
+    refresh_actor_statistics(&mut agent, &buf, 1000, 0).unwrap();
+    let (mean, var) = (slot(&agent, "bn_in.mean"), slot(&agent, "bn_in.var"));
+    for k in 0..o {
+        assert!(
+            (mean[k] - k as f32).abs() < 0.1,
+            "input mean {k}: {}",
+            mean[k]
+        );
+        assert!(
+            (var[k] - 4.0 / 3.0).abs() < 0.15,
+            "input variance {k}: {}",
+            var[k]
+        );
+    }
+    assert_eq!(agent.actor().params(), &params[..], "parameters unchanged");
+    assert_eq!(agent.actor().bn_steps(), clock, "BRN clock unchanged");
+    // SAC has no statistics to refresh; bad buffers are clear errors.
+    let mut sac = Agent::new(config(Algorithm::Sac, 8), o, vec![-1.0; a], vec![1.0; a]).unwrap();
+    let before = sac.actor().params().to_vec();
+    refresh_actor_statistics(&mut sac, &buf, 10, 0).unwrap();
+    assert_eq!(sac.actor().params(), &before[..]);
+    let empty = ReplayBuffer::new(10, o, a).unwrap();
+    let e = refresh_actor_statistics(&mut agent, &empty, 10, 0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("non-empty"), "{e}");
+    let wrong = ReplayBuffer::new(10, o + 1, a).unwrap();
+    let mut wrong_filled = wrong;
+    wrong_filled
+        .push(&[0.0; 6], &[0.0; 2], 0.0, &[0.0; 6], false)
+        .unwrap();
+    let e = refresh_actor_statistics(&mut agent, &wrong_filled, 10, 0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("6 observations") && e.contains("takes 5"), "{e}");
+}

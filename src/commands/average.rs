@@ -4,8 +4,8 @@
 
 use std::path::PathBuf;
 
-use robocraft_agents::averaging::average_checkpoints;
-use robocraft_agents::checkpoint::save_agent;
+use robocraft_agents::averaging::{average_checkpoints, refresh_actor_statistics};
+use robocraft_agents::checkpoint::{load_replay, save_agent};
 
 /// Arguments of `robocraft average`.
 #[derive(clap::Args)]
@@ -17,6 +17,14 @@ pub struct Args {
     /// Folder to write the averaged checkpoint to.
     #[arg(long)]
     pub out: PathBuf,
+    /// Re-estimate the actor's batch-renormalisation statistics on the
+    /// replay buffer of this trainer checkpoint (a run's newest one).
+    #[arg(long)]
+    pub refresh_stats_from: Option<PathBuf>,
+    /// Minibatches for `--refresh-stats-from` (the statistics move 1 % per
+    /// batch, so 1000 leave nothing of the averaged ones).
+    #[arg(long, default_value_t = 1000)]
+    pub refresh_batches: usize,
 }
 
 /// Runs the command.
@@ -27,7 +35,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.out.display()
         );
     }
-    let agent = average_checkpoints(&args.checkpoints)?;
+    let mut agent = average_checkpoints(&args.checkpoints)?;
+    if let Some(dir) = &args.refresh_stats_from {
+        let buffer = load_replay(dir, agent.obs_dim(), agent.act_dim())?;
+        refresh_actor_statistics(&mut agent, &buffer, args.refresh_batches, 0)?;
+        println!(
+            "actor statistics re-estimated on {} minibatches of {}'s replay buffer ({} transitions)",
+            args.refresh_batches,
+            dir.display(),
+            buffer.len()
+        );
+    }
     save_agent(&agent, &args.out)?;
     println!(
         "averaged {} checkpoints into {}",
