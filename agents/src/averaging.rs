@@ -28,7 +28,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::agent::Agent;
-use crate::checkpoint::{load_agent, load_agent_weights};
+use crate::checkpoint::{load_agent, load_agent_weights, nets};
 use crate::error::{AgentError, Result};
 use crate::mlp::{Mlp, MlpCache, Mode};
 use crate::replay::{Batch, ReplayBuffer};
@@ -115,12 +115,10 @@ pub fn refresh_actor_statistics(
     Ok(())
 }
 
-/// The actor, the critics and (SAC) the target critics, in a fixed order.
+/// The networks in the checkpoint's order, which the mutable walk in
+/// [`average_checkpoints`] follows.
 fn networks(agent: &Agent) -> Vec<&Mlp> {
-    let mut v = vec![agent.actor()];
-    v.extend(agent.critics());
-    v.extend(agent.targets().into_iter().flatten());
-    v
+    nets(agent).into_iter().map(|(_, net)| net).collect()
 }
 
 fn check_same_networks(a: &Agent, b: &Agent, a_dir: &Path, b_dir: &Path) -> Result<()> {

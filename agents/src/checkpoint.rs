@@ -283,7 +283,9 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     serde_json::from_str(&text).map_err(|e| AgentError::checkpoint(path, format!("malformed: {e}")))
 }
 
-fn nets(agent: &Agent) -> Vec<(String, &Mlp)> {
+/// Every network of an agent with its checkpoint name, in a fixed order:
+/// the actor, the critics, then (SAC) the target critics.
+pub(crate) fn nets(agent: &Agent) -> Vec<(String, &Mlp)> {
     let mut v = vec![("actor".to_string(), agent.actor())];
     for (k, c) in agent.critics().iter().enumerate() {
         v.push((format!("critic{k}"), c));
