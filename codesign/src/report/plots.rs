@@ -353,15 +353,24 @@ pub struct GetUpSeries {
 /// The series of [`success_curve`] from the text of an `episodes.csv`, per
 /// design in order of first appearance.
 pub fn get_up_series(episodes_csv_text: &str) -> Vec<GetUpSeries> {
+    let mut lines = episodes_csv_text.lines();
+    // Columns by name, as `robocraft_agents::episode_log::HEADER` writes them.
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let column = |name: &str| header.iter().position(|&h| h == name);
+    let (Some(c_robot), Some(c_start), Some(c_success)) =
+        (column("robot"), column("start"), column("success"))
+    else {
+        return Vec::new();
+    };
     let mut series: Vec<GetUpSeries> = Vec::new();
     let mut outcomes: Vec<Vec<f64>> = Vec::new();
-    for line in episodes_csv_text.lines().skip(1) {
+    for line in lines {
         let f: Vec<&str> = line.split(',').collect();
         let (Some(step), Some(&robot), Some(&"fall"), Some(success)) = (
             f.first().and_then(|s| s.parse::<f64>().ok()),
-            f.get(3),
-            f.get(4),
-            f.get(5).and_then(|s| s.parse::<f64>().ok()),
+            f.get(c_robot),
+            f.get(c_start),
+            f.get(c_success).and_then(|s| s.parse::<f64>().ok()),
         ) else {
             continue;
         };
