@@ -27,6 +27,8 @@ enum Command {
     Train(commands::train::Args),
     /// Evaluate a policy checkpoint on a robot.
     Eval(commands::eval::Args),
+    /// Rank candidate checkpoints on held-out fall sets (choosing the one to ship).
+    Select(commands::select::Args),
     /// Average several checkpoints' networks into one (weight averaging).
     Average(commands::average::Args),
     /// Show a robot's design space.
@@ -50,6 +52,7 @@ fn main() {
         Command::Rollout(a) => commands::rollout::run(a),
         Command::Train(a) => commands::train::run(a),
         Command::Eval(a) => commands::eval::run(a),
+        Command::Select(a) => commands::select::run(a),
         Command::Average(a) => commands::average::run(a),
         Command::Space(a) => commands::space::run(a),
         Command::Morph(a) => commands::morph::run(a),

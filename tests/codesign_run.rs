@@ -10,27 +10,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use robocraft_agents::checkpoint::save_agent;
-use robocraft_agents::{Agent, AgentConfig};
+mod common;
+
+use common::{exe, small_policy};
 
 const ROBOT: &str = "bez1";
-
-fn exe() -> &'static str {
-    env!("CARGO_BIN_EXE_robocraft")
-}
-
-fn small_policy(dir: &Path) -> PathBuf {
-    let mut config = AgentConfig::crossq();
-    config.actor_hidden = vec![64, 64];
-    config.critic_hidden = vec![64, 64];
-    config.batch_size = 64;
-    config.threads = 1;
-    let v = 2.0 * std::f32::consts::PI;
-    let agent = Agent::new(config, 27, vec![-v; 5], vec![v; 5]).unwrap();
-    let p = dir.join("pi0");
-    save_agent(&agent, &p).unwrap();
-    p
-}
 
 fn tiny_config(dir: &Path) -> PathBuf {
     let p = dir.join("tiny.toml");
@@ -88,7 +72,7 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    let pi0 = small_policy(tmp.path());
+    let pi0 = small_policy(tmp.path(), "pi0", 0);
     let cfg = tiny_config(tmp.path());
     let common = [
         "--robot",

@@ -12,7 +12,8 @@
 //! - the same update in candle's tensor ops with autograd, the tests'
 //!   reference and a device-generic learner: [`candle_ref`];
 //! - settings with the paper's defaults: [`config`];
-//! - acting on batches: [`policy`]; evaluating: [`eval`];
+//! - acting on batches: [`policy`]; evaluating: [`eval`]; choosing a
+//!   checkpoint on held-out falls: [`selection`];
 //! - the replay buffer: [`replay`]; the training loop: [`trainer`];
 //!   training runs (run folders, resume, finetuning): [`train`], with their
 //!   per-episode log in [`episode_log`];
@@ -44,6 +45,7 @@ pub mod linalg;
 pub mod mlp;
 pub mod policy;
 pub mod replay;
+pub mod selection;
 pub mod simd;
 pub mod squash;
 pub mod tensorboard;

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use robocraft_agents::checkpoint::load_policy;
 use robocraft_agents::eval::evaluate_on_robot;
 use robocraft_agents::train::{compile_robots, make_envs};
-use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig, evaluate_batched};
+use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
 
 use super::rollout::SimplePolicy;
 
@@ -54,14 +54,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(s) = args.episode_seconds {
         config.episode_seconds = s;
     }
-    let robots: Vec<String> = if args.robot.iter().any(|r| r == "all") {
-        robocraft_env::robots::BUNDLED
-            .iter()
-            .map(|s| s.to_string())
-            .collect()
-    } else {
-        args.robot.clone()
-    };
+    let robots = robot_list(&args.robot);
     let mut rows = Vec::new();
     for name in &robots {
         let compiled = compile_robots(std::slice::from_ref(name))?;
@@ -80,26 +73,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         let mut row = vec![(name.clone(), trained)];
         if args.baselines {
-            let space = envs.action_space().clone();
-            let mut policy = SimplePolicy::parse("random", args.seed)?;
-            let mut random = |_: &[f32], n: usize| policy.act(&space, n);
-            let r = evaluate_batched(
+            let seconds = config.episode_seconds;
+            let r = SimplePolicy::parse("random", args.seed)?.evaluate_batched(
                 &mut envs,
-                &mut random,
                 robot.clone(),
                 args.episodes,
                 args.seed,
-                config.episode_seconds,
+                seconds,
             )?;
             super::rollout::print_summary(&format!("random policy on {name}"), &r);
-            let mut zero = |_: &[f32], n: usize| SimplePolicy::Zero.act(&space, n);
-            let z = evaluate_batched(
+            let z = SimplePolicy::Zero.evaluate_batched(
                 &mut envs,
-                &mut zero,
                 robot,
                 args.episodes,
                 args.seed,
-                config.episode_seconds,
+                seconds,
             )?;
             super::rollout::print_summary(&format!("zero-action policy on {name}"), &z);
             row.push(("random".into(), r));
@@ -118,6 +106,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("table: {}", path.display());
     }
     Ok(())
+}
+
+/// The robots named on the command line, `all` standing for the seven bundled ones.
+pub fn robot_list(names: &[String]) -> Vec<String> {
+    if names.iter().any(|r| r == "all") {
+        robocraft_env::robots::BUNDLED
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    } else {
+        names.to_vec()
+    }
 }
 
 fn markdown_table(

@@ -10,5 +10,6 @@ pub mod morph;
 pub mod report;
 pub mod robots;
 pub mod rollout;
+pub mod select;
 pub mod space;
 pub mod train;

@@ -6,9 +6,10 @@ use std::sync::Arc;
 use anyhow::Context;
 use rand::SeedableRng;
 use robocraft_env::fall_recovery::{
-    EvalSummary, FallRecoveryConfig, FallRecoveryEnv, RewardTerms, evaluate,
+    EvalSummary, FallRecoveryConfig, FallRecoveryEnv, RewardTerms, evaluate, evaluate_batched,
 };
 use robocraft_env::space::BoxSpace;
+use robocraft_env::vector::VectorEnv;
 use robocraft_env::{CompiledRobot, Env, robots};
 
 /// Arguments of `robocraft rollout`.
@@ -62,6 +63,28 @@ impl SimplePolicy {
             Self::Zero => vec![0.0; n * space.dim()],
             Self::Random(rng) => (0..n).flat_map(|_| space.sample(rng)).collect(),
         }
+    }
+
+    /// J of this policy on `robot` over `episodes` seeded falls, run on the
+    /// envs of `envs` (`robocraft eval --baselines` and `robocraft select`).
+    pub fn evaluate_batched(
+        &mut self,
+        envs: &mut VectorEnv<FallRecoveryEnv>,
+        robot: Arc<CompiledRobot>,
+        episodes: usize,
+        seed: u64,
+        episode_seconds: f64,
+    ) -> anyhow::Result<EvalSummary> {
+        let space = envs.action_space().clone();
+        let mut act = |_: &[f32], n: usize| self.act(&space, n);
+        Ok(evaluate_batched(
+            envs,
+            &mut act,
+            robot,
+            episodes,
+            seed,
+            episode_seconds,
+        )?)
     }
 }
 

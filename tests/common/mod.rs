@@ -1,0 +1,28 @@
+//! Helpers shared by the command-line tests.
+
+use std::path::{Path, PathBuf};
+
+use robocraft_agents::checkpoint::save_agent;
+use robocraft_agents::{Agent, AgentConfig};
+
+/// The `robocraft` binary under test.
+pub fn exe() -> &'static str {
+    env!("CARGO_BIN_EXE_robocraft")
+}
+
+/// A small CrossQ agent ([64, 64]) for the bundled robots' 27-d
+/// observations and 5-d actions, saved untrained to `dir/name`; `seed`
+/// picks its initial weights.
+pub fn small_policy(dir: &Path, name: &str, seed: u64) -> PathBuf {
+    let mut config = AgentConfig::crossq();
+    config.actor_hidden = vec![64, 64];
+    config.critic_hidden = vec![64, 64];
+    config.batch_size = 64;
+    config.threads = 1;
+    config.seed = seed;
+    let v = 2.0 * std::f32::consts::PI;
+    let agent = Agent::new(config, 27, vec![-v; 5], vec![v; 5]).unwrap();
+    let p = dir.join(name);
+    save_agent(&agent, &p).unwrap();
+    p
+}
