@@ -69,9 +69,9 @@ pub struct RobotScore {
 
 impl RobotScore {
     /// Pools the `(policy, random)` evaluations of one robot on several fall sets.
-    pub fn pool(robot: &str, sets: &[(&EvalSummary, &EvalSummary)]) -> Self {
+    pub fn pool(robot: &str, sets: &[(EvalSummary, EvalSummary)]) -> Self {
         let episodes: usize = sets.iter().map(|(p, _)| p.episodes).sum();
-        let weighted = |f: &dyn Fn(&(&EvalSummary, &EvalSummary)) -> f64| {
+        let weighted = |f: &dyn Fn(&(EvalSummary, EvalSummary)) -> f64| {
             sets.iter().map(|s| s.0.episodes as f64 * f(s)).sum::<f64>() / episodes.max(1) as f64
         };
         Self {
@@ -195,7 +195,7 @@ mod tests {
     fn pooling_weights_returns_by_episodes_and_sums_get_ups() {
         let (p1, r1) = (summary(20, 10.0, 0.25), summary(20, 2.0, 0.0));
         let (p2, r2) = (summary(40, 40.0, 0.5), summary(40, 5.0, 0.0));
-        let s = RobotScore::pool("bez2", &[(&p1, &r1), (&p2, &r2)]);
+        let s = RobotScore::pool("bez2", &[(p1, r1), (p2, r2)]);
         assert_eq!(s.episodes, 60);
         assert!((s.mean_return - 30.0).abs() < 1e-12, "{}", s.mean_return);
         assert!((s.random_return - 4.0).abs() < 1e-12);

@@ -54,6 +54,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         config.episode_seconds = s;
     }
     config.validate()?;
+    if args.sets.iter().any(|s| s.seed == 0) {
+        eprintln!(
+            "note: seed 0 is the seed of the model card's evaluation; a checkpoint chosen on it is \
+             reported on the falls it was chosen on"
+        );
+    }
     let robots = super::eval::robot_list(&args.robot);
     // Load every candidate first: a bad folder fails before any evaluation.
     let policies = args
@@ -99,7 +105,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     evaluate_on_robot(policy, robot.clone(), set.episodes, set.seed, &mut envs)?;
                 per_set.push((p, random.clone()));
             }
-            let score = pool(name, &per_set);
+            let score = RobotScore::pool(name, &per_set);
             println!(
                 "{} on {name}: return {:.2} ({:.2}× random {:.2}), get-ups {} of {}",
                 args.candidates[c].display(),
@@ -121,7 +127,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             robots: robots
                 .iter()
                 .zip(per_robot)
-                .map(|(name, per_set)| pool(name, per_set))
+                .map(|(name, per_set)| RobotScore::pool(name, per_set))
                 .collect(),
         })
         .collect();
@@ -133,11 +139,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("table: {}", path.display());
     }
     Ok(())
-}
-
-fn pool(robot: &str, per_set: &[(EvalSummary, EvalSummary)]) -> RobotScore {
-    let pairs: Vec<(&EvalSummary, &EvalSummary)> = per_set.iter().map(|(p, r)| (p, r)).collect();
-    RobotScore::pool(robot, &pairs)
 }
 
 fn ranking_table(ranked: &[CandidateScore], robots: &[String], args: &Args) -> String {
