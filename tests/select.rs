@@ -69,7 +69,7 @@ fn eval_figures(policy: &str, seed: &str, episodes: &str) -> (f64, f64, f64) {
 fn rows(table: &str) -> Vec<(String, usize, usize, f64, f64)> {
     table
         .lines()
-        .filter(|l| l.contains('`'))
+        .filter(|l| l.starts_with('|') && l.contains('`'))
         .map(|l| {
             let cells: Vec<&str> = l.split('|').map(str::trim).collect();
             let ret = cells[6].split('/').next().unwrap().trim();
@@ -115,6 +115,10 @@ fn select_pools_the_sets_like_eval_and_ranks_by_the_rule() {
     assert!(
         out.contains(&table),
         "the printed and written tables differ"
+    );
+    assert!(
+        table.contains("Command: `robocraft select "),
+        "the table does not record its command:\n{table}"
     );
     let ranked = rows(&table);
     assert_eq!(ranked.len(), 2, "{table}");

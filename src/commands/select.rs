@@ -149,10 +149,13 @@ fn ranking_table(ranked: &[CandidateScore], robots: &[String], args: &Args) -> S
         .collect();
     let mut md = format!(
         "Ranking of {} candidates on the fall sets {} per robot. Rule: robots with return ≥ {}× the random \
-         policy's, then get-ups, then the worst return / random. Cells: pooled mean return / get-ups.\n\n",
+         policy's, then get-ups, then the worst return / random. Cells: pooled mean return / get-ups.\n\
+         Command: `robocraft {}`\n\n",
         ranked.len(),
         sets.join(" and "),
-        args.target
+        args.target,
+        // As typed: the candidates' paths are the user's.
+        std::env::args().skip(1).collect::<Vec<_>>().join(" ")
     );
     md.push_str(&format!(
         "| rank | candidate | robots ≥ {}× | get-ups | worst ratio |",
