@@ -73,13 +73,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         let mut row = vec![(name.clone(), trained)];
         if args.baselines {
-            let seconds = config.episode_seconds;
             let r = SimplePolicy::parse("random", args.seed)?.evaluate_batched(
                 &mut envs,
                 robot.clone(),
                 args.episodes,
                 args.seed,
-                seconds,
+                config.episode_seconds,
             )?;
             super::rollout::print_summary(&format!("random policy on {name}"), &r);
             let z = SimplePolicy::Zero.evaluate_batched(
@@ -87,7 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 robot,
                 args.episodes,
                 args.seed,
-                seconds,
+                config.episode_seconds,
             )?;
             super::rollout::print_summary(&format!("zero-action policy on {name}"), &z);
             row.push(("random".into(), r));
