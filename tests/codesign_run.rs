@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 mod common;
 
-use common::{exe, small_policy};
+use common::{exe, skip_without, small_policy};
 
 const ROBOT: &str = "bez1";
 
@@ -58,17 +58,9 @@ fn state_of(dir: &Path) -> Option<serde_json::Value> {
     serde_json::from_str(&std::fs::read_to_string(dir.join("state.json")).ok()?).ok()
 }
 
-fn skip_without_robot() -> bool {
-    if robocraft_env::robots::resolve(ROBOT).is_err() {
-        eprintln!("skipping: bundled robot {ROBOT} not found");
-        return true;
-    }
-    false
-}
-
 #[test]
 fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
-    if skip_without_robot() {
+    if skip_without(ROBOT) {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();

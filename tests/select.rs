@@ -8,18 +8,10 @@ mod common;
 
 use std::process::Command;
 
-use common::{exe, small_policy};
+use common::{exe, skip_without, small_policy};
 
 const ROBOT: &str = "bez1";
 const SECONDS: &str = "1.5";
-
-fn skip_without_robot() -> bool {
-    if robocraft_env::robots::resolve(ROBOT).is_err() {
-        eprintln!("skipping: bundled robot {ROBOT} not found");
-        return true;
-    }
-    false
-}
 
 fn run(args: &[&str]) -> std::process::Output {
     Command::new(exe()).args(args).output().unwrap()
@@ -86,7 +78,7 @@ fn rows(table: &str) -> Vec<(String, usize, usize, f64, f64)> {
 
 #[test]
 fn select_pools_the_sets_like_eval_and_ranks_by_the_rule() {
-    if skip_without_robot() {
+    if skip_without(ROBOT) {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();

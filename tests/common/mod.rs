@@ -26,3 +26,13 @@ pub fn small_policy(dir: &Path, name: &str, seed: u64) -> PathBuf {
     save_agent(&agent, &p).unwrap();
     p
 }
+
+/// True, with a message, when the bundled robot `robot` cannot be found
+/// (the test then skips).
+pub fn skip_without(robot: &str) -> bool {
+    if robocraft_env::robots::resolve(robot).is_err() {
+        eprintln!("skipping: bundled robot {robot} not found");
+        return true;
+    }
+    false
+}
