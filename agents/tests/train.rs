@@ -270,3 +270,29 @@ fn config_files_are_checked() {
     // The TOML round trip keeps every setting.
     assert_eq!(TrainConfig::from_toml(&c.to_toml().unwrap()).unwrap(), c);
 }
+
+/// Every training config the README points users to (assets/*.toml) loads
+/// and validates: a misspelt field or a bad value fails here, not hours
+/// into a user's run.
+#[test]
+fn shipped_training_configs_load() {
+    let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&assets).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let c = TrainConfig::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            c.validate()
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            // All seven designs (stage 3 repeats some to draw them more often).
+            let designs: std::collections::BTreeSet<_> = c.robots.iter().collect();
+            assert_eq!(designs.len(), 7, "{}", path.display());
+            checked += 1;
+        }
+    }
+    assert!(
+        checked >= 4,
+        "found only {checked} configs in {}",
+        assets.display()
+    );
+}
