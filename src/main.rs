@@ -31,6 +31,8 @@ enum Command {
     Select(commands::select::Args),
     /// Average several checkpoints' networks into one (weight averaging).
     Average(commands::average::Args),
+    /// Write a checkpoint's networks without the optimiser state (for shipping).
+    Export(commands::export::Args),
     /// Show a robot's design space.
     Space(commands::space::Args),
     /// Write one morphology of a robot.
@@ -54,6 +56,7 @@ fn main() {
         Command::Eval(a) => commands::eval::run(a),
         Command::Select(a) => commands::select::run(a),
         Command::Average(a) => commands::average::run(a),
+        Command::Export(a) => commands::export::run(a),
         Command::Space(a) => commands::space::run(a),
         Command::Morph(a) => commands::morph::run(a),
         Command::Codesign(a) => commands::codesign::run(a),

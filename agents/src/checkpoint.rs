@@ -12,6 +12,11 @@
 //! - `optimizer.safetensors`: Adam's moments, `<net>.adam_m.<tensor>` and
 //!   `<net>.adam_v.<tensor>`.
 //!
+//! A weights-only checkpoint ([`save_agent_weights`], the shipped
+//! pretrained policy) leaves out `optimizer.safetensors` and lists no such
+//! file in `agent.json`; loading it starts the optimisers, counters and
+//! generators fresh, as [`Restore::Weights`] does.
+//!
 //! A trainer checkpoint adds `trainer.json` (the loop's settings, counters
 //! and generators, the replay buffer's position) and `replay.safetensors`
 //! (the filled part of the buffer). Every file is written atomically, and
@@ -300,6 +305,20 @@ pub(crate) fn nets(agent: &Agent) -> Vec<(String, &Mlp)> {
 
 /// Writes an agent checkpoint into `dir` (created if needed).
 pub fn save_agent(agent: &Agent, dir: &Path) -> Result<()> {
+    write_agent(agent, dir, true)
+}
+
+/// Writes a weights-only agent checkpoint into `dir`: `agent.json` and
+/// `weights.safetensors`, without Adam's moments (two thirds of a CrossQ
+/// checkpoint's bytes). This is what ships as a pretrained policy: it
+/// loads as any checkpoint does, and [`load_agent`] restores it as
+/// [`Restore::Weights`] would, with fresh optimisers, counters and
+/// generators.
+pub fn save_agent_weights(agent: &Agent, dir: &Path) -> Result<()> {
+    write_agent(agent, dir, false)
+}
+
+fn write_agent(agent: &Agent, dir: &Path, with_optimizer: bool) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| AgentError::io(dir, e))?;
     let state = agent.state();
     let mut weights = TensorSet::default();
@@ -319,7 +338,17 @@ pub fn save_agent(agent: &Agent, dir: &Path) -> Result<()> {
     }
     let mut files = BTreeMap::new();
     files.insert(WEIGHTS.to_string(), weights.write(&dir.join(WEIGHTS))?);
-    files.insert(OPTIMIZER.to_string(), optim.write(&dir.join(OPTIMIZER))?);
+    if with_optimizer {
+        files.insert(OPTIMIZER.to_string(), optim.write(&dir.join(OPTIMIZER))?);
+    } else {
+        // A stale file from an earlier full save would look like part of this one.
+        match std::fs::remove_file(dir.join(OPTIMIZER)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(AgentError::io(dir.join(OPTIMIZER), e));
+            }
+            _ => {}
+        }
+    }
     let mut bn_steps: Vec<u64> = vec![agent.actor().bn_steps()];
     bn_steps.extend(agent.critics().iter().map(|c| c.bn_steps()));
     if let Some(t) = agent.targets() {
@@ -482,7 +511,9 @@ fn restore(agent: &mut Agent, dir: &Path, meta: &AgentMeta, what: Restore) -> Re
         net.set_bn_steps(steps);
     }
     *s.log_alpha = meta.log_alpha;
-    if what == Restore::Weights {
+    // A weights-only checkpoint (no optimiser file listed; a listed but
+    // missing one is an error below) has nothing more to restore.
+    if what == Restore::Weights || !meta.files.contains_key(OPTIMIZER) {
         return Ok(());
     }
     let optim = TensorFile::open(dir, OPTIMIZER, &meta.files)?;

@@ -301,3 +301,41 @@ fn resuming_needs_the_replay_buffer() {
     // The same folder still serves as an agent checkpoint.
     assert!(checkpoint::load_agent(dir.path(), None).is_ok());
 }
+
+/// A weights-only checkpoint (the shipped policy's form) holds the trained
+/// networks, and finetuning from it runs exactly as finetuning from the
+/// full checkpoint's networks with fresh optimisers ([`Restore::Weights`]).
+#[test]
+fn weights_only_checkpoint_finetunes_like_a_weights_restore() {
+    let (full, light) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (o, a) = (6, 2);
+    let buf = random_buffer(o, a, 500, 1);
+    let config = small_config(Algorithm::CrossQ, vec![16, 16]);
+    let mut trained = Agent::new(config.clone(), o, vec![-1.0; a], vec![2.0; a]).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    updates(&mut trained, &buf, &mut rng, 7);
+    checkpoint::save_agent(&trained, full.path()).unwrap();
+    // Over a full save: the stale optimiser file must go.
+    checkpoint::save_agent(&trained, light.path()).unwrap();
+    checkpoint::save_agent_weights(&trained, light.path()).unwrap();
+    assert!(!light.path().join("optimizer.safetensors").exists());
+
+    let mut exported = checkpoint::load_agent(light.path(), Some(1)).unwrap();
+    assert_eq!(exported.actor().params(), trained.actor().params());
+    assert_eq!(exported.critics()[1].stats(), trained.critics()[1].stats());
+    let mut reference = Agent::new(config, o, vec![-1.0; a], vec![2.0; a]).unwrap();
+    checkpoint::load_into(&mut reference, full.path(), Restore::Weights).unwrap();
+    assert!(fingerprint(&exported) == fingerprint(&reference));
+    let mut rng_b = rng.clone();
+    assert_eq!(
+        updates(&mut exported, &buf, &mut rng, 4),
+        updates(&mut reference, &buf, &mut rng_b, 4)
+    );
+    assert!(fingerprint(&exported) == fingerprint(&reference));
+
+    // A full checkpoint whose optimiser file is lost is not taken for a
+    // weights-only one.
+    std::fs::remove_file(full.path().join("optimizer.safetensors")).unwrap();
+    let e = err_text(checkpoint::load_agent(full.path(), None));
+    assert!(e.contains("optimizer.safetensors"), "{e}");
+}

@@ -5,6 +5,7 @@ pub mod bench;
 pub mod codesign;
 pub mod demo;
 pub mod eval;
+pub mod export;
 pub mod import;
 pub mod morph;
 pub mod report;

@@ -1,0 +1,78 @@
+//! `robocraft export`: a weights-only checkpoint acts as the checkpoint it
+//! came from, without Adam's moments, and bad input is a clear error.
+
+mod common;
+
+use std::process::Command;
+
+use common::{exe, skip_without, small_policy};
+
+fn eval_text(policy: &std::path::Path) -> String {
+    let out = Command::new(exe())
+        .args(["eval", "--robot", "bez1", "--episodes", "4", "--seed", "5"])
+        .args(["--episode-seconds", "1", "--policy"])
+        .arg(policy)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The first line names the policy's folder; the figures follow.
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn exported_policy_acts_as_its_checkpoint() {
+    if skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let full = small_policy(tmp.path(), "full", 2);
+    let light = tmp.path().join("light");
+    let out = Command::new(exe())
+        .args(["export"])
+        .arg(&full)
+        .arg("--out")
+        .arg(&light)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(light.join("weights.safetensors").exists());
+    assert!(!light.join("optimizer.safetensors").exists());
+    assert_eq!(eval_text(&full), eval_text(&light));
+
+    let same = Command::new(exe())
+        .args(["export"])
+        .arg(&full)
+        .arg("--out")
+        .arg(&full)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&same.stderr);
+    assert!(
+        !same.status.success() && e.contains("is the checkpoint being exported"),
+        "{e}"
+    );
+    assert!(full.join("optimizer.safetensors").exists());
+
+    let missing = Command::new(exe())
+        .args(["export"])
+        .arg(tmp.path().join("nowhere"))
+        .arg("--out")
+        .arg(tmp.path().join("x"))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&missing.stderr);
+    assert!(!missing.status.success() && e.contains("nowhere"), "{e}");
+}
