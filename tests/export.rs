@@ -3,11 +3,22 @@
 
 mod common;
 
-use std::process::Command;
+use std::path::Path;
+use std::process::{Command, Output};
 
 use common::{exe, skip_without, small_policy};
 
-fn eval_text(policy: &std::path::Path) -> String {
+fn export(from: &Path, to: &Path) -> Output {
+    Command::new(exe())
+        .arg("export")
+        .arg(from)
+        .arg("--out")
+        .arg(to)
+        .output()
+        .unwrap()
+}
+
+fn eval_text(policy: &Path) -> String {
     let out = Command::new(exe())
         .args(["eval", "--robot", "bez1", "--episodes", "4", "--seed", "5"])
         .args(["--episode-seconds", "1", "--policy"])
@@ -36,13 +47,7 @@ fn exported_policy_acts_as_its_checkpoint() {
     let tmp = tempfile::tempdir().unwrap();
     let full = small_policy(tmp.path(), "full", 2);
     let light = tmp.path().join("light");
-    let out = Command::new(exe())
-        .args(["export"])
-        .arg(&full)
-        .arg("--out")
-        .arg(&light)
-        .output()
-        .unwrap();
+    let out = export(&full, &light);
     assert!(
         out.status.success(),
         "{}",
@@ -52,13 +57,7 @@ fn exported_policy_acts_as_its_checkpoint() {
     assert!(!light.join("optimizer.safetensors").exists());
     assert_eq!(eval_text(&full), eval_text(&light));
 
-    let same = Command::new(exe())
-        .args(["export"])
-        .arg(&full)
-        .arg("--out")
-        .arg(&full)
-        .output()
-        .unwrap();
+    let same = export(&full, &full);
     let e = String::from_utf8_lossy(&same.stderr);
     assert!(
         !same.status.success() && e.contains("is the checkpoint being exported"),
@@ -66,13 +65,7 @@ fn exported_policy_acts_as_its_checkpoint() {
     );
     assert!(full.join("optimizer.safetensors").exists());
 
-    let missing = Command::new(exe())
-        .args(["export"])
-        .arg(tmp.path().join("nowhere"))
-        .arg("--out")
-        .arg(tmp.path().join("x"))
-        .output()
-        .unwrap();
+    let missing = export(&tmp.path().join("nowhere"), &tmp.path().join("x"));
     let e = String::from_utf8_lossy(&missing.stderr);
     assert!(!missing.status.success() && e.contains("nowhere"), "{e}");
 }
