@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 use std::process::{Command, Output};
 
-use common::{exe, skip_without, small_policy};
+use common::{exe, skip_without, small_policy, succeeded};
 
 fn export(from: &Path, to: &Path) -> Output {
     Command::new(exe())
@@ -19,16 +19,13 @@ fn export(from: &Path, to: &Path) -> Output {
 }
 
 fn eval_text(policy: &Path) -> String {
-    let out = Command::new(exe())
-        .args(["eval", "--robot", "bez1", "--episodes", "4", "--seed", "5"])
-        .args(["--episode-seconds", "1", "--policy"])
-        .arg(policy)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = succeeded(
+        Command::new(exe())
+            .args(["eval", "--robot", "bez1", "--episodes", "4", "--seed", "5"])
+            .args(["--episode-seconds", "1", "--policy"])
+            .arg(policy)
+            .output()
+            .unwrap(),
     );
     // The first line names the policy's folder; the figures follow.
     String::from_utf8(out.stdout)
@@ -47,12 +44,7 @@ fn exported_policy_acts_as_its_checkpoint() {
     let tmp = tempfile::tempdir().unwrap();
     let full = small_policy(tmp.path(), "full", 2);
     let light = tmp.path().join("light");
-    let out = export(&full, &light);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(export(&full, &light));
     assert!(light.join("weights.safetensors").exists());
     assert!(!light.join("optimizer.safetensors").exists());
     assert_eq!(eval_text(&full), eval_text(&light));

@@ -102,6 +102,21 @@ pub fn evaluate_on_robot(
     )?)
 }
 
+/// The episodes behind [`evaluate_on_robot`], one record per fall in fall
+/// order (return, success, the side the robot lay on, ...).
+pub fn episodes_on_robot(
+    policy: &PolicyHandle,
+    robot: Arc<CompiledRobot>,
+    episodes: usize,
+    seed: u64,
+    envs: &mut VectorEnv<FallRecoveryEnv>,
+) -> Result<Vec<evaluation::EpisodeRecord>> {
+    let mut p = policy.clone();
+    Ok(evaluation::episodes_batched(
+        envs, &mut p, robot, episodes, seed,
+    )?)
+}
+
 /// Evaluates the policy of the checkpoint in `checkpoint_dir` on the robot
 /// `robot` (a bundled name, `uhg:<name>` or a profile path) over
 /// `episodes` seeded falls, with `num_envs` envs in parallel.

@@ -1,13 +1,16 @@
 //! `robocraft eval`: a policy checkpoint on robots over seeded falls —
 //! mean return, get-up success rate and per-term reward means — optionally
 //! next to a random and a zero-action policy on the same falls, as a
-//! Markdown table (the shipped policy's model card is made this way).
+//! Markdown table (the shipped policy's model card is made this way), and
+//! optionally the policy's episodes one per row as CSV (which falls it gets
+//! up from, by the side the robot lay on).
 
 use std::path::PathBuf;
 
 use robocraft_agents::checkpoint::load_policy;
-use robocraft_agents::eval::evaluate_on_robot;
+use robocraft_agents::eval::episodes_on_robot;
 use robocraft_agents::train::{compile_robots, make_envs};
+use robocraft_env::fall_recovery::evaluation::EpisodeRecord;
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
 
 use super::rollout::SimplePolicy;
@@ -39,6 +42,33 @@ pub struct Args {
     /// Write the results as a Markdown table to this file.
     #[arg(long)]
     pub markdown: Option<PathBuf>,
+    /// Write the policy's episodes to this CSV file, one row per fall:
+    /// robot, episode, start_pitch_deg (trunk pitch at the start), return,
+    /// length, success, final_head_ratio, terminated.
+    #[arg(long)]
+    pub episodes_csv: Option<PathBuf>,
+}
+
+/// The first line of `--episodes-csv`.
+const EPISODES_CSV_HEADER: &str =
+    "robot,episode,start_pitch_deg,return,length,success,final_head_ratio,terminated\n";
+
+fn episode_rows(robot: &str, records: &[EpisodeRecord]) -> String {
+    records
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            format!(
+                "{robot},{i},{:.2},{:.4},{},{},{:.4},{}\n",
+                r.start_pitch.to_degrees(),
+                r.ret,
+                r.length,
+                u8::from(r.success),
+                r.final_head_ratio,
+                u8::from(r.terminated)
+            )
+        })
+        .collect()
 }
 
 /// Runs the command.
@@ -56,6 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let robots = robot_list(&args.robot);
     let mut rows = Vec::new();
+    let mut csv = String::from(EPISODES_CSV_HEADER);
     for name in &robots {
         let compiled = compile_robots(std::slice::from_ref(name))?;
         let robot = compiled[0].clone();
@@ -65,8 +96,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.envs.clamp(1, args.episodes.max(1)),
             0,
         )?;
-        let trained =
-            evaluate_on_robot(&policy, robot.clone(), args.episodes, args.seed, &mut envs)?;
+        let records =
+            episodes_on_robot(&policy, robot.clone(), args.episodes, args.seed, &mut envs)?;
+        let trained = EvalSummary::from_episodes(&records, config.episode_seconds);
+        if let Some(path) = &args.episodes_csv {
+            // Rewritten after each robot, so a long run keeps its finished robots.
+            csv.push_str(&episode_rows(name, &records));
+            robocraft_env::fsutil::write_atomic(path, csv.as_bytes())?;
+        }
         super::rollout::print_summary(
             &format!("policy {} on {name}", policy_dir.display()),
             &trained,
@@ -103,6 +140,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let md = markdown_table(&rows, &args, &shown, &config);
         robocraft_env::fsutil::write_atomic(path, md.as_bytes())?;
         println!("table: {}", path.display());
+    }
+    if let Some(path) = &args.episodes_csv {
+        println!("episodes: {}", path.display());
     }
     Ok(())
 }

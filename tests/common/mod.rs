@@ -13,6 +13,8 @@ pub fn exe() -> &'static str {
 /// A small CrossQ agent ([64, 64]) for the bundled robots' 27-d
 /// observations and 5-d actions, saved untrained to `dir/name`; `seed`
 /// picks its initial weights.
+// Each test file compiles this module on its own, and not all of them use it.
+#[allow(dead_code)]
 pub fn small_policy(dir: &Path, name: &str, seed: u64) -> PathBuf {
     let mut config = AgentConfig::crossq();
     config.actor_hidden = vec![64, 64];
@@ -35,4 +37,15 @@ pub fn skip_without(robot: &str) -> bool {
         return true;
     }
     false
+}
+
+/// `out`, after checking that its command succeeded (its stderr otherwise).
+#[allow(dead_code)]
+pub fn succeeded(out: std::process::Output) -> std::process::Output {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }

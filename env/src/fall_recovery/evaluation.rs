@@ -87,9 +87,21 @@ pub struct EpisodeRecord {
     pub unstable: bool,
     /// Sum over the episode of each reward term.
     pub term_sums: [f64; 5],
+    /// Trunk pitch in the episode's first observation (rad): the side the
+    /// fall left the robot on (face down or on its back), by which get-ups
+    /// can be told apart.
+    pub start_pitch: f64,
 }
 
 impl EpisodeRecord {
+    /// A record for an episode whose first observation is `obs`.
+    pub fn starting_at(obs: &[f32]) -> Self {
+        Self {
+            start_pitch: f64::from(obs[super::observation::RPY.start + 1]),
+            ..Self::default()
+        }
+    }
+
     /// Adds one step's info.
     pub fn add(&mut self, step: &crate::core::Step) {
         self.ret += step.reward;
@@ -134,7 +146,7 @@ pub fn evaluate<P: FnMut(&[f32]) -> Vec<f32>>(
             fall: Some(fall),
         };
         let (mut obs, _) = env.reset(Some(reset_seed), Some(&options))?;
-        let mut rec = EpisodeRecord::default();
+        let mut rec = EpisodeRecord::starting_at(&obs);
         loop {
             let action = policy(&obs);
             let step = env.step(&action)?;
@@ -164,6 +176,19 @@ pub fn evaluate_batched(
     seed: u64,
     episode_seconds: f64,
 ) -> Result<EvalSummary> {
+    let records = episodes_batched(venv, policy, robot, episodes, seed)?;
+    Ok(EvalSummary::from_episodes(&records, episode_seconds))
+}
+
+/// The episodes behind [`evaluate_batched`], one record per fall in fall
+/// order (for per-episode reports).
+pub fn episodes_batched(
+    venv: &mut VectorEnv<FallRecoveryEnv>,
+    policy: &mut dyn Policy,
+    robot: Arc<CompiledRobot>,
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<EpisodeRecord>> {
     venv.set_auto_reset(false);
     let n_envs = venv.num_envs();
     let obs_dim = venv.observation_space().dim();
@@ -186,11 +211,12 @@ pub fn evaluate_batched(
             })
             .collect();
         let mut obs = vec![0f32; n_envs * obs_dim];
+        let mut recs = vec![EpisodeRecord::default(); batch];
         for (k, o, _) in venv.reset_envs(requests)? {
             obs[k * obs_dim..(k + 1) * obs_dim].copy_from_slice(&o);
+            recs[k] = EpisodeRecord::starting_at(&o);
         }
         let mut running: Vec<bool> = (0..n_envs).map(|k| k < batch).collect();
-        let mut recs = vec![EpisodeRecord::default(); batch];
         while running.iter().any(|&r| r) {
             // One policy call for the envs still running, in env order.
             let live: Vec<usize> = (0..n_envs).filter(|&k| running[k]).collect();
@@ -223,5 +249,5 @@ pub fn evaluate_batched(
         records.extend(recs);
         next += batch;
     }
-    Ok(EvalSummary::from_episodes(&records, episode_seconds))
+    Ok(records)
 }
