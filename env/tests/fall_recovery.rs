@@ -595,6 +595,55 @@ fn standing_starts_stand_and_only_in_training() {
     }
 }
 
+/// Falls (of the evaluation set seeded 7) whose settled trunk pitch is
+/// negative, out of `n`, with `share` of the falls drawn to negative pitch.
+fn negative_falls(share: Option<f64>, n: u64) -> usize {
+    let mut c = config(false);
+    c.falls.negative_pitch_share = share;
+    let mut env = FallRecoveryEnv::new(vec![robot()], c).unwrap();
+    (0..n)
+        .filter(|&index| {
+            let options = FallResetOptions {
+                robot: None,
+                fall: Some(FallId { seed: 7, index }),
+            };
+            let (obs, _) = env.reset(Some(index), Some(&options)).unwrap();
+            obs[observation::RPY.start + 1] < 0.0
+        })
+        .count()
+}
+
+#[test]
+fn negative_pitch_share_picks_the_side_falls_land_on() {
+    // The drawn pitch picks the side; a few falls still roll over while
+    // settling (this small humanoid: 18 of 24 with share 1, 3 with share 0).
+    let n = 24;
+    let [uniform, all, none] = [None, Some(1.0), Some(0.0)].map(|s| negative_falls(s, n));
+    assert!(
+        all >= 2 * n as usize / 3,
+        "{all} of {n} on the negative side with share 1"
+    );
+    assert!(
+        none <= n as usize / 4,
+        "{none} of {n} on the negative side with share 0"
+    );
+    assert!(
+        none < uniform && uniform < all,
+        "{none} < {uniform} < {all}"
+    );
+
+    let mut bad = config(false);
+    bad.falls.negative_pitch_share = Some(-0.2);
+    let err = FallRecoveryEnv::new(vec![robot()], bad)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("falls.negative_pitch_share") && err.contains("-0.2"),
+        "{err}"
+    );
+}
+
 #[test]
 fn standing_start_share_follows_the_probability() {
     let mut c = config(false);

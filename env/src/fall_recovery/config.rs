@@ -58,6 +58,12 @@ impl Default for FallRecoveryConfig {
 pub struct FallConfig {
     /// Trunk pitch drawn uniformly in ±this (degrees).
     pub trunk_pitch_deg: f64,
+    /// A training curriculum over the side a fall leaves the robot on: when
+    /// set, this share of falls is pitched to negative angles and the rest
+    /// to positive ones, |pitch| still uniform up to `trunk_pitch_deg`.
+    /// Unset (the default, and what evaluation uses), the pitch is uniform
+    /// in ±`trunk_pitch_deg`, the same falls as before the setting existed.
+    pub negative_pitch_share: Option<f64>,
     /// Height of the trunk when dropped (m).
     pub drop_height: f64,
     /// Simulated time to let the fall settle (s).
@@ -83,6 +89,7 @@ impl Default for FallConfig {
     fn default() -> Self {
         Self {
             trunk_pitch_deg: 90.0,
+            negative_pitch_share: None,
             drop_height: 0.4,
             settle_seconds: 2.0,
             pool_size: 1000,
@@ -229,6 +236,11 @@ impl FallRecoveryConfig {
                 value: format!("[{lo}, {hi}]"),
                 allowed: "a range [low, high] (rad) with -1 <= low <= high <= 1".into(),
             });
+        }
+        if let Some(share) = self.falls.negative_pitch_share
+            && !(0.0..=1.0).contains(&share)
+        {
+            return bad("falls.negative_pitch_share", share, "must be in [0, 1]");
         }
         if self.falls.pool_size == 0 {
             return bad("falls.pool_size", 0.0, "must be at least 1");

@@ -231,9 +231,20 @@ fn try_fall(
     let ids = &robot.ids;
     let mut data = MjData::new(model);
     let ctrl = random_fall_targets(robot, rng);
-    let pitch = rng
-        .random_range(-config.trunk_pitch_deg..=config.trunk_pitch_deg)
-        .to_radians();
+    let max = config.trunk_pitch_deg;
+    let pitch = match config.negative_pitch_share {
+        // Kept as the one draw it always was, so unset settings give the same falls.
+        None => rng.random_range(-max..=max),
+        Some(share) => {
+            let magnitude = rng.random_range(0.0..=max);
+            if rng.random::<f64>() < share {
+                -magnitude
+            } else {
+                magnitude
+            }
+        }
+    }
+    .to_radians();
     {
         let qpos = data.qpos_mut();
         for (a, q) in ids.actuator_qpos.iter().enumerate() {
