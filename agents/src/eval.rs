@@ -86,7 +86,6 @@ pub fn evaluate_on_robot(
     seed: u64,
     envs: &mut VectorEnv<FallRecoveryEnv>,
 ) -> Result<EvalSummary> {
-    let mut p = policy.clone();
     // The episode length setting every env runs with (they share one config).
     let seconds = Arc::new(std::sync::Mutex::new(0.0));
     let slot = seconds.clone();
@@ -97,9 +96,8 @@ pub fn evaluate_on_robot(
         Ok(())
     })?;
     let seconds = *seconds.lock().unwrap_or_else(|e| e.into_inner());
-    Ok(evaluation::evaluate_batched(
-        envs, &mut p, robot, episodes, seed, seconds,
-    )?)
+    let records = episodes_on_robot(policy, robot, episodes, seed, envs)?;
+    Ok(EvalSummary::from_episodes(&records, seconds))
 }
 
 /// The episodes behind [`evaluate_on_robot`], one record per fall in fall
