@@ -595,6 +595,16 @@ fn standing_starts_stand_and_only_in_training() {
     }
 }
 
+/// The error of an env made with `edit` applied to the test config.
+fn setting_error(edit: impl FnOnce(&mut FallRecoveryConfig)) -> String {
+    let mut bad = config(false);
+    edit(&mut bad);
+    FallRecoveryEnv::new(vec![robot()], bad)
+        .err()
+        .expect("the edited config must be rejected")
+        .to_string()
+}
+
 /// Falls (of the evaluation set seeded 7) whose settled trunk pitch is
 /// negative, out of `n`, with `share` of the falls drawn to negative pitch.
 fn negative_falls(share: Option<f64>, n: u64) -> usize {
@@ -632,12 +642,7 @@ fn negative_pitch_share_picks_the_side_falls_land_on() {
         "{none} < {uniform} < {all}"
     );
 
-    let mut bad = config(false);
-    bad.falls.negative_pitch_share = Some(-0.2);
-    let err = FallRecoveryEnv::new(vec![robot()], bad)
-        .err()
-        .unwrap()
-        .to_string();
+    let err = setting_error(|c| c.falls.negative_pitch_share = Some(-0.2));
     assert!(
         err.contains("falls.negative_pitch_share") && err.contains("-0.2"),
         "{err}"
@@ -660,12 +665,7 @@ fn standing_start_share_follows_the_probability() {
         "share of standing starts {share}"
     );
 
-    let mut bad = config(false);
-    bad.falls.standing_start_probability = 1.5;
-    let err = FallRecoveryEnv::new(vec![robot()], bad)
-        .err()
-        .unwrap()
-        .to_string();
+    let err = setting_error(|c| c.falls.standing_start_probability = 1.5);
     assert!(
         err.contains("falls.standing_start_probability") && err.contains("1.5"),
         "{err}"
