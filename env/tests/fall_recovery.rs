@@ -764,3 +764,58 @@ fn an_episodes_last_info_names_its_design_and_start() {
     assert_eq!(last.get("robot_index"), None);
     assert!(last.get("success").is_some());
 }
+
+#[test]
+fn leant_standing_starts_sit_on_the_negative_side() {
+    // A deep crouch with the hips folded, tipped back 30° and settled 0.1 s,
+    // starts sitting: head between lying and standing, trunk pitched back.
+    // Settled the full 2 s it tips over and lies on that side.
+    for name in ["bez2", "wolfgang"] {
+        let start = |settle: Option<f64>| {
+            let mut c = FallRecoveryConfig {
+                randomization: RandomizationConfig::off(),
+                ..Default::default()
+            };
+            c.falls.standing_start_probability = 1.0;
+            c.falls.standing_crouch = [0.8, 0.8];
+            c.falls.standing_hip_flex = [0.5, 0.5];
+            c.falls.standing_lean_deg = [-30.0, -30.0];
+            c.falls.standing_settle_seconds = settle;
+            c.falls.pool_size = 1;
+            let mut env = FallRecoveryEnv::from_names(&[name], c).unwrap();
+            let standing = env.pool()[0].profile.standing_head_height;
+            let (obs, info) = env.reset(Some(0), None).unwrap();
+            let pitch = (obs[observation::RPY.start + 1] as f64).to_degrees();
+            (info.scalars["head_height"] / standing, pitch)
+        };
+        let (head, pitch) = start(Some(0.1));
+        assert!(
+            (0.4..0.8).contains(&head) && (-45.0..-20.0).contains(&pitch),
+            "{name}: sitting start at head ratio {head}, pitch {pitch}°"
+        );
+        let (head, pitch) = start(None);
+        assert!(
+            head < 0.3 && pitch < -60.0,
+            "{name}: settled 2 s, head ratio {head}, pitch {pitch}°"
+        );
+    }
+}
+
+#[test]
+fn bad_sitting_start_settings_are_named() {
+    let e = setting_error(|c| c.falls.standing_lean_deg = [-100.0, 0.0]);
+    assert!(
+        e.contains("falls.standing_lean_deg") && e.contains("-100"),
+        "{e}"
+    );
+    let e = setting_error(|c| c.falls.standing_hip_flex = [1.0, 0.5]);
+    assert!(
+        e.contains("falls.standing_hip_flex") && e.contains("[1, 0.5]"),
+        "{e}"
+    );
+    let e = setting_error(|c| c.falls.standing_settle_seconds = Some(-0.1));
+    assert!(
+        e.contains("falls.standing_settle_seconds") && e.contains("-0.1"),
+        "{e}"
+    );
+}

@@ -83,6 +83,20 @@ pub struct FallConfig {
     /// [−0.1, 0.1]; a larger upper bound adds squats, between lying and
     /// standing, to learn the last part of a get-up from.
     pub standing_crouch: [f64; 2],
+    /// Pitch of a standing start before it settles (degrees), uniform in
+    /// this range, in the sign convention of a fall's trunk pitch. A
+    /// crouched start leant by tens of degrees sits down rather than
+    /// stands: a curriculum for the side a policy cannot get up from.
+    /// `[0, 0]`, the default, keeps standing starts upright.
+    pub standing_lean_deg: [f64; 2],
+    /// Extra hip flexion of a standing start (rad, positive folds the trunk
+    /// over the thighs), uniform in this range. With a crouch and a lean
+    /// back it makes a sitting start. `[0, 0]`, the default, adds none.
+    pub standing_hip_flex: [f64; 2],
+    /// Simulated time a standing start settles for (s); unset, as long as a
+    /// fall (`settle_seconds`). A short settle keeps a leant start in the
+    /// pose it was placed in, sitting, rather than lying where it tips to.
+    pub standing_settle_seconds: Option<f64>,
 }
 
 impl Default for FallConfig {
@@ -96,6 +110,9 @@ impl Default for FallConfig {
             seed: 0,
             standing_start_probability: 0.0,
             standing_crouch: [-0.1, 0.1],
+            standing_lean_deg: [0.0, 0.0],
+            standing_hip_flex: [0.0, 0.0],
+            standing_settle_seconds: None,
         }
     }
 }
@@ -203,6 +220,10 @@ impl FallRecoveryConfig {
                 "randomization.joint_offset_deg",
                 self.randomization.joint_offset_deg,
             ),
+            (
+                "falls.standing_settle_seconds",
+                self.falls.standing_settle_seconds.unwrap_or(0.0),
+            ),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, v, "must be a finite number >= 0");
@@ -235,6 +256,22 @@ impl FallRecoveryConfig {
                 name: "falls.standing_crouch".into(),
                 value: format!("[{lo}, {hi}]"),
                 allowed: "a range [low, high] (rad) with -1 <= low <= high <= 1".into(),
+            });
+        }
+        let [lo, hi] = self.falls.standing_hip_flex;
+        if !(lo.is_finite() && hi.is_finite() && -1.5 <= lo && lo <= hi && hi <= 2.0) {
+            return Err(EnvError::InvalidSetting {
+                name: "falls.standing_hip_flex".into(),
+                value: format!("[{lo}, {hi}]"),
+                allowed: "a range [low, high] (rad) with -1.5 <= low <= high <= 2".into(),
+            });
+        }
+        let [lo, hi] = self.falls.standing_lean_deg;
+        if !(lo.is_finite() && hi.is_finite() && -90.0 <= lo && lo <= hi && hi <= 90.0) {
+            return Err(EnvError::InvalidSetting {
+                name: "falls.standing_lean_deg".into(),
+                value: format!("[{lo}, {hi}]"),
+                allowed: "a range [low, high] (degrees) with -90 <= low <= high <= 90".into(),
             });
         }
         if let Some(share) = self.falls.negative_pitch_share

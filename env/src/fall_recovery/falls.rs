@@ -12,7 +12,10 @@
 //! `reset_final_p`, [`FallConfig::standing_start_probability`]): the
 //! standing pose with the legs crouched by a random amount, settled like a
 //! fall. Without those the critic only learns what standing is worth once the
-//! policy has got up by chance; with them it sees it from the start.
+//! policy has got up by chance; with them it sees it from the start. The
+//! same starts, their hips folded, tipped back and given a short settle
+//! ([`FallConfig::standing_lean_deg`] and its neighbours), begin sitting:
+//! midway through a get-up from lying on the back.
 //! Evaluation always starts from falls.
 
 use std::collections::HashMap;
@@ -145,8 +148,10 @@ pub fn generate_fall(
 /// `standing_crouch`: the knee bends by 2c, hip and ankle pitch by c the
 /// other way (FRASA's perturbation of its target pose), in the direction the
 /// knee's control range allows most of (robots differ in which way their
-/// knees bend); then lowered onto the floor and settled for
-/// `settle_seconds` with the servos holding it.
+/// knees bend); pitched by a lean uniform in `standing_lean_deg` (none by
+/// default); then lowered onto the floor and settled for `settle_seconds`
+/// with the servos holding it. A deep crouch leant to negative pitch sits
+/// down: a start between lying on that side and standing up.
 pub fn generate_standing(
     robot: &CompiledRobot,
     config: &FallConfig,
@@ -164,14 +169,27 @@ pub fn generate_standing(
     let [klo, khi] = ranges[knee];
     let bend = if khi.abs() >= klo.abs() { 1.0 } else { -1.0 };
     let c = bend * rng.random_range(lo..=hi);
+    // Drawn only when set, so that the starts of configs without them stay as they were.
+    let draw = |rng: &mut ChaCha8Rng, [lo, hi]: [f64; 2]| {
+        if lo == 0.0 && hi == 0.0 {
+            0.0
+        } else {
+            rng.random_range(lo..=hi)
+        }
+    };
+    let flex = bend * draw(&mut rng, config.standing_hip_flex);
     // Sagittal order: elbow, shoulder_pitch, hip_pitch, knee, ankle_pitch.
-    for (k, delta) in [(2, -c), (3, 2.0 * c), (4, -c)] {
+    for (k, delta) in [(2, -c - flex), (3, 2.0 * c), (4, -c)] {
         for a in [robot.ids.left_actuators[k], robot.ids.right_actuators[k]] {
             targets[a] = clip_to_ctrlrange(robot, a, targets[a] + delta);
         }
     }
-    let mut data = crate::import::standing::upright_data(robot, &targets);
-    let steps = (config.settle_seconds / model.opt().timestep).round() as usize;
+    let lean = draw(&mut rng, config.standing_lean_deg).to_radians();
+    let mut data = crate::import::standing::pitched_data(robot, &targets, lean);
+    let settle = config
+        .standing_settle_seconds
+        .unwrap_or(config.settle_seconds);
+    let steps = (settle / model.opt().timestep).round() as usize;
     for _ in 0..steps {
         data.step();
     }

@@ -20,6 +20,18 @@ pub fn standing_data(robot: &CompiledRobot) -> MjData<&MjModel> {
 /// actuator) and the servos targeting them, lowered onto the floor and
 /// forward-computed.
 pub fn upright_data<'m>(robot: &'m CompiledRobot, targets: &[f64]) -> MjData<&'m MjModel> {
+    pitched_data(robot, targets, 0.0)
+}
+
+/// As [`upright_data`], with the floating base pitched by `pitch` (rad,
+/// about the world y axis, the sign convention of a fall's trunk pitch)
+/// before it is lowered, or lifted, until its lowest collision geom touches
+/// the floor.
+pub fn pitched_data<'m>(
+    robot: &'m CompiledRobot,
+    targets: &[f64],
+    pitch: f64,
+) -> MjData<&'m MjModel> {
     let model = &robot.model;
     let mut data = MjData::new(model);
     {
@@ -30,7 +42,8 @@ pub fn upright_data<'m>(robot: &'m CompiledRobot, targets: &[f64]) -> MjData<&'m
             }
         }
         let f = robot.ids.free_qpos;
-        qpos[f + 3..f + 7].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+        let half = pitch / 2.0;
+        qpos[f + 3..f + 7].copy_from_slice(&[half.cos(), 0.0, half.sin(), 0.0]);
     }
     data.ctrl_mut().copy_from_slice(targets);
     // Kinematics only: in the zero pose the legs may reach through the floor.
