@@ -250,29 +250,39 @@ impl FallRecoveryConfig {
                 "must be in [0, 1]",
             );
         }
-        let [lo, hi] = self.falls.standing_crouch;
-        if !(lo.is_finite() && hi.is_finite() && -1.0 <= lo && lo <= hi && hi <= 1.0) {
-            return Err(EnvError::InvalidSetting {
-                name: "falls.standing_crouch".into(),
-                value: format!("[{lo}, {hi}]"),
-                allowed: "a range [low, high] (rad) with -1 <= low <= high <= 1".into(),
-            });
-        }
-        let [lo, hi] = self.falls.standing_hip_flex;
-        if !(lo.is_finite() && hi.is_finite() && -1.5 <= lo && lo <= hi && hi <= 2.0) {
-            return Err(EnvError::InvalidSetting {
-                name: "falls.standing_hip_flex".into(),
-                value: format!("[{lo}, {hi}]"),
-                allowed: "a range [low, high] (rad) with -1.5 <= low <= high <= 2".into(),
-            });
-        }
-        let [lo, hi] = self.falls.standing_lean_deg;
-        if !(lo.is_finite() && hi.is_finite() && -90.0 <= lo && lo <= hi && hi <= 90.0) {
-            return Err(EnvError::InvalidSetting {
-                name: "falls.standing_lean_deg".into(),
-                value: format!("[{lo}, {hi}]"),
-                allowed: "a range [low, high] (degrees) with -90 <= low <= high <= 90".into(),
-            });
+        // Ranges [low, high] of the standing starts, each within its bounds.
+        for (name, [lo, hi], min, max, unit) in [
+            (
+                "falls.standing_crouch",
+                self.falls.standing_crouch,
+                -1.0,
+                1.0,
+                "rad",
+            ),
+            (
+                "falls.standing_hip_flex",
+                self.falls.standing_hip_flex,
+                -1.5,
+                2.0,
+                "rad",
+            ),
+            (
+                "falls.standing_lean_deg",
+                self.falls.standing_lean_deg,
+                -90.0,
+                90.0,
+                "degrees",
+            ),
+        ] {
+            if !(lo.is_finite() && hi.is_finite() && min <= lo && lo <= hi && hi <= max) {
+                return Err(EnvError::InvalidSetting {
+                    name: name.into(),
+                    value: format!("[{lo}, {hi}]"),
+                    allowed: format!(
+                        "a range [low, high] ({unit}) with {min} <= low <= high <= {max}"
+                    ),
+                });
+            }
         }
         if let Some(share) = self.falls.negative_pitch_share
             && !(0.0..=1.0).contains(&share)

@@ -148,10 +148,12 @@ pub fn generate_fall(
 /// `standing_crouch`: the knee bends by 2c, hip and ankle pitch by c the
 /// other way (FRASA's perturbation of its target pose), in the direction the
 /// knee's control range allows most of (robots differ in which way their
-/// knees bend); pitched by a lean uniform in `standing_lean_deg` (none by
-/// default); then lowered onto the floor and settled for `settle_seconds`
-/// with the servos holding it. A deep crouch leant to negative pitch sits
-/// down: a start between lying on that side and standing up.
+/// knees bend), the hips folded further by `standing_hip_flex`; pitched by
+/// a lean uniform in `standing_lean_deg`; then lowered onto the floor and
+/// settled for `standing_settle_seconds` (by default `settle_seconds`, with
+/// no extra flexion and no lean) with the servos holding it. A deep crouch
+/// folded, leant to negative pitch and settled briefly starts sitting:
+/// between lying on the back and standing up.
 pub fn generate_standing(
     robot: &CompiledRobot,
     config: &FallConfig,
