@@ -84,9 +84,10 @@ pub struct FallConfig {
     /// standing, to learn the last part of a get-up from.
     pub standing_crouch: [f64; 2],
     /// Pitch of a standing start before it settles (degrees), uniform in
-    /// this range, in the sign convention of a fall's trunk pitch. A
-    /// crouched start leant by tens of degrees sits down rather than
-    /// stands: a curriculum for the side a policy cannot get up from.
+    /// this range, in the sign convention of a fall's trunk pitch (negative
+    /// = back). A crouched start leant back by tens of degrees, given a short
+    /// `standing_settle_seconds`, starts sitting; with the full settle it
+    /// mostly tips over and lies on its back.
     /// `[0, 0]`, the default, keeps standing starts upright.
     pub standing_lean_deg: [f64; 2],
     /// Extra hip flexion of a standing start (rad, positive folds the trunk

@@ -274,7 +274,7 @@ fn try_fall(
         }
         let f = ids.free_qpos;
         qpos[f..f + 3].copy_from_slice(&[0.0, 0.0, config.drop_height]);
-        qpos[f + 3..f + 7].copy_from_slice(&[(pitch / 2.0).cos(), 0.0, (pitch / 2.0).sin(), 0.0]);
+        qpos[f + 3..f + 7].copy_from_slice(&crate::import::standing::pitch_quaternion(pitch));
     }
     data.ctrl_mut().copy_from_slice(&ctrl);
     // Lift the robot out of the floor if the drawn pose reaches below it

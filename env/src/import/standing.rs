@@ -42,8 +42,7 @@ pub fn pitched_data<'m>(
             }
         }
         let f = robot.ids.free_qpos;
-        let half = pitch / 2.0;
-        qpos[f + 3..f + 7].copy_from_slice(&[half.cos(), 0.0, half.sin(), 0.0]);
+        qpos[f + 3..f + 7].copy_from_slice(&pitch_quaternion(pitch));
     }
     data.ctrl_mut().copy_from_slice(targets);
     // Kinematics only: in the zero pose the legs may reach through the floor.
@@ -52,6 +51,14 @@ pub fn pitched_data<'m>(
     data.qpos_mut()[robot.ids.free_qpos + 2] -= lowest;
     data.forward();
     data
+}
+
+/// The floating base's orientation (w, x, y, z) pitched by `pitch` rad
+/// about the world y axis: positive tips the head toward +x, where the
+/// robots face, so face down. Falls and leant standing starts share it.
+pub fn pitch_quaternion(pitch: f64) -> [f64; 4] {
+    let half = pitch / 2.0;
+    [half.cos(), 0.0, half.sin(), 0.0]
 }
 
 /// Servo targets of the standing pose: 0, clipped to each control range.
