@@ -5,7 +5,7 @@
 //! action drives (in the reference env's order `elbow, shoulder_pitch,
 //! hip_pitch, knee, ankle_pitch`), the standing head height, and the groups of
 //! links and joints the design space scales. Every name has the default of
-//! the shared conventions (see the README), so a profile for a conventional
+//! the shared conventions (see `docs/profiles.md`), so a profile for a conventional
 //! model only needs `name`, `mjcf` and `standing_head_height`; a model with
 //! other names maps them here.
 

@@ -403,6 +403,7 @@ fn control_step_is_no_slower_than_the_reference_model() {
             let options = FallResetOptions {
                 robot: None,
                 fall: Some(FallId { seed: 11, index }),
+                ..Default::default()
             };
             let mut live = vec![true; envs.len()];
             for (env, _, _) in envs.iter_mut() {

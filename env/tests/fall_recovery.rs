@@ -9,7 +9,8 @@ use rand::SeedableRng;
 use robocraft_env::fall_recovery::observation::{self, OBS_DIM};
 use robocraft_env::fall_recovery::reward::{RewardInputs, reward_terms, self_collision_force};
 use robocraft_env::fall_recovery::{
-    FallCache, FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions, RandomizationConfig,
+    FallCache, FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions,
+    ObservationConvention, RandomizationConfig,
 };
 use robocraft_env::vector::VectorEnv;
 use robocraft_env::{CompiledRobot, Env, EnvError, RobotProfile};
@@ -38,46 +39,78 @@ fn env(randomize: bool) -> FallRecoveryEnv {
 
 #[test]
 fn observation_layout_and_bounds() {
-    let mut env = env(true);
-    let (obs, info) = env.reset(Some(3), None).unwrap();
-    assert_eq!(obs.len(), OBS_DIM);
-    assert!(env.observation_space().contains(&obs), "{obs:?}");
-    let r = env.current_robot().unwrap().clone();
-    let data = env.data().unwrap();
-    for i in 0..5 {
-        assert_eq!(
-            obs[observation::Q.start + i],
-            data.qpos()[r.ids.left_qpos[i]] as f32
+    for convention in [
+        ObservationConvention::Reference,
+        ObservationConvention::Delayed,
+    ] {
+        let mut c = config(true);
+        c.observation = Some(convention);
+        let mut env = FallRecoveryEnv::new(vec![robot()], c).unwrap();
+        let (obs, info) = env.reset(Some(3), None).unwrap();
+        assert_eq!(obs.len(), OBS_DIM);
+        assert!(env.observation_space().contains(&obs), "{obs:?}");
+        let r = env.current_robot().unwrap().clone();
+        let data = env.data().unwrap();
+        for i in 0..5 {
+            assert_eq!(
+                obs[observation::Q.start + i],
+                data.qpos()[r.ids.left_qpos[i]] as f32
+            );
+            assert_eq!(
+                obs[observation::QDOT.start + i],
+                0.0,
+                "no motion recorded yet at reset"
+            );
+            assert_eq!(
+                obs[observation::TARGETS.start + i],
+                env.targets().unwrap()[i] as f32
+            );
+            assert_eq!(obs[observation::PREV_ACTION.start + i], 0.0);
+        }
+        let xpos = data.site_xpos();
+        let h = xpos[r.ids.camera_site][2]
+            - 0.5 * (xpos[r.ids.foot_sites[0]][2] + xpos[r.ids.foot_sites[1]][2]);
+        // The reference writes -10 when the head is below the feet.
+        let shown = if convention == ObservationConvention::Reference && h < 0.0 {
+            -10.0
+        } else {
+            h
+        };
+        assert!(
+            (obs[observation::HEAD_HEIGHT] as f64 - shown).abs() < 1e-6,
+            "{convention}: head {} for {h}",
+            obs[observation::HEAD_HEIGHT]
         );
-        assert_eq!(
-            obs[observation::QDOT.start + i],
-            0.0,
-            "no motion recorded yet at reset"
-        );
-        assert_eq!(
-            obs[observation::TARGETS.start + i],
-            env.targets().unwrap()[i] as f32
-        );
-        assert_eq!(obs[observation::PREV_ACTION.start + i], 0.0);
-    }
-    let xpos = data.site_xpos();
-    let h = xpos[r.ids.camera_site][2]
-        - 0.5 * (xpos[r.ids.foot_sites[0]][2] + xpos[r.ids.foot_sites[1]][2]);
-    assert!((obs[observation::HEAD_HEIGHT] as f64 - h).abs() < 1e-6);
-    assert_eq!(info.get("head_height"), Some(h));
+        assert_eq!(info.get("head_height"), Some(h));
 
-    let action = [0.5f32, -1.0, 2.0, 0.25, -0.75];
-    let s = env.step(&action).unwrap();
-    assert!(env.observation_space().contains(&s.obs));
-    assert_eq!(
-        &s.obs[observation::PREV_ACTION],
-        &action[..],
-        "the previous action is the one just applied"
-    );
-    assert_eq!(
-        &s.obs[observation::TARGETS],
-        &env.targets().unwrap().map(|t| t as f32)[..]
-    );
+        let first = [0.5f32, -1.0, 2.0, 0.25, -0.75];
+        let second = [-0.5f32, 1.0, 0.0, -0.25, 0.75];
+        let s1 = env.step(&first).unwrap();
+        let s2 = env.step(&second).unwrap();
+        for s in [&s1, &s2] {
+            assert!(env.observation_space().contains(&s.obs));
+        }
+        // The reference builds its observation before it stores the action
+        // just applied; the delayed convention shows that action.
+        let (after1, after2) = match convention {
+            ObservationConvention::Reference => ([0.0; 5], first),
+            ObservationConvention::Delayed => (first, second),
+        };
+        assert_eq!(
+            &s1.obs[observation::PREV_ACTION],
+            &after1[..],
+            "{convention}"
+        );
+        assert_eq!(
+            &s2.obs[observation::PREV_ACTION],
+            &after2[..],
+            "{convention}"
+        );
+        assert_eq!(
+            &s2.obs[observation::TARGETS],
+            &env.targets().unwrap().map(|t| t as f32)[..]
+        );
+    }
 }
 
 #[test]
@@ -616,6 +649,7 @@ fn negative_falls(share: Option<f64>, n: u64) -> usize {
             let options = FallResetOptions {
                 robot: None,
                 fall: Some(FallId { seed: 7, index }),
+                ..Default::default()
             };
             let (obs, _) = env.reset(Some(index), Some(&options)).unwrap();
             obs[observation::RPY.start + 1] < 0.0
@@ -694,6 +728,7 @@ fn evaluation_reports_the_final_head_height_and_the_falls() {
         let options = FallResetOptions {
             robot: Some(r.clone()),
             fall: Some(fall),
+            ..Default::default()
         };
         let (mut obs, _) = env.reset(Some(seed), Some(&options)).unwrap();
         loop {
@@ -753,6 +788,7 @@ fn an_episodes_last_info_names_its_design_and_start() {
     let options = FallResetOptions {
         robot: Some(env.pool()[1].clone()),
         fall: None,
+        ..Default::default()
     };
     env.reset(Some(0), Some(&options)).unwrap();
     let last = loop {

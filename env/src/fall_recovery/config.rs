@@ -4,6 +4,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{EnvError, Result};
 
+pub use super::observation::ObservationConvention;
+
 /// Every setting of [`super::FallRecoveryEnv`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -22,6 +24,12 @@ pub struct FallRecoveryConfig {
     pub max_pitch_rate: f64,
     /// Whether the two termination rules are on.
     pub terminate: bool,
+    /// Which convention fills the observation: `"reference"` (what the
+    /// public reference env computes) or `"delayed"` (every sensor 50 ms
+    /// old); see [`ObservationConvention`]. Unset, a command that loads a
+    /// checkpoint (eval, codesign, train's `init_from`) takes the
+    /// checkpoint's, and anything else `"reference"`.
+    pub observation: Option<ObservationConvention>,
     /// Delay of the trunk orientation, gyro and head height in the observation (s).
     pub observation_delay: f64,
     /// Window of the finite difference giving q̇ (s).
@@ -43,6 +51,7 @@ impl Default for FallRecoveryConfig {
             max_trunk_pitch_deg: 135.0,
             max_pitch_rate: 7.5,
             terminate: true,
+            observation: None,
             observation_delay: 0.05,
             velocity_window: 0.03,
             success_tolerance: 0.2,
@@ -176,6 +185,11 @@ impl FallRecoveryConfig {
     /// Number of physics substeps per control step for a model timestep.
     pub fn substeps(&self, timestep: f64) -> usize {
         ((self.control_dt / timestep).round() as usize).max(1)
+    }
+
+    /// The observation convention in force: the one set, else the default.
+    pub fn observation_convention(&self) -> ObservationConvention {
+        self.observation.unwrap_or_default()
     }
 
     /// Maximum number of control steps in an episode.

@@ -144,6 +144,7 @@ pub fn evaluate<P: FnMut(&[f32]) -> Vec<f32>>(
         let options = FallResetOptions {
             robot: robot.clone(),
             fall: Some(fall),
+            ..Default::default()
         };
         let (mut obs, _) = env.reset(Some(reset_seed), Some(&options))?;
         let mut rec = EpisodeRecord::starting_at(&obs);
@@ -206,6 +207,7 @@ pub fn episodes_batched(
                     Some(FallResetOptions {
                         robot: Some(robot.clone()),
                         fall: Some(fall),
+                        ..Default::default()
                     }),
                 )
             })

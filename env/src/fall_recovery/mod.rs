@@ -39,6 +39,7 @@ use rand_chacha::ChaCha8Rng;
 pub use config::{FallConfig, FallRecoveryConfig, RandomizationConfig};
 pub use evaluation::{EvalSummary, evaluate, evaluate_batched};
 pub use falls::{FallCache, SettledState, StartKind};
+pub use observation::ObservationConvention;
 pub use randomization::Randomization;
 pub use reward::{RewardInputs, RewardTerms};
 
@@ -65,6 +66,10 @@ pub struct FallResetOptions {
     pub robot: Option<Arc<CompiledRobot>>,
     /// Start from this fall instead of a random one of the training pool.
     pub fall: Option<FallId>,
+    /// Start from exactly this state (positions, velocities, servo targets
+    /// of every actuator), e.g. one recorded in another simulator; takes
+    /// precedence over `fall`. Its lengths must match the robot's model.
+    pub start: Option<Arc<SettledState>>,
 }
 
 /// The simulation of the current episode: a private model copy (domain
@@ -75,6 +80,8 @@ struct Episode {
     /// Servo targets of the sagittal joints (left side; the right follows).
     targets: [f64; 5],
     previous_action: [f64; 5],
+    /// The action before `previous_action` (the reference convention's slot).
+    action_before_previous: [f64; 5],
     /// Calibration offset of every actuator, added to what it is sent.
     offsets: Vec<f64>,
     history: History,
@@ -207,18 +214,18 @@ impl FallRecoveryEnv {
         }
     }
 
-    fn observe(e: &Episode) -> Vec<f32> {
+    fn observe(e: &Episode, convention: ObservationConvention) -> Vec<f32> {
         let q = e.robot.ids.left_qpos.map(|a| e.data.qpos()[a]);
-        let dt = e.data.model().opt().timestep;
-        observation::assemble(
-            &e.history,
-            &q,
-            &e.targets,
-            &e.previous_action,
-            e.delay,
-            e.window,
-            dt,
-        )
+        let inputs = observation::ObservationInputs {
+            q_now: &q,
+            targets: &e.targets,
+            last_action: &e.previous_action,
+            action_before_last: &e.action_before_previous,
+            delay: e.delay,
+            window: e.window,
+            dt: e.data.model().opt().timestep,
+        };
+        observation::assemble(&e.history, &inputs, convention)
     }
 
     fn unstable(data: &MjData<Box<MjModel>>) -> bool {
@@ -291,9 +298,40 @@ impl Env for FallRecoveryEnv {
             seed: self.config.falls.seed,
             index: drawn_fall,
         });
-        let state = self
-            .falls
-            .get_start(&robot, &self.config.falls, kind, fall.seed, fall.index);
+        let state = match options.start {
+            Some(state) => {
+                let m = &robot.model;
+                let want = [
+                    ("qpos", state.qpos.len(), m.ffi().nq as usize),
+                    ("qvel", state.qvel.len(), m.ffi().nv as usize),
+                    ("ctrl", state.ctrl.len(), m.ffi().nu as usize),
+                ];
+                for (name, got, need) in want {
+                    if got != need {
+                        return Err(EnvError::Other(format!(
+                            "the start state's {name} has {got} values but robot {} has {need}",
+                            robot.profile.name
+                        )));
+                    }
+                }
+                if let Some(v) = state
+                    .qpos
+                    .iter()
+                    .chain(&state.qvel)
+                    .chain(&state.ctrl)
+                    .find(|v| !v.is_finite())
+                {
+                    return Err(EnvError::Other(format!(
+                        "the start state holds a non-finite value ({v}) for robot {}",
+                        robot.profile.name
+                    )));
+                }
+                state
+            }
+            None => self
+                .falls
+                .get_start(&robot, &self.config.falls, kind, fall.seed, fall.index),
+        };
         let randomization =
             Randomization::sample(&robot, &self.config.randomization, &mut self.rng);
 
@@ -336,6 +374,7 @@ impl Env for FallRecoveryEnv {
         let episode = Episode {
             targets: robot.ids.left_actuators.map(|a| state.ctrl[a]),
             previous_action: [0.0; 5],
+            action_before_previous: [0.0; 5],
             offsets,
             history: History::new(delay.max(window) + 1, first),
             substeps,
@@ -348,7 +387,7 @@ impl Env for FallRecoveryEnv {
             robot,
             data,
         };
-        let obs = Self::observe(&episode);
+        let obs = Self::observe(&episode, self.config.observation_convention());
         let mut info = Info::default();
         info.scalars.insert("head_height", first.head_height);
         info.scalars.insert("fall_index", fall.index as f64);
@@ -412,7 +451,7 @@ impl Env for FallRecoveryEnv {
             info.unstable = true;
             info.scalars.insert("success", 0.0);
             Self::describe_episode(e, &mut info);
-            let obs = Self::observe(e);
+            let obs = Self::observe(e, self.config.observation_convention());
             let obs = obs
                 .into_iter()
                 .map(|v| if v.is_finite() { v } else { 0.0 })
@@ -436,8 +475,9 @@ impl Env for FallRecoveryEnv {
             previous_action: e.previous_action,
             self_collision_force: reward::self_collision_force(&e.data),
         });
+        e.action_before_previous = e.previous_action;
         e.previous_action = a;
-        let obs = Self::observe(e);
+        let obs = Self::observe(e, self.config.observation_convention());
         let terminated = self.config.terminate
             && (pitch.abs() > self.config.max_trunk_pitch_deg.to_radians()
                 || pitch_rate.abs() > self.config.max_pitch_rate);

@@ -183,6 +183,7 @@ impl MorphologyCache {
         Ok(FallResetOptions {
             robot: Some(self.get_or_compile(point)?),
             fall,
+            ..Default::default()
         })
     }
 
