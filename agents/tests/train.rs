@@ -271,28 +271,35 @@ fn config_files_are_checked() {
     assert_eq!(TrainConfig::from_toml(&c.to_toml().unwrap()).unwrap(), c);
 }
 
-/// Every training config the README points users to (assets/*.toml) loads
-/// and validates: a misspelt field or a bad value fails here, not hours
-/// into a user's run.
+/// Every training config in the repository loads and validates: the ones
+/// the README points users to (`assets/*.toml`, the shipped policy's two
+/// stages) and the records of earlier policies and experiments
+/// (`docs/experiments/*.toml`). A misspelt field or a bad value fails here,
+/// not hours into a user's run.
 #[test]
 fn shipped_training_configs_load() {
-    let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets");
-    let mut checked = 0;
-    for entry in std::fs::read_dir(&assets).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "toml") {
-            let c = TrainConfig::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            c.validate()
-                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            // All seven designs (stage 3 repeats some to draw them more often).
-            let designs: std::collections::BTreeSet<_> = c.robots.iter().collect();
-            assert_eq!(designs.len(), 7, "{}", path.display());
-            checked += 1;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    // (folder, at least this many configs in it)
+    for (folder, at_least) in [("assets", 2), ("docs/experiments", 5)] {
+        let dir = root.join(folder);
+        let mut checked = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let c =
+                    TrainConfig::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                c.validate()
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                // All seven designs (stage 3 repeats some to draw them more often).
+                let designs: std::collections::BTreeSet<_> = c.robots.iter().collect();
+                assert_eq!(designs.len(), 7, "{}", path.display());
+                checked += 1;
+            }
         }
+        assert!(
+            checked >= at_least,
+            "found only {checked} configs in {}",
+            dir.display()
+        );
     }
-    assert!(
-        checked >= 4,
-        "found only {checked} configs in {}",
-        assets.display()
-    );
 }
