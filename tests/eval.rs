@@ -80,3 +80,46 @@ fn episodes_csv_rows_add_up_to_the_summary() {
         assert_eq!(cells[3], rate, "{line}");
     }
 }
+
+#[test]
+fn a_convention_mismatch_is_refused_naming_both() {
+    if skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    // An untrained checkpoint has no record: it counts as delayed.
+    let policy = common::small_policy(tmp.path(), "p", 1);
+    let run = |extra: &[&str]| {
+        Command::new(exe())
+            .args([
+                "eval",
+                "--robot",
+                "bez1",
+                "--episodes",
+                "1",
+                "--episode-seconds",
+                "0.5",
+            ])
+            .arg("--policy")
+            .arg(&policy)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let refused = run(&["--observation", "reference"]);
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        err.contains("observation = \"delayed\"") && err.contains("observation = \"reference\""),
+        "{err}"
+    );
+    succeeded(run(&[]));
+    succeeded(run(&[
+        "--observation",
+        "reference",
+        "--allow-observation-mismatch",
+    ]));
+    let bad = run(&["--observation", "late"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("\"reference\" or \"delayed\""));
+}

@@ -43,6 +43,7 @@ use crate::linalg::resolve_threads;
 use crate::mlp::{Mlp, MlpCache, MlpSpec, Mode};
 use crate::replay::Batch;
 use crate::squash;
+use crate::task::TaskRecord;
 
 /// Multiply-adds of one critic pass below which an update runs on one thread.
 const PARALLEL_WORK: usize = 1 << 20;
@@ -108,6 +109,8 @@ pub struct Agent {
     active_threads: usize,
     pool: Arc<rayon::ThreadPool>,
     ws: Workspace,
+    /// The task it was trained on, once a training run has said so.
+    task: Option<TaskRecord>,
 }
 
 /// Runs `f` on both halves of a pair, in parallel when `threads > 1`.
@@ -232,7 +235,18 @@ impl Agent {
             active_threads: threads,
             pool: Arc::new(pool),
             ws: Workspace::default(),
+            task: None,
         })
+    }
+
+    /// The task settings it was trained under (recorded in checkpoints).
+    pub fn task(&self) -> Option<&TaskRecord> {
+        self.task.as_ref()
+    }
+
+    /// Records the task settings it is trained under.
+    pub fn set_task(&mut self, task: Option<TaskRecord>) {
+        self.task = task;
     }
 
     /// The settings.

@@ -38,6 +38,7 @@ use crate::error::{AgentError, Result};
 use crate::mlp::{Mlp, TensorSlot};
 use crate::policy::PolicyHandle;
 use crate::replay::ReplayBuffer;
+use crate::task::TaskRecord;
 use crate::trainer::{Trainer, TrainerConfig, TrainerState};
 use robocraft_env::Env;
 use robocraft_env::vector::VectorEnv;
@@ -85,6 +86,10 @@ pub struct AgentMeta {
     pub act_rng: ChaCha8Rng,
     /// SHA-256 of each tensor file.
     pub files: BTreeMap<String, String>,
+    /// The task settings it was trained under (absent in checkpoints from
+    /// before the record existed, all trained with the delayed convention).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<TaskRecord>,
 }
 
 /// `trainer.json`.
@@ -374,6 +379,7 @@ fn write_agent(agent: &Agent, dir: &Path, with_optimizer: bool) -> Result<()> {
         noise_rng: state.noise_rng,
         act_rng: state.act_rng,
         files,
+        task: agent.task().cloned(),
     };
     let json = serde_json::to_string_pretty(&meta).map_err(|e| AgentError::Other(e.to_string()))?;
     write_file(&dir.join("agent.json"), json.as_bytes())
@@ -493,6 +499,9 @@ fn restore(agent: &mut Agent, dir: &Path, meta: &AgentMeta, what: Restore) -> Re
                 meta.bn_steps.len()
             ),
         ));
+    }
+    if meta.task.is_some() {
+        agent.set_task(meta.task.clone());
     }
     let mut s = agent.state_mut();
     let mut all: Vec<(String, &mut Mlp)> = vec![("actor".into(), &mut *s.actor)];

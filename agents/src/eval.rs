@@ -117,7 +117,9 @@ pub fn episodes_on_robot(
 
 /// Evaluates the policy of the checkpoint in `checkpoint_dir` on the robot
 /// `robot` (a bundled name, `uhg:<name>` or a profile path) over
-/// `episodes` seeded falls, with `num_envs` envs in parallel.
+/// `episodes` seeded falls, with `num_envs` envs in parallel, under the
+/// checkpoint's observation convention unless `env_config` sets one
+/// (a different one is an error: see [`crate::task`]).
 pub fn evaluate_checkpoint(
     checkpoint_dir: &Path,
     robot: &str,
@@ -127,9 +129,11 @@ pub fn evaluate_checkpoint(
     num_envs: usize,
 ) -> Result<EvalSummary> {
     let policy = checkpoint::load_policy(checkpoint_dir)?;
+    let mut env_config = env_config.clone();
+    crate::task::resolve_observation(&mut env_config, checkpoint_dir, false)?;
     let compiled = crate::train::compile_robots(&[robot.to_string()])?;
     let n = num_envs.clamp(1, episodes.max(1));
-    let mut envs = crate::train::make_envs(&compiled, env_config, n, 0)?;
+    let mut envs = crate::train::make_envs(&compiled, &env_config, n, 0)?;
     let obs_dim = envs.observation_space().dim();
     if obs_dim != policy.obs_dim() || envs.action_space().dim() != policy.act_dim() {
         return Err(crate::error::AgentError::checkpoint(

@@ -17,7 +17,8 @@
 //! - the replay buffer: [`replay`]; the training loop: [`trainer`];
 //!   training runs (run folders, resume, finetuning): [`train`], with their
 //!   per-episode log in [`episode_log`];
-//! - checkpoints and exact resume: [`checkpoint`]; averaging checkpoints
+//! - checkpoints and exact resume: [`checkpoint`], with the task settings
+//!   a policy was trained under in [`task`]; averaging checkpoints
 //!   (SWA): [`averaging`]; TensorBoard: [`tensorboard`];
 //! - `robocraft bench learner`: [`bench`].
 //!
@@ -48,6 +49,7 @@ pub mod replay;
 pub mod selection;
 pub mod simd;
 pub mod squash;
+pub mod task;
 pub mod tensorboard;
 pub mod train;
 pub mod trainer;

@@ -75,6 +75,10 @@ pub struct TrainConfig {
     /// and trainer settings must be the checkpoint's, except the agent's
     /// learning rate, which the new stage sets.
     pub continue_from: Option<PathBuf>,
+    /// Train with `env.observation` even where it is not the convention the
+    /// `init_from` or `continue_from` checkpoint was trained with (see
+    /// [`crate::task`]); without it such a run is refused.
+    pub allow_observation_mismatch: bool,
     /// The agent.
     pub agent: AgentConfig,
     /// The training loop.
@@ -103,6 +107,7 @@ impl TrainConfig {
             eval_seed: 0,
             init_from: None,
             continue_from: None,
+            allow_observation_mismatch: false,
             agent: AgentConfig::crossq(),
             trainer: TrainerConfig::default(),
             env: FallRecoveryConfig::default(),
@@ -332,8 +337,18 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     }
     robocraft_env::fsutil::write_atomic(&config_path, config.to_toml()?.as_bytes())?;
 
+    // A run from a checkpoint observes as the checkpoint was trained to,
+    // unless the config says otherwise (and may).
+    let mut env_config = config.env.clone();
+    if let Some(start) = config.init_from.as_ref().or(config.continue_from.as_ref()) {
+        crate::task::resolve_observation(
+            &mut env_config,
+            start,
+            config.allow_observation_mismatch,
+        )?;
+    }
     let pool = compile_robots(&config.robots)?;
-    let envs = make_envs(&pool, &config.env, config.num_envs, config.env_threads)?;
+    let envs = make_envs(&pool, &env_config, config.num_envs, config.env_threads)?;
     let mut trainer = match (&resume_from, &config.continue_from) {
         (Some(dir), _) => Trainer::resume(dir, envs, Some(config.agent.threads))?,
         (None, Some(dir)) => {
@@ -356,6 +371,9 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
             Trainer::new(agent, envs, config.trainer.clone())?
         }
     };
+    trainer
+        .agent_mut()
+        .set_task(Some(crate::task::TaskRecord::of(&env_config)));
     let resumed_from = resume_from.as_ref().map(|_| trainer.env_steps());
     trainer.set_logger(Some(Box::new(EventWriter::create(run_dir)?)));
 

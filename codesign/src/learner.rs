@@ -98,7 +98,8 @@ impl Controller for AgentController {
         let mut trainer = Trainer::new(agent, venv, config)?;
         let outcome = trainer.run_steps(steps, &mut |_| {});
         let episodes = trainer.take_episodes();
-        let (agent, _, _) = trainer.into_parts();
+        let (mut agent, _, _) = trainer.into_parts();
+        agent.set_task(Some(robocraft_agents::task::TaskRecord::of(&self.env)));
         self.agent = Some(agent);
         outcome?;
         let finished: Vec<f64> = episodes.iter().filter(|e| !e.cut).map(|e| e.ret).collect();

@@ -40,6 +40,10 @@ pub struct Args {
     /// Resume the run in this folder where it stopped.
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// The env's observation convention (default: π0's; the config's
+    /// `[env] observation` counts as asked for).
+    #[command(flatten)]
+    pub observation: super::observation::ObservationArgs,
 }
 
 /// Builds the run's settings from the arguments.
@@ -68,7 +72,7 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
             dir.clone(),
         )
     } else {
-        let config = config_from(&args)?;
+        let mut config = config_from(&args)?;
         let dir = args.out.clone().unwrap_or_else(|| {
             PathBuf::from(format!(
                 "runs/{}-{}-{}",
@@ -81,6 +85,7 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
             Some(p) => p.clone(),
             None => shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?,
         };
+        args.observation.apply(&mut config.env, &pi0)?;
         (
             CodesignRun::start(config, &dir, &pi0, &AgentLoader::for_run)?,
             dir,

@@ -47,6 +47,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         no_finetune: false,
         out: Some(out),
         resume: None,
+        observation: Default::default(),
     })?;
     println!("  demo wall time: {:.0} s", started.elapsed().as_secs_f64());
     Ok(())

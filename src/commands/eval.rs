@@ -47,6 +47,9 @@ pub struct Args {
     /// length, success, final_head_ratio, terminated.
     #[arg(long)]
     pub episodes_csv: Option<PathBuf>,
+    /// The env's observation convention (default: the checkpoint's).
+    #[command(flatten)]
+    pub observation: super::observation::ObservationArgs,
 }
 
 /// The first line of `--episodes-csv`.
@@ -84,6 +87,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(s) = args.episode_seconds {
         config.episode_seconds = s;
     }
+    args.observation.apply(&mut config, &policy_dir)?;
     let robots = robot_list(&args.robot);
     let mut rows = Vec::new();
     let mut csv = String::from(EPISODES_CSV_HEADER);
@@ -166,7 +170,8 @@ fn markdown_table(
     config: &FallRecoveryConfig,
 ) -> String {
     let mut md = format!(
-        "Evaluation of `{}` over {} seeded falls per robot (seed {}), episodes of {} s, domain randomisation {}.\n\
+        "Evaluation of `{}` over {} seeded falls per robot (seed {}), episodes of {} s, domain randomisation {}, \
+         observation convention `{}`.\n\
          Command: `robocraft eval --policy {} --robot {} --episodes {} --seed {}{} --markdown {}`\n\n",
         policy.display(),
         args.episodes,
@@ -177,6 +182,7 @@ fn markdown_table(
         } else {
             "off"
         },
+        config.observation_convention(),
         policy.display(),
         args.robot.join(","),
         args.episodes,

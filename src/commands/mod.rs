@@ -8,6 +8,7 @@ pub mod eval;
 pub mod export;
 pub mod import;
 pub mod morph;
+pub mod observation;
 pub mod report;
 pub mod robots;
 pub mod rollout;

@@ -42,6 +42,10 @@ pub struct Args {
     /// Write the ranking as a Markdown table to this file.
     #[arg(long)]
     pub markdown: Option<PathBuf>,
+    /// The env's observation convention (default: the candidates', which
+    /// must then agree).
+    #[command(flatten)]
+    pub observation: super::observation::ObservationArgs,
 }
 
 /// Runs the command.
@@ -67,6 +71,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|dir| load_policy(dir).map_err(anyhow::Error::from))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    // One env serves every candidate: the first fixes the convention, the
+    // others must match it.
+    for dir in &args.candidates {
+        args.observation.apply(&mut config, dir)?;
+    }
     let compiled = robots
         .iter()
         .map(|name| compile_robots(std::slice::from_ref(name)))

@@ -1,0 +1,76 @@
+//! What a policy depends on in the task it was trained on, recorded in its
+//! checkpoint: the observation convention (a policy trained on one
+//! convention sees nonsense under the other) and the episode settings.
+//!
+//! Commands that load a checkpoint (`eval`, `rollout`, `select`,
+//! `codesign`, training's `init_from`) call [`resolve_observation`]: an
+//! env config that leaves `observation` unset takes the checkpoint's; one
+//! that sets another is refused, naming both, unless the user overrides it.
+//! Checkpoints written before conventions existed carry no record; they
+//! were all trained with [`ObservationConvention::Delayed`].
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::read_agent_meta;
+use crate::error::{AgentError, Result};
+use robocraft_env::fall_recovery::{FallRecoveryConfig, ObservationConvention};
+
+/// The task settings a checkpoint's agent was trained under.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskRecord {
+    /// The observation convention.
+    pub observation: ObservationConvention,
+    /// Episode length of the training episodes (s).
+    pub episode_seconds: f64,
+    /// Control period (s).
+    pub control_dt: f64,
+}
+
+impl TaskRecord {
+    /// The record of training on the fall-recovery task with `env`.
+    pub fn of(env: &FallRecoveryConfig) -> Self {
+        Self {
+            observation: env.observation_convention(),
+            episode_seconds: env.episode_seconds,
+            control_dt: env.control_dt,
+        }
+    }
+}
+
+/// The convention the checkpoint in `dir` was trained with (`Delayed` for
+/// checkpoints from before the record existed).
+pub fn checkpoint_observation(dir: &Path) -> Result<ObservationConvention> {
+    Ok(read_agent_meta(dir)?
+        .task
+        .map_or(ObservationConvention::Delayed, |t| t.observation))
+}
+
+/// Sets `env.observation` for running the checkpoint in `dir`: its own
+/// convention where `env` leaves it unset; an error naming both where `env`
+/// asks for another, unless `allow_mismatch`. Returns the convention used.
+pub fn resolve_observation(
+    env: &mut FallRecoveryConfig,
+    dir: &Path,
+    allow_mismatch: bool,
+) -> Result<ObservationConvention> {
+    let trained = checkpoint_observation(dir)?;
+    match env.observation {
+        None => env.observation = Some(trained),
+        Some(asked) if asked != trained && !allow_mismatch => {
+            return Err(AgentError::checkpoint(
+                dir,
+                format!(
+                    "it was trained with observation = \"{trained}\", but this run asks for \
+                     observation = \"{asked}\": the policy would see observations of another \
+                     convention. Leave the setting out to use the checkpoint's, or pass \
+                     --allow-observation-mismatch to run it anyway"
+                ),
+            ));
+        }
+        Some(_) => {}
+    }
+    Ok(env.observation_convention())
+}
