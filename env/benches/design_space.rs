@@ -80,6 +80,7 @@ fn bench_reset(name: &str, robot: &Arc<CompiledRobot>, space: &Arc<DesignSpace>)
     let plain = |i: u64| FallResetOptions {
         robot: None,
         fall: fall(i),
+        ..Default::default()
     };
     // The first reset on a new morphology compiles it and settles its fall.
     let mut cached_env = FallRecoveryEnv::new(vec![robot.clone()], config.clone()).unwrap();
