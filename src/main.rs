@@ -21,17 +21,21 @@ enum Command {
     Robots(commands::robots::Args),
     /// Import a humanoid MJCF as a mesh-free bundled-style robot with a profile.
     Import(commands::import::Args),
+    /// Import an MLP actor from ONNX as a checkpoint.
+    ImportPolicy(commands::import_policy::Args),
     /// Roll out a policy on a robot and report.
     Rollout(commands::rollout::Args),
     /// Train a policy (SAC or CrossQ).
     Train(commands::train::Args),
     /// Evaluate a policy checkpoint on a robot.
     Eval(commands::eval::Args),
+    /// Distil any actor into our agent's architecture (DAgger).
+    Distill(commands::distill::Args),
     /// Rank candidate checkpoints on held-out fall sets (choosing the one to ship).
     Select(commands::select::Args),
     /// Average several checkpoints' networks into one (weight averaging).
     Average(commands::average::Args),
-    /// Write a checkpoint's networks without the optimiser state (for shipping).
+    /// Write a checkpoint's networks without the optimiser state (for shipping), or its actor as ONNX.
     Export(commands::export::Args),
     /// Show a robot's design space.
     Space(commands::space::Args),
@@ -51,9 +55,11 @@ fn main() {
         Command::Demo(a) => commands::demo::run(a),
         Command::Robots(a) => commands::robots::run(a),
         Command::Import(a) => commands::import::run(a),
+        Command::ImportPolicy(a) => commands::import_policy::run(a),
         Command::Rollout(a) => commands::rollout::run(a),
         Command::Train(a) => commands::train::run(a),
         Command::Eval(a) => commands::eval::run(a),
+        Command::Distill(a) => commands::distill::run(a),
         Command::Select(a) => commands::select::run(a),
         Command::Average(a) => commands::average::run(a),
         Command::Export(a) => commands::export::run(a),

@@ -111,6 +111,8 @@ pub struct Agent {
     ws: Workspace,
     /// The task it was trained on, once a training run has said so.
     task: Option<TaskRecord>,
+    /// Updates leave the actor (and α) alone: a critic warm-up.
+    actor_frozen: bool,
 }
 
 /// Runs `f` on both halves of a pair, in parallel when `threads > 1`.
@@ -236,6 +238,7 @@ impl Agent {
             pool: Arc::new(pool),
             ws: Workspace::default(),
             task: None,
+            actor_frozen: false,
         })
     }
 
@@ -247,6 +250,81 @@ impl Agent {
     /// Records the task settings it is trained under.
     pub fn set_task(&mut self, task: Option<TaskRecord>) {
         self.task = task;
+    }
+
+    /// Freezes (or thaws) the actor: while frozen, [`Agent::update`] trains
+    /// the critics only, so that critics new to an actor (a distilled or
+    /// imported one) learn its values before it learns from them.
+    pub fn set_actor_frozen(&mut self, frozen: bool) {
+        self.actor_frozen = frozen;
+    }
+
+    /// Whether the actor is frozen.
+    pub fn actor_frozen(&self) -> bool {
+        self.actor_frozen
+    }
+
+    /// One step of behaviour cloning: moves the deterministic actions
+    /// `tanh(μ)` of the `b` observations `obs` towards `targets` (b × A, in
+    /// [−1, 1]) by Adam on the mean squared error (summed over the action
+    /// components, averaged over rows), with the actor's batch statistics
+    /// in training mode. Returns the loss before the step.
+    pub fn imitate(&mut self, obs: &[f32], targets: &[f32], b: usize) -> Result<f32> {
+        let (o, a) = (self.obs_dim, self.act_dim);
+        for (what, got, expected) in [
+            ("imitation observations", obs.len(), b * o),
+            ("imitation targets", targets.len(), b * a),
+        ] {
+            if got != expected {
+                return Err(AgentError::Shape {
+                    what: what.into(),
+                    expected,
+                    got,
+                });
+            }
+        }
+        if b == 0 {
+            return Err(AgentError::Other(
+                "an imitation step needs at least one row".into(),
+            ));
+        }
+        let threads = self.threads;
+        let pool = self.pool.clone();
+        let loss = pool.install(|| {
+            let ws = &mut self.ws;
+            self.actor
+                .forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
+            let raw = ws.actor_train.output();
+            ws.d_raw.clear();
+            ws.d_raw.resize(b * 2 * a, 0.0);
+            let mut loss = 0.0f32;
+            for r in 0..b {
+                for j in 0..a {
+                    let t = raw[r * 2 * a + j].tanh();
+                    let err = t - targets[r * a + j];
+                    loss += err * err;
+                    // d/dμ of (tanh μ − y)² / b; the log σ half gets no gradient.
+                    ws.d_raw[r * 2 * a + j] = 2.0 * err * (1.0 - t * t) / b as f32;
+                }
+            }
+            ws.actor_grads.resize(self.actor.num_params(), 0.0);
+            self.actor.backward(
+                &mut ws.actor_train,
+                &ws.d_raw,
+                Some(&mut ws.actor_grads),
+                None,
+                threads,
+            );
+            self.actor_opt
+                .step(self.actor.params_mut(), &ws.actor_grads);
+            loss / b as f32
+        });
+        if !loss.is_finite() {
+            return Err(AgentError::Other(format!(
+                "imitation diverged: loss {loss} (lower the learning rate)"
+            )));
+        }
+        Ok(loss)
     }
 
     /// The settings.
@@ -289,6 +367,12 @@ impl Agent {
     /// The actor network.
     pub fn actor(&self) -> &Mlp {
         &self.actor
+    }
+
+    /// The actor, mutably: for writing an actor's weights from elsewhere
+    /// (an imported ONNX policy).
+    pub fn actor_mut(&mut self) -> &mut Mlp {
+        &mut self.actor
     }
 
     /// The two critics.
@@ -458,9 +542,10 @@ impl Agent {
             Algorithm::CrossQ => self.critic_step_crossq(batch),
             Algorithm::Sac => self.critic_step_sac(batch),
         };
-        if self
-            .n_updates
-            .is_multiple_of(self.config.policy_delay() as u64)
+        if !self.actor_frozen
+            && self
+                .n_updates
+                .is_multiple_of(self.config.policy_delay() as u64)
         {
             let (actor_loss, entropy, alpha_loss) = self.actor_step(&batch.obs, batch.rows);
             metrics.actor_loss = Some(actor_loss);

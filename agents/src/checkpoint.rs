@@ -624,7 +624,13 @@ impl<E: Env + 'static> Trainer<E> {
     pub fn resume(dir: &Path, envs: VectorEnv<E>, threads: Option<usize>) -> Result<Self> {
         let meta = read_trainer_meta(dir)?;
         let agent = load_agent(dir, threads)?;
-        let buffer = replay_of(dir, &meta, agent.obs_dim(), agent.act_dim())?;
+        let buffer = replay_of(
+            dir,
+            (meta.buffer_capacity, meta.buffer_position),
+            &meta.files,
+            agent.obs_dim(),
+            agent.act_dim(),
+        )?;
         Trainer::from_parts(agent, envs, buffer, meta.config, meta.state)
     }
 }
@@ -644,34 +650,85 @@ fn read_trainer_meta(dir: &Path) -> Result<TrainerMeta> {
     Ok(meta)
 }
 
+/// The buffer of capacity `capacity`, written up to `position`, in `dir`'s
+/// replay file (checked against `files`' hash).
 fn replay_of(
     dir: &Path,
-    meta: &TrainerMeta,
+    (capacity, position): (usize, usize),
+    files: &BTreeMap<String, String>,
     obs_dim: usize,
     act_dim: usize,
 ) -> Result<ReplayBuffer> {
-    let file = TensorFile::open(dir, REPLAY, &meta.files)?;
+    let file = TensorFile::open(dir, REPLAY, files)?;
     let st = file.tensors();
     let mut arrays: [Vec<f32>; 5] = Default::default();
     let names = ["obs", "next_obs", "actions", "rewards", "terminated"];
     for (slot, name) in arrays.iter_mut().zip(names) {
         *slot = file.read_vec(&st, name)?.1;
     }
-    ReplayBuffer::from_arrays(
-        meta.buffer_capacity,
-        obs_dim,
-        act_dim,
-        meta.buffer_position,
-        arrays,
-    )
-    .map_err(|e| AgentError::checkpoint(&file.path, e.to_string()))
+    ReplayBuffer::from_arrays(capacity, obs_dim, act_dim, position, arrays)
+        .map_err(|e| AgentError::checkpoint(&file.path, e.to_string()))
 }
 
 /// The replay buffer of the trainer checkpoint in `dir` (a run's newest
 /// checkpoint holds one), for an agent with these spaces.
 pub fn load_replay(dir: &Path, obs_dim: usize, act_dim: usize) -> Result<ReplayBuffer> {
-    replay_of(dir, &read_trainer_meta(dir)?, obs_dim, act_dim)
+    let meta = read_trainer_meta(dir)?;
+    replay_of(
+        dir,
+        (meta.buffer_capacity, meta.buffer_position),
+        &meta.files,
+        obs_dim,
+        act_dim,
+    )
 }
+
+/// `dataset.json`: a replay buffer saved on its own (a distillation's
+/// labelled states), beside `replay.safetensors`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DatasetMeta {
+    format: String,
+    version: u32,
+    buffer_capacity: usize,
+    buffer_position: usize,
+    files: BTreeMap<String, String>,
+}
+
+const DATASET_FORMAT: &str = "robocraft-dataset";
+
+/// Writes `buffer` into `dir` as `replay.safetensors` and `dataset.json`.
+pub fn save_dataset(buffer: &ReplayBuffer, dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| AgentError::io(dir, e))?;
+    let mut files = BTreeMap::new();
+    files.insert(REPLAY.to_string(), save_buffer(buffer, &dir.join(REPLAY))?);
+    let meta = DatasetMeta {
+        format: DATASET_FORMAT.into(),
+        version: VERSION,
+        buffer_capacity: buffer.capacity(),
+        buffer_position: buffer.position(),
+        files,
+    };
+    let json = serde_json::to_string_pretty(&meta).map_err(|e| AgentError::Other(e.to_string()))?;
+    write_file(&dir.join("dataset.json"), json.as_bytes())
+}
+
+/// Reads back what [`save_dataset`] wrote, checking its hash and shapes.
+pub fn load_dataset(dir: &Path, obs_dim: usize, act_dim: usize) -> Result<ReplayBuffer> {
+    let path = dir.join("dataset.json");
+    let meta: DatasetMeta = read_json(&path)?;
+    check_header(&path, &meta.format, DATASET_FORMAT, meta.version)?;
+    replay_of(
+        dir,
+        (meta.buffer_capacity, meta.buffer_position),
+        &meta.files,
+        obs_dim,
+        act_dim,
+    )
+}
+
+/// The file name of a saved replay buffer.
+pub const REPLAY_FILE: &str = REPLAY;
 
 /// Tensor names and shapes of a checkpoint's weights file (for inspection).
 pub fn list_tensors(dir: &Path) -> Result<HashMap<String, Vec<usize>>> {

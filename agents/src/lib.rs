@@ -14,6 +14,7 @@
 //! - settings with the paper's defaults: [`config`];
 //! - acting on batches: [`policy`]; evaluating: [`eval`]; choosing a
 //!   checkpoint on held-out falls: [`selection`];
+//! - distilling any actor into ours (DAgger): [`distill`];
 //! - the replay buffer: [`replay`]; the training loop: [`trainer`];
 //!   training runs (run folders, resume, finetuning): [`train`], with their
 //!   per-episode log in [`episode_log`];
@@ -39,6 +40,7 @@ pub mod brn;
 pub mod candle_ref;
 pub mod checkpoint;
 pub mod config;
+pub mod distill;
 pub mod episode_log;
 pub mod error;
 pub mod eval;

@@ -36,6 +36,9 @@ pub struct Args {
     /// Parallel envs.
     #[arg(long, default_value_t = 8)]
     pub envs: usize,
+    /// Turn domain randomisation off.
+    #[arg(long)]
+    pub no_randomization: bool,
     /// Also evaluate a uniform random and a zero-action policy on the same falls.
     #[arg(long)]
     pub baselines: bool,
@@ -47,6 +50,12 @@ pub struct Args {
     /// length, success, final_head_ratio, terminated.
     #[arg(long)]
     pub episodes_csv: Option<PathBuf>,
+    /// Start the episodes from these states instead of seeded falls: a JSON
+    /// list of `{"qpos": [..], "qvel": [..], "ctrl": [..]}` (whole MuJoCo
+    /// vectors of the robot's model, e.g. recorded in another simulator);
+    /// one episode per state, on the one robot given. `--episodes` is ignored.
+    #[arg(long, conflicts_with = "baselines")]
+    pub starts: Option<PathBuf>,
     /// The env's observation convention (default: the checkpoint's).
     #[command(flatten)]
     pub observation: super::observation::ObservationArgs,
@@ -87,8 +96,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(s) = args.episode_seconds {
         config.episode_seconds = s;
     }
+    if args.no_randomization {
+        config.randomization.enabled = false;
+    }
     args.observation.apply(&mut config, &policy_dir)?;
     let robots = robot_list(&args.robot);
+    if let Some(starts) = &args.starts {
+        return eval_from_starts(&args, &policy_dir, &policy, &config, &robots, starts);
+    }
     let mut rows = Vec::new();
     let mut csv = String::from(EPISODES_CSV_HEADER);
     for name in &robots {
@@ -151,6 +166,75 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `eval --starts`: one episode from each recorded state, in one env.
+fn eval_from_starts(
+    args: &Args,
+    policy_dir: &std::path::Path,
+    policy: &robocraft_agents::PolicyHandle,
+    config: &FallRecoveryConfig,
+    robots: &[String],
+    starts: &std::path::Path,
+) -> anyhow::Result<()> {
+    use anyhow::Context;
+    use robocraft_agents::Policy;
+    use robocraft_env::Env;
+    use robocraft_env::fall_recovery::{FallRecoveryEnv, FallResetOptions, SettledState};
+    let [name] = robots else {
+        anyhow::bail!("--starts runs on one robot; {} were given", robots.len());
+    };
+    let text =
+        std::fs::read_to_string(starts).with_context(|| format!("reading {}", starts.display()))?;
+    let states: Vec<SettledState> = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{}: expected a JSON list of {{\"qpos\", \"qvel\", \"ctrl\"}} states",
+            starts.display()
+        )
+    })?;
+    if states.is_empty() {
+        anyhow::bail!("{}: the list of start states is empty", starts.display());
+    }
+    let compiled = compile_robots(std::slice::from_ref(name))?;
+    let mut env = FallRecoveryEnv::new(compiled, config.clone())?;
+    let mut records = Vec::with_capacity(states.len());
+    for (i, state) in states.into_iter().enumerate() {
+        let options = FallResetOptions {
+            start: Some(std::sync::Arc::new(state)),
+            ..Default::default()
+        };
+        let (mut obs, _) = env
+            .reset(Some(args.seed.wrapping_add(i as u64)), Some(&options))
+            .with_context(|| format!("{}: start state {i}", starts.display()))?;
+        let mut rec = EpisodeRecord::starting_at(&obs);
+        loop {
+            let action = policy.act(&obs, 1, true)?;
+            let step = env.step(&action)?;
+            rec.add(&step);
+            if step.done() {
+                break;
+            }
+            obs = step.obs;
+        }
+        records.push(rec);
+    }
+    let summary = EvalSummary::from_episodes(&records, config.episode_seconds);
+    super::rollout::print_summary(
+        &format!(
+            "policy {} on {name} from the {} states of {}",
+            policy_dir.display(),
+            records.len(),
+            starts.display()
+        ),
+        &summary,
+    );
+    if let Some(path) = &args.episodes_csv {
+        let mut csv = String::from(EPISODES_CSV_HEADER);
+        csv.push_str(&episode_rows(name, &records));
+        robocraft_env::fsutil::write_atomic(path, csv.as_bytes())?;
+        println!("episodes: {}", path.display());
+    }
+    Ok(())
+}
+
 /// The robots named on the command line, `all` standing for the seven bundled ones.
 pub fn robot_list(names: &[String]) -> Vec<String> {
     if names.iter().any(|r| r == "all") {
@@ -172,7 +256,7 @@ fn markdown_table(
     let mut md = format!(
         "Evaluation of `{}` over {} seeded falls per robot (seed {}), episodes of {} s, domain randomisation {}, \
          observation convention `{}`.\n\
-         Command: `robocraft eval --policy {} --robot {} --episodes {} --seed {}{} --markdown {}`\n\n",
+         Command: `robocraft eval --policy {} --robot {} --episodes {} --seed {}{}{} --markdown {}`\n\n",
         policy.display(),
         args.episodes,
         args.seed,
@@ -188,6 +272,11 @@ fn markdown_table(
         args.episodes,
         args.seed,
         if args.baselines { " --baselines" } else { "" },
+        if args.no_randomization {
+            " --no-randomization"
+        } else {
+            ""
+        },
         args.markdown
             .as_deref()
             .map(|p| p.display().to_string())

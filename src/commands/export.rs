@@ -1,11 +1,14 @@
 //! `robocraft export`: a checkpoint's networks as a weights-only checkpoint,
-//! the form a pretrained policy ships in (`assets/policy`). Adam's moments
-//! are two thirds of a CrossQ checkpoint's bytes and matter only for exact
-//! resume; finetuning from the export starts fresh optimisers.
+//! the form a pretrained policy ships in (`assets/policy`), and/or its
+//! actor as ONNX (`--onnx`, for robots' runtimes and other toolkits). Adam's
+//! moments are two thirds of a CrossQ checkpoint's bytes and matter only
+//! for exact resume; finetuning from the export starts fresh optimisers.
 
 use std::path::PathBuf;
+use std::time::Instant;
 
 use robocraft_agents::checkpoint::{load_agent, save_agent_weights};
+use robocraft_agents::task::checkpoint_observation;
 
 /// Arguments of `robocraft export`.
 #[derive(clap::Args)]
@@ -13,25 +16,42 @@ pub struct Args {
     /// Checkpoint folder (a trainer's, an average, or an export).
     pub checkpoint: PathBuf,
     /// Folder to write the weights-only checkpoint to.
+    #[arg(long, required_unless_present = "onnx")]
+    pub out: Option<PathBuf>,
+    /// Write the actor as ONNX (opset 17) to this file: `observations`
+    /// (N × 27) in, `actions` (N × 5, in [−1, 1]; times 2π for the env) out.
     #[arg(long)]
-    pub out: PathBuf,
+    pub onnx: Option<PathBuf>,
 }
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if args.out == args.checkpoint {
-        anyhow::bail!(
-            "--out {} is the checkpoint being exported; write the export elsewhere",
-            args.out.display()
+    if let Some(out) = &args.out {
+        if *out == args.checkpoint {
+            anyhow::bail!(
+                "--out {} is the checkpoint being exported; write the export elsewhere",
+                out.display()
+            );
+        }
+        let agent = load_agent(&args.checkpoint, None)?;
+        save_agent_weights(&agent, out)?;
+        println!(
+            "exported {}'s networks ({} updates) into {}",
+            args.checkpoint.display(),
+            agent.n_updates(),
+            out.display()
         );
     }
-    let agent = load_agent(&args.checkpoint, None)?;
-    save_agent_weights(&agent, &args.out)?;
-    println!(
-        "exported {}'s networks ({} updates) into {}",
-        args.checkpoint.display(),
-        agent.n_updates(),
-        args.out.display()
-    );
+    if let Some(onnx) = &args.onnx {
+        let started = Instant::now();
+        robocraft_onnx::export_checkpoint(&args.checkpoint, onnx)?;
+        println!(
+            "exported {}'s actor as ONNX to {} in {:.2} s (observation convention: {})",
+            args.checkpoint.display(),
+            onnx.display(),
+            started.elapsed().as_secs_f64(),
+            checkpoint_observation(&args.checkpoint)?
+        );
+    }
     Ok(())
 }

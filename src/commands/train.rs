@@ -38,6 +38,10 @@ pub struct Args {
     /// Run folder; a folder that holds a run is resumed.
     #[arg(long)]
     pub out: PathBuf,
+    /// The env's observation convention (default: the `init_from` or
+    /// `continue_from` checkpoint's, else reference).
+    #[command(flatten)]
+    pub observation: super::observation::ObservationArgs,
 }
 
 /// Runs the command.
@@ -71,6 +75,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if args.continue_from.is_some() {
         config.continue_from = args.continue_from.clone();
+    }
+    if args.observation.observation.is_some() {
+        config.env.observation = args.observation.observation;
+    }
+    if args.observation.allow_observation_mismatch {
+        config.allow_observation_mismatch = true;
     }
     let summary = train(&config, &args.out, true)?;
     println!(

@@ -193,6 +193,13 @@ impl FallRecoveryEnv {
         self.episode.as_mut().map(|e| &mut e.data)
     }
 
+    /// The current episode's observation under `convention`, which may be
+    /// another than the env's own (distillation labels states for a
+    /// teacher trained on another convention). `None` before a reset.
+    pub fn observation_as(&self, convention: ObservationConvention) -> Option<Vec<f32>> {
+        self.episode.as_ref().map(|e| Self::observe(e, convention))
+    }
+
     /// The current sagittal servo targets.
     pub fn targets(&self) -> Option<[f64; 5]> {
         self.episode.as_ref().map(|e| e.targets)
