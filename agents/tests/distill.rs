@@ -59,8 +59,10 @@ fn config(teacher: &Path, rounds: usize) -> DistillConfig {
 /// states of 4 teacher-driven episodes on bez2.
 fn imitation_error(teacher: &Agent, student: &Agent) -> f32 {
     use rand::SeedableRng;
-    let mut env_config = robocraft_env::fall_recovery::FallRecoveryConfig::default();
-    env_config.episode_seconds = 2.0;
+    let env_config = robocraft_env::fall_recovery::FallRecoveryConfig {
+        episode_seconds: 2.0,
+        ..Default::default()
+    };
     let mut env = FallRecoveryEnv::from_names(&["bez2"], env_config).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let (mut sum, mut n) = (0.0f32, 0);
