@@ -251,3 +251,89 @@ fn training_get_up_curve_is_a_moving_share_per_design() {
     assert!(!success_curve(&path, &old, "t").unwrap());
     assert!(!old.exists());
 }
+
+#[test]
+fn report_for_a_profile_path_robot_names_its_files_by_a_slug() {
+    use robocraft_codesign::report::plots::robot_slug;
+    assert_eq!(robot_slug("bez1"), "bez1");
+    assert_eq!(robot_slug("uhg:bez1"), "uhg_bez1");
+    assert_eq!(
+        robot_slug("examples/robots/my_robot/profile.toml"),
+        "my_robot"
+    );
+    assert_eq!(robot_slug("/abs/tall robot.toml"), "tall_robot");
+    assert_eq!(robot_slug("profile.toml"), "profile");
+
+    let dir = tempfile::tempdir().unwrap();
+    let profile = "examples/robots/my_robot/profile.toml";
+    let mut again = result(profile, "evo", true, 85.0);
+    again.seed = 1;
+    let results = [
+        result(profile, "evo", true, 90.0),
+        again,
+        // Another robot whose slug is the same.
+        result("other/my_robot/profile.toml", "evo", true, 70.0),
+        result("uhg:bez1", "cmaes", false, 60.0),
+    ];
+    let out = dir.path().join("report");
+    let files = write_report(&results, &out).unwrap();
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "curve_my_robot.png",
+            "curve_my_robot_2.png",
+            "curve_uhg_bez1.png",
+            "decomposition.png",
+            "parameters_my_robot_2_evo.png",
+            "parameters_my_robot_evo.png",
+            "parameters_my_robot_evo_2.png",
+            "parameters_uhg_bez1_cmaes_pretrained.png",
+            "report.md",
+            "rq1.csv",
+            "rq2.csv",
+            "rq3.csv",
+        ],
+        "every file directly in the report folder, none overwritten"
+    );
+    assert_eq!(files.files.len(), names.len());
+    for f in &files.files {
+        assert_eq!(f.parent(), Some(out.as_path()), "{}", f.display());
+        assert!(std::fs::read(f).unwrap().len() > 20, "{}", f.display());
+    }
+    let md = std::fs::read_to_string(&files.markdown).unwrap();
+    assert!(
+        md.contains("![curve_my_robot.png](curve_my_robot.png)"),
+        "{md}"
+    );
+    // The tables keep the robot as the run named it.
+    let rq1 = std::fs::read_to_string(out.join("rq1.csv")).unwrap();
+    assert!(
+        rq1.contains("examples/robots/my_robot/profile.toml,evo,50.00,90.00"),
+        "{rq1}"
+    );
+}
+
+#[test]
+fn tables_never_print_a_negative_zero() {
+    use robocraft_codesign::report::tables::{fixed, rq1, rq2, signed};
+    assert_eq!(fixed(-0.004, 2), "0.00");
+    assert_eq!(fixed(-0.0, 2), "0.00");
+    assert_eq!(fixed(-0.006, 2), "-0.01");
+    assert_eq!(signed(-0.04, 1), "+0.0");
+    assert_eq!(signed(-0.06, 1), "-0.1");
+    assert_eq!(signed(2.0, 1), "+2.0");
+    // Morphology ½[(70 − 70.0001) + (50 − 50)] = −0.00005; a gain of −0.0002 %.
+    let mut r = result("bez1", "evo", true, 70.0);
+    r.evaluations.pi0_psi0 = 70.0001;
+    r.evaluations.pi0_psin = 70.0001;
+    r.evaluations.pin_psi0 = 70.0001;
+    r.decomposition = r.evaluations.decompose();
+    for text in [rq1(&[r.clone()]).to_csv(), rq2(&[r]).to_csv()] {
+        assert!(!text.contains("-0.0"), "{text}");
+    }
+}

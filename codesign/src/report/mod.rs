@@ -8,7 +8,9 @@
 //! - RQ3 (`rq3.*`): (pretrained − base) / (finetuned − base), comparing the
 //!   best run without finetuning against the best finetuned run;
 //! - `curve_<robot>.png`: best score per iteration per searcher;
-//!   `parameters_<robot>_<searcher>.png`: initial vs optimised parameters.
+//!   `parameters_<robot>_<searcher>.png`: initial vs optimised parameters,
+//!   `<robot>` the robot's [`plots::robot_slug`] (a profile path's folder:
+//!   `curve_my_robot.png`), names made unique with `_2`, `_3`, ...
 
 pub mod plots;
 pub mod tables;

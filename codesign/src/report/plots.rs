@@ -1,9 +1,22 @@
 //! PNG plots of the reports (plotters, bitmap backend).
+//!
+//! Every text is drawn in [`FONT`], the system's monospace font, through
+//! [`font`]. plotters' `ttf` backend rasterises each glyph (with font-kit)
+//! onto its own canvas whose left edge is the pen position, and font-kit's
+//! blit, where a glyph reaches left of that edge (a negative left side
+//! bearing), shifts the glyph left and drops its rightmost pixel columns:
+//! with the default sans-serif (DejaVu Sans here) the stems of `J` and `j`
+//! vanish at label sizes ("best _ in the buffer"). A monospace font keeps
+//! its glyphs inside their cells; DejaVu Sans Mono has no glyph reaching
+//! left among ASCII and the Greek letters the labels use
+//! (`codesign/tests/report_text.rs` checks every glyph of the font found).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
@@ -21,6 +34,149 @@ const COLOURS: [RGBColor; 8] = [
     RGBColor(127, 127, 127),
 ];
 
+/// The font family of every text in the plots (see the module's notes).
+pub const FONT: FontFamily<'static> = FontFamily::Monospace;
+
+/// Size (pixels) of tick labels and legends.
+pub const LABEL_SIZE: f64 = 13.0;
+/// Size of axis descriptions.
+pub const DESC_SIZE: f64 = 15.0;
+/// Size of captions.
+pub const CAPTION_SIZE: f64 = 22.0;
+
+/// [`FONT`] at `size` pixels.
+pub fn font(size: f64) -> FontDesc<'static> {
+    FontDesc::new(FONT, size, FontStyle::Normal)
+}
+
+/// The ticks of an iteration axis for iterations `0..=last`: whole
+/// numbers, every 1, 2, 5, 10, 20, 50, ... iterations so that at most 11
+/// are drawn.
+pub fn iteration_ticks(last: usize) -> Vec<f64> {
+    let mut step = 1;
+    let mut k = 0;
+    while last / step > 10 {
+        k += 1;
+        step = [1, 2, 5][k % 3] * 10usize.pow((k / 3) as u32);
+    }
+    (0..=last).step_by(step).map(|i| i as f64).collect()
+}
+
+/// The label of a tick on a whole-number axis (iterations, env steps): the
+/// nearest whole number, never `-0`.
+pub fn integer_tick(x: &f64) -> String {
+    format!("{}", x.round() as i64)
+}
+
+/// The label of a tick on a value axis: at most 5 decimals, at least one,
+/// trailing zeros dropped (as plotters' own), but zero is always `0.0`:
+/// plotters' own prints a key point a rounding error below zero (-1.4e-17
+/// on an axis from -0.11 to 0.73) as `-0.0`.
+pub fn value_tick(v: &f64) -> String {
+    // Adding 0.0 turns -0.0 into 0.0.
+    let r = (v * 1e5).round() / 1e5 + 0.0;
+    let s = format!("{r:.5}");
+    let t = s.trim_end_matches('0');
+    if t.ends_with('.') {
+        format!("{t}0")
+    } else {
+        t.to_owned()
+    }
+}
+
+/// A file-name-safe slug of a robot as a run names it: a bundled name
+/// stays itself (`bez1`), `uhg:bez1` becomes `uhg_bez1`, and a profile
+/// path names the robot by its folder when the file is a `profile.toml`
+/// (`examples/robots/my_robot/profile.toml` → `my_robot`), else by the
+/// file's stem (`tall.toml` → `tall`). Characters other than ASCII
+/// letters, digits, `-`, `_` and `.` become `_`.
+pub fn robot_slug(robot: &str) -> String {
+    let path = Path::new(robot);
+    let name = if robot.ends_with(".toml") {
+        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or(robot);
+        match path
+            .parent()
+            .and_then(|p| p.file_name())
+            .and_then(|s| s.to_str())
+        {
+            Some(folder) if stem == "profile" => folder,
+            _ => stem,
+        }
+    } else {
+        robot
+    };
+    let slug: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if slug.is_empty() {
+        "robot".into()
+    } else {
+        slug
+    }
+}
+
+/// An f64 axis with ticks (and grid lines) exactly at `ticks`. plotters'
+/// own `WithKeyPoints` over an f64 axis has no value formatter, which its
+/// mesh requires even where every label is formatted by hand.
+struct TickedAxis {
+    inner: RangedCoordf64,
+    ticks: Vec<f64>,
+}
+
+impl TickedAxis {
+    fn new(range: Range<f64>, ticks: Vec<f64>) -> Self {
+        Self {
+            inner: range.into(),
+            ticks,
+        }
+    }
+}
+
+impl Ranged for TickedAxis {
+    type ValueType = f64;
+    // Never used: each chart gives its own label formatter.
+    type FormatOption = DefaultFormatting;
+
+    fn range(&self) -> Range<f64> {
+        self.inner.range()
+    }
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        self.inner.map(value, limit)
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            Vec::new()
+        } else {
+            self.ticks.clone()
+        }
+    }
+}
+
+/// File names handed out once each: a name taken already gets `_2`, `_3`, ...
+#[derive(Default)]
+struct FileNames(BTreeSet<String>);
+
+impl FileNames {
+    fn claim(&mut self, stem: &str) -> String {
+        let mut name = stem.to_owned();
+        let mut k = 1;
+        while !self.0.insert(name.clone()) {
+            k += 1;
+            name = format!("{stem}_{k}");
+        }
+        name
+    }
+}
+
 fn err(path: &Path, e: impl std::fmt::Display) -> ReportError {
     ReportError::Write {
         path: path.to_owned(),
@@ -28,30 +184,31 @@ fn err(path: &Path, e: impl std::fmt::Display) -> ReportError {
     }
 }
 
-/// Writes every plot; returns their paths.
+/// Writes every plot; returns their paths. File names carry the robot's
+/// [`robot_slug`], made unique within the report.
 pub fn write_plots(results: &[RunResult], out: &Path) -> Result<Vec<PathBuf>, ReportError> {
     let mut files = Vec::new();
     let mut by_robot: BTreeMap<&str, Vec<&RunResult>> = BTreeMap::new();
     for r in results {
         by_robot.entry(&r.robot).or_default().push(r);
     }
+    let mut slugs = FileNames::default();
+    let mut names = FileNames::default();
     for (robot, runs) in &by_robot {
-        let p = out.join(format!("curve_{robot}.png"));
+        let slug = slugs.claim(&robot_slug(robot));
+        let p = out.join(names.claim(&format!("curve_{slug}")) + ".png");
         curve_plot(robot, runs, &p)?;
         files.push(p);
         for r in runs.iter().filter(|r| !r.parameters.is_empty()) {
-            let suffix = if r.finetune {
-                String::new()
-            } else {
-                "_pretrained".into()
-            };
-            let p = out.join(format!("parameters_{robot}_{}{suffix}.png", r.searcher));
+            let suffix = if r.finetune { "" } else { "_pretrained" };
+            let stem = format!("parameters_{slug}_{}{suffix}", r.searcher);
+            let p = out.join(names.claim(&stem) + ".png");
             parameter_plot(r, &p)?;
             files.push(p);
         }
     }
     if results.iter().any(|r| r.finetune) {
-        let p = out.join("decomposition.png");
+        let p = out.join(names.claim("decomposition") + ".png");
         decomposition_plot(results, &p)?;
         files.push(p);
     }
@@ -70,171 +227,284 @@ fn label(r: &RunResult) -> String {
 fn curve_plot(robot: &str, runs: &[&RunResult], path: &Path) -> Result<(), ReportError> {
     let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
-    let n = runs.iter().map(|r| r.curve.len()).max().unwrap_or(1).max(2);
+    let title = format!("{robot}: best score per iteration");
+    let last = runs
+        .iter()
+        .flat_map(|r| r.curve.iter().map(|c| c.iteration))
+        .max()
+        .unwrap_or(0)
+        .max(1);
     let values: Vec<f64> = runs
         .iter()
         .flat_map(|r| r.curve.iter().map(|c| c.best))
         .collect();
     let (lo, hi) = bounds(&values);
     let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("{robot}: best score per iteration"),
-            ("sans-serif", 26),
+        .caption(&title, caption_font(&root, &title))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(
+            TickedAxis::new(0f64..last as f64, iteration_ticks(last)),
+            lo..hi,
         )
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0f64..(n - 1) as f64, lo..hi)
         .map_err(|e| err(path, e))?;
     chart
         .configure_mesh()
+        .label_style(font(LABEL_SIZE))
+        .axis_desc_style(font(DESC_SIZE))
         .x_desc("iteration")
         .y_desc("best J in the buffer")
+        .x_label_formatter(&integer_tick)
+        .y_label_formatter(&value_tick)
         .draw()
         .map_err(|e| err(path, e))?;
     for (k, r) in runs.iter().enumerate() {
         let colour = COLOURS[k % COLOURS.len()];
         chart
-            .draw_series(LineSeries::new(
-                r.curve.iter().map(|c| (c.iteration as f64, c.best)),
-                colour.stroke_width(2),
-            ))
+            .draw_series(
+                LineSeries::new(
+                    r.curve.iter().map(|c| (c.iteration as f64, c.best)),
+                    colour.stroke_width(2),
+                )
+                .point_size(3),
+            )
             .map_err(|e| err(path, e))?
             .label(label(r))
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
             });
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(path, e))?;
+    legend(&mut chart, SeriesLabelPosition::LowerRight, path)?;
     root.present().map_err(|e| err(path, e))
 }
 
-/// The RQ2 decomposition as stacked bars (control below, morphology above).
+/// The chart's legend, in [`FONT`].
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    path: &Path,
+) -> Result<(), ReportError> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(font(LABEL_SIZE))
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(path, e))
+}
+
+/// [`font`] for `title` as a caption on `root`: [`CAPTION_SIZE`], smaller
+/// (down to [`LABEL_SIZE`]) where a long title (a robot given as a
+/// profile path) would not fit the width.
+fn caption_font(root: &DrawingArea<BitMapBackend<'_>, Shift>, title: &str) -> FontDesc<'static> {
+    let room = f64::from(root.dim_in_pixel().0.saturating_sub(30));
+    let width = root
+        .estimate_text_size(title, &TextStyle::from(font(CAPTION_SIZE)))
+        .map_or(0.0, |(w, _)| f64::from(w));
+    if width <= room {
+        return font(CAPTION_SIZE);
+    }
+    font((CAPTION_SIZE * room / width).floor().max(LABEL_SIZE))
+}
+
+/// Width in pixels of the widest of `labels` in [`font`]`(LABEL_SIZE)`.
+fn widest(root: &DrawingArea<BitMapBackend<'_>, Shift>, labels: &[String]) -> u32 {
+    let style = TextStyle::from(font(LABEL_SIZE));
+    labels
+        .iter()
+        .filter_map(|l| root.estimate_text_size(l, &style).ok())
+        .map(|(w, _)| w)
+        .max()
+        .unwrap_or(0)
+}
+
+/// A horizontal bar chart's frame: one row per label (the first on top),
+/// values along x in `lo..hi` (widened on the right for the legend).
+fn bar_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    path: &Path,
+    title: &str,
+    rows: &'a [String],
+    (lo, hi): (f64, f64),
+    x_desc: &str,
+) -> Result<ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, TickedAxis>>, ReportError>
+{
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let n = rows.len();
+    let centres: Vec<f64> = (0..n).map(|k| k as f64 + 0.5).collect();
+    // Room for the legend on the right of the longest bar.
+    let hi = hi + 0.45 * (hi - lo);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, caption_font(root, title))
+        .margin(20)
+        .x_label_area_size(55)
+        .y_label_area_size(widest(root, rows) + 20)
+        .build_cartesian_2d(lo..hi, TickedAxis::new(0f64..n as f64, centres))
+        .map_err(|e| err(path, e))?;
+    let row_label = move |y: &f64| {
+        let from_top = n as i64 - 1 - y.floor() as i64;
+        usize::try_from(from_top)
+            .ok()
+            .and_then(|k| rows.get(k))
+            .cloned()
+            .unwrap_or_default()
+    };
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .label_style(font(LABEL_SIZE))
+        .axis_desc_style(font(DESC_SIZE))
+        .x_desc(x_desc)
+        .x_label_formatter(&value_tick)
+        .y_label_formatter(&row_label)
+        .draw()
+        .map_err(|e| err(path, e))?;
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            vec![(0.0, 0.0), (0.0, n as f64)],
+            BLACK.stroke_width(1),
+        )))
+        .map_err(|e| err(path, e))?;
+    Ok(chart)
+}
+
+/// The bottom of row `k` (from the top) of `n` in a [`bar_chart`].
+fn row(n: usize, k: usize) -> f64 {
+    (n - 1 - k) as f64
+}
+
+/// The RQ2 decomposition: per finetuned run, the control and morphology
+/// contributions as stacked horizontal bars (each on the side of zero of
+/// its sign) and ΔJ, their sum, as a black mark.
 fn decomposition_plot(results: &[RunResult], path: &Path) -> Result<(), ReportError> {
     let runs: Vec<&RunResult> = results.iter().filter(|r| r.finetune).collect();
-    let root = BitMapBackend::new(path, (160 + 110 * runs.len() as u32, 560)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let n = runs.len();
+    let mut names: Vec<String> = runs
+        .iter()
+        .map(|r| format!("{}/{}", r.robot, r.searcher))
+        .collect();
+    // Runs of one robot and searcher differ by their seeds.
+    let twice: Vec<bool> = names
+        .iter()
+        .map(|a| names.iter().filter(|b| *b == a).count() > 1)
+        .collect();
+    for ((name, r), twice) in names.iter_mut().zip(&runs).zip(twice) {
+        if twice {
+            name.push_str(&format!(" seed {}", r.seed));
+        }
+    }
+    let root = BitMapBackend::new(path, (900, 170 + 44 * n.max(2) as u32)).into_drawing_area();
     let mut values = vec![0.0];
     for r in &runs {
         let d = r.decomposition;
         values.extend([
-            d.control,
-            d.morphology,
-            d.control + d.morphology,
+            d.delta,
             d.control.min(0.0) + d.morphology.min(0.0),
+            d.control.max(0.0) + d.morphology.max(0.0),
         ]);
-        values.push(d.control.max(0.0) + d.morphology.max(0.0));
     }
-    let (lo, hi) = bounds(&values);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "ΔJ: control (red) and morphology (teal)",
-            ("sans-serif", 22),
-        )
-        .margin(15)
-        .x_label_area_size(70)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0f64..runs.len() as f64, lo..hi)
-        .map_err(|e| err(path, e))?;
-    let names: Vec<String> = runs
-        .iter()
-        .map(|r| format!("{}/{}", r.robot, r.searcher))
-        .collect();
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(runs.len().max(1))
-        .x_label_formatter(&|x| names.get(x.floor() as usize).cloned().unwrap_or_default())
-        .y_desc("contribution to ΔJ")
-        .draw()
-        .map_err(|e| err(path, e))?;
+    let mut chart = bar_chart(
+        &root,
+        path,
+        "ΔJ = control + morphology",
+        &names,
+        bounds(&values),
+        "contribution to ΔJ",
+    )?;
     let red = RGBColor(214, 39, 40);
     let teal = RGBColor(0, 128, 128);
+    let mut control = Vec::new();
+    let mut morphology = Vec::new();
+    let mut delta = Vec::new();
     for (k, r) in runs.iter().enumerate() {
         let d = r.decomposition;
-        let x0 = k as f64 + 0.2;
-        let x1 = k as f64 + 0.8;
+        let y = row(n, k);
         // Stack each part on the side of zero it belongs to.
         let (mut pos, mut neg) = (0.0, 0.0);
-        for (v, colour) in [(d.control, red), (d.morphology, teal)] {
+        for (v, bars) in [(d.control, &mut control), (d.morphology, &mut morphology)] {
             let (a, b) = if v >= 0.0 {
-                let a = pos;
                 pos += v;
-                (a, pos)
+                (pos - v, pos)
             } else {
-                let a = neg;
                 neg += v;
-                (neg, a)
+                (neg, neg - v)
             };
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(x0, a), (x1, b)],
-                    colour.filled(),
-                )))
-                .map_err(|e| err(path, e))?;
+            bars.push([(a, y + 0.25), (b, y + 0.75)]);
         }
+        delta.push(vec![(d.delta, y + 0.12), (d.delta, y + 0.88)]);
     }
+    for (bars, colour, name) in [(control, red, "control"), (morphology, teal, "morphology")] {
+        chart
+            .draw_series(bars.into_iter().map(|b| Rectangle::new(b, colour.filled())))
+            .map_err(|e| err(path, e))?
+            .label(name)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], colour.filled()));
+    }
+    chart
+        .draw_series(
+            delta
+                .into_iter()
+                .map(|line| PathElement::new(line, BLACK.stroke_width(3))),
+        )
+        .map_err(|e| err(path, e))?
+        .label("ΔJ")
+        .legend(|(x, y)| {
+            PathElement::new(vec![(x + 8, y - 7), (x + 8, y + 7)], BLACK.stroke_width(3))
+        });
+    legend(&mut chart, SeriesLabelPosition::UpperRight, path)?;
     root.present().map_err(|e| err(path, e))
 }
 
-/// Initial (grey) vs optimised (blue) value of each parameter.
+/// Initial (grey) vs optimised (blue) value of each parameter, one row each.
 fn parameter_plot(r: &RunResult, path: &Path) -> Result<(), ReportError> {
     let n = r.parameters.len();
-    let root = BitMapBackend::new(path, ((220 + 30 * n) as u32, 600)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let root = BitMapBackend::new(path, (900, 170 + 30 * n.max(4) as u32)).into_drawing_area();
     let values: Vec<f64> = r
         .parameters
         .iter()
         .flat_map(|p| [p.initial, p.optimised])
         .chain([0.0])
         .collect();
-    let (lo, hi) = bounds(&values);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "{} / {}: initial vs optimised parameters",
-                r.robot,
-                label(r)
-            ),
-            ("sans-serif", 20),
-        )
-        .margin(15)
-        .x_label_area_size(150)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0f64..n as f64, lo.min(0.0)..hi)
-        .map_err(|e| err(path, e))?;
     let names: Vec<String> = r.parameters.iter().map(|p| p.name.clone()).collect();
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(n.max(1))
-        .x_label_style(
-            ("sans-serif", 12)
-                .into_font()
-                .transform(FontTransform::Rotate90),
-        )
-        .x_label_formatter(&|x| names.get(x.floor() as usize).cloned().unwrap_or_default())
-        .y_desc("value (scale factor)")
-        .draw()
-        .map_err(|e| err(path, e))?;
+    let title = format!(
+        "{} / {}: initial vs optimised parameters",
+        r.robot,
+        label(r)
+    );
+    let mut chart = bar_chart(
+        &root,
+        path,
+        &title,
+        &names,
+        bounds(&values),
+        "value (scale factor)",
+    )?;
     let grey = RGBColor(160, 160, 160);
-    for (k, p) in r.parameters.iter().enumerate() {
-        let x = k as f64;
+    let blue = COLOURS[0];
+    let rows = |upper: bool, value: fn(&crate::result::ParameterValue) -> f64| {
+        let (a, b) = if upper { (0.52, 0.88) } else { (0.12, 0.48) };
+        r.parameters
+            .iter()
+            .enumerate()
+            .map(move |(k, p)| {
+                let y = row(n, k);
+                [(0.0, y + a), (value(p), y + b)]
+            })
+            .collect::<Vec<_>>()
+    };
+    for (bars, colour, name) in [
+        (rows(true, |p| p.initial), grey, "initial ψ0"),
+        (rows(false, |p| p.optimised), blue, "optimised ψN"),
+    ] {
         chart
-            .draw_series([
-                Rectangle::new([(x + 0.1, 0.0), (x + 0.45, p.initial)], grey.filled()),
-                Rectangle::new(
-                    [(x + 0.5, 0.0), (x + 0.85, p.optimised)],
-                    COLOURS[0].filled(),
-                ),
-            ])
-            .map_err(|e| err(path, e))?;
+            .draw_series(bars.into_iter().map(|b| Rectangle::new(b, colour.filled())))
+            .map_err(|e| err(path, e))?
+            .label(name)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], colour.filled()));
     }
+    legend(&mut chart, SeriesLabelPosition::UpperRight, path)?;
     root.present().map_err(|e| err(path, e))
 }
 
@@ -263,16 +533,26 @@ fn training_chart<'a, 'b>(
 > {
     root.fill(&WHITE).map_err(|e| err(out, e))?;
     let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
+        .caption(title, caption_font(root, title))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
         .build_cartesian_2d(0f64..max_x, y)
         .map_err(|e| err(out, e))?;
+    // Env steps are whole numbers; below 10 plotters' ticks are fractions.
+    let x_tick: &dyn Fn(&f64) -> String = if max_x >= 10.0 {
+        &integer_tick
+    } else {
+        &value_tick
+    };
     chart
         .configure_mesh()
+        .label_style(font(LABEL_SIZE))
+        .axis_desc_style(font(DESC_SIZE))
         .x_desc("env steps")
         .y_desc(y_desc)
+        .x_label_formatter(x_tick)
+        .y_label_formatter(&value_tick)
         .draw()
         .map_err(|e| err(out, e))?;
     Ok(chart)
@@ -331,12 +611,7 @@ pub fn learning_curve(episodes_csv: &Path, out: &Path, title: &str) -> Result<()
         .map_err(|e| err(out, e))?
         .label(format!("mean of the last {window} episodes"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], COLOURS[3].stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(out, e))?;
+    legend(&mut chart, SeriesLabelPosition::LowerRight, out)?;
     root.present().map_err(|e| err(out, e))
 }
 
@@ -427,13 +702,7 @@ pub fn success_curve(episodes_csv: &Path, out: &Path, title: &str) -> Result<boo
                 PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
             });
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(out, e))?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, out)?;
     root.present().map_err(|e| err(out, e))?;
     Ok(true)
 }

@@ -49,8 +49,30 @@ impl Table {
     }
 }
 
+/// `v` with `decimals` decimals; a value that rounds to zero reads `0.00`,
+/// never `-0.00`.
+pub fn fixed(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    if s.parse::<f64>() == Ok(0.0) {
+        format!("{:.decimals$}", 0.0)
+    } else {
+        s
+    }
+}
+
+/// `v` with its sign and `decimals` decimals; a value that rounds to zero
+/// reads `+0.0`, never `-0.0`.
+pub fn signed(v: f64, decimals: usize) -> String {
+    let s = format!("{v:+.decimals$}");
+    if s.parse::<f64>() == Ok(0.0) {
+        format!("{:+.decimals$}", 0.0)
+    } else {
+        s
+    }
+}
+
 fn f2(v: f64) -> String {
-    format!("{v:.2}")
+    fixed(v, 2)
 }
 
 /// RQ1: one row per (robot, searcher) of the finetuned runs.
@@ -75,7 +97,7 @@ pub fn rq1(results: &[RunResult]) -> Table {
             r.searcher.clone(),
             f2(r.base()),
             f2(r.final_score()),
-            format!("{:+.1}", r.gain_percent()),
+            signed(r.gain_percent(), 1),
             format!("{:.0} %", 100.0 * r.success.pi0_psi0),
             format!("{:.0} %", 100.0 * r.success.pin_psin),
         ]);
@@ -106,7 +128,7 @@ pub fn rq2(results: &[RunResult]) -> Table {
         let e = r.evaluations;
         let d = r.decomposition;
         let share = if d.delta.abs() > 1e-12 {
-            format!("{:.2}", d.control / d.delta)
+            f2(d.control / d.delta)
         } else {
             "-".into()
         };
