@@ -100,6 +100,15 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
         stdout.contains("J(π0, ψ0)") && stdout.contains("report:"),
         "{stdout}"
     );
+    // Output captured (not a terminal): plain progress lines, not a hidden bar.
+    for line in [
+        "iteration 0: buffer best",
+        "iteration 1: buffer best",
+        "/14 evaluations",
+        "final evaluations over 3 falls",
+    ] {
+        assert!(stdout.contains(line), "no '{line}' in:\n{stdout}");
+    }
     for f in [
         "config.toml",
         "state.json",
@@ -277,4 +286,73 @@ fn bad_configs_are_clear_errors() {
     assert!(e.contains("iteratoins"), "{e}");
     let e = fail(&["--resume", tmp.path().join("nothing").to_str().unwrap()]);
     assert!(e.contains("not a co-design run folder"), "{e}");
+}
+
+/// `robocraft codesign --robot path/to/profile.toml` with its output
+/// redirected: progress lines as it goes, and the report at the end, its
+/// files named by the robot's folder; `robocraft report` on the run folder
+/// writes the same.
+#[test]
+fn a_profile_path_robot_gets_its_report_and_redirected_output_shows_progress() {
+    if skip_without(ROBOT) {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let pi0 = small_policy(tmp.path(), "pi0", 1);
+    let cfg = tmp.path().join("tinier.toml");
+    std::fs::write(
+        &cfg,
+        "iterations = 2\nrounds = 1\nsamples = 2\nbuffer_size = 1\neval_episodes = 1\n\
+         final_episodes = 2\nfinetune_steps = 100\nenvs = 2\nthreads = 2\n\
+         [env]\nepisode_seconds = 0.5\n",
+    )
+    .unwrap();
+    let profile = robocraft_env::robots::assets_dir().join("robots/bez1/profile.toml");
+    let run = tmp.path().join("run");
+    let out = run_to_end(&[
+        "--robot",
+        profile.to_str().unwrap(),
+        "--policy",
+        pi0.to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    for line in [
+        "5 evaluations",
+        "iteration 0: buffer best",
+        "iteration 1: buffer best",
+        "finetuning iteration 0",
+        "final evaluations over 2 falls",
+        "report:",
+    ] {
+        assert!(stdout.contains(line), "no '{line}' in:\n{stdout}");
+    }
+    for f in [
+        "curve_bez1.png",
+        "parameters_bez1_evo.png",
+        "decomposition.png",
+        "report.md",
+    ] {
+        assert!(run.join("report").join(f).is_file(), "report/{f} missing");
+    }
+    let again = tmp.path().join("again");
+    let report = Command::new(exe())
+        .args([
+            "report",
+            run.to_str().unwrap(),
+            "--out",
+            again.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let report = common::succeeded(report);
+    assert!(
+        String::from_utf8_lossy(&report.stdout).contains("![curve_bez1.png](curve_bez1.png)"),
+        "{}",
+        String::from_utf8_lossy(&report.stdout)
+    );
+    assert!(again.join("curve_bez1.png").is_file());
 }

@@ -1,12 +1,15 @@
 //! `robocraft codesign`: Algorithm 1 on one robot, as a resumable run folder.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::time::Instant;
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use robocraft_codesign::codesign_loop::{CodesignRun, Event};
 use robocraft_codesign::config::{CodesignConfig, Preset};
 use robocraft_codesign::learner::{AgentLoader, shipped_policy};
+use robocraft_codesign::report::tables::{fixed, signed};
 use robocraft_codesign::result::RunResult;
 use robocraft_codesign::search::SearcherKind;
 
@@ -63,7 +66,8 @@ pub fn config_from(args: &Args) -> anyhow::Result<CodesignConfig> {
     Ok(config)
 }
 
-/// Runs co-design with a progress bar; returns the run's result and folder.
+/// Runs co-design, showing its progress (a bar on a terminal, plain lines
+/// otherwise); returns the run's result and folder.
 pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
     let (mut run, dir) = if let Some(dir) = &args.resume {
         (
@@ -91,26 +95,95 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
             dir,
         )
     };
-    let total = run.config().total_evaluations() as u64;
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} evaluations {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let result = run.run(&mut |event| match event {
-        Event::Evaluated { done, score, .. } => {
-            bar.set_position(done as u64);
-            bar.set_message(format!("last J {score:.2}"));
-        }
-        Event::Iteration { index, best, mean } => bar.println(format!(
-            "iteration {index}: buffer best {best:.2}, mean {mean:.2}"
-        )),
-        Event::Stage(s) => bar.set_message(s),
-    })?;
-    bar.finish_and_clear();
+    let total = run.config().total_evaluations();
+    let mut progress = Progress::new(total);
+    if let Progress::Lines { .. } = progress {
+        println!("co-design into {}: {total} evaluations", dir.display());
+    }
+    let result = run.run(&mut |event| progress.show(event))?;
+    progress.finish();
     Ok((result, dir))
+}
+
+/// How a run shows its progress: indicatif's bar on a terminal; plain
+/// lines on stdout where stderr is not one (CI, logs, a cluster job), since
+/// indicatif then hides the bar and every line printed through it.
+enum Progress {
+    /// The bar, with the iteration lines printed above it.
+    Bar(ProgressBar),
+    /// Timestamped lines: stages, iterations, every tenth of the evaluations.
+    Lines {
+        /// When the run (or its resumption) started.
+        started: Instant,
+        /// The last tenth of the evaluations shown.
+        shown: Option<usize>,
+    },
+}
+
+impl Progress {
+    fn new(total: usize) -> Self {
+        if !std::io::stderr().is_terminal() {
+            return Self::Lines {
+                started: Instant::now(),
+                shown: None,
+            };
+        }
+        let bar = ProgressBar::new(total as u64);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} evaluations {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        Self::Bar(bar)
+    }
+
+    fn show(&mut self, event: Event) {
+        match self {
+            Self::Bar(bar) => match event {
+                Event::Evaluated { done, score, .. } => {
+                    bar.set_position(done as u64);
+                    bar.set_message(format!("last J {}", fixed(score, 2)));
+                }
+                Event::Iteration { index, best, mean } => {
+                    bar.println(iteration_line(index, best, mean))
+                }
+                Event::Stage(s) => bar.set_message(s),
+            },
+            Self::Lines { started, shown } => {
+                let t = started.elapsed().as_secs();
+                let stamp = format!("[{:02}:{:02}:{:02}]", t / 3600, t / 60 % 60, t % 60);
+                match event {
+                    Event::Evaluated { done, total, score } => {
+                        let tenth = done * 10 / total.max(1);
+                        if *shown != Some(tenth) {
+                            *shown = Some(tenth);
+                            let score = fixed(score, 2);
+                            println!("{stamp} {done}/{total} evaluations, last J {score}");
+                        }
+                    }
+                    Event::Iteration { index, best, mean } => {
+                        println!("{stamp} {}", iteration_line(index, best, mean));
+                    }
+                    Event::Stage(s) => println!("{stamp} {s}"),
+                }
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Self::Bar(bar) = self {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+fn iteration_line(index: usize, best: f64, mean: f64) -> String {
+    format!(
+        "iteration {index}: buffer best {}, mean {}",
+        fixed(best, 2),
+        fixed(mean, 2)
+    )
 }
 
 impl Args {
@@ -126,24 +199,28 @@ impl Args {
 pub fn print_headline(result: &RunResult, dir: &std::path::Path) {
     let e = &result.evaluations;
     let d = &result.decomposition;
+    let f2 = |v| fixed(v, 2);
     println!(
         "co-design of {} with {} ({} iterations, episodes of {} s):",
         result.robot, result.searcher, result.iterations, result.episode_seconds
     );
     println!(
-        "  base      J(π0, ψ0) = {:.2}  (success {:.0} %)",
-        e.pi0_psi0,
+        "  base      J(π0, ψ0) = {}  (success {:.0} %)",
+        f2(e.pi0_psi0),
         100.0 * result.success.pi0_psi0
     );
     println!(
-        "  final     J(πN, ψN) = {:.2}  (success {:.0} %), gain {:+.1} %",
-        e.pin_psin,
+        "  final     J(πN, ψN) = {}  (success {:.0} %), gain {} %",
+        f2(e.pin_psin),
         100.0 * result.success.pin_psin,
-        result.gain_percent()
+        signed(result.gain_percent(), 1)
     );
     println!(
-        "  ΔJ = {:.2} = control {:.2} + morphology {:.2}  (over {} falls)",
-        d.delta, d.control, d.morphology, result.final_episodes
+        "  ΔJ = {} = control {} + morphology {}  (over {} falls)",
+        f2(d.delta),
+        f2(d.control),
+        f2(d.morphology),
+        result.final_episodes
     );
     println!("  best morphology: {}", dir.join("best.xml").display());
 }
