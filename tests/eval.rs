@@ -123,3 +123,31 @@ fn a_convention_mismatch_is_refused_naming_both() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("\"reference\" or \"delayed\""));
 }
+
+#[test]
+fn a_checkpoint_of_another_task_is_a_clear_error_not_a_panic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut c = robocraft_agents::AgentConfig::crossq();
+    c.actor_hidden = vec![8];
+    c.critic_hidden = vec![8];
+    let pendulum = robocraft_agents::Agent::new(c, 3, vec![-2.0], vec![2.0]).unwrap();
+    let dir = tmp.path().join("pendulum");
+    robocraft_agents::checkpoint::save_agent(&pendulum, &dir).unwrap();
+    for command in [
+        &["eval", "--robot", "bez1", "--episodes", "1"][..],
+        &["codesign", "--robot", "bez1"][..],
+    ] {
+        let mut cmd = Command::new(exe());
+        cmd.args(command).arg("--policy").arg(&dir);
+        if command[0] == "codesign" {
+            cmd.arg("--out").arg(tmp.path().join("run"));
+        }
+        let out = cmd.output().unwrap();
+        assert_eq!(out.status.code(), Some(1), "{command:?}: {out:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("3-d observations") && err.contains("another task"),
+            "{err}"
+        );
+    }
+}

@@ -6,7 +6,8 @@
 //! episode is driven by the teacher with probability βᵢ = β₀·decayⁱ and by
 //! the student otherwise; every visited state is labelled with the
 //! teacher's deterministic action (a robot may have a teacher of its own,
-//! `robot_teachers`), seen under the teacher's own
+//! `robot_teachers`, and another for the falls that leave it face down,
+//! `front_teachers`), seen under the teacher's own
 //! observation convention ([`FallRecoveryEnv::observation_as`]), and
 //! aggregated into one dataset; then the student's actor takes
 //! `updates_per_round` Adam steps of behaviour cloning on minibatches of
@@ -66,6 +67,10 @@ pub struct DistillConfig {
     /// convention: a student can learn each design from the policy best on
     /// it.
     pub robot_teachers: std::collections::BTreeMap<String, PathBuf>,
+    /// Teachers for a robot's episodes that start face down (trunk pitch
+    /// above 0 at the reset), overriding the robot's teacher there: one
+    /// policy may get a design up from its front, another from its back.
+    pub front_teachers: std::collections::BTreeMap<String, PathBuf>,
     /// Robots (bundled names, `uhg:<name>` or profile paths).
     pub robots: Vec<String>,
     /// Envs stepped together (one batched forward per step).
@@ -87,6 +92,10 @@ pub struct DistillConfig {
     /// Start the student from the teacher's networks when they have the
     /// student's architecture (a convention change starts close).
     pub init_from_teacher: bool,
+    /// Start the student from this checkpoint's networks instead (a second
+    /// stage of distillation with other teachers); takes precedence over
+    /// `init_from_teacher`.
+    pub init_from: Option<PathBuf>,
     /// Env steps of the critic warm-up with the actor frozen (0: none).
     pub critic_warmup_steps: u64,
     /// Evaluation episodes per robot at the end (0: none).
@@ -107,6 +116,7 @@ impl Default for DistillConfig {
             teacher: PathBuf::new(),
             teacher_observation: None,
             robot_teachers: Default::default(),
+            front_teachers: Default::default(),
             robots: robocraft_env::robots::BUNDLED
                 .iter()
                 .map(|s| s.to_string())
@@ -120,6 +130,7 @@ impl Default for DistillConfig {
             beta_decay: 0.8,
             dataset_size: 400_000,
             init_from_teacher: true,
+            init_from: None,
             critic_warmup_steps: 20_000,
             eval_episodes: 10,
             eval_seed: 0,
@@ -163,16 +174,17 @@ impl DistillConfig {
                 return Err(AgentError::setting(name, v, "must be at least 1"));
             }
         }
-        if let Some(unknown) = self
-            .robot_teachers
-            .keys()
-            .find(|k| !self.robots.contains(k))
-        {
-            return Err(AgentError::setting(
-                "robot_teachers",
-                unknown,
-                "names a robot that is not in `robots`",
-            ));
+        for (name, map) in [
+            ("robot_teachers", &self.robot_teachers),
+            ("front_teachers", &self.front_teachers),
+        ] {
+            if let Some(unknown) = map.keys().find(|k| !self.robots.contains(k)) {
+                return Err(AgentError::setting(
+                    name,
+                    unknown,
+                    "names a robot that is not in `robots`",
+                ));
+            }
         }
         if !(0.0..=1.0).contains(&self.beta0) {
             return Err(AgentError::setting(
@@ -277,14 +289,20 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
         Ok(teachers.len() - 1)
     };
     load_teacher(&config.teacher, config.teacher_observation)?;
-    let teacher_of_robot: Vec<usize> = config
-        .robots
-        .iter()
-        .map(|name| match config.robot_teachers.get(name) {
-            Some(dir) => load_teacher(dir, None),
-            None => Ok(0),
-        })
-        .collect::<Result<_>>()?;
+    // Per robot: (the teacher of its episodes, the one of those face down).
+    let mut teacher_of_robot: Vec<(usize, usize)> = Vec::new();
+    for name in &config.robots {
+        let any = match config.robot_teachers.get(name) {
+            Some(dir) => load_teacher(dir, None)?,
+            None => 0,
+        };
+        let front = match config.front_teachers.get(name) {
+            Some(dir) => load_teacher(dir, None)?,
+            None => any,
+        };
+        teacher_of_robot.push((any, front));
+    }
+    let pitch = robocraft_env::fall_recovery::observation::RPY.start + 1;
     let student_conv = config.env.observation_convention();
     let mut env_config = config.env.clone();
     env_config.observation = Some(student_conv);
@@ -336,7 +354,10 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
                 space.low.clone(),
                 space.high.clone(),
             )?;
-            if config.init_from_teacher
+            if let Some(init) = &config.init_from {
+                checkpoint::load_into(&mut student, init, checkpoint::Restore::Weights)?;
+                student.set_lr(config.student.lr);
+            } else if config.init_from_teacher
                 && checkpoint::load_into(
                     &mut student,
                     &config.teacher,
@@ -390,8 +411,10 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
         );
         let mut obs = Vec::with_capacity(n_envs * obs_dim);
         let mut by_teacher = vec![false; n_envs];
+        let mut face_down = vec![false; n_envs];
         for (k, env) in envs.iter_mut().enumerate() {
             let (o, _) = env.reset(Some(round_rng.random()), None)?;
+            face_down[k] = o[pitch] > 0.0;
             obs.extend_from_slice(&o);
             by_teacher[k] = round_rng.random_bool(beta);
         }
@@ -402,7 +425,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
         let student_policy = PolicyHandle::from_agent(&student, 0);
         let mut steps = 0;
         while steps < config.steps_per_round {
-            let labels = label(&envs, &teachers, &teacher_of_robot, space.dim())?;
+            let labels = label(&envs, &teachers, &teacher_of_robot, &face_down, space.dim())?;
             let mine = student_policy.act(&obs, n_envs, true)?;
             let unit = to_unit(&labels, &space.low, &space.high);
             for k in 0..n_envs {
@@ -428,6 +451,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
                         student_tally.successes[r] += u32::from(s.info.get("success") == Some(1.0));
                     }
                     let (o, _) = env.reset(Some(round_rng.random()), None)?;
+                    face_down[k] = o[pitch] > 0.0;
                     next.extend_from_slice(&o);
                     by_teacher[k] = round_rng.random_bool(beta);
                 } else {
@@ -536,24 +560,28 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
 }
 
 /// The teachers' deterministic actions for the current state of every env:
-/// each env's row from the teacher of its episode's robot, under that
-/// teacher's convention (one batched forward per teacher).
+/// each env's row from the teacher of its episode's robot (and side),
+/// under that teacher's convention (one batched forward per teacher).
 fn label(
     envs: &[FallRecoveryEnv],
     teachers: &[(PolicyHandle, ObservationConvention, PathBuf)],
-    teacher_of_robot: &[usize],
+    teacher_of_robot: &[(usize, usize)],
+    face_down: &[bool],
     act_dim: usize,
 ) -> Result<Vec<f32>> {
     let of_env: Vec<usize> = envs
         .iter()
-        .map(|e| {
+        .zip(face_down)
+        .map(|(e, &down)| {
             let robot = e.current_robot();
             let k = e
                 .pool()
                 .iter()
                 .position(|r| robot.is_some_and(|c| std::sync::Arc::ptr_eq(r, c)))
                 .unwrap_or(0);
-            teacher_of_robot.get(k).copied().unwrap_or(0)
+            teacher_of_robot
+                .get(k)
+                .map_or(0, |&(any, front)| if down { front } else { any })
         })
         .collect();
     let mut labels = vec![0f32; envs.len() * act_dim];

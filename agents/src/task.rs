@@ -48,15 +48,32 @@ pub fn checkpoint_observation(dir: &Path) -> Result<ObservationConvention> {
         .map_or(ObservationConvention::Delayed, |t| t.observation))
 }
 
-/// Sets `env.observation` for running the checkpoint in `dir`: its own
-/// convention where `env` leaves it unset; an error naming both where `env`
-/// asks for another, unless `allow_mismatch`. Returns the convention used.
+/// Sets `env.observation` for running the checkpoint in `dir` on the
+/// fall-recovery task: its own convention where `env` leaves it unset; an
+/// error naming both where `env` asks for another, unless `allow_mismatch`.
+/// A checkpoint of another observation or action width (another task's) is
+/// an error too. Returns the convention used.
 pub fn resolve_observation(
     env: &mut FallRecoveryConfig,
     dir: &Path,
     allow_mismatch: bool,
 ) -> Result<ObservationConvention> {
-    let trained = checkpoint_observation(dir)?;
+    let meta = read_agent_meta(dir)?;
+    let (obs, act) = (robocraft_env::fall_recovery::observation::OBS_DIM, 5);
+    if meta.obs_dim != obs || meta.action_low.len() != act {
+        return Err(AgentError::checkpoint(
+            dir,
+            format!(
+                "the policy takes {}-d observations and gives {}-d actions, but the fall-recovery \
+                 task has {obs}-d observations and {act}-d actions: it was trained on another task",
+                meta.obs_dim,
+                meta.action_low.len()
+            ),
+        ));
+    }
+    let trained = meta
+        .task
+        .map_or(ObservationConvention::Delayed, |t| t.observation);
     match env.observation {
         None => env.observation = Some(trained),
         Some(asked) if asked != trained && !allow_mismatch => {

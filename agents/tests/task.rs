@@ -99,3 +99,22 @@ fn a_run_takes_the_checkpoints_convention_and_refuses_another() {
         ObservationConvention::Reference
     );
 }
+
+#[test]
+fn a_checkpoint_of_another_task_is_refused_before_any_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut c = AgentConfig::crossq();
+    c.actor_hidden = vec![8];
+    c.critic_hidden = vec![8];
+    // A pendulum agent: 3-d observations, 1-d actions.
+    let pendulum = Agent::new(c, 3, vec![-2.0], vec![2.0]).unwrap();
+    let dir = tmp.path().join("pendulum");
+    save_agent(&pendulum, &dir).unwrap();
+    let e = resolve_observation(&mut FallRecoveryConfig::default(), &dir, true)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("3-d observations") && e.contains("27-d observations") && e.contains("pendulum"),
+        "{e}"
+    );
+}

@@ -272,20 +272,32 @@ fn config_files_are_checked() {
 }
 
 /// Every training config in the repository loads and validates: the ones
-/// the README points users to (`assets/*.toml`, the shipped policy's two
-/// stages) and the records of earlier policies and experiments
+/// the README points users to (`assets/*.toml`: the shipped policy's
+/// distillation and the two training stages of its delayed-convention teacher) and the records of earlier policies and experiments
 /// (`docs/experiments/*.toml`). A misspelt field or a bad value fails here,
 /// not hours into a user's run.
 #[test]
 fn shipped_training_configs_load() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     // (folder, at least this many configs in it)
-    for (folder, at_least) in [("assets", 2), ("docs/experiments", 5)] {
+    for (folder, at_least) in [("assets", 3), ("docs/experiments", 5)] {
         let dir = root.join(folder);
         let mut checked = 0;
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
-            if path.extension().is_some_and(|e| e == "toml") {
+            let is_distill = path
+                .file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("distill"));
+            if path.extension().is_some_and(|e| e == "toml") && is_distill {
+                // The shipped policy's distillation.
+                let c = robocraft_agents::distill::DistillConfig::load(&path)
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                c.validate()
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                let designs: std::collections::BTreeSet<_> = c.robots.iter().collect();
+                assert_eq!(designs.len(), 7, "{}", path.display());
+                checked += 1;
+            } else if path.extension().is_some_and(|e| e == "toml") {
                 let c =
                     TrainConfig::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
                 c.validate()
