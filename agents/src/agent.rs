@@ -130,6 +130,18 @@ fn par_pair<T: Send, R: Send>(
     }
 }
 
+/// The first of `(what, length, expected length)` whose length is off, as an error.
+fn check_lengths(items: &[(&str, usize, usize)]) -> Result<()> {
+    match items.iter().find(|(_, got, expected)| got != expected) {
+        Some(&(what, got, expected)) => Err(AgentError::Shape {
+            what: what.into(),
+            expected,
+            got,
+        }),
+        None => Ok(()),
+    }
+}
+
 fn fill_normal(rng: &mut ChaCha8Rng, out: &mut Vec<f32>, n: usize) {
     out.resize(n, 0.0);
     for v in out.iter_mut() {
@@ -271,18 +283,10 @@ impl Agent {
     /// in training mode. Returns the loss before the step.
     pub fn imitate(&mut self, obs: &[f32], targets: &[f32], b: usize) -> Result<f32> {
         let (o, a) = (self.obs_dim, self.act_dim);
-        for (what, got, expected) in [
+        check_lengths(&[
             ("imitation observations", obs.len(), b * o),
             ("imitation targets", targets.len(), b * a),
-        ] {
-            if got != expected {
-                return Err(AgentError::Shape {
-                    what: what.into(),
-                    expected,
-                    got,
-                });
-            }
-        }
+        ])?;
         if b == 0 {
             return Err(AgentError::Other(
                 "an imitation step needs at least one row".into(),
@@ -307,16 +311,7 @@ impl Agent {
                     ws.d_raw[r * 2 * a + j] = 2.0 * err * (1.0 - t * t) / b as f32;
                 }
             }
-            ws.actor_grads.resize(self.actor.num_params(), 0.0);
-            self.actor.backward(
-                &mut ws.actor_train,
-                &ws.d_raw,
-                Some(&mut ws.actor_grads),
-                None,
-                threads,
-            );
-            self.actor_opt
-                .step(self.actor.params_mut(), &ws.actor_grads);
+                        self.actor_backward_step(threads);
             loss / b as f32
         });
         if !loss.is_finite() {
@@ -497,21 +492,13 @@ impl Agent {
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateMetrics> {
         let b = batch.rows;
         let (o, a) = (self.obs_dim, self.act_dim);
-        for (what, got, expected) in [
+        check_lengths(&[
             ("batch observations", batch.obs.len(), b * o),
             ("batch next observations", batch.next_obs.len(), b * o),
             ("batch actions", batch.actions.len(), b * a),
             ("batch rewards", batch.rewards.len(), b),
             ("batch terminated flags", batch.terminated.len(), b),
-        ] {
-            if got != expected {
-                return Err(AgentError::Shape {
-                    what: what.into(),
-                    expected,
-                    got,
-                });
-            }
-        }
+        ])?;
         if b == 0 {
             return Err(AgentError::Other(
                 "an update needs a batch of at least one row".into(),
@@ -711,6 +698,23 @@ impl Agent {
         }
     }
 
+        /// Backpropagates `ws.d_raw` (the gradient of the loss with respect to
+    /// the actor's raw outputs) through the actor's last training-mode pass
+    /// and takes an Adam step.
+    fn actor_backward_step(&mut self, threads: usize) {
+        let ws = &mut self.ws;
+        ws.actor_grads.resize(self.actor.num_params(), 0.0);
+        self.actor.backward(
+            &mut ws.actor_train,
+            &ws.d_raw,
+            Some(&mut ws.actor_grads),
+            None,
+            threads,
+        );
+        self.actor_opt
+            .step(self.actor.params_mut(), &ws.actor_grads);
+    }
+
     /// Actor update (and α's); returns (actor loss, entropy, α loss).
     fn actor_step(&mut self, obs: &[f32], b: usize) -> (f32, f32, Option<f32>) {
         let (o, a) = (self.obs_dim, self.act_dim);
@@ -794,16 +798,7 @@ impl Agent {
             alpha / b as f32,
             &mut ws.d_raw,
         );
-        ws.actor_grads.resize(self.actor.num_params(), 0.0);
-        self.actor.backward(
-            &mut ws.actor_train,
-            &ws.d_raw,
-            Some(&mut ws.actor_grads),
-            None,
-            threads,
-        );
-        self.actor_opt
-            .step(self.actor.params_mut(), &ws.actor_grads);
+                self.actor_backward_step(threads);
 
         let alpha_loss = self.config.learn_ent_coef.then(|| {
             let target = self.config.target_entropy(a);

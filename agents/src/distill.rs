@@ -381,19 +381,11 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
 
     let mut events = EventWriter::create(dir)?;
     let total = (config.rounds * config.steps_per_round) as u64;
-    let bar = if progress {
-        indicatif::ProgressBar::new(total)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}",
-        )
-        .map_err(|e| AgentError::Other(e.to_string()))?
-        .progress_chars("=> "),
-    );
-    bar.set_position((state.rounds_done * config.steps_per_round) as u64);
+    let bar = crate::train::steps_bar(
+        total,
+        (state.rounds_done * config.steps_per_round) as u64,
+        progress,
+    )?;
     let names = &config.robots;
     let n_envs = config.num_envs;
     let mut batch = Batch::default();

@@ -256,6 +256,25 @@ pub fn make_envs(
     Ok(VectorEnv::new(envs, threads)?)
 }
 
+/// The progress bar of a run of `total` env steps, at `done` (hidden
+/// unless `progress`).
+pub(crate) fn steps_bar(total: u64, done: u64, progress: bool) -> Result<indicatif::ProgressBar> {
+    let bar = if progress {
+        indicatif::ProgressBar::new(total)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}",
+        )
+        .map_err(|e| AgentError::Other(e.to_string()))?
+        .progress_chars("=> "),
+    );
+    bar.set_position(done);
+    Ok(bar)
+}
+
 fn latest_checkpoint(run_dir: &Path) -> Option<PathBuf> {
     let name = std::fs::read_to_string(run_dir.join("checkpoints").join("latest")).ok()?;
     let dir = run_dir.join("checkpoints").join(name.trim());
@@ -377,19 +396,7 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     let resumed_from = resume_from.as_ref().map(|_| trainer.env_steps());
     trainer.set_logger(Some(Box::new(EventWriter::create(run_dir)?)));
 
-    let bar = if progress {
-        indicatif::ProgressBar::new(config.total_steps)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}",
-        )
-        .map_err(|e| AgentError::Other(e.to_string()))?
-        .progress_chars("=> "),
-    );
-    bar.set_position(trainer.env_steps());
+    let bar = steps_bar(config.total_steps, trainer.env_steps(), progress)?;
 
     let mut episode_log = EpisodeLog::open(
         &run_dir.join("episodes.csv"),

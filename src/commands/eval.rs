@@ -177,7 +177,7 @@ fn eval_from_starts(
 ) -> anyhow::Result<()> {
     use anyhow::Context;
     use robocraft_agents::Policy;
-    use robocraft_env::Env;
+    use robocraft_env::fall_recovery::evaluation::run_episode;
     use robocraft_env::fall_recovery::{FallRecoveryEnv, FallResetOptions, SettledState};
     let [name] = robots else {
         anyhow::bail!("--starts runs on one robot; {} were given", robots.len());
@@ -201,19 +201,20 @@ fn eval_from_starts(
             start: Some(std::sync::Arc::new(state)),
             ..Default::default()
         };
-        let (mut obs, _) = env
-            .reset(Some(args.seed.wrapping_add(i as u64)), Some(&options))
-            .with_context(|| format!("{}: start state {i}", starts.display()))?;
-        let mut rec = EpisodeRecord::starting_at(&obs);
-        loop {
-            let action = policy.act(&obs, 1, true)?;
-            let step = env.step(&action)?;
-            rec.add(&step);
-            if step.done() {
-                break;
-            }
-            obs = step.obs;
-        }
+        // The policy's widths were checked against the env's when the
+        // convention was resolved, so acting cannot fail on shapes.
+        let mut act = |obs: &[f32]| {
+            policy
+                .act(obs, 1, true)
+                .unwrap_or_else(|_| vec![f32::NAN; 5])
+        };
+        let rec = run_episode(
+            &mut env,
+            args.seed.wrapping_add(i as u64),
+            &options,
+            &mut act,
+        )
+        .with_context(|| format!("{}: start state {i}", starts.display()))?;
         records.push(rec);
     }
     let summary = EvalSummary::from_episodes(&records, config.episode_seconds);
@@ -256,7 +257,7 @@ fn markdown_table(
     let mut md = format!(
         "Evaluation of `{}` over {} seeded falls per robot (seed {}), episodes of {} s, domain randomisation {}, \
          observation convention `{}`.\n\
-         Command: `robocraft eval --policy {} --robot {} --episodes {} --seed {}{}{} --markdown {}`\n\n",
+         Command: `robocraft eval --policy {} --robot {} --episodes {} --seed {}{}{}{} --markdown {}`\n\n",
         policy.display(),
         args.episodes,
         args.seed,
@@ -271,6 +272,9 @@ fn markdown_table(
         args.robot.join(","),
         args.episodes,
         args.seed,
+        args.episode_seconds
+            .map(|s| format!(" --episode-seconds {s}"))
+            .unwrap_or_default(),
         if args.baselines { " --baselines" } else { "" },
         if args.no_randomization {
             " --no-randomization"

@@ -146,23 +146,33 @@ pub fn evaluate<P: FnMut(&[f32]) -> Vec<f32>>(
             fall: Some(fall),
             ..Default::default()
         };
-        let (mut obs, _) = env.reset(Some(reset_seed), Some(&options))?;
-        let mut rec = EpisodeRecord::starting_at(&obs);
-        loop {
-            let action = policy(&obs);
-            let step = env.step(&action)?;
-            rec.add(&step);
-            if step.done() {
-                break;
-            }
-            obs = step.obs;
-        }
-        records.push(rec);
+        records.push(run_episode(env, reset_seed, &options, &mut policy)?);
     }
     Ok(EvalSummary::from_episodes(
         &records,
         env.config().episode_seconds,
     ))
+}
+
+/// Runs one episode of `policy` from `env.reset(Some(seed), Some(options))`
+/// to its end, and records it.
+pub fn run_episode<P: FnMut(&[f32]) -> Vec<f32>>(
+    env: &mut FallRecoveryEnv,
+    seed: u64,
+    options: &FallResetOptions,
+    policy: &mut P,
+) -> Result<EpisodeRecord> {
+    let (mut obs, _) = env.reset(Some(seed), Some(options))?;
+    let mut rec = EpisodeRecord::starting_at(&obs);
+    loop {
+        let action = policy(&obs);
+        let step = env.step(&action)?;
+        rec.add(&step);
+        if step.done() {
+            return Ok(rec);
+        }
+        obs = step.obs;
+    }
 }
 
 /// Evaluates a batched policy on `robot` over `episodes` seeded falls (the
