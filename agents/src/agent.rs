@@ -311,7 +311,7 @@ impl Agent {
                     ws.d_raw[r * 2 * a + j] = 2.0 * err * (1.0 - t * t) / b as f32;
                 }
             }
-                        self.actor_backward_step(threads);
+            self.actor_backward_step(threads);
             loss / b as f32
         });
         if !loss.is_finite() {
@@ -698,7 +698,7 @@ impl Agent {
         }
     }
 
-        /// Backpropagates `ws.d_raw` (the gradient of the loss with respect to
+    /// Backpropagates `ws.d_raw` (the gradient of the loss with respect to
     /// the actor's raw outputs) through the actor's last training-mode pass
     /// and takes an Adam step.
     fn actor_backward_step(&mut self, threads: usize) {
@@ -798,7 +798,7 @@ impl Agent {
             alpha / b as f32,
             &mut ws.d_raw,
         );
-                self.actor_backward_step(threads);
+        self.actor_backward_step(threads);
 
         let alpha_loss = self.config.learn_ent_coef.then(|| {
             let target = self.config.target_entropy(a);

@@ -67,6 +67,15 @@ pub struct CodesignConfig {
     pub finetune: bool,
     /// Environment steps of finetuning per iteration.
     pub finetune_steps: u64,
+    /// Of those, the first steps in which only the critics learn, the actor
+    /// frozen: the finetuning starts with fresh optimisers and an empty
+    /// replay buffer, and a few hundred actor updates on a handful of
+    /// transitions wreck a good π0 (measured on the quick preset with the
+    /// shipped policy: J(π0, ψ0) 43.78 → J(πN, ψN) 4.76 on the demo's 12
+    /// falls). The quick preset warms the critics up for all of its 400
+    /// steps (its finetuning leaves the actor as it is); the paper's 0.
+    #[serde(default)]
+    pub finetune_critic_warmup: u64,
     /// Seed of the whole run.
     pub seed: u64,
     /// Parallel envs for evaluation and finetuning.
@@ -96,6 +105,7 @@ impl CodesignConfig {
             final_episodes: 200,
             finetune: true,
             finetune_steps: 100_000,
+            finetune_critic_warmup: 0,
             seed: 0,
             envs: 10,
             threads: 2,
@@ -114,6 +124,7 @@ impl CodesignConfig {
                     eval_episodes: 4,
                     final_episodes: 12,
                     finetune_steps: 400,
+                    finetune_critic_warmup: 400,
                     envs: 4,
                     ..base
                 };

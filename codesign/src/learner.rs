@@ -39,6 +39,8 @@ pub struct AgentController {
     env: FallRecoveryConfig,
     envs: usize,
     threads: usize,
+    /// Env steps at the start of each finetuning with the actor frozen.
+    critic_warmup: u64,
 }
 
 impl AgentController {
@@ -49,7 +51,14 @@ impl AgentController {
             env,
             envs,
             threads,
+            critic_warmup: 0,
         }
+    }
+
+    /// The first `steps` env steps of each finetuning train the critics only.
+    pub fn with_critic_warmup(mut self, steps: u64) -> Self {
+        self.critic_warmup = steps;
+        self
     }
 
     fn agent(&self) -> &Agent {
@@ -94,11 +103,18 @@ impl Controller for AgentController {
             seed,
             ..TrainerConfig::default()
         };
-        let agent = self.agent.take().expect("agent present");
+        let mut agent = self.agent.take().expect("agent present");
+        let warmup = self.critic_warmup.min(steps);
+        agent.set_actor_frozen(warmup > 0);
         let mut trainer = Trainer::new(agent, venv, config)?;
-        let outcome = trainer.run_steps(steps, &mut |_| {});
+        let mut outcome = trainer.run_steps(warmup, &mut |_| {});
+        if outcome.is_ok() && steps > warmup {
+            trainer.agent_mut().set_actor_frozen(false);
+            outcome = trainer.run_steps(steps - warmup, &mut |_| {});
+        }
         let episodes = trainer.take_episodes();
         let (mut agent, _, _) = trainer.into_parts();
+        agent.set_actor_frozen(false);
         agent.set_task(Some(robocraft_agents::task::TaskRecord::of(&self.env)));
         self.agent = Some(agent);
         outcome?;
@@ -135,6 +151,8 @@ pub struct AgentLoader {
     pub envs: usize,
     /// Threads for finetuning and acting.
     pub threads: usize,
+    /// Env steps at the start of each finetuning with the actor frozen.
+    pub critic_warmup: u64,
 }
 
 impl AgentLoader {
@@ -144,6 +162,7 @@ impl AgentLoader {
             env: config.env.clone(),
             envs: config.envs,
             threads: config.threads,
+            critic_warmup: config.finetune_critic_warmup,
         })
     }
 }
@@ -154,6 +173,7 @@ impl Default for AgentLoader {
             env: FallRecoveryConfig::default(),
             envs: 4,
             threads: 2,
+            critic_warmup: 0,
         }
     }
 }
@@ -161,11 +181,9 @@ impl Default for AgentLoader {
 impl ControllerLoader for AgentLoader {
     fn load(&self, dir: &Path) -> Result<Box<dyn Controller>, ControllerError> {
         let agent = load_agent(dir, Some(self.threads))?;
-        Ok(Box::new(AgentController::new(
-            agent,
-            self.env.clone(),
-            self.envs,
-            self.threads,
-        )))
+        Ok(Box::new(
+            AgentController::new(agent, self.env.clone(), self.envs, self.threads)
+                .with_critic_warmup(self.critic_warmup),
+        ))
     }
 }
