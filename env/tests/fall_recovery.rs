@@ -855,3 +855,42 @@ fn bad_sitting_start_settings_are_named() {
         "{e}"
     );
 }
+
+#[test]
+fn a_policy_with_the_wrong_number_of_actions_is_an_error() {
+    use robocraft_env::fall_recovery::evaluate_batched;
+    let mut c = config(false);
+    c.episode_seconds = 0.5;
+    let r = robot();
+    for extra in [-1i64, 1] {
+        let mut venv = VectorEnv::new(
+            (0..2)
+                .map(|_| FallRecoveryEnv::new(vec![r.clone()], c.clone()).unwrap())
+                .collect(),
+            1,
+        )
+        .unwrap();
+        let mut wrong = |_: &[f32], n: usize| vec![0.0f32; (n as i64 * 5 + extra) as usize];
+        let e = evaluate_batched(&mut venv, &mut wrong, r.clone(), 2, 1, c.episode_seconds)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("action values for 2 observations"), "{e}");
+    }
+}
+
+#[test]
+fn episode_length_and_control_period_have_physical_bounds() {
+    // Each of these looped for billions of steps before.
+    let e = setting_error(|c| c.episode_seconds = 1e9);
+    assert!(e.contains("episode_seconds") && e.contains("3600"), "{e}");
+    let e = setting_error(|c| c.episode_seconds = 1e300);
+    assert!(e.contains("episode_seconds"), "{e}");
+    let e = setting_error(|c| c.control_dt = 1e-9);
+    assert!(e.contains("control_dt") && e.contains("0.001"), "{e}");
+    let e = setting_error(|c| c.episode_seconds = 1e-9);
+    assert!(e.contains("at least one control period"), "{e}");
+    // The longest allowed is accepted.
+    let mut ok = config(false);
+    ok.episode_seconds = 3600.0;
+    assert!(FallRecoveryEnv::new(vec![robot()], ok).is_ok());
+}

@@ -6,6 +6,9 @@ use crate::error::{EnvError, Result};
 
 pub use super::observation::ObservationConvention;
 
+/// The longest episode a config may ask for (s): an hour of simulated time.
+pub const MAX_EPISODE_SECONDS: f64 = 3600.0;
+
 /// Every setting of [`super::FallRecoveryEnv`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -243,6 +246,32 @@ impl FallRecoveryConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, v, "must be a finite number >= 0");
             }
+        }
+        // Physical bounds: a control period a real servo loop can run at, and
+        // episodes short enough to end (1e9 s would loop for ever).
+        if !(1e-3..=1.0).contains(&self.control_dt) {
+            return bad(
+                "control_dt",
+                self.control_dt,
+                "must be in [0.001, 1] s (20 Hz is 0.05)",
+            );
+        }
+        if self.episode_seconds > MAX_EPISODE_SECONDS {
+            return bad(
+                "episode_seconds",
+                self.episode_seconds,
+                &format!("must be at most {MAX_EPISODE_SECONDS} s"),
+            );
+        }
+        if self.episode_seconds < self.control_dt {
+            return bad(
+                "episode_seconds",
+                self.episode_seconds,
+                &format!(
+                    "must be at least one control period ({} s)",
+                    self.control_dt
+                ),
+            );
         }
         if !(0.0..=180.0).contains(&self.falls.trunk_pitch_deg) {
             return bad(

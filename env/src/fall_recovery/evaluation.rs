@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use super::{FallId, FallRecoveryEnv, FallResetOptions, RewardTerms};
 use crate::core::{Env, Policy};
-use crate::error::Result;
+use crate::error::{EnvError, Result};
 use crate::robot::CompiledRobot;
 use crate::vector::VectorEnv;
 
@@ -237,6 +237,17 @@ pub fn episodes_batched(
                 .flat_map(|&k| obs[k * obs_dim..(k + 1) * obs_dim].iter().copied())
                 .collect();
             let live_act = policy.act(&live_obs, live.len());
+            // A policy that returns another number of actions would shift
+            // every env's action onto its neighbour's (or run out).
+            if live_act.len() != live.len() * act_dim {
+                return Err(EnvError::Other(format!(
+                    "the policy returned {} action values for {} observations; it must return {} \
+                     ({act_dim} per observation)",
+                    live_act.len(),
+                    live.len(),
+                    live.len() * act_dim
+                )));
+            }
             let mut actions = vec![0f32; n_envs * act_dim];
             for (j, &k) in live.iter().enumerate() {
                 actions[k * act_dim..(k + 1) * act_dim]
