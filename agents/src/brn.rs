@@ -277,6 +277,27 @@ pub fn forward_train(
     }
 }
 
+/// The per-feature map `y = a x + c` a layer computes at inference:
+/// `a = γ / sqrt(σ² + ε)`, `c = β − μ a` (also how an ONNX export writes it
+/// and how an import reads `BatchNormalization`).
+pub fn inference_affine(
+    scale: &[f32],
+    bias: &[f32],
+    running_mean: &[f32],
+    running_var: &[f32],
+    eps: f32,
+) -> (Vec<f32>, Vec<f32>) {
+    let a: Vec<f32> = scale
+        .iter()
+        .zip(running_var)
+        .map(|(g, v)| g / (v + eps).sqrt())
+        .collect();
+    let c: Vec<f32> = (0..a.len())
+        .map(|j| bias[j] - running_mean[j] * a[j])
+        .collect();
+    (a, c)
+}
+
 /// Evaluation-mode forward: `y = γ (x − μ) / σ + β` with the running statistics.
 pub fn forward_eval(
     x: &[f32],
@@ -287,11 +308,7 @@ pub fn forward_eval(
     eps: f32,
     y: &mut [f32],
 ) {
-    let n = p.scale.len();
-    let a: Vec<f32> = (0..n)
-        .map(|j| p.scale[j] / (running_var[j] + eps).sqrt())
-        .collect();
-    let c: Vec<f32> = (0..n).map(|j| p.bias[j] - running_mean[j] * a[j]).collect();
+    let (a, c) = inference_affine(p.scale, p.bias, running_mean, running_var, eps);
     affine_rows(x, rows, &a, &c, y);
 }
 

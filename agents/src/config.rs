@@ -246,3 +246,13 @@ impl AgentConfig {
         self.brn.validate(&name("brn"))
     }
 }
+
+/// Reads a settings file as TOML; an error names the file and the parser's
+/// reason (a misspelt field, a bad value).
+pub(crate) fn load_toml<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| AgentError::io(path, e))?;
+    toml::from_str(&text).map_err(|e| AgentError::Config {
+        path: path.into(),
+        message: e.to_string(),
+    })
+}

@@ -44,7 +44,7 @@ use crate::config::AgentConfig;
 use crate::error::{AgentError, Result};
 use crate::policy::{Policy, PolicyHandle};
 use crate::replay::{Batch, ReplayBuffer};
-use crate::task::{TaskRecord, checkpoint_observation};
+use crate::task::{TaskRecord, fall_recovery_observation};
 use crate::tensorboard::EventWriter;
 use crate::train::{RobotEval, compile_robots, make_envs};
 use crate::trainer::{Trainer, TrainerConfig};
@@ -147,11 +147,7 @@ impl Default for DistillConfig {
 impl DistillConfig {
     /// Reads a TOML file (missing fields keep their defaults).
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| AgentError::io(path, e))?;
-        toml::from_str(&text).map_err(|e| AgentError::Config {
-            path: path.into(),
-            message: e.to_string(),
-        })
+        crate::config::load_toml(path)
     }
 
     /// Checks every value, naming the first bad one.
@@ -237,7 +233,6 @@ pub struct DistillSummary {
 }
 
 /// Per-robot get-ups of the episodes one driver finished.
-#[derive(Default, Clone)]
 struct Tally {
     episodes: Vec<u32>,
     successes: Vec<u32>,
@@ -278,14 +273,12 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
     robocraft_env::fsutil::write_atomic(&config_path, text.as_bytes())?;
 
     // Teacher 0 is the default one; a robot with a teacher of its own uses that.
-    let mut teachers: Vec<(PolicyHandle, ObservationConvention, PathBuf)> = Vec::new();
+    let mut teachers: Vec<(PolicyHandle, ObservationConvention)> = Vec::new();
     let mut load_teacher = |dir: &Path, conv: Option<ObservationConvention>| -> Result<usize> {
+        let trained = fall_recovery_observation(dir)?;
         let policy = load_policy(dir)?;
-        let conv = match conv {
-            Some(c) => c,
-            None => checkpoint_observation(dir)?,
-        };
-        teachers.push((policy, conv, dir.to_path_buf()));
+        let conv = conv.unwrap_or(trained);
+        teachers.push((policy, conv));
         Ok(teachers.len() - 1)
     };
     load_teacher(&config.teacher, config.teacher_observation)?;
@@ -302,7 +295,14 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
         };
         teacher_of_robot.push((any, front));
     }
+    // Which teacher labels an episode, from its reset: its robot's (the
+    // pool's draw) and the side it lies on.
     let pitch = robocraft_env::fall_recovery::observation::RPY.start + 1;
+    let teacher_of_episode = |obs: &[f32], info: &robocraft_env::Info| {
+        let robot = info.get("robot_index").map_or(0, |r| r as usize);
+        let (any, front) = teacher_of_robot[robot];
+        if obs[pitch] > 0.0 { front } else { any }
+    };
     let student_conv = config.env.observation_convention();
     let mut env_config = config.env.clone();
     env_config.observation = Some(student_conv);
@@ -316,19 +316,6 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
         .collect::<Result<Vec<_>>>()?;
     let space = envs[0].action_space().clone();
     let obs_dim = envs[0].observation_space().dim();
-    for (teacher, _, dir) in &teachers {
-        if teacher.obs_dim() != obs_dim || teacher.act_dim() != space.dim() {
-            return Err(AgentError::checkpoint(
-                dir,
-                format!(
-                    "the teacher takes {}-d observations and gives {}-d actions; the fall-recovery env has {obs_dim} and {}",
-                    teacher.obs_dim(),
-                    teacher.act_dim(),
-                    space.dim()
-                ),
-            ));
-        }
-    }
 
     // The student, the dataset and the sampling generator: from the newest
     // round's checkpoint, else fresh.
@@ -403,10 +390,10 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
         );
         let mut obs = Vec::with_capacity(n_envs * obs_dim);
         let mut by_teacher = vec![false; n_envs];
-        let mut face_down = vec![false; n_envs];
+        let mut teacher_of_env = vec![0; n_envs];
         for (k, env) in envs.iter_mut().enumerate() {
-            let (o, _) = env.reset(Some(round_rng.random()), None)?;
-            face_down[k] = o[pitch] > 0.0;
+            let (o, info) = env.reset(Some(round_rng.random()), None)?;
+            teacher_of_env[k] = teacher_of_episode(&o, &info);
             obs.extend_from_slice(&o);
             by_teacher[k] = round_rng.random_bool(beta);
         }
@@ -417,7 +404,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
         let student_policy = PolicyHandle::from_agent(&student, 0);
         let mut steps = 0;
         while steps < config.steps_per_round {
-            let labels = label(&envs, &teachers, &teacher_of_robot, &face_down, space.dim())?;
+            let labels = label(&envs, &teachers, &teacher_of_env, space.dim())?;
             let mine = student_policy.act(&obs, n_envs, true)?;
             let unit = to_unit(&labels, &space.low, &space.high);
             for k in 0..n_envs {
@@ -442,8 +429,8 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
                         student_tally.episodes[r] += 1;
                         student_tally.successes[r] += u32::from(s.info.get("success") == Some(1.0));
                     }
-                    let (o, _) = env.reset(Some(round_rng.random()), None)?;
-                    face_down[k] = o[pitch] > 0.0;
+                    let (o, info) = env.reset(Some(round_rng.random()), None)?;
+                    teacher_of_env[k] = teacher_of_episode(&o, &info);
                     next.extend_from_slice(&o);
                     by_teacher[k] = round_rng.random_bool(beta);
                 } else {
@@ -552,32 +539,16 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
 }
 
 /// The teachers' deterministic actions for the current state of every env:
-/// each env's row from the teacher of its episode's robot (and side),
-/// under that teacher's convention (one batched forward per teacher).
+/// env k's row from teacher `teacher_of_env[k]`, under that teacher's
+/// convention (one batched forward per teacher).
 fn label(
     envs: &[FallRecoveryEnv],
-    teachers: &[(PolicyHandle, ObservationConvention, PathBuf)],
-    teacher_of_robot: &[(usize, usize)],
-    face_down: &[bool],
+    teachers: &[(PolicyHandle, ObservationConvention)],
+    of_env: &[usize],
     act_dim: usize,
 ) -> Result<Vec<f32>> {
-    let of_env: Vec<usize> = envs
-        .iter()
-        .zip(face_down)
-        .map(|(e, &down)| {
-            let robot = e.current_robot();
-            let k = e
-                .pool()
-                .iter()
-                .position(|r| robot.is_some_and(|c| std::sync::Arc::ptr_eq(r, c)))
-                .unwrap_or(0);
-            teacher_of_robot
-                .get(k)
-                .map_or(0, |&(any, front)| if down { front } else { any })
-        })
-        .collect();
     let mut labels = vec![0f32; envs.len() * act_dim];
-    for (t, (policy, conv, _)) in teachers.iter().enumerate() {
+    for (t, (policy, conv)) in teachers.iter().enumerate() {
         let rows: Vec<usize> = (0..envs.len()).filter(|&k| of_env[k] == t).collect();
         if rows.is_empty() {
             continue;

@@ -130,21 +130,10 @@ pub fn evaluate_checkpoint(
 ) -> Result<EvalSummary> {
     let policy = checkpoint::load_policy(checkpoint_dir)?;
     let mut env_config = env_config.clone();
+    // Also checks that the policy's widths are the task's.
     crate::task::resolve_observation(&mut env_config, checkpoint_dir, false)?;
     let compiled = crate::train::compile_robots(&[robot.to_string()])?;
     let n = num_envs.clamp(1, episodes.max(1));
     let mut envs = crate::train::make_envs(&compiled, &env_config, n, 0)?;
-    let obs_dim = envs.observation_space().dim();
-    if obs_dim != policy.obs_dim() || envs.action_space().dim() != policy.act_dim() {
-        return Err(crate::error::AgentError::checkpoint(
-            checkpoint_dir,
-            format!(
-                "the policy takes {}-d observations and gives {}-d actions, the fall-recovery env has {obs_dim} and {}",
-                policy.obs_dim(),
-                policy.act_dim(),
-                envs.action_space().dim()
-            ),
-        ));
-    }
     evaluate_on_robot(&policy, compiled[0].clone(), episodes, seed, &mut envs)
 }

@@ -63,6 +63,10 @@ impl TensorSlot {
     }
 }
 
+fn find_slot(slots: &[TensorSlot], name: &str) -> Option<std::ops::Range<usize>> {
+    slots.iter().find(|s| s.name == name).map(TensorSlot::range)
+}
+
 /// Offsets of one batch-renormalisation layer.
 #[derive(Clone, Copy, Debug)]
 struct BnIdx {
@@ -318,6 +322,31 @@ impl Mlp {
     /// Named running-statistics tensors.
     pub fn stat_slots(&self) -> &[TensorSlot] {
         &self.stat_slots
+    }
+
+    /// The parameter tensor named `name` (e.g. `fc0.weight`, `head.bias`,
+    /// `bn_in.scale`), if the network has one.
+    pub fn param(&self, name: &str) -> Option<&[f32]> {
+        let r = find_slot(&self.param_slots, name)?;
+        Some(&self.params[r])
+    }
+
+    /// The parameter tensor named `name`, mutable.
+    pub fn param_mut(&mut self, name: &str) -> Option<&mut [f32]> {
+        let r = find_slot(&self.param_slots, name)?;
+        Some(&mut self.params[r])
+    }
+
+    /// The running-statistics tensor named `name` (e.g. `bn0.mean`).
+    pub fn stat(&self, name: &str) -> Option<&[f32]> {
+        let r = find_slot(&self.stat_slots, name)?;
+        Some(&self.stats[r])
+    }
+
+    /// The running-statistics tensor named `name`, mutable.
+    pub fn stat_mut(&mut self, name: &str) -> Option<&mut [f32]> {
+        let r = find_slot(&self.stat_slots, name)?;
+        Some(&mut self.stats[r])
     }
 
     /// Number of parameters.

@@ -13,7 +13,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::read_agent_meta;
+use crate::checkpoint::{AgentMeta, read_agent_meta};
 use crate::error::{AgentError, Result};
 use robocraft_env::fall_recovery::{FallRecoveryConfig, ObservationConvention};
 
@@ -43,21 +43,19 @@ impl TaskRecord {
 /// The convention the checkpoint in `dir` was trained with (`Delayed` for
 /// checkpoints from before the record existed).
 pub fn checkpoint_observation(dir: &Path) -> Result<ObservationConvention> {
-    Ok(read_agent_meta(dir)?
-        .task
-        .map_or(ObservationConvention::Delayed, |t| t.observation))
+    Ok(trained_convention(&read_agent_meta(dir)?))
 }
 
-/// Sets `env.observation` for running the checkpoint in `dir` on the
-/// fall-recovery task: its own convention where `env` leaves it unset; an
-/// error naming both where `env` asks for another, unless `allow_mismatch`.
-/// A checkpoint of another observation or action width (another task's) is
-/// an error too. Returns the convention used.
-pub fn resolve_observation(
-    env: &mut FallRecoveryConfig,
-    dir: &Path,
-    allow_mismatch: bool,
-) -> Result<ObservationConvention> {
+fn trained_convention(meta: &AgentMeta) -> ObservationConvention {
+    meta.task
+        .as_ref()
+        .map_or(ObservationConvention::Delayed, |t| t.observation)
+}
+
+/// The convention of the checkpoint in `dir`, after checking that it acts
+/// on the fall-recovery task: a checkpoint of another observation or
+/// action width (another task's) is an error naming both.
+pub fn fall_recovery_observation(dir: &Path) -> Result<ObservationConvention> {
     let meta = read_agent_meta(dir)?;
     let (obs, act) = (robocraft_env::fall_recovery::observation::OBS_DIM, 5);
     if meta.obs_dim != obs || meta.action_low.len() != act {
@@ -71,9 +69,20 @@ pub fn resolve_observation(
             ),
         ));
     }
-    let trained = meta
-        .task
-        .map_or(ObservationConvention::Delayed, |t| t.observation);
+    Ok(trained_convention(&meta))
+}
+
+/// Sets `env.observation` for running the checkpoint in `dir` on the
+/// fall-recovery task: its own convention where `env` leaves it unset; an
+/// error naming both where `env` asks for another, unless `allow_mismatch`.
+/// A checkpoint of another observation or action width (another task's) is
+/// an error too. Returns the convention used.
+pub fn resolve_observation(
+    env: &mut FallRecoveryConfig,
+    dir: &Path,
+    allow_mismatch: bool,
+) -> Result<ObservationConvention> {
+    let trained = fall_recovery_observation(dir)?;
     match env.observation {
         None => env.observation = Some(trained),
         Some(asked) if asked != trained && !allow_mismatch => {

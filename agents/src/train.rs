@@ -132,14 +132,7 @@ impl TrainConfig {
 
     /// Reads a TOML file (missing fields keep their defaults).
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| AgentError::io(path, e))?;
-        Self::from_toml(&text).map_err(|e| match e {
-            AgentError::Config { message, .. } => AgentError::Config {
-                path: path.into(),
-                message,
-            },
-            e => e,
-        })
+        crate::config::load_toml(path)
     }
 
     /// Parses TOML text.

@@ -73,24 +73,10 @@ pub fn export_actor(agent: &Agent) -> Result<Vec<u8>> {
     let spec = actor.spec();
     let act = agent.act_dim();
     let eps = actor.brn_config().epsilon;
-    let params = actor.params();
-    let stats = actor.stats();
-    let slot = |name: &str| -> Result<&[f32]> {
-        actor
-            .param_slots()
-            .iter()
-            .find(|s| s.name == name)
-            .map(|s| &params[s.range()])
-            .ok_or_else(|| OnnxError::Graph(format!("the actor has no tensor {name}")))
-    };
-    let stat = |name: &str| -> Result<&[f32]> {
-        actor
-            .stat_slots()
-            .iter()
-            .find(|s| s.name == name)
-            .map(|s| &stats[s.range()])
-            .ok_or_else(|| OnnxError::Graph(format!("the actor has no statistic {name}")))
-    };
+    let missing =
+        |what: &str, name: &str| OnnxError::Graph(format!("the actor has no {what} {name}"));
+    let slot = |name: &str| actor.param(name).ok_or_else(|| missing("tensor", name));
+    let stat = |name: &str| actor.stat(name).ok_or_else(|| missing("statistic", name));
     let mut nodes = Vec::new();
     let mut inits = Vec::new();
     let mut current = "observations".to_string();
@@ -107,17 +93,7 @@ pub fn export_actor(agent: &Agent) -> Result<Vec<u8>> {
             stat(&format!("{name}.mean"))?,
             stat(&format!("{name}.var"))?,
         );
-        let a: Vec<f32> = scale
-            .iter()
-            .zip(var)
-            .map(|(g, v)| g / (v + eps).sqrt())
-            .collect();
-        let c: Vec<f32> = bias
-            .iter()
-            .zip(mean)
-            .zip(&a)
-            .map(|((b, m), a)| b - m * a)
-            .collect();
+        let (a, c) = robocraft_agents::brn::inference_affine(scale, bias, mean, var, eps);
         let n = a.len();
         inits.push(tensor(&format!("{name}.a"), &[1, n], &a));
         inits.push(tensor(&format!("{name}.c"), &[1, n], &c));

@@ -14,8 +14,8 @@
 //! `Constant` nodes. The stages must read `[affine] (linear relu
 //! [affine])* linear tanh`: our layout, `input → [BRN] → (Linear → ReLU →
 //! [BRN]) × hidden → Linear`, with each affine written as a BRN layer at
-//! inference (running mean `−c/a`, variance `1 − ε`, scale `a`, shift 0 ...
-//! see [`ImportedActor::to_agent`]). Anything else is an error naming the
+//! inference (running mean 0, variance `1 − ε`, scale `a`, shift `c`; see
+//! [`ImportedActor::to_agent`]). Anything else is an error naming the
 //! node and what is supported.
 
 use std::collections::HashMap;
@@ -40,7 +40,6 @@ enum Stage {
     Linear {
         w: Vec<f32>,
         b: Vec<f32>,
-        input: usize,
         output: usize,
     },
     Relu,
@@ -332,10 +331,8 @@ pub fn read_actor(bytes: &[u8], path: &Path) -> Result<ImportedActor> {
                 let [scale, bias, mean, var] = [1, 2, 3, 4]
                     .map(|k| other(k).and_then(|(v, s)| per_feature(n, &v, &s, cur_width)));
                 let (scale, bias, mean, var) = (scale?, bias?, mean?, var?);
-                let a: Vec<f32> = (0..cur_width)
-                    .map(|j| scale[j] / (var[j] + eps).sqrt())
-                    .collect();
-                let c: Vec<f32> = (0..cur_width).map(|j| bias[j] - mean[j] * a[j]).collect();
+                let (a, c) =
+                    robocraft_agents::brn::inference_affine(&scale, &bias, &mean, &var, eps);
                 push_affine(&mut stages, a, c);
             }
             "Gemm" | "MatMul" => {
@@ -400,12 +397,7 @@ pub fn read_actor(bytes: &[u8], path: &Path) -> Result<ImportedActor> {
                 } else {
                     vec![0.0; cols]
                 };
-                stages.push(Stage::Linear {
-                    w,
-                    b,
-                    input: rows,
-                    output: cols,
-                });
+                stages.push(Stage::Linear { w, b, output: cols });
                 cur_width = cols;
             }
             "Relu" => stages.push(Stage::Relu),
@@ -529,45 +521,28 @@ impl ImportedActor {
         )?;
         let eps = config.brn.epsilon;
         let actor = agent.actor_mut();
-        let slots: HashMap<String, std::ops::Range<usize>> = actor
-            .param_slots()
-            .iter()
-            .map(|s| (s.name.clone(), s.range()))
-            .collect();
-        let stat_slots: HashMap<String, std::ops::Range<usize>> = actor
-            .stat_slots()
-            .iter()
-            .map(|s| (s.name.clone(), s.range()))
-            .collect();
+        let missing = |name: &str| OnnxError::Graph(format!("the actor has no tensor {name}"));
         let n_layers = self.layers.len();
-        {
-            let params = actor.params_mut();
-            for (l, (w, b)) in self.layers.iter().enumerate() {
-                // Our hidden layers are `fc<l>`, the output layer `head`.
-                let name = if l + 1 < n_layers {
-                    format!("fc{l}")
-                } else {
-                    "head".to_string()
-                };
-                let (wr, br) = (
-                    &slots[&format!("{name}.weight")],
-                    &slots[&format!("{name}.bias")],
-                );
-                if l + 1 < n_layers {
-                    params[wr.clone()].copy_from_slice(w);
-                    params[br.clone()].copy_from_slice(b);
-                } else {
-                    // Our output layer is [μ | log σ]: the graph gives μ.
-                    let out2 = 2 * self.output;
-                    let rows = w.len() / self.output;
-                    for i in 0..rows {
-                        for j in 0..self.output {
-                            params[wr.start + i * out2 + j] = w[i * self.output + j];
-                        }
-                    }
-                    params[br.start..br.start + self.output].copy_from_slice(b);
+        for (l, (w, b)) in self.layers.iter().enumerate() {
+            // Our hidden layers are `fc<l>`, the output layer `head`.
+            let name = if l + 1 < n_layers {
+                format!("fc{l}")
+            } else {
+                "head".to_string()
+            };
+            let weight = format!("{name}.weight");
+            let dst = actor.param_mut(&weight).ok_or_else(|| missing(&weight))?;
+            if l + 1 < n_layers {
+                dst.copy_from_slice(w);
+            } else {
+                // Our output layer is [μ | log σ]: the graph gives μ.
+                for (row, mean) in dst.chunks_mut(2 * self.output).zip(w.chunks(self.output)) {
+                    row[..self.output].copy_from_slice(mean);
                 }
             }
+            let bias = format!("{name}.bias");
+            let dst = actor.param_mut(&bias).ok_or_else(|| missing(&bias))?;
+            dst[..b.len()].copy_from_slice(b);
         }
         if algorithm == Algorithm::CrossQ {
             for (k, affine) in self.affines.iter().enumerate() {
@@ -585,14 +560,17 @@ impl ImportedActor {
                     .clone()
                     .unwrap_or_else(|| (vec![1.0; width], vec![0.0; width]));
                 // y = γ (x − μ) / sqrt(σ² + ε) + β with σ² + ε = 1: γ = a, β = c, μ = 0.
-                {
-                    let params = actor.params_mut();
-                    params[slots[&format!("{name}.scale")].clone()].copy_from_slice(&a);
-                    params[slots[&format!("{name}.bias")].clone()].copy_from_slice(&c);
+                for (tensor, values) in [("scale", &a), ("bias", &c)] {
+                    let t = format!("{name}.{tensor}");
+                    actor
+                        .param_mut(&t)
+                        .ok_or_else(|| missing(&t))?
+                        .copy_from_slice(values);
                 }
-                let stats = actor.stats_mut();
-                stats[stat_slots[&format!("{name}.mean")].clone()].fill(0.0);
-                stats[stat_slots[&format!("{name}.var")].clone()].fill(1.0 - eps);
+                for (tensor, value) in [("mean", 0.0), ("var", 1.0 - eps)] {
+                    let t = format!("{name}.{tensor}");
+                    actor.stat_mut(&t).ok_or_else(|| missing(&t))?.fill(value);
+                }
             }
             // Past plain batch normalisation's warm-up: the running
             // statistics are the model's.
