@@ -1,0 +1,144 @@
+//! # robocraft-render
+//!
+//! Pictures of RoboCraft's robots with MuJoCo's own renderer
+//! (`mujoco_rs::renderer::MjRenderer`: an offscreen EGL pbuffer; with
+//! Mesa's llvmpipe it needs no GPU and no display):
+//!
+//! - [`scene`]: a robot's *render twin* — its MJCF compiled again with a
+//!   grid floor, a sky and lighting — that draws any state of the robot;
+//!   the renderer opens lazily, so nothing here costs the simulation
+//!   anything until a picture is asked for;
+//! - [`camera`]: the fixed, documented cameras (side and three-quarter,
+//!   orthographic, one scale per robot whatever the morphology);
+//! - [`video`]: get-up episodes recorded from the fall-recovery env and drawn
+//!   frame by frame with an overlay (time, head height against the success
+//!   line, return so far);
+//! - [`encode`]: GIF (the `gif` crate), MP4 (through `ffmpeg` when present)
+//!   and filmstrips; [`image`]: the RGB picture type and PNG in and out;
+//!   [`font`]: a 5 × 7 bitmap font for overlays and captions;
+//! - [`stills`] and [`compare`] below: the pictures of `robocraft render`.
+//!
+//! Without EGL (no `libEGL.so.1`, no vendor library, no device) the first
+//! picture fails with [`RenderError::NoEgl`], which names the packages to
+//! install ([`error::EGL_PACKAGES`]); `scripts/setup-render.sh` installs them.
+
+pub mod camera;
+pub mod encode;
+pub mod error;
+pub mod font;
+pub mod image;
+pub mod scene;
+pub mod video;
+
+pub use camera::{Camera, View};
+pub use error::{RenderError, Result};
+pub use image::RgbImage;
+pub use scene::{Scene, SceneOptions, Style};
+
+/// Background of composed pictures (between tiles, under captions).
+pub const PAPER: [u8; 3] = [255, 255, 255];
+/// Colour of captions.
+pub const INK: [u8; 3] = [30, 30, 30];
+
+/// The current state of `scene` from each of `views`, side by side, each
+/// with its view's name and a 0.1 m scale bar.
+pub fn stills(scene: &mut Scene, views: &[View]) -> Result<RgbImage> {
+    let mut tiles = Vec::with_capacity(views.len());
+    for &view in views {
+        let camera = scene.camera(view);
+        let mut img = scene.render(&camera)?;
+        label_tile(&mut img, view.name(), &camera);
+        tiles.push(img);
+    }
+    Ok(RgbImage::hstack(&tiles, 4, PAPER))
+}
+
+/// Writes a view's name (top left) and a 0.1 m scale bar (bottom left) on a picture.
+pub fn label_tile(img: &mut RgbImage, name: &str, camera: &Camera) {
+    let scale = if img.height >= 400 { 2 } else { 1 };
+    font::draw_panel(img, 6, 6, &[name.to_uppercase()], scale);
+    let px = (0.1 * camera.pixels_per_metre(img.height)).round() as i64;
+    let y = img.height as i64 - 14 * scale as i64;
+    img.fill_rect(10, y, px, 3 * scale as i64, INK, 1.0);
+    font::draw_text(img, 14 + px, y - 2 * scale as i64, "0.1 M", scale, INK);
+}
+
+/// Two designs in the same pose, views in rows and designs in columns
+/// (`titles` over the columns), with `caption` lines (e.g. the changed link
+/// groups) under the picture. Both scenes must have the same scale.
+pub fn compare(
+    left: &mut Scene,
+    right: &mut Scene,
+    titles: [&str; 2],
+    views: &[View],
+    caption: &[String],
+) -> Result<RgbImage> {
+    let (hl, hr) = (
+        left.options().reference_height,
+        right.options().reference_height,
+    );
+    if (hl - hr).abs() > 1e-9 * hl.max(1.0) {
+        return Err(RenderError::invalid(
+            "reference height",
+            format!("{hl} and {hr}"),
+            "a comparison draws both designs at one scale: give both scenes the same reference height",
+        ));
+    }
+    let mut rows = Vec::new();
+    for &view in views {
+        let mut pair = Vec::new();
+        for (scene, title) in [(&mut *left, titles[0]), (&mut *right, titles[1])] {
+            // One camera for both: over each robot, at the same scale.
+            let camera = scene.camera(view);
+            let mut img = scene.render(&camera)?;
+            label_tile(&mut img, &format!("{title} - {}", view.name()), &camera);
+            pair.push(img);
+        }
+        rows.push(RgbImage::hstack(&pair, 4, PAPER));
+    }
+    let width = rows.iter().map(|r| r.width).max().unwrap_or(1);
+    let scale = 2;
+    let line_h = font::text_height(scale) + 6;
+    let wrapped: Vec<String> = caption
+        .iter()
+        .flat_map(|l| {
+            wrap(
+                l,
+                (width as usize - 20) / ((font::GLYPH_WIDTH + 1) * scale) as usize,
+            )
+        })
+        .collect();
+    let body_h: u32 = rows.iter().map(|r| r.height + 4).sum();
+    let height = body_h + 10 + wrapped.len() as u32 * line_h + 6;
+    let mut out = RgbImage::filled(width, height, PAPER);
+    let mut y = 0i64;
+    for r in &rows {
+        out.paste(r, 0, y);
+        y += r.height as i64 + 4;
+    }
+    y += 6;
+    for l in &wrapped {
+        font::draw_text(&mut out, 10, y, l, scale, INK);
+        y += line_h as i64;
+    }
+    Ok(out)
+}
+
+/// Splits `text` into lines of at most `max` characters at spaces.
+fn wrap(text: &str, max: usize) -> Vec<String> {
+    let mut lines = Vec::new();
+    let mut line = String::new();
+    for word in text.split(' ') {
+        if !line.is_empty() && line.len() + 1 + word.len() > max.max(8) {
+            lines.push(std::mem::take(&mut line));
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    if !line.is_empty() || lines.is_empty() {
+        lines.push(line);
+    }
+    lines
+}
