@@ -40,6 +40,33 @@ pub enum EnvError {
         /// MuJoCo's message.
         message: String,
     },
+    /// A compiled model with a value no simulation can run with: a
+    /// timestep outside [`crate::sim::MIN_TIMESTEP`, `crate::sim::MAX_TIMESTEP`],
+    /// a NaN or infinite position, mass or gain, an inverted range.
+    #[error("model {source_name}: {message}")]
+    Model {
+        /// The model file (or a description of the edited spec).
+        source_name: String,
+        /// What is wrong, naming the element, the field, the value and what is allowed.
+        message: String,
+    },
+    /// The simulation reached a NaN or infinite state (or one MuJoCo flags
+    /// as diverging) where the task needs a finite one.
+    #[error(
+        "robot {robot} (model {hash}): the simulation diverged at physics step {step} of {during}: {detail}"
+    )]
+    NonFinite {
+        /// The robot's name.
+        robot: String,
+        /// The first 12 hex digits of the model's content hash (the morphology).
+        hash: String,
+        /// Physics step (from the start of the phase named by `during`).
+        step: usize,
+        /// What was being simulated (e.g. "settling fall 3 of pool 0, attempt 16 of 16").
+        during: String,
+        /// What was found (the first non-finite value, or MuJoCo's warning).
+        detail: String,
+    },
     /// A robot profile names something the model does not have.
     #[error(
         "profile {profile}: {kind} '{name}' named in field '{field}' does not exist in the model {model}"
@@ -100,6 +127,24 @@ pub enum EnvError {
 
 /// Result type of the env crate.
 pub type Result<T, E = EnvError> = std::result::Result<T, E>;
+
+/// A TOML parser's error with its reason first and where it is after:
+/// `unknown field `populaton`, expected one of ... (line 3, column 1)`.
+/// `text` is the parsed text (to turn the byte span into a line and column).
+pub fn toml_message(text: &str, e: &toml::de::Error) -> String {
+    let reason = e.message().trim().trim_end_matches('.').to_string();
+    match e.span() {
+        Some(span) => {
+            let Some(before) = text.get(..span.start.min(text.len())) else {
+                return reason;
+            };
+            let line = before.matches('\n').count() + 1;
+            let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            format!("{reason} (line {line}, column {column})")
+        }
+        None => reason,
+    }
+}
 
 impl EnvError {
     /// Wraps an I/O error with the path it concerns.

@@ -23,3 +23,115 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
     drop(f);
     std::fs::rename(&tmp, path).map_err(|e| EnvError::io(path, e))
 }
+
+/// The exclusive lock of a run folder: one writer per folder.
+///
+/// [`RunLock::acquire`] creates (or opens) `<dir>/run.lock`, takes an
+/// exclusive `flock` on it without waiting, and writes the process id into
+/// it. The kernel releases the lock when the process ends, however it ends
+/// (a crash or SIGKILL included), so a lock file left behind by a dead
+/// process is stale, not held: the next [`RunLock::acquire`] takes it and
+/// reports the dead holder's pid in [`RunLock::stale_holder`]. Dropping the
+/// lock empties the file (a clean release) and unlocks it. The file itself
+/// stays: deleting it would let a third process lock a new file while a
+/// second still holds the old one.
+///
+/// A second writer gets an [`EnvError::Other`] that names the folder and
+/// the holder's pid.
+#[derive(Debug)]
+pub struct RunLock {
+    file: std::fs::File,
+    path: std::path::PathBuf,
+    stale: Option<u32>,
+}
+
+impl RunLock {
+    /// The lock file's name inside a run folder.
+    pub const FILE_NAME: &'static str = "run.lock";
+
+    /// Locks the run folder `dir` (creating it), or fails at once naming the
+    /// process that holds it.
+    pub fn acquire(dir: impl AsRef<Path>) -> Result<RunLock> {
+        use std::io::{Read, Seek};
+        let dir = dir.as_ref();
+        std::fs::create_dir_all(dir).map_err(|e| EnvError::io(dir, e))?;
+        let path = dir.join(Self::FILE_NAME);
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| EnvError::io(&path, e))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                return Err(EnvError::Other(held_message(dir, &path)));
+            }
+            Err(std::fs::TryLockError::Error(e)) => {
+                return Err(EnvError::Other(format!(
+                    "{}: cannot lock the run folder ({e}); a run folder needs a file system with \
+                     file locks (flock)",
+                    path.display()
+                )));
+            }
+        }
+        // Ours now: a pid left in the file is a holder that died without releasing it.
+        let mut previous = String::new();
+        let _ = file.read_to_string(&mut previous);
+        let stale = previous
+            .trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&pid| pid != std::process::id());
+        let io = |e| EnvError::io(&path, e);
+        file.set_len(0).map_err(io)?;
+        file.rewind().map_err(io)?;
+        writeln!(file, "{}", std::process::id()).map_err(io)?;
+        file.sync_all().map_err(io)?;
+        Ok(RunLock { file, path, stale })
+    }
+
+    /// The lock file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The pid of a previous holder that ended without releasing the lock
+    /// (a crash or a kill), if the lock file named one.
+    pub fn stale_holder(&self) -> Option<u32> {
+        self.stale
+    }
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        let _ = self.file.set_len(0);
+        let _ = self.file.unlock();
+    }
+}
+
+/// The error text for a folder another process holds: its pid, read from
+/// the lock file (retried briefly: the holder writes it just after locking).
+fn held_message(dir: &Path, path: &Path) -> String {
+    let mut pid = None;
+    for _ in 0..20 {
+        pid = std::fs::read_to_string(path)
+            .ok()
+            .and_then(|t| t.trim().parse::<u32>().ok());
+        if pid.is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let holder = match pid {
+        Some(pid) => format!("process {pid}"),
+        None => "another process (its pid is not written yet)".into(),
+    };
+    format!(
+        "run folder {} is in use by {holder} (lock file {}): one run folder has one writer; wait \
+         for that run to end or stop it, or use another folder",
+        dir.display(),
+        path.display()
+    )
+}

@@ -69,6 +69,10 @@ pub struct RobotProfile {
     /// Folder of the profile file (set when loaded, not stored).
     #[serde(skip)]
     pub base_dir: PathBuf,
+    /// The profile file it was loaded from (set when loaded, not stored;
+    /// `None` for a profile built in code).
+    #[serde(skip)]
+    pub file: Option<PathBuf>,
 }
 
 fn default_free_joint() -> String {
@@ -208,7 +212,16 @@ impl RobotProfile {
             joint_groups: Vec::new(),
             design_bounds: DesignBounds::default(),
             base_dir: PathBuf::new(),
+            file: None,
         }
+    }
+
+    /// The profile file for error messages: the file it was loaded from,
+    /// else `<base_dir>/profile.toml`.
+    pub fn file_path(&self) -> PathBuf {
+        self.file
+            .clone()
+            .unwrap_or_else(|| self.base_dir.join("profile.toml"))
     }
 
     /// Reads a profile TOML; `mjcf` is resolved against the file's folder.
@@ -217,10 +230,11 @@ impl RobotProfile {
         let text = std::fs::read_to_string(path).map_err(|e| EnvError::io(path, e))?;
         let mut profile: RobotProfile = toml::from_str(&text).map_err(|e| EnvError::Profile {
             path: path.to_owned(),
-            message: e.to_string(),
+            message: crate::error::toml_message(&text, &e),
         })?;
         profile.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        profile.validate(path)?;
+        profile.file = Some(path.to_owned());
+        profile.check()?;
         Ok(profile)
     }
 
@@ -243,9 +257,15 @@ impl RobotProfile {
         }
     }
 
-    fn validate(&self, path: &Path) -> Result<()> {
+    /// Checks every value that does not need the model, naming the field,
+    /// the value and what is allowed: the name, the standing head height,
+    /// non-empty and distinct actuator names, finite shoulder-roll targets
+    /// (one per shoulder roll, at most two), the design bounds.
+    /// [`RobotProfile::load`] and [`crate::CompiledRobot::from_spec`] call it.
+    pub fn check(&self) -> Result<()> {
+        let path = self.file_path();
         let bad = |message: String| EnvError::Profile {
-            path: path.to_owned(),
+            path: path.clone(),
             message,
         };
         if !(self.standing_head_height.is_finite()
@@ -256,6 +276,69 @@ impl RobotProfile {
                 "field 'standing_head_height' = {} must be a height in metres in (0.05, 5)",
                 self.standing_head_height
             )));
+        }
+        let name_ok = |n: &str| {
+            !n.trim().is_empty() && !n.contains(['/', '\\']) && !n.chars().any(char::is_control)
+        };
+        if !name_ok(&self.name) {
+            return Err(bad(format!(
+                "field 'name' = {:?} must be a non-empty name without '/', '\\' or control characters",
+                self.name
+            )));
+        }
+        // Every element name must be non-empty; the sagittal actuators and the
+        // shoulder rolls must be distinct (one servo driven as two joints, or
+        // a left side that is also the right, would be silently wrong).
+        let a = &self.actuators;
+        let mut named: Vec<(String, &str)> = vec![
+            ("sites.trunk".into(), self.sites.trunk.as_str()),
+            ("sites.camera".into(), self.sites.camera.as_str()),
+            ("sites.left_foot".into(), self.sites.left_foot.as_str()),
+            ("sites.right_foot".into(), self.sites.right_foot.as_str()),
+            ("sensors.gyro".into(), self.sensors.gyro.as_str()),
+            ("free_joint".into(), self.free_joint.as_str()),
+        ];
+        let mut actuators: Vec<(String, &str)> = Vec::new();
+        for (side, names) in [("left", &a.left), ("right", &a.right)] {
+            for (i, n) in names.iter().enumerate() {
+                actuators.push((format!("actuators.{side}[{i}]"), n.as_str()));
+            }
+        }
+        for (i, n) in a.shoulder_roll.iter().enumerate() {
+            actuators.push((format!("actuators.shoulder_roll[{i}]"), n.as_str()));
+        }
+        named.extend(actuators.iter().cloned());
+        for (field, n) in &named {
+            if n.trim().is_empty() {
+                return Err(bad(format!(
+                    "field '{field}' is empty: it must name an element of the model"
+                )));
+            }
+        }
+        for (k, (field, n)) in actuators.iter().enumerate() {
+            if let Some((first, _)) = actuators[..k].iter().find(|(_, m)| m == n) {
+                return Err(bad(format!(
+                    "field '{field}' = '{n}' names the same actuator as '{first}': the five sagittal \
+                     actuators of each side and the shoulder rolls must all be different servos"
+                )));
+            }
+        }
+        if a.left == a.right {
+            return Err(bad("fields 'actuators.left' and 'actuators.right' are equal: the right side must name the right servos".into()));
+        }
+        if a.shoulder_roll.len() > 2 {
+            return Err(bad(format!(
+                "field 'actuators.shoulder_roll' lists {} actuators: at most two (left and right)",
+                a.shoulder_roll.len()
+            )));
+        }
+        for (i, t) in a.shoulder_roll_targets.iter().enumerate() {
+            if !(t.is_finite() && t.abs() <= std::f64::consts::PI) {
+                return Err(bad(format!(
+                    "field 'actuators.shoulder_roll_targets[{i}]' = {t} must be an angle in [-pi, pi] rad \
+                     (the default is -+5 degrees, -+0.0873)"
+                )));
+            }
         }
         if self.actuators.shoulder_roll.len() != self.actuators.shoulder_roll_targets.len() {
             return Err(bad(format!(

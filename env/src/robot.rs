@@ -83,11 +83,13 @@ impl CompiledRobot {
         spec: &mut MjSpec,
         source_name: &str,
     ) -> Result<Arc<Self>> {
+        profile.check()?;
         if !sim::has_floor(spec) {
             sim::add_floor(spec);
         }
         sim::ensure_arena(spec);
         let model = sim::compile_spec(spec, source_name)?;
+        sim::check_model(&model, source_name)?;
         let xml = sim::canonical_xml(spec)?;
         let hash = sim::content_hash(&xml);
         let ids = resolve(&profile, &model, source_name)?;
@@ -143,6 +145,17 @@ fn resolve(profile: &RobotProfile, model: &MjModel, source_name: &str) -> Result
         &profile.sensors.gyro,
         "sensors.gyro",
     )?;
+    let gyro_dim = model.sensor_dim()[gyro];
+    if gyro_dim != 3 {
+        return Err(EnvError::Profile {
+            path: profile.file_path(),
+            message: format!(
+                "sensor '{}' named in field 'sensors.gyro' has {gyro_dim} values in model {source_name}: \
+                 it must be a 3-axis gyro (<gyro site=\"...\"/>)",
+                profile.sensors.gyro
+            ),
+        });
+    }
     let gyro_adr = model.sensor_adr()[gyro] as usize;
 
     let actuator_qpos: Vec<Option<usize>> = (0..model.ffi().nu as usize)
@@ -156,7 +169,7 @@ fn resolve(profile: &RobotProfile, model: &MjModel, source_name: &str) -> Result
         let id = find(MjtObjBase::mjOBJ_ACTUATOR, "actuator", name, &field)?;
         if actuator_qpos[id].is_none() {
             return Err(EnvError::Profile {
-                path: profile.base_dir.join(format!("{}.toml", profile.name)),
+                path: profile.file_path(),
                 message: format!("actuator '{name}' in field '{field}' does not drive a joint"),
             });
         }
@@ -170,18 +183,30 @@ fn resolve(profile: &RobotProfile, model: &MjModel, source_name: &str) -> Result
             actuator(&profile.actuators.right[i], format!("actuators.right[{i}]"))?;
     }
     let left_qpos = left_actuators.map(|a| actuator_qpos[a].expect("checked above"));
-    // Shoulder roll actuators are optional: robots without them simply skip.
-    let shoulder_roll = profile
+    // Shoulder roll actuators are optional: a robot without them keeps the
+    // default names and skips them; names the profile sets must exist.
+    let defaults = crate::profile::ActuatorNames::default().shoulder_roll;
+    let optional = profile.actuators.shoulder_roll == defaults;
+    let mut shoulder_roll = Vec::new();
+    for (i, (name, &t)) in profile
         .actuators
         .shoulder_roll
         .iter()
         .zip(&profile.actuators.shoulder_roll_targets)
-        .filter_map(|(name, &t)| {
-            model
-                .name_to_id(MjtObjBase::mjOBJ_ACTUATOR, name)
-                .map(|id| (id, t))
-        })
-        .collect();
+        .enumerate()
+    {
+        match model.name_to_id(MjtObjBase::mjOBJ_ACTUATOR, name) {
+            Some(id) => shoulder_roll.push((id, t)),
+            None if optional => {}
+            None => {
+                return Err(missing(
+                    "actuator",
+                    name,
+                    &format!("actuators.shoulder_roll[{i}]"),
+                ));
+            }
+        }
+    }
 
     let free = find(
         MjtObjBase::mjOBJ_JOINT,
@@ -191,7 +216,7 @@ fn resolve(profile: &RobotProfile, model: &MjModel, source_name: &str) -> Result
     )?;
     if model.jnt_type()[free] != MjtJoint::mjJNT_FREE {
         return Err(EnvError::Profile {
-            path: profile.base_dir.clone(),
+            path: profile.file_path(),
             message: format!(
                 "joint '{}' in field 'free_joint' is not a free joint: the robot needs a floating base",
                 profile.free_joint

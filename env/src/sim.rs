@@ -72,6 +72,236 @@ fn thin_mesh_name(message: &str) -> Option<String> {
     (!name.is_empty()).then(|| name.to_string())
 }
 
+/// The shortest physics timestep a model may have (s). Settling a fall
+/// simulates 2 s, so 1e-5 s is 200 000 steps (seconds of work); the bundled
+/// robots run at 0.002 s. Below this a fall or an episode would take hours.
+pub const MIN_TIMESTEP: f64 = 1e-5;
+/// The longest physics timestep a model may have (s): position servos and
+/// contacts of a kid-size humanoid need milliseconds; 0.1 s is already two
+/// control periods of the paper's 20 Hz loop. The env also requires the
+/// timestep to be at most its control period.
+pub const MAX_TIMESTEP: f64 = 0.1;
+
+/// Checks a compiled model for values no simulation can run with, naming
+/// the element, the field, the value and what is allowed: the timestep in
+/// [[`MIN_TIMESTEP`], [`MAX_TIMESTEP`]], finite gravity, body positions,
+/// orientations, masses and inertias (masses and inertias also >= 0), joint
+/// ranges, stiffness, damping, armature and friction loss (>= 0), geom
+/// sizes, positions and frictions, servo gains, biases and ranges; no
+/// inverted joint, control or force range.
+pub fn check_model(model: &MjModel, source_name: &str) -> Result<()> {
+    let bad = |message: String| EnvError::Model {
+        source_name: source_name.into(),
+        message,
+    };
+    let timestep = model.opt().timestep;
+    if !(timestep.is_finite() && (MIN_TIMESTEP..=MAX_TIMESTEP).contains(&timestep)) {
+        return Err(bad(format!(
+            "<option timestep> = {timestep} s must be in [{MIN_TIMESTEP}, {MAX_TIMESTEP}] s \
+             (MuJoCo's default and the bundled robots' is 0.002)"
+        )));
+    }
+    if let Some(g) = model.opt().gravity.iter().find(|v| !v.is_finite()) {
+        return Err(bad(format!(
+            "<option gravity> holds {g}: gravity must be finite"
+        )));
+    }
+    let name = |obj: MjtObjBase, kind: &str, id: usize| match model.id_to_name(obj, id) {
+        Some(n) if !n.is_empty() => format!("{kind} '{n}'"),
+        _ => format!("{kind} {id} (unnamed)"),
+    };
+    let finite = |values: &[f64]| values.iter().copied().find(|v| !v.is_finite());
+    // (element kind, object type, field, values of each element, whether it must be >= 0)
+    type Rows<'a> = Vec<(&'a str, MjtObjBase, &'a str, Vec<&'a [f64]>, bool)>;
+    let rows: Rows = vec![
+        (
+            "body",
+            MjtObjBase::mjOBJ_BODY,
+            "pos",
+            model.body_pos().iter().map(|v| &v[..]).collect(),
+            false,
+        ),
+        (
+            "body",
+            MjtObjBase::mjOBJ_BODY,
+            "quat",
+            model.body_quat().iter().map(|v| &v[..]).collect(),
+            false,
+        ),
+        (
+            "body",
+            MjtObjBase::mjOBJ_BODY,
+            "inertial pos",
+            model.body_ipos().iter().map(|v| &v[..]).collect(),
+            false,
+        ),
+        (
+            "body",
+            MjtObjBase::mjOBJ_BODY,
+            "inertial quat",
+            model.body_iquat().iter().map(|v| &v[..]).collect(),
+            false,
+        ),
+        (
+            "body",
+            MjtObjBase::mjOBJ_BODY,
+            "mass",
+            model.body_mass().iter().map(std::slice::from_ref).collect(),
+            true,
+        ),
+        (
+            "body",
+            MjtObjBase::mjOBJ_BODY,
+            "diaginertia",
+            model.body_inertia().iter().map(|v| &v[..]).collect(),
+            true,
+        ),
+        (
+            "joint",
+            MjtObjBase::mjOBJ_JOINT,
+            "range",
+            model.jnt_range().iter().map(|v| &v[..]).collect(),
+            false,
+        ),
+        (
+            "joint",
+            MjtObjBase::mjOBJ_JOINT,
+            "stiffness",
+            model
+                .jnt_stiffness()
+                .iter()
+                .map(std::slice::from_ref)
+                .collect(),
+            true,
+        ),
+        (
+            "geom",
+            MjtObjBase::mjOBJ_GEOM,
+            "size",
+            model.geom_size().iter().map(|v| &v[..]).collect(),
+            true,
+        ),
+        (
+            "geom",
+            MjtObjBase::mjOBJ_GEOM,
+            "pos",
+            model.geom_pos().iter().map(|v| &v[..]).collect(),
+            false,
+        ),
+        (
+            "geom",
+            MjtObjBase::mjOBJ_GEOM,
+            "quat",
+            model.geom_quat().iter().map(|v| &v[..]).collect(),
+            false,
+        ),
+        (
+            "geom",
+            MjtObjBase::mjOBJ_GEOM,
+            "friction",
+            model.geom_friction().iter().map(|v| &v[..]).collect(),
+            true,
+        ),
+        (
+            "actuator",
+            MjtObjBase::mjOBJ_ACTUATOR,
+            "gainprm",
+            model.actuator_gainprm().iter().map(|v| &v[..]).collect(),
+            false,
+        ),
+        (
+            "actuator",
+            MjtObjBase::mjOBJ_ACTUATOR,
+            "biasprm",
+            model.actuator_biasprm().iter().map(|v| &v[..]).collect(),
+            false,
+        ),
+        (
+            "actuator",
+            MjtObjBase::mjOBJ_ACTUATOR,
+            "ctrlrange",
+            model.actuator_ctrlrange().iter().map(|v| &v[..]).collect(),
+            false,
+        ),
+        (
+            "actuator",
+            MjtObjBase::mjOBJ_ACTUATOR,
+            "forcerange",
+            model.actuator_forcerange().iter().map(|v| &v[..]).collect(),
+            false,
+        ),
+    ];
+    for (kind, obj, field, values, non_negative) in rows {
+        for (id, v) in values.iter().enumerate() {
+            if let Some(x) = finite(v) {
+                return Err(bad(format!(
+                    "{} has {field} {v:?}: {x} is not a finite number",
+                    name(obj, kind, id)
+                )));
+            }
+            if non_negative && let Some(x) = v.iter().find(|x| **x < 0.0) {
+                return Err(bad(format!(
+                    "{} has {field} {v:?}: {x} is negative (must be >= 0)",
+                    name(obj, kind, id)
+                )));
+            }
+        }
+    }
+    // Joint dof properties, named by their joint.
+    let dof_joint = model.dof_jntid();
+    for (field, values) in [
+        ("damping", model.dof_damping()),
+        ("armature", model.dof_armature()),
+        ("frictionloss", model.dof_frictionloss()),
+    ] {
+        for (d, &x) in values.iter().enumerate() {
+            if !(x.is_finite() && x >= 0.0) {
+                let j = dof_joint[d].max(0) as usize;
+                return Err(bad(format!(
+                    "{} has {field} {x}: it must be a finite number >= 0",
+                    name(MjtObjBase::mjOBJ_JOINT, "joint", j)
+                )));
+            }
+        }
+    }
+    // MuJoCo takes a range written high-to-low as "no range" (the joint or
+    // servo silently becomes unlimited), so any inverted range is refused.
+    let inverted = |kind: &str, obj, field: &str, ranges: &[[f64; 2]]| {
+        ranges
+            .iter()
+            .enumerate()
+            .find(|(_, [lo, hi])| lo > hi)
+            .map(|(i, [lo, hi])| {
+                bad(format!(
+                    "{} has {field} [{lo}, {hi}]: the lower bound is above the upper one, which \
+                     MuJoCo would silently take as no limit (write it as [{hi}, {lo}])",
+                    name(obj, kind, i)
+                ))
+            })
+    };
+    for e in [
+        inverted("joint", MjtObjBase::mjOBJ_JOINT, "range", model.jnt_range()),
+        inverted(
+            "actuator",
+            MjtObjBase::mjOBJ_ACTUATOR,
+            "ctrlrange",
+            model.actuator_ctrlrange(),
+        ),
+        inverted(
+            "actuator",
+            MjtObjBase::mjOBJ_ACTUATOR,
+            "forcerange",
+            model.actuator_forcerange(),
+        ),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        return Err(e);
+    }
+    Ok(())
+}
+
 /// Whether the spec's world body already holds a plane (a floor).
 pub fn has_floor(spec: &MjSpec) -> bool {
     spec.geom_iter()

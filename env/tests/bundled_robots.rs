@@ -146,6 +146,7 @@ fn bundled_assets_are_what_the_import_writes_now() {
         );
         let mut profile = RobotProfile::load(folder.join("profile.toml")).unwrap();
         profile.base_dir = PathBuf::new();
+        profile.file = None;
         assert_eq!(
             imported.profile, profile,
             "assets/robots/{name}/profile.toml is stale"
@@ -332,7 +333,7 @@ fn twenty_seeded_random_falls_settle_with_no_nan() {
         let zero = MjData::new(&robot.model);
         let mut worst_speed: f64 = 0.0;
         for index in 0..20 {
-            let fall = generate_fall(&robot, &config, 7, index);
+            let fall = generate_fall(&robot, &config, 7, index).unwrap();
             assert!(
                 fall.qpos.iter().chain(&fall.qvel).all(|v| v.is_finite()),
                 "{name}: fall {index} has NaN"

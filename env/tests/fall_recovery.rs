@@ -399,11 +399,11 @@ fn falls_are_reproducible_and_cached() {
     let r = robot();
     let c = config(false);
     let cache = FallCache::new();
-    let a = cache.get(&r, &c.falls, 11, 3);
-    let b = robocraft_env::fall_recovery::falls::generate_fall(&r, &c.falls, 11, 3);
+    let a = cache.get(&r, &c.falls, 11, 3).unwrap();
+    let b = robocraft_env::fall_recovery::falls::generate_fall(&r, &c.falls, 11, 3).unwrap();
     assert_eq!(*a, b);
     assert_eq!(cache.len(), 1);
-    assert_ne!(*cache.get(&r, &c.falls, 11, 4), b);
+    assert_ne!(*cache.get(&r, &c.falls, 11, 4).unwrap(), b);
     assert_eq!(cache.len(), 2);
     // A settled fall lies on the floor: the trunk is low and nearly still.
     assert!(b.qpos[2] < 0.3, "trunk height {}", b.qpos[2]);

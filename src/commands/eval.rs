@@ -85,6 +85,9 @@ fn episode_rows(robot: &str, records: &[EpisodeRecord]) -> String {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.starts.is_none() {
+        super::rollout::check_episodes(args.episodes)?;
+    }
     let policy_dir = match args.policy.clone() {
         Some(p) => p,
         None => {

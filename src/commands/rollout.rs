@@ -131,8 +131,23 @@ pub fn print_summary(title: &str, s: &EvalSummary) {
     }
 }
 
+/// The most episodes one `--episodes` may ask for (a day of work at 20 Hz).
+pub const MAX_EPISODES: usize = 100_000;
+
+/// `--episodes n` must ask for at least one episode (a summary of none
+/// would report a mean of nothing) and at most [`MAX_EPISODES`].
+pub fn check_episodes(n: usize) -> anyhow::Result<()> {
+    if n == 0 || n > MAX_EPISODES {
+        anyhow::bail!(
+            "--episodes {n} is out of range: it must be in 1..={MAX_EPISODES} (a summary needs at least one episode)"
+        );
+    }
+    Ok(())
+}
+
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    check_episodes(args.episodes)?;
     let (mut env, robot) = make_env(&args.robot, args.episode_seconds, !args.no_randomization)?;
     let mut policy = SimplePolicy::parse(&args.policy, args.seed)?;
     let space = env.action_space().clone();

@@ -9,6 +9,12 @@ pub use super::observation::ObservationConvention;
 /// The longest episode a config may ask for (s): an hour of simulated time.
 pub const MAX_EPISODE_SECONDS: f64 = 3600.0;
 
+/// The longest a fall may settle for (s): a minute of simulated time.
+pub const MAX_SETTLE_SECONDS: f64 = 60.0;
+
+/// The highest a fall may start from (m).
+pub const MAX_DROP_HEIGHT: f64 = 5.0;
+
 /// Every setting of [`super::FallRecoveryEnv`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -271,6 +277,28 @@ impl FallRecoveryConfig {
                     "must be at least one control period ({} s)",
                     self.control_dt
                 ),
+            );
+        }
+        for (name, v) in [
+            ("falls.settle_seconds", self.falls.settle_seconds),
+            (
+                "falls.standing_settle_seconds",
+                self.falls.standing_settle_seconds.unwrap_or(0.0),
+            ),
+        ] {
+            if v > MAX_SETTLE_SECONDS {
+                return bad(
+                    name,
+                    v,
+                    &format!("must be at most {MAX_SETTLE_SECONDS} s (a fall settles in 2)"),
+                );
+            }
+        }
+        if self.falls.drop_height > MAX_DROP_HEIGHT {
+            return bad(
+                "falls.drop_height",
+                self.falls.drop_height,
+                &format!("must be at most {MAX_DROP_HEIGHT} m (the paper drops from 0.4)"),
             );
         }
         if !(0.0..=180.0).contains(&self.falls.trunk_pitch_deg) {

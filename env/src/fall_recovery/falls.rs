@@ -26,7 +26,10 @@ use mujoco_rs::wrappers::mj_model::traits::ModelType;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use mujoco_rs::mujoco_c::mjtWarning;
+
 use super::config::FallConfig;
+use crate::error::{EnvError, Result};
 use crate::robot::CompiledRobot;
 
 /// A settled fall: the state an episode starts from.
@@ -72,12 +75,13 @@ impl FallCache {
         config: &FallConfig,
         seed: u64,
         index: u64,
-    ) -> Arc<SettledState> {
+    ) -> Result<Arc<SettledState>> {
         self.get_start(robot, config, StartKind::Fall, seed, index)
     }
 
     /// Initial state `index` of the pool `seed` of `kind` for `robot`,
-    /// generated on first use.
+    /// generated on first use; an error when its simulation diverges (see
+    /// [`generate_fall`]).
     pub fn get_start(
         &self,
         robot: &CompiledRobot,
@@ -85,23 +89,24 @@ impl FallCache {
         kind: StartKind,
         seed: u64,
         index: u64,
-    ) -> Arc<SettledState> {
+    ) -> Result<Arc<SettledState>> {
         let key = (robot.hash.clone(), kind, seed, index);
         if let Some(s) = self.states.lock().expect("fall cache lock").get(&key) {
-            return s.clone();
+            return Ok(s.clone());
         }
         // Generated outside the lock: another thread may do the same state at
         // the same time, and both get the identical (deterministic) state.
         let state = Arc::new(match kind {
-            StartKind::Fall => generate_fall(robot, config, seed, index),
-            StartKind::Standing => generate_standing(robot, config, seed, index),
+            StartKind::Fall => generate_fall(robot, config, seed, index)?,
+            StartKind::Standing => generate_standing(robot, config, seed, index)?,
         });
-        self.states
+        Ok(self
+            .states
             .lock()
             .expect("fall cache lock")
             .entry(key)
             .or_insert(state)
-            .clone()
+            .clone())
     }
 
     /// Number of cached falls.
@@ -115,32 +120,116 @@ impl FallCache {
     }
 }
 
+/// How many times a fall that diverges is redrawn before it is an error.
+pub const FALL_ATTEMPTS: u64 = 16;
+
 /// Generates fall `index` of pool `seed`, reproducibly.
+///
+/// A fall whose settling diverges (rare: a deep initial interpenetration)
+/// is redrawn from the next sub-seed, so the result is still a function of
+/// (seed, index); each attempt stops at its first physics step that leaves
+/// a NaN or infinite position or velocity, or that MuJoCo flags as
+/// diverging. [`FALL_ATTEMPTS`] diverging attempts in a row are an
+/// [`EnvError::NonFinite`] naming the robot, its model hash and the step:
+/// the model itself cannot be simulated. A fall that stays finite but never
+/// comes to rest in any attempt starts from the model's default pose (the
+/// env's step checks then flag it).
 pub fn generate_fall(
     robot: &CompiledRobot,
     config: &FallConfig,
     seed: u64,
     index: u64,
-) -> SettledState {
-    // A fall that blows up (rare: a deep initial interpenetration) is redrawn
-    // from the next sub-seed, so the result is still a function of (seed, index).
-    for attempt in 0..16u64 {
+) -> Result<SettledState> {
+    let mut diverged = None;
+    for attempt in 0..FALL_ATTEMPTS {
         let mut rng = ChaCha8Rng::seed_from_u64(
             seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (attempt << 56),
         );
-        if let Some(s) = try_fall(robot, config, &mut rng) {
-            return s;
+        match try_fall(robot, config, &mut rng) {
+            Ok(Some(s)) => return Ok(s),
+            Ok(None) => {}
+            Err(d) => diverged = Some(d),
         }
     }
-    // Sixteen failures in a row means the model itself is unstable lying
-    // still; fall back to the model's default pose so the env still runs and
-    // flags the instability in its own step checks.
+    if let Some((step, detail)) = diverged {
+        return Err(non_finite(
+            robot,
+            step,
+            format!(
+                "settling fall {index} of pool {seed} (every one of its {FALL_ATTEMPTS} attempts diverged; the last shown)"
+            ),
+            detail,
+        ));
+    }
+    // Restless in every attempt but finite: the model's default pose, so
+    // the env still runs and flags the instability in its own step checks.
     let data = MjData::new(&robot.model);
-    SettledState {
+    Ok(SettledState {
         qpos: data.qpos().to_vec(),
         qvel: data.qvel().to_vec(),
         ctrl: data.ctrl().to_vec(),
+    })
+}
+
+/// The error for a simulation of `robot` that diverged at `step`.
+pub(crate) fn non_finite(
+    robot: &CompiledRobot,
+    step: usize,
+    during: String,
+    detail: String,
+) -> EnvError {
+    EnvError::NonFinite {
+        robot: robot.profile.name.clone(),
+        hash: robot.hash.chars().take(12).collect(),
+        step,
+        during,
+        detail,
     }
+}
+
+/// Why a state cannot be simulated on: MuJoCo's divergence warnings (it
+/// resets the data when it raises them), or a NaN or infinite position or
+/// velocity. `None` when the state is sound.
+pub(crate) fn divergence<M: ModelType>(data: &MjData<M>) -> Option<String> {
+    let w = &data.ffi().warning;
+    for (k, what) in [
+        (
+            mjtWarning::mjWARN_BADQACC,
+            "NaN, infinite or huge acceleration",
+        ),
+        (mjtWarning::mjWARN_BADQVEL, "NaN, infinite or huge velocity"),
+        (mjtWarning::mjWARN_BADQPOS, "NaN, infinite or huge position"),
+    ] {
+        let warning = &w[k as usize];
+        if warning.number > 0 {
+            return Some(format!(
+                "MuJoCo reports a {what} at dof {} (a NaN or infinite value in the model, or a \
+                 timestep too long for its stiffness)",
+                warning.lastinfo
+            ));
+        }
+    }
+    for (name, values) in [("qpos", data.qpos()), ("qvel", data.qvel())] {
+        if let Some((i, v)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Some(format!("{name}[{i}] is {v}"));
+        }
+    }
+    None
+}
+
+/// Steps `data` `steps` times, stopping at the first step that diverges:
+/// its number (from 1) and what was found.
+fn settle_for<M: ModelType>(
+    data: &mut MjData<M>,
+    steps: usize,
+) -> std::result::Result<(), (usize, String)> {
+    for step in 1..=steps {
+        data.step();
+        if let Some(detail) = divergence(data) {
+            return Err((step, detail));
+        }
+    }
+    Ok(())
 }
 
 /// Generates standing start `index` of pool `seed`, reproducibly: the
@@ -159,7 +248,7 @@ pub fn generate_standing(
     config: &FallConfig,
     seed: u64,
     index: u64,
-) -> SettledState {
+) -> Result<SettledState> {
     let mut rng = ChaCha8Rng::seed_from_u64(
         seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x5354_414E_4400_0000,
     );
@@ -192,19 +281,16 @@ pub fn generate_standing(
         .standing_settle_seconds
         .unwrap_or(config.settle_seconds);
     let steps = (settle / model.opt().timestep).round() as usize;
-    for _ in 0..steps {
-        data.step();
-    }
-    let finite = data.qpos().iter().chain(data.qvel()).all(|v| v.is_finite());
-    if !finite {
-        // A model that cannot stand still: start from a fall instead.
+    if settle_for(&mut data, steps).is_err() {
+        // A model that cannot stand still: start from a fall instead (an
+        // error if that diverges too).
         return generate_fall(robot, config, seed, index);
     }
-    SettledState {
+    Ok(SettledState {
         qpos: data.qpos().to_vec(),
         qvel: data.qvel().to_vec(),
         ctrl: targets,
-    }
+    })
 }
 
 /// `v` clipped to actuator `a`'s control range, when it has one.
@@ -242,11 +328,13 @@ pub fn random_fall_targets<R: Rng>(robot: &CompiledRobot, rng: &mut R) -> Vec<f6
     ctrl
 }
 
+/// One attempt at a fall: `Ok(None)` when it stays finite but does not come
+/// to rest, `Err((step, what))` when it diverges.
 fn try_fall(
     robot: &CompiledRobot,
     config: &FallConfig,
     rng: &mut ChaCha8Rng,
-) -> Option<SettledState> {
+) -> std::result::Result<Option<SettledState>, (usize, String)> {
     let model = &robot.model;
     let ids = &robot.ids;
     let mut data = MjData::new(model);
@@ -287,17 +375,17 @@ fn try_fall(
         }
         data.qpos_mut()[ids.free_qpos + 2] += depth + 0.01;
     }
-    let steps = (config.settle_seconds / model.opt().timestep).round() as usize;
-    for _ in 0..steps {
-        data.step();
+    if let Some(detail) = divergence(&data) {
+        return Err((0, detail));
     }
-    let finite = data.qpos().iter().chain(data.qvel()).all(|v| v.is_finite());
+    let steps = (config.settle_seconds / model.opt().timestep).round() as usize;
+    settle_for(&mut data, steps)?;
     let calm = data.qvel().iter().all(|v| v.abs() < 100.0);
-    (finite && calm).then(|| SettledState {
+    Ok(calm.then(|| SettledState {
         qpos: data.qpos().to_vec(),
         qvel: data.qvel().to_vec(),
         ctrl,
-    })
+    }))
 }
 
 /// Deepest penetration (m, positive) of any geom into a floor geom.

@@ -110,6 +110,24 @@ pub struct FallRecoveryEnv {
     spare: Vec<(String, MjData<Box<MjModel>>)>,
 }
 
+/// A robot's physics timestep must fit in the control period: a longer one
+/// would run less than one physics step per action.
+fn check_timestep(robot: &CompiledRobot, config: &FallRecoveryConfig) -> Result<()> {
+    let timestep = robot.model.opt().timestep;
+    if timestep > config.control_dt {
+        return Err(EnvError::Model {
+            source_name: robot.profile.mjcf_path().display().to_string(),
+            message: format!(
+                "<option timestep> = {timestep} s of robot {} is longer than the control period \
+                 control_dt = {} s: the timestep must be at most the control period \
+                 (the bundled robots run 25 steps of 0.002 s per 0.05 s period)",
+                robot.profile.name, config.control_dt
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// How many robots' model copies an env keeps besides the current one (the
 /// seven designs of multi-design training fit).
 const SPARE_MODELS: usize = 8;
@@ -122,6 +140,9 @@ impl FallRecoveryEnv {
             return Err(EnvError::Other(
                 "a fall-recovery env needs at least one robot".into(),
             ));
+        }
+        for robot in &pool {
+            check_timestep(robot, &config)?;
         }
         let v = config.max_joint_velocity as f32;
         Ok(Self {
@@ -172,6 +193,9 @@ impl FallRecoveryEnv {
             return Err(EnvError::Other(
                 "a fall-recovery env needs at least one robot".into(),
             ));
+        }
+        for robot in &pool {
+            check_timestep(robot, &self.config)?;
         }
         self.pool = pool;
         Ok(())
@@ -284,6 +308,7 @@ impl Env for FallRecoveryEnv {
             self.rng = ChaCha8Rng::seed_from_u64(seed);
         }
         let options = options.cloned().unwrap_or_default();
+        let options_robot = options.robot.is_some();
         // Always draw the robot and the fall, so the generator's stream does
         // not depend on which options were given.
         let drawn_robot = self.rng.random_range(0..self.pool.len());
@@ -335,10 +360,14 @@ impl Env for FallRecoveryEnv {
                 }
                 state
             }
-            None => self
-                .falls
-                .get_start(&robot, &self.config.falls, kind, fall.seed, fall.index),
+            None => {
+                self.falls
+                    .get_start(&robot, &self.config.falls, kind, fall.seed, fall.index)?
+            }
         };
+        if options_robot {
+            check_timestep(&robot, &self.config)?;
+        }
         let randomization =
             Randomization::sample(&robot, &self.config.randomization, &mut self.rng);
 
@@ -395,6 +424,14 @@ impl Env for FallRecoveryEnv {
             data,
         };
         let obs = Self::observe(&episode, self.config.observation_convention());
+        if let Some(i) = obs.iter().position(|v| !v.is_finite()) {
+            return Err(falls::non_finite(
+                &episode.robot,
+                0,
+                format!("the reset to fall {} of pool {}", fall.index, fall.seed),
+                format!("observation component {i} is {}", obs[i]),
+            ));
+        }
         let mut info = Info::default();
         info.scalars.insert("head_height", first.head_height);
         info.scalars.insert("fall_index", fall.index as f64);

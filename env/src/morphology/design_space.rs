@@ -635,7 +635,7 @@ fn check_value(p: &Parameter, v: f64) -> Result<()> {
 
 fn profile_error(profile: &RobotProfile, message: String) -> EnvError {
     EnvError::Profile {
-        path: profile.base_dir.join("profile.toml"),
+        path: profile.file_path(),
         message: format!("robot '{}': {message}", profile.name),
     }
 }
