@@ -47,6 +47,10 @@ enum Command {
     Report(commands::report::Args),
     /// Benchmarks (env, learner, searchers, design space).
     Bench(commands::bench::Args),
+    /// Draw a robot or a morphology with MuJoCo's renderer (PNG).
+    Render(commands::render::Args),
+    /// Draw a policy's get-up from a seeded fall (GIF or MP4).
+    Video(commands::video::Args),
 }
 
 fn main() {
@@ -68,6 +72,8 @@ fn main() {
         Command::Codesign(a) => commands::codesign::run(a),
         Command::Report(a) => commands::report::run(a),
         Command::Bench(a) => commands::bench::run(a),
+        Command::Render(a) => commands::render::run(a),
+        Command::Video(a) => commands::video::run(a),
     };
     if let Err(e) = result {
         eprintln!("robocraft: error: {e:#}");

@@ -33,7 +33,7 @@ pub mod video;
 pub use camera::{Camera, View};
 pub use error::{RenderError, Result};
 pub use image::RgbImage;
-pub use scene::{Scene, SceneOptions, Style};
+pub use scene::{Quality, Scene, SceneOptions, Style};
 
 /// Background of composed pictures (between tiles, under captions).
 pub const PAPER: [u8; 3] = [255, 255, 255];

@@ -39,6 +39,16 @@ pub const HIGHLIGHT_RGBA: [f32; 4] = [0.95, 0.55, 0.15, 1.0];
 /// floor is an infinite plane (the simulation's floor is not changed).
 pub const FLOOR_HALF_SIZE: f64 = 4.0;
 
+/// Rendering quality: software rasterisation (llvmpipe) spends most of a
+/// frame on multisampling and the shadow map.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Quality {
+    /// 4× multisampling, a 2048² shadow map (about 100 ms a 640 × 480 frame on llvmpipe).
+    Still,
+    /// No multisampling, a 1024² shadow map (about 45 ms a frame): videos.
+    Video,
+}
+
 /// Settings of a [`Scene`].
 #[derive(Clone, Debug)]
 pub struct SceneOptions {
@@ -54,10 +64,12 @@ pub struct SceneOptions {
     /// Bodies whose geoms are drawn in [`HIGHLIGHT_RGBA`] (the changed link
     /// groups of a comparison).
     pub highlight_bodies: Vec<String>,
+    /// Multisampling and shadow detail.
+    pub quality: Quality,
 }
 
 impl SceneOptions {
-    /// 640 × 480, studio style, no highlights.
+    /// 640 × 480, studio style, still quality, no highlights.
     pub fn new(reference_height: f64) -> Self {
         Self {
             width: 640,
@@ -65,6 +77,7 @@ impl SceneOptions {
             style: Style::Studio,
             reference_height,
             highlight_bodies: Vec::new(),
+            quality: Quality::Still,
         }
     }
 
@@ -132,7 +145,12 @@ impl Scene {
             vis.headlight.ambient = [0.3, 0.3, 0.3];
             vis.headlight.diffuse = [0.35, 0.35, 0.35];
             vis.headlight.specular = [0.1, 0.1, 0.1];
-            vis.quality.shadowsize = 2048;
+            let (shadow, samples) = match options.quality {
+                Quality::Still => (2048, 4),
+                Quality::Video => (1024, 0),
+            };
+            vis.quality.shadowsize = shadow;
+            vis.quality.offsamples = samples;
             vis.map.znear = 0.01;
             vis.map.zfar = 50.0;
         }

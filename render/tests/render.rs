@@ -153,11 +153,9 @@ fn video_has_a_frame_per_control_step_decodes_and_starts_with_the_still() {
     let mut zero = |_: &[f32]| vec![0.0f32; 5];
     let rec = record_episode(&mut env, 11, &options, Some(n), &mut zero).unwrap();
     assert_eq!(rec.qpos.len(), n);
-    let mut scene = Scene::from_file(
-        &profile.mjcf_path(),
-        SceneOptions::new(profile.standing_head_height),
-    )
-    .unwrap();
+    let mut scene_options = SceneOptions::new(profile.standing_head_height);
+    scene_options.quality = robocraft_render::Quality::Video;
+    let mut scene = Scene::from_file(&profile.mjcf_path(), scene_options).unwrap();
     let video = VideoOptions {
         overlay: false,
         ..Default::default()
@@ -175,7 +173,7 @@ fn video_has_a_frame_per_control_step_decodes_and_starts_with_the_still() {
         decoded.delays
     );
     // The still of the fall the episode starts from, by the video's camera.
-    let fall = env.fall_cache().get(&robot, &config.falls, 7, 3);
+    let fall = env.fall_cache().get(&robot, &config.falls, 7, 3).unwrap();
     let camera = camera_for(&mut scene, &rec, View::Side).unwrap();
     scene.set_qpos(&fall.qpos).unwrap();
     let still = scene.render(&camera).unwrap();
