@@ -635,6 +635,31 @@ impl<E: Env + 'static> Trainer<E> {
     }
 }
 
+/// Checks that `dir` is a complete trainer checkpoint a run can resume
+/// from, without loading it: `trainer.json` and `agent.json` parse with the
+/// right format, `trainer.json` lists a replay buffer, and every file either
+/// lists is present with the SHA-256 it recorded. Returns the env step the
+/// checkpoint was saved at; the error names the first file that fails.
+pub fn verify_trainer_checkpoint(dir: &Path) -> Result<u64> {
+    let meta = read_trainer_meta(dir)?;
+    let agent = read_agent_meta(dir)?;
+    for (name, want) in meta.files.iter().chain(&agent.files) {
+        let path = dir.join(name);
+        let bytes = std::fs::read(&path)
+            .map_err(|e| AgentError::checkpoint(&path, format!("cannot read: {e}")))?;
+        let got = sha256_hex(&bytes);
+        if &got != want {
+            return Err(AgentError::checkpoint(
+                &path,
+                format!(
+                    "the file is corrupt: its SHA-256 is {got}, the checkpoint recorded {want}"
+                ),
+            ));
+        }
+    }
+    Ok(meta.state.env_steps)
+}
+
 /// Reads and checks `trainer.json`.
 fn read_trainer_meta(dir: &Path) -> Result<TrainerMeta> {
     let path = dir.join("trainer.json");

@@ -253,6 +253,6 @@ pub(crate) fn load_toml<T: serde::de::DeserializeOwned>(path: &std::path::Path) 
     let text = std::fs::read_to_string(path).map_err(|e| AgentError::io(path, e))?;
     toml::from_str(&text).map_err(|e| AgentError::Config {
         path: path.into(),
-        message: e.to_string(),
+        message: robocraft_env::error::toml_message(&text, &e),
     })
 }

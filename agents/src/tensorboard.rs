@@ -202,6 +202,116 @@ impl Drop for EventWriter {
     }
 }
 
+/// An [`EventWriter`] shared between the trainer (which logs through it)
+/// and the run loop (which flushes it before each checkpoint, so that a
+/// checkpoint never holds a step whose scalars are still in a buffer).
+#[derive(Clone)]
+pub struct SharedWriter(std::sync::Arc<std::sync::Mutex<EventWriter>>);
+
+impl SharedWriter {
+    /// Shares `writer`.
+    pub fn new(writer: EventWriter) -> Self {
+        Self(std::sync::Arc::new(std::sync::Mutex::new(writer)))
+    }
+
+    /// Pushes every buffered record to the file, or says why it cannot.
+    pub fn flush_now(&self) -> Result<()> {
+        let mut w = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        w.out.flush().map_err(|e| AgentError::io(&w.path, e))
+    }
+}
+
+impl ScalarSink for SharedWriter {
+    fn scalar(&mut self, tag: &str, step: u64, value: f64) {
+        let mut w = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        w.scalar(tag, step, value);
+    }
+
+    fn flush(&mut self) {
+        let mut w = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        ScalarSink::flush(&mut *w);
+    }
+}
+
+/// The event files of `dir` (`events.out.tfevents.*`), in name order.
+pub fn event_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| AgentError::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("events.out.tfevents."))
+        })
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
+/// The step of an encoded `Event` (0 when it has none, as the version record).
+fn event_step(data: &[u8]) -> Option<u64> {
+    let mut r = Reader { b: data, at: 0 };
+    let mut step = 0;
+    while !r.done() {
+        if let (2, Field::Varint(v)) = r.field()? {
+            step = v;
+        }
+    }
+    Some(step)
+}
+
+/// Makes the event files of a run folder end at `step`, for a run resumed
+/// from its checkpoint at `step`: records of later steps (written by the
+/// session that was killed after that checkpoint, which the resumed
+/// session writes again) are dropped, and so is a record cut short by the
+/// kill. Files are rewritten atomically, untouched when nothing is dropped.
+/// Returns how many records were dropped.
+pub fn truncate_after(dir: &Path, step: u64) -> Result<usize> {
+    let mut dropped = 0;
+    if !dir.is_dir() {
+        return Ok(0);
+    }
+    for path in event_files(dir)? {
+        let bytes = std::fs::read(&path).map_err(|e| AgentError::io(&path, e))?;
+        let mut kept = Vec::with_capacity(bytes.len());
+        let mut at = 0usize;
+        let mut cut = false;
+        while at < bytes.len() {
+            let Some(len) = bytes
+                .get(at..at + 12)
+                .filter(|h| masked_crc(&h[..8]) == u32::from_le_bytes([h[8], h[9], h[10], h[11]]))
+                .map(|h| u64::from_le_bytes(h[..8].try_into().expect("8 bytes")) as usize)
+            else {
+                cut = true;
+                break;
+            };
+            let end = at.checked_add(16).and_then(|e| e.checked_add(len));
+            let Some(record) = end.and_then(|end| bytes.get(at..end)) else {
+                cut = true;
+                break;
+            };
+            let data = &record[12..12 + len];
+            let crc = &record[12 + len..];
+            if masked_crc(data) != u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]) {
+                cut = true;
+                break;
+            }
+            match event_step(data) {
+                Some(s) if s <= step => kept.extend_from_slice(record),
+                _ => dropped += 1,
+            }
+            at += 16 + len;
+        }
+        if cut {
+            dropped += 1;
+        }
+        if kept.len() != bytes.len() {
+            robocraft_env::fsutil::write_atomic(&path, &kept)?;
+        }
+    }
+    Ok(dropped)
+}
+
 /// One scalar read back from an event file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ScalarRecord {
@@ -339,18 +449,8 @@ pub fn read_scalars(path: &Path) -> Result<Vec<ScalarRecord>> {
 
 /// Reads the scalars of every event file in `dir`, in file-name order.
 pub fn read_dir_scalars(dir: &Path) -> Result<Vec<ScalarRecord>> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| AgentError::io(dir, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("events.out.tfevents."))
-        })
-        .collect();
-    files.sort();
     let mut out = Vec::new();
-    for f in files {
+    for f in event_files(dir)? {
         out.extend(read_scalars(&f)?);
     }
     Ok(out)

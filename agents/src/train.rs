@@ -43,7 +43,7 @@ use crate::error::{AgentError, Result};
 use crate::eval::evaluate_on_robot;
 use crate::linalg::resolve_threads;
 use crate::policy::PolicyHandle;
-use crate::tensorboard::EventWriter;
+use crate::tensorboard::{self, EventWriter, SharedWriter};
 use crate::trainer::{Trainer, TrainerConfig};
 use robocraft_env::fall_recovery::{EvalSummary, FallCache, FallRecoveryConfig, FallRecoveryEnv};
 use robocraft_env::vector::VectorEnv;
@@ -139,7 +139,7 @@ impl TrainConfig {
     pub fn from_toml(text: &str) -> Result<Self> {
         toml::from_str(text).map_err(|e| AgentError::Config {
             path: PathBuf::from("<config>"),
-            message: e.to_string(),
+            message: robocraft_env::error::toml_message(text, &e),
         })
     }
 
@@ -163,6 +163,13 @@ impl TrainConfig {
                 "num_envs",
                 self.num_envs,
                 "must be in 1..=1024",
+            ));
+        }
+        if self.total_steps == 0 {
+            return Err(AgentError::setting(
+                "total_steps",
+                0,
+                "must be at least 1 (--steps 0 would only write an untrained final/)",
             ));
         }
         if self.checkpoint_every == 0 {
@@ -268,10 +275,92 @@ pub(crate) fn steps_bar(total: u64, done: u64, progress: bool) -> Result<indicat
     Ok(bar)
 }
 
-fn latest_checkpoint(run_dir: &Path) -> Option<PathBuf> {
-    let name = std::fs::read_to_string(run_dir.join("checkpoints").join("latest")).ok()?;
-    let dir = run_dir.join("checkpoints").join(name.trim());
-    dir.join("trainer.json").is_file().then_some(dir)
+/// The checkpoint a run folder resumes from, and how it was chosen.
+struct ResumePoint {
+    dir: PathBuf,
+    /// The env step it was saved at.
+    step: u64,
+    /// A line for the user: which checkpoint, and why that one.
+    note: String,
+}
+
+/// The step of a checkpoint folder name `step_<N>`.
+fn checkpoint_step(name: &str) -> Option<u64> {
+    name.strip_prefix("step_")?.parse().ok()
+}
+
+/// The newest checkpoint of `run_dir` that verifies as a complete resume
+/// state ([`checkpoint::verify_trainer_checkpoint`]), whatever
+/// `checkpoints/latest` says (it is only a pointer, and a kill can leave it
+/// missing, dangling or one behind). `None` when the run has no checkpoint
+/// folder yet; an error, never a silent restart, when it has checkpoints
+/// but none can be resumed from.
+fn find_resume_point(run_dir: &Path) -> Result<Option<ResumePoint>> {
+    let root = run_dir.join("checkpoints");
+    if !root.is_dir() {
+        return Ok(None);
+    }
+    let mut steps: Vec<(u64, PathBuf)> = std::fs::read_dir(&root)
+        .map_err(|e| AgentError::io(&root, e))?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .filter_map(|e| Some((checkpoint_step(e.file_name().to_str()?)?, e.path())))
+        .collect();
+    if steps.is_empty() {
+        return Ok(None);
+    }
+    steps.sort_by(|a, b| b.0.cmp(&a.0));
+    let latest_file = root.join("latest");
+    let latest = std::fs::read_to_string(&latest_file)
+        .ok()
+        .map(|n| n.trim().to_string());
+    let mut rejected = Vec::new();
+    for (step, dir) in &steps {
+        match checkpoint::verify_trainer_checkpoint(dir) {
+            Ok(saved) if saved == *step => {
+                let name = dir.file_name().and_then(|n| n.to_str()).unwrap_or("");
+                let why = match &latest {
+                    Some(l) if l == name => "named in checkpoints/latest".to_string(),
+                    Some(l) => format!(
+                        "the newest complete one; checkpoints/latest names '{l}'{}",
+                        if root.join(l).is_dir() {
+                            ""
+                        } else {
+                            ", which does not exist"
+                        }
+                    ),
+                    None => "the newest complete one; checkpoints/latest is missing".into(),
+                };
+                let mut note = format!("resuming from {} at step {step} ({why})", dir.display());
+                if !rejected.is_empty() {
+                    note.push_str(&format!("; newer but incomplete: {}", rejected.join("; ")));
+                }
+                return Ok(Some(ResumePoint {
+                    dir: dir.clone(),
+                    step: *step,
+                    note,
+                }));
+            }
+            Ok(saved) => rejected.push(format!(
+                "{} records step {saved}, not {step}",
+                dir.display()
+            )),
+            Err(e) => rejected.push(e.to_string()),
+        }
+        // Older checkpoints keep only their networks: the first one without
+        // a trainer state ends the search (it says why below).
+        if !dir.join("trainer.json").is_file() {
+            break;
+        }
+    }
+    Err(AgentError::Other(format!(
+        "{} holds {} checkpoint(s) but none with a complete resume state ({}): refusing to start \
+         the run over. Restore the newest checkpoint's trainer.json and replay.safetensors, or \
+         train into a new folder (a checkpoint's networks can seed one with init_from)",
+        root.display(),
+        steps.len(),
+        rejected.join("; ")
+    )))
 }
 
 /// A continued stage keeps the checkpoint's agent (but for the learning
@@ -303,8 +392,34 @@ fn check_continued_settings<E: robocraft_env::Env + 'static>(
     }
 }
 
-/// Compares a saved run config with the new one: only `total_steps` may differ.
-fn check_same_run(saved: &TrainConfig, new: &TrainConfig, path: &Path) -> Result<()> {
+/// The settings that differ between two configs, as dotted paths with
+/// both values (`env.episode_seconds: 5 in the run, 10 now`).
+fn differing_settings(saved: &toml::Value, new: &toml::Value, prefix: &str, out: &mut Vec<String>) {
+    match (saved, new) {
+        (toml::Value::Table(a), toml::Value::Table(b)) => {
+            let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+            for k in keys {
+                let path = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                match (a.get(k), b.get(k)) {
+                    (Some(x), Some(y)) => differing_settings(x, y, &path, out),
+                    (Some(x), None) => out.push(format!("{path}: {x} in the run, unset now")),
+                    (None, Some(y)) => out.push(format!("{path}: unset in the run, {y} now")),
+                    (None, None) => {}
+                }
+            }
+        }
+        (a, b) if a != b => out.push(format!("{prefix}: {a} in the run, {b} now")),
+        _ => {}
+    }
+}
+
+/// The settings (but `total_steps` and `agent.threads`, which may change)
+/// that differ between two configs; empty when they are the same run.
+fn config_differences(saved: &TrainConfig, new: &TrainConfig) -> Vec<String> {
     let strip = |c: &TrainConfig| {
         let mut c = c.clone();
         c.total_steps = 0;
@@ -312,42 +427,113 @@ fn check_same_run(saved: &TrainConfig, new: &TrainConfig, path: &Path) -> Result
         toml::Value::try_from(&c).ok()
     };
     let (a, b) = (strip(saved), strip(new));
-    if a == b {
+    let mut differing = Vec::new();
+    if a != b {
+        if let (Some(a), Some(b)) = (&a, &b) {
+            differing_settings(a, b, "", &mut differing);
+        }
+        if differing.is_empty() {
+            differing.push("the config".into());
+        }
+    }
+    differing
+}
+
+/// Compares a saved run config with the new one: only `total_steps` may
+/// differ. The error names every differing setting with both values.
+fn check_same_run(saved: &TrainConfig, new: &TrainConfig, path: &Path) -> Result<()> {
+    let differing = config_differences(saved, new);
+    if differing.is_empty() {
         return Ok(());
     }
-    let differing = match (a, b) {
-        (Some(toml::Value::Table(a)), Some(toml::Value::Table(b))) => a
-            .keys()
-            .chain(b.keys())
-            .filter(|k| a.get(*k) != b.get(*k))
-            .cloned()
-            .collect::<std::collections::BTreeSet<_>>()
-            .into_iter()
-            .collect::<Vec<_>>()
-            .join(", "),
-        _ => "the config".into(),
-    };
     Err(AgentError::Config {
         path: path.into(),
         message: format!(
-            "this folder holds a run with other settings ({differing} differ); resume it with its own config \
-             (only total_steps may change) or train into a new folder"
+            "this folder holds a run with other settings ({}); resume it with its own config \
+             (only total_steps may change) or train into a new folder",
+            differing.join("; ")
         ),
     })
 }
 
+/// The copy of the run's config each checkpoint keeps: a resume checks
+/// `config.toml` against it, so an edited `config.toml` cannot mix
+/// settings into a run.
+const CHECKPOINT_CONFIG: &str = "run_config.toml";
+
 /// Trains (or resumes training) into `run_dir` (see the module docs).
 /// `progress` shows an indicatif bar with steps/s and the latest return.
+///
+/// The folder has one writer: a second `train` (or anything else taking
+/// the folder's [`robocraft_env::fsutil::RunLock`]) on it fails at once,
+/// naming the holder's pid. A folder with checkpoints resumes from the
+/// newest complete one (see the run's stderr line saying which), never
+/// starts over; its `config.toml` must still be there, unedited since that
+/// checkpoint, and equal to `config` but for `total_steps`.
 pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<TrainSummary> {
     config.validate()?;
-    std::fs::create_dir_all(run_dir).map_err(|e| AgentError::io(run_dir, e))?;
+    let lock = robocraft_env::fsutil::RunLock::acquire(run_dir)?;
+    if let Some(pid) = lock.stale_holder() {
+        eprintln!(
+            "note: {} was left by process {pid}, which ended without releasing it (a crash or a kill); taking it over",
+            lock.path().display()
+        );
+    }
     let config_path = run_dir.join("config.toml");
-    let resume_from = latest_checkpoint(run_dir);
+    let resume = find_resume_point(run_dir)?;
+    if let Some(point) = &resume {
+        if !config_path.is_file() {
+            return Err(AgentError::Config {
+                path: config_path.clone(),
+                message: format!(
+                    "the run's config.toml was deleted, so its checkpoint {} cannot be checked \
+                     against the settings it was trained with; restore it (a copy is in {}) or \
+                     train into a new folder",
+                    point.dir.display(),
+                    point.dir.join(CHECKPOINT_CONFIG).display()
+                ),
+            });
+        }
+        let recorded = point.dir.join(CHECKPOINT_CONFIG);
+        if recorded.is_file() {
+            let at_checkpoint = TrainConfig::load(&recorded)?;
+            let on_disk = TrainConfig::load(&config_path)?;
+            let edited = config_differences(&at_checkpoint, &on_disk);
+            if !edited.is_empty() {
+                return Err(AgentError::Config {
+                    path: config_path.clone(),
+                    message: format!(
+                        "the file was edited after checkpoint {} was saved ({}; 'in the run' is \
+                         the checkpoint's copy {}): restore the run's settings or train into a \
+                         new folder",
+                        point.dir.display(),
+                        edited.join("; "),
+                        recorded.display()
+                    ),
+                });
+            }
+        }
+        if point.step > config.total_steps {
+            return Err(AgentError::setting(
+                "total_steps",
+                config.total_steps,
+                &format!(
+                    "the run in {} is already at step {}: a resume may keep or raise total_steps, not lower it",
+                    run_dir.display(),
+                    point.step
+                ),
+            ));
+        }
+    }
     if config_path.is_file() {
         let saved = TrainConfig::load(&config_path)?;
         check_same_run(&saved, config, &config_path)?;
     }
     robocraft_env::fsutil::write_atomic(&config_path, config.to_toml()?.as_bytes())?;
+    let resume_from = resume.as_ref().map(|p| p.dir.clone());
+    if let Some(point) = &resume {
+        eprintln!("{}", point.note);
+    }
 
     // A run from a checkpoint observes as the checkpoint was trained to,
     // unless the config says otherwise (and may).
@@ -387,7 +573,12 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
         .agent_mut()
         .set_task(Some(crate::task::TaskRecord::of(&env_config)));
     let resumed_from = resume_from.as_ref().map(|_| trainer.env_steps());
-    trainer.set_logger(Some(Box::new(EventWriter::create(run_dir)?)));
+    // The killed session's records past the resumed step are written again
+    // by this one: drop them (and a record the kill cut short), so the
+    // folder's event stream is what an uninterrupted run writes.
+    tensorboard::truncate_after(run_dir, trainer.env_steps())?;
+    let events = SharedWriter::new(EventWriter::create(run_dir)?);
+    trainer.set_logger(Some(Box::new(events.clone())));
 
     let bar = steps_bar(config.total_steps, trainer.env_steps(), progress)?;
 
@@ -436,6 +627,13 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
         if at % config.checkpoint_every == 0 || at >= config.total_steps {
             let name = format!("step_{at:010}");
             let dir = ckpt_root.join(&name);
+            // Every scalar up to this step is on disk before the checkpoint
+            // that a resume starts after exists.
+            events.flush_now()?;
+            robocraft_env::fsutil::write_atomic(
+                dir.join(CHECKPOINT_CONFIG),
+                config.to_toml()?.as_bytes(),
+            )?;
             trainer.save(&dir, true)?;
             robocraft_env::fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
             // Older checkpoints keep their networks but not the (large) resume state.

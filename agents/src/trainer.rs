@@ -165,11 +165,16 @@ pub struct TrainerState {
     pub reset_seed: u64,
     /// Recent finished episodes (for the progress display).
     pub recent: VecDeque<EpisodeStat>,
+    /// The loss scalars summed since the last log point (saved so that a
+    /// resumed run logs the same averages as an uninterrupted one; absent,
+    /// empty, in checkpoints from before it was saved).
+    #[serde(default)]
+    pub log_window: MetricSums,
 }
 
 /// Accumulated loss scalars between two log points.
-#[derive(Default)]
-struct MetricSums {
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MetricSums {
     n: u64,
     critic: f64,
     q: f64,
@@ -229,7 +234,6 @@ pub struct Trainer<E: Env + 'static> {
     ep_returns: Vec<f64>,
     ep_lengths: Vec<usize>,
     batch: Batch,
-    sums: MetricSums,
     last_metrics: Option<UpdateMetrics>,
     logger: Option<Box<dyn ScalarSink>>,
     episode_log: Vec<EpisodeStat>,
@@ -251,6 +255,7 @@ impl<E: Env + 'static> Trainer<E> {
             sample_rng,
             reset_seed,
             recent: VecDeque::new(),
+            log_window: MetricSums::default(),
         };
         let buffer = ReplayBuffer::new(config.buffer_size, agent.obs_dim(), agent.act_dim())?;
         Self::from_parts(agent, envs, buffer, config, state)
@@ -293,7 +298,6 @@ impl<E: Env + 'static> Trainer<E> {
             ep_returns: vec![0.0; n],
             ep_lengths: vec![0; n],
             batch: Batch::default(),
-            sums: MetricSums::default(),
             last_metrics: None,
             logger: None,
             episode_log: Vec::new(),
@@ -483,7 +487,7 @@ impl<E: Env + 'static> Trainer<E> {
                         &mut self.batch,
                     );
                     let m = self.agent.update(&self.batch)?;
-                    self.sums.add(&m);
+                    self.state.log_window.add(&m);
                     self.last_metrics = Some(m);
                 }
             }
@@ -494,7 +498,7 @@ impl<E: Env + 'static> Trainer<E> {
                 next_log =
                     (self.state.env_steps / self.config.log_every + 1) * self.config.log_every;
                 if let Some(l) = self.logger.as_mut() {
-                    self.sums.log(l.as_mut(), self.state.env_steps);
+                    self.state.log_window.log(l.as_mut(), self.state.env_steps);
                     l.scalar("time/steps_per_second", self.state.env_steps, sps);
                     l.flush();
                 }

@@ -315,6 +315,9 @@ impl RobotProfile {
                 )));
             }
         }
+        if a.left == a.right {
+            return Err(bad("fields 'actuators.left' and 'actuators.right' are equal: the right side must name the right servos".into()));
+        }
         for (k, (field, n)) in actuators.iter().enumerate() {
             if let Some((first, _)) = actuators[..k].iter().find(|(_, m)| m == n) {
                 return Err(bad(format!(
@@ -322,9 +325,6 @@ impl RobotProfile {
                      actuators of each side and the shoulder rolls must all be different servos"
                 )));
             }
-        }
-        if a.left == a.right {
-            return Err(bad("fields 'actuators.left' and 'actuators.right' are equal: the right side must name the right servos".into()));
         }
         if a.shoulder_roll.len() > 2 {
             return Err(bad(format!(
