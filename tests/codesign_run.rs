@@ -21,7 +21,9 @@ fn tiny_config(dir: &Path) -> PathBuf {
     std::fs::write(
         &p,
         "iterations = 2\nrounds = 2\nsamples = 3\nbuffer_size = 2\neval_episodes = 2\nfinal_episodes = 3\n\
-         finetune_steps = 300\nenvs = 2\nthreads = 2\n[env]\nepisode_seconds = 1.5\n",
+         envs = 2\nthreads = 2\n[env]\nepisode_seconds = 1.5\n\
+         [finetune]\nsteps = 300\ncritic_warmup = 100\nlearning_starts = 50\nreplay_size = 300\n\
+         accept = \"if_better\"\nguard_episodes = 2\n",
     )
     .unwrap();
     p
@@ -104,7 +106,7 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
     for line in [
         "iteration 0: buffer best",
         "iteration 1: buffer best",
-        "/14 evaluations",
+        "/15 evaluations",
         "final evaluations over 3 falls",
     ] {
         assert!(stdout.contains(line), "no '{line}' in:\n{stdout}");
@@ -190,11 +192,14 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
     let c = tmp.path().join("c");
     let args: Vec<String> = with(&c);
     type KillPoint = fn(&serde_json::Value) -> bool;
-    let kill_when: [(&str, KillPoint); 3] = [
+    let kill_when: [(&str, KillPoint); 4] = [
         ("mid-evaluation", |s| {
             s["evaluations_done"].as_u64().unwrap_or(0) >= 2 && s["stage"] == "Sample"
         }),
         ("mid-finetune", |s| s["stage"] == "Finetune"),
+        ("mid-guard", |s| {
+            s["stage"] == "Guard" && s["guard_before"].as_array().is_some_and(|g| !g.is_empty())
+        }),
         ("final evaluations", |s| s["stage"] == "Final"),
     ];
     let mut first = true;
@@ -264,6 +269,12 @@ fn bad_configs_are_clear_errors() {
         ("iterations = 0\n", "iterations"),
         ("buffer_size = 9\nrounds = 1\nsamples = 4\n", "buffer_size"),
         ("eval_episodes = 0\n", "eval_episodes"),
+        ("[finetune]\nsteps = 0\n", "finetune.steps"),
+        ("[finetune]\nactor_lr = -0.001\n", "finetune.actor_lr"),
+        ("[finetune]\ncritic_lr = inf\n", "finetune.critic_lr"),
+        ("[finetune]\nbase_share = 1.0\n", "finetune.base_share"),
+        ("[finetune]\nstepz = 10\n", "stepz"),
+        ("[finetune]\naccept = \"sometimes\"\n", "sometimes"),
     ] {
         let p = tmp.path().join("bad.toml");
         std::fs::write(&p, toml).unwrap();
@@ -303,8 +314,9 @@ fn a_profile_path_robot_gets_its_report_and_redirected_output_shows_progress() {
     std::fs::write(
         &cfg,
         "iterations = 2\nrounds = 1\nsamples = 2\nbuffer_size = 1\neval_episodes = 1\n\
-         final_episodes = 2\nfinetune_steps = 100\nenvs = 2\nthreads = 2\n\
-         [env]\nepisode_seconds = 0.5\n",
+         final_episodes = 2\nenvs = 2\nthreads = 2\n\
+         [env]\nepisode_seconds = 0.5\n\
+         [finetune]\nsteps = 100\ncritic_warmup = 0\nlearning_starts = 50\nreplay_size = 100\n",
     )
     .unwrap();
     let profile = robocraft_env::robots::assets_dir().join("robots/bez1/profile.toml");
@@ -321,7 +333,7 @@ fn a_profile_path_robot_gets_its_report_and_redirected_output_shows_progress() {
     ]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     for line in [
-        "5 evaluations",
+        "6 evaluations",
         "iteration 0: buffer best",
         "iteration 1: buffer best",
         "finetuning iteration 0",
@@ -355,4 +367,56 @@ fn a_profile_path_robot_gets_its_report_and_redirected_output_shows_progress() {
         String::from_utf8_lossy(&report.stdout)
     );
     assert!(again.join("curve_bez1.png").is_file());
+}
+
+/// Two `codesign` processes started together on one folder: one runs to
+/// its end, the other stops at once with an error naming the holder, and
+/// the folder holds one run (its config and result agree).
+#[test]
+fn two_runs_on_one_folder_give_one_run_and_one_clear_error() {
+    if skip_without(ROBOT) {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let pi0 = small_policy(tmp.path(), "pi0", 2);
+    let cfg = tmp.path().join("race.toml");
+    std::fs::write(
+        &cfg,
+        "iterations = 1\nrounds = 1\nsamples = 2\nbuffer_size = 1\neval_episodes = 1\n\
+         final_episodes = 1\nenvs = 2\nthreads = 1\n[env]\nepisode_seconds = 0.5\n\
+         [finetune]\nenabled = false\n",
+    )
+    .unwrap();
+    let run = tmp.path().join("run");
+    let start = |seed: &str| {
+        codesign(&[
+            "--robot",
+            ROBOT,
+            "--policy",
+            pi0.to_str().unwrap(),
+            "--config",
+            cfg.to_str().unwrap(),
+            "--seed",
+            seed,
+            "--out",
+            run.to_str().unwrap(),
+        ])
+        .spawn()
+        .unwrap()
+    };
+    let (a, b) = (start("1"), start("2"));
+    let outs = [a.wait_with_output().unwrap(), b.wait_with_output().unwrap()];
+    let ok: Vec<_> = outs.iter().filter(|o| o.status.success()).collect();
+    let failed: Vec<_> = outs.iter().filter(|o| !o.status.success()).collect();
+    assert_eq!(ok.len(), 1, "exactly one run must go on");
+    let e = String::from_utf8_lossy(&failed[0].stderr);
+    assert_eq!(failed[0].status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("process") || e.contains("holds a run already"),
+        "the second writer's error must name the holder or the run: {e}"
+    );
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    let result = result_of(&run);
+    let seed = result["seed"].as_u64().unwrap();
+    assert!(config.contains(&format!("seed = {seed}")), "{config}");
 }

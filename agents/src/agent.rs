@@ -68,6 +68,8 @@ pub struct UpdateMetrics {
 /// Buffers reused across updates.
 #[derive(Default)]
 struct Workspace {
+    /// The actor's running statistics, kept across a training forward when they are frozen.
+    actor_stats: Vec<f32>,
     actor_next: MlpCache,
     actor_train: MlpCache,
     critic: [MlpCache; 2],
@@ -113,6 +115,7 @@ pub struct Agent {
     task: Option<TaskRecord>,
     /// Updates leave the actor (and α) alone: a critic warm-up.
     actor_frozen: bool,
+    actor_stats_frozen: bool,
 }
 
 /// Runs `f` on both halves of a pair, in parallel when `threads > 1`.
@@ -251,6 +254,7 @@ impl Agent {
             ws: Workspace::default(),
             task: None,
             actor_frozen: false,
+            actor_stats_frozen: false,
         })
     }
 
@@ -271,7 +275,23 @@ impl Agent {
         self.actor_frozen = frozen;
     }
 
-    /// Whether the actor is frozen.
+    /// Freezes (or thaws) the actor's batch-renormalisation running
+    /// statistics: the actor still trains, on batch statistics, but the
+    /// statistics it acts with stay those of its pretraining data. A
+    /// multi-design policy finetuned on one design's transitions otherwise
+    /// swaps its input normalisation for that design's within a few hundred
+    /// updates (momentum 0.99), which alone wrecks it: measured on bez1, a
+    /// guard score of 27.2 fell to 3.7 after 400 updates at learning rate 0.
+    pub fn set_actor_stats_frozen(&mut self, frozen: bool) {
+        self.actor_stats_frozen = frozen;
+    }
+
+    /// Whether the actor's running statistics are frozen.
+    pub fn actor_stats_frozen(&self) -> bool {
+        self.actor_stats_frozen
+    }
+
+    /// Whether the actor is frozen (see [`Agent::set_actor_frozen`]).
     pub fn actor_frozen(&self) -> bool {
         self.actor_frozen
     }
@@ -337,6 +357,14 @@ impl Agent {
         {
             opt.config.lr = lr;
         }
+    }
+
+    /// Sets the actor's learning rate and the critics' (the entropy
+    /// coefficient's follows the critics'), keeping the moments: finetuning a
+    /// pretrained policy moves its actor slower than its critics.
+    pub fn set_learning_rates(&mut self, actor_lr: f32, critic_lr: f32) {
+        self.set_lr(critic_lr);
+        self.actor_opt.config.lr = actor_lr;
     }
 
     /// Observation width.
@@ -722,8 +750,16 @@ impl Agent {
         let threads = self.active_threads;
         let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
         let ws = &mut self.ws;
+        if self.actor_stats_frozen {
+            ws.actor_stats.clear();
+            ws.actor_stats.extend_from_slice(self.actor.stats());
+        }
         self.actor
             .forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
+        if self.actor_stats_frozen {
+            // The backward pass reads the batch statistics from the cache, not these.
+            self.actor.stats_mut().copy_from_slice(&ws.actor_stats);
+        }
         fill_normal(&mut self.noise_rng, &mut ws.eps, b * a);
         ws.actions.resize(b * a, 0.0);
         ws.log_prob.resize(b, 0.0);

@@ -4,13 +4,21 @@
 //! ```text
 //! π ← π0 (pretrained over the initial designs)
 //! for i in 0..N_i:
+//!     F_i ← iteration i's search falls (a seeded stream, see crate::falls)
 //!     for j in 0..N_r:  S_i += N_s morphologies asked from the searcher Ω,
-//!                       each scored J(π_i, ψ) over the same seeded falls; tell Ω
+//!                       each scored J(π_i, ψ) over F_i; tell Ω
 //!     if i = 0: B_0 = Top-K(S_0)
-//!     else:     re-evaluate B_{i−1} under π_i;  B_i = Top-K(B_{i−1} ∪ S_i)
-//!     finetune π_i on episodes of B_i's morphologies → π_{i+1}
-//! finally: J(π0|πN, ψ0|ψN) over held-out falls (RQ1, RQ2)
+//!     else:     re-evaluate B_{i−1} under π_i over F_i;  B_i = Top-K(B_{i−1} ∪ S_i)
+//!     finetune π_i on episodes of B_i's morphologies (and ψ0's share) → π'
+//!     accept = "always":    π_{i+1} = π'
+//!     accept = "if_better": π_{i+1} = π' if J(π', B_i) ≥ J(π_i, B_i) over
+//!                           iteration i's guard falls, else π_i
+//! finally: J(π0|πN, ψ0|ψN) over the held-out falls (RQ1, RQ2)
 //! ```
+//!
+//! A buffer member's score changes between iterations for two reasons, both
+//! intended: it is re-scored under the newer policy π_i, and on iteration
+//! i's new falls (so a score that was luck on one set of falls regresses).
 //!
 //! A run is a folder (see [`RunPaths`]). Its progress is a small
 //! `state.json`, rewritten atomically after every finished evaluation, with
@@ -26,6 +34,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
+use robocraft_env::fall_recovery::evaluation::episodes_batched;
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryEnv, evaluate_batched};
 use robocraft_env::morphology::{DesignSpace, MorphologyCache, MorphologyStore};
 use robocraft_env::vector::VectorEnv;
@@ -35,8 +44,10 @@ use serde::{Deserialize, Serialize};
 use crate::config::CodesignConfig;
 use crate::controller::{Controller, ControllerError, ControllerLoader};
 use crate::decomposition::FourEvaluations;
+use crate::falls::{FallSet, Stream, set_seed};
+use crate::finetune::{Accept, FinetuneRecord, finetune_pool};
 use crate::priority_buffer::{PriorityBuffer, Scored};
-use crate::result::{IterationSummary, ParameterValue, RunResult};
+use crate::result::{IterationSummary, ParameterValue, RunFalls, RunResult};
 use crate::search::{Searcher, SearcherState, make_searcher};
 use robocraft_agents::tensorboard::{EventWriter, ScalarSink};
 
@@ -124,6 +135,8 @@ enum Stage {
     Sample,
     Rescore,
     Finetune,
+    /// `accept = "if_better"`: scoring π_i and the finetuned π' on the buffer.
+    Guard,
     Final,
     Done,
 }
@@ -144,10 +157,21 @@ struct LoopState {
     samples: Vec<Scored>,
     /// Re-evaluated buffer members of the current iteration.
     rescored: Vec<Scored>,
+    /// Whether the initial design has been scored (`include_initial`).
+    #[serde(default)]
+    initial_done: bool,
     buffer: PriorityBuffer,
     searcher_version: u64,
     /// Current policy π_i, relative to the run folder (`None`: π0 itself).
     policy: Option<PathBuf>,
+    /// The finished finetuning of the current iteration, until the guard decides.
+    #[serde(default)]
+    finetuned: Option<FinetuneRecord>,
+    /// Guard returns of π_i, then of π': per buffer member, per guard fall.
+    #[serde(default)]
+    guard_before: Vec<Vec<f64>>,
+    #[serde(default)]
+    guard_after: Vec<Vec<f64>>,
     curve: Vec<IterationSummary>,
     finals: Vec<(String, EvalSummary)>,
     evaluations_done: usize,
@@ -200,6 +224,8 @@ pub struct CodesignRun {
     started: Instant,
     /// TensorBoard scalars of this session (a new event file per session).
     tensorboard: Option<EventWriter>,
+    /// The run folder's one-writer lock, held while this value lives.
+    _lock: robocraft_env::fsutil::RunLock,
 }
 
 fn folder_err(path: &Path, e: impl std::fmt::Display) -> RunError {
@@ -233,6 +259,9 @@ impl CodesignRun {
         let paths = RunPaths {
             root: dir.to_owned(),
         };
+        // Taken before the check: of two runs started on one folder, one runs
+        // and the other is told who holds it.
+        let lock = robocraft_env::fsutil::RunLock::acquire(dir)?;
         if paths.state().exists() {
             return Err(folder_err(
                 dir,
@@ -260,9 +289,13 @@ impl CodesignRun {
             round_scores: Vec::new(),
             samples: Vec::new(),
             rescored: Vec::new(),
+            initial_done: false,
             buffer: PriorityBuffer::new(config.buffer_size),
             searcher_version: 0,
             policy: None,
+            finetuned: None,
+            guard_before: Vec::new(),
+            guard_after: Vec::new(),
             curve: Vec::new(),
             finals: Vec::new(),
             evaluations_done: 0,
@@ -278,6 +311,7 @@ impl CodesignRun {
             state,
             started: Instant::now(),
             tensorboard: None,
+            _lock: lock,
         };
         run.save_searcher()?;
         run.save_state()?;
@@ -298,10 +332,11 @@ impl CodesignRun {
                 "is not a co-design run folder (no state.json)",
             ));
         }
+        let lock = robocraft_env::fsutil::RunLock::acquire(dir)?;
         let text =
             std::fs::read_to_string(paths.config()).map_err(|e| folder_err(&paths.config(), e))?;
-        let config: CodesignConfig =
-            toml::from_str(&text).map_err(|e| folder_err(&paths.config(), e))?;
+        let config =
+            crate::config::parse_run_config(&text).map_err(|e| folder_err(&paths.config(), e))?;
         config.validate()?;
         let loader = make_loader(&config);
         let state: LoopState = read_json(&paths.state())?;
@@ -326,6 +361,7 @@ impl CodesignRun {
             state,
             started: Instant::now(),
             tensorboard: None,
+            _lock: lock,
         })
     }
 
@@ -414,12 +450,46 @@ impl CodesignRun {
         tb.flush();
     }
 
-    fn eval_seed(&self) -> u64 {
-        self.config.seed.wrapping_mul(31).wrapping_add(0x5EED)
+    /// Iteration `i`'s search falls (its samples and the re-scored buffer).
+    fn search_falls(&self, i: usize) -> FallSet {
+        FallSet {
+            seed: set_seed(self.config.seed, Stream::Search, i),
+            episodes: self.config.eval_episodes,
+        }
     }
 
-    fn final_seed(&self) -> u64 {
-        self.config.seed.wrapping_mul(31).wrapping_add(0xF17A1)
+    /// Iteration `i`'s guard falls (`accept = "if_better"`).
+    fn guard_falls(&self, i: usize) -> FallSet {
+        FallSet {
+            seed: set_seed(self.config.seed, Stream::Guard, i),
+            episodes: self.config.finetune.guard_episodes,
+        }
+    }
+
+    /// The held-out falls of the four final evaluations.
+    fn held_out_falls(&self) -> FallSet {
+        FallSet {
+            seed: set_seed(self.config.seed, Stream::HeldOut, 0),
+            episodes: self.config.final_episodes,
+        }
+    }
+
+    /// Every fall set the run uses (recorded in `result.json`).
+    fn run_falls(&self) -> RunFalls {
+        let n = self.config.iterations;
+        let guarded =
+            self.config.finetune.enabled && self.config.finetune.accept == Accept::IfBetter;
+        RunFalls {
+            search: (0..n).map(|i| self.search_falls(i)).collect(),
+            guard: if guarded {
+                (0..n).map(|i| self.guard_falls(i)).collect()
+            } else {
+                Vec::new()
+            },
+            held_out: self.held_out_falls(),
+            training_pool_seed: self.config.env.falls.seed,
+            training_pool_size: self.config.env.falls.pool_size,
+        }
     }
 
     fn robot_at(&self, unit: &[f64]) -> Result<Arc<CompiledRobot>> {
@@ -448,10 +518,31 @@ impl CodesignRun {
         )?)
     }
 
-    fn score(&mut self, unit: &[f64]) -> Result<Scored> {
+    /// Each fall's return, in fall order.
+    fn episode_returns(
+        &mut self,
+        controller: Option<&mut dyn Controller>,
+        robot: Arc<CompiledRobot>,
+        falls: FallSet,
+    ) -> Result<Vec<f64>> {
+        let policy: &mut dyn robocraft_env::Policy = match controller {
+            Some(c) => c,
+            None => &mut *self.controller,
+        };
+        let records = episodes_batched(
+            &mut self.parts.venv,
+            policy,
+            robot,
+            falls.episodes,
+            falls.seed,
+        )?;
+        Ok(records.iter().map(|r| r.ret).collect())
+    }
+
+    fn score(&mut self, unit: &[f64], falls: FallSet) -> Result<Scored> {
         let robot = self.robot_at(unit)?;
         let hash = robot.hash.clone();
-        let s = self.evaluate(None, robot, self.config.eval_episodes, self.eval_seed())?;
+        let s = self.evaluate(None, robot, falls.episodes, falls.seed)?;
         Ok(Scored {
             point: unit.to_vec(),
             hash,
@@ -466,6 +557,20 @@ impl CodesignRun {
             let i = self.state.iteration;
             match self.state.stage {
                 Stage::Sample => {
+                    if i == 0 && self.config.include_initial && !self.state.initial_done {
+                        let centre = self.parts.space.to_unit(&self.parts.space.initial())?;
+                        let s = self.score(&centre, self.search_falls(0))?;
+                        self.state.evaluations_done += 1;
+                        on_event(Event::Evaluated {
+                            done: self.state.evaluations_done,
+                            total,
+                            score: s.score,
+                        });
+                        self.searcher.tell(&[centre], &[s.score])?;
+                        self.state.samples.push(s);
+                        self.state.initial_done = true;
+                        self.commit_searcher()?;
+                    }
                     while self.state.round < self.config.rounds {
                         if self.state.candidates.is_empty() {
                             self.state.candidates = self.searcher.ask(self.config.samples)?;
@@ -473,7 +578,7 @@ impl CodesignRun {
                         }
                         while self.state.round_scores.len() < self.state.candidates.len() {
                             let unit = self.state.candidates[self.state.round_scores.len()].clone();
-                            let s = self.score(&unit)?;
+                            let s = self.score(&unit, self.search_falls(i))?;
                             self.state.evaluations_done += 1;
                             on_event(Event::Evaluated {
                                 done: self.state.evaluations_done,
@@ -500,7 +605,7 @@ impl CodesignRun {
                     if i > 0 {
                         while self.state.rescored.len() < members.len() {
                             let m = &members[self.state.rescored.len()];
-                            let s = self.score(&m.point)?;
+                            let s = self.score(&m.point, self.search_falls(i))?;
                             self.state.evaluations_done += 1;
                             on_event(Event::Evaluated {
                                 done: self.state.evaluations_done,
@@ -519,6 +624,8 @@ impl CodesignRun {
                         best: self.state.buffer.best().map_or(f64::NAN, |b| b.score),
                         buffer_mean: self.state.buffer.mean_score(),
                         samples: samples.iter().map(|s| s.score).collect(),
+                        search_falls: Some(self.search_falls(i)),
+                        finetune: None,
                     };
                     write_json(
                         &self.paths.iteration(i),
@@ -536,41 +643,13 @@ impl CodesignRun {
                     self.save_state()?;
                 }
                 Stage::Finetune => {
-                    if self.config.finetune {
-                        on_event(Event::Stage(format!("finetuning iteration {i}")));
-                        let pool = self
-                            .state
-                            .buffer
-                            .members
-                            .iter()
-                            .map(|m| self.robot_at(&m.point))
-                            .collect::<Result<Vec<_>>>()?;
-                        let seed = self
-                            .config
-                            .seed
-                            .wrapping_mul(1_000_003)
-                            .wrapping_add(i as u64);
-                        self.controller
-                            .finetune(pool, self.config.finetune_steps, seed)
-                            .map_err(RunError::Controller)?;
-                        let dir = self.paths.policy(i + 1);
-                        self.controller.save(&dir).map_err(RunError::Controller)?;
-                        // Continue from the checkpoint just written, exactly as a resumed run would.
-                        self.controller = self.loader.load(&dir).map_err(RunError::Controller)?;
-                        self.state.policy = Some(
-                            dir.strip_prefix(&self.paths.root)
-                                .unwrap_or(&dir)
-                                .to_owned(),
-                        );
-                    }
-                    self.state.iteration += 1;
-                    self.state.stage = if self.state.iteration >= self.config.iterations {
-                        Stage::Final
+                    if self.config.finetune.enabled {
+                        self.finetune(i, on_event)?;
                     } else {
-                        Stage::Sample
-                    };
-                    self.save_state()?;
+                        self.next_iteration()?;
+                    }
                 }
+                Stage::Guard => self.guard(i, on_event)?,
                 Stage::Final | Stage::Done => unreachable!("the loop condition excludes them"),
             }
         }
@@ -579,6 +658,152 @@ impl CodesignRun {
         }
         let result: RunResult = read_json(&self.paths.result())?;
         Ok(result)
+    }
+
+    /// Finetunes π_i into π' on the buffer's morphologies and ψ0's share,
+    /// saves π' as `policy/iter_{i+1}`, then accepts it or hands over to the guard.
+    fn finetune(&mut self, i: usize, on_event: &mut dyn FnMut(Event)) -> Result<()> {
+        on_event(Event::Stage(format!("finetuning iteration {i}")));
+        let members = self
+            .state
+            .buffer
+            .members
+            .iter()
+            .map(|m| self.robot_at(&m.point))
+            .collect::<Result<Vec<_>>>()?;
+        let settings = self.config.finetune.clone();
+        let pool = finetune_pool(members, self.parts.base.clone(), settings.base_share);
+        let seed = self
+            .config
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(i as u64);
+        let stats = self
+            .controller
+            .finetune(pool, &settings, seed)
+            .map_err(RunError::Controller)?;
+        let dir = self.paths.policy(i + 1);
+        self.controller.save(&dir).map_err(RunError::Controller)?;
+        self.state.finetuned = Some(FinetuneRecord {
+            steps: stats.steps,
+            train_return: stats.mean_return.is_finite().then_some(stats.mean_return),
+            accept: settings.accept,
+            guard_before: None,
+            guard_after: None,
+            guard_margin: None,
+            guard_falls: None,
+            accepted: true,
+        });
+        if settings.accept == Accept::IfBetter {
+            // π' is on disk; the guard reloads both policies from there, as a resumed run does.
+            self.controller = self
+                .loader
+                .load(&self.current_policy_path()?)
+                .map_err(RunError::Controller)?;
+            self.state.stage = Stage::Guard;
+            return self.save_state();
+        }
+        self.keep(i, true)
+    }
+
+    /// Where π_i's checkpoint is.
+    fn current_policy_path(&self) -> Result<PathBuf> {
+        match &self.state.policy {
+            Some(p) => Ok(self.paths.root.join(p)),
+            None => self
+                .config
+                .policy
+                .clone()
+                .ok_or_else(|| folder_err(&self.paths.config(), "names no policy")),
+        }
+    }
+
+    /// `accept = "if_better"`: scores π_i, then π', on every buffer member
+    /// over iteration `i`'s guard falls, and keeps π' unless it scores lower.
+    fn guard(&mut self, i: usize, on_event: &mut dyn FnMut(Event)) -> Result<()> {
+        let falls = self.guard_falls(i);
+        on_event(Event::Stage(format!(
+            "guard of iteration {i}: π_{i} against the finetuned policy on {} falls per morphology",
+            falls.episodes
+        )));
+        let members = self.state.buffer.members.clone();
+        let candidate = self.paths.policy(i + 1);
+        let mut pi_new = self.loader.load(&candidate).map_err(RunError::Controller)?;
+        while self.state.guard_before.len() < members.len() {
+            let robot = self.robot_at(&members[self.state.guard_before.len()].point)?;
+            let returns = self.episode_returns(None, robot, falls)?;
+            self.state.guard_before.push(returns);
+            self.save_state()?;
+        }
+        while self.state.guard_after.len() < members.len() {
+            let robot = self.robot_at(&members[self.state.guard_after.len()].point)?;
+            let returns = self.episode_returns(Some(&mut *pi_new), robot, falls)?;
+            self.state.guard_after.push(returns);
+            self.save_state()?;
+        }
+        let before: Vec<f64> = self.state.guard_before.concat();
+        let after: Vec<f64> = self.state.guard_after.concat();
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let (accepted, margin) =
+            crate::finetune::guard_decision(&before, &after, self.config.finetune.guard_z);
+        let (before, after) = (mean(&before), mean(&after));
+        if let Some(r) = self.state.finetuned.as_mut() {
+            r.guard_before = Some(before);
+            r.guard_after = Some(after);
+            r.guard_margin = Some(margin);
+            r.guard_falls = Some(falls);
+            r.accepted = accepted;
+        }
+        on_event(Event::Stage(format!(
+            "guard of iteration {i}: π_{i} {before:.2}, finetuned {after:.2} (needs +{margin:.2}): {}",
+            if accepted {
+                "finetuned kept".to_string()
+            } else {
+                format!("π_{i} kept")
+            }
+        )));
+        if accepted {
+            self.controller = pi_new;
+        }
+        self.keep(i, accepted)
+    }
+
+    /// Ends iteration `i`'s policy update: π_{i+1} = π' (`accepted`) or π_i,
+    /// recorded in the iteration's JSON and the curve.
+    fn keep(&mut self, i: usize, accepted: bool) -> Result<()> {
+        if accepted {
+            let dir = self.paths.policy(i + 1);
+            if self.state.stage == Stage::Finetune {
+                // Continue from the checkpoint just written, exactly as a resumed run would.
+                self.controller = self.loader.load(&dir).map_err(RunError::Controller)?;
+            }
+            self.state.policy = Some(
+                dir.strip_prefix(&self.paths.root)
+                    .unwrap_or(&dir)
+                    .to_owned(),
+            );
+        }
+        let record = self.state.finetuned.take();
+        if let Some(summary) = self.state.curve.get_mut(i) {
+            summary.finetune = record;
+            let path = self.paths.iteration(i);
+            let mut file: serde_json::Value = read_json(&path)?;
+            file["summary"] = serde_json::to_value(&*summary).map_err(|e| folder_err(&path, e))?;
+            write_json(&path, &file)?;
+        }
+        self.state.guard_before.clear();
+        self.state.guard_after.clear();
+        self.next_iteration()
+    }
+
+    fn next_iteration(&mut self) -> Result<()> {
+        self.state.iteration += 1;
+        self.state.stage = if self.state.iteration >= self.config.iterations {
+            Stage::Final
+        } else {
+            Stage::Sample
+        };
+        self.save_state()
     }
 
     fn final_evaluations(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<()> {
@@ -600,7 +825,8 @@ impl CodesignRun {
             .clone()
             .ok_or_else(|| folder_err(&self.paths.config(), "names no policy"))?;
         let mut pi0 = self.loader.load(&pi0_path).map_err(RunError::Controller)?;
-        let (episodes, seed) = (self.config.final_episodes, self.final_seed());
+        let held_out = self.held_out_falls();
+        let (episodes, seed) = (held_out.episodes, held_out.seed);
         for name in FINALS {
             if self.state.finals.iter().any(|(n, _)| n == name) {
                 continue;
@@ -659,8 +885,9 @@ impl CodesignRun {
         let result = RunResult {
             robot: self.config.robot.clone(),
             searcher: self.config.searcher.as_str().into(),
-            finetune: self.config.finetune,
-            preset: format!("{:?}", self.config.preset).to_lowercase(),
+            finetune: self.config.finetune.enabled,
+            accept: self.config.finetune.accept.as_str().into(),
+            preset: self.config.preset.as_str().into(),
             seed: self.config.seed,
             episode_seconds: self.config.env.episode_seconds,
             iterations: self.config.iterations,
@@ -671,6 +898,10 @@ impl CodesignRun {
             best_hash: best.hash.clone(),
             parameters,
             curve: self.state.curve.clone(),
+            in_loop_best: best.score,
+            eval_episodes: self.config.eval_episodes,
+            falls: Some(self.run_falls()),
+            search_progress: self.searcher.progress(),
             wall_seconds: self.state.elapsed_seconds + self.started.elapsed().as_secs_f64(),
         };
         write_json(&self.paths.result(), &result)?;

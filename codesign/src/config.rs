@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use robocraft_env::fall_recovery::FallRecoveryConfig;
 use serde::{Deserialize, Serialize};
 
+use crate::finetune::{Accept, FinetuneConfig};
 use crate::search::{SearcherConfig, SearcherKind};
 
 /// Errors of configuration.
@@ -31,14 +32,27 @@ pub enum ConfigError {
     },
 }
 
-/// The two presets.
+/// The presets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Preset {
     /// The paper's settings: N_i = 100, N_r = 3, N_s = 10, K = 5, 10 episodes, 1e5 finetuning steps.
     Paper,
-    /// Minutes on two cores: for the demo and the tests.
+    /// Under 5 minutes on two cores after the build: the demo and the tests.
     Quick,
+    /// Under an hour per robot on two cores: the smallest run worth reading.
+    Medium,
+}
+
+impl Preset {
+    /// The name on the command line and in results.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Quick => "quick",
+            Preset::Medium => "medium",
+        }
+    }
 }
 
 /// Every setting of a co-design run (names as in Algorithm 1).
@@ -63,19 +77,14 @@ pub struct CodesignConfig {
     pub eval_episodes: usize,
     /// Falls of the final four evaluations (RQ1, RQ2): 200 in the paper.
     pub final_episodes: usize,
-    /// Finetune the policy each iteration (false: the RQ3 ablation).
-    pub finetune: bool,
-    /// Environment steps of finetuning per iteration.
-    pub finetune_steps: u64,
-    /// Of those, the first steps in which only the critics learn, the actor
-    /// frozen: the finetuning starts with fresh optimisers and an empty
-    /// replay buffer, and a few hundred actor updates on a handful of
-    /// transitions wreck a good π0 (measured on the quick preset with the
-    /// shipped policy: J(π0, ψ0) 43.78 → J(πN, ψN) 4.76 on the demo's 12
-    /// falls). The quick preset warms the critics up for all of its 400
-    /// steps (its finetuning leaves the actor as it is); the paper's 0.
+    /// Score the initial design ψ0 first, as a sample of iteration 0 (told
+    /// to the searcher): the buffer then holds ψ0 until a morphology beats
+    /// it, so a search that finds nothing better returns ψ0, not the best
+    /// of its random draws. Off in the paper preset (Algorithm 1 samples only).
     #[serde(default)]
-    pub finetune_critic_warmup: u64,
+    pub include_initial: bool,
+    /// The per-iteration finetuning (`[finetune]`; `enabled = false` is the RQ3 ablation).
+    pub finetune: FinetuneConfig,
     /// Seed of the whole run.
     pub seed: u64,
     /// Parallel envs for evaluation and finetuning.
@@ -92,6 +101,13 @@ pub struct CodesignConfig {
 
 impl CodesignConfig {
     /// The preset's values for `robot` and `searcher`.
+    ///
+    /// The small presets scale the searchers' budgets to their samples
+    /// per iteration, N_r × N_s, so that each searcher searches within the
+    /// run: the evolutionary population is one iteration's samples, the RL
+    /// searcher's warm-up no more than that, CMA-ES's λ = N_s. The paper
+    /// preset keeps the paper's values. The finetuning defaults of `quick`
+    /// and `medium` were chosen by the experiment in `docs/finetuning.md`.
     pub fn preset(preset: Preset, robot: &str, searcher: SearcherKind) -> Self {
         let base = Self {
             robot: robot.into(),
@@ -103,9 +119,8 @@ impl CodesignConfig {
             buffer_size: 5,
             eval_episodes: 10,
             final_episodes: 200,
-            finetune: true,
-            finetune_steps: 100_000,
-            finetune_critic_warmup: 0,
+            include_initial: false,
+            finetune: FinetuneConfig::paper(),
             seed: 0,
             envs: 10,
             threads: 2,
@@ -113,25 +128,76 @@ impl CodesignConfig {
             env: FallRecoveryConfig::default(),
             searchers: SearcherConfig::default(),
         };
-        match preset {
-            Preset::Paper => base,
-            Preset::Quick => {
-                let mut c = Self {
-                    iterations: 3,
-                    rounds: 2,
-                    samples: 4,
-                    buffer_size: 2,
-                    eval_episodes: 4,
-                    final_episodes: 12,
-                    finetune_steps: 400,
-                    finetune_critic_warmup: 400,
-                    envs: 4,
-                    ..base
-                };
-                c.env.episode_seconds = 5.0;
-                c
-            }
-        }
+        let mut c = match preset {
+            Preset::Paper => return base,
+            Preset::Quick => Self {
+                iterations: 3,
+                rounds: 2,
+                samples: 4,
+                buffer_size: 2,
+                eval_episodes: 8,
+                final_episodes: 50,
+                include_initial: true,
+                finetune: FinetuneConfig {
+                    steps: 800,
+                    actor_lr: 1e-5,
+                    critic_lr: 1e-3,
+                    critic_warmup: 400,
+                    learning_starts: 200,
+                    replay_size: 800,
+                    updates_per_step: 1.0,
+                    freeze_actor_stats: true,
+                    base_share: 0.25,
+                    accept: Accept::IfBetter,
+                    guard_episodes: 10,
+                    guard_z: 1.0,
+                    ..FinetuneConfig::paper()
+                },
+                envs: 4,
+                ..base
+            },
+            Preset::Medium => Self {
+                iterations: 10,
+                rounds: 3,
+                samples: 6,
+                buffer_size: 3,
+                eval_episodes: 8,
+                final_episodes: 100,
+                include_initial: true,
+                finetune: FinetuneConfig {
+                    steps: 4000,
+                    actor_lr: 1e-5,
+                    critic_lr: 1e-3,
+                    critic_warmup: 1000,
+                    learning_starts: 500,
+                    replay_size: 4000,
+                    updates_per_step: 1.0,
+                    freeze_actor_stats: true,
+                    base_share: 0.25,
+                    accept: Accept::IfBetter,
+                    guard_episodes: 12,
+                    guard_z: 1.0,
+                    ..FinetuneConfig::paper()
+                },
+                envs: 6,
+                ..base
+            },
+        };
+        c.env.episode_seconds = 5.0;
+        c.scale_searchers();
+        c
+    }
+
+    /// Fits the searchers' budgets to N_r × N_s samples per iteration (see [`Self::preset`]).
+    fn scale_searchers(&mut self) {
+        let per_iteration = self.rounds * self.samples;
+        self.searchers.evo.population = per_iteration.max(2);
+        self.searchers.rl.warmup = per_iteration;
+        self.searchers.cmaes.population = Some(self.samples.max(2));
+        // Local search around the initial design: most of the ±50 % box's
+        // random morphologies score below ψ0 (measured in docs/finetuning.md).
+        self.searchers.evo.initial_spread = Some(0.15);
+        self.searchers.cmaes.sigma0 = 0.15;
     }
 
     /// The preset with the values of a TOML file laid over it (any subset).
@@ -141,7 +207,8 @@ impl CodesignConfig {
             message,
         };
         let text = std::fs::read_to_string(path).map_err(|e| file_err(e.to_string()))?;
-        let over: toml::Table = toml::from_str(&text).map_err(|e| file_err(e.to_string()))?;
+        let mut over: toml::Table = toml::from_str(&text).map_err(|e| file_err(e.to_string()))?;
+        migrate(&mut over);
         let mut base = toml::Table::try_from(&self).map_err(|e| file_err(e.to_string()))?;
         merge(&mut base, over);
         let config: Self = base
@@ -155,6 +222,7 @@ impl CodesignConfig {
     pub fn total_evaluations(&self) -> usize {
         self.iterations * self.rounds * self.samples
             + self.iterations.saturating_sub(1) * self.buffer_size
+            + usize::from(self.include_initial)
     }
 
     /// Checks every value, naming the first bad one.
@@ -194,18 +262,70 @@ impl CodesignConfig {
                 ),
             );
         }
-        if self.finetune && self.finetune_steps == 0 {
-            return bad(
-                "finetune_steps",
-                &0,
-                "must be at least 1 when finetune = true (set finetune = false for the RQ3 ablation)",
-            );
+        if let Err((name, value, allowed)) = self.finetune.check() {
+            return Err(ConfigError::Invalid {
+                name,
+                value,
+                allowed,
+            });
         }
         self.env.validate().map_err(|e| ConfigError::Invalid {
             name: "env".into(),
             value: String::new(),
             allowed: e.to_string(),
         })
+    }
+}
+
+/// Parses a run folder's `config.toml`, written by this or an earlier version.
+pub fn parse_run_config(text: &str) -> Result<CodesignConfig, String> {
+    let mut table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+    migrate(&mut table);
+    // An earlier version's run: its finetuning's other settings were fixed in code.
+    if let Some(toml::Value::Table(t)) = table.get_mut("finetune") {
+        let steps = t.get("steps").and_then(|v| v.as_integer()).unwrap_or(1);
+        let legacy = FinetuneConfig {
+            steps: steps as u64,
+            learning_starts: (steps / 4).clamp(1, 2048) as u64,
+            replay_size: (steps as usize).max(1024),
+            ..FinetuneConfig::paper()
+        };
+        if let Ok(toml::Value::Table(d)) = toml::Value::try_from(&legacy) {
+            for (k, v) in d {
+                t.entry(k).or_insert(v);
+            }
+        }
+    }
+    table.try_into().map_err(|e: toml::de::Error| e.to_string())
+}
+
+/// Moves the settings of earlier versions into their places: `finetune = bool`,
+/// `finetune_steps` and `finetune_critic_warmup` became `[finetune]`'s
+/// `enabled`, `steps` and `critic_warmup`.
+fn migrate(table: &mut toml::Table) {
+    let mut moved = toml::Table::new();
+    if let Some(toml::Value::Boolean(b)) = table.get("finetune").cloned() {
+        table.remove("finetune");
+        moved.insert("enabled".into(), toml::Value::Boolean(b));
+    }
+    for (old, new) in [
+        ("finetune_steps", "steps"),
+        ("finetune_critic_warmup", "critic_warmup"),
+    ] {
+        if let Some(v) = table.remove(old) {
+            moved.insert(new.into(), v);
+        }
+    }
+    if moved.is_empty() {
+        return;
+    }
+    let section = table
+        .entry("finetune")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    if let toml::Value::Table(t) = section {
+        for (k, v) in moved {
+            t.entry(k).or_insert(v);
+        }
     }
 }
 

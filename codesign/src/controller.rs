@@ -10,6 +10,8 @@ use std::sync::Arc;
 
 use robocraft_env::{CompiledRobot, Policy};
 
+use crate::finetune::FinetuneConfig;
+
 /// Errors of the control side, as text (they come from another crate).
 pub type ControllerError = Box<dyn std::error::Error + Send + Sync>;
 
@@ -24,12 +26,13 @@ pub struct FinetuneStats {
 
 /// A policy the loop can evaluate, finetune and checkpoint.
 pub trait Controller: Policy + Send {
-    /// Finetunes for `steps` environment steps on episodes drawn from `pool`
-    /// (the priority buffer's morphologies), reproducibly from `seed`.
+    /// Finetunes with `settings` on episodes drawn from `pool` (the priority
+    /// buffer's morphologies and, for its share, the initial design),
+    /// reproducibly from `seed`.
     fn finetune(
         &mut self,
         pool: Vec<Arc<CompiledRobot>>,
-        steps: u64,
+        settings: &FinetuneConfig,
         seed: u64,
     ) -> Result<FinetuneStats, ControllerError>;
 

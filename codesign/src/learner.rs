@@ -4,8 +4,9 @@
 //!
 //! Each finetuning starts a fresh replay buffer and trainer from the current
 //! networks and optimiser state, seeded by the loop, so it is a pure function
-//! of (checkpoint, morphologies, steps, seed): what makes a killed run's
-//! finetuning redoable exactly.
+//! of (checkpoint, morphologies, settings, seed): what makes a killed run's
+//! finetuning redoable exactly. Every setting comes from the run's
+//! `[finetune]` section ([`FinetuneConfig`]).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -18,6 +19,7 @@ use robocraft_env::vector::VectorEnv;
 use robocraft_env::{CompiledRobot, Policy};
 
 use crate::controller::{Controller, ControllerError, ControllerLoader, FinetuneStats};
+use crate::finetune::FinetuneConfig;
 
 /// The shipped pretrained multi-design policy (`assets/policy/`), if present.
 pub fn shipped_policy() -> Result<PathBuf, ControllerError> {
@@ -39,8 +41,6 @@ pub struct AgentController {
     env: FallRecoveryConfig,
     envs: usize,
     threads: usize,
-    /// Env steps at the start of each finetuning with the actor frozen.
-    critic_warmup: u64,
 }
 
 impl AgentController {
@@ -51,14 +51,7 @@ impl AgentController {
             env,
             envs,
             threads,
-            critic_warmup: 0,
         }
-    }
-
-    /// The first `steps` env steps of each finetuning train the critics only.
-    pub fn with_critic_warmup(mut self, steps: u64) -> Self {
-        self.critic_warmup = steps;
-        self
     }
 
     fn agent(&self) -> &Agent {
@@ -82,9 +75,10 @@ impl Controller for AgentController {
     fn finetune(
         &mut self,
         pool: Vec<Arc<CompiledRobot>>,
-        steps: u64,
+        settings: &FinetuneConfig,
         seed: u64,
     ) -> Result<FinetuneStats, ControllerError> {
+        let steps = settings.steps;
         let envs = (0..self.envs)
             .map(|_| FallRecoveryEnv::new(pool.clone(), self.env.clone()))
             .collect::<robocraft_env::Result<Vec<_>>>()?;
@@ -95,16 +89,19 @@ impl Controller for AgentController {
             .collect();
         let venv = VectorEnv::new(envs, self.threads)?;
         let config = TrainerConfig {
-            buffer_size: (steps as usize).max(1024),
+            buffer_size: settings.replay_size,
             // The policy's own actions fill the fresh buffer first: updates
             // on a handful of transitions would wreck the pretrained critic.
-            learning_starts: (steps / 4).clamp(1, 2048),
+            learning_starts: settings.learning_starts,
             random_warmup: false,
+            updates_per_step: settings.updates_per_step,
             seed,
             ..TrainerConfig::default()
         };
         let mut agent = self.agent.take().expect("agent present");
-        let warmup = self.critic_warmup.min(steps);
+        agent.set_learning_rates(settings.actor_lr as f32, settings.critic_lr as f32);
+        agent.set_actor_stats_frozen(settings.freeze_actor_stats);
+        let warmup = settings.critic_warmup.min(steps);
         agent.set_actor_frozen(warmup > 0);
         let mut trainer = Trainer::new(agent, venv, config)?;
         let mut outcome = trainer.run_steps(warmup, &mut |_| {});
@@ -115,6 +112,7 @@ impl Controller for AgentController {
         let episodes = trainer.take_episodes();
         let (mut agent, _, _) = trainer.into_parts();
         agent.set_actor_frozen(false);
+        agent.set_actor_stats_frozen(false);
         agent.set_task(Some(robocraft_agents::task::TaskRecord::of(&self.env)));
         self.agent = Some(agent);
         outcome?;
@@ -151,8 +149,6 @@ pub struct AgentLoader {
     pub envs: usize,
     /// Threads for finetuning and acting.
     pub threads: usize,
-    /// Env steps at the start of each finetuning with the actor frozen.
-    pub critic_warmup: u64,
 }
 
 impl AgentLoader {
@@ -162,7 +158,6 @@ impl AgentLoader {
             env: config.env.clone(),
             envs: config.envs,
             threads: config.threads,
-            critic_warmup: config.finetune_critic_warmup,
         })
     }
 }
@@ -173,7 +168,6 @@ impl Default for AgentLoader {
             env: FallRecoveryConfig::default(),
             envs: 4,
             threads: 2,
-            critic_warmup: 0,
         }
     }
 }
@@ -181,9 +175,11 @@ impl Default for AgentLoader {
 impl ControllerLoader for AgentLoader {
     fn load(&self, dir: &Path) -> Result<Box<dyn Controller>, ControllerError> {
         let agent = load_agent(dir, Some(self.threads))?;
-        Ok(Box::new(
-            AgentController::new(agent, self.env.clone(), self.envs, self.threads)
-                .with_critic_warmup(self.critic_warmup),
-        ))
+        Ok(Box::new(AgentController::new(
+            agent,
+            self.env.clone(),
+            self.envs,
+            self.threads,
+        )))
     }
 }

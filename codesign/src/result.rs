@@ -4,6 +4,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::decomposition::{Decomposition, FourEvaluations};
+use crate::falls::FallSet;
+use crate::finetune::FinetuneRecord;
+use crate::search::SearchProgress;
 
 /// One design-space parameter of the best morphology.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -27,6 +30,27 @@ pub struct IterationSummary {
     pub buffer_mean: f64,
     /// Scores of this iteration's new samples.
     pub samples: Vec<f64>,
+    /// The falls this iteration's scores are on (`None`: an earlier version's run).
+    #[serde(default)]
+    pub search_falls: Option<FallSet>,
+    /// What this iteration's finetuning did and whether its policy was kept.
+    #[serde(default)]
+    pub finetune: Option<FinetuneRecord>,
+}
+
+/// Every fall set of a run: which falls each score is on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunFalls {
+    /// Search falls of each iteration.
+    pub search: Vec<FallSet>,
+    /// Guard falls of each iteration (empty unless `accept = "if_better"`).
+    pub guard: Vec<FallSet>,
+    /// The held-out falls of the four final evaluations.
+    pub held_out: FallSet,
+    /// Seed of the env's training pool of falls, which finetuning draws from.
+    pub training_pool_seed: u64,
+    /// Size of that pool.
+    pub training_pool_size: u64,
 }
 
 /// The result of one co-design run on one robot with one searcher.
@@ -38,6 +62,9 @@ pub struct RunResult {
     pub searcher: String,
     /// Whether the policy was finetuned (false: the RQ3 ablation).
     pub finetune: bool,
+    /// The acceptance rule of finetuned policies (`always`, `if_better`).
+    #[serde(default = "always")]
+    pub accept: String,
     /// Preset name.
     pub preset: String,
     /// Seed.
@@ -60,8 +87,30 @@ pub struct RunResult {
     pub parameters: Vec<ParameterValue>,
     /// Per-iteration scores.
     pub curve: Vec<IterationSummary>,
+    /// The best morphology's last in-loop score: J(π_{N−1}, ψN) over the last
+    /// iteration's `eval_episodes` search falls (compare with the held-out
+    /// J(π0, ψN) and J(πN, ψN) over `final_episodes`).
+    #[serde(default = "nan")]
+    pub in_loop_best: f64,
+    /// Falls per in-loop evaluation.
+    #[serde(default)]
+    pub eval_episodes: usize,
+    /// Which falls each score is on (`None`: an earlier version's run).
+    #[serde(default)]
+    pub falls: Option<RunFalls>,
+    /// How many generations or model updates the searcher made.
+    #[serde(default)]
+    pub search_progress: Option<SearchProgress>,
     /// Wall time of the run (s).
     pub wall_seconds: f64,
+}
+
+fn always() -> String {
+    "always".into()
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 impl RunResult {

@@ -160,8 +160,15 @@ fn result(robot: &str, searcher: &str, finetune: bool, final_score: f64) -> RunR
                 best: 55.0 + i as f64,
                 buffer_mean: 52.0,
                 samples: vec![40.0, 50.0],
+                search_falls: None,
+                finetune: None,
             })
             .collect(),
+        accept: "always".into(),
+        in_loop_best: 58.0,
+        eval_episodes: 4,
+        falls: None,
+        search_progress: None,
         wall_seconds: 1.0,
     }
 }

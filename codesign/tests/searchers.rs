@@ -509,3 +509,50 @@ fn test_functions_have_their_known_optima() {
         }
     }
 }
+
+// ------------------------------------------------- budgets of the presets
+
+/// In the `quick` and `medium` presets, every searcher updates its model
+/// (generation steps, proposer updates, GP observations) within the run's
+/// samples, asked and told as the loop does (N_r rounds of N_s per
+/// iteration); with the paper's budgets in the quick preset's 24 samples the
+/// evolutionary and RL searchers stayed random search (0 updates).
+#[test]
+fn every_searcher_updates_its_model_within_the_small_presets() {
+    use robocraft_codesign::config::{CodesignConfig, Preset};
+    let dim = 12;
+    for preset in [Preset::Quick, Preset::Medium] {
+        for kind in SearcherKind::ALL {
+            let c = CodesignConfig::preset(preset, "bez1", kind);
+            let mut s = make_searcher(kind, dim, 7, &c.searchers).unwrap();
+            let f = TestFunction::Sphere { dim };
+            let mut per_iteration = Vec::new();
+            for _ in 0..c.iterations {
+                for _ in 0..c.rounds {
+                    let xs = s.ask(c.samples).unwrap();
+                    let scores: Vec<f64> = xs.iter().map(|x| f.score(x)).collect();
+                    s.tell(&xs, &scores).unwrap();
+                }
+                per_iteration.push(s.progress().unwrap().count);
+            }
+            let p = s.progress().unwrap();
+            assert!(
+                p.count >= 1,
+                "{kind} in the {preset:?} preset: {} {} after {} samples",
+                p.count,
+                p.unit,
+                c.iterations * c.rounds * c.samples
+            );
+            // Generation-based searchers step at least once per iteration after the first.
+            if matches!(kind, SearcherKind::Evo | SearcherKind::Cmaes) {
+                assert!(
+                    p.count >= c.iterations - 1,
+                    "{kind} {preset:?}: {per_iteration:?}"
+                );
+            }
+        }
+    }
+    // The paper preset keeps the paper's values.
+    let paper = CodesignConfig::preset(Preset::Paper, "bez1", SearcherKind::Evo);
+    assert_eq!(paper.searchers, SearcherConfig::default());
+}

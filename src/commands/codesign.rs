@@ -60,7 +60,7 @@ pub fn config_from(args: &Args) -> anyhow::Result<CodesignConfig> {
         config.seed = seed;
     }
     if args.no_finetune {
-        config.finetune = false;
+        config.finetune.enabled = false;
     }
     config.validate()?;
     Ok(config)
@@ -82,7 +82,7 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
                 "runs/{}-{}-{}",
                 config.robot.replace([':', '/'], "_"),
                 config.searcher.as_str(),
-                args.preset_name()
+                args.preset.as_str()
             ))
         });
         let pi0 = match &args.policy {
@@ -186,23 +186,18 @@ fn iteration_line(index: usize, best: f64, mean: f64) -> String {
     )
 }
 
-impl Args {
-    fn preset_name(&self) -> &'static str {
-        match self.preset {
-            Preset::Paper => "paper",
-            Preset::Quick => "quick",
-        }
-    }
-}
-
 /// Prints the headline numbers of a finished run.
 pub fn print_headline(result: &RunResult, dir: &std::path::Path) {
     let e = &result.evaluations;
     let d = &result.decomposition;
     let f2 = |v| fixed(v, 2);
     println!(
-        "co-design of {} with {} ({} iterations, episodes of {} s):",
-        result.robot, result.searcher, result.iterations, result.episode_seconds
+        "co-design of {} with {} ({} iterations, episodes of {} s), on {} held-out falls:",
+        result.robot,
+        result.searcher,
+        result.iterations,
+        result.episode_seconds,
+        result.final_episodes
     );
     println!(
         "  base      J(π0, ψ0) = {}  (success {:.0} %)",
@@ -216,13 +211,69 @@ pub fn print_headline(result: &RunResult, dir: &std::path::Path) {
         signed(result.gain_percent(), 1)
     );
     println!(
-        "  ΔJ = {} = control {} + morphology {}  (over {} falls)",
+        "  ΔJ = {} = control {} + morphology {}",
         f2(d.delta),
         f2(d.control),
         f2(d.morphology),
-        result.final_episodes
     );
+    println!(
+        "  in-loop best {} over {} search falls (not comparable: see the report)",
+        f2(result.in_loop_best),
+        result.eval_episodes
+    );
+    if let Some(p) = &result.search_progress {
+        println!("  searcher: {} {}", p.count, p.unit);
+    }
+    println!("  {}", what_changed(result));
     println!("  best morphology: {}", dir.join("best.xml").display());
+}
+
+/// One sentence on what changed: the morphology's largest parameter moves
+/// and the policy's finetunings, with their shares of ΔJ.
+pub fn what_changed(result: &RunResult) -> String {
+    let d = &result.decomposition;
+    let mut moves: Vec<_> = result
+        .parameters
+        .iter()
+        .filter(|p| (p.optimised - p.initial).abs() > 1e-9)
+        .map(|p| {
+            let rel = (p.optimised - p.initial) / p.initial.abs().max(1e-9);
+            (rel, p)
+        })
+        .collect();
+    moves.sort_by(|a, b| b.0.abs().total_cmp(&a.0.abs()));
+    let named: Vec<String> = moves
+        .iter()
+        .take(3)
+        .map(|(rel, p)| format!("{} {}%", p.name, signed(100.0 * rel, 0)))
+        .collect();
+    let morphology = if named.is_empty() {
+        "the morphology is the initial one".to_string()
+    } else {
+        format!(
+            "the morphology ({} of {} parameters moved, most {}) adds {}",
+            moves.len(),
+            result.parameters.len(),
+            named.join(", "),
+            signed(d.morphology, 2)
+        )
+    };
+    let finetuned: Vec<_> = result
+        .curve
+        .iter()
+        .filter_map(|c| c.finetune.as_ref())
+        .collect();
+    let control = if !result.finetune {
+        "the policy stayed π0 (no finetuning)".to_string()
+    } else {
+        let kept = finetuned.iter().filter(|f| f.accepted).count();
+        format!(
+            "the policy ({kept} of {} finetunings kept) adds {}",
+            finetuned.len(),
+            signed(d.control, 2)
+        )
+    };
+    format!("What changed: {morphology}; {control}.")
 }
 
 /// Runs the command.

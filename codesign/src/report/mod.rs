@@ -61,6 +61,21 @@ pub fn load_results(dirs: &[PathBuf]) -> Result<Vec<RunResult>, ReportError> {
         .collect()
 }
 
+/// Why the in-loop and held-out figures differ, and why a buffer member's
+/// score moves between iterations.
+const SCORES_EXPLAINED: &str = "
+The in-loop best is the best morphology's score when the buffer was last
+updated: under the policy of that iteration, over that iteration's search
+falls. Each iteration draws new search falls and re-scores the buffer under
+the newer policy, so a member's score changes between iterations for two
+reasons: the policy changed, and a score that owed something to one set of
+falls meets new ones (so the buffer's best can fall). The held-out columns are
+the four final evaluations' falls, which no search, guard or finetuning saw:
+they are the figures to quote. With `accept = \"if_better\"` a finetuned
+policy is kept only when it scores at least as well as its predecessor on the
+buffer's morphologies over guard falls of its own (\"policies kept\").
+";
+
 /// What [`write_report`] produced.
 #[derive(Clone, Debug, Default)]
 pub struct ReportFiles {
@@ -101,6 +116,16 @@ pub fn write_report(results: &[RunResult], out: &Path) -> Result<ReportFiles, Re
     md.push_str("Runs:\n\n");
     for s in settings {
         md.push_str(&format!("- {s}\n"));
+    }
+    md.push_str("\n## Scores: in the loop and on held-out falls\n\n");
+    md.push_str(&tables::scores(results).to_markdown());
+    md.push_str(SCORES_EXPLAINED);
+    for r in results.iter().filter(|r| !r.curve.is_empty()) {
+        md.push_str(&format!(
+            "\n### Iterations of {}/{}\n\n",
+            r.robot, r.searcher
+        ));
+        md.push_str(&tables::iterations(r).to_markdown());
     }
     md.push_str("\n## RQ1: effectiveness (mean episode return)\n\n");
     md.push_str(&rq1.to_markdown());

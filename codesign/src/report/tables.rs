@@ -189,3 +189,95 @@ fn best_run<'a>(runs: &[&'a RunResult]) -> Option<&'a RunResult> {
         .copied()
         .max_by(|a, b| a.final_score().total_cmp(&b.final_score()))
 }
+
+/// In-loop against held-out scores, one row per run: what the search saw
+/// and what the best morphology does on falls no part of the run saw.
+pub fn scores(results: &[RunResult]) -> Table {
+    let mut t = Table {
+        header: [
+            "robot",
+            "searcher",
+            "in-loop best",
+            "in-loop falls",
+            "held-out J(π0,ψ0)",
+            "held-out J(π0,ψN)",
+            "held-out J(πN,ψN)",
+            "held-out falls",
+            "search progress",
+            "policies kept",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: Vec::new(),
+    };
+    for r in results {
+        let e = &r.evaluations;
+        let progress = r
+            .search_progress
+            .as_ref()
+            .map_or("-".into(), |p| format!("{} {}", p.count, p.unit));
+        let finetuned: Vec<_> = r.curve.iter().filter_map(|c| c.finetune.as_ref()).collect();
+        let kept = if finetuned.is_empty() {
+            "-".into()
+        } else {
+            format!(
+                "{} of {} finetuned",
+                finetuned.iter().filter(|f| f.accepted).count(),
+                finetuned.len()
+            )
+        };
+        t.rows.push(vec![
+            r.robot.clone(),
+            format!(
+                "{}{}",
+                r.searcher,
+                if r.finetune { "" } else { " (no finetuning)" }
+            ),
+            f2(r.in_loop_best),
+            r.eval_episodes.to_string(),
+            f2(e.pi0_psi0),
+            f2(e.pi0_psin),
+            f2(e.pin_psin),
+            r.final_episodes.to_string(),
+            progress,
+            kept,
+        ]);
+    }
+    t
+}
+
+/// Per-iteration account of one run: the buffer, the finetuning and its guard.
+pub fn iterations(r: &RunResult) -> Table {
+    let mut t = Table {
+        header: [
+            "iteration",
+            "buffer best",
+            "buffer mean",
+            "finetune train return",
+            "guard π_i",
+            "guard finetuned",
+            "kept",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: Vec::new(),
+    };
+    let opt = |v: Option<f64>| v.map_or("-".into(), f2);
+    for c in &r.curve {
+        let f = c.finetune.as_ref();
+        t.rows.push(vec![
+            c.iteration.to_string(),
+            f2(c.best),
+            f2(c.buffer_mean),
+            opt(f.and_then(|f| f.train_return)),
+            opt(f.and_then(|f| f.guard_before)),
+            opt(f.and_then(|f| f.guard_after)),
+            match f {
+                None => "-".into(),
+                Some(f) if f.accepted => "finetuned".into(),
+                Some(_) => "previous".into(),
+            },
+        ]);
+    }
+    t
+}

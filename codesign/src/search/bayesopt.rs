@@ -83,8 +83,8 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    BestSoFar, Result, SearchError, Searcher, SearcherState, check_dim, check_range, clip_to_box,
-    uniform_point, validate_tell,
+    BestSoFar, Result, SearchError, SearchProgress, Searcher, SearcherState, check_dim,
+    check_range, clip_to_box, uniform_point, validate_tell,
 };
 
 /// The score given to pending points in constant-liar batches.
@@ -875,6 +875,13 @@ impl Searcher for BayesOpt {
 
     fn dim(&self) -> usize {
         self.state.dim
+    }
+
+    fn progress(&self) -> Option<SearchProgress> {
+        Some(SearchProgress::new(
+            self.n_observed(),
+            "observations in the Gaussian process",
+        ))
     }
 
     fn name(&self) -> &'static str {

@@ -56,8 +56,8 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    BestSoFar, Result, SearchError, Searcher, SearcherState, check_dim, check_range, clip_to_box,
-    validate_tell,
+    BestSoFar, Result, SearchError, SearchProgress, Searcher, SearcherState, check_dim,
+    check_range, clip_to_box, validate_tell,
 };
 
 /// Hyperparameters of [`CmaEs`]; the defaults are the paper's (the rest are Hansen's).
@@ -400,6 +400,10 @@ impl Searcher for CmaEs {
 
     fn dim(&self) -> usize {
         self.mean.len()
+    }
+
+    fn progress(&self) -> Option<SearchProgress> {
+        Some(SearchProgress::new(self.generation, "generations"))
     }
 
     fn name(&self) -> &'static str {

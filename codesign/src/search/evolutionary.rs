@@ -37,12 +37,12 @@ use std::collections::VecDeque;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::{Distribution, Normal, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    BestSoFar, Result, SearchError, Searcher, SearcherState, check_dim, check_range, clip_to_box,
-    uniform_point, validate_tell,
+    BestSoFar, Result, SearchError, SearchProgress, Searcher, SearcherState, check_dim,
+    check_range, clip_to_box, uniform_point, validate_tell,
 };
 
 /// Hyperparameters of [`EvolutionarySearcher`]; the defaults are the paper's.
@@ -61,6 +61,11 @@ pub struct EvolutionaryConfig {
     pub mutation_strength: f64,
     /// Fraction of the population kept unchanged, rounded up (0.1).
     pub elite_fraction: f64,
+    /// The first population: `None`, uniform over the box (the paper's);
+    /// `Some(s)`, Gaussian around the box's centre (the initial design)
+    /// with standard deviation `s` in box units, clipped to the box.
+    #[serde(default)]
+    pub initial_spread: Option<f64>,
 }
 
 impl Default for EvolutionaryConfig {
@@ -72,6 +77,7 @@ impl Default for EvolutionaryConfig {
             mutation_rate: 0.1,
             mutation_strength: 0.1,
             elite_fraction: 0.1,
+            initial_spread: None,
         }
     }
 }
@@ -111,6 +117,9 @@ impl EvolutionaryConfig {
                 "evolutionary elite_fraction = {} keeps the whole population: no offspring",
                 self.elite_fraction
             )));
+        }
+        if let Some(sd) = self.initial_spread {
+            check_range("evolutionary initial_spread", sd, 1e-6..=10.0)?;
         }
         Ok(())
     }
@@ -210,7 +219,19 @@ impl EvolutionarySearcher {
     fn generate_batch(&mut self) {
         if self.population.is_empty() {
             for _ in 0..self.config.population {
-                let x = uniform_point(&mut self.rng, self.dim);
+                let x = match self.config.initial_spread {
+                    None => uniform_point(&mut self.rng, self.dim),
+                    Some(sd) => {
+                        let mut x: Vec<f64> = (0..self.dim)
+                            .map(|_| {
+                                let e: f64 = StandardNormal.sample(&mut self.rng);
+                                0.5 + sd * e
+                            })
+                            .collect();
+                        clip_to_box(&mut x);
+                        x
+                    }
+                };
                 self.queue.push_back(x);
             }
             return;
@@ -311,6 +332,10 @@ impl Searcher for EvolutionarySearcher {
 
     fn dim(&self) -> usize {
         self.dim
+    }
+
+    fn progress(&self) -> Option<SearchProgress> {
+        Some(SearchProgress::new(self.generation, "generations"))
     }
 
     fn name(&self) -> &'static str {

@@ -145,6 +145,31 @@ pub trait Searcher: Send {
     /// A snapshot of the whole state, from which [`SearcherState::restore`]
     /// continues exactly.
     fn state(&self) -> Result<SearcherState>;
+
+    /// How far the searcher's model has moved (generations, model updates),
+    /// counted from its state; `None` for a searcher that does not say.
+    fn progress(&self) -> Option<SearchProgress> {
+        None
+    }
+}
+
+/// How many times a searcher has updated its model: what tells a search
+/// from random sampling in a small budget.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SearchProgress {
+    /// Updates made so far.
+    pub count: usize,
+    /// What one update is (`"generations"`, `"model updates"`, ...).
+    pub unit: String,
+}
+
+impl SearchProgress {
+    pub(crate) fn new(count: usize, unit: &str) -> Self {
+        Self {
+            count,
+            unit: unit.into(),
+        }
+    }
 }
 
 /// The bundled searcher kinds, parsed from `"evo" | "cmaes" | "bo" | "rl"`.

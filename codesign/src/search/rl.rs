@@ -35,8 +35,8 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    BestSoFar, Result, SearchError, Searcher, SearcherState, check_dim, check_range, clip_to_box,
-    uniform_point, validate_tell,
+    BestSoFar, Result, SearchError, SearchProgress, Searcher, SearcherState, check_dim,
+    check_range, clip_to_box, uniform_point, validate_tell,
 };
 
 /// Hyperparameters of [`RlSearcher`]; the defaults are the paper's where it gives them.
@@ -515,6 +515,13 @@ impl Searcher for RlSearcher {
 
     fn dim(&self) -> usize {
         self.dim
+    }
+
+    fn progress(&self) -> Option<SearchProgress> {
+        Some(SearchProgress::new(
+            self.actor_adam.t as usize,
+            "proposer updates",
+        ))
     }
 
     fn name(&self) -> &'static str {

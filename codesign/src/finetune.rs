@@ -1,0 +1,285 @@
+//! The per-iteration control-policy update of Algorithm 1 (π_i → π_{i+1}):
+//! its settings (the `[finetune]` section of a co-design config), the pool of
+//! designs it trains on, and the acceptance rule that guards π_i's skill.
+//!
+//! A finetuning that starts with fresh optimisers and an empty replay buffer
+//! can wreck a good pretrained policy in a few hundred updates (measured in
+//! `docs/finetuning.md`). Four settings protect it: a critic warm-up with
+//! the actor frozen, so the actor's first gradients come from a critic fitted
+//! to the new designs; a share of episodes on the base design, so the policy
+//! does not forget it; and `accept = "if_better"`, which keeps π_i when
+//! π_{i+1} scores lower on the buffer's morphologies over guard falls that
+//! neither the search nor the finetuning saw.
+
+use std::sync::Arc;
+
+use robocraft_env::CompiledRobot;
+use serde::{Deserialize, Serialize};
+
+use crate::falls::FallSet;
+
+/// When a finetuned policy π_{i+1} replaces π_i.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Accept {
+    /// Always (the paper's Algorithm 1).
+    Always,
+    /// Only when it scores at least as well as π_i on the buffer's
+    /// morphologies over the iteration's guard falls.
+    IfBetter,
+}
+
+impl Accept {
+    /// The name in config files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Accept::Always => "always",
+            Accept::IfBetter => "if_better",
+        }
+    }
+}
+
+/// Every setting of the per-iteration finetuning (`[finetune]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FinetuneConfig {
+    /// Finetune the policy each iteration (false: the RQ3 ablation, `--no-finetune`).
+    pub enabled: bool,
+    /// Environment steps of finetuning per iteration (the paper's 1e5).
+    pub steps: u64,
+    /// Adam learning rate of the actor.
+    pub actor_lr: f64,
+    /// Adam learning rate of the twin critics (and of the entropy coefficient).
+    pub critic_lr: f64,
+    /// Of `steps`, the first ones in which only the critics learn, the actor frozen.
+    pub critic_warmup: u64,
+    /// Env steps collected with the policy's own actions before any update.
+    pub learning_starts: u64,
+    /// Replay buffer capacity in transitions (a fresh buffer per iteration).
+    pub replay_size: usize,
+    /// Gradient updates per env step (the update-to-data ratio).
+    pub updates_per_step: f64,
+    /// Keep the actor's batch-renormalisation running statistics as π_i has
+    /// them (see `Agent::set_actor_stats_frozen`): a multi-design policy's
+    /// statistics are those of all its designs, and one design's
+    /// transitions replace them within a few hundred updates.
+    pub freeze_actor_stats: bool,
+    /// Share of finetuning episodes on the initial design ψ0 instead of the
+    /// buffer's morphologies, in [0, 1).
+    pub base_share: f64,
+    /// When π_{i+1} replaces π_i.
+    pub accept: Accept,
+    /// Guard falls per buffer morphology for `accept = "if_better"`.
+    pub guard_episodes: usize,
+    /// How sure the guard must be: π' is kept when its mean paired gain
+    /// over π_i (same morphologies, same falls) is at least `guard_z`
+    /// standard errors; 0 keeps it whenever it does not score lower.
+    #[serde(default)]
+    pub guard_z: f64,
+}
+
+impl FinetuneConfig {
+    /// The paper's settings: 1e5 steps at its learning rate of 1e-3, always accepted.
+    pub fn paper() -> Self {
+        Self {
+            enabled: true,
+            steps: 100_000,
+            actor_lr: 1e-3,
+            critic_lr: 1e-3,
+            critic_warmup: 0,
+            learning_starts: 2048,
+            replay_size: 100_000,
+            updates_per_step: 1.0,
+            freeze_actor_stats: false,
+            base_share: 0.0,
+            accept: Accept::Always,
+            guard_episodes: 10,
+            guard_z: 0.0,
+        }
+    }
+
+    /// Checks every value; `Err((name, value, allowed))` names the first bad one.
+    pub fn check(&self) -> Result<(), (String, String, String)> {
+        let bad = |name: &str, value: &dyn std::fmt::Display, allowed: &str| {
+            Err((
+                format!("finetune.{name}"),
+                value.to_string(),
+                allowed.to_string(),
+            ))
+        };
+        if !self.enabled {
+            return Ok(());
+        }
+        if self.steps == 0 {
+            return bad(
+                "steps",
+                &0,
+                "must be at least 1 when finetuning is on (set finetune.enabled = false, or pass --no-finetune, for the RQ3 ablation)",
+            );
+        }
+        for (name, v) in [("actor_lr", self.actor_lr), ("critic_lr", self.critic_lr)] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return bad(name, &v, "must be a number in [0, 1]");
+            }
+        }
+        if self.critic_warmup > self.steps {
+            return bad(
+                "critic_warmup",
+                &self.critic_warmup,
+                &format!("must not exceed finetune.steps = {}", self.steps),
+            );
+        }
+        if self.learning_starts == 0 || self.learning_starts > self.steps {
+            return bad(
+                "learning_starts",
+                &self.learning_starts,
+                &format!("must be in [1, finetune.steps = {}]", self.steps),
+            );
+        }
+        if self.replay_size == 0 {
+            return bad("replay_size", &0, "must be at least 1");
+        }
+        if !(self.updates_per_step.is_finite() && self.updates_per_step > 0.0)
+            || self.updates_per_step > 64.0
+        {
+            return bad(
+                "updates_per_step",
+                &self.updates_per_step,
+                "must be in (0, 64]",
+            );
+        }
+        if !(self.base_share.is_finite() && (0.0..1.0).contains(&self.base_share)) {
+            return bad(
+                "base_share",
+                &self.base_share,
+                "must be in [0, 1) (1 would never train on the buffer's morphologies)",
+            );
+        }
+        if !(self.guard_z.is_finite() && (0.0..=10.0).contains(&self.guard_z)) {
+            return bad(
+                "guard_z",
+                &self.guard_z,
+                "must be in [0, 10] standard errors",
+            );
+        }
+        if self.accept == Accept::IfBetter && self.guard_episodes == 0 {
+            return bad(
+                "guard_episodes",
+                &0,
+                "must be at least 1 with accept = \"if_better\"",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The finetuning pool: the buffer's morphologies and, for `base_share` of
+/// the episodes, the initial design. The env draws its robot uniformly from
+/// the pool, so the share is met by repeating entries: `b` copies of the base
+/// and `m` of each of the `k` members with `b / (b + m k)` nearest the share
+/// (at most 64 entries).
+pub fn finetune_pool(
+    members: Vec<Arc<CompiledRobot>>,
+    base: Arc<CompiledRobot>,
+    base_share: f64,
+) -> Vec<Arc<CompiledRobot>> {
+    let k = members.len();
+    if base_share <= 0.0 || k == 0 {
+        return members;
+    }
+    let (b, m) = share_counts(k, base_share);
+    let mut pool = Vec::with_capacity(b + m * k);
+    for _ in 0..m {
+        pool.extend(members.iter().cloned());
+    }
+    pool.extend(std::iter::repeat_n(base, b));
+    pool
+}
+
+/// `(b, m)` with `b / (b + m k)` nearest `share` and `b + m k ≤ 64` (ties: fewest entries).
+fn share_counts(k: usize, share: f64) -> (usize, usize) {
+    let mut best = (0, 1, f64::INFINITY);
+    for m in 1..=64 / k.max(1) {
+        for b in 0..=(64 - m * k) {
+            let err = (b as f64 / (b + m * k) as f64 - share).abs();
+            if err < best.2 - 1e-12 {
+                best = (b, m, err);
+            }
+        }
+    }
+    (best.0, best.1)
+}
+
+/// What one iteration's finetuning did and which policy the loop kept.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FinetuneRecord {
+    /// Env steps trained.
+    pub steps: u64,
+    /// Mean return of the episodes finished while finetuning (`None`: none finished).
+    pub train_return: Option<f64>,
+    /// The acceptance rule in force.
+    pub accept: Accept,
+    /// π_i's mean score over the buffer's morphologies on the guard falls.
+    pub guard_before: Option<f64>,
+    /// π_{i+1}'s score on the same morphologies and falls.
+    pub guard_after: Option<f64>,
+    /// The gain the guard asked for: `guard_z` standard errors of the mean
+    /// paired difference.
+    #[serde(default)]
+    pub guard_margin: Option<f64>,
+    /// The guard falls (per morphology).
+    pub guard_falls: Option<FallSet>,
+    /// Whether π_{i+1} replaced π_i.
+    pub accepted: bool,
+}
+
+/// The guard's rule: `(keep π', margin)` for the paired returns of π_i
+/// (`before`) and π' (`after`) on the same morphologies and falls.
+pub fn guard_decision(before: &[f64], after: &[f64], z: f64) -> (bool, f64) {
+    let n = before.len().min(after.len());
+    if n == 0 {
+        return (false, 0.0);
+    }
+    let d: Vec<f64> = before.iter().zip(after).map(|(b, a)| a - b).collect();
+    let mean = d.iter().sum::<f64>() / n as f64;
+    let var = if n > 1 {
+        d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64
+    } else {
+        0.0
+    };
+    let margin = z * (var / n as f64).sqrt();
+    (mean >= margin, margin)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{guard_decision, share_counts};
+
+    #[test]
+    fn the_guard_asks_for_z_standard_errors() {
+        // Equal policies pass at z = 0 only.
+        assert!(guard_decision(&[1.0, 2.0], &[1.0, 2.0], 0.0).0);
+        // A gain of 1 ± 0 passes any z; a noisy gain of mean 1 with
+        // differences ±4 (se 2.3 over 3 pairs) passes z = 0 but not z = 1.
+        assert!(guard_decision(&[0.0; 4], &[1.0; 4], 3.0).0);
+        let (before, after) = ([0.0, 0.0, 0.0], [5.0, -3.0, 1.0]);
+        assert!(guard_decision(&before, &after, 0.0).0);
+        let (keep, margin) = guard_decision(&before, &after, 1.0);
+        assert!(!keep && (margin - 4.0 / 3f64.sqrt()).abs() < 1e-12);
+        // A loss never passes.
+        assert!(!guard_decision(&[3.0, 4.0], &[1.0, 2.0], 0.0).0);
+    }
+
+    #[test]
+    fn share_counts_meet_the_share() {
+        for k in 1..=6 {
+            for share in [0.1, 0.25, 1.0 / 3.0, 0.5, 0.9] {
+                let (b, m) = share_counts(k, share);
+                assert!(b + m * k <= 64 && m >= 1);
+                let got = b as f64 / (b + m * k) as f64;
+                assert!((got - share).abs() < 0.03, "k {k} share {share}: {got}");
+            }
+        }
+        assert_eq!(share_counts(2, 0.0).0, 0);
+    }
+}

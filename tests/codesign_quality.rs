@@ -1,0 +1,212 @@
+//! What a co-design run is for: a better robot, measured honestly.
+//!
+//! One seeded `quick` run on bundled bez1 from the shipped policy (the
+//! demo's settings, about a minute) is shared by the tests below: it must
+//! end with ΔJ above a stated margin on held-out falls, its held-out falls
+//! must be disjoint from every fall the search, the guard and the finetuning
+//! saw, and its searcher must have searched. A second run finetunes with a
+//! destructive learning rate: `accept = "if_better"` must keep π0 throughout.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use robocraft_env::fall_recovery::FallId;
+
+mod common;
+
+use common::{exe, skip_without, succeeded};
+
+const ROBOT: &str = "bez1";
+
+/// ΔJ must exceed this on the held-out falls (returns of 5 s episodes are
+/// 0-100; the shipped policy scores about 44 on bez1): a run that only
+/// matched the base would fail.
+const MARGIN: f64 = 0.5;
+
+fn codesign(args: &[&str], out: &Path) -> serde_json::Value {
+    let out_s = out.to_str().unwrap();
+    succeeded(
+        Command::new(exe())
+            .arg("codesign")
+            .args(args)
+            .args(["--out", out_s])
+            .output()
+            .unwrap(),
+    );
+    serde_json::from_str(&std::fs::read_to_string(out.join("result.json")).unwrap()).unwrap()
+}
+
+/// The shared quick run's folder and result (`None`: bez1 is absent).
+fn quick_run() -> Option<&'static (PathBuf, serde_json::Value)> {
+    static RUN: OnceLock<Option<(PathBuf, serde_json::Value)>> = OnceLock::new();
+    RUN.get_or_init(|| {
+        if skip_without(ROBOT) {
+            return None;
+        }
+        let dir = tempfile::tempdir().unwrap().keep().join("quick");
+        let args = [
+            "--robot",
+            ROBOT,
+            "--searcher",
+            "evo",
+            "--preset",
+            "quick",
+            "--seed",
+            "0",
+        ];
+        let result = codesign(&args, &dir);
+        Some((dir, result))
+    })
+    .as_ref()
+}
+
+fn f(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+#[test]
+fn a_seeded_quick_run_on_bez1_improves_the_robot_on_held_out_falls() {
+    let Some((_, r)) = quick_run() else { return };
+    let e = &r["evaluations"];
+    let delta = f(&r["decomposition"]["delta"]);
+    assert!(
+        delta > MARGIN,
+        "ΔJ = {delta} (J(π0, ψ0) {} → J(πN, ψN) {}) over {} held-out falls: not above {MARGIN}",
+        e["pi0_psi0"],
+        e["pin_psin"],
+        r["final_episodes"]
+    );
+    let d = &r["decomposition"];
+    let sum = f(&d["control"]) + f(&d["morphology"]);
+    assert!((sum - delta).abs() < 1e-9);
+}
+
+#[test]
+fn held_out_falls_are_disjoint_from_search_guard_and_finetuning_falls() {
+    let Some((dir, r)) = quick_run() else { return };
+    let falls = &r["falls"];
+    let set = |v: &serde_json::Value| -> Vec<FallId> {
+        robocraft_codesign::falls::FallSet {
+            seed: v["seed"].as_u64().unwrap(),
+            episodes: v["episodes"].as_u64().unwrap() as usize,
+        }
+        .fall_ids()
+    };
+    let held_out = set(&falls["held_out"]);
+    assert_eq!(
+        held_out.len(),
+        r["final_episodes"].as_u64().unwrap() as usize
+    );
+    let mut seen: Vec<FallId> = Vec::new();
+    for s in falls["search"].as_array().unwrap() {
+        seen.extend(set(s));
+    }
+    let guards = falls["guard"].as_array().unwrap();
+    assert!(!guards.is_empty(), "the quick preset guards its finetuning");
+    for s in guards {
+        seen.extend(set(s));
+    }
+    // Finetuning starts from the env's training pool: every index of its seed.
+    let pool_seed = falls["training_pool_seed"].as_u64().unwrap();
+    let pool_size = falls["training_pool_size"].as_u64().unwrap();
+    seen.extend((0..pool_size).map(|index| FallId {
+        seed: pool_seed,
+        index,
+    }));
+    for h in &held_out {
+        assert!(
+            !seen.contains(h),
+            "held-out fall {h:?} was also used in the run"
+        );
+        // Distinct ids could still give one fall if their generators met:
+        // the generator's seed is a function of (pool seed, index).
+        assert!(
+            seen.iter().all(|s| s.seed != h.seed),
+            "held-out pool seed {} is shared",
+            h.seed
+        );
+    }
+    // The iteration files record the same search falls the result lists.
+    for (i, s) in falls["search"].as_array().unwrap().iter().enumerate() {
+        let file: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(format!("iterations/{i:04}.json"))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(&file["summary"]["search_falls"], s);
+    }
+    // Each iteration draws new search falls.
+    let seeds: Vec<u64> = falls["search"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["seed"].as_u64().unwrap())
+        .collect();
+    let mut unique = seeds.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), seeds.len(), "{seeds:?}");
+}
+
+#[test]
+fn the_quick_runs_searcher_searched_and_each_iteration_records_its_policy_choice() {
+    let Some((_, r)) = quick_run() else { return };
+    let p = &r["search_progress"];
+    assert!(
+        p["count"].as_u64().unwrap() >= 1,
+        "the evolutionary searcher made no generation step: {p}"
+    );
+    for c in r["curve"].as_array().unwrap() {
+        let ft = &c["finetune"];
+        assert!(ft["accepted"].is_boolean(), "{c}");
+        let gain = f(&ft["guard_after"]) - f(&ft["guard_before"]);
+        let margin = f(&ft["guard_margin"]);
+        assert!(gain.is_finite() && margin >= 0.0, "{ft}");
+        // Kept exactly when the paired gain reached the margin (the rule of
+        // finetune::guard_decision), away from rounding at the boundary.
+        if (gain - margin).abs() > 1e-9 {
+            assert_eq!(ft["accepted"].as_bool().unwrap(), gain > margin, "{ft}");
+        }
+    }
+}
+
+#[test]
+fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
+    if skip_without(ROBOT) {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("destructive.toml");
+    // Adam at learning rate 1 on the actor, from the first update: the
+    // finetuned policy saturates its actions and cannot get up.
+    std::fs::write(
+        &cfg,
+        "iterations = 2\neval_episodes = 2\nfinal_episodes = 4\n\
+         [finetune]\nsteps = 300\nactor_lr = 1.0\ncritic_warmup = 0\nlearning_starts = 20\n\
+         accept = \"if_better\"\nguard_episodes = 4\n",
+    )
+    .unwrap();
+    let r = codesign(
+        &[
+            "--robot",
+            ROBOT,
+            "--searcher",
+            "cmaes",
+            "--preset",
+            "quick",
+            "--config",
+            cfg.to_str().unwrap(),
+        ],
+        &tmp.path().join("run"),
+    );
+    for c in r["curve"].as_array().unwrap() {
+        let ft = &c["finetune"];
+        assert_eq!(ft["accepted"], false, "a destroyed policy was kept: {ft}");
+        assert!(f(&ft["guard_after"]) < f(&ft["guard_before"]), "{ft}");
+    }
+    // πN is π0 itself: the same scores on the same held-out falls.
+    let e = &r["evaluations"];
+    assert_eq!(e["pin_psi0"], e["pi0_psi0"]);
+    assert_eq!(e["pin_psin"], e["pi0_psin"]);
+    assert_eq!(f(&r["decomposition"]["control"]), 0.0);
+}
