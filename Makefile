@@ -2,9 +2,14 @@
 # `make test` (the test suite). Both fetch MuJoCo first if it is missing.
 CARGO ?= cargo
 
-.PHONY: demo test mujoco bench lint
+.PHONY: demo test mujoco render-deps bench lint
 
-mujoco: .mujoco/lib/libmujoco.so
+# The renderer's system packages (EGL, Mesa) are checked every time: a quick
+# dpkg query; installed as root when missing, else the command is printed.
+mujoco: .mujoco/lib/libmujoco.so render-deps
+
+render-deps:
+	./scripts/setup-render.sh
 
 .mujoco/lib/libmujoco.so:
 	./scripts/setup-mujoco.sh

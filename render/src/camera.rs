@@ -85,6 +85,12 @@ impl Camera {
         }
     }
 
+    /// The same camera spanning `view_height` metres (a zoomed-out video).
+    pub fn with_view_height(mut self, view_height: f64) -> Self {
+        self.view_height = view_height;
+        self
+    }
+
     /// Pixels per metre in a picture `image_height` pixels tall, in the
     /// plane facing the camera (a vertical length `l` appears as
     /// `l · cos(elevation)`, and depth adds to heights: see [`Camera::up`]).

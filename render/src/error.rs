@@ -3,10 +3,11 @@
 
 use std::path::{Path, PathBuf};
 
-/// What to install when MuJoCo's offscreen renderer cannot open an EGL
-/// context: EGL (the GLVND loader), Mesa's EGL vendor library and drivers
-/// (llvmpipe, software rasterisation) and the GL dispatch libraries.
-pub const EGL_PACKAGES: &str = "libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libopengl0 libgl1";
+/// What to install (Debian/Ubuntu) when MuJoCo's offscreen renderer cannot
+/// open an EGL context: GLVND's libEGL, Mesa's EGL vendor library and Mesa's
+/// DRI drivers (llvmpipe, software rasterisation). A render loads these and
+/// their dependencies only (libGL, libOpenGL and libGLES are not used).
+pub const EGL_PACKAGES: &str = "libegl1 libegl-mesa0 libgl1-mesa-dri";
 
 /// An error of this crate.
 #[derive(Debug, thiserror::Error)]

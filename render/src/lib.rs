@@ -57,6 +57,12 @@ pub fn stills(scene: &mut Scene, views: &[View]) -> Result<RgbImage> {
 pub fn label_tile(img: &mut RgbImage, name: &str, camera: &Camera) {
     let scale = if img.height >= 400 { 2 } else { 1 };
     font::draw_panel(img, 6, 6, &[name.to_uppercase()], scale);
+    scale_bar(img, camera);
+}
+
+/// Draws a 0.1 m scale bar at the bottom left of a picture taken by `camera`.
+pub fn scale_bar(img: &mut RgbImage, camera: &Camera) {
+    let scale = if img.height >= 400 { 2 } else { 1 };
     let px = (0.1 * camera.pixels_per_metre(img.height)).round() as i64;
     let y = img.height as i64 - 14 * scale as i64;
     img.fill_rect(10, y, px, 3 * scale as i64, INK, 1.0);
@@ -73,15 +79,12 @@ pub fn compare(
     views: &[View],
     caption: &[String],
 ) -> Result<RgbImage> {
-    let (hl, hr) = (
-        left.options().reference_height,
-        right.options().reference_height,
-    );
+    let (hl, hr) = (left.options().view_height(), right.options().view_height());
     if (hl - hr).abs() > 1e-9 * hl.max(1.0) {
         return Err(RenderError::invalid(
-            "reference height",
+            "view height",
             format!("{hl} and {hr}"),
-            "a comparison draws both designs at one scale: give both scenes the same reference height",
+            "a comparison draws both designs at one scale: give both scenes the same reference and view height",
         ));
     }
     let mut rows = Vec::new();

@@ -66,6 +66,11 @@ pub struct SceneOptions {
     pub highlight_bodies: Vec<String>,
     /// Multisampling and shadow detail.
     pub quality: Quality,
+    /// The height (m) every picture spans; `None`: the documented
+    /// [`crate::camera::VIEW_HEIGHT_FACTOR`] × `reference_height`. Videos
+    /// of get-ups that travel far zoom out with it (see
+    /// [`crate::video::fit_view_height`]); two scenes compared must agree.
+    pub view_height: Option<f64>,
 }
 
 impl SceneOptions {
@@ -78,7 +83,14 @@ impl SceneOptions {
             reference_height,
             highlight_bodies: Vec::new(),
             quality: Quality::Still,
+            view_height: None,
         }
+    }
+
+    /// The height (m) pictures of these options span.
+    pub fn view_height(&self) -> f64 {
+        self.view_height
+            .unwrap_or(crate::camera::VIEW_HEIGHT_FACTOR * self.reference_height)
     }
 
     fn check(&self) -> Result<()> {
@@ -97,6 +109,15 @@ impl SceneOptions {
                 "reference height",
                 h,
                 "expected a robot height in metres (0.01 to 100)",
+            ));
+        }
+        if let Some(v) = self.view_height
+            && !(v.is_finite() && v >= 0.5 * h && v <= 100.0 * h)
+        {
+            return Err(RenderError::invalid(
+                "view height",
+                v,
+                "expected 0.5 to 100 reference heights",
             ));
         }
         Ok(())
@@ -139,7 +160,7 @@ impl Scene {
         {
             let vis = model.vis_mut();
             vis.global.orthographic = 1;
-            vis.global.fovy = (crate::camera::VIEW_HEIGHT_FACTOR * options.reference_height) as f32;
+            vis.global.fovy = options.view_height() as f32;
             vis.global.offwidth = vis.global.offwidth.max(options.width as i32);
             vis.global.offheight = vis.global.offheight.max(options.height as i32);
             vis.headlight.ambient = [0.3, 0.3, 0.3];
@@ -237,6 +258,7 @@ impl Scene {
     pub fn camera(&self, view: crate::camera::View) -> Camera {
         let [x, y, _] = self.trunk_position();
         Camera::for_robot(view, self.options.reference_height, x, y)
+            .with_view_height(self.options.view_height())
     }
 
     /// Draws the current state from `camera` (opening the renderer on the

@@ -162,6 +162,16 @@ impl VideoOptions {
 /// The camera of a recording: the scene's scale, over the middle of the
 /// range the trunk travelled.
 pub fn camera_for(scene: &mut Scene, recording: &Recording, view: View) -> Result<Camera> {
+    let (lo, hi) = trunk_range(scene, recording)?;
+    let mid = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+    Ok(
+        Camera::for_robot(view, scene.options().reference_height, mid[0], mid[1])
+            .with_view_height(scene.options().view_height()),
+    )
+}
+
+/// The smallest and largest (x, y) of the trunk over the recording.
+pub fn trunk_range(scene: &mut Scene, recording: &Recording) -> Result<([f64; 2], [f64; 2])> {
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for q in &recording.qpos {
         scene.set_qpos(q)?;
@@ -171,13 +181,24 @@ pub fn camera_for(scene: &mut Scene, recording: &Recording, view: View) -> Resul
             hi[k] = hi[k].max(p[k]);
         }
     }
-    let mid = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
-    Ok(Camera::for_robot(
-        view,
-        scene.options().reference_height,
-        mid[0],
-        mid[1],
-    ))
+    Ok((lo, hi))
+}
+
+/// The view height (m) a video needs so that the robot stays in a picture
+/// of aspect `width / height` while its trunk travels over `range`: the
+/// documented `VIEW_HEIGHT_FACTOR × reference_height`, or more when the
+/// travel (the range's diagonal) plus 1.2 reference heights of body around
+/// the trunk is wider than the picture. The camera never moves, and every
+/// frame shows the 0.1 m scale bar.
+pub fn fit_view_height(range: ([f64; 2], [f64; 2]), reference_height: f64, aspect: f64) -> f64 {
+    let (lo, hi) = range;
+    let travel = ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2)).sqrt();
+    let travel = if travel.is_finite() { travel } else { 0.0 };
+    let needed_width = travel + 1.2 * reference_height;
+    let standard = crate::camera::VIEW_HEIGHT_FACTOR * reference_height;
+    standard
+        .max(needed_width / aspect.max(0.1))
+        .min(20.0 * reference_height)
 }
 
 /// Draws the frames of `recording` (see the module docs for which state
@@ -206,6 +227,7 @@ pub fn render_frames(
                 info.time = j as f64 / options.rate(recording);
             }
             draw_overlay(&mut img, &info, recording);
+            crate::scale_bar(&mut img, &camera);
         }
         frames.push(img);
     }
@@ -247,6 +269,42 @@ pub fn draw_overlay(img: &mut RgbImage, info: &FrameInfo, recording: &Recording)
         [255, 255, 255],
         1.0,
     );
+}
+
+/// `count` frames spread evenly over the recording, first and last
+/// included (all of them when it is shorter), drawn with the overlay, and
+/// each one's time as a label: a filmstrip's frames, without drawing the
+/// frames in between.
+pub fn strip_frames(
+    scene: &mut Scene,
+    recording: &Recording,
+    view: View,
+    count: usize,
+) -> Result<(Vec<RgbImage>, Vec<String>)> {
+    let n = recording.qpos.len();
+    if n == 0 || count == 0 {
+        return Err(RenderError::invalid(
+            "frames",
+            count,
+            "a filmstrip needs a state and a frame",
+        ));
+    }
+    let k = count.min(n);
+    let picks: Vec<usize> = (0..k)
+        .map(|i| ((i as f64) * (n - 1) as f64 / (k - 1).max(1) as f64).round() as usize)
+        .collect();
+    let camera = camera_for(scene, recording, view)?;
+    let mut frames = Vec::with_capacity(k);
+    let mut labels = Vec::with_capacity(k);
+    for &i in &picks {
+        scene.set_qpos(&recording.qpos[i])?;
+        let mut img = scene.render(&camera)?;
+        draw_overlay(&mut img, &recording.info[i], recording);
+        crate::scale_bar(&mut img, &camera);
+        frames.push(img);
+        labels.push(format!("{:.1} S", recording.info[i].time));
+    }
+    Ok((frames, labels))
 }
 
 /// Labels for a filmstrip: each frame's time.

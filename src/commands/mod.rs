@@ -13,6 +13,7 @@ pub mod morph;
 pub mod observation;
 pub mod render;
 pub mod report;
+pub mod report_media;
 pub mod robots;
 pub mod rollout;
 pub mod select;

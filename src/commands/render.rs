@@ -103,9 +103,11 @@ impl Design {
         height: u32,
         highlight: Vec<String>,
         quality: Quality,
+        view_height: Option<f64>,
     ) -> anyhow::Result<Scene> {
         let mut options = SceneOptions::new(self.base.standing_head_height);
         options.quality = quality;
+        options.view_height = view_height;
         options.width = width;
         options.height = height;
         options.highlight_bodies = highlight;
@@ -213,8 +215,8 @@ pub fn compare_picture(
 ) -> anyhow::Result<robocraft_render::RgbImage> {
     let changed = changed_link_groups(&initial.base, &initial.robot, &other.robot)?;
     let bodies: Vec<String> = changed.iter().flat_map(|(_, b)| b.clone()).collect();
-    let mut left = initial.scene(size.0, size.1, bodies.clone(), Quality::Still)?;
-    let mut right = other.scene(size.0, size.1, bodies, Quality::Still)?;
+    let mut left = initial.scene(size.0, size.1, bodies.clone(), Quality::Still, None)?;
+    let mut right = other.scene(size.0, size.1, bodies, Quality::Still, None)?;
     left.set_qpos(&pose_qpos(&initial.robot, pose)?)?;
     right.set_qpos(&pose_qpos(&other.robot, pose)?)?;
     let mut caption = Vec::new();
@@ -230,13 +232,32 @@ pub fn compare_picture(
                 .join(", ")
         ));
     }
-    let moved: Vec<String> = values
+    // The parameters that moved most (all of them when few did).
+    let mut moved: Vec<&(String, f64)> = values
         .iter()
         .filter(|(_, v)| (v - 1.0).abs() > 5e-4)
-        .map(|(n, v)| format!("{n} {v:.3}"))
         .collect();
+    moved.sort_by(|a, b| (b.1 - 1.0).abs().total_cmp(&(a.1 - 1.0).abs()));
+    const SHOWN: usize = 10;
     if !moved.is_empty() {
-        caption.push(format!("Parameters (x initial): {}", moved.join(", ")));
+        let list: Vec<String> = moved
+            .iter()
+            .take(SHOWN)
+            .map(|(n, v)| format!("{n} {v:.3}"))
+            .collect();
+        caption.push(format!(
+            "{} (x initial): {}{}",
+            if moved.len() > SHOWN {
+                format!(
+                    "The {SHOWN} parameters of {} moved that moved most",
+                    moved.len()
+                )
+            } else {
+                "Parameters moved".to_string()
+            },
+            list.join(", "),
+            if moved.len() > SHOWN { ", ..." } else { "" }
+        ));
     }
     caption.push(format!(
         "Standing head height {:.3} m -> {:.3} m; mass {:.3} kg -> {:.3} kg; 0.1 m bars at one scale.",
@@ -325,7 +346,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )?
     } else {
         let design = Design::load(&args.robot, mjcf.as_deref())?;
-        let mut scene = design.scene(args.width, args.height, Vec::new(), Quality::Still)?;
+        let mut scene = design.scene(args.width, args.height, Vec::new(), Quality::Still, None)?;
         scene.set_qpos(&pose_qpos(&design.robot, &args.pose)?)?;
         robocraft_render::stills(&mut scene, &views)?
     };

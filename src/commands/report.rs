@@ -17,6 +17,9 @@ pub struct Args {
     /// Output folder for the CSV, Markdown and PNG files.
     #[arg(long, default_value = "report")]
     pub out: PathBuf,
+    /// Leave out the MuJoCo renders (designs, get-up GIFs, filmstrips).
+    #[arg(long)]
+    pub no_pictures: bool,
 }
 
 /// Runs the command.
@@ -38,10 +41,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )? {
             println!("get-up curve: {}", png.display());
         }
+        if !args.no_pictures {
+            let md = super::report_media::add_training_media(run, &args.out)?;
+            println!("report: {}", md.display());
+        }
         return Ok(());
     }
     let results = load_results(&args.runs)?;
     let files = write_report(&results, &args.out)?;
+    if !args.no_pictures {
+        super::report_media::add_codesign_media(&args.runs, &args.out, &files.markdown)?;
+    }
     println!("{}", std::fs::read_to_string(&files.markdown)?);
     println!(
         "report: {} ({} files)",

@@ -9,9 +9,12 @@ use std::path::{Path, PathBuf};
 use robocraft_agents::Policy;
 use robocraft_agents::checkpoint::load_policy;
 use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
-use robocraft_render::View;
 use robocraft_render::encode::{filmstrip, write_gif, write_mp4};
-use robocraft_render::video::{VideoOptions, record_episode, render_frames, time_labels};
+use robocraft_render::video::{
+    Recording, VideoOptions, fit_view_height, record_episode, render_frames, time_labels,
+    trunk_range,
+};
+use robocraft_render::{Quality, View};
 
 use super::render::{Design, parse_fall, run_best};
 
@@ -99,28 +102,8 @@ pub struct VideoJob<'a> {
     pub observation: &'a super::observation::ObservationArgs,
 }
 
-/// Simulates and draws a get-up, writing the video (`.gif`/`.mp4`) and
-/// optionally a filmstrip.
-pub fn make_video(job: &VideoJob, out: &Path, strip: Option<&Path>) -> anyhow::Result<VideoReport> {
-    let ext = out
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    if ext != "gif" && ext != "mp4" {
-        anyhow::bail!("--out {}: write a .gif or an .mp4", out.display());
-    }
-    if let Some(s) = strip
-        && !s
-            .extension()
-            .and_then(|e| e.to_str())
-            .is_some_and(|e| e.eq_ignore_ascii_case("png"))
-    {
-        anyhow::bail!(
-            "--filmstrip {}: a filmstrip is written as PNG (name it .png)",
-            s.display()
-        );
-    }
+/// Simulates the job's episode.
+pub fn record(job: &VideoJob) -> anyhow::Result<Recording> {
     let (reset_seed, fall) = parse_fall("--fall", job.fall)?;
     let policy = load_policy(job.policy_dir)?;
     let mut config = FallRecoveryConfig::default();
@@ -143,17 +126,66 @@ pub fn make_video(job: &VideoJob, out: &Path, strip: Option<&Path>) -> anyhow::R
             .act(obs, 1, true)
             .unwrap_or_else(|_| vec![f32::NAN; 5])
     };
-    let rec = record_episode(&mut env, reset_seed, &options, None, &mut act)?;
+    Ok(record_episode(
+        &mut env, reset_seed, &options, None, &mut act,
+    )?)
+}
+
+/// The view height (m) that keeps the robot of `rec` in the job's picture.
+pub fn fitted_view_height(job: &VideoJob, rec: &Recording) -> anyhow::Result<f64> {
+    let mut scene = job.design.scene(16, 16, Vec::new(), Quality::Video, None)?;
+    let range = trunk_range(&mut scene, rec)?;
+    Ok(fit_view_height(
+        range,
+        job.design.base.standing_head_height,
+        job.size.0 as f64 / job.size.1 as f64,
+    ))
+}
+
+fn check_outputs(out: &Path, strip: Option<&Path>) -> anyhow::Result<String> {
+    let ext = out
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext != "gif" && ext != "mp4" {
+        anyhow::bail!("--out {}: write a .gif or an .mp4", out.display());
+    }
+    if let Some(s) = strip
+        && !s
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+    {
+        anyhow::bail!(
+            "--filmstrip {}: a filmstrip is written as PNG (name it .png)",
+            s.display()
+        );
+    }
+    Ok(ext)
+}
+
+/// Draws a recorded get-up at `view_height` (m), writing the video
+/// (`.gif`/`.mp4`) and optionally a filmstrip.
+pub fn draw(
+    job: &VideoJob,
+    rec: &Recording,
+    view_height: f64,
+    out: &Path,
+    strip: Option<&Path>,
+) -> anyhow::Result<VideoReport> {
+    let ext = check_outputs(out, strip)?;
     let mut scene = job.design.scene(
         job.size.0,
         job.size.1,
         Vec::new(),
-        robocraft_render::Quality::Video,
+        Quality::Video,
+        Some(view_height),
     )?;
     let started = std::time::Instant::now();
-    let frames = render_frames(&mut scene, &rec, &job.video)?;
+    let frames = render_frames(&mut scene, rec, &job.video)?;
     let render_seconds = started.elapsed().as_secs_f64();
-    let rate = job.video.rate(&rec);
+    let rate = job.video.rate(rec);
     if ext == "gif" {
         let delay = (100.0 / rate).round().clamp(1.0, 65535.0) as u16;
         write_gif(&frames, delay, out)?;
@@ -161,7 +193,7 @@ pub fn make_video(job: &VideoJob, out: &Path, strip: Option<&Path>) -> anyhow::R
         write_mp4(&frames, rate, out)?;
     }
     if let Some(s) = strip {
-        filmstrip(&frames, &time_labels(&rec, &job.video)?, 8, 2).save_png(s)?;
+        filmstrip(&frames, &time_labels(rec, &job.video)?, 8, 2).save_png(s)?;
     }
     Ok(VideoReport {
         frames: frames.len(),
@@ -170,6 +202,15 @@ pub fn make_video(job: &VideoJob, out: &Path, strip: Option<&Path>) -> anyhow::R
         success: rec.success,
         render_seconds,
     })
+}
+
+/// Simulates and draws a get-up (zoomed out only as far as its travel
+/// needs), writing the video and optionally a filmstrip.
+pub fn make_video(job: &VideoJob, out: &Path, strip: Option<&Path>) -> anyhow::Result<VideoReport> {
+    check_outputs(out, strip)?;
+    let rec = record(job)?;
+    let view_height = fitted_view_height(job, &rec)?;
+    draw(job, &rec, view_height, out, strip)
 }
 
 /// Runs the command.

@@ -1,0 +1,305 @@
+//! The pictures `robocraft report` adds to its Markdown (kept apart from
+//! the tables and plots): per co-design run, the initial design next to the
+//! best one (changed link groups named) and get-ups of π0 on ψ0 and πN on
+//! ψN from the first held-out fall of the run's final evaluations (GIF at
+//! 10 frames a second, plus filmstrips); per robot of a training run, a
+//! filmstrip of the trained policy's get-up. Pictures that cannot be drawn
+//! (no EGL on the machine, a file missing) are reported and skipped: the
+//! tables and plots never depend on them.
+
+use std::path::{Path, PathBuf};
+
+use robocraft_agents::Policy;
+use robocraft_agents::checkpoint::load_policy;
+use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
+use robocraft_render::encode::filmstrip;
+use robocraft_render::video::{
+    VideoOptions, fit_view_height, record_episode, strip_frames, trunk_range,
+};
+use robocraft_render::{Quality, View};
+
+use super::observation::ObservationArgs;
+use super::render::{Design, compare_picture, parse_fall, run_parameters};
+use super::video::{VideoJob, draw, fitted_view_height, record};
+
+/// Frame rate of the reports' GIFs.
+const REPORT_FPS: f64 = 10.0;
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or_default()
+        .to_string()
+}
+
+fn slug(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+fn read_json(path: &Path) -> anyhow::Result<serde_json::Value> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+/// π0 and πN of a co-design run folder: the run's `policy` setting, and
+/// the policy its `state.json` ends on (π0 when no finetuned policy was kept).
+fn run_policies(run: &Path) -> anyhow::Result<(PathBuf, PathBuf)> {
+    let config_path = run.join("config.toml");
+    let text = std::fs::read_to_string(&config_path)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", config_path.display()))?;
+    let config: toml::Value =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", config_path.display()))?;
+    let pi0 = match config.get("policy").and_then(|p| p.as_str()) {
+        Some(p) if Path::new(p).join("agent.json").is_file() => PathBuf::from(p),
+        _ => robocraft_codesign::learner::shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?,
+    };
+    let state = read_json(&run.join("state.json"))?;
+    let pin = match state["policy"].as_str() {
+        Some(p) => run.join(p),
+        None => pi0.clone(),
+    };
+    Ok((pi0, pin))
+}
+
+/// Draws the pictures of one co-design run into `out`; returns its Markdown.
+fn one_run(index: usize, run: &Path, out: &Path) -> anyhow::Result<String> {
+    let result = read_json(&run.join("result.json"))?;
+    let robot = result["robot"].as_str().unwrap_or("robot").to_string();
+    let searcher = result["searcher"].as_str().unwrap_or("search").to_string();
+    let name = format!("run{}_{}_{}", index + 1, slug(&robot), slug(&searcher));
+    let initial = Design::load(&robot, None)?;
+    let best = Design::load(&robot, Some(&super::render::run_best(run)?))?;
+    let compare = compare_picture(
+        &initial,
+        &best,
+        "standing",
+        &View::ALL,
+        (480, 360),
+        &run_parameters(run),
+    )?;
+    let compare_png = out.join(format!("robots_{name}.png"));
+    compare.save_png(&compare_png)?;
+
+    let held_out = result["falls"]["held_out"]["seed"].as_u64();
+    let fall = format!("{}:0", held_out.unwrap_or(0));
+    let seconds = result["episode_seconds"].as_f64();
+    let (pi0, pin) = run_policies(run)?;
+    let observation = ObservationArgs::default();
+    let jobs: Vec<(VideoJob, &str, &str)> = [
+        (&initial, &pi0, "initial", "π0 on ψ0"),
+        (&best, &pin, "final", "πN on ψN"),
+    ]
+    .into_iter()
+    .map(|(design, policy, tag, title)| {
+        let job = VideoJob {
+            design,
+            policy_dir: policy,
+            fall: &fall,
+            seconds,
+            randomize: true,
+            size: (480, 360),
+            video: VideoOptions {
+                view: View::Side,
+                fps: Some(REPORT_FPS),
+                overlay: true,
+            },
+            observation: &observation,
+        };
+        (job, tag, title)
+    })
+    .collect();
+    // Both get-ups at one scale: the one that travels farther sets it.
+    let mut recordings = Vec::new();
+    let mut view_height = 0.0f64;
+    for (job, _, _) in &jobs {
+        let rec = record(job)?;
+        view_height = view_height.max(fitted_view_height(job, &rec)?);
+        recordings.push(rec);
+    }
+    let mut cells = Vec::new();
+    for ((job, tag, title), rec) in jobs.iter().zip(&recordings) {
+        let gif = out.join(format!("getup_{name}_{tag}.gif"));
+        let strip = out.join(format!("getup_{name}_{tag}_strip.png"));
+        let r = draw(job, rec, view_height, &gif, Some(&strip))?;
+        cells.push((
+            *title,
+            gif,
+            strip,
+            format!(
+                "return {:.2}, {}",
+                r.total_return,
+                if r.success {
+                    "got up"
+                } else {
+                    "did not get up"
+                }
+            ),
+        ));
+    }
+    let mut md = format!(
+        "### {robot} / {searcher} (`{}`)\n\n![initial and best design of {robot}]({})\n\n",
+        run.display(),
+        file_name(&compare_png)
+    );
+    md.push_str(&format!(
+        "Get-ups from the first held-out fall of the final evaluations (`robocraft video --fall {fall}`{}), {REPORT_FPS} frames a second:\n\n",
+        if held_out.is_none() { "; this run records no held-out seed" } else { "" }
+    ));
+    md.push_str(&format!("| {} | {} |\n|---|---|\n", cells[0].0, cells[1].0));
+    md.push_str(&format!(
+        "| ![{}]({}) | ![{}]({}) |\n",
+        cells[0].0,
+        file_name(&cells[0].1),
+        cells[1].0,
+        file_name(&cells[1].1)
+    ));
+    md.push_str(&format!("| {} | {} |\n\n", cells[0].3, cells[1].3));
+    md.push_str(&format!(
+        "Filmstrips: [{}]({}), [{}]({}).\n\n",
+        cells[0].0,
+        file_name(&cells[0].2),
+        cells[1].0,
+        file_name(&cells[1].2)
+    ));
+    Ok(md)
+}
+
+/// Adds the co-design runs' pictures to the report in `out` (appending a
+/// section to `markdown`). A run whose pictures cannot be drawn gets a
+/// line saying why; the rest of the report is untouched.
+pub fn add_codesign_media(runs: &[PathBuf], out: &Path, markdown: &Path) -> anyhow::Result<()> {
+    let mut md = String::from(
+        "\n## The robots (MuJoCo renders)\n\nInitial design (left) and best design (right) at one scale, standing; changed link groups in orange.\n\n",
+    );
+    for (i, run) in runs.iter().enumerate() {
+        match one_run(i, run, out) {
+            Ok(section) => md.push_str(&section),
+            Err(e) => {
+                eprintln!("robocraft: report: no pictures of {}: {e:#}", run.display());
+                md.push_str(&format!("- {}: no pictures ({e:#})\n\n", run.display()));
+            }
+        }
+    }
+    let mut text = std::fs::read_to_string(markdown)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", markdown.display()))?;
+    text.push_str(&md);
+    robocraft_env::fsutil::write_atomic(markdown, text.as_bytes())?;
+    Ok(())
+}
+
+/// The policy a training run ends on (`final/`, else the latest checkpoint)
+/// and the robots it trained on (deduplicated, in order).
+fn training_run(run: &Path) -> anyhow::Result<(PathBuf, Vec<String>)> {
+    let final_dir = run.join("final");
+    let policy = if final_dir.join("agent.json").is_file() {
+        final_dir
+    } else {
+        let latest =
+            std::fs::read_to_string(run.join("checkpoints").join("latest")).map_err(|_| {
+                anyhow::anyhow!(
+                    "{}: no final/ policy and no checkpoints/latest",
+                    run.display()
+                )
+            })?;
+        run.join("checkpoints").join(latest.trim())
+    };
+    let config_path = run.join("config.toml");
+    let text = std::fs::read_to_string(&config_path)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", config_path.display()))?;
+    let config: toml::Value =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", config_path.display()))?;
+    let list = config
+        .get("robots")
+        .or_else(|| config.as_table()?.values().find_map(|t| t.get("robots")))
+        .and_then(|r| r.as_array())
+        .ok_or_else(|| anyhow::anyhow!("{}: names no robots", config_path.display()))?;
+    let mut robots: Vec<String> = Vec::new();
+    for r in list.iter().filter_map(|r| r.as_str()) {
+        if !robots.iter().any(|x| x == r) {
+            robots.push(r.to_string());
+        }
+    }
+    Ok((policy, robots))
+}
+
+/// Writes a filmstrip per robot of a training run into `out` (the trained
+/// policy from fall `0:0`, the fall `robocraft eval --seed 0` starts with)
+/// and `training.md` embedding them and the curves; returns that file.
+pub fn add_training_media(run: &Path, out: &Path) -> anyhow::Result<PathBuf> {
+    let (policy_dir, robots) = training_run(run)?;
+    let policy = load_policy(&policy_dir)?;
+    let mut md = format!("# Training run `{}`\n\n", run.display());
+    for png in ["learning_curve.png", "success_curve.png"] {
+        if out.join(png).is_file() {
+            md.push_str(&format!("![{png}]({png})\n\n"));
+        }
+    }
+    md.push_str(&format!(
+        "## Get-ups of `{}` from fall 0:0 (`robocraft video --fall 0:0`)\n\n",
+        policy_dir.display()
+    ));
+    let (reset_seed, fall) = parse_fall("fall", "0:0")?;
+    for name in &robots {
+        let drawn = (|| -> anyhow::Result<(PathBuf, String)> {
+            let design = Design::load(name, None)?;
+            let mut config = FallRecoveryConfig::default();
+            ObservationArgs::default().apply(&mut config, &policy_dir)?;
+            let mut env = FallRecoveryEnv::new(vec![design.robot.clone()], config)?;
+            let options = FallResetOptions {
+                robot: Some(design.robot.clone()),
+                fall: Some(fall),
+                ..Default::default()
+            };
+            let mut act = |obs: &[f32]| {
+                policy
+                    .act(obs, 1, true)
+                    .unwrap_or_else(|_| vec![f32::NAN; 5])
+            };
+            let rec = record_episode(&mut env, reset_seed, &options, None, &mut act)?;
+            let mut fit = design.scene(16, 16, Vec::new(), Quality::Video, None)?;
+            let range = trunk_range(&mut fit, &rec)?;
+            let view_height =
+                fit_view_height(range, design.base.standing_head_height, 480.0 / 360.0);
+            let mut scene =
+                design.scene(480, 360, Vec::new(), Quality::Video, Some(view_height))?;
+            let (frames, labels) = strip_frames(&mut scene, &rec, View::Side, 8)?;
+            let png = out.join(format!("filmstrip_{}.png", slug(name)));
+            filmstrip(&frames, &labels, 8, 2).save_png(&png)?;
+            let verdict = format!(
+                "return {:.2}, {}",
+                rec.total_return,
+                if rec.success {
+                    "got up"
+                } else {
+                    "did not get up"
+                }
+            );
+            Ok((png, verdict))
+        })();
+        match drawn {
+            Ok((png, verdict)) => {
+                println!("filmstrip: {}", png.display());
+                md.push_str(&format!(
+                    "### {name} ({verdict})\n\n![{name}]({})\n\n",
+                    file_name(&png)
+                ));
+            }
+            Err(e) => {
+                eprintln!("robocraft: report: no filmstrip of {name}: {e:#}");
+                md.push_str(&format!("### {name}\n\nno filmstrip ({e:#})\n\n"));
+            }
+        }
+    }
+    let path = out.join("training.md");
+    robocraft_env::fsutil::write_atomic(&path, md.as_bytes())?;
+    Ok(path)
+}
