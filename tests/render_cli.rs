@@ -1,0 +1,220 @@
+//! `robocraft render` and `robocraft video` from the command line: the
+//! files they write, and a clear error (naming the flag and value) for bad
+//! input. Headless: MuJoCo's renderer on EGL with Mesa's llvmpipe.
+
+mod common;
+
+use std::process::Command;
+
+use common::{exe, skip_without};
+
+fn run(args: &[&str]) -> std::process::Output {
+    Command::new(exe()).args(args).output().unwrap()
+}
+
+fn stderr(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn render_writes_both_views_and_a_comparison() {
+    if skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let still = tmp.path().join("bez1.png");
+    let out = run(&[
+        "render",
+        "--robot",
+        "bez1",
+        "--pose",
+        "fall:0:1",
+        "--out",
+        still.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let img = robocraft_render::RgbImage::load_png(&still).unwrap();
+    // Two 640 x 480 views side by side, 4 pixels apart.
+    assert_eq!((img.width, img.height), (1284, 480));
+
+    let morph = tmp.path().join("tall.xml");
+    let out = run(&[
+        "morph",
+        "--robot",
+        "bez1",
+        "--set",
+        "knee.scale_z=1.2",
+        "--out",
+        morph.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let cmp = tmp.path().join("cmp.png");
+    let out = run(&[
+        "render",
+        "--robot",
+        "bez1",
+        "--morphology",
+        morph.to_str().unwrap(),
+        "--compare",
+        "--view",
+        "side",
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--out",
+        cmp.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let img = robocraft_render::RgbImage::load_png(&cmp).unwrap();
+    assert_eq!(img.width, 644);
+    assert!(img.height > 240, "no caption under the pictures");
+}
+
+#[test]
+fn video_writes_a_gif_of_one_frame_per_control_step_and_a_filmstrip() {
+    if skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let gif = tmp.path().join("getup.gif");
+    let strip = tmp.path().join("strip.png");
+    let out = run(&[
+        "video",
+        "--robot",
+        "bez1",
+        "--fall",
+        "0:0",
+        "--seconds",
+        "0.5",
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--out",
+        gif.to_str().unwrap(),
+        "--filmstrip",
+        strip.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let decoded = robocraft_render::encode::decode_gif(&gif).unwrap();
+    // 0.5 s at 20 Hz: 10 control steps, 10 frames of 5/100 s.
+    assert_eq!(decoded.frames.len(), 10);
+    assert!(decoded.delays.iter().all(|&d| d == 5));
+    let img = robocraft_render::RgbImage::load_png(&strip).unwrap();
+    assert_eq!(img.width, 8 * 160 + 7 * 4);
+}
+
+#[test]
+fn bad_render_and_video_input_is_a_clear_error() {
+    if skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let png = tmp.path().join("x.png");
+    let png = png.to_str().unwrap();
+    let gif = tmp.path().join("x.gif");
+    let gif = gif.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["render", "--robot", "bez1", "--pose", "lying", "--out", png],
+            "--pose 'lying'",
+        ),
+        (
+            vec![
+                "render", "--robot", "bez1", "--pose", "fall:x:1", "--out", png,
+            ],
+            "expected SEED:N",
+        ),
+        (
+            vec!["render", "--robot", "bez1", "--view", "top", "--out", png],
+            "--view 'top'",
+        ),
+        (vec!["render", "--robot", "bez1", "--out", gif], "PNG"),
+        (
+            vec!["render", "--robot", "bez1", "--compare", "--out", png],
+            "--compare",
+        ),
+        (
+            vec![
+                "render",
+                "--robot",
+                "bez1",
+                "--morphology",
+                "/no/such.xml",
+                "--out",
+                png,
+            ],
+            "/no/such.xml",
+        ),
+        (
+            vec![
+                "render",
+                "--robot",
+                "bez1",
+                "--run",
+                "/no/such/run",
+                "--out",
+                png,
+            ],
+            "best.xml",
+        ),
+        (
+            vec!["render", "--robot", "bez1", "--width", "5", "--out", png],
+            "width = 5",
+        ),
+        (
+            vec!["render", "--robot", "no_such_robot", "--out", png],
+            "no_such_robot",
+        ),
+        (
+            vec!["video", "--robot", "bez1", "--fall", "3", "--out", gif],
+            "--fall '3'",
+        ),
+        (
+            vec!["video", "--robot", "bez1", "--out", png],
+            ".gif or an .mp4",
+        ),
+        (
+            vec![
+                "video",
+                "--robot",
+                "bez1",
+                "--fps",
+                "0",
+                "--seconds",
+                "0.2",
+                "--out",
+                gif,
+            ],
+            "--fps = 0",
+        ),
+        (
+            vec!["video", "--robot", "bez1", "--view", "top", "--out", gif],
+            "--view 'top'",
+        ),
+        (
+            vec![
+                "video",
+                "--robot",
+                "bez1",
+                "--policy",
+                "/no/such/policy",
+                "--out",
+                gif,
+            ],
+            "/no/such/policy",
+        ),
+    ];
+    for (args, needle) in cases {
+        let out = run(&args);
+        let err = stderr(&out);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(
+            err.contains("robocraft: error:"),
+            "{args:?}: not a clear error: {err}"
+        );
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        assert!(err.contains(needle), "{args:?}: '{needle}' not in: {err}");
+    }
+}
