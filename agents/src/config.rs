@@ -250,7 +250,10 @@ impl AgentConfig {
 /// Reads a settings file as TOML; an error names the file and the parser's
 /// reason (a misspelt field, a bad value).
 pub(crate) fn load_toml<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Result<T> {
-    let text = std::fs::read_to_string(path).map_err(|e| AgentError::io(path, e))?;
+    let text = std::fs::read_to_string(path).map_err(|e| AgentError::Config {
+        path: path.into(),
+        message: format!("cannot read the file: {e}"),
+    })?;
     toml::from_str(&text).map_err(|e| AgentError::Config {
         path: path.into(),
         message: robocraft_env::error::toml_message(&text, &e),

@@ -112,13 +112,15 @@ pub enum EnvError {
         /// What happened.
         message: String,
     },
-    /// File system errors, with the path involved.
-    #[error("{path}: {source}")]
+    /// File system errors, with the path involved. (The OS error is part of
+    /// the message, not a `source`, so that a chain printed with `{:#}`
+    /// does not show it twice.)
+    #[error("{path}: {error}")]
     Io {
         /// The path being read or written.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Anything else, with a message.
     #[error("{0}")]
@@ -140,10 +142,61 @@ pub fn toml_message(text: &str, e: &toml::de::Error) -> String {
             };
             let line = before.matches('\n').count() + 1;
             let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-            format!("{reason} (line {line}, column {column})")
+            // The line itself names the key a type error is about.
+            let text: String = text
+                .lines()
+                .nth(line - 1)
+                .unwrap_or("")
+                .trim()
+                .chars()
+                .take(80)
+                .collect();
+            if text.is_empty() {
+                format!("{reason} (line {line}, column {column})")
+            } else {
+                format!("{reason} (line {line}, column {column}: `{text}`)")
+            }
         }
         None => reason,
     }
+}
+
+/// Deserialises a fixed-length array from a list of exactly `N` values.
+/// serde's own `[T; N]` reads the first `N` entries of a TOML list and
+/// drops the rest without a word; this refuses a list of another length
+/// (`expected 5 values, found 6`). Use with `#[serde(deserialize_with = "robocraft_env::error::exact")]`.
+pub fn exact<'de, D, T, const N: usize>(d: D) -> std::result::Result<[T; N], D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: serde::Deserialize<'de>,
+{
+    let v: Vec<T> = serde::Deserialize::deserialize(d)?;
+    let found = v.len();
+    v.try_into().map_err(|_| {
+        serde::de::Error::custom(format!("expected a list of {N} values, found {found}"))
+    })
+}
+
+/// As [`exact`], for the values of a map (`name = [low, high]` tables).
+pub fn exact_values<'de, D, T, const N: usize>(
+    d: D,
+) -> std::result::Result<std::collections::BTreeMap<String, [T; N]>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: serde::Deserialize<'de>,
+{
+    let m: std::collections::BTreeMap<String, Vec<T>> = serde::Deserialize::deserialize(d)?;
+    m.into_iter()
+        .map(|(k, v)| {
+            let found = v.len();
+            let a: [T; N] = v.try_into().map_err(|_| {
+                serde::de::Error::custom(format!(
+                    "'{k}': expected a list of {N} values, found {found}"
+                ))
+            })?;
+            Ok((k, a))
+        })
+        .collect()
 }
 
 impl EnvError {
@@ -151,7 +204,7 @@ impl EnvError {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         EnvError::Io {
             path: path.into(),
-            source,
+            error: source,
         }
     }
 }

@@ -125,8 +125,10 @@ impl Default for SensorNames {
 #[serde(deny_unknown_fields, default)]
 pub struct ActuatorNames {
     /// Left sagittal actuators, in [`SAGITTAL_JOINTS`] order.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub left: [String; 5],
     /// Right sagittal actuators, in [`SAGITTAL_JOINTS`] order.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub right: [String; 5],
     /// Left and right shoulder roll actuators, held at `shoulder_roll_targets`
     /// (empty when the robot has none).
@@ -172,14 +174,19 @@ pub struct JointGroup {
 #[serde(deny_unknown_fields, default)]
 pub struct DesignBounds {
     /// Link size scale along each axis.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub size: [f64; 2],
     /// Link mass scale.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub mass: [f64; 2],
     /// Servo stiffness (kp) scale.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub stiffness: [f64; 2],
     /// Joint damping scale.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub damping: [f64; 2],
     /// Per-parameter overrides, e.g. `"thigh.scale_z" = [0.9, 1.3]`.
+    #[serde(deserialize_with = "crate::error::exact_values")]
     pub overrides: std::collections::BTreeMap<String, [f64; 2]>,
 }
 

@@ -146,12 +146,13 @@ fn resolve(profile: &RobotProfile, model: &MjModel, source_name: &str) -> Result
         "sensors.gyro",
     )?;
     let gyro_dim = model.sensor_dim()[gyro];
-    if gyro_dim != 3 {
+    let gyro_type = model.sensor_type()[gyro];
+    if gyro_dim != 3 || gyro_type != MjtSensor::mjSENS_GYRO {
         return Err(EnvError::Profile {
             path: profile.file_path(),
             message: format!(
-                "sensor '{}' named in field 'sensors.gyro' has {gyro_dim} values in model {source_name}: \
-                 it must be a 3-axis gyro (<gyro site=\"...\"/>)",
+                "sensor '{}' named in field 'sensors.gyro' is a {gyro_type:?} of {gyro_dim} values in \
+                 model {source_name}: it must be a 3-axis gyro (<gyro site=\"...\"/>, mjSENS_GYRO)",
                 profile.sensors.gyro
             ),
         });

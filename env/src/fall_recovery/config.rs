@@ -100,6 +100,7 @@ pub struct FallConfig {
     /// (positive = the way the knee bends). FRASA's perturbation is
     /// [−0.1, 0.1]; a larger upper bound adds squats, between lying and
     /// standing, to learn the last part of a get-up from.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub standing_crouch: [f64; 2],
     /// Pitch of a standing start before it settles (degrees), uniform in
     /// this range, in the sign convention of a fall's trunk pitch (negative
@@ -107,10 +108,12 @@ pub struct FallConfig {
     /// `standing_settle_seconds`, starts sitting; with the full settle it
     /// mostly tips over and lies on its back.
     /// `[0, 0]`, the default, keeps standing starts upright.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub standing_lean_deg: [f64; 2],
     /// Extra hip flexion of a standing start (rad, positive folds the trunk
     /// over the thighs), uniform in this range. With a crouch and a lean
     /// back it makes a sitting start. `[0, 0]`, the default, adds none.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub standing_hip_flex: [f64; 2],
     /// Simulated time a standing start settles for (s); unset, as long as a
     /// fall (`settle_seconds`). A short settle keeps a leant start in the
@@ -144,20 +147,26 @@ pub struct RandomizationConfig {
     /// Master switch.
     pub enabled: bool,
     /// Control period ratio (scales the physics timestep).
+    #[serde(deserialize_with = "crate::error::exact")]
     pub control_period_ratio: [f64; 2],
     /// Floor sliding friction.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub floor_friction: [f64; 2],
     /// Trunk mass (and inertia) factor.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub trunk_mass: [f64; 2],
     /// Trunk centre-of-mass offset on each axis (m), ±.
     pub trunk_com_offset: f64,
     /// Servo supply voltage (V), scaling gain, bias and force range over `nominal_voltage`.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub voltage: [f64; 2],
     /// Nominal servo voltage (V).
     pub nominal_voltage: f64,
     /// Joint damping factor.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub damping: [f64; 2],
     /// Joint friction loss factor.
+    #[serde(deserialize_with = "crate::error::exact")]
     pub frictionloss: [f64; 2],
     /// Calibration offset of each joint's servo (degrees), ±.
     pub joint_offset_deg: f64,

@@ -1,0 +1,255 @@
+//! `robocraft train` run folders under a hostile world (issue 22): two
+//! writers started together on one folder (one runs, one is refused naming
+//! the other), a SIGKILL mid-run followed by a resume whose TensorBoard
+//! scalars and episode log equal an uninterrupted run's, and a resume that
+//! finds its checkpoint although `checkpoints/latest` is missing or
+//! dangling (and says so).
+
+mod common;
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Barrier};
+use std::time::{Duration, Instant};
+
+use robocraft_agents::tensorboard::read_dir_scalars;
+
+/// A few seconds of training on bez1; `log_every` does not divide
+/// `checkpoint_every`, so a checkpoint falls inside a loss-averaging window.
+fn config(total_steps: u64) -> String {
+    format!(
+        "robots = [\"bez1\"]
+total_steps = {total_steps}
+num_envs = 2
+env_threads = 1
+checkpoint_every = 120
+eval_episodes = 0
+[agent]
+actor_hidden = [16, 16]
+critic_hidden = [16, 16]
+batch_size = 16
+threads = 1
+[trainer]
+learning_starts = 40
+buffer_size = 2000
+log_every = 50
+[env]
+episode_seconds = 0.5
+[env.falls]
+pool_size = 4
+settle_seconds = 0.5
+"
+    )
+}
+
+fn spawn(cwd: &Path, args: &[&str], tag: &str) -> Child {
+    Command::new(common::exe())
+        .args(args)
+        .current_dir(cwd)
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(cwd.join(format!("{tag}.stdout"))).unwrap())
+        .stderr(std::fs::File::create(cwd.join(format!("{tag}.stderr"))).unwrap())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for `child` (at most `secs`, then kills it and fails); its exit code.
+fn wait(child: &mut Child, secs: u64) -> Option<i32> {
+    let t = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s.code();
+        }
+        if t.elapsed() > Duration::from_secs(secs) {
+            let _ = child.kill();
+            panic!("a train run hung for {secs} s");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn stderr(cwd: &Path, tag: &str) -> String {
+    std::fs::read_to_string(cwd.join(format!("{tag}.stderr"))).unwrap_or_default()
+}
+
+fn event_files(dir: &Path) -> usize {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with("events.out.tfevents.")
+        })
+        .count()
+}
+
+#[test]
+fn two_trains_started_together_on_one_folder_give_one_run_and_one_clear_error() {
+    if common::skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().to_path_buf();
+    std::fs::write(root.join("cfg.toml"), config(600)).unwrap();
+    let barrier = Arc::new(Barrier::new(2));
+    let handles: Vec<_> = (0..2)
+        .map(|k| {
+            let (barrier, root) = (barrier.clone(), root.clone());
+            std::thread::spawn(move || {
+                barrier.wait();
+                let mut child = spawn(
+                    &root,
+                    &["train", "--config", "cfg.toml", "--out", "run"],
+                    &format!("w{k}"),
+                );
+                let pid = child.id();
+                (pid, wait(&mut child, 300))
+            })
+        })
+        .collect();
+    let results: Vec<(u32, Option<i32>)> = handles.into_iter().map(|h| h.join().unwrap()).collect();
+    let winners: Vec<usize> = (0..2).filter(|&k| results[k].1 == Some(0)).collect();
+    assert_eq!(
+        winners.len(),
+        1,
+        "exactly one writer must run: {results:?}\n{}\n{}",
+        stderr(&root, "w0"),
+        stderr(&root, "w1")
+    );
+    let (w, l) = (winners[0], 1 - winners[0]);
+    assert_eq!(
+        results[l].1,
+        Some(1),
+        "the second writer exits with an error"
+    );
+    let e = stderr(&root, &format!("w{l}"));
+    assert!(
+        e.contains(&format!("in use by process {}", results[w].0)) && e.contains("run.lock"),
+        "the error names the holder's pid: {e}"
+    );
+    assert!(!e.contains("panicked"), "{e}");
+    // One run in the folder: one event file, the final checkpoint, the lock released.
+    let run = root.join("run");
+    assert_eq!(event_files(&run), 1, "one session wrote events");
+    assert!(run.join("final/agent.json").is_file());
+    assert!(
+        run.join("checkpoints/step_0000000600/trainer.json")
+            .is_file()
+    );
+    assert_eq!(std::fs::read_to_string(run.join("run.lock")).unwrap(), "");
+}
+
+/// Every scalar of a run folder but the wall-clock ones, as (tag, step,
+/// value bits), sorted: what TensorBoard plots.
+fn scalars(dir: &Path) -> Vec<(String, u64, u32)> {
+    let mut v: Vec<_> = read_dir_scalars(dir)
+        .unwrap()
+        .into_iter()
+        .filter(|r| !r.tag.starts_with("time/"))
+        .map(|r| (r.tag, r.step, r.value.to_bits()))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_scalars_of_an_uninterrupted_one() {
+    if common::skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    std::fs::write(root.join("cfg.toml"), config(480)).unwrap();
+    let args = |out: &'static str| ["train", "--config", "cfg.toml", "--out", out];
+
+    let mut a = spawn(root, &args("whole"), "whole");
+    assert_eq!(wait(&mut a, 300), Some(0), "{}", stderr(root, "whole"));
+
+    // SIGKILL as soon as the first checkpoint is named, mid-run.
+    let mut b = spawn(root, &args("killed"), "killed1");
+    let latest = root.join("killed/checkpoints/latest");
+    let t = Instant::now();
+    loop {
+        if std::fs::read_to_string(&latest).is_ok_and(|s| s.trim() == "step_0000000120") {
+            break;
+        }
+        assert!(
+            b.try_wait().unwrap().is_none(),
+            "the run ended before it could be killed: {}",
+            stderr(root, "killed1")
+        );
+        assert!(t.elapsed() < Duration::from_secs(300), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    b.kill().unwrap();
+    b.wait().unwrap();
+    assert!(
+        !root.join("killed/final").exists(),
+        "the kill came after the end of the run"
+    );
+    let mut c = spawn(root, &args("killed"), "killed2");
+    assert_eq!(wait(&mut c, 300), Some(0), "{}", stderr(root, "killed2"));
+    let e = stderr(root, "killed2");
+    assert!(e.contains("resuming from") && e.contains("at step"), "{e}");
+    assert_eq!(event_files(&root.join("killed")), 2);
+
+    let (whole, killed) = (scalars(&root.join("whole")), scalars(&root.join("killed")));
+    assert!(whole.iter().any(|(t, _, _)| t == "train/critic_loss"));
+    assert!(whole.iter().any(|(t, _, _)| t.starts_with("rollout/bez1/")));
+    assert_eq!(
+        whole.len(),
+        killed.len(),
+        "as many scalars after a kill and a resume as without"
+    );
+    for (x, y) in whole.iter().zip(&killed) {
+        assert_eq!(x, y, "the first scalar that differs");
+    }
+    assert_eq!(
+        std::fs::read_to_string(root.join("whole/episodes.csv")).unwrap(),
+        std::fs::read_to_string(root.join("killed/episodes.csv")).unwrap(),
+        "the episode logs differ"
+    );
+}
+
+#[test]
+fn a_resume_finds_the_newest_complete_checkpoint_without_latest() {
+    if common::skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    std::fs::write(root.join("cfg.toml"), config(120)).unwrap();
+    let train = |steps: &str, tag: &str| {
+        let mut p = spawn(
+            root,
+            &[
+                "train", "--config", "cfg.toml", "--steps", steps, "--out", "run",
+            ],
+            tag,
+        );
+        let code = wait(&mut p, 300);
+        assert_eq!(code, Some(0), "{}", stderr(root, tag));
+        stderr(root, tag)
+    };
+    train("120", "first");
+    std::fs::remove_file(root.join("run/checkpoints/latest")).unwrap();
+    let e = train("240", "missing");
+    assert!(
+        e.contains("step_0000000120 at step 120") && e.contains("checkpoints/latest is missing"),
+        "{e}"
+    );
+    assert!(
+        root.join("run/checkpoints/step_0000000240/trainer.json")
+            .is_file()
+    );
+    std::fs::write(root.join("run/checkpoints/latest"), "step_0000000999").unwrap();
+    let e = train("360", "dangling");
+    assert!(
+        e.contains("at step 240") && e.contains("'step_0000000999', which does not exist"),
+        "{e}"
+    );
+    let last = std::fs::read_to_string(root.join("run/checkpoints/latest")).unwrap();
+    assert_eq!(last.trim(), "step_0000000360");
+}
