@@ -912,7 +912,10 @@ fn hostile_inputs_give_clear_errors() {
     add(
         "config unknown key",
         train_cfg(&cfg_unknown, "c1"),
-        &["unknown field `totl_steps`", "(line 1, column 1: `totl_steps = 5`)"],
+        &[
+            "unknown field `totl_steps`",
+            "(line 1, column 1: `totl_steps = 5`)",
+        ],
     );
     add(
         "config unknown env key",
