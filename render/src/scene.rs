@@ -43,9 +43,9 @@ pub const FLOOR_HALF_SIZE: f64 = 4.0;
 /// frame on multisampling and the shadow map.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Quality {
-    /// 4× multisampling, a 2048² shadow map (about 100 ms a 640 × 480 frame on llvmpipe).
+    /// 4× multisampling, a 2048² shadow map, MuJoCo's default tessellation.
     Still,
-    /// No multisampling, a 1024² shadow map (about 45 ms a frame): videos.
+    /// No multisampling, a 1024² shadow map, coarser cylinders: videos.
     Video,
 }
 
@@ -172,6 +172,12 @@ impl Scene {
             };
             vis.quality.shadowsize = shadow;
             vis.quality.offsamples = samples;
+            if options.quality == Quality::Video {
+                // Cylinders and capsules in 16 slices and 4 stacks (MuJoCo's
+                // 28 and 16 cost wolfgang's 115 cylinders 2.4x the frame time).
+                vis.quality.numslices = 16;
+                vis.quality.numstacks = 4;
+            }
             vis.map.znear = 0.01;
             vis.map.zfar = 50.0;
         }
@@ -345,9 +351,12 @@ fn decorate(spec: &mut MjSpec, options: &SceneOptions) {
         // The robot file's own lights (and the one the simulation's floor
         // comes with) at a third of MuJoCo's default strength, so that the
         // floor is not washed out; a sun from the front left does the rest.
+        // They cast no shadow: each shadow-casting light is one more pass
+        // over the geometry, and on llvmpipe the sun's shadow is enough.
         for light in spec.light_iter_mut() {
             *light.diffuse_mut() = [0.25, 0.25, 0.25];
             *light.specular_mut() = [0.05, 0.05, 0.05];
+            light.set_castshadow(false);
         }
         // A sun from the front left, above: shadows, even light on the floor.
         let sun = spec.world_body_mut().add_light();
