@@ -154,22 +154,14 @@ fn scalars(dir: &Path) -> Vec<(String, u64, u32)> {
     v
 }
 
-#[test]
-fn a_killed_run_resumes_to_the_scalars_of_an_uninterrupted_one() {
-    if common::skip_without("bez1") {
-        return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path();
-    std::fs::write(root.join("cfg.toml"), config(480)).unwrap();
-    let args = |out: &'static str| ["train", "--config", "cfg.toml", "--out", out];
-
-    let mut a = spawn(root, &args("whole"), "whole");
-    assert_eq!(wait(&mut a, 300), Some(0), "{}", stderr(root, "whole"));
-
-    // SIGKILL as soon as the first checkpoint is named, mid-run.
-    let mut b = spawn(root, &args("killed"), "killed1");
-    let latest = root.join("killed/checkpoints/latest");
+/// Trains into `root/<out>`, SIGKILLs the run once its first checkpoint
+/// is named (and, with `after_flush`, once it has also flushed scalars of
+/// later steps to disk), then resumes it to the end.
+fn kill_and_resume(root: &Path, out: &str, after_flush: bool) {
+    let args = ["train", "--config", "cfg.toml", "--out", out];
+    let mut b = spawn(root, &args, &format!("{out}1"));
+    let dir = root.join(out);
+    let latest = dir.join("checkpoints/latest");
     let t = Instant::now();
     loop {
         if std::fs::read_to_string(&latest).is_ok_and(|s| s.trim() == "step_0000000120") {
@@ -178,39 +170,97 @@ fn a_killed_run_resumes_to_the_scalars_of_an_uninterrupted_one() {
         assert!(
             b.try_wait().unwrap().is_none(),
             "the run ended before it could be killed: {}",
-            stderr(root, "killed1")
+            stderr(root, &format!("{out}1"))
         );
         assert!(t.elapsed() < Duration::from_secs(300), "no checkpoint");
-        std::thread::sleep(Duration::from_millis(2));
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    if after_flush {
+        // The session flushes at its next log point (step 150) scalars the
+        // resumed session writes again: the kill leaves records the resume
+        // must drop.
+        let events = |dir: &Path| -> u64 {
+            std::fs::read_dir(dir)
+                .unwrap()
+                .filter_map(|e| e.ok())
+                .filter(|e| e.file_name().to_string_lossy().starts_with("events.out."))
+                .map(|e| e.metadata().map(|m| m.len()).unwrap_or(0))
+                .sum()
+        };
+        let at_checkpoint = events(&dir);
+        while events(&dir) == at_checkpoint
+            && std::fs::read_to_string(&latest).is_ok_and(|s| s.trim() == "step_0000000120")
+        {
+            assert!(
+                b.try_wait().unwrap().is_none(),
+                "the run ended before it could be killed"
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
     }
     b.kill().unwrap();
     b.wait().unwrap();
     assert!(
-        !root.join("killed/final").exists(),
+        !dir.join("final").exists(),
         "the kill came after the end of the run"
     );
-    let mut c = spawn(root, &args("killed"), "killed2");
-    assert_eq!(wait(&mut c, 300), Some(0), "{}", stderr(root, "killed2"));
-    let e = stderr(root, "killed2");
+    let past = read_dir_scalars(&dir)
+        .unwrap_or_default()
+        .iter()
+        .filter(|r| r.step > 120)
+        .count();
+    println!("{out}: killed with {past} scalars past the checkpoint on disk");
+    let mut c = spawn(root, &args, &format!("{out}2"));
+    assert_eq!(
+        wait(&mut c, 300),
+        Some(0),
+        "{}",
+        stderr(root, &format!("{out}2"))
+    );
+    let e = stderr(root, &format!("{out}2"));
     assert!(e.contains("resuming from") && e.contains("at step"), "{e}");
-    assert_eq!(event_files(&root.join("killed")), 2);
+    assert_eq!(event_files(&dir), 2);
+}
 
-    let (whole, killed) = (scalars(&root.join("whole")), scalars(&root.join("killed")));
+fn assert_same_run(root: &Path, a: &str, b: &str) {
+    let (whole, killed) = (scalars(&root.join(a)), scalars(&root.join(b)));
     assert!(whole.iter().any(|(t, _, _)| t == "train/critic_loss"));
     assert!(whole.iter().any(|(t, _, _)| t.starts_with("rollout/bez1/")));
     assert_eq!(
         whole.len(),
         killed.len(),
-        "as many scalars after a kill and a resume as without"
+        "{b}: as many scalars after a kill and a resume as without"
     );
     for (x, y) in whole.iter().zip(&killed) {
-        assert_eq!(x, y, "the first scalar that differs");
+        assert_eq!(x, y, "{b}: the first scalar that differs");
     }
     assert_eq!(
-        std::fs::read_to_string(root.join("whole/episodes.csv")).unwrap(),
-        std::fs::read_to_string(root.join("killed/episodes.csv")).unwrap(),
-        "the episode logs differ"
+        std::fs::read_to_string(root.join(a).join("episodes.csv")).unwrap(),
+        std::fs::read_to_string(root.join(b).join("episodes.csv")).unwrap(),
+        "{b}: the episode logs differ"
     );
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_scalars_of_an_uninterrupted_one() {
+    if common::skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    std::fs::write(root.join("cfg.toml"), config(480)).unwrap();
+    let mut a = spawn(
+        root,
+        &["train", "--config", "cfg.toml", "--out", "whole"],
+        "whole",
+    );
+    assert_eq!(wait(&mut a, 300), Some(0), "{}", stderr(root, "whole"));
+    // Killed at once: the checkpoint's own scalars must already be on disk.
+    kill_and_resume(root, "at_checkpoint", false);
+    assert_same_run(root, "whole", "at_checkpoint");
+    // Killed later: the dead session's scalars past the checkpoint must go.
+    kill_and_resume(root, "after_flush", true);
+    assert_same_run(root, "whole", "after_flush");
 }
 
 #[test]
