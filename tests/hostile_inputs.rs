@@ -228,6 +228,20 @@ fn hostile_inputs_give_clear_errors() {
     std::fs::write(&weights, bytes).unwrap();
     let corrupt = s(&corrupt);
 
+    // A checkpoint whose actor holds a NaN weight (its hashes are right).
+    let nan_policy = {
+        let mut config = AgentConfig::crossq();
+        config.actor_hidden = vec![16, 16];
+        config.critic_hidden = vec![16, 16];
+        config.threads = 1;
+        let v = 2.0 * std::f32::consts::PI;
+        let mut agent = Agent::new(config, 27, vec![-v; 5], vec![v; 5]).unwrap();
+        agent.actor_mut().params_mut()[3] = f32::NAN;
+        let p = root.join("nan_policy");
+        save_agent(&agent, &p).unwrap();
+        s(&p)
+    };
+
     // A small finished training run, and the config it was made with.
     let tiny = write(&root.join("tiny.toml"), TINY);
     let run = root.join("run");
@@ -1216,6 +1230,49 @@ fn hostile_inputs_give_clear_errors() {
             &out("c_corrupt"),
         ]),
         &["corrupt"],
+    );
+
+    add(
+        "eval a checkpoint with a NaN weight",
+        v(&[
+            "eval",
+            "--policy",
+            &nan_policy,
+            "--robot",
+            "bez1",
+            "--episodes",
+            "1",
+        ]),
+        &["nan_policy", "holds NaN at index 3"],
+    );
+    add(
+        "export a checkpoint with a NaN weight",
+        v(&["export", &nan_policy, "--out", &out("exp_nan")]),
+        &["nan_policy", "holds NaN"],
+    );
+    add(
+        "average a checkpoint with a NaN weight",
+        v(&[
+            "average",
+            &nan_policy,
+            &nan_policy,
+            "--out",
+            &out("avg_nan"),
+        ]),
+        &["nan_policy", "holds NaN"],
+    );
+    add(
+        "codesign with a NaN policy",
+        v(&[
+            "codesign",
+            "--robot",
+            "bez1",
+            "--policy",
+            &nan_policy,
+            "--out",
+            &out("c_nanp"),
+        ]),
+        &["nan_policy", "holds NaN"],
     );
 
     // Resume folders.

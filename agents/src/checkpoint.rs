@@ -243,6 +243,18 @@ impl TensorFile {
         for (o, c) in out.iter_mut().zip(t.data().chunks_exact(4)) {
             *o = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
         }
+        // A network with a NaN or infinite weight (a diverged run) would only
+        // fail later, as an env's "action component 0 is NaN" that names no
+        // checkpoint; export and average would pass it on.
+        if let Some((i, v)) = out.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(AgentError::checkpoint(
+                &self.path,
+                format!(
+                    "tensor '{name}' holds {v} at index {i}: every weight and statistic must be a \
+                     finite number (was the run that saved it diverging?)"
+                ),
+            ));
+        }
         Ok(())
     }
 
