@@ -345,9 +345,10 @@ fn decorate(spec: &mut MjSpec, options: &SceneOptions) {
             .with_height(64);
         let mat = spec.add_material().with_name("robocraft_render_grid");
         mat.set_texture(MjtTextureRoleBase::mjTEXROLE_RGB, "robocraft_render_grid");
-        // texuniform: the texture (2 × 2 squares) repeats 5 times a metre.
+        // texuniform: the texture (2 × 2 squares, edge lines) repeats every
+        // 2 / texrepeat m for a plane, so squares of 0.1 m, lines every 0.2 m.
         mat.set_texuniform(true);
-        *mat.texrepeat_mut() = [5.0, 5.0];
+        *mat.texrepeat_mut() = [10.0, 10.0];
         // The robot file's own lights (and the one the simulation's floor
         // comes with) at a third of MuJoCo's default strength, so that the
         // floor is not washed out; a sun from the front left does the rest.
