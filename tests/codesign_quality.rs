@@ -3,8 +3,8 @@
 //! One seeded `quick` run on bundled bez1 from the shipped policy (the
 //! demo's settings, about a minute) is shared by the tests below: it must
 //! end with ΔJ above a stated margin on held-out falls, its held-out falls
-//! must be disjoint from every fall the search, the guard and the finetuning
-//! saw, and its searcher must have searched. A second run finetunes with a
+//! must be disjoint from every fall the search, the guard, the selection of
+//! ψN and the finetuning saw, and its searcher must have searched. A second run finetunes with a
 //! destructive learning rate: `accept = "if_better"` must keep π0 throughout.
 
 use std::path::{Path, PathBuf};
@@ -107,6 +107,12 @@ fn held_out_falls_are_disjoint_from_search_guard_and_finetuning_falls() {
     for s in guards {
         seen.extend(set(s));
     }
+    let selection = &falls["selection"];
+    assert!(
+        selection.is_object(),
+        "the quick preset selects ψN: {falls}"
+    );
+    seen.extend(set(selection));
     // Finetuning starts from the env's training pool: every index of its seed.
     let pool_seed = falls["training_pool_seed"].as_u64().unwrap();
     let pool_size = falls["training_pool_size"].as_u64().unwrap();
@@ -177,12 +183,12 @@ fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
     }
     let tmp = tempfile::tempdir().unwrap();
     let cfg = tmp.path().join("destructive.toml");
-    // Adam at learning rate 1 on the actor, from the first update: the
+    // Adam at learning rate 0.1 on the actor, from the first update: the
     // finetuned policy saturates its actions and cannot get up.
     std::fs::write(
         &cfg,
         "iterations = 2\neval_episodes = 2\nfinal_episodes = 4\n\
-         [finetune]\nsteps = 300\nactor_lr = 1.0\ncritic_warmup = 0\nlearning_starts = 20\n\
+         [finetune]\nsteps = 300\nactor_lr = 0.1\ncritic_warmup = 0\nlearning_starts = 20\n\
          accept = \"if_better\"\nguard_episodes = 4\n",
     )
     .unwrap();

@@ -11,8 +11,9 @@
 //!     else:     re-evaluate B_{i−1} under π_i over F_i;  B_i = Top-K(B_{i−1} ∪ S_i)
 //!     finetune π_i on episodes of B_i's morphologies (and ψ0's share) → π'
 //!     accept = "always":    π_{i+1} = π'
-//!     accept = "if_better": π_{i+1} = π' if J(π', B_i) ≥ J(π_i, B_i) over
-//!                           iteration i's guard falls, else π_i
+//!     accept = "if_better": π_{i+1} = π' if J(π', B_i ∪ ψ0) beats J(π_i, B_i ∪ ψ0)
+//!                           by guard_z standard errors over iteration i's
+//!                           guard falls (paired), else π_i
 //! finally: J(π0|πN, ψ0|ψN) over the held-out falls (RQ1, RQ2)
 //! ```
 //!
@@ -160,6 +161,9 @@ struct LoopState {
     /// Whether the initial design has been scored (`include_initial`).
     #[serde(default)]
     initial_done: bool,
+    /// Selection scores of ψ0 and the final buffer (`select_episodes`).
+    #[serde(default)]
+    selection: Vec<Scored>,
     buffer: PriorityBuffer,
     searcher_version: u64,
     /// Current policy π_i, relative to the run folder (`None`: π0 itself).
@@ -290,6 +294,7 @@ impl CodesignRun {
             samples: Vec::new(),
             rescored: Vec::new(),
             initial_done: false,
+            selection: Vec::new(),
             buffer: PriorityBuffer::new(config.buffer_size),
             searcher_version: 0,
             policy: None,
@@ -474,6 +479,14 @@ impl CodesignRun {
         }
     }
 
+    /// The selection falls of ψN (`select_episodes`).
+    fn selection_falls(&self) -> FallSet {
+        FallSet {
+            seed: set_seed(self.config.seed, Stream::Select, 0),
+            episodes: self.config.select_episodes,
+        }
+    }
+
     /// Every fall set the run uses (recorded in `result.json`).
     fn run_falls(&self) -> RunFalls {
         let n = self.config.iterations;
@@ -487,6 +500,7 @@ impl CodesignRun {
                 Vec::new()
             },
             held_out: self.held_out_falls(),
+            selection: (self.config.select_episodes > 0).then(|| self.selection_falls()),
             training_pool_seed: self.config.env.falls.seed,
             training_pool_size: self.config.env.falls.pool_size,
         }
@@ -664,13 +678,7 @@ impl CodesignRun {
     /// saves π' as `policy/iter_{i+1}`, then accepts it or hands over to the guard.
     fn finetune(&mut self, i: usize, on_event: &mut dyn FnMut(Event)) -> Result<()> {
         on_event(Event::Stage(format!("finetuning iteration {i}")));
-        let members = self
-            .state
-            .buffer
-            .members
-            .iter()
-            .map(|m| self.robot_at(&m.point))
-            .collect::<Result<Vec<_>>>()?;
+        let members = self.buffer_robots()?;
         let settings = self.config.finetune.clone();
         let pool = finetune_pool(members, self.parts.base.clone(), settings.base_share);
         let seed = self
@@ -706,6 +714,16 @@ impl CodesignRun {
         self.keep(i, true)
     }
 
+    /// The priority buffer's morphologies, compiled.
+    fn buffer_robots(&self) -> Result<Vec<Arc<CompiledRobot>>> {
+        self.state
+            .buffer
+            .members
+            .iter()
+            .map(|m| self.robot_at(&m.point))
+            .collect()
+    }
+
     /// Where π_i's checkpoint is.
     fn current_policy_path(&self) -> Result<PathBuf> {
         match &self.state.policy {
@@ -719,24 +737,28 @@ impl CodesignRun {
     }
 
     /// `accept = "if_better"`: scores π_i, then π', on every buffer member
-    /// over iteration `i`'s guard falls, and keeps π' unless it scores lower.
+    /// and ψ0 over iteration `i`'s guard falls, and keeps π' when its mean
+    /// paired gain reaches `guard_z` standard errors.
     fn guard(&mut self, i: usize, on_event: &mut dyn FnMut(Event)) -> Result<()> {
         let falls = self.guard_falls(i);
         on_event(Event::Stage(format!(
             "guard of iteration {i}: π_{i} against the finetuned policy on {} falls per morphology",
             falls.episodes
         )));
-        let members = self.state.buffer.members.clone();
+        // The buffer's morphologies and ψ0: a policy that gains on the new
+        // designs by forgetting the initial one is not kept.
+        let mut robots = self.buffer_robots()?;
+        robots.push(self.parts.base.clone());
         let candidate = self.paths.policy(i + 1);
         let mut pi_new = self.loader.load(&candidate).map_err(RunError::Controller)?;
-        while self.state.guard_before.len() < members.len() {
-            let robot = self.robot_at(&members[self.state.guard_before.len()].point)?;
+        while self.state.guard_before.len() < robots.len() {
+            let robot = robots[self.state.guard_before.len()].clone();
             let returns = self.episode_returns(None, robot, falls)?;
             self.state.guard_before.push(returns);
             self.save_state()?;
         }
-        while self.state.guard_after.len() < members.len() {
-            let robot = self.robot_at(&members[self.state.guard_after.len()].point)?;
+        while self.state.guard_after.len() < robots.len() {
+            let robot = robots[self.state.guard_after.len()].clone();
             let returns = self.episode_returns(Some(&mut *pi_new), robot, falls)?;
             self.state.guard_after.push(returns);
             self.save_state()?;
@@ -806,17 +828,52 @@ impl CodesignRun {
         self.save_state()
     }
 
-    fn final_evaluations(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<()> {
-        on_event(Event::Stage(format!(
-            "final evaluations over {} falls",
-            self.config.final_episodes
-        )));
+    /// ψN: the buffer's best by its last in-loop score, or, with
+    /// `select_episodes > 0`, the best of the buffer and ψ0 under πN over
+    /// selection falls of their own (a validation set: the in-loop best
+    /// is the maximum of noisy scores, so it overestimates, and it may be no
+    /// better than ψ0). ψ0 wins ties.
+    fn select_final_morphology(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<Scored> {
         let best = self
             .state
             .buffer
             .best()
             .cloned()
             .ok_or_else(|| folder_err(&self.paths.root, "empty priority buffer"))?;
+        if self.config.select_episodes == 0 {
+            return Ok(best);
+        }
+        let falls = self.selection_falls();
+        let centre = self.parts.space.to_unit(&self.parts.space.initial())?;
+        let mut candidates = vec![centre];
+        candidates.extend(self.state.buffer.members.iter().map(|m| m.point.clone()));
+        if self.state.selection.len() < candidates.len() {
+            on_event(Event::Stage(format!(
+                "selecting ψN among ψ0 and the buffer's {} over {} falls",
+                candidates.len() - 1,
+                falls.episodes
+            )));
+        }
+        while self.state.selection.len() < candidates.len() {
+            let s = self.score(&candidates[self.state.selection.len()], falls)?;
+            self.state.selection.push(s);
+            self.save_state()?;
+        }
+        let mut chosen = self.state.selection[0].clone();
+        for s in &self.state.selection[1..] {
+            if s.score > chosen.score {
+                chosen = s.clone();
+            }
+        }
+        Ok(chosen)
+    }
+
+    fn final_evaluations(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<()> {
+        on_event(Event::Stage(format!(
+            "final evaluations over {} falls",
+            self.config.final_episodes
+        )));
+        let best = self.select_final_morphology(on_event)?;
         let psi_n = self.robot_at(&best.point)?;
         let psi_0 = self.parts.base.clone();
         let pi0_path = self
@@ -898,7 +955,8 @@ impl CodesignRun {
             best_hash: best.hash.clone(),
             parameters,
             curve: self.state.curve.clone(),
-            in_loop_best: best.score,
+            in_loop_best: self.state.buffer.best().map_or(f64::NAN, |b| b.score),
+            selection: self.state.selection.iter().map(|s| s.score).collect(),
             eval_episodes: self.config.eval_episodes,
             falls: Some(self.run_falls()),
             search_progress: self.searcher.progress(),

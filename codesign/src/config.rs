@@ -83,6 +83,10 @@ pub struct CodesignConfig {
     /// of its random draws. Off in the paper preset (Algorithm 1 samples only).
     #[serde(default)]
     pub include_initial: bool,
+    /// Falls on which ψ0 and the final buffer are scored under πN once
+    /// more to pick ψN (0: ψN is the buffer's best, as in the paper).
+    #[serde(default)]
+    pub select_episodes: usize,
     /// The per-iteration finetuning (`[finetune]`; `enabled = false` is the RQ3 ablation).
     pub finetune: FinetuneConfig,
     /// Seed of the whole run.
@@ -120,6 +124,7 @@ impl CodesignConfig {
             eval_episodes: 10,
             final_episodes: 200,
             include_initial: false,
+            select_episodes: 0,
             finetune: FinetuneConfig::paper(),
             seed: 0,
             envs: 10,
@@ -138,19 +143,20 @@ impl CodesignConfig {
                 eval_episodes: 8,
                 final_episodes: 50,
                 include_initial: true,
+                select_episodes: 24,
                 finetune: FinetuneConfig {
-                    steps: 800,
+                    steps: 500,
                     actor_lr: 1e-5,
                     critic_lr: 1e-3,
-                    critic_warmup: 400,
-                    learning_starts: 200,
-                    replay_size: 800,
+                    critic_warmup: 250,
+                    learning_starts: 100,
+                    replay_size: 500,
                     updates_per_step: 1.0,
                     freeze_actor_stats: true,
                     base_share: 0.25,
                     accept: Accept::IfBetter,
                     guard_episodes: 10,
-                    guard_z: 1.0,
+                    guard_z: 1.5,
                     ..FinetuneConfig::paper()
                 },
                 envs: 4,
@@ -164,6 +170,7 @@ impl CodesignConfig {
                 eval_episodes: 8,
                 final_episodes: 100,
                 include_initial: true,
+                select_episodes: 40,
                 finetune: FinetuneConfig {
                     steps: 4000,
                     actor_lr: 1e-5,
@@ -176,7 +183,7 @@ impl CodesignConfig {
                     base_share: 0.25,
                     accept: Accept::IfBetter,
                     guard_episodes: 12,
-                    guard_z: 1.0,
+                    guard_z: 1.5,
                     ..FinetuneConfig::paper()
                 },
                 envs: 6,

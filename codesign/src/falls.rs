@@ -12,8 +12,10 @@
 //!   re-scored;
 //! * **guard** falls (for `accept = "if_better"`) are another per-iteration
 //!   stream;
+//! * **selection** falls (`select_episodes`) score ψ0 and the final
+//!   buffer under πN once more, to pick ψN;
 //! * the **held-out** falls of the four final evaluations are a set of their
-//!   own, disjoint from every fall the search, the guard or the finetuning
+//!   own, disjoint from every fall the search, the guard, the selection or the finetuning
 //!   (the env's training pool, [`FallConfig::seed`]) saw.
 //!
 //! A set is named by the seed [`evaluate_batched`] takes; [`FallSet::fall_ids`]
@@ -51,6 +53,8 @@ pub enum Stream {
     Search,
     /// Guard evaluations of one iteration.
     Guard,
+    /// The selection of ψN among ψ0 and the final buffer.
+    Select,
     /// The held-out falls of the final evaluations.
     HeldOut,
 }
@@ -62,6 +66,7 @@ pub fn set_seed(run_seed: u64, stream: Stream, iteration: usize) -> u64 {
         Stream::Search => 0x5EA2_C400_0000_0000u64,
         Stream::Guard => 0x6A2D_0000_0000_0000,
         Stream::HeldOut => 0x0E1D_0000_0000_0000,
+        Stream::Select => 0x5E1E_C700_0000_0000,
     };
     splitmix(splitmix(run_seed ^ tag) ^ iteration as u64)
 }

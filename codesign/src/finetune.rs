@@ -7,9 +7,9 @@
 //! `docs/finetuning.md`). Four settings protect it: a critic warm-up with
 //! the actor frozen, so the actor's first gradients come from a critic fitted
 //! to the new designs; a share of episodes on the base design, so the policy
-//! does not forget it; and `accept = "if_better"`, which keeps π_i when
-//! π_{i+1} scores lower on the buffer's morphologies over guard falls that
-//! neither the search nor the finetuning saw.
+//! does not forget it; and `accept = "if_better"`, which keeps π_i unless
+//! π_{i+1} scores higher on the buffer's morphologies and ψ0 over guard
+//! falls that neither the search nor the finetuning saw.
 
 use std::sync::Arc;
 
@@ -24,8 +24,8 @@ use crate::falls::FallSet;
 pub enum Accept {
     /// Always (the paper's Algorithm 1).
     Always,
-    /// Only when it scores at least as well as π_i on the buffer's
-    /// morphologies over the iteration's guard falls.
+    /// Only when it scores better than π_i on the buffer's morphologies and
+    /// ψ0 over the iteration's guard falls, by `guard_z` standard errors.
     IfBetter,
 }
 
@@ -219,7 +219,7 @@ pub struct FinetuneRecord {
     pub train_return: Option<f64>,
     /// The acceptance rule in force.
     pub accept: Accept,
-    /// π_i's mean score over the buffer's morphologies on the guard falls.
+    /// π_i's mean score over the buffer's morphologies and ψ0 on the guard falls.
     pub guard_before: Option<f64>,
     /// π_{i+1}'s score on the same morphologies and falls.
     pub guard_after: Option<f64>,

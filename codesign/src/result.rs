@@ -47,6 +47,9 @@ pub struct RunFalls {
     pub guard: Vec<FallSet>,
     /// The held-out falls of the four final evaluations.
     pub held_out: FallSet,
+    /// The falls ψN was selected on (`None`: the buffer's best was taken).
+    #[serde(default)]
+    pub selection: Option<FallSet>,
     /// Seed of the env's training pool of falls, which finetuning draws from.
     pub training_pool_seed: u64,
     /// Size of that pool.
@@ -92,6 +95,10 @@ pub struct RunResult {
     /// J(π0, ψN) and J(πN, ψN) over `final_episodes`).
     #[serde(default = "nan")]
     pub in_loop_best: f64,
+    /// Selection scores under πN of ψ0 (first) and the final buffer's
+    /// members (empty: ψN is the buffer's best).
+    #[serde(default)]
+    pub selection: Vec<f64>,
     /// Falls per in-loop evaluation.
     #[serde(default)]
     pub eval_episodes: usize,

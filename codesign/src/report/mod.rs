@@ -72,8 +72,9 @@ reasons: the policy changed, and a score that owed something to one set of
 falls meets new ones (so the buffer's best can fall). The held-out columns are
 the four final evaluations' falls, which no search, guard or finetuning saw:
 they are the figures to quote. With `accept = \"if_better\"` a finetuned
-policy is kept only when it scores at least as well as its predecessor on the
-buffer's morphologies over guard falls of its own (\"policies kept\").
+policy is kept only when it beats its predecessor on the buffer's
+morphologies and the initial design, over guard falls of its own, by the
+configured number of standard errors (\"policies kept\").
 ";
 
 /// What [`write_report`] produced.
