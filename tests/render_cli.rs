@@ -218,3 +218,37 @@ fn bad_render_and_video_input_is_a_clear_error() {
         assert!(err.contains(needle), "{args:?}: '{needle}' not in: {err}");
     }
 }
+
+#[test]
+fn video_writes_an_mp4_where_ffmpeg_is_installed() {
+    if skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let mp4 = tmp.path().join("getup.mp4");
+    let out = run(&[
+        "video",
+        "--robot",
+        "bez1",
+        "--fall",
+        "0:0",
+        "--seconds",
+        "0.5",
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--out",
+        mp4.to_str().unwrap(),
+    ]);
+    if !robocraft_render::encode::ffmpeg_available() {
+        // Without ffmpeg: a clear error that says what to do.
+        assert!(!out.status.success());
+        assert!(stderr(&out).contains("ffmpeg"), "{}", stderr(&out));
+        eprintln!("skipping the MP4 check: ffmpeg is not installed");
+        return;
+    }
+    assert!(out.status.success(), "{}", stderr(&out));
+    let bytes = std::fs::read(&mp4).unwrap();
+    assert!(bytes.len() > 1000 && &bytes[4..8] == b"ftyp", "not an MP4");
+}
