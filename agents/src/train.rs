@@ -309,7 +309,7 @@ fn find_resume_point(run_dir: &Path) -> Result<Option<ResumePoint>> {
     if steps.is_empty() {
         return Ok(None);
     }
-    steps.sort_by(|a, b| b.0.cmp(&a.0));
+    steps.sort_by_key(|s| std::cmp::Reverse(s.0));
     let latest_file = root.join("latest");
     let latest = std::fs::read_to_string(&latest_file)
         .ok()
@@ -517,7 +517,7 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
             return Err(AgentError::setting(
                 "total_steps",
                 config.total_steps,
-                &format!(
+                format!(
                     "the run in {} is already at step {}: a resume may keep or raise total_steps, not lower it",
                     run_dir.display(),
                     point.step

@@ -279,7 +279,7 @@ pub fn check_model(model: &MjModel, source_name: &str) -> Result<()> {
                 ))
             })
     };
-    for e in [
+    if let Some(e) = [
         inverted("joint", MjtObjBase::mjOBJ_JOINT, "range", model.jnt_range()),
         inverted(
             "actuator",
@@ -296,6 +296,7 @@ pub fn check_model(model: &MjModel, source_name: &str) -> Result<()> {
     ]
     .into_iter()
     .flatten()
+    .next()
     {
         return Err(e);
     }
