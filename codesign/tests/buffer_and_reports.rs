@@ -166,6 +166,7 @@ fn result(robot: &str, searcher: &str, finetune: bool, final_score: f64) -> RunR
             .collect(),
         accept: "always".into(),
         in_loop_best: 58.0,
+        selection: Vec::new(),
         eval_episodes: 4,
         falls: None,
         search_progress: None,

@@ -221,6 +221,14 @@ pub fn print_headline(result: &RunResult, dir: &std::path::Path) {
         f2(result.in_loop_best),
         result.eval_episodes
     );
+    if let Some((psi0, buffer)) = result.selection.split_first() {
+        let buffer: Vec<String> = buffer.iter().map(|&v| f2(v)).collect();
+        println!(
+            "  ψN selected under πN on its own falls: ψ0 {}, buffer [{}]",
+            f2(*psi0),
+            buffer.join(", ")
+        );
+    }
     if let Some(p) = &result.search_progress {
         println!("  searcher: {} {}", p.count, p.unit);
     }
