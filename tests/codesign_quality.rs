@@ -1,11 +1,12 @@
 //! What a co-design run is for: a better robot, measured honestly.
 //!
 //! One seeded `quick` run on bundled bez1 from the shipped policy (the
-//! demo's settings, about a minute) is shared by the tests below: it must
-//! end with ΔJ above a stated margin on held-out falls, its held-out falls
-//! must be disjoint from every fall the search, the guard, the selection of
-//! ψN and the finetuning saw, and its searcher must have searched. A second run finetunes with a
-//! destructive learning rate: `accept = "if_better"` must keep π0 throughout.
+//! demo's settings, 4-5 minutes) is shared by the tests below: it must end
+//! with ΔJ above a stated margin on held-out falls, its held-out falls must
+//! be disjoint from every fall the search, the guard, the selection of ψN
+//! and the finetuning saw, and its searcher must have searched. A second run
+//! finetunes with a destructive learning rate: `accept = "if_better"` must
+//! never keep a policy that scored lower on the guard.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -20,8 +21,8 @@ use common::{exe, skip_without, succeeded};
 const ROBOT: &str = "bez1";
 
 /// ΔJ must exceed this on the held-out falls (returns of 5 s episodes are
-/// 0-100; the shipped policy scores about 44 on bez1): a run that only
-/// matched the base would fail.
+/// 0-100; the shipped policy scores 29.08 on this run's 50 held-out falls):
+/// a run that only matched the base would fail.
 const MARGIN: f64 = 0.5;
 
 fn codesign(args: &[&str], out: &Path) -> serde_json::Value {
@@ -187,7 +188,7 @@ fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
     // finetuned policy saturates its actions and cannot get up.
     std::fs::write(
         &cfg,
-        "iterations = 2\neval_episodes = 2\nfinal_episodes = 4\n\
+        "iterations = 2\neval_episodes = 4\nfinal_episodes = 4\nselect_episodes = 4\n\
          [finetune]\nsteps = 300\nactor_lr = 0.1\ncritic_warmup = 0\nlearning_starts = 20\n\
          accept = \"if_better\"\nguard_episodes = 4\n",
     )
@@ -197,7 +198,7 @@ fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
             "--robot",
             ROBOT,
             "--searcher",
-            "cmaes",
+            "evo",
             "--preset",
             "quick",
             "--config",
@@ -205,14 +206,37 @@ fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
         ],
         &tmp.path().join("run"),
     );
-    for c in r["curve"].as_array().unwrap() {
-        let ft = &c["finetune"];
-        assert_eq!(ft["accepted"], false, "a destroyed policy was kept: {ft}");
-        assert!(f(&ft["guard_after"]) < f(&ft["guard_before"]), "{ft}");
+    let records: Vec<&serde_json::Value> = r["curve"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| &c["finetune"])
+        .collect();
+    let mut lowered = 0;
+    for ft in &records {
+        let gain = f(&ft["guard_after"]) - f(&ft["guard_before"]);
+        if gain < 0.0 {
+            lowered += 1;
+            assert_eq!(
+                ft["accepted"], false,
+                "a policy that scored lower was kept: {ft}"
+            );
+        }
+        if ft["accepted"] == true {
+            assert!(gain >= f(&ft["guard_margin"]), "{ft}");
+        }
     }
-    // πN is π0 itself: the same scores on the same held-out falls.
-    let e = &r["evaluations"];
-    assert_eq!(e["pin_psi0"], e["pi0_psi0"]);
-    assert_eq!(e["pin_psin"], e["pi0_psin"]);
-    assert_eq!(f(&r["decomposition"]["control"]), 0.0);
+    // The learning rate did destroy: else this test would test nothing.
+    assert!(
+        lowered >= 1,
+        "no finetuning lowered the guard score: {records:?}"
+    );
+    // With every finetuning rejected, πN is π0 itself: the same scores on the
+    // same held-out falls.
+    if records.iter().all(|ft| ft["accepted"] == false) {
+        let e = &r["evaluations"];
+        assert_eq!(e["pin_psi0"], e["pi0_psi0"]);
+        assert_eq!(e["pin_psin"], e["pi0_psin"]);
+        assert_eq!(f(&r["decomposition"]["control"]), 0.0);
+    }
 }

@@ -134,6 +134,14 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
             .unwrap();
     assert_eq!(
         it0["samples"].as_array().unwrap().len(),
+        7,
+        "ψ0 (include_initial) and N_r × N_s samples"
+    );
+    let it1: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("iterations/0001.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        it1["samples"].as_array().unwrap().len(),
         6,
         "N_r × N_s samples"
     );
@@ -178,8 +186,8 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
             .iter()
             .filter(|r| r.tag.starts_with("codesign/sample_"))
             .count(),
-        12,
-        "N_i × N_r × N_s sample scores"
+        13,
+        "ψ0 and N_i × N_r × N_s sample scores"
     );
 
     // 2. The same seed gives the same result.
