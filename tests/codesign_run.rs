@@ -253,6 +253,26 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
         ra,
         "the resumed run differs from the uninterrupted one"
     );
+
+    // 4. Resume is strict: a flag that would change the run, or an edited
+    // config.toml, is refused, naming the setting.
+    let out = codesign(&["--resume", c.to_str().unwrap(), "--seed", "4"])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && e.contains("--seed"), "{e}");
+    let cfg_path = c.join("config.toml");
+    let text = std::fs::read_to_string(&cfg_path).unwrap();
+    std::fs::write(&cfg_path, text.replace("seed = 3", "seed = 5")).unwrap();
+    let out = codesign(&["--resume", c.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("changed since the run started") && e.contains("seed: 3 → 5"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -180,6 +180,10 @@ struct LoopState {
     finals: Vec<(String, EvalSummary)>,
     evaluations_done: usize,
     elapsed_seconds: f64,
+    /// `config.toml` as the run started, to refuse a resume with edited
+    /// settings (`None`: a run of an earlier version).
+    #[serde(default)]
+    config_text: Option<String>,
 }
 
 /// What the loop reports as it goes (for progress bars and logs).
@@ -236,6 +240,49 @@ fn folder_err(path: &Path, e: impl std::fmt::Display) -> RunError {
     RunError::Folder {
         path: path.to_owned(),
         message: e.to_string(),
+    }
+}
+
+/// The settings that differ between two config texts, `key: old → new`.
+fn changed_settings(old: &str, new: &str) -> String {
+    fn flatten(prefix: &str, t: &toml::Table, out: &mut Vec<(String, String)>) {
+        for (k, v) in t {
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v {
+                toml::Value::Table(t) => flatten(&key, t, out),
+                v => out.push((key, v.to_string())),
+            }
+        }
+    }
+    let table = |text: &str| {
+        let mut out = Vec::new();
+        if let Ok(t) = text.parse::<toml::Table>() {
+            flatten("", &t, &mut out);
+        }
+        out
+    };
+    let (a, b) = (table(old), table(new));
+    let get = |v: &[(String, String)], k: &str| {
+        v.iter()
+            .find(|(key, _)| key == k)
+            .map_or("(absent)".to_string(), |(_, v)| v.clone())
+    };
+    let mut keys: Vec<&String> = a.iter().chain(&b).map(|(k, _)| k).collect();
+    keys.sort();
+    keys.dedup();
+    let changed: Vec<String> = keys
+        .into_iter()
+        .filter(|k| get(&a, k) != get(&b, k))
+        .map(|k| format!("{k}: {} → {}", get(&a, k), get(&b, k)))
+        .collect();
+    if changed.is_empty() {
+        "its text, not its values".into()
+    } else {
+        changed.join(", ")
     }
 }
 
@@ -305,6 +352,7 @@ impl CodesignRun {
             finals: Vec::new(),
             evaluations_done: 0,
             elapsed_seconds: 0.0,
+            config_text: Some(text),
         };
         let mut run = Self {
             config,
@@ -345,6 +393,17 @@ impl CodesignRun {
         config.validate()?;
         let loader = make_loader(&config);
         let state: LoopState = read_json(&paths.state())?;
+        if let Some(started) = &state.config_text
+            && *started != text
+        {
+            return Err(folder_err(
+                &paths.config(),
+                format!(
+                    "changed since the run started ({}): a resumed run keeps its settings; restore the file, or start a new run with --out",
+                    changed_settings(started, &text)
+                ),
+            ));
+        }
         let snapshot: SearcherState = read_json(&paths.searcher(state.searcher_version))?;
         let searcher = snapshot.restore()?;
         let policy = match &state.policy {

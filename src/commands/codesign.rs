@@ -17,30 +17,31 @@ use robocraft_codesign::search::SearcherKind;
 #[derive(clap::Args)]
 pub struct Args {
     /// Robot: a bundled name, `uhg:<name>`, or a profile TOML.
-    #[arg(long, default_value = "bez1")]
+    #[arg(long, default_value = "bez1", conflicts_with = "resume")]
     pub robot: String,
     /// Morphology searcher: evo, cmaes, bo or rl.
-    #[arg(long, default_value = "evo")]
+    #[arg(long, default_value = "evo", conflicts_with = "resume")]
     pub searcher: String,
     /// Settings preset.
-    #[arg(long, value_enum, default_value_t = Preset::Quick)]
+    #[arg(long, value_enum, default_value_t = Preset::Quick, conflicts_with = "resume")]
     pub preset: Preset,
     /// Pretrained policy π0 (a checkpoint folder); default: the shipped one.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     pub policy: Option<PathBuf>,
     /// TOML file overriding any preset value.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     pub config: Option<PathBuf>,
     /// Seed of the run.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     pub seed: Option<u64>,
     /// Keep π0 fixed (the RQ3 ablation).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     pub no_finetune: bool,
     /// Run folder to create.
     #[arg(long, conflicts_with = "resume")]
     pub out: Option<PathBuf>,
-    /// Resume the run in this folder where it stopped.
+    /// Resume the run in this folder where it stopped, with the settings it
+    /// started with (a flag that would change them is refused).
     #[arg(long)]
     pub resume: Option<PathBuf>,
     /// The env's observation convention (default: π0's; the config's
