@@ -177,30 +177,30 @@ struct TensorFile {
     bytes: Vec<u8>,
 }
 
+/// The bytes of `path`, checked against the SHA-256 its checkpoint recorded.
+fn read_verified(path: &Path, want: &str) -> Result<Vec<u8>> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| AgentError::checkpoint(path, format!("cannot read: {e}")))?;
+    let got = sha256_hex(&bytes);
+    if got != want {
+        return Err(AgentError::checkpoint(
+            path,
+            format!("the file is corrupt: its SHA-256 is {got}, the checkpoint recorded {want}"),
+        ));
+    }
+    Ok(bytes)
+}
+
 impl TensorFile {
     fn open(dir: &Path, name: &str, files: &BTreeMap<String, String>) -> Result<Self> {
         let path = dir.join(name);
-        let bytes = std::fs::read(&path)
-            .map_err(|e| AgentError::checkpoint(&path, format!("cannot read: {e}")))?;
-        match files.get(name) {
-            Some(want) => {
-                let got = sha256_hex(&bytes);
-                if &got != want {
-                    return Err(AgentError::checkpoint(
-                        &path,
-                        format!(
-                            "the file is corrupt: its SHA-256 is {got}, the checkpoint recorded {want}"
-                        ),
-                    ));
-                }
-            }
-            None => {
-                return Err(AgentError::checkpoint(
-                    &path,
-                    "the checkpoint description does not list this file (incomplete checkpoint)",
-                ));
-            }
-        }
+        let Some(want) = files.get(name) else {
+            return Err(AgentError::checkpoint(
+                &path,
+                "the checkpoint description does not list this file (incomplete checkpoint)",
+            ));
+        };
+        let bytes = read_verified(&path, want)?;
         SafeTensors::deserialize(&bytes).map_err(|e| {
             AgentError::checkpoint(&path, format!("not a valid safetensors file: {e}"))
         })?;
@@ -656,18 +656,7 @@ pub fn verify_trainer_checkpoint(dir: &Path) -> Result<u64> {
     let meta = read_trainer_meta(dir)?;
     let agent = read_agent_meta(dir)?;
     for (name, want) in meta.files.iter().chain(&agent.files) {
-        let path = dir.join(name);
-        let bytes = std::fs::read(&path)
-            .map_err(|e| AgentError::checkpoint(&path, format!("cannot read: {e}")))?;
-        let got = sha256_hex(&bytes);
-        if &got != want {
-            return Err(AgentError::checkpoint(
-                &path,
-                format!(
-                    "the file is corrupt: its SHA-256 is {got}, the checkpoint recorded {want}"
-                ),
-            ));
-        }
+        read_verified(&dir.join(name), want)?;
     }
     Ok(meta.state.env_steps)
 }

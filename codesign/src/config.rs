@@ -40,7 +40,8 @@ pub enum Preset {
     Paper,
     /// Under 5 minutes on two cores after the build: the demo and the tests.
     Quick,
-    /// Under an hour per robot on two cores: the smallest run worth reading.
+    /// Meant for under an hour per robot on two cores (not yet timed to its
+    /// end): the smallest run worth reading.
     Medium,
 }
 

@@ -9,17 +9,13 @@
 
 use std::path::{Path, PathBuf};
 
-use robocraft_agents::Policy;
-use robocraft_agents::checkpoint::load_policy;
-use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
+use robocraft_env::fall_recovery::FallRecoveryConfig;
 use robocraft_render::encode::filmstrip;
-use robocraft_render::video::{
-    VideoOptions, fit_view_height, record_episode, strip_frames, trunk_range,
-};
+use robocraft_render::video::{VideoOptions, strip_frames};
 use robocraft_render::{Quality, View};
 
 use super::observation::ObservationArgs;
-use super::render::{Design, compare_picture, parse_fall, run_parameters};
+use super::render::{Design, compare_picture, run_parameters};
 use super::video::{VideoJob, draw, fitted_view_height, record};
 
 /// Frame rate of the reports' GIFs.
@@ -236,7 +232,6 @@ fn training_run(run: &Path) -> anyhow::Result<(PathBuf, Vec<String>)> {
 /// and `training.md` embedding them and the curves; returns that file.
 pub fn add_training_media(run: &Path, out: &Path) -> anyhow::Result<PathBuf> {
     let (policy_dir, robots) = training_run(run)?;
-    let policy = load_policy(&policy_dir)?;
     let mut md = format!("# Training run `{}`\n\n", run.display());
     for png in ["learning_curve.png", "success_curve.png"] {
         if out.join(png).is_file() {
@@ -247,28 +242,22 @@ pub fn add_training_media(run: &Path, out: &Path) -> anyhow::Result<PathBuf> {
         "## Get-ups of `{}` from fall 0:0 (`robocraft video --fall 0:0`)\n\n",
         policy_dir.display()
     ));
-    let (reset_seed, fall) = parse_fall("fall", "0:0")?;
+    let observation = ObservationArgs::default();
     for name in &robots {
         let drawn = (|| -> anyhow::Result<(PathBuf, String)> {
             let design = Design::load(name, None)?;
-            let mut config = FallRecoveryConfig::default();
-            ObservationArgs::default().apply(&mut config, &policy_dir)?;
-            let mut env = FallRecoveryEnv::new(vec![design.robot.clone()], config)?;
-            let options = FallResetOptions {
-                robot: Some(design.robot.clone()),
-                fall: Some(fall),
-                ..Default::default()
+            let job = VideoJob {
+                design: &design,
+                policy_dir: &policy_dir,
+                fall: "0:0",
+                seconds: None,
+                randomize: FallRecoveryConfig::default().randomization.enabled,
+                size: (480, 360),
+                video: VideoOptions::default(),
+                observation: &observation,
             };
-            let mut act = |obs: &[f32]| {
-                policy
-                    .act(obs, 1, true)
-                    .unwrap_or_else(|_| vec![f32::NAN; 5])
-            };
-            let rec = record_episode(&mut env, reset_seed, &options, None, &mut act)?;
-            let mut fit = design.scene(16, 16, Vec::new(), Quality::Video, None)?;
-            let range = trunk_range(&mut fit, &rec)?;
-            let view_height =
-                fit_view_height(range, design.base.standing_head_height, 480.0 / 360.0);
+            let rec = record(&job)?;
+            let view_height = fitted_view_height(&job, &rec)?;
             let mut scene =
                 design.scene(480, 360, Vec::new(), Quality::Video, Some(view_height))?;
             let (frames, labels) = strip_frames(&mut scene, &rec, View::Side, 8)?;

@@ -129,18 +129,18 @@ pub const FALL_ATTEMPTS: u64 = 16;
 /// is redrawn from the next sub-seed, so the result is still a function of
 /// (seed, index); each attempt stops at its first physics step that leaves
 /// a NaN or infinite position or velocity, or that MuJoCo flags as
-/// diverging. [`FALL_ATTEMPTS`] diverging attempts in a row are an
-/// [`EnvError::NonFinite`] naming the robot, its model hash and the step:
-/// the model itself cannot be simulated. A fall that stays finite but never
-/// comes to rest in any attempt starts from the model's default pose (the
-/// env's step checks then flag it).
+/// diverging. When none of the [`FALL_ATTEMPTS`] comes to rest and at least
+/// one diverged, it is an [`EnvError::NonFinite`] naming the robot, its
+/// model hash and the step: the model itself cannot be simulated. A fall
+/// that stays finite but never comes to rest in any attempt starts from the
+/// model's default pose (the env's step checks then flag it).
 pub fn generate_fall(
     robot: &CompiledRobot,
     config: &FallConfig,
     seed: u64,
     index: u64,
 ) -> Result<SettledState> {
-    let mut diverged = None;
+    let (mut last_divergence, mut diverged) = (None, 0);
     for attempt in 0..FALL_ATTEMPTS {
         let mut rng = ChaCha8Rng::seed_from_u64(
             seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (attempt << 56),
@@ -148,15 +148,18 @@ pub fn generate_fall(
         match try_fall(robot, config, &mut rng) {
             Ok(Some(s)) => return Ok(s),
             Ok(None) => {}
-            Err(d) => diverged = Some(d),
+            Err(d) => {
+                diverged += 1;
+                last_divergence = Some(d);
+            }
         }
     }
-    if let Some((step, detail)) = diverged {
+    if let Some((step, detail)) = last_divergence {
         return Err(non_finite(
             robot,
             step,
             format!(
-                "settling fall {index} of pool {seed} (every one of its {FALL_ATTEMPTS} attempts diverged; the last shown)"
+                "settling fall {index} of pool {seed} ({diverged} of its {FALL_ATTEMPTS} attempts diverged, none came to rest; the last divergence shown)"
             ),
             detail,
         ));
