@@ -10,8 +10,8 @@
 //! smaller than the paper's ([256, 256]) and episodes last 5 s, so that the
 //! run takes minutes on two cores; `robocraft train` runs the paper's setup.
 
-use robocraft_agents::eval::evaluate_on_robot;
-use robocraft_agents::train::{compile_robots, make_envs};
+use robocraft_agents::run::evaluate_on_robot;
+use robocraft_agents::run::{compile_robots, make_envs};
 use robocraft_agents::{Agent, AgentConfig, Algorithm, PolicyHandle, Trainer, TrainerConfig};
 use robocraft_env::fall_recovery::FallRecoveryConfig;
 

@@ -163,7 +163,8 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
     );
 
     // TensorBoard: the buffer's best per iteration, as in the result's curve.
-    let scalars = robocraft_agents::tensorboard::read_dir_scalars(&a.join("tensorboard")).unwrap();
+    let scalars =
+        robocraft_agents::run::tensorboard::read_dir_scalars(&a.join("tensorboard")).unwrap();
     let best: Vec<(u64, f32)> = scalars
         .iter()
         .filter(|r| r.tag == "codesign/best")

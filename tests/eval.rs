@@ -132,7 +132,7 @@ fn a_checkpoint_of_another_task_is_a_clear_error_not_a_panic() {
     c.critic_hidden = vec![8];
     let pendulum = robocraft_agents::Agent::new(c, 3, vec![-2.0], vec![2.0]).unwrap();
     let dir = tmp.path().join("pendulum");
-    robocraft_agents::checkpoint::save_agent(&pendulum, &dir).unwrap();
+    robocraft_agents::run::save_agent(&pendulum, &dir).unwrap();
     for command in [
         &["eval", "--robot", "bez1", "--episodes", "1"][..],
         &["codesign", "--robot", "bez1"][..],

@@ -19,7 +19,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use robocraft_agents::checkpoint::save_agent;
+use robocraft_agents::run::save_agent;
 use robocraft_agents::{Agent, AgentConfig};
 
 /// One bad input.

@@ -12,7 +12,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Barrier};
 use std::time::{Duration, Instant};
 
-use robocraft_agents::tensorboard::read_dir_scalars;
+use robocraft_agents::run::tensorboard::read_dir_scalars;
 
 /// A few seconds of training on bez1; `log_every` does not divide
 /// `checkpoint_every`, so a checkpoint falls inside a loss-averaging window.

@@ -1,5 +1,5 @@
 //! `cargo bench -p robocraft-agents`: the learner figures of
-//! `robocraft bench learner` (see `robocraft_agents::bench`).
+//! `robocraft bench learner` (see `robocraft_agents::run::bench`).
 //! Set `BENCH_SECONDS` to change the time per learner and round
 //! (default 3), `BENCH_THREADS` the thread count (default: every core),
 //! `BENCH_CANDLE=0` to skip the slow candle reference.
@@ -10,7 +10,7 @@
 fn main() {
     let env = |k: &str| std::env::var(k).ok();
     let full = std::env::args().any(|a| a == "--bench");
-    let mut opts = robocraft_agents::bench::BenchOptions {
+    let mut opts = robocraft_agents::run::bench::BenchOptions {
         seconds: env("BENCH_SECONDS")
             .and_then(|s| s.parse().ok())
             .unwrap_or(3.0),
@@ -25,7 +25,7 @@ fn main() {
         opts.hidden = vec![32, 32];
         opts.batch_size = 32;
     }
-    match robocraft_agents::bench::learner_bench(&opts) {
+    match robocraft_agents::run::bench::learner_bench(&opts) {
         Ok(r) => print!("{r}"),
         Err(e) => {
             eprintln!("learner benchmark failed: {e}");

@@ -4,27 +4,18 @@
 //! its setup), the replay buffer, the trainer, checkpoints and TensorBoard
 //! logging.
 //!
-//! Where things are:
-//! - the update of both algorithms: [`agent`]; its networks: [`mlp`], with
-//!   batch renormalisation in [`brn`], the squashed Gaussian in [`squash`],
-//!   the optimiser in [`adam`], the matrix products in [`linalg`] and the
-//!   vectorised element-wise loops' dispatch in [`simd`];
-//! - the same update in candle's tensor ops with autograd, the tests'
-//!   reference and a device-generic learner: [`candle_ref`];
-//! - settings with the paper's defaults: [`config`];
-//! - acting on batches: [`policy`]; evaluating: [`eval`]; choosing a
-//!   checkpoint on held-out falls: [`selection`];
-//! - distilling any actor into ours (DAgger): [`distill`];
-//! - the replay buffer: [`replay`]; the training loop: [`trainer`];
-//!   training runs (run folders, resume, finetuning): [`train`], with their
-//!   per-episode log in [`episode_log`];
-//! - checkpoints and exact resume: [`checkpoint`], with the task settings
-//!   a policy was trained under in [`task`]; averaging checkpoints
-//!   (SWA): [`averaging`]; TensorBoard: [`tensorboard`];
-//! - `robocraft bench learner`: [`bench`].
+//! Three layers, each importing only from the ones below it:
+//! - [`nn`]: the numeric kernels (fused MLP, batch renormalisation, the
+//!   squashed Gaussian, the one Adam, matrix products, SIMD dispatch);
+//! - [`algorithm`]: SAC and CrossQ, the replay buffer, the policy handle,
+//!   and the candle reference of the update;
+//! - [`run`]: the trainer, training runs, evaluation, selection,
+//!   averaging, distillation, checkpoints, logging and the benchmark.
+//!
+//! The most used items are re-exported here.
 //!
 //! ```no_run
-//! use robocraft_agents::train::{TrainConfig, train};
+//! use robocraft_agents::{TrainConfig, train};
 //! let mut config = TrainConfig::quick();
 //! config.robots = vec!["sigmaban".into(), "bez1".into()];
 //! let summary = train(&config, std::path::Path::new("runs/quick"), true)?;
@@ -32,33 +23,14 @@
 //! # Ok::<(), robocraft_agents::AgentError>(())
 //! ```
 
-pub mod adam;
-pub mod agent;
-pub mod averaging;
-pub mod bench;
-pub mod brn;
-pub mod candle_ref;
-pub mod checkpoint;
-pub mod config;
-pub mod distill;
-pub mod episode_log;
-pub mod error;
-pub mod eval;
-pub mod linalg;
-pub mod mlp;
-pub mod policy;
-pub mod replay;
-pub mod selection;
-pub mod simd;
-pub mod squash;
-pub mod task;
-pub mod tensorboard;
-pub mod train;
-pub mod trainer;
+pub mod algorithm;
+mod error;
+pub mod nn;
+pub mod run;
 
-pub use agent::{Agent, UpdateMetrics};
-pub use config::{AgentConfig, Algorithm};
+pub use algorithm::{
+    Agent, AgentConfig, Algorithm, Batch, Policy, PolicyHandle, ReplayBuffer, TaskRecord,
+    UpdateMetrics,
+};
 pub use error::{AgentError, Result};
-pub use policy::{Policy, PolicyHandle};
-pub use replay::{Batch, ReplayBuffer};
-pub use trainer::{Progress, Trainer, TrainerConfig};
+pub use run::{Progress, TrainConfig, Trainer, TrainerConfig, train};

@@ -7,8 +7,8 @@ use std::path::PathBuf;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robocraft_agents::averaging::average_checkpoints;
-use robocraft_agents::checkpoint;
+use robocraft_agents::run as checkpoint;
+use robocraft_agents::run::average_checkpoints;
 use robocraft_agents::{Agent, AgentConfig, Algorithm, Batch, ReplayBuffer};
 
 fn config(algorithm: Algorithm, hidden: usize) -> AgentConfig {
@@ -154,7 +154,7 @@ fn checkpoints_that_cannot_be_averaged_are_clear_errors() {
 
 #[test]
 fn refreshed_statistics_follow_the_replayed_observations() {
-    use robocraft_agents::averaging::refresh_actor_statistics;
+    use robocraft_agents::run::refresh_actor_statistics;
     let (o, a) = (5, 2);
     // Observations with per-component means 0, 1, ..., 4 and variance 4/3 (uniform ±2).
     let mut rng = ChaCha8Rng::seed_from_u64(8);

@@ -2,7 +2,7 @@
 //! training mode (warm-up, relaxed limits, clipped corrections) and in
 //! evaluation mode, and the running-statistics update.
 
-use robocraft_agents::brn::{self, BrnAux, BrnConfig, BrnParams};
+use robocraft_agents::nn::brn::{self, BrnAux, BrnConfig, BrnParams};
 
 const ROWS: usize = 6;
 const N: usize = 3;

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robocraft_agents::checkpoint::{self, Restore};
+use robocraft_agents::run::{self as checkpoint, Restore};
 use robocraft_agents::{
     Agent, AgentConfig, Algorithm, Batch, ReplayBuffer, Trainer, TrainerConfig, UpdateMetrics,
 };

@@ -4,9 +4,9 @@
 
 use std::path::Path;
 
-use robocraft_agents::checkpoint::{load_agent, save_agent};
-use robocraft_agents::distill::{DistillConfig, distill};
-use robocraft_agents::task::checkpoint_observation;
+use robocraft_agents::run::checkpoint_observation;
+use robocraft_agents::run::{DistillConfig, distill};
+use robocraft_agents::run::{load_agent, save_agent};
 use robocraft_agents::{Agent, AgentConfig};
 use robocraft_env::Env;
 use robocraft_env::fall_recovery::{FallRecoveryEnv, ObservationConvention};

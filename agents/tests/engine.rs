@@ -5,9 +5,9 @@
 use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robocraft_agents::brn::BrnConfig;
-use robocraft_agents::candle_ref::{CandleAgent, CandleMlp};
-use robocraft_agents::mlp::{Mlp, MlpCache, MlpSpec, Mode};
+use robocraft_agents::algorithm::candle_ref::{CandleAgent, CandleMlp};
+use robocraft_agents::nn::brn::BrnConfig;
+use robocraft_agents::nn::{Mlp, MlpCache, MlpSpec, Mode};
 use robocraft_agents::{Agent, AgentConfig, Algorithm, Batch, PolicyHandle, ReplayBuffer};
 
 fn random(n: usize, rng: &mut ChaCha8Rng, scale: f32) -> Vec<f32> {

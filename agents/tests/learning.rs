@@ -4,7 +4,8 @@
 //! by at least 700 (random: about −1300; a swing-up that holds the pendulum
 //! up: about −150) and is above −400.
 
-use robocraft_agents::{Agent, AgentConfig, Algorithm, PolicyHandle, Trainer, TrainerConfig, eval};
+use robocraft_agents::run as eval;
+use robocraft_agents::{Agent, AgentConfig, Algorithm, PolicyHandle, Trainer, TrainerConfig};
 use robocraft_env::Env;
 use robocraft_env::tasks::Pendulum;
 use robocraft_env::vector::VectorEnv;

@@ -2,8 +2,9 @@
 //! weights-only export, and used to pick (or refuse) the observation
 //! convention of a run.
 
-use robocraft_agents::checkpoint::{load_agent, read_agent_meta, save_agent, save_agent_weights};
-use robocraft_agents::task::{TaskRecord, checkpoint_observation, resolve_observation};
+use robocraft_agents::TaskRecord;
+use robocraft_agents::run::{checkpoint_observation, resolve_observation};
+use robocraft_agents::run::{load_agent, read_agent_meta, save_agent, save_agent_weights};
 use robocraft_agents::{Agent, AgentConfig};
 use robocraft_env::fall_recovery::{FallRecoveryConfig, ObservationConvention};
 

@@ -2,7 +2,7 @@
 //! value, and scalars written then read back (framing, CRCs, tags, steps,
 //! values), including a damaged file.
 
-use robocraft_agents::tensorboard::{
+use robocraft_agents::run::tensorboard::{
     EventWriter, ScalarSink, crc32c, read_dir_scalars, read_scalars,
 };
 

@@ -5,8 +5,8 @@
 //! whole state in a new folder (a curriculum stage), and evaluating the
 //! checkpoint.
 
-use robocraft_agents::tensorboard::read_dir_scalars;
-use robocraft_agents::train::{TrainConfig, train};
+use robocraft_agents::run::tensorboard::read_dir_scalars;
+use robocraft_agents::{TrainConfig, train};
 
 fn tiny() -> TrainConfig {
     let mut c = TrainConfig::quick();
@@ -217,7 +217,7 @@ fn train_resume_finetune_and_evaluate() {
     assert!(e.contains("actor_hidden"), "{e}");
 
     // Evaluating the checkpoint gives the same figures as the run's own evaluation.
-    let ev = robocraft_agents::eval::evaluate_checkpoint(
+    let ev = robocraft_agents::run::evaluate_checkpoint(
         &run.join("checkpoints/step_0000000240"),
         "sigmaban",
         2,
@@ -227,7 +227,7 @@ fn train_resume_finetune_and_evaluate() {
     )
     .unwrap();
     assert_eq!(ev.episodes, 2);
-    let ev_final = robocraft_agents::eval::evaluate_checkpoint(
+    let ev_final = robocraft_agents::run::evaluate_checkpoint(
         &run.join("final"),
         "sigmaban",
         2,
@@ -290,7 +290,7 @@ fn shipped_training_configs_load() {
                 .is_some_and(|n| n.to_string_lossy().starts_with("distill"));
             if path.extension().is_some_and(|e| e == "toml") && is_distill {
                 // The shipped policy's distillation.
-                let c = robocraft_agents::distill::DistillConfig::load(&path)
+                let c = robocraft_agents::run::DistillConfig::load(&path)
                     .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
                 c.validate()
                     .unwrap_or_else(|e| panic!("{}: {e}", path.display()));

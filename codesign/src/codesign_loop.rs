@@ -50,7 +50,7 @@ use crate::finetune::{Accept, FinetuneRecord, finetune_pool};
 use crate::priority_buffer::{PriorityBuffer, Scored};
 use crate::result::{IterationSummary, ParameterValue, RunFalls, RunResult};
 use crate::search::{Searcher, SearcherState, make_searcher};
-use robocraft_agents::tensorboard::{EventWriter, ScalarSink};
+use robocraft_agents::run::tensorboard::{EventWriter, ScalarSink};
 
 /// Errors of a co-design run.
 #[derive(Debug, thiserror::Error)]

@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use robocraft_agents::Agent;
-use robocraft_agents::checkpoint::{load_agent, save_agent};
-use robocraft_agents::trainer::{Trainer, TrainerConfig};
+use robocraft_agents::run::{load_agent, save_agent};
+use robocraft_agents::{Trainer, TrainerConfig};
 use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
 use robocraft_env::vector::VectorEnv;
 use robocraft_env::{CompiledRobot, Policy};
@@ -113,7 +113,7 @@ impl Controller for AgentController {
         let (mut agent, _, _) = trainer.into_parts();
         agent.set_actor_frozen(false);
         agent.set_actor_stats_frozen(false);
-        agent.set_task(Some(robocraft_agents::task::TaskRecord::of(&self.env)));
+        agent.set_task(Some(robocraft_agents::TaskRecord::of(&self.env)));
         self.agent = Some(agent);
         outcome?;
         let finished: Vec<f64> = episodes.iter().filter(|e| !e.cut).map(|e| e.ret).collect();

@@ -17,7 +17,7 @@ use tract_onnx::pb;
 
 use crate::{OnnxError, Result};
 use robocraft_agents::Agent;
-use robocraft_agents::checkpoint::load_agent_weights;
+use robocraft_agents::run::load_agent_weights;
 
 const FLOAT: i32 = pb::tensor_proto::DataType::Float as i32;
 
@@ -93,7 +93,7 @@ pub fn export_actor(agent: &Agent) -> Result<Vec<u8>> {
             stat(&format!("{name}.mean"))?,
             stat(&format!("{name}.var"))?,
         );
-        let (a, c) = robocraft_agents::brn::inference_affine(scale, bias, mean, var, eps);
+        let (a, c) = robocraft_agents::nn::brn::inference_affine(scale, bias, mean, var, eps);
         let n = a.len();
         inits.push(tensor(&format!("{name}.a"), &[1, n], &a));
         inits.push(tensor(&format!("{name}.c"), &[1, n], &c));

@@ -25,8 +25,8 @@ use prost::Message;
 use tract_onnx::pb;
 
 use crate::{OnnxError, Result};
-use robocraft_agents::checkpoint::save_agent_weights;
-use robocraft_agents::task::TaskRecord;
+use robocraft_agents::TaskRecord;
+use robocraft_agents::run::save_agent_weights;
 use robocraft_agents::{Agent, AgentConfig, Algorithm};
 use robocraft_env::fall_recovery::ObservationConvention;
 
@@ -332,7 +332,7 @@ pub fn read_actor(bytes: &[u8], path: &Path) -> Result<ImportedActor> {
                     .map(|k| other(k).and_then(|(v, s)| per_feature(n, &v, &s, cur_width)));
                 let (scale, bias, mean, var) = (scale?, bias?, mean?, var?);
                 let (a, c) =
-                    robocraft_agents::brn::inference_affine(&scale, &bias, &mean, &var, eps);
+                    robocraft_agents::nn::brn::inference_affine(&scale, &bias, &mean, &var, eps);
                 push_affine(&mut stages, a, c);
             }
             "Gemm" | "MatMul" => {

@@ -110,8 +110,7 @@ fn export_equals_our_actor_in_tract_and_imports_back() {
     assert_eq!(back.config().actor_hidden, vec![64, 48]);
     assert_close(&ours(&back, &obs, n), &mine, "import of the export");
     // The saved checkpoint loads and acts the same.
-    let loaded =
-        robocraft_agents::checkpoint::load_agent_weights(&tmp.path().join("ckpt")).unwrap();
+    let loaded = robocraft_agents::run::load_agent_weights(&tmp.path().join("ckpt")).unwrap();
     assert_close(&ours(&loaded, &obs, n), &mine, "the imported checkpoint");
 }
 

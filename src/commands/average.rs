@@ -1,11 +1,11 @@
 //! `robocraft average`: one checkpoint whose networks are the element-wise
 //! mean of several checkpoints' (stochastic weight averaging; see
-//! `robocraft_agents::averaging`).
+//! `robocraft_agents::run`).
 
 use std::path::PathBuf;
 
-use robocraft_agents::averaging::{average_checkpoints, refresh_actor_statistics};
-use robocraft_agents::checkpoint::{load_replay, save_agent};
+use robocraft_agents::run::{average_checkpoints, refresh_actor_statistics};
+use robocraft_agents::run::{load_replay, save_agent};
 
 /// Arguments of `robocraft average`.
 #[derive(clap::Args)]

@@ -2,7 +2,7 @@
 //! is a ratio of two figures measured in the same run.
 //!
 //! - `learner`: CrossQ / SAC gradient steps per second at the paper's sizes
-//!   against the matmul limit, and the acting cost (see `robocraft_agents::bench`);
+//!   against the matmul limit, and the acting cost (see `robocraft_agents::run::bench`);
 //! - `env`: µs per control step against the raw cost of the same 25
 //!   `mj_step`s on the same model and state, resets per second from the fall
 //!   cache, and vector-env throughput with 1 and 2 threads.
@@ -66,13 +66,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match args.what {
         What::Env(a) => bench_env(a),
         What::Learner(a) => {
-            let opts = robocraft_agents::bench::BenchOptions {
+            let opts = robocraft_agents::run::bench::BenchOptions {
                 threads: a.threads,
                 seconds: a.seconds,
                 candle: !a.no_candle,
                 ..Default::default()
             };
-            print!("{}", robocraft_agents::bench::learner_bench(&opts)?);
+            print!("{}", robocraft_agents::run::bench::learner_bench(&opts)?);
             Ok(())
         }
     }

@@ -1,11 +1,11 @@
 //! `robocraft distill`: DAgger distillation of any actor (one of our
 //! checkpoints, or an ONNX policy imported with `robocraft import-policy`)
 //! into our CrossQ agent's architecture, under this run's observation
-//! convention, into a resumable folder (see `robocraft_agents::distill`).
+//! convention, into a resumable folder (see `robocraft_agents::run::distill`).
 
 use std::path::PathBuf;
 
-use robocraft_agents::distill::{DistillConfig, distill};
+use robocraft_agents::run::{DistillConfig, distill};
 use robocraft_env::fall_recovery::ObservationConvention;
 
 /// Arguments of `robocraft distill`.

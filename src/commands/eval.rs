@@ -7,9 +7,9 @@
 
 use std::path::PathBuf;
 
-use robocraft_agents::checkpoint::load_policy;
-use robocraft_agents::eval::episodes_on_robot;
-use robocraft_agents::train::{compile_robots, make_envs};
+use robocraft_agents::run::episodes_on_robot;
+use robocraft_agents::run::load_policy;
+use robocraft_agents::run::{compile_robots, make_envs};
 use robocraft_env::fall_recovery::evaluation::EpisodeRecord;
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
 

@@ -7,8 +7,8 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use robocraft_agents::checkpoint::{load_agent, save_agent_weights};
-use robocraft_agents::task::checkpoint_observation;
+use robocraft_agents::run::checkpoint_observation;
+use robocraft_agents::run::{load_agent, save_agent_weights};
 
 /// Arguments of `robocraft export`.
 #[derive(clap::Args)]

@@ -1,10 +1,10 @@
 //! The observation-convention flags shared by the commands that run a
 //! checkpoint (`eval`, `select`, `codesign`): by default a checkpoint runs
-//! under the convention it was trained with (see `robocraft_agents::task`).
+//! under the convention it was trained with (see `robocraft_agents::run::resolve_observation`).
 
 use std::path::Path;
 
-use robocraft_agents::task::resolve_observation;
+use robocraft_agents::run::resolve_observation;
 use robocraft_env::fall_recovery::{FallRecoveryConfig, ObservationConvention};
 
 /// `--observation` and `--allow-observation-mismatch`.

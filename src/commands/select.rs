@@ -1,5 +1,5 @@
 //! `robocraft select`: ranks candidate checkpoints on held-out fall sets
-//! by the shipped policy's rule (see `robocraft_agents::selection`) and
+//! by the shipped policy's rule (see `robocraft_agents::run::rank`) and
 //! prints, or writes as Markdown, the ranking with each robot's figures.
 //!
 //! Every candidate sees the same falls, and the random policy's baseline is
@@ -9,10 +9,10 @@
 use std::path::PathBuf;
 
 use robocraft_agents::Policy;
-use robocraft_agents::checkpoint::load_policy;
-use robocraft_agents::eval::evaluate_on_robot;
-use robocraft_agents::selection::{CandidateScore, FallSet, RobotScore, rank};
-use robocraft_agents::train::{compile_robots, make_envs};
+use robocraft_agents::run::evaluate_on_robot;
+use robocraft_agents::run::load_policy;
+use robocraft_agents::run::{CandidateScore, FallSet, RobotScore, rank};
+use robocraft_agents::run::{compile_robots, make_envs};
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
 
 use super::rollout::SimplePolicy;

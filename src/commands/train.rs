@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use robocraft_agents::Algorithm;
-use robocraft_agents::train::{TrainConfig, train};
+use robocraft_agents::{TrainConfig, train};
 
 /// Arguments of `robocraft train`.
 #[derive(clap::Args)]

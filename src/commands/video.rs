@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use robocraft_agents::Policy;
-use robocraft_agents::checkpoint::load_policy;
+use robocraft_agents::run::load_policy;
 use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
 use robocraft_render::encode::{filmstrip, write_gif, write_mp4};
 use robocraft_render::video::{

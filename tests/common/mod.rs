@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use robocraft_agents::checkpoint::save_agent;
+use robocraft_agents::run::save_agent;
 use robocraft_agents::{Agent, AgentConfig};
 
 /// The `robocraft` binary under test.

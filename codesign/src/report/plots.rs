@@ -629,7 +629,7 @@ pub struct GetUpSeries {
 /// design in order of first appearance.
 pub fn get_up_series(episodes_csv_text: &str) -> Vec<GetUpSeries> {
     let mut lines = episodes_csv_text.lines();
-    // Columns by name, as `robocraft_agents::episode_log::HEADER` writes them.
+    // Columns by name, as `robocraft_agents::run::EPISODES_CSV_HEADER` writes them.
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let column = |name: &str| header.iter().position(|&h| h == name);
     let (Some(c_robot), Some(c_start), Some(c_success)) =

@@ -12,7 +12,7 @@
 
 use gemm::Parallelism;
 
-use crate::simd::simd_kernel;
+use crate::nn::simd::simd_kernel;
 
 /// Whether a matrix operand is used as stored or transposed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

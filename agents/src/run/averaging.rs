@@ -27,11 +27,11 @@ use std::path::{Path, PathBuf};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::agent::Agent;
-use crate::checkpoint::{load_agent, load_agent_weights, nets};
+use crate::algorithm::agent::Agent;
+use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::error::{AgentError, Result};
-use crate::mlp::{Mlp, MlpCache, Mode};
-use crate::replay::{Batch, ReplayBuffer};
+use crate::nn::mlp::{Mlp, MlpCache, Mode};
+use crate::run::checkpoint::{load_agent, load_agent_weights, nets};
 
 /// The mean of the checkpoints in `dirs` (at least two), as an agent with
 /// the last one's settings and optimiser state.

@@ -47,7 +47,7 @@ macro_rules! simd_kernel {
                 unsafe fn v3($($arg: $ty),*) {
                     imp($($arg),*)
                 }
-                match $crate::simd::level() {
+                match $crate::nn::simd::level() {
                     // SAFETY: level() checked that the processor has these features.
                     4 => return unsafe { v4($($arg),*) },
                     // SAFETY: as above.

@@ -32,14 +32,14 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::agent::Agent;
-use crate::config::AgentConfig;
+use crate::algorithm::agent::Agent;
+use crate::algorithm::config::AgentConfig;
+use crate::algorithm::policy::PolicyHandle;
+use crate::algorithm::replay::ReplayBuffer;
+use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
-use crate::mlp::{Mlp, TensorSlot};
-use crate::policy::PolicyHandle;
-use crate::replay::ReplayBuffer;
-use crate::task::TaskRecord;
-use crate::trainer::{Trainer, TrainerConfig, TrainerState};
+use crate::nn::mlp::{Mlp, TensorSlot};
+use crate::run::trainer::{Trainer, TrainerConfig, TrainerState};
 use robocraft_env::Env;
 use robocraft_env::vector::VectorEnv;
 
@@ -605,7 +605,7 @@ impl<E: Env + 'static> Trainer<E> {
     /// Saves the whole training state into `dir`: the agent, the loop's
     /// counters and generators, and (with `with_buffer`) the replay buffer,
     /// which [`Trainer::resume`] needs. This is an episode boundary: the
-    /// running episodes end and the envs restart (see [`crate::trainer`]).
+    /// running episodes end and the envs restart (see [`crate::run::trainer`]).
     pub fn save(&mut self, dir: &Path, with_buffer: bool) -> Result<()> {
         self.restart_episodes()?;
         save_agent(self.agent(), dir)?;

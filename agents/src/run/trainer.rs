@@ -9,7 +9,7 @@
 //!
 //! [`Trainer::run_steps`] can be called again and again (the co-design loop
 //! finetunes this way, swapping the env's robot pool with
-//! [`Trainer::set_pool`] in between). Checkpoints ([`crate::checkpoint`])
+//! [`Trainer::set_pool`] in between). Checkpoints ([`crate::run::checkpoint`])
 //! are episode boundaries: saving one ends the running episodes (as a time
 //! limit would: they bootstrap) and restarts every env from a seed drawn
 //! from the trainer's generator and stored in the checkpoint. A run resumed
@@ -23,10 +23,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{Agent, UpdateMetrics};
+use crate::algorithm::agent::{Agent, UpdateMetrics};
+use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::error::{AgentError, Result};
-use crate::replay::{Batch, ReplayBuffer};
-use crate::tensorboard::ScalarSink;
+use crate::run::tensorboard::ScalarSink;
 use robocraft_env::vector::VectorEnv;
 use robocraft_env::{Env, Info};
 
@@ -304,7 +304,7 @@ impl<E: Env + 'static> Trainer<E> {
         })
     }
 
-    /// Sends scalars to `sink` (e.g. a TensorBoard [`crate::tensorboard::EventWriter`]).
+    /// Sends scalars to `sink` (e.g. a TensorBoard [`crate::run::tensorboard::EventWriter`]).
     pub fn set_logger(&mut self, sink: Option<Box<dyn ScalarSink>>) {
         self.logger = sink;
     }

@@ -22,14 +22,14 @@
 //! mean and variance handed to a plain normaliser, which places `ε` slightly
 //! differently (a relative difference of order `ε / σ²_B`).
 //!
-//! The functions work on one layer's row-major slices; [`crate::mlp`] calls
+//! The functions work on one layer's row-major slices; [`crate::nn::mlp`] calls
 //! them. Per-feature scratch values of the forward pass (`1/σ_B`, `r`, `d`)
 //! are kept for the backward pass.
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AgentError, Result};
-use crate::simd::simd_kernel;
+use crate::nn::simd::simd_kernel;
 
 /// Settings of every batch-renormalisation layer of a network.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -247,7 +247,7 @@ pub fn forward_train(
     let mut mean = vec![0f32; n];
     match sums {
         Some(s) => mean.copy_from_slice(&s[..n]),
-        None => crate::linalg::column_sums(x, rows, n, &mut mean),
+        None => crate::nn::linalg::column_sums(x, rows, n, &mut mean),
     }
     mean.iter_mut().for_each(|m| *m *= inv_rows);
     let mut var = vec![0f32; n];

@@ -8,7 +8,7 @@
 //!   design and checkpoint interval, `rollout/<robot>/ep_return` and
 //!   `rollout/<robot>/success` of the fall starts), one file per session;
 //! - `episodes.csv`: every finished training episode (step, return, length,
-//!   robot, start, success, final head ratio; see [`crate::episode_log`]);
+//!   robot, start, success, final head ratio; see [`crate::run::episode_log`]);
 //! - `checkpoints/step_<N>/`: agent checkpoints every `checkpoint_every`
 //!   env steps; the newest one (named in `checkpoints/latest`) also holds
 //!   the trainer state and the replay buffer, from which a killed run
@@ -30,24 +30,22 @@
 //! rate and carry on exactly where the previous stage stopped.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::agent::Agent;
-use crate::checkpoint::{self, Restore};
-use crate::config::AgentConfig;
-use crate::episode_log::{EpisodeLog, by_design};
+use crate::algorithm::agent::Agent;
+use crate::algorithm::config::AgentConfig;
+use crate::algorithm::policy::PolicyHandle;
 use crate::error::{AgentError, Result};
-use crate::eval::evaluate_on_robot;
-use crate::linalg::resolve_threads;
-use crate::policy::PolicyHandle;
-use crate::tensorboard::{self, EventWriter, SharedWriter};
-use crate::trainer::{Trainer, TrainerConfig};
-use robocraft_env::fall_recovery::{EvalSummary, FallCache, FallRecoveryConfig, FallRecoveryEnv};
-use robocraft_env::vector::VectorEnv;
-use robocraft_env::{CompiledRobot, robots};
+use crate::run::checkpoint::{self, Restore};
+use crate::run::envs::{compile_robots, make_envs};
+use crate::run::episode_log::{EpisodeLog, by_design};
+use crate::run::evaluation::evaluate_on_robot;
+use crate::run::tensorboard::{self, EventWriter, SharedWriter};
+use crate::run::trainer::{Trainer, TrainerConfig};
+use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
+use robocraft_env::robots;
 
 /// Every setting of a training run; the defaults are the paper's.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -77,7 +75,7 @@ pub struct TrainConfig {
     pub continue_from: Option<PathBuf>,
     /// Train with `env.observation` even where it is not the convention the
     /// `init_from` or `continue_from` checkpoint was trained with (see
-    /// [`crate::task`]); without it such a run is refused.
+    /// [`crate::algorithm::task`]); without it such a run is refused.
     pub allow_observation_mismatch: bool,
     /// The agent.
     pub agent: AgentConfig,
@@ -132,7 +130,7 @@ impl TrainConfig {
 
     /// Reads a TOML file (missing fields keep their defaults).
     pub fn load(path: &Path) -> Result<Self> {
-        crate::config::load_toml(path)
+        crate::algorithm::config::load_toml(path)
     }
 
     /// Parses TOML text.
@@ -225,35 +223,6 @@ pub struct RobotEval {
     pub robot: String,
     /// The figures (reward terms in `robocraft_env::fall_recovery::RewardTerms::KEYS` order).
     pub summary: EvalSummary,
-}
-
-/// Compiles robots by name.
-pub fn compile_robots(names: &[String]) -> Result<Vec<Arc<CompiledRobot>>> {
-    names
-        .iter()
-        .map(|n| Ok(CompiledRobot::from_profile(Arc::new(robots::resolve(n)?))?))
-        .collect()
-}
-
-/// A vector env of `n` fall-recovery envs over `pool`, sharing one fall cache.
-pub fn make_envs(
-    pool: &[Arc<CompiledRobot>],
-    config: &FallRecoveryConfig,
-    n: usize,
-    threads: usize,
-) -> Result<VectorEnv<FallRecoveryEnv>> {
-    let cache = FallCache::new();
-    let envs = (0..n)
-        .map(|_| {
-            Ok(FallRecoveryEnv::new(pool.to_vec(), config.clone())?.with_fall_cache(cache.clone()))
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let threads = if threads == 0 {
-        resolve_threads(0).min(n)
-    } else {
-        threads
-    };
-    Ok(VectorEnv::new(envs, threads)?)
 }
 
 /// The progress bar of a run of `total` env steps, at `done` (hidden
@@ -539,7 +508,7 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     // unless the config says otherwise (and may).
     let mut env_config = config.env.clone();
     if let Some(start) = config.init_from.as_ref().or(config.continue_from.as_ref()) {
-        crate::task::resolve_observation(
+        crate::run::task_check::resolve_observation(
             &mut env_config,
             start,
             config.allow_observation_mismatch,
@@ -571,7 +540,7 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     };
     trainer
         .agent_mut()
-        .set_task(Some(crate::task::TaskRecord::of(&env_config)));
+        .set_task(Some(crate::algorithm::task::TaskRecord::of(&env_config)));
     let resumed_from = resume_from.as_ref().map(|_| trainer.env_steps());
     // The killed session's records past the resumed step are written again
     // by this one: drop them (and a record the kill cut short), so the

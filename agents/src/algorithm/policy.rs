@@ -12,10 +12,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::agent::Agent;
+use crate::algorithm::agent::Agent;
 use crate::error::{AgentError, Result};
-use crate::mlp::{Mlp, MlpCache};
-use crate::squash;
+use crate::nn::mlp::{Mlp, MlpCache};
+use crate::nn::squash;
 
 /// A stochastic policy over batches of observations.
 pub trait Policy: Send + Sync {

@@ -38,16 +38,18 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::Agent;
-use crate::checkpoint::{self, load_policy};
-use crate::config::AgentConfig;
+use crate::algorithm::agent::Agent;
+use crate::algorithm::config::AgentConfig;
+use crate::algorithm::policy::{Policy, PolicyHandle};
+use crate::algorithm::replay::{Batch, ReplayBuffer};
+use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
-use crate::policy::{Policy, PolicyHandle};
-use crate::replay::{Batch, ReplayBuffer};
-use crate::task::{TaskRecord, fall_recovery_observation};
-use crate::tensorboard::EventWriter;
-use crate::train::{RobotEval, compile_robots, make_envs};
-use crate::trainer::{Trainer, TrainerConfig};
+use crate::run::checkpoint::{self, load_policy};
+use crate::run::envs::{compile_robots, make_envs};
+use crate::run::run_folder::RobotEval;
+use crate::run::task_check::fall_recovery_observation;
+use crate::run::tensorboard::EventWriter;
+use crate::run::trainer::{Trainer, TrainerConfig};
 use robocraft_env::Env;
 use robocraft_env::fall_recovery::{
     FallCache, FallRecoveryConfig, FallRecoveryEnv, ObservationConvention,
@@ -147,7 +149,7 @@ impl Default for DistillConfig {
 impl DistillConfig {
     /// Reads a TOML file (missing fields keep their defaults).
     pub fn load(path: &Path) -> Result<Self> {
-        crate::config::load_toml(path)
+        crate::algorithm::config::load_toml(path)
     }
 
     /// Checks every value, naming the first bad one.
@@ -368,7 +370,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
 
     let mut events = EventWriter::create(dir)?;
     let total = (config.rounds * config.steps_per_round) as u64;
-    let bar = crate::train::steps_bar(
+    let bar = crate::run::run_folder::steps_bar(
         total,
         (state.rounds_done * config.steps_per_round) as u64,
         progress,
@@ -463,7 +465,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
                 shown.push(format!("{name} {:.0}%", 100.0 * rate));
             }
         }
-        crate::tensorboard::ScalarSink::flush(&mut events);
+        crate::run::tensorboard::ScalarSink::flush(&mut events);
         let line = format!(
             "round {}/{}: imitation loss {loss:.4}, β {beta:.2}, {} states; student get-ups: {}",
             at,
@@ -513,7 +515,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
             if !seen.insert(name) {
                 continue;
             }
-            let summary = crate::eval::evaluate_on_robot(
+            let summary = crate::run::evaluation::evaluate_on_robot(
                 &policy,
                 robot.clone(),
                 config.eval_episodes,

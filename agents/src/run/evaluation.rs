@@ -14,9 +14,9 @@ use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig, FallRecovery
 use robocraft_env::vector::VectorEnv;
 use robocraft_env::{CompiledRobot, Env};
 
-use crate::checkpoint;
+use crate::algorithm::policy::{Policy, PolicyHandle};
 use crate::error::Result;
-use crate::policy::{Policy, PolicyHandle};
+use crate::run::checkpoint;
 
 /// Returns of `episodes` episodes of `policy` (deterministic actions when
 /// `deterministic`), episode `i` reset with seed `seed + i`.
@@ -119,7 +119,7 @@ pub fn episodes_on_robot(
 /// `robot` (a bundled name, `uhg:<name>` or a profile path) over
 /// `episodes` seeded falls, with `num_envs` envs in parallel, under the
 /// checkpoint's observation convention unless `env_config` sets one
-/// (a different one is an error: see [`crate::task`]).
+/// (a different one is an error: see [`crate::run::resolve_observation`]).
 pub fn evaluate_checkpoint(
     checkpoint_dir: &Path,
     robot: &str,
@@ -131,9 +131,9 @@ pub fn evaluate_checkpoint(
     let policy = checkpoint::load_policy(checkpoint_dir)?;
     let mut env_config = env_config.clone();
     // Also checks that the policy's widths are the task's.
-    crate::task::resolve_observation(&mut env_config, checkpoint_dir, false)?;
-    let compiled = crate::train::compile_robots(&[robot.to_string()])?;
+    crate::run::task_check::resolve_observation(&mut env_config, checkpoint_dir, false)?;
+    let compiled = crate::run::envs::compile_robots(&[robot.to_string()])?;
     let n = num_envs.clamp(1, episodes.max(1));
-    let mut envs = crate::train::make_envs(&compiled, &env_config, n, 0)?;
+    let mut envs = crate::run::envs::make_envs(&compiled, &env_config, n, 0)?;
     evaluate_on_robot(&policy, compiled[0].clone(), episodes, seed, &mut envs)
 }

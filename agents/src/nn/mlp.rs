@@ -2,7 +2,7 @@
 //! forward and backward passes written out by hand.
 //!
 //! Layout: `input → [BRN] → (Linear → ReLU → [BRN]) × hidden → Linear`, the
-//! batch-renormalisation layers ([`crate::brn`]) present when the spec asks
+//! batch-renormalisation layers ([`crate::nn::brn`]) present when the spec asks
 //! for them (CrossQ), as in sbx's CrossQ networks. Weights are stored
 //! `[in, out]` row-major (flax's convention), so a layer is `y = x·W + b`.
 //!
@@ -19,8 +19,8 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::brn::{self, BrnAux, BrnConfig, BrnParams};
-use crate::linalg::{self, Op, matmul};
+use crate::nn::brn::{self, BrnAux, BrnConfig, BrnParams};
+use crate::nn::linalg::{self, Op, matmul};
 
 /// The shape of a network.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -11,9 +11,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::adam::AdamConfig;
-use crate::brn::BrnConfig;
 use crate::error::{AgentError, Result};
+use crate::nn::adam::AdamConfig;
+use crate::nn::brn::BrnConfig;
 
 /// Which off-policy algorithm an agent runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -51,7 +51,7 @@ impl std::str::FromStr for Algorithm {
     }
 }
 
-/// Every setting of an [`crate::agent::Agent`].
+/// Every setting of an [`crate::algorithm::agent::Agent`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AgentConfig {

@@ -3,7 +3,7 @@
 //! machine, and the cost of acting, all measured in one run.
 //!
 //! Figures: CrossQ (fused learner) with the requested threads and with one;
-//! SAC (fused); CrossQ in candle's tensor ops ([`crate::candle_ref`]); the
+//! SAC (fused); CrossQ in candle's tensor ops ([`crate::algorithm::candle_ref`]); the
 //! `gemm` rate on a 512³ product; the floating-point work of one CrossQ
 //! update and hence the rate the matrix products alone would allow; the
 //! time of one batched deterministic forward for 16 envs. Each learner
@@ -21,13 +21,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::Agent;
-use crate::candle_ref::CandleAgent;
-use crate::config::{AgentConfig, Algorithm};
+use crate::algorithm::agent::Agent;
+use crate::algorithm::candle_ref::CandleAgent;
+use crate::algorithm::config::{AgentConfig, Algorithm};
+use crate::algorithm::policy::{Policy, PolicyHandle};
+use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::error::Result;
-use crate::linalg::{Op, matmul, resolve_threads};
-use crate::policy::{Policy, PolicyHandle};
-use crate::replay::{Batch, ReplayBuffer};
+use crate::nn::linalg::{Op, matmul, resolve_threads};
 
 /// What to measure.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -6,7 +6,7 @@
 //! `½ E[(Q_k(s, a) − y)²]` with the soft target
 //! `y = r + γ (1 − terminated) (min_k Q'_k(s', a') − α log π(a'|s'))`,
 //! `a' ~ π(·|s')`, and the actor loss `E[α log π(a|s) − min_k Q_k(s, a)]`
-//! with `a ~ π(·|s)` reparameterised ([`crate::squash`]). The entropy
+//! with `a ~ π(·|s)` reparameterised ([`crate::nn::squash`]). The entropy
 //! coefficient `α = exp(log α)` follows sbx: its loss is
 //! `α · (H − H_target)` with `H = −E[log π]`, minimised by Adam on `log α`.
 //!
@@ -22,12 +22,12 @@
 //!   are in evaluation mode. Adam β1 = 0.5, actor and α every 3 updates.
 //!
 //! # Speed
-//! The forward and backward passes are written out ([`crate::mlp`]) on
+//! The forward and backward passes are written out ([`crate::nn::mlp`]) on
 //! `gemm`, with every buffer kept across updates. The two critics are
 //! independent networks applied to the same input: they run as one batched
 //! computation, one critic per rayon thread (each thread running its
 //! matrix products single-threaded), which on two cores beats splitting
-//! each product across the cores. [`crate::candle_ref`] holds the same
+//! each product across the cores. [`crate::algorithm::candle_ref`] holds the same
 //! update in candle's tensor ops, the reference the tests compare against.
 
 use std::sync::{Arc, Mutex};
@@ -36,14 +36,14 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::adam::Adam;
-use crate::config::{AgentConfig, Algorithm};
+use crate::algorithm::config::{AgentConfig, Algorithm};
+use crate::algorithm::replay::Batch;
+use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
-use crate::linalg::resolve_threads;
-use crate::mlp::{Mlp, MlpCache, MlpSpec, Mode};
-use crate::replay::Batch;
-use crate::squash;
-use crate::task::TaskRecord;
+use crate::nn::adam::Adam;
+use crate::nn::linalg::resolve_threads;
+use crate::nn::mlp::{Mlp, MlpCache, MlpSpec, Mode};
+use crate::nn::squash;
 
 /// Multiply-adds of one critic pass below which an update runs on one thread.
 const PARALLEL_WORK: usize = 1 << 20;

@@ -1,8 +1,8 @@
 //! The same networks and the same SAC / CrossQ update written with candle's
 //! tensor operations and automatic differentiation.
 //!
-//! This is the reference the hand-written passes of [`crate::mlp`] and
-//! [`crate::agent`] are tested against (same parameters, same batch, same
+//! This is the reference the hand-written passes of [`crate::nn::mlp`] and
+//! [`crate::algorithm::agent`] are tested against (same parameters, same batch, same
 //! noise: same losses, gradients and statistics), and a device-generic
 //! learner: it runs wherever candle does, including CUDA with the crate's
 //! `cuda` feature. On the CPU it is several times slower than the fused
@@ -20,16 +20,16 @@ use candle_core::{DType, Device, Tensor, Var};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::adam::{Adam, AdamConfig};
-use crate::agent::{Agent, UpdateMetrics};
-use crate::brn::BrnConfig;
-use crate::config::{AgentConfig, Algorithm};
+use crate::algorithm::agent::{Agent, UpdateMetrics};
+use crate::algorithm::config::{AgentConfig, Algorithm};
+use crate::algorithm::replay::Batch;
 use crate::error::Result;
-use crate::mlp::{Mlp, MlpSpec, Mode, TensorSlot};
-use crate::replay::Batch;
-use crate::squash::{LOG_STD_MAX, LOG_STD_MIN};
+use crate::nn::adam::{Adam, AdamConfig};
+use crate::nn::brn::BrnConfig;
+use crate::nn::mlp::{Mlp, MlpSpec, Mode, TensorSlot};
+use crate::nn::squash::{LOG_STD_MAX, LOG_STD_MIN};
 
-/// A network whose parameters are candle [`Var`]s (see [`crate::mlp`] for the layout).
+/// A network whose parameters are candle [`Var`]s (see [`crate::nn::mlp`] for the layout).
 pub struct CandleMlp {
     spec: MlpSpec,
     brn: BrnConfig,
@@ -214,7 +214,7 @@ impl CandleMlp {
     }
 }
 
-/// Adam over candle variables (the same rule as [`crate::adam::Adam`]).
+/// Adam over candle variables (the same rule as [`crate::nn::adam::Adam`]).
 pub struct CandleAdam {
     config: AdamConfig,
     m: Vec<Tensor>,

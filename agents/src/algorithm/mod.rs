@@ -1,0 +1,23 @@
+//! SAC and CrossQ (paper Section IV-A and its setup).
+//!
+//! [`Agent`] holds the actor, the twin critics and the entropy coefficient
+//! and does one update top to bottom in `agent.rs`, with its settings (the
+//! paper's defaults) in [`AgentConfig`]; [`ReplayBuffer`] stores the
+//! transitions; [`PolicyHandle`] is a snapshot of the actor that acts on
+//! batches in evaluation threads while the agent keeps training; a
+//! [`TaskRecord`] says which task a policy was trained on. [`candle_ref`]
+//! is the same update in candle's tensor ops with autograd: the tests'
+//! reference for the fused kernels' gradients.
+
+pub(crate) mod agent;
+pub mod candle_ref;
+pub(crate) mod config;
+pub(crate) mod policy;
+pub(crate) mod replay;
+pub(crate) mod task;
+
+pub use agent::{Agent, UpdateMetrics};
+pub use config::{AgentConfig, Algorithm};
+pub use policy::{Policy, PolicyHandle};
+pub use replay::{Batch, ReplayBuffer};
+pub use task::TaskRecord;

@@ -1,0 +1,19 @@
+//! The numeric kernels: no reinforcement learning in here.
+//!
+//! The fused MLP ([`Mlp`]: forward, backward and their caches) runs its
+//! matrix products on gemm (`linalg`), its element-wise loops through one
+//! run-time SIMD dispatch (`simd`), and CrossQ's batch renormalisation
+//! ([`brn`]) between layers; `squash` is the tanh-squashed Gaussian of the
+//! actor's head, and [`Adam`] is the one optimiser of the workspace (the
+//! agent's networks, its entropy coefficient and the co-design's RL
+//! searcher all step with it).
+
+pub(crate) mod adam;
+pub mod brn;
+pub(crate) mod linalg;
+pub(crate) mod mlp;
+pub(crate) mod simd;
+pub(crate) mod squash;
+
+pub use adam::{Adam, AdamConfig};
+pub use mlp::{Mlp, MlpCache, MlpSpec, Mode, TensorSlot};

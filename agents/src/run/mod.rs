@@ -1,0 +1,48 @@
+//! Run tooling around the algorithm: the training loop, training runs on
+//! disk, evaluation, checkpoints, distillation, logging and the learner
+//! benchmark.
+//!
+//! - [`Trainer`]: env steps and updates on a vector env (`trainer.rs`);
+//! - [`train`]: a resumable training run in a folder, from a [`TrainConfig`]
+//!   (`run_folder.rs`), on robots compiled by [`compile_robots`] and envs
+//!   made by [`make_envs`] (`envs.rs`);
+//! - evaluation: [`evaluate_on_robot`] (J(π, ψ) over seeded falls),
+//!   [`episode_returns`] on any env (`evaluation.rs`); choosing a
+//!   checkpoint on held-out falls: [`rank`] (`selection.rs`);
+//! - checkpoints with exact resume (`checkpoint.rs`) and the check of a
+//!   checkpoint against the task it is run on ([`resolve_observation`],
+//!   `task_check.rs`); weight averaging ([`average_checkpoints`]);
+//! - DAgger distillation ([`distill`]); `episodes.csv` (`episode_log.rs`);
+//!   TensorBoard ([`tensorboard`]); `robocraft bench learner` ([`bench`]).
+
+pub(crate) mod averaging;
+pub mod bench;
+pub(crate) mod checkpoint;
+pub(crate) mod distill;
+pub(crate) mod envs;
+pub(crate) mod episode_log;
+pub(crate) mod evaluation;
+pub(crate) mod run_folder;
+pub(crate) mod selection;
+pub(crate) mod task_check;
+pub mod tensorboard;
+pub(crate) mod trainer;
+
+pub use averaging::{average_checkpoints, refresh_actor_statistics};
+pub use checkpoint::{
+    AGENT_FORMAT, AgentMeta, REPLAY_FILE, Restore, TRAINER_FORMAT, TrainerMeta, VERSION,
+    list_tensors, load_agent, load_agent_weights, load_dataset, load_into, load_policy,
+    load_replay, read_agent_meta, save_agent, save_agent_weights, save_dataset,
+    verify_trainer_checkpoint,
+};
+pub use distill::{DistillConfig, DistillSummary, distill};
+pub use envs::{compile_robots, make_envs};
+pub use episode_log::{DesignRollouts, EpisodeLog, HEADER as EPISODES_CSV_HEADER, by_design};
+pub use evaluation::{
+    episode_returns, episodes_on_robot, evaluate_checkpoint, evaluate_on_robot, mean,
+    random_returns,
+};
+pub use run_folder::{RobotEval, TrainConfig, TrainSummary, train};
+pub use selection::{CandidateScore, FallSet, RobotScore, rank};
+pub use task_check::{checkpoint_observation, fall_recovery_observation, resolve_observation};
+pub use trainer::{EpisodeStat, MetricSums, Progress, Trainer, TrainerConfig, TrainerState};
