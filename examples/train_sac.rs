@@ -52,7 +52,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let evaluate =
         |trainer: &Trainer<_>, envs: &mut _| -> Result<f64, Box<dyn std::error::Error>> {
             let policy = PolicyHandle::from_agent(trainer.agent(), 0);
-            Ok(evaluate_on_robot(&policy, pool[0].clone(), 8, 0, envs)?.mean_return)
+            Ok(evaluate_on_robot(&policy, pool[0].clone(), 8, 0, envs, &env_config)?.mean_return)
         };
     println!(
         "{algorithm} on {robot}: {steps} env steps, 4 envs, episodes of {} s",

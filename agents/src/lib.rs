@@ -29,8 +29,7 @@ pub mod nn;
 pub mod run;
 
 pub use algorithm::{
-    Agent, AgentConfig, Algorithm, Batch, Policy, PolicyHandle, ReplayBuffer, TaskRecord,
-    UpdateMetrics,
+    Agent, AgentConfig, Algorithm, Batch, PolicyHandle, ReplayBuffer, TaskRecord, UpdateMetrics,
 };
 pub use error::{AgentError, Result};
 pub use run::{Progress, TrainConfig, Trainer, TrainerConfig, train};

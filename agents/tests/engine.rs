@@ -266,10 +266,9 @@ fn acting_is_independent_of_the_batch() {
     let policy = PolicyHandle::from_agent(&agent, 0);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let obs = random(16 * 27, &mut rng, 1.0);
-    use robocraft_agents::Policy;
-    let all = policy.act(&obs, 16, true).unwrap();
+    let all = policy.actions(&obs, 16, true).unwrap();
     for i in 0..16 {
-        let one = policy.act(&obs[i * 27..(i + 1) * 27], 1, true).unwrap();
+        let one = policy.actions(&obs[i * 27..(i + 1) * 27], 1, true).unwrap();
         assert_eq!(
             &one[..],
             &all[i * 5..(i + 1) * 5],
@@ -278,6 +277,6 @@ fn acting_is_independent_of_the_batch() {
     }
     assert!(all.iter().all(|a| a.abs() <= std::f32::consts::TAU));
     // Wrong shapes are errors, not panics.
-    assert!(policy.act(&obs[..20], 1, true).is_err());
+    assert!(policy.actions(&obs[..20], 1, true).is_err());
     let _ = ReplayBuffer::new(1, 27, 5).unwrap();
 }

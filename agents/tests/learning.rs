@@ -34,7 +34,7 @@ fn learn(algorithm: Algorithm) -> (f64, f64) {
     let mut eval_env = Pendulum::new().unwrap();
     let policy = PolicyHandle::from_agent(trainer.agent(), 0);
     let trained =
-        eval::mean(&eval::episode_returns(&mut eval_env, &policy, 10, 10_000, true).unwrap());
+        eval::mean(&eval::episode_returns(&mut eval_env, &mut policy.clone(), 10, 10_000).unwrap());
     let random = eval::mean(&eval::random_returns(&mut eval_env, 10, 10_000).unwrap());
     println!("{algorithm}: trained {trained:.1}, random {random:.1}");
     (trained, random)

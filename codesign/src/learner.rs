@@ -62,12 +62,10 @@ impl AgentController {
 }
 
 impl Policy for AgentController {
-    fn act(&mut self, obs: &[f32], n: usize) -> Vec<f32> {
-        // Observations come from the env with the agent's own width: a
-        // shape error here is a programming error, not bad input.
+    fn act(&mut self, obs: &[f32], n: usize) -> robocraft_env::Result<Vec<f32>> {
         self.agent()
             .act(obs, n, true)
-            .unwrap_or_else(|e| panic!("policy: {e}"))
+            .map_err(|e| robocraft_env::EnvError::Policy(e.to_string()))
     }
 }
 

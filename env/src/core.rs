@@ -85,16 +85,22 @@ pub trait Env: Send {
 }
 
 /// A policy over batches: `n` observations in, `n` actions out, both flat
-/// row-major. Agents implement it (deterministic mode for evaluation), and
-/// so can hand-written controllers; [`crate::fall_recovery::evaluation`]
-/// runs one over a [`crate::vector::VectorEnv`] with one call per step.
+/// row-major. The one policy trait of the workspace: the agents' actor
+/// snapshots (`robocraft_agents::PolicyHandle`), the co-design's
+/// controllers and hand-written controllers implement it, and
+/// [`crate::fall_recovery::evaluation`] runs one over a
+/// [`crate::vector::VectorEnv`] with one call per step.
+///
+/// A closure `FnMut(&[f32], usize) -> Vec<f32>` is a policy that cannot fail.
 pub trait Policy {
-    /// Actions for `n` observations (`obs.len() == n × obs_dim`).
-    fn act(&mut self, obs: &[f32], n: usize) -> Vec<f32>;
+    /// Actions for `n` observations (`obs.len() == n × obs_dim`); an error
+    /// ([`crate::EnvError::Policy`]) when the policy cannot act on them,
+    /// e.g. observations of another width than it was trained on.
+    fn act(&mut self, obs: &[f32], n: usize) -> Result<Vec<f32>>;
 }
 
 impl<F: FnMut(&[f32], usize) -> Vec<f32>> Policy for F {
-    fn act(&mut self, obs: &[f32], n: usize) -> Vec<f32> {
-        self(obs, n)
+    fn act(&mut self, obs: &[f32], n: usize) -> Result<Vec<f32>> {
+        Ok(self(obs, n))
     }
 }

@@ -24,6 +24,10 @@ pub enum EnvError {
         /// The value given.
         value: f32,
     },
+    /// A policy could not act on the observations it was given (its own
+    /// message is kept: a checkpoint of another width, a failed forward).
+    #[error("policy: {0}")]
+    Policy(String),
     /// A robot name that is neither bundled nor a path to a profile.
     #[error("unknown robot '{name}': known robots are {known}")]
     UnknownRobot {

@@ -179,7 +179,6 @@ fn eval_from_starts(
     starts: &std::path::Path,
 ) -> anyhow::Result<()> {
     use anyhow::Context;
-    use robocraft_agents::Policy;
     use robocraft_env::fall_recovery::evaluation::run_episode;
     use robocraft_env::fall_recovery::{FallRecoveryEnv, FallResetOptions, SettledState};
     let [name] = robots else {
@@ -208,7 +207,7 @@ fn eval_from_starts(
         // convention was resolved, so acting cannot fail on shapes.
         let mut act = |obs: &[f32]| {
             policy
-                .act(obs, 1, true)
+                .actions(obs, 1, true)
                 .unwrap_or_else(|_| vec![f32::NAN; 5])
         };
         let rec = run_episode(

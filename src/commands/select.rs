@@ -8,7 +8,6 @@
 
 use std::path::PathBuf;
 
-use robocraft_agents::Policy;
 use robocraft_agents::run::evaluate_on_robot;
 use robocraft_agents::run::load_policy;
 use robocraft_agents::run::{CandidateScore, FallSet, RobotScore, rank};
@@ -110,8 +109,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         for (c, policy) in policies.iter().enumerate() {
             let mut per_set = Vec::new();
             for (set, random) in args.sets.iter().zip(&randoms) {
-                let p =
-                    evaluate_on_robot(policy, robot.clone(), set.episodes, set.seed, &mut envs)?;
+                let p = evaluate_on_robot(
+                    policy,
+                    robot.clone(),
+                    set.episodes,
+                    set.seed,
+                    &mut envs,
+                    &config,
+                )?;
                 per_set.push((p, random.clone()));
             }
             let score = RobotScore::pool(name, &per_set);

@@ -6,7 +6,6 @@
 
 use std::path::{Path, PathBuf};
 
-use robocraft_agents::Policy;
 use robocraft_agents::run::load_policy;
 use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
 use robocraft_render::encode::{filmstrip, write_gif, write_mp4};
@@ -123,7 +122,7 @@ pub fn record(job: &VideoJob) -> anyhow::Result<Recording> {
     // convention was resolved, so acting cannot fail on shapes.
     let mut act = |obs: &[f32]| {
         policy
-            .act(obs, 1, true)
+            .actions(obs, 1, true)
             .unwrap_or_else(|_| vec![f32::NAN; 5])
     };
     Ok(record_episode(

@@ -18,6 +18,6 @@ pub(crate) mod task;
 
 pub use agent::{Agent, UpdateMetrics};
 pub use config::{AgentConfig, Algorithm};
-pub use policy::{Policy, PolicyHandle};
+pub use policy::PolicyHandle;
 pub use replay::{Batch, ReplayBuffer};
 pub use task::TaskRecord;

@@ -1,9 +1,10 @@
-//! Policies that act on batches of observations: the [`Policy`] trait, and
-//! [`PolicyHandle`], a snapshot of an agent's actor that can be cloned
-//! into evaluation threads while the agent keeps training.
+//! [`PolicyHandle`]: a snapshot of an agent's actor that acts on batches of
+//! observations and can be cloned into evaluation threads while the agent
+//! keeps training.
 //!
-//! A `PolicyHandle` also implements [`robocraft_env::Policy`]
-//! (deterministic actions), so it plugs into
+//! It implements the workspace's one policy trait, [`robocraft_env::Policy`]
+//! (deterministic actions, the mode of the policy, unless made
+//! [`PolicyHandle::stochastic`]), so it plugs into
 //! `robocraft_env::fall_recovery::evaluation::evaluate_batched`.
 
 use std::sync::{Arc, Mutex};
@@ -17,19 +18,6 @@ use crate::error::{AgentError, Result};
 use crate::nn::mlp::{Mlp, MlpCache};
 use crate::nn::squash;
 
-/// A stochastic policy over batches of observations.
-pub trait Policy: Send + Sync {
-    /// Observation width.
-    fn obs_dim(&self) -> usize;
-    /// Action width.
-    fn act_dim(&self) -> usize;
-    /// Actions in env units for `n` observations (`obs`: n × obs_dim, row
-    /// major): the mode of the policy when `deterministic`, else a sample.
-    /// One batched forward pass serves all rows; a row's action does not
-    /// depend on the other rows.
-    fn act(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>>;
-}
-
 /// A snapshot of an agent's actor (see the module docs).
 #[derive(Clone)]
 pub struct PolicyHandle {
@@ -38,6 +26,7 @@ pub struct PolicyHandle {
     low: Arc<[f32]>,
     high: Arc<[f32]>,
     rng: Arc<Mutex<ChaCha8Rng>>,
+    deterministic: bool,
 }
 
 impl PolicyHandle {
@@ -49,7 +38,35 @@ impl PolicyHandle {
             low: agent.action_low().into(),
             high: agent.action_high().into(),
             rng: Arc::new(Mutex::new(ChaCha8Rng::seed_from_u64(seed))),
+            deterministic: true,
         }
+    }
+
+    /// The same snapshot acting with samples of the policy (through
+    /// [`robocraft_env::Policy`]) instead of its mode.
+    pub fn stochastic(mut self) -> Self {
+        self.deterministic = false;
+        self
+    }
+
+    /// Observation width.
+    pub fn obs_dim(&self) -> usize {
+        self.actor.spec().input
+    }
+
+    /// Action width.
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+
+    /// Actions in env units for `n` observations (`obs`: n × obs_dim, row
+    /// major): the mode of the policy when `deterministic`, else a sample.
+    /// One batched forward pass serves all rows; a row's action does not
+    /// depend on the other rows.
+    pub fn actions(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>> {
+        let mut a = self.act_normalized(obs, n, deterministic)?;
+        self.scale(&mut a);
+        Ok(a)
     }
 
     /// The actor network.
@@ -95,44 +112,9 @@ impl PolicyHandle {
     }
 }
 
-impl Policy for PolicyHandle {
-    fn obs_dim(&self) -> usize {
-        self.actor.spec().input
-    }
-
-    fn act_dim(&self) -> usize {
-        self.act_dim
-    }
-
-    fn act(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>> {
-        let mut a = self.act_normalized(obs, n, deterministic)?;
-        self.scale(&mut a);
-        Ok(a)
-    }
-}
-
-impl Policy for Agent {
-    fn obs_dim(&self) -> usize {
-        Agent::obs_dim(self)
-    }
-
-    fn act_dim(&self) -> usize {
-        Agent::act_dim(self)
-    }
-
-    fn act(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>> {
-        Agent::act(self, obs, n, deterministic)
-    }
-}
-
-/// Deterministic actions for the env crate's evaluation helpers.
-///
-/// # Panics
-/// If `obs` does not hold `n` observations of the actor's width (the
-/// env-side trait has no error channel; the evaluation helpers always pass
-/// whole rows).
 impl robocraft_env::Policy for PolicyHandle {
-    fn act(&mut self, obs: &[f32], n: usize) -> Vec<f32> {
-        Policy::act(self, obs, n, true).unwrap_or_else(|e| panic!("policy: {e}"))
+    fn act(&mut self, obs: &[f32], n: usize) -> robocraft_env::Result<Vec<f32>> {
+        self.actions(obs, n, self.deterministic)
+            .map_err(|e| robocraft_env::EnvError::Policy(e.to_string()))
     }
 }

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::algorithm::agent::Agent;
 use crate::algorithm::candle_ref::CandleAgent;
 use crate::algorithm::config::{AgentConfig, Algorithm};
-use crate::algorithm::policy::{Policy, PolicyHandle};
+use crate::algorithm::policy::PolicyHandle;
 use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::error::Result;
 use crate::nn::linalg::{Op, matmul, resolve_threads};
@@ -262,13 +262,13 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
         .collect();
     let time_act = |deterministic: bool| -> Result<f64> {
         for _ in 0..20 {
-            policy.act(&obs, opts.act_rows, deterministic)?;
+            policy.actions(&obs, opts.act_rows, deterministic)?;
         }
         let mut samples = Vec::new();
         for _ in 0..7 {
             let t = Instant::now();
             for _ in 0..200 {
-                policy.act(&obs, opts.act_rows, deterministic)?;
+                policy.actions(&obs, opts.act_rows, deterministic)?;
             }
             samples.push(t.elapsed().as_secs_f64() / 200.0 * 1e6);
         }

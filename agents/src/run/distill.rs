@@ -40,7 +40,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::algorithm::agent::Agent;
 use crate::algorithm::config::AgentConfig;
-use crate::algorithm::policy::{Policy, PolicyHandle};
+use crate::algorithm::policy::PolicyHandle;
 use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
@@ -407,7 +407,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
         let mut steps = 0;
         while steps < config.steps_per_round {
             let labels = label(&envs, &teachers, &teacher_of_env, space.dim())?;
-            let mine = student_policy.act(&obs, n_envs, true)?;
+            let mine = student_policy.actions(&obs, n_envs, true)?;
             let unit = to_unit(&labels, &space.low, &space.high);
             for k in 0..n_envs {
                 let o = &obs[k * obs_dim..(k + 1) * obs_dim];
@@ -521,6 +521,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
                 config.eval_episodes,
                 config.eval_seed,
                 &mut venv,
+                &env_config,
             )?;
             eval.push(RobotEval {
                 robot: name.clone(),
@@ -559,7 +560,7 @@ fn label(
             .iter()
             .flat_map(|&k| envs[k].observation_as(*conv).unwrap_or_default())
             .collect();
-        let actions = policy.act(&obs, rows.len(), true)?;
+        let actions = policy.actions(&obs, rows.len(), true)?;
         for (i, &k) in rows.iter().enumerate() {
             labels[k * act_dim..(k + 1) * act_dim]
                 .copy_from_slice(&actions[i * act_dim..(i + 1) * act_dim]);

@@ -12,27 +12,27 @@ use std::sync::Arc;
 
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig, FallRecoveryEnv, evaluation};
 use robocraft_env::vector::VectorEnv;
-use robocraft_env::{CompiledRobot, Env};
+use robocraft_env::{CompiledRobot, Env, Policy};
 
-use crate::algorithm::policy::{Policy, PolicyHandle};
+use crate::algorithm::policy::PolicyHandle;
 use crate::error::Result;
 use crate::run::checkpoint;
 
-/// Returns of `episodes` episodes of `policy` (deterministic actions when
-/// `deterministic`), episode `i` reset with seed `seed + i`.
-pub fn episode_returns<E: Env, P: Policy + ?Sized>(
+/// Returns of `episodes` episodes of `policy` (for an agent's actor,
+/// [`PolicyHandle`]: its mode, or samples when made
+/// [`PolicyHandle::stochastic`]), episode `i` reset with seed `seed + i`.
+pub fn episode_returns<E: Env>(
     env: &mut E,
-    policy: &P,
+    policy: &mut dyn Policy,
     episodes: usize,
     seed: u64,
-    deterministic: bool,
 ) -> Result<Vec<f64>> {
     let mut out = Vec::with_capacity(episodes);
     for i in 0..episodes as u64 {
         let (mut obs, _) = env.reset(Some(seed.wrapping_add(i)), None)?;
         let mut ret = 0.0;
         loop {
-            let action = policy.act(&obs, 1, deterministic)?;
+            let action = policy.act(&obs, 1)?;
             let step = env.step(&action)?;
             ret += step.reward;
             if step.done() {
@@ -78,26 +78,21 @@ pub fn mean(x: &[f64]) -> f64 {
 
 /// J(π, ψ) of a deterministic policy on `robot` over `episodes` seeded
 /// falls, run on the envs of `envs` (their settings apply; auto-reset is
-/// switched off).
+/// switched off). `env_config` is the config the envs were made with
+/// ([`crate::run::make_envs`]); the summary records its episode length.
 pub fn evaluate_on_robot(
     policy: &PolicyHandle,
     robot: Arc<CompiledRobot>,
     episodes: usize,
     seed: u64,
     envs: &mut VectorEnv<FallRecoveryEnv>,
+    env_config: &FallRecoveryConfig,
 ) -> Result<EvalSummary> {
-    // The episode length setting every env runs with (they share one config).
-    let seconds = Arc::new(std::sync::Mutex::new(0.0));
-    let slot = seconds.clone();
-    envs.for_each_env(move |i, e| {
-        if i == 0 {
-            *slot.lock().unwrap_or_else(|e| e.into_inner()) = e.config().episode_seconds;
-        }
-        Ok(())
-    })?;
-    let seconds = *seconds.lock().unwrap_or_else(|e| e.into_inner());
     let records = episodes_on_robot(policy, robot, episodes, seed, envs)?;
-    Ok(EvalSummary::from_episodes(&records, seconds))
+    Ok(EvalSummary::from_episodes(
+        &records,
+        env_config.episode_seconds,
+    ))
 }
 
 /// The episodes behind [`evaluate_on_robot`], one record per fall in fall
@@ -135,5 +130,12 @@ pub fn evaluate_checkpoint(
     let compiled = crate::run::envs::compile_robots(&[robot.to_string()])?;
     let n = num_envs.clamp(1, episodes.max(1));
     let mut envs = crate::run::envs::make_envs(&compiled, &env_config, n, 0)?;
-    evaluate_on_robot(&policy, compiled[0].clone(), episodes, seed, &mut envs)
+    evaluate_on_robot(
+        &policy,
+        compiled[0].clone(),
+        episodes,
+        seed,
+        &mut envs,
+        &env_config,
+    )
 }

@@ -639,6 +639,7 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
                 config.eval_episodes,
                 config.eval_seed,
                 &mut envs,
+                &env_config,
             )?;
             eval.push(RobotEval {
                 robot: name.clone(),

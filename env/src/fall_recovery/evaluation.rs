@@ -236,7 +236,7 @@ pub fn episodes_batched(
                 .iter()
                 .flat_map(|&k| obs[k * obs_dim..(k + 1) * obs_dim].iter().copied())
                 .collect();
-            let live_act = policy.act(&live_obs, live.len());
+            let live_act = policy.act(&live_obs, live.len())?;
             // A policy that returns another number of actions would shift
             // every env's action onto its neighbour's (or run out).
             if live_act.len() != live.len() * act_dim {
