@@ -26,11 +26,50 @@ pub const REFERENCE_HEAD_HEIGHTS: [(&str, f64); 7] = [
     ("nugus", 0.80869),
 ];
 
-/// The folder of bundled assets: `$ROBOCRAFT_ASSETS`, else the repository's `assets/`.
+/// The folder of bundled assets: `$ROBOCRAFT_ASSETS`, else the repository's
+/// `assets/` (as `<repository>/assets`, without the `env/..` it is found by).
 pub fn assets_dir() -> PathBuf {
     std::env::var_os("ROBOCRAFT_ASSETS")
         .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets"))
+        .unwrap_or_else(|| beside_the_crate("../assets"))
+}
+
+/// `relative` to this crate's folder, with `..` resolved: the paths built
+/// from it are printed (`robocraft robots`, the shipped policy, run
+/// configs), where `/repo/env/../assets` reads as if the assets lived in
+/// `env/`.
+fn beside_the_crate(relative: &str) -> PathBuf {
+    lexically_normal(&Path::new(env!("CARGO_MANIFEST_DIR")).join(relative))
+}
+
+/// `path` with `.` components dropped and each `..` taking out the
+/// component before it, without touching the file system (a `..` at the
+/// start of a relative path stays, one after the root is dropped). Lexical
+/// resolution differs from the file system's only across a symbolic link
+/// to a folder; `CARGO_MANIFEST_DIR` is the crate's real folder, so the
+/// paths [`assets_dir`] and [`reference_dir`] build by default are the
+/// same files either way.
+pub fn lexically_normal(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out: Vec<Component<'_>> = Vec::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => match out.last() {
+                Some(Component::Normal(_)) => {
+                    out.pop();
+                }
+                // `/..` is `/`.
+                Some(Component::RootDir) => {}
+                _ => out.push(c),
+            },
+            _ => out.push(c),
+        }
+    }
+    if out.is_empty() {
+        return PathBuf::from(".");
+    }
+    out.iter().collect()
 }
 
 /// The folder of the public reference models: `$ROBOCRAFT_REFERENCE_DIR`,
@@ -38,7 +77,7 @@ pub fn assets_dir() -> PathBuf {
 pub fn reference_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("ROBOCRAFT_REFERENCE_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/robots/uhg"));
+        .unwrap_or_else(|| beside_the_crate("../../shared/robots/uhg"));
     dir.is_dir().then_some(dir)
 }
 
@@ -143,4 +182,65 @@ pub fn summary(name: &str) -> Result<RobotSummary> {
         actuators: robot.model.ffi().nu as usize,
         source: profile.source.clone(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Component;
+
+    #[test]
+    fn lexically_normal_resolves_dots() {
+        for (path, normal) in [
+            ("/repo/env/../assets", "/repo/assets"),
+            ("/repo/env/../../shared/robots/uhg", "/shared/robots/uhg"),
+            ("/repo/./env/./x", "/repo/env/x"),
+            ("/..", "/"),
+            ("/a/../..", "/"),
+            ("a/..", "."),
+            ("../a/b/..", "../a"),
+            ("../../a", "../../a"),
+            ("a/b/../../../c", "../c"),
+            ("", "."),
+        ] {
+            assert_eq!(
+                lexically_normal(Path::new(path)),
+                Path::new(normal),
+                "{path}"
+            );
+        }
+    }
+
+    #[test]
+    fn bundled_paths_have_no_dot_components() {
+        let dots = |p: &Path| {
+            p.components()
+                .any(|c| matches!(c, Component::ParentDir | Component::CurDir))
+        };
+        // The defaults, whatever $ROBOCRAFT_ASSETS says in this process.
+        for p in [
+            beside_the_crate("../assets"),
+            beside_the_crate("../../shared/robots/uhg"),
+        ] {
+            assert!(!dots(&p), "{}", p.display());
+            assert!(p.is_absolute(), "{}", p.display());
+        }
+        assert_eq!(
+            beside_the_crate("../assets"),
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .parent()
+                .unwrap()
+                .join("assets")
+        );
+        if std::env::var_os("ROBOCRAFT_ASSETS").is_none() {
+            assert!(!dots(&assets_dir()), "{}", assets_dir().display());
+            for name in BUNDLED {
+                let profile = resolve(name).unwrap();
+                let mjcf = profile.mjcf_path();
+                assert!(!dots(&mjcf), "{name}: {}", mjcf.display());
+                let file = profile.file.clone().unwrap_or_default();
+                assert!(!dots(&file), "{name}: {}", file.display());
+            }
+        }
+    }
 }

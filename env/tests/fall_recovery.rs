@@ -1,7 +1,7 @@
 //! Tests of the fall-recovery env on a small conventional humanoid
 //! (tests/data/mini_humanoid.xml): observation layout, reward terms,
-//! termination, truncation, determinism, action clipping, the vector env,
-//! instability handling and bad input.
+//! termination, truncation, determinism, action clipping, the vector env
+//! and bad input (instability handling: `unstable_physics.rs`).
 
 use std::sync::Arc;
 
@@ -376,22 +376,6 @@ fn vector_env_matches_sequential_envs() {
         }
     }
     assert!(resets >= n, "the test must cross episode boundaries");
-}
-
-#[test]
-fn unstable_physics_ends_the_episode_and_the_next_reset_is_clean() {
-    let mut env = env(false);
-    env.reset(Some(6), None).unwrap();
-    let data = env.data_mut().unwrap();
-    data.qvel_mut().fill(1e9);
-    let s = env.step(&[0.0; 5]).unwrap();
-    assert!(s.info.unstable);
-    assert!(s.truncated && !s.terminated);
-    assert!(s.obs.iter().all(|v| v.is_finite()));
-    let (obs, _) = env.reset(Some(6), None).unwrap();
-    assert!(obs.iter().all(|v| v.is_finite()));
-    let s = env.step(&[0.0; 5]).unwrap();
-    assert!(!s.info.unstable);
 }
 
 #[test]
