@@ -43,6 +43,8 @@ enum Command {
     Morph(commands::morph::Args),
     /// Run co-design (Algorithm 1).
     Codesign(commands::codesign::Args),
+    /// Run the paper's experiment grid (robots × searchers × finetuning × seeds), locally or on Slurm.
+    Grid(commands::grid::Args),
     /// Build reports from co-design runs.
     Report(commands::report::Args),
     /// Benchmarks (env, learner, searchers, design space).
@@ -70,6 +72,7 @@ fn main() {
         Command::Space(a) => commands::space::run(a),
         Command::Morph(a) => commands::morph::run(a),
         Command::Codesign(a) => commands::codesign::run(a),
+        Command::Grid(a) => commands::grid::run(a),
         Command::Report(a) => commands::report::run(a),
         Command::Bench(a) => commands::bench::run(a),
         Command::Render(a) => commands::render::run(a),

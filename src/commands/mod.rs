@@ -7,6 +7,7 @@ pub mod demo;
 pub mod distill;
 pub mod eval;
 pub mod export;
+pub mod grid;
 pub mod import;
 pub mod import_policy;
 pub mod morph;

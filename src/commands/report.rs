@@ -24,6 +24,23 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    // A grid folder (`robocraft grid`): the paper's Table II, Table III and Fig. 4.
+    if let Some(grid) = args
+        .runs
+        .iter()
+        .find(|d| robocraft_grid::GridFolder::is_grid(d))
+    {
+        anyhow::ensure!(
+            args.runs.len() == 1,
+            "{} is a grid folder: report it on its own",
+            grid.display()
+        );
+        let folder = robocraft_grid::GridFolder::open(grid)?;
+        let c = robocraft_grid::collate::write(&folder, &args.out)?;
+        println!("{}", c.text);
+        println!("report: {} ({} files)", c.markdown.display(), c.files.len());
+        return Ok(());
+    }
     if let Some(run) = &args.training {
         std::fs::create_dir_all(&args.out)?;
         let png = args.out.join("learning_curve.png");

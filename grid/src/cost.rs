@@ -1,0 +1,403 @@
+//! The cost model: each cell's wall time and core-hours from rates measured
+//! on the machine where the grid is prepared, times the preset's counts.
+//!
+//! **Rates** ([`Rates::measure`], kept in `DIR/rates.json`; `--rebench`
+//! measures again): per robot of the grid, in this process, on one thread,
+//! the seconds of one control step (25 physics steps and the env's own
+//! work) and of one reset onto a fresh fall (generating it: the drop and
+//! 2 s of settling); for the learner, `robocraft bench learner --no-candle`
+//! (CrossQ [512, 512, 256], batch 256) on 1 thread and on every core, and
+//! the cost of acting for 16 envs.
+//!
+//! **Counts** ([`Counts::of`]) of one co-design run with settings `c`:
+//!
+//! ```text
+//! episodes = total_evaluations · eval_episodes                  (search and buffer re-scoring)
+//!          + N_i · 2 (K + 1) · guard_episodes                    (accept = "if_better", finetuning on)
+//!          + (K + 1) · select_episodes + 4 · final_episodes      (selection of ψN, the four finals)
+//! env steps = episodes · max_steps + N_i · finetune.steps        (every episode taken at full length)
+//! resets    = episodes + N_i · finetune.steps / max_steps
+//! updates   = N_i · (finetune.steps − learning_starts) · updates_per_step   (finetuning on)
+//! ```
+//!
+//! **Time** on `t` cores per cell (the cell's `threads` and the learner's share):
+//!
+//! ```text
+//! wall = (env steps · (step + act) + resets · reset) / S_env(t) + updates · update(t)
+//! S_env(t)  = 1 + 0.85 (min(t, envs) − 1)      (vector env; measured 1.4-2.0× at 2 threads)
+//! update(t) = update(1) · ((1 − p) + p / min(t, 8))   (Amdahl, p fitted to update(1) and update(n))
+//! core-hours = wall · t / 3600
+//! ```
+//!
+//! An upper bound on the env side (episodes that end early cost less) and
+//! an estimate on the learner side (the learner's speed-up past the measured
+//! core count is extrapolated and capped at 8 threads: batch-256 matmuls
+//! stop scaling). A node of another kind is modelled with this machine's
+//! per-core speed.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::Context;
+use robocraft_codesign::config::CodesignConfig;
+use robocraft_codesign::finetune::Accept;
+use robocraft_env::Env;
+use robocraft_env::fall_recovery::{FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
+use serde::{Deserialize, Serialize};
+
+use crate::folder::GridFolder;
+
+/// Efficiency of each further vector-env thread.
+pub const ENV_THREAD_EFFICIENCY: f64 = 0.85;
+/// Threads past which the learner is taken not to speed up.
+pub const LEARNER_MAX_THREADS: usize = 8;
+
+/// One robot's env rates (one thread).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EnvRates {
+    /// The robot (as `codesign --robot` gets it).
+    pub robot: String,
+    /// Seconds per control step.
+    pub step_s: f64,
+    /// Seconds per reset onto a fresh fall.
+    pub reset_s: f64,
+}
+
+/// The measured rates of a machine.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rates {
+    /// Per robot.
+    pub env: Vec<EnvRates>,
+    /// Seconds per CrossQ update on one thread.
+    pub update_1_s: f64,
+    /// Seconds per CrossQ update on `update_n_threads` threads.
+    pub update_n_s: f64,
+    /// The threads of `update_n_s` (this machine's cores).
+    pub update_n_threads: usize,
+    /// Seconds of acting per env step (one forward for 16 envs, divided by 16).
+    pub act_s: f64,
+    /// Cores of the machine.
+    pub cores: usize,
+    /// When measured (s since the epoch).
+    pub measured: u64,
+}
+
+/// The counts of one co-design run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Counts {
+    /// Evaluation episodes (search, re-scoring, guard, selection, finals).
+    pub episodes: f64,
+    /// Control steps (evaluation at full length and finetuning).
+    pub env_steps: f64,
+    /// Resets onto fresh falls.
+    pub resets: f64,
+    /// Gradient updates of finetuning.
+    pub updates: f64,
+}
+
+impl Counts {
+    /// The counts of a run with settings `c` (see the module docs).
+    pub fn of(c: &CodesignConfig) -> Self {
+        let k1 = (c.buffer_size + 1) as f64;
+        let n_i = c.iterations as f64;
+        let max_steps = c.env.max_steps().max(1) as f64;
+        let ft = &c.finetune;
+        let guard = if ft.enabled && ft.accept == Accept::IfBetter {
+            n_i * 2.0 * k1 * ft.guard_episodes as f64
+        } else {
+            0.0
+        };
+        let episodes = (c.total_evaluations() * c.eval_episodes) as f64
+            + guard
+            + k1 * c.select_episodes as f64
+            + 4.0 * c.final_episodes as f64;
+        let (ft_steps, updates) = if ft.enabled {
+            let steps = n_i * ft.steps as f64;
+            let learn = n_i * (ft.steps.saturating_sub(ft.learning_starts)) as f64;
+            (steps, learn * ft.updates_per_step)
+        } else {
+            (0.0, 0.0)
+        };
+        Self {
+            episodes,
+            env_steps: episodes * max_steps + ft_steps,
+            resets: episodes + ft_steps / max_steps,
+            updates,
+        }
+    }
+}
+
+/// The estimate of one cell.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CellEstimate {
+    /// Its counts.
+    pub counts: Counts,
+    /// Cores it runs on.
+    pub cores: usize,
+    /// Seconds in the env (steps, acting, resets).
+    pub env_s: f64,
+    /// Seconds in the learner.
+    pub learner_s: f64,
+}
+
+impl CellEstimate {
+    /// Wall time (s).
+    pub fn wall_s(&self) -> f64 {
+        self.env_s + self.learner_s
+    }
+    /// Core-hours.
+    pub fn core_hours(&self) -> f64 {
+        self.wall_s() * self.cores as f64 / 3600.0
+    }
+}
+
+impl Rates {
+    /// Measures the rates: `robots`' env on one thread (about 1.5 s each,
+    /// in this process) and the learner through `exe bench learner` (about 10 s).
+    pub fn measure(
+        exe: &Path,
+        robots: &[String],
+        env: &FallRecoveryConfig,
+    ) -> anyhow::Result<Self> {
+        let cores = crate::local::cores();
+        let env = robots
+            .iter()
+            .map(|r| measure_env(r, env))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let (update_1_s, update_n_s, act_s) = measure_learner(exe, cores)?;
+        Ok(Self {
+            env,
+            update_1_s,
+            update_n_s,
+            update_n_threads: cores,
+            act_s,
+            cores,
+            measured: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs()),
+        })
+    }
+
+    /// The grid folder's `rates.json` when it covers the grid's robots
+    /// (and `rebench` is false), else measured now and written there.
+    pub fn for_grid(folder: &GridFolder, exe: &Path, rebench: bool) -> anyhow::Result<Self> {
+        let path = folder.root.join("rates.json");
+        let robots = &folder.record.spec.robot_args;
+        if !rebench
+            && let Some(r) = std::fs::read_to_string(&path)
+                .ok()
+                .and_then(|t| serde_json::from_str::<Rates>(&t).ok())
+            && robots.iter().all(|x| r.env.iter().any(|e| &e.robot == x))
+        {
+            return Ok(r);
+        }
+        let cell = folder.cells().first().context("the grid has no cells")?;
+        let env = folder.config_of(cell)?.env;
+        let rates = Self::measure(exe, robots, &env)?;
+        robocraft_env::fsutil::write_atomic(
+            &path,
+            serde_json::to_string_pretty(&rates)?.as_bytes(),
+        )
+        .with_context(|| format!("writing {}", path.display()))?;
+        Ok(rates)
+    }
+
+    /// Seconds per update on `t` threads (Amdahl fitted to the two measurements).
+    pub fn update_s(&self, t: usize) -> f64 {
+        let n = self.update_n_threads.max(1) as f64;
+        let t = t.clamp(1, LEARNER_MAX_THREADS) as f64;
+        if n <= 1.0 {
+            return self.update_1_s;
+        }
+        let speedup = (self.update_1_s / self.update_n_s).max(1.0);
+        // speedup = 1 / ((1 − p) + p / n)  ⇒  p = (1 − 1/speedup) / (1 − 1/n)
+        let p = ((1.0 - 1.0 / speedup) / (1.0 - 1.0 / n)).clamp(0.0, 1.0);
+        self.update_1_s * ((1.0 - p) + p / t)
+    }
+
+    /// The estimate of a run with settings `c` on `cores` cores.
+    pub fn estimate(&self, c: &CodesignConfig, cores: usize) -> CellEstimate {
+        let counts = Counts::of(c);
+        let env = self
+            .env
+            .iter()
+            .find(|e| e.robot == c.robot)
+            .or_else(|| self.env.first());
+        let (step, reset) = env.map_or((7e-4, 0.05), |e| (e.step_s, e.reset_s));
+        let t = cores.max(1);
+        let s_env = 1.0 + ENV_THREAD_EFFICIENCY * (t.min(c.envs.max(1)) as f64 - 1.0);
+        let env_s = (counts.env_steps * (step + self.act_s) + counts.resets * reset) / s_env;
+        let learner_s = counts.updates * self.update_s(t);
+        CellEstimate {
+            counts,
+            cores: t,
+            env_s,
+            learner_s,
+        }
+    }
+
+    /// A few lines on what was measured.
+    pub fn describe(&self) -> String {
+        let mut s = String::from("measured rates (one thread unless said):\n");
+        for e in &self.env {
+            s.push_str(&format!(
+                "  {}: control step {:.0} µs, reset onto a fresh fall {:.1} ms\n",
+                e.robot,
+                e.step_s * 1e6,
+                e.reset_s * 1e3
+            ));
+        }
+        s.push_str(&format!(
+            "  learner: CrossQ update {:.1} ms on 1 thread, {:.1} ms on {}; acting {:.0} µs per env step\n",
+            self.update_1_s * 1e3,
+            self.update_n_s * 1e3,
+            self.update_n_threads,
+            self.act_s * 1e6
+        ));
+        s
+    }
+}
+
+fn measure_env(robot: &str, config: &FallRecoveryConfig) -> anyhow::Result<EnvRates> {
+    let mut env = FallRecoveryEnv::from_names(&[robot], config.clone())
+        .with_context(|| format!("cost model: loading robot {robot}"))?;
+    let zero = [0f32; 5];
+    let (mut reset_t, mut resets, mut step_t, mut steps) = (0.0, 0usize, 0.0, 0usize);
+    let t0 = Instant::now();
+    let mut index = 0u64;
+    while t0.elapsed().as_secs_f64() < 1.5 || resets < 2 {
+        let o = FallResetOptions {
+            fall: Some(FallId {
+                seed: 0xC057,
+                index,
+            }),
+            ..Default::default()
+        };
+        index += 1;
+        let t = Instant::now();
+        env.reset(None, Some(&o))?;
+        reset_t += t.elapsed().as_secs_f64();
+        resets += 1;
+        let t = Instant::now();
+        for _ in 0..config.max_steps().min(100) {
+            let s = env.step(&zero)?;
+            steps += 1;
+            if s.terminated || s.truncated {
+                break;
+            }
+        }
+        step_t += t.elapsed().as_secs_f64();
+        if resets > 50 {
+            break;
+        }
+    }
+    Ok(EnvRates {
+        robot: robot.into(),
+        step_s: step_t / steps.max(1) as f64,
+        reset_s: reset_t / resets as f64,
+    })
+}
+
+/// (update on 1 thread, update on `cores`, acting per env step), from
+/// `robocraft bench learner --no-candle`.
+fn measure_learner(exe: &Path, cores: usize) -> anyhow::Result<(f64, f64, f64)> {
+    let out = Command::new(exe)
+        .args([
+            "bench",
+            "learner",
+            "--no-candle",
+            "--seconds",
+            "1",
+            "--threads",
+        ])
+        .arg(cores.to_string())
+        .output()
+        .with_context(|| format!("cost model: running {} bench learner", exe.display()))?;
+    if !out.status.success() {
+        anyhow::bail!(
+            "cost model: {} bench learner failed: {}",
+            exe.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    parse_learner_bench(&String::from_utf8_lossy(&out.stdout))
+}
+
+/// Parses `bench learner`'s lines `CrossQ (fused): X updates/s`,
+/// `CrossQ (fused, 1 thread): Y updates/s` and `acting, 16 envs in one
+/// forward: Z us`.
+pub fn parse_learner_bench(text: &str) -> anyhow::Result<(f64, f64, f64)> {
+    let number_after = |prefix: &str| -> Option<f64> {
+        text.lines()
+            .map(str::trim)
+            .find(|l| l.starts_with(prefix))
+            .and_then(|l| l[prefix.len()..].split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+    };
+    let n = number_after("CrossQ (fused):");
+    let one = number_after("CrossQ (fused, 1 thread):").or(n);
+    let act = number_after("acting, 16 envs in one forward:");
+    match (one, n) {
+        (Some(one), Some(n)) if one > 0.0 && n > 0.0 => {
+            Ok((1.0 / one, 1.0 / n, act.unwrap_or(250.0) * 1e-6 / 16.0))
+        }
+        _ => anyhow::bail!("cost model: no CrossQ rate in `bench learner`'s output:\n{text}"),
+    }
+}
+
+/// Hours and minutes of `s` seconds, `3 h 05 min` (or `42 s`).
+pub fn human(s: f64) -> String {
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 3600.0 * 48.0 {
+        let m = (s / 60.0).round() as u64;
+        format!("{} h {:02} min", m / 60, m % 60)
+    } else {
+        format!("{:.1} days", s / 86400.0)
+    }
+}
+
+/// The estimate of a whole grid, as text: per cell on its `threads`, the
+/// total, and the grid's wall time on this machine (`cores / threads` at
+/// once) and on a 16-core node (16 / threads tasks at once).
+pub fn grid_estimate(folder: &GridFolder, rates: &Rates) -> anyhow::Result<String> {
+    let threads = folder.record.spec.threads;
+    let mut s = rates.describe();
+    s.push_str(&format!(
+        "estimate per cell on {threads} core(s) (env side an upper bound: every episode at full length):\n"
+    ));
+    let (mut total_wall, mut total_ch, mut max_wall) = (0.0, 0.0, 0.0f64);
+    for cell in folder.cells() {
+        let c = folder.config_of(cell)?;
+        let e = rates.estimate(&c, threads);
+        let e16 = rates.estimate(&c, 16);
+        s.push_str(&format!(
+            "  {:<32} {:>9.0} episodes {:>11.0} env steps {:>9.0} updates  {:>14}  {:>8.2} core-h  (on 16 cores: {})\n",
+            cell.name,
+            e.counts.episodes,
+            e.counts.env_steps,
+            e.counts.updates,
+            human(e.wall_s()),
+            e.core_hours(),
+            human(e16.wall_s())
+        ));
+        total_wall += e.wall_s();
+        total_ch += e.core_hours();
+        max_wall = max_wall.max(e.wall_s());
+    }
+    let n = folder.cells().len();
+    let here = (rates.cores / threads).max(1);
+    let node = (16 / threads).max(1);
+    s.push_str(&format!(
+        "grid: {n} cells, {:.1} core-hours; on this machine ({} cores, {here} at once): {}; \
+         on one 16-core node ({node} tasks of {threads} cores at once, this machine's per-core speed): {}; \
+         a Slurm array with a node per task: {} (the longest cell)\n",
+        total_ch,
+        rates.cores,
+        human((total_wall / here as f64).max(max_wall)),
+        human((total_wall / node as f64).max(max_wall)),
+        human(max_wall)
+    ));
+    Ok(s)
+}

@@ -1,0 +1,364 @@
+//! The Slurm backend: one `sbatch` job array per submission, one array
+//! task per unfinished cell.
+//!
+//! [`write_array`] writes `slurm/array-NNNN.sbatch` and its cell list
+//! `slurm/array-NNNN.cells` (array index, tab, cell name). Task `i` runs
+//! `robocraft codesign --resume <cell>` when the cell's folder holds a run,
+//! else the cell's fresh `codesign ... --out <cell>`, and does nothing for
+//! a finished cell; so a requeued (`--requeue`), preempted or cancelled
+//! task loses nothing when it runs again. Its output is appended to
+//! `logs/<cell>.log` between `== slurm job ...` and `== exit N`.
+//!
+//! [`submit`] calls `sbatch --parsable` and records the job id and its
+//! cells in `slurm/jobs.json`; [`known_tasks`] asks `squeue` (and, where
+//! accounting is on, `sacct`) about every recorded job. Cells that Slurm
+//! still holds (pending or running) are left out of the next array, so
+//! submitting again after a cancellation runs only what needs running.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+
+use crate::folder::{GridFolder, NextStep};
+use crate::spec::Cell;
+
+/// A submitted job array.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Job {
+    /// Slurm's job id.
+    pub job_id: String,
+    /// The script.
+    pub script: PathBuf,
+    /// The cells, by array index.
+    pub cells: Vec<String>,
+    /// When it was submitted (s since the epoch).
+    pub submitted: u64,
+}
+
+/// One array task as Slurm reports it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SlurmTask {
+    /// `JOB_INDEX`.
+    pub id: String,
+    /// Slurm's state (`PENDING`, `RUNNING`, `COMPLETED`, `CANCELLED`, ...).
+    pub state: String,
+}
+
+impl SlurmTask {
+    /// Pending, running, requeued, configuring, completing or suspended:
+    /// Slurm will still run (or is running) it.
+    pub fn is_active(&self) -> bool {
+        matches!(
+            self.state.as_str(),
+            "PENDING"
+                | "RUNNING"
+                | "REQUEUED"
+                | "REQUEUE_HOLD"
+                | "REQUEUE_FED"
+                | "CONFIGURING"
+                | "COMPLETING"
+                | "SUSPENDED"
+                | "RESIZING"
+                | "SIGNALING"
+                | "STAGE_OUT"
+        )
+    }
+}
+
+/// A written job-array script.
+#[derive(Clone, Debug)]
+pub struct ArrayScript {
+    /// The script.
+    pub script: PathBuf,
+    /// The cell list beside it.
+    pub cells_file: PathBuf,
+    /// The script's text.
+    pub text: String,
+    /// Its cells, by array index.
+    pub cells: Vec<Cell>,
+}
+
+/// Single-quotes `s` for bash.
+fn quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "'\\''"))
+}
+
+/// The cells an array submitted now should run: unfinished, and not held
+/// (pending or running) by a job recorded in `slurm/jobs.json`.
+pub fn cells_to_submit(folder: &GridFolder) -> (Vec<Cell>, Vec<String>) {
+    let (tasks, _) = known_tasks(folder);
+    let mut run = Vec::new();
+    let mut held = Vec::new();
+    for c in folder.cells() {
+        if folder.next_step(c) == NextStep::Done {
+            continue;
+        }
+        match tasks.get(&c.name) {
+            Some(t) if t.is_active() => held.push(format!("{} ({} {})", c.name, t.id, t.state)),
+            _ => run.push(c.clone()),
+        }
+    }
+    (run, held)
+}
+
+/// The text of the job-array script for `cells`.
+pub fn script_text(folder: &GridFolder, exe: &Path, cells: &[Cell], cells_file: &Path) -> String {
+    let spec = &folder.record.spec;
+    let r = &spec.slurm;
+    let mut s = String::from("#!/bin/bash\n");
+    s.push_str(&format!(
+        "# robocraft grid: {} cell(s) of {} (preset {}), one array task each.\n\
+         # Written by `robocraft grid --backend slurm`; submit with sbatch, or run\n\
+         # `robocraft grid {} --out {} --backend slurm --submit`. The cell of task i is\n\
+         # line i+1 of {}.\n",
+        cells.len(),
+        spec.file.display(),
+        spec.preset_name(),
+        spec.file.display(),
+        folder.root.display(),
+        cells_file.display()
+    ));
+    s.push_str(&format!(
+        "#SBATCH --job-name=robocraft-grid-{}\n",
+        folder
+            .root
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("grid")
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            })
+            .collect::<String>()
+    ));
+    s.push_str(&format!(
+        "#SBATCH --array=0-{}\n",
+        cells.len().saturating_sub(1)
+    ));
+    s.push_str(&format!("#SBATCH --cpus-per-task={}\n", r.cpus));
+    s.push_str(&format!("#SBATCH --mem={}\n", r.mem));
+    s.push_str(&format!("#SBATCH --time={}\n", r.time));
+    if let Some(p) = &r.partition {
+        s.push_str(&format!("#SBATCH --partition={p}\n"));
+    }
+    if let Some(a) = &r.account {
+        s.push_str(&format!("#SBATCH --account={a}\n"));
+    }
+    if r.requeue {
+        s.push_str("#SBATCH --requeue\n");
+    }
+    s.push_str("#SBATCH --open-mode=append\n");
+    s.push_str(&format!(
+        "#SBATCH --output={}/logs/slurm-%A_%a.out\n",
+        folder.root.display()
+    ));
+    for e in &r.extra {
+        s.push_str(&format!("#SBATCH {e}\n"));
+    }
+    s.push_str("set -u\n");
+    s.push_str(&format!(
+        "GRID={}\n",
+        quote(&folder.root.display().to_string())
+    ));
+    s.push_str(&format!("EXE={}\n", quote(&exe.display().to_string())));
+    s.push_str("case \"${SLURM_ARRAY_TASK_ID:?run this script through sbatch}\" in\n");
+    for (i, c) in cells.iter().enumerate() {
+        let start: Vec<String> = folder.start_args(c).iter().map(|a| quote(a)).collect();
+        s.push_str(&format!(
+            "  {i}) NAME={}; START=({}) ;;\n",
+            quote(&c.name),
+            start.join(" ")
+        ));
+    }
+    s.push_str("  *) echo \"no cell for array task $SLURM_ARRAY_TASK_ID\" >&2; exit 2 ;;\nesac\n");
+    s.push_str(&format!(
+        "CELL=\"$GRID/cells/$NAME\"\n\
+         LOG=\"$GRID/logs/$NAME.log\"\n\
+         # The learner's threads: the task's CPUs (the env's are the cell's `threads`).\n\
+         export RAYON_NUM_THREADS=\"${{SLURM_CPUS_PER_TASK:-{}}}\"\n\
+         {{\n\
+         echo \"== slurm job ${{SLURM_ARRAY_JOB_ID:-?}}_${{SLURM_ARRAY_TASK_ID}} (restart ${{SLURM_RESTART_COUNT:-0}}) on $(hostname) at $(date -u +%FT%TZ)\"\n\
+         if [ -f \"$CELL/result.json\" ]; then echo \"== done already\"; exit 0; fi\n\
+         if [ -f \"$CELL/state.json\" ]; then\n\
+         \x20   \"$EXE\" codesign --resume \"$CELL\"\n\
+         else\n\
+         \x20   \"$EXE\" \"${{START[@]}}\"\n\
+         fi\n\
+         rc=$?\n\
+         echo \"== exit $rc\"\n\
+         exit $rc\n\
+         }} >>\"$LOG\" 2>&1\n",
+        r.cpus
+    ));
+    s
+}
+
+/// Writes the next job-array script and its cell list for `cells`.
+pub fn write_array(folder: &GridFolder, exe: &Path, cells: &[Cell]) -> anyhow::Result<ArrayScript> {
+    let dir = folder.slurm_dir();
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut n = 1;
+    while dir.join(format!("array-{n:04}.sbatch")).exists() {
+        n += 1;
+    }
+    let script = dir.join(format!("array-{n:04}.sbatch"));
+    let cells_file = dir.join(format!("array-{n:04}.cells"));
+    let list: String = cells
+        .iter()
+        .enumerate()
+        .map(|(i, c)| format!("{i}\t{}\n", c.name))
+        .collect();
+    let text = script_text(folder, exe, cells, &cells_file);
+    write(&cells_file, &list)?;
+    write(&script, &text)?;
+    Ok(ArrayScript {
+        script,
+        cells_file,
+        text,
+        cells: cells.to_vec(),
+    })
+}
+
+/// Submits a written script with `sbatch --parsable`; records and returns the job id.
+pub fn submit(folder: &GridFolder, array: &ArrayScript) -> anyhow::Result<String> {
+    let out = Command::new("sbatch")
+        .arg("--parsable")
+        .arg(&array.script)
+        .current_dir(&folder.root)
+        .output()
+        .context("running sbatch (is Slurm installed? scripts/setup-slurm.sh sets up a one-node cluster)")?;
+    if !out.status.success() {
+        anyhow::bail!(
+            "sbatch {} failed ({}): {}",
+            array.script.display(),
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let job_id = stdout
+        .trim()
+        .split(';')
+        .next()
+        .filter(|s| !s.is_empty() && s.chars().all(|c| c.is_ascii_digit()))
+        .with_context(|| format!("sbatch printed no job id: {stdout:?}"))?
+        .to_string();
+    let mut jobs = read_jobs(folder);
+    jobs.push(Job {
+        job_id: job_id.clone(),
+        script: array.script.clone(),
+        cells: array.cells.iter().map(|c| c.name.clone()).collect(),
+        submitted: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs()),
+    });
+    write(
+        &folder.slurm_dir().join("jobs.json"),
+        &serde_json::to_string_pretty(&jobs)?,
+    )?;
+    Ok(job_id)
+}
+
+/// The jobs submitted for this grid (`slurm/jobs.json`), oldest first.
+pub fn read_jobs(folder: &GridFolder) -> Vec<Job> {
+    std::fs::read_to_string(folder.slurm_dir().join("jobs.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default()
+}
+
+/// The latest Slurm task of every cell of the recorded jobs, by cell name,
+/// from `squeue` (live tasks) and `sacct` (finished ones, where accounting
+/// is on); and a note on what Slurm answered.
+pub fn known_tasks(folder: &GridFolder) -> (BTreeMap<String, SlurmTask>, Option<String>) {
+    let jobs = read_jobs(folder);
+    let mut tasks = BTreeMap::new();
+    if jobs.is_empty() {
+        return (tasks, None);
+    }
+    let ids: Vec<&str> = jobs.iter().map(|j| j.job_id.as_str()).collect();
+    let mut notes = vec![format!("jobs {}", ids.join(", "))];
+    // sacct first (older, finished states), then squeue over it (live states).
+    let mut states: BTreeMap<String, String> = BTreeMap::new();
+    match Command::new("sacct")
+        .args(["-n", "-P", "-X", "-o", "JobID,State", "-j"])
+        .arg(ids.join(","))
+        .output()
+    {
+        Ok(o) if o.status.success() => {
+            for line in String::from_utf8_lossy(&o.stdout).lines() {
+                if let Some((id, state)) = line.split_once('|') {
+                    let state = state.split_whitespace().next().unwrap_or(state);
+                    states.insert(id.trim().to_string(), state.to_string());
+                }
+            }
+        }
+        Ok(o) => notes.push(format!(
+            "sacct unavailable ({})",
+            String::from_utf8_lossy(&o.stderr)
+                .trim()
+                .lines()
+                .next()
+                .unwrap_or("no accounting")
+        )),
+        Err(e) => notes.push(format!("sacct not run ({e})")),
+    }
+    match Command::new("squeue")
+        .args(["-h", "-r", "-o", "%i|%T", "-j"])
+        .arg(ids.join(","))
+        .output()
+    {
+        Ok(o) if o.status.success() => {
+            for line in String::from_utf8_lossy(&o.stdout).lines() {
+                if let Some((id, state)) = line.split_once('|') {
+                    states.insert(id.trim().to_string(), state.trim().to_string());
+                }
+            }
+        }
+        Ok(o) => {
+            // squeue refuses ids it no longer knows: every job has left the queue.
+            let e = String::from_utf8_lossy(&o.stderr);
+            if !e.contains("Invalid job id") {
+                notes.push(format!("squeue failed: {}", e.trim()));
+            }
+        }
+        Err(e) => notes.push(format!("squeue not run ({e})")),
+    }
+    for job in &jobs {
+        for (i, name) in job.cells.iter().enumerate() {
+            let id = format!("{}_{i}", job.job_id);
+            if let Some(state) = states.get(&id) {
+                tasks.insert(
+                    name.clone(),
+                    SlurmTask {
+                        id,
+                        state: state.clone(),
+                    },
+                );
+            } else if let Some(state) = states.get(&format!("{}_[{i}", job.job_id)) {
+                tasks.insert(
+                    name.clone(),
+                    SlurmTask {
+                        id,
+                        state: state.clone(),
+                    },
+                );
+            } else {
+                // A later job's task replaces an earlier one; one Slurm no
+                // longer lists has left the queue.
+                tasks.remove(name);
+            }
+        }
+    }
+    (tasks, Some(notes.join("; ")))
+}
+
+fn write(path: &Path, text: &str) -> anyhow::Result<()> {
+    robocraft_env::fsutil::write_atomic(path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
+}

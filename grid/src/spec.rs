@@ -1,0 +1,651 @@
+//! `GRID.toml`: which co-design runs make up a grid, and how each is run.
+//!
+//! ```toml
+//! preset = "quick"                  # quick | medium | paper
+//! robots = ["bez1", "sigmaban", "examples/robots/my_robot/profile.toml"]
+//! searchers = ["evo", "cmaes", "bo", "rl"]
+//! finetune = [true, false]          # false: the RQ3 runs (`codesign --no-finetune`)
+//! seeds = [0]
+//! threads = 2                       # cores per cell (default: [slurm] cpus, else 1)
+//! # policy = "runs/my_policy"       # π0 (default: the shipped one)
+//!
+//! [override]                        # laid over the preset like `codesign --config`
+//! iterations = 20
+//! [override.finetune]
+//! steps = 20000
+//!
+//! [slurm]                           # resources of each array task
+//! cpus = 2
+//! mem = "4G"
+//! time = "24:00:00"
+//! partition = "debug"
+//! # account = "my-project"
+//! requeue = true
+//! # extra = ["--qos=normal"]        # any further sbatch options
+//! ```
+//!
+//! The grid is the product robots × searchers × finetune × seeds, one
+//! [`Cell`] each, in that order. Paths (robot profiles, the policy) are
+//! taken relative to the grid file's folder when they exist there, else
+//! to the working folder, and stored absolute, so a Slurm task started
+//! anywhere finds them.
+
+use std::path::{Path, PathBuf};
+
+use robocraft_codesign::config::Preset;
+use robocraft_codesign::search::SearcherKind;
+use serde::{Deserialize, Serialize};
+
+/// A grid file that is wrong: the file, the key, its value and what is allowed.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {key} = {value}: {allowed}", file.display())]
+pub struct GridError {
+    /// The grid file.
+    pub file: PathBuf,
+    /// The key (`robots[2]`, `slurm.cpus`, ...).
+    pub key: String,
+    /// Its value as written (or `(missing)`).
+    pub value: String,
+    /// What is allowed there.
+    pub allowed: String,
+}
+
+/// Resources of each Slurm array task (`[slurm]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SlurmResources {
+    /// `--cpus-per-task`.
+    pub cpus: usize,
+    /// `--mem` (Slurm's syntax: `4G`, `8000M`).
+    pub mem: String,
+    /// `--time` (Slurm's syntax: `HH:MM:SS`, `D-HH:MM:SS`, minutes).
+    pub time: String,
+    /// `--partition`, if any.
+    pub partition: Option<String>,
+    /// `--account`, if any.
+    pub account: Option<String>,
+    /// `--requeue`: a preempted or failed node's task is requeued (and resumes).
+    pub requeue: bool,
+    /// Further `sbatch` options, written as `#SBATCH <option>` lines.
+    pub extra: Vec<String>,
+}
+
+/// A parsed and checked grid file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GridSpec {
+    /// The grid file it was read from.
+    pub file: PathBuf,
+    /// The preset every cell starts from.
+    pub preset: Preset,
+    /// Robots as written in the file.
+    pub robots: Vec<String>,
+    /// Robots as each cell's `codesign --robot` gets them (paths made absolute).
+    pub robot_args: Vec<String>,
+    /// Searchers.
+    pub searchers: Vec<SearcherKind>,
+    /// Finetuning on (true) or off (false, the RQ3 ablation).
+    pub finetune: Vec<bool>,
+    /// Seeds.
+    pub seeds: Vec<u64>,
+    /// Cores per cell: the run's `threads` (vector env) and `RAYON_NUM_THREADS` (learner).
+    pub threads: usize,
+    /// π0, absolute (`None`: the shipped policy).
+    pub policy: Option<PathBuf>,
+    /// Values laid over the preset (any `codesign --config` key).
+    pub overrides: toml::Table,
+    /// Slurm resources per task.
+    pub slurm: SlurmResources,
+}
+
+/// One co-design run of the grid.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Cell {
+    /// Folder name under `cells/`: deterministic and file-system safe
+    /// (`bez1-evo-ft-s0`; a robot given by a path gets its folder's or
+    /// file's name and a hash of the path, `my_robot.3f2a9c1b-evo-ft-s0`).
+    pub name: String,
+    /// The robot as written in the grid file (the tables' column).
+    pub robot: String,
+    /// The robot as `codesign --robot` gets it.
+    pub robot_arg: String,
+    /// The searcher.
+    pub searcher: String,
+    /// Whether the policy is finetuned.
+    pub finetune: bool,
+    /// The run's seed.
+    pub seed: u64,
+}
+
+const KEYS: [&str; 9] = [
+    "preset",
+    "robots",
+    "searchers",
+    "finetune",
+    "seeds",
+    "threads",
+    "policy",
+    "override",
+    "slurm",
+];
+const SLURM_KEYS: [&str; 7] = [
+    "cpus",
+    "mem",
+    "time",
+    "partition",
+    "account",
+    "requeue",
+    "extra",
+];
+
+impl GridSpec {
+    /// Reads and checks a grid file.
+    pub fn load(path: &Path) -> Result<Self, GridError> {
+        let text = std::fs::read_to_string(path).map_err(|e| GridError {
+            file: path.to_owned(),
+            key: "(file)".into(),
+            value: path.display().to_string(),
+            allowed: format!("cannot be read: {e}"),
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and checks the text of a grid file; `path` names it in errors
+    /// and is the folder relative paths start from.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, GridError> {
+        let err = |key: &str, value: String, allowed: String| GridError {
+            file: path.to_owned(),
+            key: key.into(),
+            value,
+            allowed,
+        };
+        let table: toml::Table = toml::from_str(text)
+            .map_err(|e| err("(syntax)", "-".into(), format!("not valid TOML: {e}")))?;
+        for k in table.keys() {
+            if !KEYS.contains(&k.as_str()) {
+                return Err(err(
+                    k,
+                    table[k].to_string(),
+                    format!(
+                        "unknown key; a grid file has {} (settings of the runs go in [override])",
+                        KEYS.join(", ")
+                    ),
+                ));
+            }
+        }
+        let base = path.parent().unwrap_or(Path::new(""));
+
+        let preset = match table.get("preset") {
+            None => Preset::Quick,
+            Some(toml::Value::String(s)) => match s.as_str() {
+                "quick" => Preset::Quick,
+                "medium" => Preset::Medium,
+                "paper" => Preset::Paper,
+                _ => {
+                    return Err(err(
+                        "preset",
+                        format!("{s:?}"),
+                        "allowed: quick, medium, paper".into(),
+                    ));
+                }
+            },
+            Some(v) => {
+                return Err(err(
+                    "preset",
+                    v.to_string(),
+                    "a string: quick, medium or paper".into(),
+                ));
+            }
+        };
+
+        let strings = |key: &str, required: bool| -> Result<Vec<String>, GridError> {
+            let list = match table.get(key) {
+                None if required => {
+                    return Err(err(
+                        key,
+                        "(missing)".into(),
+                        "a non-empty list of strings is required".into(),
+                    ));
+                }
+                None => return Ok(Vec::new()),
+                Some(toml::Value::Array(a)) => a,
+                Some(v) => {
+                    return Err(err(key, v.to_string(), "a list of strings".into()));
+                }
+            };
+            if list.is_empty() {
+                return Err(err(
+                    key,
+                    "[]".into(),
+                    "an empty list makes an empty grid; name at least one".into(),
+                ));
+            }
+            list.iter()
+                .enumerate()
+                .map(|(i, v)| {
+                    v.as_str().map(String::from).ok_or_else(|| {
+                        err(&format!("{key}[{i}]"), v.to_string(), "a string".into())
+                    })
+                })
+                .collect()
+        };
+
+        let robots = strings("robots", true)?;
+        let mut robot_args = Vec::new();
+        for (i, r) in robots.iter().enumerate() {
+            let arg = resolve_robot(r, base);
+            if let Err(e) = robocraft_env::robots::resolve(&arg) {
+                return Err(err(
+                    &format!("robots[{i}]"),
+                    format!("{r:?}"),
+                    e.to_string(),
+                ));
+            }
+            robot_args.push(arg);
+        }
+        check_unique(&robots, "robots", &err)?;
+
+        let searcher_names = strings("searchers", true)?;
+        let mut searchers = Vec::new();
+        for (i, s) in searcher_names.iter().enumerate() {
+            let kind: SearcherKind = s.parse().map_err(|_| {
+                err(
+                    &format!("searchers[{i}]"),
+                    format!("{s:?}"),
+                    "unknown searcher; allowed: evo, cmaes, bo, rl".into(),
+                )
+            })?;
+            searchers.push(kind);
+        }
+        let names: Vec<String> = searchers.iter().map(|s| s.as_str().to_string()).collect();
+        check_unique(&names, "searchers", &err)?;
+
+        let finetune = match table.get("finetune") {
+            None => vec![true],
+            Some(toml::Value::Boolean(b)) => vec![*b],
+            Some(toml::Value::Array(a)) if a.is_empty() => {
+                return Err(err(
+                    "finetune",
+                    "[]".into(),
+                    "an empty list makes an empty grid; use [true], [false] or [true, false]"
+                        .into(),
+                ));
+            }
+            Some(toml::Value::Array(a)) => a
+                .iter()
+                .enumerate()
+                .map(|(i, v)| {
+                    v.as_bool().ok_or_else(|| {
+                        err(
+                            &format!("finetune[{i}]"),
+                            v.to_string(),
+                            "true or false".into(),
+                        )
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?,
+            Some(v) => {
+                return Err(err(
+                    "finetune",
+                    v.to_string(),
+                    "a list of booleans: [true], [false] or [true, false]".into(),
+                ));
+            }
+        };
+        let ft_names: Vec<String> = finetune.iter().map(|b| b.to_string()).collect();
+        check_unique(&ft_names, "finetune", &err)?;
+
+        let seeds = match table.get("seeds") {
+            None => vec![0],
+            Some(toml::Value::Array(a)) if a.is_empty() => {
+                return Err(err(
+                    "seeds",
+                    "[]".into(),
+                    "an empty list makes an empty grid; name at least one seed".into(),
+                ));
+            }
+            Some(toml::Value::Array(a)) => a
+                .iter()
+                .enumerate()
+                .map(|(i, v)| match v.as_integer() {
+                    Some(n) if n >= 0 => Ok(n as u64),
+                    _ => Err(err(
+                        &format!("seeds[{i}]"),
+                        v.to_string(),
+                        "a non-negative integer".into(),
+                    )),
+                })
+                .collect::<Result<Vec<_>, _>>()?,
+            Some(v) => {
+                return Err(err(
+                    "seeds",
+                    v.to_string(),
+                    "a list of non-negative integers".into(),
+                ));
+            }
+        };
+        let seed_names: Vec<String> = seeds.iter().map(|s| s.to_string()).collect();
+        check_unique(&seed_names, "seeds", &err)?;
+
+        let positive = |key: &str, v: &toml::Value| -> Result<usize, GridError> {
+            match v.as_integer() {
+                Some(n) if (1..=4096).contains(&n) => Ok(n as usize),
+                _ => Err(err(key, v.to_string(), "an integer from 1 to 4096".into())),
+            }
+        };
+
+        let slurm_table = match table.get("slurm") {
+            None => toml::Table::new(),
+            Some(toml::Value::Table(t)) => t.clone(),
+            Some(v) => return Err(err("slurm", v.to_string(), "a table ([slurm])".into())),
+        };
+        for k in slurm_table.keys() {
+            if !SLURM_KEYS.contains(&k.as_str()) {
+                return Err(err(
+                    &format!("slurm.{k}"),
+                    slurm_table[k].to_string(),
+                    format!("unknown key; [slurm] has {}", SLURM_KEYS.join(", ")),
+                ));
+            }
+        }
+        let threads = match table.get("threads") {
+            Some(v) => Some(positive("threads", v)?),
+            None => None,
+        };
+        let cpus = match slurm_table.get("cpus") {
+            Some(v) => Some(positive("slurm.cpus", v)?),
+            None => None,
+        };
+        let threads = threads.or(cpus).unwrap_or(1);
+        let cpus = cpus.unwrap_or(threads);
+        if cpus < threads {
+            return Err(err(
+                "slurm.cpus",
+                cpus.to_string(),
+                format!("at least the cores per cell, threads = {threads}"),
+            ));
+        }
+        let text_key =
+            |key: &str, check: fn(&str) -> bool, allowed: &str| match slurm_table.get(key) {
+                None => Ok(None),
+                Some(toml::Value::String(s)) if check(s) => Ok(Some(s.clone())),
+                Some(v) => Err(err(&format!("slurm.{key}"), v.to_string(), allowed.into())),
+            };
+        let mem = text_key(
+            "mem",
+            valid_mem,
+            "a string like \"4G\", \"8000M\" (sbatch --mem)",
+        )?
+        .unwrap_or_else(|| "4G".into());
+        let time = text_key(
+            "time",
+            valid_time,
+            "a string like \"24:00:00\", \"2-00:00:00\" or \"90\" (sbatch --time)",
+        )?
+        .unwrap_or_else(|| "24:00:00".into());
+        let partition = text_key("partition", valid_word, "a partition name (no spaces)")?;
+        let account = text_key("account", valid_word, "an account name (no spaces)")?;
+        let requeue = match slurm_table.get("requeue") {
+            None => true,
+            Some(toml::Value::Boolean(b)) => *b,
+            Some(v) => {
+                return Err(err("slurm.requeue", v.to_string(), "true or false".into()));
+            }
+        };
+        let extra = match slurm_table.get("extra") {
+            None => Vec::new(),
+            Some(toml::Value::Array(a)) => a
+                .iter()
+                .enumerate()
+                .map(|(i, v)| match v.as_str() {
+                    Some(s) if s.starts_with('-') && !s.contains('\n') => Ok(s.to_string()),
+                    _ => Err(err(
+                        &format!("slurm.extra[{i}]"),
+                        v.to_string(),
+                        "an sbatch option on one line, starting with '-'".into(),
+                    )),
+                })
+                .collect::<Result<Vec<_>, _>>()?,
+            Some(v) => {
+                return Err(err(
+                    "slurm.extra",
+                    v.to_string(),
+                    "a list of strings".into(),
+                ));
+            }
+        };
+
+        let policy = match table.get("policy") {
+            None => None,
+            Some(toml::Value::String(s)) => {
+                let p = resolve_path(s, base);
+                if !p.exists() {
+                    return Err(err(
+                        "policy",
+                        format!("{s:?}"),
+                        "a checkpoint folder that exists".into(),
+                    ));
+                }
+                Some(absolute(&p))
+            }
+            Some(v) => {
+                return Err(err(
+                    "policy",
+                    v.to_string(),
+                    "a checkpoint folder path".into(),
+                ));
+            }
+        };
+        let overrides = match table.get("override") {
+            None => toml::Table::new(),
+            Some(toml::Value::Table(t)) => t.clone(),
+            Some(v) => {
+                return Err(err(
+                    "override",
+                    v.to_string(),
+                    "a table ([override]) of codesign settings".into(),
+                ));
+            }
+        };
+        for (k, allowed) in [
+            ("robot", "set by the grid's robots"),
+            ("searcher", "set by the grid's searchers"),
+            ("preset", "set by the grid's preset"),
+            ("seed", "set by the grid's seeds"),
+            ("policy", "set by the grid's policy key"),
+        ] {
+            if let Some(v) = overrides.get(k) {
+                return Err(err(&format!("override.{k}"), v.to_string(), allowed.into()));
+            }
+        }
+        if let Some(toml::Value::Table(f)) = overrides.get("finetune")
+            && let Some(v) = f.get("enabled")
+        {
+            return Err(err(
+                "override.finetune.enabled",
+                v.to_string(),
+                "set by the grid's finetune list".into(),
+            ));
+        }
+
+        Ok(Self {
+            file: path.to_owned(),
+            preset,
+            robots,
+            robot_args,
+            searchers,
+            finetune,
+            seeds,
+            threads,
+            policy,
+            overrides,
+            slurm: SlurmResources {
+                cpus,
+                mem,
+                time,
+                partition,
+                account,
+                requeue,
+                extra,
+            },
+        })
+    }
+
+    /// The cells, in the order robots × searchers × finetune × seeds.
+    pub fn cells(&self) -> Vec<Cell> {
+        let mut cells = Vec::new();
+        for (robot, arg) in self.robots.iter().zip(&self.robot_args) {
+            for s in &self.searchers {
+                for &ft in &self.finetune {
+                    for &seed in &self.seeds {
+                        cells.push(Cell {
+                            name: cell_name(robot, s.as_str(), ft, seed),
+                            robot: robot.clone(),
+                            robot_arg: arg.clone(),
+                            searcher: s.as_str().to_string(),
+                            finetune: ft,
+                            seed,
+                        });
+                    }
+                }
+            }
+        }
+        cells
+    }
+
+    /// The override file every cell's `codesign --config` gets: the grid's
+    /// `[override]` with `threads` set to the cores per cell (unless the
+    /// override sets it).
+    pub fn override_toml(&self) -> String {
+        let mut t = self.overrides.clone();
+        t.entry("threads")
+            .or_insert(toml::Value::Integer(self.threads as i64));
+        toml::to_string_pretty(&t).unwrap_or_default()
+    }
+
+    /// The name of the preset.
+    pub fn preset_name(&self) -> &'static str {
+        self.preset.as_str()
+    }
+}
+
+/// The deterministic, file-system-safe folder name of a cell.
+pub fn cell_name(robot: &str, searcher: &str, finetune: bool, seed: u64) -> String {
+    let slug = robocraft_codesign::report::plots::robot_slug(robot);
+    let plain = slug == robot && !robot.starts_with('.');
+    let robot_part = if plain {
+        slug
+    } else {
+        format!(
+            "{}.{:08x}",
+            slug.trim_start_matches('.'),
+            fnv1a(robot) as u32
+        )
+    };
+    format!(
+        "{robot_part}-{searcher}-{}-s{seed}",
+        if finetune { "ft" } else { "noft" }
+    )
+}
+
+/// FNV-1a, 64 bits: a stable hash (std's `Hasher`s are not stable across versions).
+fn fnv1a(s: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in s.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+fn check_unique(
+    names: &[String],
+    key: &str,
+    err: &dyn Fn(&str, String, String) -> GridError,
+) -> Result<(), GridError> {
+    for (i, n) in names.iter().enumerate() {
+        if names[..i].contains(n) {
+            return Err(err(
+                &format!("{key}[{i}]"),
+                format!("{n:?}"),
+                "listed twice; each value once".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn resolve_path(s: &str, base: &Path) -> PathBuf {
+    let p = Path::new(s);
+    if p.is_absolute() {
+        return p.to_owned();
+    }
+    let beside = base.join(p);
+    if !base.as_os_str().is_empty() && beside.exists() {
+        beside
+    } else {
+        p.to_owned()
+    }
+}
+
+fn absolute(p: &Path) -> PathBuf {
+    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_owned())
+}
+
+/// A robot as `codesign --robot` should get it: a profile path made
+/// absolute (relative to the grid file's folder where it exists there), a
+/// bundled or `uhg:` name as it is.
+fn resolve_robot(r: &str, base: &Path) -> String {
+    if r.starts_with("uhg:") {
+        return r.into();
+    }
+    let p = resolve_path(r, base);
+    if r.ends_with(".toml") || p.is_file() {
+        absolute(&p).display().to_string()
+    } else {
+        r.into()
+    }
+}
+
+fn valid_word(s: &str) -> bool {
+    !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.' | ','))
+}
+
+fn valid_mem(s: &str) -> bool {
+    let digits = s.trim_end_matches(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't']);
+    !digits.is_empty() && digits.len() + 1 >= s.len() && digits.chars().all(|c| c.is_ascii_digit())
+}
+
+fn valid_time(s: &str) -> bool {
+    !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_digit() || matches!(c, ':' | '-'))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_safe_and_distinct() {
+        assert_eq!(cell_name("bez1", "evo", true, 0), "bez1-evo-ft-s0");
+        let a = cell_name("a/my_robot/profile.toml", "bo", false, 3);
+        let b = cell_name("b/my_robot/profile.toml", "bo", false, 3);
+        assert!(
+            a.starts_with("my_robot.") && a.ends_with("-bo-noft-s3"),
+            "{a}"
+        );
+        assert_ne!(a, b);
+        assert!(
+            a.chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+        );
+        assert!(cell_name("uhg:bez1", "rl", true, 1).starts_with("uhg_bez1."));
+    }
+
+    #[test]
+    fn slurm_syntax() {
+        assert!(valid_mem("4G") && valid_mem("8000") && !valid_mem("4 G") && !valid_mem("G"));
+        assert!(valid_time("24:00:00") && valid_time("2-00:00:00") && !valid_time("1h"));
+    }
+}
