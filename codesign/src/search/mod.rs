@@ -104,9 +104,6 @@ pub enum SearchError {
     /// A serialised state that cannot be restored.
     #[error("invalid searcher state: {0}")]
     State(String),
-    /// An error from candle in the RL searcher's networks.
-    #[error("RL searcher network error: {0}")]
-    Network(#[from] candle_core::Error),
 }
 
 /// Result type of the searchers.

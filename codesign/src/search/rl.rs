@@ -21,17 +21,17 @@
 //! weight decay), `updates_per_observation` critic and proposer steps per
 //! told pair. Until the replay holds `warmup` pairs, proposals are uniform.
 //!
-//! Networks run on candle's CPU device. candle's own random number generator
-//! cannot be seeded, so the weights are initialised (PyTorch's default
-//! `U(−1/√fan_in, 1/√fan_in)`) from the searcher's seeded [`ChaCha8Rng`], and
-//! Adam is implemented here over candle [`Var`]s so that its moments, like
-//! the weights, are part of the serialisable [`RlState`].
+//! Networks are the agents' own fused MLP and Adam
+//! ([`robocraft_agents::nn`]), the ones the control policy trains with:
+//! weights initialised LeCun-uniform (`U(±√(3/fan_in))`) from the
+//! searcher's seeded [`ChaCha8Rng`], and the weights and Adam's moments are
+//! part of the serialisable [`RlState`], so a resumed search continues
+//! exactly.
 
-use candle_core::{DType, Device, Module, Tensor, Var};
-use candle_nn::Linear;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use robocraft_agents::nn::{Adam, AdamConfig, Mlp, MlpCache, MlpSpec, Mode, brn::BrnConfig};
 use serde::{Deserialize, Serialize};
 
 use super::{
@@ -90,222 +90,113 @@ impl RlConfig {
     }
 }
 
-/// A tensor as plain numbers (f32 values stored exactly as f64).
+/// A network's weights and its Adam state, as plain numbers.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TensorState {
-    /// Shape of the tensor.
-    pub shape: Vec<usize>,
-    /// Row-major values.
-    pub data: Vec<f64>,
-}
-
-impl TensorState {
-    fn of(t: &Tensor) -> Result<Self> {
-        Ok(TensorState {
-            shape: t.dims().to_vec(),
-            data: t
-                .flatten_all()?
-                .to_vec1::<f32>()?
-                .into_iter()
-                .map(f64::from)
-                .collect(),
-        })
-    }
-
-    fn tensor(&self) -> Result<Tensor> {
-        let n: usize = self.shape.iter().product();
-        if n != self.data.len() {
-            return Err(SearchError::State(format!(
-                "tensor of shape {:?} holds {} values",
-                self.shape,
-                self.data.len()
-            )));
-        }
-        let data: Vec<f32> = self.data.iter().map(|&v| v as f32).collect();
-        Ok(Tensor::from_vec(data, self.shape.as_slice(), &Device::Cpu)?)
-    }
-}
-
-/// A multilayer perceptron: ReLU between layers, linear output.
-///
-/// Not `Clone`: candle variables share storage, so a clone would train the
-/// original's weights.
-#[derive(Debug)]
-struct Mlp {
-    /// Weight `(out, in)` and bias `(out)` of every layer.
-    layers: Vec<(Var, Var)>,
-}
-
-impl Mlp {
-    /// Layers of the given widths, initialised `U(−1/√fan_in, 1/√fan_in)` from `rng`.
-    fn new(widths: &[usize], rng: &mut ChaCha8Rng) -> Result<Self> {
-        let mut layers = Vec::new();
-        for w in widths.windows(2) {
-            let (fan_in, fan_out) = (w[0], w[1]);
-            let bound = 1.0 / (fan_in as f64).sqrt();
-            let mut uniform = |n: usize| -> Vec<f32> {
-                (0..n)
-                    .map(|_| (rng.random_range(-bound..bound)) as f32)
-                    .collect()
-            };
-            let weight =
-                Tensor::from_vec(uniform(fan_in * fan_out), (fan_out, fan_in), &Device::Cpu)?;
-            let bias = Tensor::from_vec(uniform(fan_out), fan_out, &Device::Cpu)?;
-            layers.push((Var::from_tensor(&weight)?, Var::from_tensor(&bias)?));
-        }
-        Ok(Mlp { layers })
-    }
-
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let mut h = x.clone();
-        for (i, (w, b)) in self.layers.iter().enumerate() {
-            let layer = Linear::new(w.as_tensor().clone(), Some(b.as_tensor().clone()));
-            h = layer.forward(&h)?;
-            if i + 1 < self.layers.len() {
-                h = h.relu()?;
-            }
-        }
-        Ok(h)
-    }
-
-    fn vars(&self) -> Vec<Var> {
-        self.layers
-            .iter()
-            .flat_map(|(w, b)| [w.clone(), b.clone()])
-            .collect()
-    }
-
-    fn state(&self) -> Result<Vec<TensorState>> {
-        self.vars()
-            .iter()
-            .map(|v| TensorState::of(v.as_tensor()))
-            .collect()
-    }
-
-    fn from_state(params: &[TensorState], widths: &[usize]) -> Result<Self> {
-        if params.len() != 2 * (widths.len() - 1) {
-            return Err(SearchError::State(format!(
-                "network has {} tensors, expected {}",
-                params.len(),
-                2 * (widths.len() - 1)
-            )));
-        }
-        let mut layers = Vec::new();
-        for (k, w) in widths.windows(2).enumerate() {
-            let weight = params[2 * k].tensor()?;
-            let bias = params[2 * k + 1].tensor()?;
-            if weight.dims() != [w[1], w[0]] || bias.dims() != [w[1]] {
-                return Err(SearchError::State(format!(
-                    "layer {k} has shapes {:?} and {:?}, expected [{}, {}] and [{}]",
-                    weight.dims(),
-                    bias.dims(),
-                    w[1],
-                    w[0],
-                    w[1]
-                )));
-            }
-            layers.push((Var::from_tensor(&weight)?, Var::from_tensor(&bias)?));
-        }
-        Ok(Mlp { layers })
-    }
-}
-
-/// Adam (Kingma & Ba 2015) over candle variables, with serialisable moments.
-#[derive(Debug)]
-struct Adam {
-    vars: Vec<Var>,
-    m: Vec<Tensor>,
-    v: Vec<Tensor>,
-    t: u64,
-    lr: f64,
-}
-
-const BETA1: f64 = 0.9;
-const BETA2: f64 = 0.999;
-const ADAM_EPS: f64 = 1e-8;
-
-impl Adam {
-    fn new(vars: Vec<Var>, lr: f64) -> Result<Self> {
-        let zeros = |v: &Var| Tensor::zeros(v.dims(), DType::F32, &Device::Cpu);
-        let m = vars.iter().map(zeros).collect::<candle_core::Result<_>>()?;
-        let v = vars.iter().map(zeros).collect::<candle_core::Result<_>>()?;
-        Ok(Adam {
-            vars,
-            m,
-            v,
-            t: 0,
-            lr,
-        })
-    }
-
-    /// One step on the gradients of `loss` (variables without a gradient are left alone).
-    fn step(&mut self, loss: &Tensor) -> Result<()> {
-        let grads = loss.backward()?;
-        self.t += 1;
-        let t = self.t as i32;
-        let step = self.lr / (1.0 - BETA1.powi(t));
-        let v_scale = 1.0 / (1.0 - BETA2.powi(t));
-        for ((var, m), v) in self.vars.iter().zip(&mut self.m).zip(&mut self.v) {
-            let Some(g) = grads.get(var.as_tensor()) else {
-                continue;
-            };
-            *m = ((&*m * BETA1)? + (g * (1.0 - BETA1))?)?;
-            *v = ((&*v * BETA2)? + (g.sqr()? * (1.0 - BETA2))?)?;
-            let denom = ((&*v * v_scale)?.sqrt()? + ADAM_EPS)?;
-            let update = ((&*m * step)? / denom)?;
-            var.set(&(var.as_tensor() - update)?)?;
-        }
-        Ok(())
-    }
-
-    fn state(&self) -> Result<AdamState> {
-        Ok(AdamState {
-            t: self.t,
-            m: self.m.iter().map(TensorState::of).collect::<Result<_>>()?,
-            v: self.v.iter().map(TensorState::of).collect::<Result<_>>()?,
-        })
-    }
-
-    fn from_state(vars: Vec<Var>, lr: f64, s: &AdamState) -> Result<Self> {
-        if s.m.len() != vars.len() || s.v.len() != vars.len() {
-            return Err(SearchError::State(
-                "Adam state does not match the network".into(),
-            ));
-        }
-        let m =
-            s.m.iter()
-                .map(TensorState::tensor)
-                .collect::<Result<Vec<_>>>()?;
-        let v =
-            s.v.iter()
-                .map(TensorState::tensor)
-                .collect::<Result<Vec<_>>>()?;
-        for ((var, m), v) in vars.iter().zip(&m).zip(&v) {
-            if m.dims() != var.dims() || v.dims() != var.dims() {
-                return Err(SearchError::State(
-                    "Adam moment shapes do not match the network".into(),
-                ));
-            }
-        }
-        Ok(Adam {
-            vars,
-            m,
-            v,
-            t: s.t,
-            lr,
-        })
-    }
-}
-
-/// Adam's step count and moments, as plain numbers.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct AdamState {
-    /// Steps taken.
+pub struct NetState {
+    /// The flat parameter buffer (layout of [`Mlp::param_slots`]).
+    pub params: Vec<f32>,
+    /// Adam's steps taken.
     pub t: u64,
-    /// First moments, one per parameter tensor.
-    pub m: Vec<TensorState>,
-    /// Second moments, one per parameter tensor.
-    pub v: Vec<TensorState>,
+    /// Adam's first moments.
+    pub m: Vec<f32>,
+    /// Adam's second moments.
+    pub v: Vec<f32>,
+}
+
+/// One of the searcher's two networks with its optimiser and scratch.
+#[derive(Debug, Clone)]
+struct Net {
+    mlp: Mlp,
+    adam: Adam,
+    cache: MlpCache,
+    grads: Vec<f32>,
+}
+
+impl Net {
+    /// A ReLU MLP of the given widths (no batch renormalisation), weights from `rng`.
+    fn new(widths: &[usize], lr: f64, rng: &mut ChaCha8Rng) -> Self {
+        let mlp = Mlp::new(spec(widths), BrnConfig::default(), rng);
+        let n = mlp.params().len();
+        Net {
+            mlp,
+            adam: Adam::new(adam_config(lr), n),
+            cache: MlpCache::default(),
+            grads: vec![0.0; n],
+        }
+    }
+
+    fn state(&self) -> NetState {
+        NetState {
+            params: self.mlp.params().to_vec(),
+            t: self.adam.t,
+            m: self.adam.m.clone(),
+            v: self.adam.v.clone(),
+        }
+    }
+
+    fn from_state(s: &NetState, widths: &[usize], lr: f64, what: &str) -> Result<Self> {
+        // The initial weights are overwritten; any generator will do.
+        let mut net = Net::new(widths, lr, &mut ChaCha8Rng::seed_from_u64(0));
+        let n = net.mlp.params().len();
+        if s.params.len() != n || s.m.len() != n || s.v.len() != n {
+            return Err(SearchError::State(format!(
+                "the RL searcher's {what} network has {n} parameters for widths {widths:?}, \
+                 but its state holds {} weights and {} / {} Adam moments",
+                s.params.len(),
+                s.m.len(),
+                s.v.len()
+            )));
+        }
+        net.mlp.params_mut().copy_from_slice(&s.params);
+        net.adam.t = s.t;
+        net.adam.m.clone_from(&s.m);
+        net.adam.v.clone_from(&s.v);
+        Ok(net)
+    }
+
+    /// Forward over `rows` rows; `train` keeps what a parameter-gradient backward needs.
+    fn forward(&mut self, x: &[f32], rows: usize, train: bool) -> &[f32] {
+        let mode = if train { Mode::Train } else { Mode::Eval };
+        self.mlp.forward(x, rows, mode, &mut self.cache, 1);
+        self.cache.output()
+    }
+
+    /// Backward of a training forward from `d_out`, then one Adam step.
+    fn step(&mut self, d_out: &[f32]) {
+        self.grads.fill(0.0);
+        self.mlp
+            .backward(&mut self.cache, d_out, Some(&mut self.grads), None, 1);
+        self.adam.step(self.mlp.params_mut(), &self.grads);
+    }
+
+    /// Gradient with respect to the input of the last (evaluation) forward.
+    fn input_gradient(&mut self, d_out: &[f32], rows: usize) -> Vec<f32> {
+        let mut d_in = vec![0f32; rows * self.mlp.spec().input];
+        self.mlp
+            .backward(&mut self.cache, d_out, None, Some(&mut d_in), 1);
+        d_in
+    }
+}
+
+fn spec(widths: &[usize]) -> MlpSpec {
+    MlpSpec {
+        input: widths[0],
+        hidden: widths[1..widths.len() - 1].to_vec(),
+        output: widths[widths.len() - 1],
+        batch_norm: false,
+    }
+}
+
+/// Adam with β = (0.9, 0.999), ε = 1e-8 at learning rate `lr`.
+fn adam_config(lr: f64) -> AdamConfig {
+    AdamConfig {
+        lr: lr as f32,
+        ..AdamConfig::default()
+    }
+}
+
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
 }
 
 /// The serialisable state of an [`RlSearcher`].
@@ -318,28 +209,22 @@ pub struct RlState {
     replay: Vec<(Vec<f64>, f64)>,
     /// Next slot to overwrite once the replay is full.
     replay_next: usize,
-    actor: Vec<TensorState>,
-    critic: Vec<TensorState>,
-    actor_adam: AdamState,
-    critic_adam: AdamState,
+    actor: NetState,
+    critic: NetState,
     best: BestSoFar,
 }
 
 /// Deterministic-policy-gradient morphology searcher (see the module docs).
 ///
-/// Not `Clone` (its candle variables share storage); copy it through
-/// [`Searcher::state`] and [`SearcherState::restore`] instead.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct RlSearcher {
     config: RlConfig,
     dim: usize,
     rng: ChaCha8Rng,
     replay: Vec<(Vec<f64>, f64)>,
     replay_next: usize,
-    actor: Mlp,
-    critic: Mlp,
-    actor_adam: Adam,
-    critic_adam: Adam,
+    actor: Net,
+    critic: Net,
     best: BestSoFar,
 }
 
@@ -349,10 +234,8 @@ impl RlSearcher {
         check_dim(dim)?;
         config.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let actor = Mlp::new(&actor_widths(&config, dim), &mut rng)?;
-        let critic = Mlp::new(&critic_widths(&config, dim), &mut rng)?;
-        let actor_adam = Adam::new(actor.vars(), config.learning_rate)?;
-        let critic_adam = Adam::new(critic.vars(), config.learning_rate)?;
+        let actor = Net::new(&actor_widths(&config, dim), config.learning_rate, &mut rng);
+        let critic = Net::new(&critic_widths(&config, dim), config.learning_rate, &mut rng);
         Ok(RlSearcher {
             config,
             dim,
@@ -361,8 +244,6 @@ impl RlSearcher {
             replay_next: 0,
             actor,
             critic,
-            actor_adam,
-            critic_adam,
             best: BestSoFar::default(),
         })
     }
@@ -376,10 +257,9 @@ impl RlSearcher {
                 "RL replay does not match the dimension or capacity".into(),
             ));
         }
-        let actor = Mlp::from_state(&s.actor, &actor_widths(&s.config, s.dim))?;
-        let critic = Mlp::from_state(&s.critic, &critic_widths(&s.config, s.dim))?;
-        let actor_adam = Adam::from_state(actor.vars(), s.config.learning_rate, &s.actor_adam)?;
-        let critic_adam = Adam::from_state(critic.vars(), s.config.learning_rate, &s.critic_adam)?;
+        let lr = s.config.learning_rate;
+        let actor = Net::from_state(&s.actor, &actor_widths(&s.config, s.dim), lr, "proposer")?;
+        let critic = Net::from_state(&s.critic, &critic_widths(&s.config, s.dim), lr, "score")?;
         Ok(RlSearcher {
             config: s.config,
             dim: s.dim,
@@ -388,8 +268,6 @@ impl RlSearcher {
             replay_next: s.replay_next,
             actor,
             critic,
-            actor_adam,
-            critic_adam,
             best: s.best,
         })
     }
@@ -399,26 +277,24 @@ impl RlSearcher {
         self.replay.len()
     }
 
-    /// A `(rows, cols)` tensor of standard normal samples from the searcher's RNG.
-    fn normal_tensor(&mut self, rows: usize, cols: usize) -> Result<Tensor> {
-        let data: Vec<f32> = (0..rows * cols)
+    /// `rows × cols` standard normal samples from the searcher's RNG.
+    fn normal(&mut self, rows: usize, cols: usize) -> Vec<f32> {
+        (0..rows * cols)
             .map(|_| StandardNormal.sample(&mut self.rng))
-            .collect();
-        Ok(Tensor::from_vec(data, (rows, cols), &Device::Cpu)?)
+            .collect()
     }
 
-    /// Proposer output `π_θ(z)` in `[0, 1]^d` for a batch of latents.
-    fn propose(&self, z: &Tensor) -> Result<Tensor> {
-        Ok(candle_nn::ops::sigmoid(&self.actor.forward(z)?)?)
-    }
-
-    /// Score model `Q_φ(x)` for a batch of points in `[0, 1]^d` (centred to `[−1, 1]`).
-    fn score_model(&self, x: &Tensor) -> Result<Tensor> {
-        self.critic.forward(&x.affine(2.0, -1.0)?)
+    /// Proposer output `π_θ(z)` in `[0, 1]^d` for `rows` latents.
+    fn propose(&mut self, z: &[f32], rows: usize, train: bool) -> Vec<f32> {
+        self.actor
+            .forward(z, rows, train)
+            .iter()
+            .map(|&u| sigmoid(u))
+            .collect()
     }
 
     /// One critic step and one proposer step on a replay batch.
-    fn update(&mut self) -> Result<()> {
+    fn update(&mut self) {
         let b = self.config.batch_size;
         let n = self.replay.len();
         let (mean, std) = {
@@ -435,21 +311,33 @@ impl RlSearcher {
         let mut ys = Vec::with_capacity(b);
         for _ in 0..b {
             let (x, s) = &self.replay[self.rng.random_range(0..n)];
-            xs.extend(x.iter().map(|&v| v as f32));
+            // The score model sees points centred to [−1, 1].
+            xs.extend(x.iter().map(|&v| 2.0 * v as f32 - 1.0));
             ys.push(((s - mean) / std) as f32);
         }
-        let x = Tensor::from_vec(xs, (b, self.dim), &Device::Cpu)?;
-        let y = Tensor::from_vec(ys, (b, 1), &Device::Cpu)?;
 
-        // Score model: regress the standardised scores.
-        let critic_loss = (self.score_model(&x)? - y)?.sqr()?.mean_all()?;
-        self.critic_adam.step(&critic_loss)?;
+        // Score model: regress the standardised scores (mean squared error).
+        let q = self.critic.forward(&xs, b, true);
+        let d_q: Vec<f32> = q
+            .iter()
+            .zip(&ys)
+            .map(|(q, y)| 2.0 * (q - y) / b as f32)
+            .collect();
+        self.critic.step(&d_q);
 
-        // Proposer: ascend the score model (deterministic policy gradient).
-        let z = self.normal_tensor(b, self.config.latent_dim)?;
-        let actor_loss = self.score_model(&self.propose(&z)?)?.mean_all()?.neg()?;
-        self.actor_adam.step(&actor_loss)?;
-        Ok(())
+        // Proposer: ascend the score model (deterministic policy gradient),
+        // loss −mean Q(2 σ(u) − 1) over a batch of latents u = π_θ(z).
+        let z = self.normal(b, self.config.latent_dim);
+        let x = self.propose(&z, b, true);
+        let centred: Vec<f32> = x.iter().map(|&v| 2.0 * v - 1.0).collect();
+        self.critic.forward(&centred, b, false);
+        let d_x = self.critic.input_gradient(&vec![-1.0 / b as f32; b], b);
+        let d_u: Vec<f32> = d_x
+            .iter()
+            .zip(&x)
+            .map(|(g, s)| g * 2.0 * s * (1.0 - s))
+            .collect();
+        self.actor.step(&d_u);
     }
 }
 
@@ -471,15 +359,15 @@ impl Searcher for RlSearcher {
         if n == 0 {
             return Ok(Vec::new());
         }
-        let z = self.normal_tensor(n, self.config.latent_dim)?;
-        let means = self.propose(&z)?.to_vec2::<f32>()?;
+        let z = self.normal(n, self.config.latent_dim);
+        let means = self.propose(&z, n, false);
         let sd = self.config.exploration_noise;
         Ok(means
-            .into_iter()
+            .chunks(self.dim)
             .map(|row| {
                 let mut x: Vec<f64> = row
-                    .into_iter()
-                    .map(|m| {
+                    .iter()
+                    .map(|&m| {
                         let eps: f64 = StandardNormal.sample(&mut self.rng);
                         f64::from(m) + sd * eps
                     })
@@ -503,7 +391,7 @@ impl Searcher for RlSearcher {
         }
         if self.replay.len() >= self.config.warmup.max(1) {
             for _ in 0..candidates.len() * self.config.updates_per_observation {
-                self.update()?;
+                self.update();
             }
         }
         Ok(())
@@ -519,7 +407,7 @@ impl Searcher for RlSearcher {
 
     fn progress(&self) -> Option<SearchProgress> {
         Some(SearchProgress::new(
-            self.actor_adam.t as usize,
+            self.actor.adam.t as usize,
             "proposer updates",
         ))
     }
@@ -535,10 +423,8 @@ impl Searcher for RlSearcher {
             rng: self.rng.clone(),
             replay: self.replay.clone(),
             replay_next: self.replay_next,
-            actor: self.actor.state()?,
-            critic: self.critic.state()?,
-            actor_adam: self.actor_adam.state()?,
-            critic_adam: self.critic_adam.state()?,
+            actor: self.actor.state(),
+            critic: self.critic.state(),
             best: self.best.clone(),
         })))
     }
