@@ -6,11 +6,16 @@
 //! cargo run --release --example custom_agent -- [robot] [episodes]
 //! ```
 //! It shows the shape of an agent: anything that maps an observation to an
-//! action can run on any `Env`; compare its return with `random_agent`.
+//! action can run on any `Env`; compare its return with `random_agent`. It
+//! prints the robot and its profile, then per fall whether the robot got up,
+//! the return and the episode's length.
 
 use robocraft_env::Env;
+use robocraft_env::fall_recovery::evaluation::EpisodeRecord;
 use robocraft_env::fall_recovery::observation::{RPY, TARGETS};
 use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
+
+mod common;
 
 /// Anything that acts on observations.
 trait Agent {
@@ -40,20 +45,19 @@ impl Agent for PoseController {
     }
 }
 
-/// Runs one episode of any agent on any env; returns (return, steps).
+/// Runs one episode of any agent on any env from the fall `seed` picks.
 fn run_episode<E: Env>(
     env: &mut E,
     agent: &mut impl Agent,
     seed: u64,
-) -> robocraft_env::Result<(f64, usize)> {
+) -> robocraft_env::Result<EpisodeRecord> {
     let (mut obs, _) = env.reset(Some(seed), None)?;
-    let (mut ret, mut steps) = (0.0, 0);
+    let mut record = EpisodeRecord::starting_at(&obs);
     loop {
         let step = env.step(&agent.act(&obs))?;
-        ret += step.reward;
-        steps += 1;
-        if step.terminated || step.truncated {
-            return Ok((ret, steps));
+        record.add(&step);
+        if step.done() {
+            return Ok(record);
         }
         obs = step.obs;
     }
@@ -61,21 +65,25 @@ fn run_episode<E: Env>(
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
-    let robot = args.next().unwrap_or_else(|| "sigmaban".into());
+    let robot = common::robot_name(args.next().unwrap_or_else(|| "sigmaban".into()));
     let episodes: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(3);
-    let robot = if robocraft_env::robots::resolve(&robot).is_ok() {
-        robot
-    } else {
-        format!("uhg:{robot}")
-    };
-    let mut env = FallRecoveryEnv::from_names(&[robot.as_str()], FallRecoveryConfig::default())?;
+    let config = FallRecoveryConfig::default();
+    println!(
+        "pose controller on {}: {episodes} falls, episodes of up to {} s",
+        common::describe_robot(&robot)?,
+        config.episode_seconds
+    );
+    let mut env = FallRecoveryEnv::from_names(&[robot.as_str()], config)?;
     let mut agent = PoseController {
         gain: 4.0,
         max_speed: 6.0,
     };
+    let mut got_up = 0;
     for episode in 0..episodes {
-        let (ret, steps) = run_episode(&mut env, &mut agent, episode)?;
-        println!("episode {episode}: return {ret:7.2} over {steps} steps");
+        let record = run_episode(&mut env, &mut agent, episode)?;
+        got_up += u64::from(record.success);
+        println!("episode {episode}: {}", common::outcome(&record));
     }
+    println!("{robot}: got up from {got_up} of {episodes} falls");
     Ok(())
 }

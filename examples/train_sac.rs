@@ -1,6 +1,7 @@
 //! Trains SAC on one robot's fall recovery with a small budget and prints
 //! the learning curve: the mean return of the training episodes and the
-//! deterministic policy's J(π, ψ) on a fixed set of falls, every 1000 steps.
+//! deterministic policy's J(π, ψ) and get-ups on a fixed set of 8 falls,
+//! every 1000 steps, and at the end the robot and how often it got up.
 //!
 //! ```text
 //! cargo run --release --example train_sac -- [robot] [steps] [sac|crossq]
@@ -13,11 +14,16 @@
 use robocraft_agents::run::evaluate_on_robot;
 use robocraft_agents::run::{compile_robots, make_envs};
 use robocraft_agents::{Agent, AgentConfig, Algorithm, PolicyHandle, Trainer, TrainerConfig};
-use robocraft_env::fall_recovery::FallRecoveryConfig;
+use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
+
+mod common;
+
+/// Falls of the deterministic policy's evaluation.
+const EVAL_FALLS: usize = 8;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
-    let robot = args.next().unwrap_or_else(|| "sigmaban".into());
+    let robot = common::robot_name(args.next().unwrap_or_else(|| "sigmaban".into()));
     let steps: u64 = args
         .next()
         .map(|s| s.parse())
@@ -50,23 +56,39 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut trainer = Trainer::new(agent, envs, trainer_config)?;
 
     let evaluate =
-        |trainer: &Trainer<_>, envs: &mut _| -> Result<f64, Box<dyn std::error::Error>> {
+        |trainer: &Trainer<_>, envs: &mut _| -> Result<EvalSummary, Box<dyn std::error::Error>> {
             let policy = PolicyHandle::from_agent(trainer.agent(), 0);
-            Ok(evaluate_on_robot(&policy, pool[0].clone(), 8, 0, envs, &env_config)?.mean_return)
+            let design = pool[0].clone();
+            Ok(evaluate_on_robot(
+                &policy,
+                design,
+                EVAL_FALLS,
+                0,
+                envs,
+                &env_config,
+            )?)
         };
+    // "3/8": of the evaluation's falls, how many the robot got up from.
+    let got_up = |e: &EvalSummary| {
+        let n = (e.success_rate * e.episodes as f64).round();
+        format!("{n}/{}", e.episodes)
+    };
     println!(
-        "{algorithm} on {robot}: {steps} env steps, 4 envs, episodes of {} s",
+        "{algorithm} on {}: {steps} env steps, 4 envs, episodes of {} s",
+        common::describe_robot(&robot)?,
         env_config.episode_seconds
     );
     println!(
-        "{:>8} {:>12} {:>10} {:>8} {:>10}",
-        "steps", "train return", "eval J", "alpha", "steps/s"
+        "{:>8} {:>12} {:>10} {:>7} {:>8} {:>10}",
+        "steps", "train return", "eval J", "got up", "alpha", "steps/s"
     );
+    let mut eval = evaluate(&trainer, &mut eval_envs)?;
     println!(
-        "{:>8} {:>12} {:>10.2} {:>8} {:>10}",
+        "{:>8} {:>12} {:>10.2} {:>7} {:>8} {:>10}",
         0,
         "-",
-        evaluate(&trainer, &mut eval_envs)?,
+        eval.mean_return,
+        got_up(&eval),
         "-",
         "-"
     );
@@ -82,14 +104,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 episodes.iter().map(|e| e.ret).sum::<f64>() / episodes.len() as f64
             )
         };
+        eval = evaluate(&trainer, &mut eval_envs)?;
         println!(
-            "{:>8} {:>12} {:>10.2} {:>8.3} {:>10.0}",
+            "{:>8} {:>12} {:>10.2} {:>7} {:>8.3} {:>10.0}",
             trainer.env_steps(),
             train_return,
-            evaluate(&trainer, &mut eval_envs)?,
+            eval.mean_return,
+            got_up(&eval),
             trainer.agent().ent_coef(),
             trainer.env_steps() as f64 / start.elapsed().as_secs_f64()
         );
     }
+    println!(
+        "{robot} after {} env steps: the deterministic policy got up from {} falls \
+         (mean return {:.2}, {:.0} steps per episode)",
+        trainer.env_steps(),
+        got_up(&eval).replace('/', " of "),
+        eval.mean_return,
+        eval.mean_length
+    );
     Ok(())
 }
