@@ -6,11 +6,15 @@
 //! - `env`: µs per control step against the raw cost of the same 25
 //!   `mj_step`s on the same model and state, resets per second from the fall
 //!   cache, and vector-env throughput with 1 and 2 threads.
+//!
+//! Each prints its stated targets with PASS or FAIL and a count of the
+//! targets met; `--strict` makes a missed target an error (exit status 1).
 
 use std::time::Instant;
 
 use anyhow::Context;
 use rand::SeedableRng;
+use robocraft_agents::run::bench::{Target, write_targets};
 use robocraft_env::fall_recovery::{FallId, FallRecoveryEnv, FallResetOptions};
 use robocraft_env::mujoco_rs::prelude::*;
 use robocraft_env::vector::VectorEnv;
@@ -45,6 +49,9 @@ pub struct LearnerArgs {
     /// Skip the (slow) candle reference implementation.
     #[arg(long)]
     pub no_candle: bool,
+    /// Exit with an error when a target is missed.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// Arguments of `robocraft bench env`.
@@ -59,6 +66,32 @@ pub struct EnvArgs {
     /// Envs in the vector-env measurement.
     #[arg(long, default_value_t = 8)]
     pub envs: usize,
+    /// Seconds of stepping per vector-env measurement (each thread count is
+    /// measured in alternating rounds of this length; the median counts).
+    #[arg(long, default_value_t = 3.0)]
+    pub seconds: f64,
+    /// Exit with an error when a target is missed.
+    #[arg(long)]
+    pub strict: bool,
+}
+
+/// 2-thread / 1-thread speed-up of the vector env the project aims for.
+const VECTOR_SPEEDUP_TARGET: f64 = 1.8;
+
+/// Prints the targets and, under `strict`, fails when one was missed.
+fn report_targets(targets: &[Target], strict: bool) -> anyhow::Result<()> {
+    let mut text = String::new();
+    write_targets(&mut text, targets)?;
+    print!("{text}");
+    let missed: Vec<&str> = targets
+        .iter()
+        .filter(|t| !t.met())
+        .map(|t| t.what.as_str())
+        .collect();
+    if strict && !missed.is_empty() {
+        anyhow::bail!("missed targets: {}", missed.join(", "));
+    }
+    Ok(())
 }
 
 /// Runs the command.
@@ -72,7 +105,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 candle: !a.no_candle,
                 ..Default::default()
             };
-            print!("{}", robocraft_agents::run::bench::learner_bench(&opts)?);
+            let bench = robocraft_agents::run::bench::learner_bench(&opts)?;
+            print!("{bench}");
+            if a.strict && bench.targets().iter().any(|t| !t.met()) {
+                anyhow::bail!("missed a learner target (see above)");
+            }
             Ok(())
         }
     }
@@ -150,7 +187,7 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     println!("  control step (env)           {env_step:>10.1} µs");
     println!("  25 raw mj_step, same state   {raw_step:>10.1} µs");
     println!(
-        "  ratio env / raw              {:>10.3}  (target ≤ 1.05)",
+        "  ratio env / raw              {:>10.3}",
         env_step / raw_step
     );
 
@@ -179,12 +216,15 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     }
     let reset_us = t.elapsed().as_secs_f64() * 1e6 / n as f64;
     println!(
-        "  reset from the fall cache    {reset_us:>10.1} µs  ({:.0} resets/s; target ≤ 1 ms)",
+        "  reset from the fall cache    {reset_us:>10.1} µs  ({:.0} resets/s)",
         1e6 / reset_us
     );
 
-    // 3. Vector env throughput with 1 and 2 threads, random actions.
-    let mut rates = Vec::new();
+    // 3. Vector env throughput with 1 and 2 threads, random actions. Both
+    //    vector envs live side by side and are measured in alternating
+    //    rounds, so that a busy machine slows both alike; each round steps
+    //    for `seconds / 3`, and the median of three rounds counts.
+    let mut venvs = Vec::new();
     for threads in [1usize, 2] {
         let cache = env.fall_cache().clone();
         let envs = (0..a.envs)
@@ -192,28 +232,45 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
             .collect::<anyhow::Result<Vec<_>>>()?;
         let mut venv = VectorEnv::new(envs, threads)?;
         venv.reset(Some(7))?;
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let space = venv.action_space().clone();
-        let steps = (a.steps / a.envs).max(20);
-        // Warm-up: fill the fall cache so both runs measure stepping.
-        for _ in 0..steps / 4 {
-            let acts: Vec<f32> = (0..a.envs).flat_map(|_| space.sample(&mut rng)).collect();
-            venv.step(&acts)?;
-        }
+        venvs.push(venv);
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let space = venvs[0].action_space().clone();
+    let mut step_for = |venv: &mut VectorEnv<FallRecoveryEnv>, secs: f64| -> anyhow::Result<f64> {
         let t = Instant::now();
-        for _ in 0..steps {
+        let mut steps = 0usize;
+        while steps < 10 || t.elapsed().as_secs_f64() < secs {
             let acts: Vec<f32> = (0..a.envs).flat_map(|_| space.sample(&mut rng)).collect();
             venv.step(&acts)?;
+            steps += 1;
         }
-        let rate = (steps * a.envs) as f64 / t.elapsed().as_secs_f64();
+        Ok((steps * a.envs) as f64 / t.elapsed().as_secs_f64())
+    };
+    // Warm-up: fill the fall cache so that the rounds measure stepping.
+    for venv in &mut venvs {
+        step_for(venv, (a.seconds / 6.0).max(0.2))?;
+    }
+    let mut rounds = [Vec::new(), Vec::new()];
+    for _ in 0..3 {
+        for (k, venv) in venvs.iter_mut().enumerate() {
+            rounds[k].push(step_for(venv, (a.seconds / 3.0).max(0.1))?);
+        }
+    }
+    let rates: Vec<f64> = rounds
+        .into_iter()
+        .map(|mut r| {
+            r.sort_by(f64::total_cmp);
+            r[r.len() / 2]
+        })
+        .collect();
+    for (threads, rate) in [1, 2].iter().zip(&rates) {
         println!(
             "  vector env, {} envs, {threads} thread(s) {rate:>8.0} control steps/s",
             a.envs
         );
-        rates.push(rate);
     }
     println!(
-        "  speed-up 2 threads / 1       {:>10.2}  (target ≥ 1.7)",
+        "  speed-up 2 threads / 1       {:>10.2}",
         rates[1] / rates[0]
     );
     println!(
@@ -222,5 +279,20 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
             .map(|n| n.get())
             .unwrap_or(1)
     );
-    Ok(())
+    report_targets(
+        &[
+            Target::at_most(
+                "control step, env / raw mj_steps",
+                env_step / raw_step,
+                1.05,
+            ),
+            Target::at_most("reset from the fall cache (ms)", reset_us / 1e3, 1.0),
+            Target::at_least(
+                "vector env, 2 threads / 1 thread",
+                rates[1] / rates[0],
+                VECTOR_SPEEDUP_TARGET,
+            ),
+        ],
+        a.strict,
+    )
 }

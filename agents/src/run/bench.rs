@@ -98,6 +98,77 @@ pub struct LearnerBench {
     pub act_stochastic_us: f64,
 }
 
+/// A stated target of a benchmark and whether a measured figure met it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Target {
+    /// What is measured, e.g. "CrossQ updates / matmul limit".
+    pub what: String,
+    /// The measured figure.
+    pub value: f64,
+    /// The bound the figure must reach.
+    pub bound: f64,
+    /// Whether the figure must be at least (`true`) or at most the bound.
+    pub at_least: bool,
+}
+
+impl Target {
+    /// `value ≥ bound` is the target.
+    pub fn at_least(what: impl Into<String>, value: f64, bound: f64) -> Self {
+        Self {
+            what: what.into(),
+            value,
+            bound,
+            at_least: true,
+        }
+    }
+
+    /// `value ≤ bound` is the target.
+    pub fn at_most(what: impl Into<String>, value: f64, bound: f64) -> Self {
+        Self {
+            what: what.into(),
+            value,
+            bound,
+            at_least: false,
+        }
+    }
+
+    /// Whether the figure met the target.
+    pub fn met(&self) -> bool {
+        if self.at_least {
+            self.value >= self.bound
+        } else {
+            self.value <= self.bound
+        }
+    }
+}
+
+impl fmt::Display for Target {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "  {} {:<40} {:>9.3}  (target {} {})",
+            if self.met() { "PASS" } else { "FAIL" },
+            self.what,
+            self.value,
+            if self.at_least { "≥" } else { "≤" },
+            self.bound
+        )
+    }
+}
+
+/// The targets' lines and a summary line ("targets: 2 of 3 met").
+pub fn write_targets(f: &mut impl fmt::Write, targets: &[Target]) -> fmt::Result {
+    for t in targets {
+        writeln!(f, "{t}")?;
+    }
+    writeln!(
+        f,
+        "  targets: {} of {} met",
+        targets.iter().filter(|t| t.met()).count(),
+        targets.len()
+    )
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
@@ -291,6 +362,20 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
     })
 }
 
+/// CrossQ's updates must reach this share of the matrix-multiply limit (2 threads, quiet machine).
+pub const MATMUL_SHARE_TARGET: f64 = 0.85;
+
+impl LearnerBench {
+    /// The stated targets and the figures measured for them.
+    pub fn targets(&self) -> Vec<Target> {
+        vec![Target::at_least(
+            "CrossQ updates / matmul limit",
+            self.crossq_updates_per_s / self.crossq_matmul_limit,
+            MATMUL_SHARE_TARGET,
+        )]
+    }
+}
+
 impl fmt::Display for LearnerBench {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let o = &self.options;
@@ -339,6 +424,32 @@ impl fmt::Display for LearnerBench {
             f,
             "  acting, {} envs in one forward: {:.1} us deterministic, {:.1} us sampled",
             o.act_rows, self.act_us, self.act_stochastic_us
+        )?;
+        write_targets(f, &self.targets())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn targets_say_pass_or_fail_by_their_direction() {
+        assert!(Target::at_least("share", 0.9, 0.85).met());
+        assert!(!Target::at_least("share", 0.8, 0.85).met());
+        assert!(Target::at_most("ratio", 1.0, 1.05).met());
+        assert!(!Target::at_most("ratio", 1.1, 1.05).met());
+        let mut text = String::new();
+        write_targets(
+            &mut text,
+            &[
+                Target::at_least("share", 0.8, 0.85),
+                Target::at_most("ratio", 1.0, 1.05),
+            ],
         )
+        .unwrap();
+        assert!(text.contains("FAIL share"), "{text}");
+        assert!(text.contains("PASS ratio"), "{text}");
+        assert!(text.contains("targets: 1 of 2 met"), "{text}");
     }
 }
