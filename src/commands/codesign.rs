@@ -79,12 +79,7 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
     } else {
         let mut config = config_from(&args)?;
         let dir = args.out.clone().unwrap_or_else(|| {
-            PathBuf::from(format!(
-                "runs/{}-{}-{}",
-                config.robot.replace([':', '/'], "_"),
-                config.searcher.as_str(),
-                args.preset.as_str()
-            ))
+            default_run_dir(&config.robot, config.searcher.as_str(), args.preset)
         });
         let pi0 = match &args.policy {
             Some(p) => p.clone(),
@@ -104,6 +99,15 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
     let result = run.run(&mut |event| progress.show(event))?;
     progress.finish();
     Ok((result, dir))
+}
+
+/// The run folder without `--out`: `runs/<robot>-<searcher>-<preset>`, the
+/// robot as the report's file names have it (`uhg:bez1` → `uhg_bez1`, a
+/// profile path → its folder's name), not the whole path with its slashes
+/// replaced.
+fn default_run_dir(robot: &str, searcher: &str, preset: Preset) -> PathBuf {
+    let robot = robocraft_codesign::report::plots::robot_slug(robot);
+    PathBuf::from("runs").join(format!("{robot}-{searcher}-{}", preset.as_str()))
 }
 
 /// How a run shows its progress: indicatif's bar on a terminal; plain
@@ -295,4 +299,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     print_headline(&result, &dir);
     println!("  report: {}", files.markdown.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_run_dirs_name_the_robot_by_its_slug() {
+        for (robot, dir) in [
+            ("bez1", "runs/bez1-evo-quick"),
+            ("uhg:bez1", "runs/uhg_bez1-evo-quick"),
+            (
+                "examples/robots/my_robot/profile.toml",
+                "runs/my_robot-evo-quick",
+            ),
+            ("/abs/path/tall.toml", "runs/tall-evo-quick"),
+        ] {
+            assert_eq!(
+                default_run_dir(robot, "evo", Preset::Quick),
+                PathBuf::from(dir),
+                "{robot}"
+            );
+        }
+    }
 }
