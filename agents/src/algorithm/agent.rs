@@ -89,6 +89,67 @@ struct Workspace {
     d_raw: Vec<f32>,
 }
 
+/// What the twin critics bootstrap from.
+#[derive(Clone, Debug)]
+pub enum CriticTargets {
+    /// CrossQ: no target networks; batch renormalisation over the joint
+    /// batch of current and next state–actions takes their place.
+    None,
+    /// SAC: Polyak-averaged copies of both critics,
+    /// `θ' ← (1 − τ) θ' + τ θ` after every update.
+    Polyak([Mlp; 2]),
+}
+
+impl CriticTargets {
+    /// The target networks, where there are any.
+    pub fn networks(&self) -> Option<&[Mlp; 2]> {
+        match self {
+            CriticTargets::None => None,
+            CriticTargets::Polyak(t) => Some(t),
+        }
+    }
+
+    fn networks_mut(&mut self) -> Option<&mut [Mlp; 2]> {
+        match self {
+            CriticTargets::None => None,
+            CriticTargets::Polyak(t) => Some(t),
+        }
+    }
+}
+
+/// Everything an agent has learned and resumes from, apart from its
+/// settings and the acting stream: networks, optimisers, α, the update
+/// count and the noise stream of the updates. The one state that
+/// checkpoints write and read (`crate::run::checkpoint`), field by field.
+#[derive(Clone, Debug)]
+pub(crate) struct AgentState {
+    pub actor: Mlp,
+    pub critics: [Mlp; 2],
+    pub targets: CriticTargets,
+    pub actor_opt: Adam,
+    pub critic_opts: [Adam; 2],
+    pub log_alpha: f32,
+    pub alpha_opt: Adam,
+    pub n_updates: u64,
+    pub noise_rng: ChaCha8Rng,
+}
+
+impl AgentState {
+    /// The networks in checkpoint order: actor, critics, then targets.
+    pub fn networks_mut(&mut self) -> Vec<(String, &mut Mlp)> {
+        let mut all: Vec<(String, &mut Mlp)> = vec![("actor".into(), &mut self.actor)];
+        for (k, c) in self.critics.iter_mut().enumerate() {
+            all.push((format!("critic{k}"), c));
+        }
+        if let Some(t) = self.targets.networks_mut() {
+            for (k, c) in t.iter_mut().enumerate() {
+                all.push((format!("target{k}"), c));
+            }
+        }
+        all
+    }
+}
+
 /// A SAC or CrossQ agent (see the module docs).
 pub struct Agent {
     config: AgentConfig,
@@ -96,15 +157,7 @@ pub struct Agent {
     act_dim: usize,
     action_low: Vec<f32>,
     action_high: Vec<f32>,
-    actor: Mlp,
-    critics: [Mlp; 2],
-    targets: Option<[Mlp; 2]>,
-    actor_opt: Adam,
-    critic_opts: [Adam; 2],
-    log_alpha: f32,
-    alpha_opt: Adam,
-    n_updates: u64,
-    noise_rng: ChaCha8Rng,
+    state: AgentState,
     act_rng: Mutex<ChaCha8Rng>,
     threads: usize,
     /// Threads of the update in progress (1 for small networks).
@@ -219,7 +272,10 @@ impl Agent {
             Mlp::new(critic_spec.clone(), config.brn.clone(), &mut init_rng),
             Mlp::new(critic_spec, config.brn.clone(), &mut init_rng),
         ];
-        let targets = (config.algorithm == Algorithm::Sac).then(|| critics.clone());
+        let targets = match config.algorithm {
+            Algorithm::Sac => CriticTargets::Polyak(critics.clone()),
+            Algorithm::CrossQ => CriticTargets::None,
+        };
         let adam = config.adam();
         let threads = resolve_threads(config.threads);
         let pool = rayon::ThreadPoolBuilder::new()
@@ -230,23 +286,25 @@ impl Agent {
                 AgentError::Other(format!("starting the learner's {threads} threads: {e}"))
             })?;
         Ok(Self {
-            actor_opt: Adam::new(adam, actor.num_params()),
-            critic_opts: [
-                Adam::new(adam, critics[0].num_params()),
-                Adam::new(adam, critics[1].num_params()),
-            ],
-            log_alpha: config.ent_coef_init.ln(),
-            alpha_opt: Adam::new(config.alpha_adam(), 1),
-            n_updates: 0,
-            noise_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x6e6f_6973_6521),
+            state: AgentState {
+                actor_opt: Adam::new(adam, actor.num_params()),
+                critic_opts: [
+                    Adam::new(adam, critics[0].num_params()),
+                    Adam::new(adam, critics[1].num_params()),
+                ],
+                log_alpha: config.ent_coef_init.ln(),
+                alpha_opt: Adam::new(config.alpha_adam(), 1),
+                n_updates: 0,
+                noise_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x6e6f_6973_6521),
+                actor,
+                critics,
+                targets,
+            },
             act_rng: Mutex::new(ChaCha8Rng::seed_from_u64(config.seed ^ 0x6163_7421)),
             obs_dim,
             act_dim,
             action_low,
             action_high,
-            actor,
-            critics,
-            targets,
             config,
             threads,
             active_threads: threads,
@@ -316,7 +374,8 @@ impl Agent {
         let pool = self.pool.clone();
         let loss = pool.install(|| {
             let ws = &mut self.ws;
-            self.actor
+            self.state
+                .actor
                 .forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
             let raw = ws.actor_train.output();
             ws.d_raw.clear();
@@ -351,9 +410,9 @@ impl Agent {
     /// keeping their moments: a later curriculum stage may train slower.
     pub fn set_lr(&mut self, lr: f32) {
         self.config.lr = lr;
-        for opt in std::iter::once(&mut self.actor_opt)
-            .chain(self.critic_opts.iter_mut())
-            .chain(std::iter::once(&mut self.alpha_opt))
+        for opt in std::iter::once(&mut self.state.actor_opt)
+            .chain(self.state.critic_opts.iter_mut())
+            .chain(std::iter::once(&mut self.state.alpha_opt))
         {
             opt.config.lr = lr;
         }
@@ -364,7 +423,7 @@ impl Agent {
     /// pretrained policy moves its actor slower than its critics.
     pub fn set_learning_rates(&mut self, actor_lr: f32, critic_lr: f32) {
         self.set_lr(critic_lr);
-        self.actor_opt.config.lr = actor_lr;
+        self.state.actor_opt.config.lr = actor_lr;
     }
 
     /// Observation width.
@@ -389,33 +448,33 @@ impl Agent {
 
     /// The actor network.
     pub fn actor(&self) -> &Mlp {
-        &self.actor
+        &self.state.actor
     }
 
     /// The actor, mutably: for writing an actor's weights from elsewhere
     /// (an imported ONNX policy).
     pub fn actor_mut(&mut self) -> &mut Mlp {
-        &mut self.actor
+        &mut self.state.actor
     }
 
     /// The two critics.
     pub fn critics(&self) -> &[Mlp; 2] {
-        &self.critics
+        &self.state.critics
     }
 
-    /// The target critics (SAC).
+    /// The target critics (SAC; none for CrossQ).
     pub fn targets(&self) -> Option<&[Mlp; 2]> {
-        self.targets.as_ref()
+        self.state.targets.networks()
     }
 
     /// Current entropy coefficient α.
     pub fn ent_coef(&self) -> f32 {
-        self.log_alpha.exp()
+        self.state.log_alpha.exp()
     }
 
     /// Gradient updates done.
     pub fn n_updates(&self) -> u64 {
-        self.n_updates
+        self.state.n_updates
     }
 
     /// Gradients computed by the latest update (diagnostics and tests): the
@@ -433,37 +492,28 @@ impl Agent {
         self.threads
     }
 
-    /// Every piece of state, mutably, for checkpoint loading.
-    pub(crate) fn state_mut(&mut self) -> AgentStateMut<'_> {
-        AgentStateMut {
-            actor: &mut self.actor,
-            critics: &mut self.critics,
-            targets: self.targets.as_mut(),
-            actor_opt: &mut self.actor_opt,
-            critic_opts: &mut self.critic_opts,
-            alpha_opt: &mut self.alpha_opt,
-            log_alpha: &mut self.log_alpha,
-            n_updates: &mut self.n_updates,
-            noise_rng: &mut self.noise_rng,
-            act_rng: self.act_rng.get_mut().unwrap_or_else(|e| e.into_inner()),
-        }
+    /// What it has learned, for checkpoint saving.
+    pub(crate) fn state(&self) -> &AgentState {
+        &self.state
     }
 
-    /// Every piece of state, for checkpoint saving.
-    pub(crate) fn state(&self) -> AgentState<'_> {
-        AgentState {
-            actor_opt: &self.actor_opt,
-            critic_opts: &self.critic_opts,
-            alpha_opt: &self.alpha_opt,
-            log_alpha: self.log_alpha,
-            n_updates: self.n_updates,
-            noise_rng: self.noise_rng.clone(),
-            act_rng: self
-                .act_rng
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .clone(),
-        }
+    /// What it has learned, mutably, for checkpoint loading and averaging.
+    pub(crate) fn state_mut(&mut self) -> &mut AgentState {
+        &mut self.state
+    }
+
+    /// The generator of its sampled actions (saved with the state so that
+    /// a resumed run samples the same actions).
+    pub(crate) fn act_rng(&self) -> ChaCha8Rng {
+        self.act_rng
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    /// Replaces the generator of its sampled actions (checkpoint loading).
+    pub(crate) fn set_act_rng(&mut self, rng: ChaCha8Rng) {
+        *self.act_rng.get_mut().unwrap_or_else(|e| e.into_inner()) = rng;
     }
 
     /// Policy actions in [−1, 1] for `n` observations (`obs`: n × obs_dim):
@@ -483,7 +533,7 @@ impl Agent {
             });
         }
         let mut cache = MlpCache::default();
-        self.actor.forward_eval(obs, n, &mut cache, 1);
+        self.state.actor.forward_eval(obs, n, &mut cache, 1);
         let mut actions = vec![0f32; n * self.act_dim];
         if deterministic {
             squash::deterministic(cache.output(), n, self.act_dim, &mut actions);
@@ -537,7 +587,7 @@ impl Agent {
         if !(m.critic_loss.is_finite() && m.actor_loss.is_none_or(f32::is_finite)) {
             return Err(AgentError::Other(format!(
                 "training diverged at update {}: critic loss {}, actor loss {:?} (lower the learning rate, or resume from an earlier checkpoint)",
-                self.n_updates, m.critic_loss, m.actor_loss
+                self.state.n_updates, m.critic_loss, m.actor_loss
             )));
         }
         Ok(m)
@@ -547,18 +597,28 @@ impl Agent {
         // Small networks finish a pass faster than threads can hand work
         // over: below about a million multiply-adds per critic pass, run on
         // one thread (the results are the same either way).
-        let work = batch.rows * self.critics[0].macs_per_row();
+        let work = batch.rows * self.state.critics[0].macs_per_row();
         self.active_threads = if work < PARALLEL_WORK {
             1
         } else {
             self.threads
         };
-        let mut metrics = match self.config.algorithm {
-            Algorithm::CrossQ => self.critic_step_crossq(batch),
-            Algorithm::Sac => self.critic_step_sac(batch),
+        // The targets are taken out for the step, so that it can borrow
+        // them beside the critics it trains, and put back Polyak-updated.
+        let mut metrics = match std::mem::replace(&mut self.state.targets, CriticTargets::None) {
+            CriticTargets::None => self.critic_step_crossq(batch),
+            CriticTargets::Polyak(mut targets) => {
+                let m = self.critic_step_sac(&targets, batch);
+                for (t, c) in targets.iter_mut().zip(&self.state.critics) {
+                    t.soft_update_from(c, self.config.tau);
+                }
+                self.state.targets = CriticTargets::Polyak(targets);
+                m
+            }
         };
         if !self.actor_frozen
             && self
+                .state
                 .n_updates
                 .is_multiple_of(self.config.policy_delay() as u64)
         {
@@ -567,12 +627,7 @@ impl Agent {
             metrics.entropy = Some(entropy);
             metrics.ent_coef_loss = alpha_loss;
         }
-        if let Some(targets) = self.targets.as_mut() {
-            for (t, c) in targets.iter_mut().zip(&self.critics) {
-                t.soft_update_from(c, self.config.tau);
-            }
-        }
-        self.n_updates += 1;
+        self.state.n_updates += 1;
         metrics
     }
 
@@ -581,9 +636,10 @@ impl Agent {
     fn next_actions(&mut self, next_obs: &[f32], b: usize) {
         let a = self.act_dim;
         let ws = &mut self.ws;
-        self.actor
+        self.state
+            .actor
             .forward_eval(next_obs, b, &mut ws.actor_next, self.active_threads);
-        fill_normal(&mut self.noise_rng, &mut ws.eps, b * a);
+        fill_normal(&mut self.state.noise_rng, &mut ws.eps, b * a);
         ws.actions.resize(b * a, 0.0);
         ws.log_prob.resize(b, 0.0);
         squash::sample(
@@ -624,8 +680,8 @@ impl Agent {
         let threads = self.active_threads;
         let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
         let ws = &mut self.ws;
-        let [c0, c1] = &mut self.critics;
-        let [o0, o1] = &mut self.critic_opts;
+        let [c0, c1] = &mut self.state.critics;
+        let [o0, o1] = &mut self.state.critic_opts;
         let [k0, k1] = &mut ws.critic;
         let [g0, g1] = &mut ws.critic_grads;
         let [d0, d1] = &ws.d_q;
@@ -653,7 +709,7 @@ impl Agent {
         let threads = self.active_threads;
         let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
         {
-            let [c0, c1] = &mut self.critics;
+            let [c0, c1] = &mut self.state.critics;
             let [k0, k1] = &mut ws.critic;
             let x = &ws.x;
             par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| {
@@ -679,7 +735,7 @@ impl Agent {
         }
     }
 
-    fn critic_step_sac(&mut self, batch: &Batch) -> UpdateMetrics {
+    fn critic_step_sac(&mut self, targets: &[Mlp; 2], batch: &Batch) -> UpdateMetrics {
         let b = batch.rows;
         let (o, a) = (self.obs_dim, self.act_dim);
         let alpha = self.ent_coef();
@@ -692,10 +748,9 @@ impl Agent {
         ws.x.resize(b * (o + a), 0.0);
         concat_rows(&mut ws.x, 0, &batch.obs, &batch.actions, b, o, a);
         {
-            let targets = self.targets.as_ref().expect("SAC has target critics");
             let [t0, t1] = targets;
             let [tk0, tk1] = &mut ws.target;
-            let [c0, c1] = &mut self.critics;
+            let [c0, c1] = &mut self.state.critics;
             let [k0, k1] = &mut ws.critic;
             let (x, x_next) = (&ws.x, &ws.x_next);
             par_pair(
@@ -731,16 +786,17 @@ impl Agent {
     /// and takes an Adam step.
     fn actor_backward_step(&mut self, threads: usize) {
         let ws = &mut self.ws;
-        ws.actor_grads.resize(self.actor.num_params(), 0.0);
-        self.actor.backward(
+        ws.actor_grads.resize(self.state.actor.num_params(), 0.0);
+        self.state.actor.backward(
             &mut ws.actor_train,
             &ws.d_raw,
             Some(&mut ws.actor_grads),
             None,
             threads,
         );
-        self.actor_opt
-            .step(self.actor.params_mut(), &ws.actor_grads);
+        self.state
+            .actor_opt
+            .step(self.state.actor.params_mut(), &ws.actor_grads);
     }
 
     /// Actor update (and α's); returns (actor loss, entropy, α loss).
@@ -752,15 +808,19 @@ impl Agent {
         let ws = &mut self.ws;
         if self.actor_stats_frozen {
             ws.actor_stats.clear();
-            ws.actor_stats.extend_from_slice(self.actor.stats());
+            ws.actor_stats.extend_from_slice(self.state.actor.stats());
         }
-        self.actor
+        self.state
+            .actor
             .forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
         if self.actor_stats_frozen {
             // The backward pass reads the batch statistics from the cache, not these.
-            self.actor.stats_mut().copy_from_slice(&ws.actor_stats);
+            self.state
+                .actor
+                .stats_mut()
+                .copy_from_slice(&ws.actor_stats);
         }
-        fill_normal(&mut self.noise_rng, &mut ws.eps, b * a);
+        fill_normal(&mut self.state.noise_rng, &mut ws.eps, b * a);
         ws.actions.resize(b * a, 0.0);
         ws.log_prob.resize(b, 0.0);
         squash::sample(
@@ -774,7 +834,7 @@ impl Agent {
         ws.x.resize(b * (o + a), 0.0);
         concat_rows(&mut ws.x, 0, obs, &ws.actions, b, o, a);
         {
-            let [c0, c1] = &self.critics;
+            let [c0, c1] = &self.state.critics;
             let [k0, k1] = &mut ws.critic_eval;
             let x = &ws.x;
             par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| {
@@ -804,7 +864,7 @@ impl Agent {
         let actor_loss = loss / b as f32;
         let entropy = -sum_lp / b as f32;
         {
-            let [c0, c1] = &self.critics;
+            let [c0, c1] = &self.state.critics;
             let [k0, k1] = &mut ws.critic_eval;
             let [dx0, dx1] = &mut ws.d_x;
             let [d0, d1] = &ws.d_q;
@@ -840,35 +900,11 @@ impl Agent {
             let target = self.config.target_entropy(a);
             // d/d(log α) of α (H − H_target) is α (H − H_target).
             let grad = alpha * (entropy - target);
-            self.alpha_opt
-                .step(std::slice::from_mut(&mut self.log_alpha), &[grad]);
+            self.state
+                .alpha_opt
+                .step(std::slice::from_mut(&mut self.state.log_alpha), &[grad]);
             alpha * (entropy - target)
         });
         (actor_loss, entropy, alpha_loss)
     }
-}
-
-/// Borrowed state of an agent, for checkpoints.
-pub(crate) struct AgentState<'a> {
-    pub actor_opt: &'a Adam,
-    pub critic_opts: &'a [Adam; 2],
-    pub alpha_opt: &'a Adam,
-    pub log_alpha: f32,
-    pub n_updates: u64,
-    pub noise_rng: ChaCha8Rng,
-    pub act_rng: ChaCha8Rng,
-}
-
-/// Mutably borrowed state of an agent, for checkpoint loading.
-pub(crate) struct AgentStateMut<'a> {
-    pub actor: &'a mut Mlp,
-    pub critics: &'a mut [Mlp; 2],
-    pub targets: Option<&'a mut [Mlp; 2]>,
-    pub actor_opt: &'a mut Adam,
-    pub critic_opts: &'a mut [Adam; 2],
-    pub alpha_opt: &'a mut Adam,
-    pub log_alpha: &'a mut f32,
-    pub n_updates: &'a mut u64,
-    pub noise_rng: &'a mut ChaCha8Rng,
-    pub act_rng: &'a mut ChaCha8Rng,
 }

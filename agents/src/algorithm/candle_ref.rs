@@ -12,6 +12,9 @@
 //! [`CandleAgent::from_agent`] copies an [`Agent`]'s complete state
 //! (networks, statistics, Adam moments, α, counters and the noise
 //! generator), so one update of each from the same state can be compared.
+//! The gradients are candle's own; the optimiser step is the workspace's
+//! one [`Adam`] on the flat parameters, so the reference checks the
+//! gradients, not a second copy of the optimiser.
 
 use std::collections::HashMap;
 
@@ -24,7 +27,7 @@ use crate::algorithm::agent::{Agent, UpdateMetrics};
 use crate::algorithm::config::{AgentConfig, Algorithm};
 use crate::algorithm::replay::Batch;
 use crate::error::Result;
-use crate::nn::adam::{Adam, AdamConfig};
+use crate::nn::adam::Adam;
 use crate::nn::brn::BrnConfig;
 use crate::nn::mlp::{Mlp, MlpSpec, Mode, TensorSlot};
 use crate::nn::squash::{LOG_STD_MAX, LOG_STD_MIN};
@@ -118,6 +121,18 @@ impl CandleMlp {
             }
         }
         Ok(out)
+    }
+
+    /// One step of the workspace's [`Adam`] on the gradients in `grads`
+    /// (the flat parameters make a round trip through the host, which only
+    /// the reference pays).
+    pub fn adam_step(&self, adam: &mut Adam, grads: &GradStore) -> Result<()> {
+        let mut params = self.flat_params()?;
+        adam.step(&mut params, &self.flat_grads(grads)?);
+        for (v, s) in self.vars.iter().zip(&self.slots) {
+            v.set(&tensor(&params[s.range()], &s.shape, v.device())?)?;
+        }
+        Ok(())
     }
 
     /// Flat running statistics in the layout of [`Mlp::stats`].
@@ -214,61 +229,6 @@ impl CandleMlp {
     }
 }
 
-/// Adam over candle variables (the same rule as [`crate::nn::adam::Adam`]).
-pub struct CandleAdam {
-    config: AdamConfig,
-    m: Vec<Tensor>,
-    v: Vec<Tensor>,
-    t: u64,
-}
-
-impl CandleAdam {
-    /// Moments copied from a flat [`Adam`] whose layout follows `slots`.
-    pub fn from_adam(adam: &Adam, slots: &[TensorSlot], dev: &Device) -> Result<Self> {
-        let m = slots
-            .iter()
-            .map(|s| tensor(&adam.m[s.range()], &s.shape, dev))
-            .collect::<Result<_>>()?;
-        let v = slots
-            .iter()
-            .map(|s| tensor(&adam.v[s.range()], &s.shape, dev))
-            .collect::<Result<_>>()?;
-        Ok(Self {
-            config: adam.config,
-            m,
-            v,
-            t: adam.t,
-        })
-    }
-
-    /// One step of every variable that has a gradient in `grads`.
-    pub fn step(&mut self, vars: &[Var], grads: &GradStore) -> Result<()> {
-        self.t += 1;
-        let AdamConfig {
-            lr,
-            beta1,
-            beta2,
-            eps,
-        } = self.config;
-        let c1 = 1.0 - (beta1 as f64).powf(self.t as f64);
-        let c2 = 1.0 - (beta2 as f64).powf(self.t as f64);
-        let step = lr as f64 / c1;
-        let inv_sqrt_c2 = 1.0 / c2.sqrt();
-        for (i, var) in vars.iter().enumerate() {
-            let Some(g) = grads.get(var.as_tensor()) else {
-                continue;
-            };
-            let (b1, b2) = (beta1 as f64, beta2 as f64);
-            self.m[i] = (self.m[i].affine(b1, 0.0)? + g.affine(1.0 - b1, 0.0)?)?;
-            self.v[i] = (self.v[i].affine(b2, 0.0)? + g.sqr()?.affine(1.0 - b2, 0.0)?)?;
-            let denom = self.v[i].sqrt()?.affine(inv_sqrt_c2, eps as f64)?;
-            let new = (var.as_tensor() - self.m[i].affine(step, 0.0)?.div(&denom)?)?;
-            var.set(&new)?;
-        }
-        Ok(())
-    }
-}
-
 /// The gradients of the latest update, flat in the networks' layouts.
 #[derive(Clone, Debug, Default)]
 pub struct CandleGrads {
@@ -286,8 +246,8 @@ pub struct CandleAgent {
     actor: CandleMlp,
     critics: [CandleMlp; 2],
     targets: Option<[CandleMlp; 2]>,
-    actor_opt: CandleAdam,
-    critic_opts: [CandleAdam; 2],
+    actor_opt: Adam,
+    critic_opts: [Adam; 2],
     alpha_opt: Adam,
     log_alpha: f32,
     n_updates: u64,
@@ -315,17 +275,14 @@ impl CandleAgent {
             device: device.clone(),
             act_dim: agent.act_dim(),
             actor: CandleMlp::from_mlp(agent.actor(), device)?,
-            actor_opt: CandleAdam::from_adam(s.actor_opt, agent.actor().param_slots(), device)?,
-            critic_opts: [
-                CandleAdam::from_adam(&s.critic_opts[0], agent.critics()[0].param_slots(), device)?,
-                CandleAdam::from_adam(&s.critic_opts[1], agent.critics()[1].param_slots(), device)?,
-            ],
+            actor_opt: s.actor_opt.clone(),
+            critic_opts: s.critic_opts.clone(),
             critics,
             targets,
             alpha_opt: s.alpha_opt.clone(),
             log_alpha: s.log_alpha,
             n_updates: s.n_updates,
-            noise_rng: s.noise_rng,
+            noise_rng: s.noise_rng.clone(),
             last_grads: CandleGrads::default(),
         })
     }
@@ -435,8 +392,7 @@ impl CandleAgent {
         let grads = loss.backward()?;
         for k in 0..2 {
             self.last_grads.critics[k] = self.critics[k].flat_grads(&grads)?;
-            let vars = self.critics[k].vars().to_vec();
-            self.critic_opts[k].step(&vars, &grads)?;
+            self.critics[k].adam_step(&mut self.critic_opts[k], &grads)?;
         }
         let mut metrics = UpdateMetrics {
             critic_loss,
@@ -459,8 +415,7 @@ impl CandleAgent {
             let actor_loss = (lp.affine(alpha, 0.0)? - q0.minimum(&q1)?)?.mean_all()?;
             let grads = actor_loss.backward()?;
             self.last_grads.actor = Some(self.actor.flat_grads(&grads)?);
-            let vars = self.actor.vars().to_vec();
-            self.actor_opt.step(&vars, &grads)?;
+            self.actor.adam_step(&mut self.actor_opt, &grads)?;
             let entropy = -lp.mean_all()?.to_scalar::<f32>()?;
             metrics.actor_loss = Some(actor_loss.to_scalar::<f32>()?);
             metrics.entropy = Some(entropy);

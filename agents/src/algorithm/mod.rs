@@ -16,7 +16,7 @@ pub(crate) mod policy;
 pub(crate) mod replay;
 pub(crate) mod task;
 
-pub use agent::{Agent, UpdateMetrics};
+pub use agent::{Agent, CriticTargets, UpdateMetrics};
 pub use config::{AgentConfig, Algorithm};
 pub use policy::PolicyHandle;
 pub use replay::{Batch, ReplayBuffer};

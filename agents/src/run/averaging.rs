@@ -61,11 +61,7 @@ pub fn average_checkpoints(dirs: &[PathBuf]) -> Result<Agent> {
         }
     }
     let n = dirs.len() as f64;
-    let state = mean.state_mut();
-    let nets = std::iter::once(state.actor)
-        .chain(state.critics.iter_mut())
-        .chain(state.targets.into_iter().flat_map(|t| t.iter_mut()));
-    for (net, (params, stats)) in nets.zip(&sums) {
+    for ((_, net), (params, stats)) in mean.state_mut().networks_mut().into_iter().zip(&sums) {
         store(net.params_mut(), params, n);
         store(net.stats_mut(), stats, n);
     }
@@ -97,7 +93,7 @@ pub fn refresh_actor_statistics(
         )));
     }
     let (rows, threads) = (agent.config().batch_size, agent.threads());
-    let actor = agent.state_mut().actor;
+    let actor = &mut agent.state_mut().actor;
     if !actor.spec().batch_norm {
         return Ok(());
     }

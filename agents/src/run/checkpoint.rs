@@ -345,7 +345,7 @@ fn write_agent(agent: &Agent, dir: &Path, with_optimizer: bool) -> Result<()> {
         weights.add_slots(&name, net.stat_slots(), net.stats());
     }
     let opts = [
-        ("actor", state.actor_opt, agent.actor()),
+        ("actor", &state.actor_opt, agent.actor()),
         ("critic0", &state.critic_opts[0], &agent.critics()[0]),
         ("critic1", &state.critic_opts[1], &agent.critics()[1]),
     ];
@@ -388,8 +388,8 @@ fn write_agent(agent: &Agent, dir: &Path, with_optimizer: bool) -> Result<()> {
             state.alpha_opt.t,
         ],
         alpha_moments: [state.alpha_opt.m[0], state.alpha_opt.v[0]],
-        noise_rng: state.noise_rng,
-        act_rng: state.act_rng,
+        noise_rng: state.noise_rng.clone(),
+        act_rng: agent.act_rng(),
         files,
         task: agent.task().cloned(),
     };
@@ -515,23 +515,14 @@ fn restore(agent: &mut Agent, dir: &Path, meta: &AgentMeta, what: Restore) -> Re
     if meta.task.is_some() {
         agent.set_task(meta.task.clone());
     }
-    let mut s = agent.state_mut();
-    let mut all: Vec<(String, &mut Mlp)> = vec![("actor".into(), &mut *s.actor)];
-    for (k, c) in s.critics.iter_mut().enumerate() {
-        all.push((format!("critic{k}"), c));
-    }
-    if let Some(t) = s.targets.as_mut() {
-        for (k, c) in t.iter_mut().enumerate() {
-            all.push((format!("target{k}"), c));
-        }
-    }
-    for ((name, net), &steps) in all.into_iter().zip(&meta.bn_steps) {
+    let s = agent.state_mut();
+    for ((name, net), &steps) in s.networks_mut().into_iter().zip(&meta.bn_steps) {
         let (pslots, sslots) = (net.param_slots().to_vec(), net.stat_slots().to_vec());
         weights.read_slots(&wt, &name, &pslots, net.params_mut())?;
         weights.read_slots(&wt, &name, &sslots, net.stats_mut())?;
         net.set_bn_steps(steps);
     }
-    *s.log_alpha = meta.log_alpha;
+    s.log_alpha = meta.log_alpha;
     // A weights-only checkpoint (no optimiser file listed; a listed but
     // missing one is an error below) has nothing more to restore.
     if what == Restore::Weights || !meta.files.contains_key(OPTIMIZER) {
@@ -539,7 +530,7 @@ fn restore(agent: &mut Agent, dir: &Path, meta: &AgentMeta, what: Restore) -> Re
     }
     let optim = TensorFile::open(dir, OPTIMIZER, &meta.files)?;
     let ot = optim.tensors();
-    let slots = agent_slots(s.actor);
+    let slots = agent_slots(&s.actor);
     optim.read_slots(&ot, "actor.adam_m", &slots, &mut s.actor_opt.m)?;
     optim.read_slots(&ot, "actor.adam_v", &slots, &mut s.actor_opt.v)?;
     for k in 0..2 {
@@ -554,9 +545,9 @@ fn restore(agent: &mut Agent, dir: &Path, meta: &AgentMeta, what: Restore) -> Re
     s.alpha_opt.t = meta.adam_steps[3];
     s.alpha_opt.m[0] = meta.alpha_moments[0];
     s.alpha_opt.v[0] = meta.alpha_moments[1];
-    *s.n_updates = meta.n_updates;
-    *s.noise_rng = meta.noise_rng.clone();
-    *s.act_rng = meta.act_rng.clone();
+    s.n_updates = meta.n_updates;
+    s.noise_rng = meta.noise_rng.clone();
+    agent.set_act_rng(meta.act_rng.clone());
     Ok(())
 }
 
