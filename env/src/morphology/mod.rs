@@ -7,8 +7,16 @@
 //! is one value per parameter (scale factors: the initial design is all
 //! ones, the centre of the box); searchers see the box as `[0, 1]^d`.
 //!
-//! - [`design_space`]: the parameters, their bounds and groups, points and
-//!   their normalised view, compiling a point into a [`CompiledRobot`];
+//! - [`design_space`]: the [`DesignSpace`] type: its parameters and bounds,
+//!   points and their normalised view;
+//! - `parameter`: what one parameter scales ([`ParameterKind`]) and its
+//!   record ([`Parameter`]);
+//! - `groups`: the link and joint groups, from the profile or derived from
+//!   the actuated joints ([`LinkGroupInfo`], [`JointGroupInfo`]);
+//! - `describe`: what each parameter edits, in words, and the table
+//!   `robocraft space` prints;
+//! - `compile`: a point made into a [`CompiledRobot`] and its canonical XML
+//!   (a [`Morphology`]);
 //! - [`apply`]: how a point edits the model through MuJoCo's own editor
 //!   (`MjSpec`): primitive sizes or mesh scales, attachment points of child
 //!   links, inertia following mass and size, servo gains and damping;
@@ -42,11 +50,15 @@
 
 pub mod apply;
 pub mod cache;
+mod compile;
+mod describe;
 pub mod design_space;
+mod groups;
+mod parameter;
 pub mod store;
 
 pub use cache::{CacheStats, MorphologyCache};
-pub use design_space::{
-    DesignSpace, JointGroupInfo, LinkGroupInfo, Morphology, Parameter, ParameterKind,
-};
-pub use store::MorphologyStore;
+pub use design_space::DesignSpace;
+pub use groups::{JointGroupInfo, LinkGroupInfo};
+pub use parameter::{Parameter, ParameterKind};
+pub use store::{Morphology, MorphologyStore};

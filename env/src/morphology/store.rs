@@ -7,15 +7,30 @@
 //! written atomically (temporary file, then rename), so a killed run never
 //! leaves a half-written one. The XML is self-contained (asset folders are
 //! absolute) and loading it gives the same hash again.
+//!
+//! A [`Morphology`] is what the store keeps: a design point with its compiled
+//! robot and that XML ([`DesignSpace::build`](super::DesignSpace::build)
+//! makes one).
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
-use super::design_space::Morphology;
 use crate::error::{EnvError, Result};
 use crate::profile::RobotProfile;
 use crate::robot::CompiledRobot;
 use crate::{fsutil, sim};
+
+/// A design point turned into a model: the compiled robot and the canonical
+/// MJCF it was hashed from (`robot.hash` = SHA-256 of `xml`).
+#[derive(Clone, Debug)]
+pub struct Morphology {
+    /// The point (parameter values, in [`DesignSpace::parameters`](super::DesignSpace::parameters) order).
+    pub point: Vec<f64>,
+    /// The compiled morphology.
+    pub robot: Arc<CompiledRobot>,
+    /// MuJoCo's own XML of it (self-contained: asset folders are absolute).
+    pub xml: String,
+}
 
 /// Serialises this process's writes: [`fsutil::write_atomic`]'s temporary
 /// file is named by process, so two threads must not write one file at once.
