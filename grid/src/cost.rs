@@ -3,8 +3,8 @@
 //!
 //! **Rates** ([`Rates::measure`], kept in `DIR/rates.json`; `--rebench`
 //! measures again): per robot of the grid, in this process, on one thread,
-//! the seconds of one control step (25 physics steps and the env's own
-//! work) and of one reset onto a fresh fall (generating it: the drop and
+//! the seconds of one control step under random actions (25 physics
+//! steps and the env's own work) and of one reset onto a fresh fall (generating it: the drop and
 //! 2 s of settling); for the learner, `robocraft bench learner --no-candle`
 //! (CrossQ [512, 512, 256], batch 256) on 1 thread and on every core, and
 //! the cost of acting for 16 envs.
@@ -25,7 +25,8 @@
 //! ```text
 //! wall = (env steps · (step + act) + resets · reset) / S_env(t) + updates · update(t)
 //! S_env(t)  = 1 + 0.85 (min(t, envs) − 1)      (vector env; measured 1.4-2.0× at 2 threads)
-//! update(t) = update(1) · ((1 − p) + p / min(t, 8))   (Amdahl, p fitted to update(1) and update(n))
+//! update(t) = update(1) · ((1 − p) + p / min(t, 8))   (Amdahl; p fitted to update(1) and update(n),
+//!             or 0.95 where they show no speed-up: see Rates::learner_parallel_fraction)
 //! core-hours = wall · t / 3600
 //! ```
 //!
@@ -50,6 +51,10 @@ use crate::folder::GridFolder;
 
 /// Efficiency of each further vector-env thread.
 pub const ENV_THREAD_EFFICIENCY: f64 = 0.85;
+/// The learner's parallel fraction where the machine's own measurement
+/// shows no speed-up: 0.95, from `bench learner` on this project's 2-core
+/// machine when quiet (14.6 → 28.4 updates/s from 1 to 2 threads gives 0.97).
+pub const QUIET_LEARNER_P: f64 = 0.95;
 /// Threads past which the learner is taken not to speed up.
 pub const LEARNER_MAX_THREADS: usize = 8;
 
@@ -205,15 +210,28 @@ impl Rates {
 
     /// Seconds per update on `t` threads (Amdahl fitted to the two measurements).
     pub fn update_s(&self, t: usize) -> f64 {
-        let n = self.update_n_threads.max(1) as f64;
         let t = t.clamp(1, LEARNER_MAX_THREADS) as f64;
-        if n <= 1.0 {
-            return self.update_1_s;
-        }
-        let speedup = (self.update_1_s / self.update_n_s).max(1.0);
-        // speedup = 1 / ((1 − p) + p / n)  ⇒  p = (1 − 1/speedup) / (1 − 1/n)
-        let p = ((1.0 - 1.0 / speedup) / (1.0 - 1.0 / n)).clamp(0.0, 1.0);
+        let (p, _) = self.learner_parallel_fraction();
         self.update_1_s * ((1.0 - p) + p / t)
+    }
+
+    /// The learner's parallel fraction p (Amdahl) and where it came from:
+    /// fitted to the two measurements where they show a speed-up of at
+    /// least 1.3 (speedup = 1 / ((1 − p) + p / n)), else
+    /// [`QUIET_LEARNER_P`] (a loaded machine's second core is busy, and its
+    /// measurement says nothing about more cores).
+    pub fn learner_parallel_fraction(&self) -> (f64, &'static str) {
+        let n = self.update_n_threads.max(1) as f64;
+        let speedup = self.update_1_s / self.update_n_s;
+        if n > 1.0 && speedup >= 1.3 {
+            let p = ((1.0 - 1.0 / speedup) / (1.0 - 1.0 / n)).clamp(0.0, 1.0);
+            (p, "fitted to the measurements")
+        } else {
+            (
+                QUIET_LEARNER_P,
+                "assumed: the measured threads gave no speed-up (a loaded machine)",
+            )
+        }
     }
 
     /// The estimate of a run with settings `c` on `cores` cores.
@@ -255,6 +273,12 @@ impl Rates {
             self.update_n_threads,
             self.act_s * 1e6
         ));
+        let (p, source) = self.learner_parallel_fraction();
+        s.push_str(&format!(
+            "  learner parallel fraction p = {p:.2} ({source}); {:.1} ms per update on 2 threads, {:.1} ms on 8 or more\n",
+            self.update_s(2) * 1e3,
+            self.update_s(8) * 1e3
+        ));
         s
     }
 }
@@ -262,7 +286,11 @@ impl Rates {
 fn measure_env(robot: &str, config: &FallRecoveryConfig) -> anyhow::Result<EnvRates> {
     let mut env = FallRecoveryEnv::from_names(&[robot], config.clone())
         .with_context(|| format!("cost model: loading robot {robot}"))?;
-    let zero = [0f32; 5];
+    // Random actions in the action box: a policy's get-up moves the robot
+    // (more contacts than lying still), which costs more per step than zeros.
+    let mut rng: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut action = [0f32; 5];
+    let limit = 2.0 * std::f32::consts::PI;
     let (mut reset_t, mut resets, mut step_t, mut steps) = (0.0, 0usize, 0.0, 0usize);
     let t0 = Instant::now();
     let mut index = 0u64;
@@ -281,7 +309,13 @@ fn measure_env(robot: &str, config: &FallRecoveryConfig) -> anyhow::Result<EnvRa
         resets += 1;
         let t = Instant::now();
         for _ in 0..config.max_steps().min(100) {
-            let s = env.step(&zero)?;
+            for a in action.iter_mut() {
+                rng ^= rng << 13;
+                rng ^= rng >> 7;
+                rng ^= rng << 17;
+                *a = ((rng >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0) * limit;
+            }
+            let s = env.step(&action)?;
             steps += 1;
             if s.terminated || s.truncated {
                 break;
@@ -346,10 +380,13 @@ pub fn parse_learner_bench(text: &str) -> anyhow::Result<(f64, f64, f64)> {
     }
 }
 
-/// Hours and minutes of `s` seconds, `3 h 05 min` (or `42 s`).
+/// `s` seconds for people: `42 s`, `6 min 53 s`, `3 h 05 min`, `4.2 days`.
 pub fn human(s: f64) -> String {
     if s < 120.0 {
         format!("{s:.0} s")
+    } else if s < 3600.0 {
+        let r = s.round() as u64;
+        format!("{} min {:02} s", r / 60, r % 60)
     } else if s < 3600.0 * 48.0 {
         let m = (s / 60.0).round() as u64;
         format!("{} h {:02} min", m / 60, m % 60)
@@ -386,6 +423,44 @@ pub fn grid_estimate(folder: &GridFolder, rates: &Rates) -> anyhow::Result<Strin
         total_ch += e.core_hours();
         max_wall = max_wall.max(e.wall_s());
     }
+    // Calibration: finished cells' measured wall time against their estimate.
+    let mut ratios = Vec::new();
+    for cell in folder.cells() {
+        let dir = folder.cell_dir(cell);
+        if let (Ok(mut r), Ok(c)) = (
+            robocraft_codesign::report::load_results(std::slice::from_ref(&dir)),
+            folder.config_of(cell),
+        ) && let Some(r) = r.pop()
+        {
+            let e = rates.estimate(&c, c.threads);
+            if e.wall_s() > 0.0 {
+                ratios.push((cell.name.clone(), r.wall_seconds, e.wall_s()));
+            }
+        }
+    }
+    if !ratios.is_empty() {
+        let mut q: Vec<f64> = ratios.iter().map(|(_, m, e)| m / e).collect();
+        q.sort_by(f64::total_cmp);
+        let median = q[q.len() / 2];
+        for (name, m, e) in &ratios {
+            s.push_str(&format!(
+                "measured: {name} took {} against an estimate of {} ({:+.0} %)
+",
+                human(*m),
+                human(*e),
+                100.0 * (e - m) / m
+            ));
+        }
+        s.push_str(&format!(
+            "calibration: finished cells took {median:.2}× their estimate (median of {}); \
+             scaled by it, the grid's remaining cells would take {}\n",
+            q.len(),
+            human(
+                median * total_wall * unfinished_share(folder)
+                    / (rates.cores / threads).max(1) as f64
+            )
+        ));
+    }
     let n = folder.cells().len();
     let here = (rates.cores / threads).max(1);
     let node = (16 / threads).max(1);
@@ -400,4 +475,15 @@ pub fn grid_estimate(folder: &GridFolder, rates: &Rates) -> anyhow::Result<Strin
         human(max_wall)
     ));
     Ok(s)
+}
+
+/// The share of the grid's cells not finished yet.
+fn unfinished_share(folder: &GridFolder) -> f64 {
+    let n = folder.cells().len().max(1);
+    let left = folder
+        .cells()
+        .iter()
+        .filter(|c| !folder.cell_dir(c).join("result.json").is_file())
+        .count();
+    left as f64 / n as f64
 }

@@ -19,7 +19,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use robocraft_codesign::config::CodesignConfig;
+use robocraft_codesign::config::{CodesignConfig, ConfigError};
 use serde::{Deserialize, Serialize};
 
 use crate::spec::{Cell, GridSpec};
@@ -73,6 +73,29 @@ impl GridFolder {
                 root.display()
             );
         }
+        // Every cell checked before anything is written: a bad grid leaves no folder.
+        let cells = spec.cells();
+        static PROBES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let probe = std::env::temp_dir().join(format!(
+            "robocraft-grid-override-{}-{}.toml",
+            std::process::id(),
+            PROBES.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+        ));
+        write(&probe, &spec.override_toml())?;
+        let checked: anyhow::Result<()> = cells.iter().try_for_each(|cell| {
+            cell_config(spec, cell, &probe)
+                .map(|_| ())
+                .with_context(|| {
+                    format!(
+                        "{}: [override] on cell {} (preset {})",
+                        spec.file.display(),
+                        cell.name,
+                        spec.preset_name()
+                    )
+                })
+        });
+        let _ = std::fs::remove_file(&probe);
+        checked?;
         std::fs::create_dir_all(root.join("cells"))
             .with_context(|| format!("creating {}", root.display()))?;
         std::fs::create_dir_all(root.join("logs"))?;
@@ -80,17 +103,6 @@ impl GridFolder {
             std::fs::canonicalize(root).with_context(|| format!("resolving {}", root.display()))?;
         let override_path = root.join("override.toml");
         write(&override_path, &spec.override_toml())?;
-        let cells = spec.cells();
-        for cell in &cells {
-            cell_config(spec, cell, &override_path).with_context(|| {
-                format!(
-                    "{}: [override] on cell {} (preset {})",
-                    spec.file.display(),
-                    cell.name,
-                    spec.preset_name()
-                )
-            })?;
-        }
         if let Ok(text) = std::fs::read_to_string(&spec.file) {
             write(&root.join("grid.toml"), &text)?;
         }
@@ -219,8 +231,13 @@ pub fn cell_config(
         .searcher
         .parse()
         .map_err(|e| anyhow::anyhow!("searcher {}: {e}", cell.searcher))?;
-    let mut c =
-        CodesignConfig::preset(spec.preset, &cell.robot_arg, kind).with_overrides(override_path)?;
+    // The grid file is what the user wrote: name it, not the generated override file.
+    let mut c = CodesignConfig::preset(spec.preset, &cell.robot_arg, kind)
+        .with_overrides(override_path)
+        .map_err(|e| match e {
+            ConfigError::File { message, .. } => anyhow::anyhow!("{message}"),
+            e => anyhow::Error::new(e),
+        })?;
     c.seed = cell.seed;
     if !cell.finetune {
         c.finetune.enabled = false;
