@@ -5,22 +5,20 @@
 //! ```text
 //! cargo run --release --example custom_agent -- [robot] [episodes]
 //! ```
-//! It shows the shape of an agent: anything that maps an observation to an
-//! action can run on any `Env`; compare its return with `random_agent`. It
+//! It shows the shape of an agent: anything that implements
+//! `robocraft_env::Policy` (a batch of observations in, a batch of actions
+//! out; the trait the trained agents and the co-design's controllers
+//! implement too) can run on any `Env`; compare its return with
+//! `random_agent`. It
 //! prints the robot and its profile, then per fall whether the robot got up,
 //! the return and the episode's length.
 
-use robocraft_env::Env;
 use robocraft_env::fall_recovery::evaluation::EpisodeRecord;
 use robocraft_env::fall_recovery::observation::{RPY, TARGETS};
 use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
+use robocraft_env::{Env, Policy};
 
 mod common;
-
-/// Anything that acts on observations.
-trait Agent {
-    fn act(&mut self, obs: &[f32]) -> Vec<f32>;
-}
 
 /// Tucks the legs (knees bent, hips flexed) while the trunk is far from
 /// upright, then extends towards the zero pose; gains in 1/s.
@@ -29,32 +27,35 @@ struct PoseController {
     max_speed: f32,
 }
 
-impl Agent for PoseController {
-    fn act(&mut self, obs: &[f32]) -> Vec<f32> {
-        let pitch = obs[RPY.start + 1];
-        // elbow, shoulder_pitch, hip_pitch, knee, ankle_pitch
-        let crouch = [0.0, 0.0, -1.2, 2.0, -0.9];
-        let stand = [0.0; 5];
-        let goal = if pitch.abs() > 0.6 { crouch } else { stand };
-        (0..5)
-            .map(|i| {
-                (self.gain * (goal[i] - obs[TARGETS.start + i]))
+impl Policy for PoseController {
+    fn act(&mut self, obs: &[f32], n: usize) -> robocraft_env::Result<Vec<f32>> {
+        let width = obs.len() / n.max(1);
+        let mut actions = Vec::with_capacity(n * 5);
+        for row in obs.chunks(width) {
+            let pitch = row[RPY.start + 1];
+            // elbow, shoulder_pitch, hip_pitch, knee, ankle_pitch
+            let crouch = [0.0, 0.0, -1.2, 2.0, -0.9];
+            let stand = [0.0; 5];
+            let goal = if pitch.abs() > 0.6 { crouch } else { stand };
+            actions.extend((0..5).map(|i| {
+                (self.gain * (goal[i] - row[TARGETS.start + i]))
                     .clamp(-self.max_speed, self.max_speed)
-            })
-            .collect()
+            }));
+        }
+        Ok(actions)
     }
 }
 
-/// Runs one episode of any agent on any env from the fall `seed` picks.
+/// Runs one episode of any policy on any env from the fall `seed` picks.
 fn run_episode<E: Env>(
     env: &mut E,
-    agent: &mut impl Agent,
+    policy: &mut impl Policy,
     seed: u64,
 ) -> robocraft_env::Result<EpisodeRecord> {
     let (mut obs, _) = env.reset(Some(seed), None)?;
     let mut record = EpisodeRecord::starting_at(&obs);
     loop {
-        let step = env.step(&agent.act(&obs))?;
+        let step = env.step(&policy.act(&obs, 1)?)?;
         record.add(&step);
         if step.done() {
             return Ok(record);

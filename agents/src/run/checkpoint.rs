@@ -438,6 +438,12 @@ pub enum Restore {
 /// Loads the agent saved in `dir` (its own settings; `threads` overrides
 /// the thread count, which does not change the results).
 pub fn load_agent(dir: &Path, threads: Option<usize>) -> Result<Agent> {
+    restored_agent(dir, threads, Restore::All)
+}
+
+/// An agent with the settings of the checkpoint in `dir` (its thread count
+/// replaced by `threads`), restored to `what`.
+fn restored_agent(dir: &Path, threads: Option<usize>, what: Restore) -> Result<Agent> {
     let meta = read_agent_meta(dir)?;
     let mut config = meta.config.clone();
     if let Some(t) = threads {
@@ -450,7 +456,7 @@ pub fn load_agent(dir: &Path, threads: Option<usize>) -> Result<Agent> {
         meta.action_high.clone(),
     )
     .map_err(|e| AgentError::checkpoint(dir.join("agent.json"), e.to_string()))?;
-    restore(&mut agent, dir, &meta, Restore::All)?;
+    restore(&mut agent, dir, &meta, what)?;
     Ok(agent)
 }
 
@@ -564,18 +570,7 @@ pub fn load_policy(dir: &Path) -> Result<PolicyHandle> {
 /// Loads the networks of `dir` into an agent with the checkpoint's settings
 /// (optimisers fresh).
 pub fn load_agent_weights(dir: &Path) -> Result<Agent> {
-    let meta = read_agent_meta(dir)?;
-    let mut config = meta.config.clone();
-    config.threads = 1;
-    let mut agent = Agent::new(
-        config,
-        meta.obs_dim,
-        meta.action_low.clone(),
-        meta.action_high.clone(),
-    )
-    .map_err(|e| AgentError::checkpoint(dir.join("agent.json"), e.to_string()))?;
-    restore(&mut agent, dir, &meta, Restore::Weights)?;
-    Ok(agent)
+    restored_agent(dir, Some(1), Restore::Weights)
 }
 
 fn save_buffer(buffer: &ReplayBuffer, path: &Path) -> Result<String> {
