@@ -303,3 +303,26 @@ fn a_resume_finds_the_newest_complete_checkpoint_without_latest() {
     let last = std::fs::read_to_string(root.join("run/checkpoints/latest")).unwrap();
     assert_eq!(last.trim(), "step_0000000360");
 }
+
+#[test]
+fn a_redirected_train_prints_plain_progress_lines() {
+    if common::skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    std::fs::write(root.join("cfg.toml"), config(240)).unwrap();
+    // stdout and stderr go to files: no terminal, so the bar is hidden.
+    let mut child = spawn(
+        root,
+        &["train", "--config", "cfg.toml", "--out", "run"],
+        "plain",
+    );
+    assert_eq!(wait(&mut child, 300), Some(0), "{}", stderr(root, "plain"));
+    let out = std::fs::read_to_string(root.join("plain.stdout")).unwrap();
+    assert!(
+        out.lines()
+            .any(|l| l.starts_with("step 240/240:") && l.contains("steps/s")),
+        "no plain progress line for the last step in:\n{out}"
+    );
+}

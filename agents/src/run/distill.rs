@@ -477,7 +477,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
                 shown.join(", ")
             }
         );
-        if progress {
+        if progress && !bar.is_hidden() {
             bar.println(&line);
         } else {
             println!("{line} ({:.0} s)", started.elapsed().as_secs_f64());

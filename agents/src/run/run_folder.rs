@@ -562,6 +562,10 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     let ckpt_root = run_dir.join("checkpoints");
     let mut previous_full = resume_from.clone();
     let mut last_draw = Instant::now();
+    // With output redirected (a log, CI, a cluster job) the bar is hidden:
+    // a plain line every half minute takes its place.
+    let plain = progress && bar.is_hidden();
+    let mut last_line = Instant::now();
     while trainer.env_steps() < config.total_steps {
         let next_ckpt =
             (trainer.env_steps() / config.checkpoint_every + 1) * config.checkpoint_every;
@@ -578,10 +582,20 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
                     .mean_return
                     .map(|r| format!("{r:.1}"))
                     .unwrap_or_else(|| "-".into());
-                bar.set_message(format!(
+                let msg = format!(
                     "{:.0} steps/s  return {ret} (mean of 20: {mean})  updates {}",
                     p.steps_per_second, p.updates
-                ));
+                );
+                if plain && (last_line.elapsed().as_secs_f64() > 30.0 || p.env_steps >= p.target) {
+                    last_line = Instant::now();
+                    println!(
+                        "step {}/{}: {msg} ({:.0} s)",
+                        p.env_steps,
+                        config.total_steps,
+                        start.elapsed().as_secs_f64()
+                    );
+                }
+                bar.set_message(msg);
             }
         })?;
         let episodes = trainer.take_episodes();
