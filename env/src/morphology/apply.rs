@@ -84,7 +84,6 @@
 //! Not scaled: equality-constraint anchors, tendon wrapping geometry other
 //! than through sites and geoms, and height fields.
 
-use crate::sim::quat_to_mat;
 use std::collections::HashMap;
 use std::ffi::c_char;
 
@@ -94,8 +93,10 @@ use mujoco_rs::mujoco_c::{
 };
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_editing::{MjsBody, MjsGeom, MjsOrientation, MjsSite};
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
 use crate::error::{EnvError, Result};
+use crate::sim::quat_to_mat;
 
 /// Size and mass factors of one body.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -178,74 +179,46 @@ fn r6_quat(q: [f64; 4]) -> [f64; 4] {
 }
 
 // ---------------------------------------------------------------------------
-// Small 3×3 algebra (row-major), enough for rotations and scalings.
+// 3×3 algebra (nalgebra), for rotations and scalings.
 
-type M3 = [[f64; 3]; 3];
-
-const I3: M3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-
-fn mul(a: &M3, b: &M3) -> M3 {
-    std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
+/// The rotation matrix of a MuJoCo quaternion (w, x, y, z), normalised first
+/// ([`quat_to_mat`], whose row-major array the importer shares).
+fn rotation_of(q: [f64; 4]) -> Matrix3<f64> {
+    let r = quat_to_mat(q);
+    Matrix3::from_fn(|i, j| r[i][j])
 }
 
-fn transpose(a: &M3) -> M3 {
-    std::array::from_fn(|i| std::array::from_fn(|j| a[j][i]))
-}
-
-fn mat_vec(a: &M3, v: &[f64; 3]) -> [f64; 3] {
-    std::array::from_fn(|i| (0..3).map(|k| a[i][k] * v[k]).sum())
-}
-
-fn norm(v: &[f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
-}
-
-fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn det(a: &M3) -> f64 {
-    a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-        - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-        + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
-}
-
-fn column(a: &M3, j: usize) -> [f64; 3] {
-    [a[0][j], a[1][j], a[2][j]]
+/// `a p` for a position `p` as the spec stores it.
+fn map_point(a: &Matrix3<f64>, p: &[f64; 3]) -> [f64; 3] {
+    (a * Vector3::from(*p)).into()
 }
 
 /// `Rᵀ diag(s) R`: the world-axis scaling `s` seen in a frame of rotation `R`.
-fn scaling_in_frame(r: &M3, s: &[f64; 3]) -> M3 {
-    let sr: M3 = std::array::from_fn(|i| std::array::from_fn(|j| s[i] * r[i][j]));
-    mul(&transpose(r), &sr)
+fn scaling_in_frame(r: &Matrix3<f64>, s: &[f64; 3]) -> Matrix3<f64> {
+    r.transpose() * (Matrix3::from_diagonal(&Vector3::from(*s)) * r)
 }
 
 /// `Rᵀ A R`.
-fn conjugate(a: &M3, r: &M3) -> M3 {
-    mul(&transpose(r), &mul(a, r))
+fn conjugate(a: &Matrix3<f64>, r: &Matrix3<f64>) -> Matrix3<f64> {
+    r.transpose() * (a * r)
 }
 
-/// Stretch of the unit direction `d` under `a`.
-fn stretch(a: &M3, d: &[f64; 3]) -> f64 {
-    norm(&mat_vec(a, d))
+/// The stretch `|A R e_j|` of each axis `j` of an element of rotation `r`.
+fn axis_stretches(a: &Matrix3<f64>, r: &Matrix3<f64>) -> [f64; 3] {
+    std::array::from_fn(|j| (a * r.column(j)).norm())
 }
 
 /// Area factor of the plane orthogonal to the unit vector `z` under `a`
 /// (`|cof(a) z|`), computed from any orthonormal pair spanning the plane.
-fn area_factor(a: &M3, z: &[f64; 3]) -> f64 {
-    let helper = if z[0].abs() < 0.9 {
-        [1.0, 0.0, 0.0]
+fn area_factor(a: &Matrix3<f64>, z: &Vector3<f64>) -> f64 {
+    let helper = if z.x.abs() < 0.9 {
+        Vector3::x()
     } else {
-        [0.0, 1.0, 0.0]
+        Vector3::y()
     };
-    let u = cross(z, &helper);
-    let u = u.map(|c| c / norm(&u));
-    let v = cross(z, &u);
-    norm(&cross(&mat_vec(a, &u), &mat_vec(a, &v)))
+    let u = z.cross(&helper).normalize();
+    let v = z.cross(&u);
+    (a * u).cross(&(a * v)).norm()
 }
 
 // ---------------------------------------------------------------------------
@@ -269,9 +242,9 @@ impl Convention {
     }
 
     /// The rotation an element's `quat` / alternative orientation stands for.
-    fn rotation(&self, quat: &[f64; 4], alt: &MjsOrientation, what: &str) -> Result<M3> {
+    fn rotation(&self, quat: &[f64; 4], alt: &MjsOrientation, what: &str) -> Result<Matrix3<f64>> {
         if alt.type_ == mjtOrientation::mjORIENTATION_QUAT {
-            return Ok(quat_to_mat(*quat));
+            return Ok(rotation_of(*quat));
         }
         let mut q = *quat;
         // SAFETY: `q` is a valid 4-array, `eulerseq` is NUL-terminated and
@@ -288,7 +261,7 @@ impl Convention {
                 "cannot resolve the orientation of {what}: {msg}"
             )));
         }
-        Ok(quat_to_mat(q))
+        Ok(rotation_of(q))
     }
 }
 
@@ -296,7 +269,7 @@ impl Convention {
 /// so that elements inside one see the body's scaling in their own axes.
 struct Frames {
     /// Frame pointer → (rotation relative to its parent frame or body, parent frame pointer or 0, position).
-    raw: HashMap<usize, (M3, usize, [f64; 3], usize)>,
+    raw: HashMap<usize, (Matrix3<f64>, usize, [f64; 3], usize)>,
 }
 
 impl Frames {
@@ -315,8 +288,7 @@ impl Frames {
     }
 
     /// Rotation of frame `ptr` (0: none) relative to its body.
-    fn rotation(&self, ptr: usize) -> M3 {
-        let mut r = I3;
+    fn rotation(&self, ptr: usize) -> Matrix3<f64> {
         let mut p = ptr;
         // Compose outward: R = R_outer · … · R_inner.
         let mut chain = Vec::new();
@@ -327,10 +299,10 @@ impl Frames {
             chain.push(rot);
             p = parent;
         }
-        for rot in chain.iter().rev() {
-            r = mul(&r, rot);
-        }
-        r
+        chain
+            .iter()
+            .rev()
+            .fold(Matrix3::identity(), |r, rot| r * rot)
     }
 }
 
@@ -340,7 +312,7 @@ fn frame_of<T: SpecElement>(e: &T) -> usize {
 }
 
 /// The map `A` an element in frame `frame` of a body with map `a_body` sees.
-fn element_map(frames: &Frames, frame: usize, a_body: &M3) -> M3 {
+fn element_map(frames: &Frames, frame: usize, a_body: &Matrix3<f64>) -> Matrix3<f64> {
     if frame == 0 {
         *a_body
     } else {
@@ -354,10 +326,10 @@ fn element_map(frames: &Frames, frame: usize, a_body: &M3) -> M3 {
 /// A body's rest rotation in the world and its factors.
 #[derive(Clone, Copy)]
 struct Placement {
-    rotation: M3,
+    rotation: Matrix3<f64>,
     scale: LinkScale,
     /// `R_bᵀ S R_b`.
-    map: M3,
+    map: Matrix3<f64>,
 }
 
 /// A mesh geom's wish: geom index (spec order) and the mesh scale it needs.
@@ -378,7 +350,7 @@ struct Ctx<'a> {
     /// Mesh wishes, by geom index (every mesh geom has one).
     wishes: HashMap<usize, MeshWish>,
     /// Body pointer → its map `A_b` (for `<frame>` positions).
-    body_maps: HashMap<usize, M3>,
+    body_maps: HashMap<usize, Matrix3<f64>>,
 }
 
 /// Applies `scales` to `spec` (see the module docs). The spec must not have
@@ -420,9 +392,9 @@ pub(crate) fn apply(spec: &mut MjSpec, scales: &Scales) -> Result<()> {
     };
 
     let world = Placement {
-        rotation: I3,
+        rotation: Matrix3::identity(),
         scale: LinkScale::IDENTITY,
-        map: I3,
+        map: Matrix3::identity(),
     };
     for child in spec.world_body_mut().body_iter_mut() {
         visit(child, &world, &mut ctx)?;
@@ -433,7 +405,7 @@ pub(crate) fn apply(spec: &mut MjSpec, scales: &Scales) -> Result<()> {
     for (&ptr, &(_, parent, pos, body)) in &ctx.frames.raw {
         if let Some(a_body) = ctx.body_maps.get(&body) {
             let a = element_map(&ctx.frames, parent, a_body);
-            frame_pos.insert(ptr, r6v(mat_vec(&a, &pos)));
+            frame_pos.insert(ptr, r6v(map_point(&a, &pos)));
         }
     }
     for f in spec.frame_iter_mut() {
@@ -470,16 +442,16 @@ fn visit(body: &mut MjsBody, parent: &Placement, ctx: &mut Ctx) -> Result<()> {
     // `<frame>` of it): its attachment point moves with the parent's scaling.
     let frame = frame_of(body);
     let container = if frame == 0 {
-        I3
+        Matrix3::identity()
     } else {
         ctx.frames.rotation(frame)
     };
     if !parent.scale.unit_size() {
         let a = conjugate(&parent.map, &container);
-        *body.pos_mut() = r6v(mat_vec(&a, body.pos()));
+        *body.pos_mut() = r6v(map_point(&a, body.pos()));
     }
     let own = ctx.conv.rotation(body.quat(), body.alt(), &what)?;
-    let rotation = mul(&mul(&parent.rotation, &container), &own);
+    let rotation = parent.rotation * container * own;
     let has_joint = body.joint_iter(false).next().is_some();
     let scale = match ctx.scales.bodies.get(&name) {
         Some(s) => *s,
@@ -506,7 +478,7 @@ fn visit(body: &mut MjsBody, parent: &Placement, ctx: &mut Ctx) -> Result<()> {
 
 fn edit_body(
     body: &mut MjsBody,
-    a_body: &M3,
+    a_body: &Matrix3<f64>,
     scale: &LinkScale,
     what: &str,
     ctx: &mut Ctx,
@@ -541,15 +513,15 @@ fn edit_body(
         }
         for j in body.joint_iter_mut(false) {
             let a = element_map(&ctx.frames, frame_of(j), a_body);
-            *j.pos_mut() = r6v(mat_vec(&a, j.pos()));
+            *j.pos_mut() = r6v(map_point(&a, j.pos()));
         }
         for c in body.camera_iter_mut(false) {
             let a = element_map(&ctx.frames, frame_of(c), a_body);
-            *c.pos_mut() = r6v(mat_vec(&a, c.pos()));
+            *c.pos_mut() = r6v(map_point(&a, c.pos()));
         }
         for l in body.light_iter_mut(false) {
             let a = element_map(&ctx.frames, frame_of(l), a_body);
-            *l.pos_mut() = r6v(mat_vec(&a, l.pos()));
+            *l.pos_mut() = r6v(map_point(&a, l.pos()));
         }
     }
     if !from_geoms {
@@ -559,7 +531,7 @@ fn edit_body(
 }
 
 /// Resizes one geom; returns its volume factor (for density-based mass).
-fn resize_geom(g: &mut MjsGeom, a: &M3, ctx: &mut Ctx) -> Result<f64> {
+fn resize_geom(g: &mut MjsGeom, a: &Matrix3<f64>, ctx: &mut Ctx) -> Result<f64> {
     use mujoco_rs::mujoco_c::_mjtGeomBase::*;
     let ty = g.type_();
     let mesh = g.meshname().to_string();
@@ -571,9 +543,9 @@ fn resize_geom(g: &mut MjsGeom, a: &M3, ctx: &mut Ctx) -> Result<f64> {
     let fromto = *g.fromto();
     if !mesh.is_empty() {
         // Mesh geoms, and primitives fitted to a mesh: scale the mesh itself.
-        *g.pos_mut() = r6v(mat_vec(a, g.pos()));
+        *g.pos_mut() = r6v(map_point(a, g.pos()));
         let r = ctx.conv.rotation(g.quat(), g.alt(), &what)?;
-        let k: [f64; 3] = std::array::from_fn(|j| stretch(a, &column(&r, j)));
+        let k = axis_stretches(a, &r);
         let index = ctx
             .geom_index
             .get(&(g.ffi() as *const mjsGeom as usize))
@@ -598,19 +570,18 @@ fn resize_geom(g: &mut MjsGeom, a: &M3, ctx: &mut Ctx) -> Result<f64> {
             mjGEOM_CAPSULE | mjGEOM_CYLINDER | mjGEOM_BOX | mjGEOM_ELLIPSOID
         )
     {
-        let p1 = [fromto[0], fromto[1], fromto[2]];
-        let p2 = [fromto[3], fromto[4], fromto[5]];
-        let q1 = mat_vec(a, &p1);
-        let q2 = mat_vec(a, &p2);
-        let d = [p2[0] - p1[0], p2[1] - p1[1], p2[2] - p1[2]];
-        let len = norm(&d);
-        let kz = norm(&[q2[0] - q1[0], q2[1] - q1[1], q2[2] - q1[2]]) / len.max(f64::MIN_POSITIVE);
+        let p1 = Vector3::new(fromto[0], fromto[1], fromto[2]);
+        let p2 = Vector3::new(fromto[3], fromto[4], fromto[5]);
+        let (q1, q2) = (a * p1, a * p2);
+        let d = p2 - p1;
+        let len = d.norm();
+        let kz = (q2 - q1).norm() / len.max(f64::MIN_POSITIVE);
         let kr = if len > 0.0 {
-            area_factor(a, &d.map(|c| c / len)).sqrt()
+            area_factor(a, &(d / len)).sqrt()
         } else {
-            det(a).cbrt()
+            a.determinant().cbrt()
         };
-        *g.fromto_mut() = r6v([q1[0], q1[1], q1[2], q2[0], q2[1], q2[2]]);
+        *g.fromto_mut() = r6v([q1.x, q1.y, q1.z, q2.x, q2.y, q2.z]);
         let size = g.size_mut();
         let (r, h) = (size[0], 0.5 * len);
         size[0] *= kr;
@@ -625,18 +596,18 @@ fn resize_geom(g: &mut MjsGeom, a: &M3, ctx: &mut Ctx) -> Result<f64> {
             _ => kr * kr * kz,
         });
     }
-    *g.pos_mut() = r6v(mat_vec(a, g.pos()));
+    *g.pos_mut() = r6v(map_point(a, g.pos()));
     let r = ctx.conv.rotation(g.quat(), g.alt(), &what)?;
-    let k: [f64; 3] = std::array::from_fn(|j| stretch(a, &column(&r, j)));
+    let k = axis_stretches(a, &r);
     let size = g.size_mut();
     let volume = match ty {
         mjGEOM_SPHERE => {
-            let c = det(a).cbrt();
+            let c = a.determinant().cbrt();
             size[0] *= c;
             c * c * c
         }
         mjGEOM_CAPSULE | mjGEOM_CYLINDER => {
-            let kr = area_factor(a, &column(&r, 2)).sqrt();
+            let kr = area_factor(a, &r.column(2).into_owned()).sqrt();
             let (r0, h0) = (size[0], size[1]);
             size[0] *= kr;
             size[1] *= k[2];
@@ -670,25 +641,25 @@ fn capsule_volume(r: f64, h: f64) -> f64 {
     std::f64::consts::PI * r * r * (2.0 * h + 4.0 / 3.0 * r)
 }
 
-fn resize_site(s: &mut MjsSite, a: &M3, conv: &Convention) -> Result<()> {
+fn resize_site(s: &mut MjsSite, a: &Matrix3<f64>, conv: &Convention) -> Result<()> {
     use mujoco_rs::mujoco_c::_mjtGeomBase::*;
     let ty = s.type_();
     let fromto = *s.fromto();
     if !fromto[0].is_nan() {
-        let q1 = mat_vec(a, &[fromto[0], fromto[1], fromto[2]]);
-        let q2 = mat_vec(a, &[fromto[3], fromto[4], fromto[5]]);
-        *s.fromto_mut() = r6v([q1[0], q1[1], q1[2], q2[0], q2[1], q2[2]]);
+        let q1 = a * Vector3::new(fromto[0], fromto[1], fromto[2]);
+        let q2 = a * Vector3::new(fromto[3], fromto[4], fromto[5]);
+        *s.fromto_mut() = r6v([q1.x, q1.y, q1.z, q2.x, q2.y, q2.z]);
         return Ok(());
     }
-    *s.pos_mut() = r6v(mat_vec(a, s.pos()));
+    *s.pos_mut() = r6v(map_point(a, s.pos()));
     let what = format!("site '{}'", s.name());
     let r = conv.rotation(s.quat(), s.alt(), &what)?;
-    let k: [f64; 3] = std::array::from_fn(|j| stretch(a, &column(&r, j)));
+    let k = axis_stretches(a, &r);
     let size = s.size_mut();
     match ty {
-        mjGEOM_SPHERE => size[0] *= det(a).cbrt(),
+        mjGEOM_SPHERE => size[0] *= a.determinant().cbrt(),
         mjGEOM_CAPSULE | mjGEOM_CYLINDER => {
-            size[0] *= area_factor(a, &column(&r, 2)).sqrt();
+            size[0] *= area_factor(a, &r.column(2).into_owned()).sqrt();
             size[1] *= k[2];
         }
         _ => {
@@ -704,7 +675,7 @@ fn resize_site(s: &mut MjsSite, a: &M3, conv: &Convention) -> Result<()> {
 /// Scales an explicit inertial (see the module docs for the formula).
 fn scale_inertial(
     body: &mut MjsBody,
-    a: &M3,
+    a: &Matrix3<f64>,
     scale: &LinkScale,
     what: &str,
     conv: &Convention,
@@ -721,17 +692,25 @@ fn scale_inertial(
         }
         return Ok(());
     }
-    *body.ipos_mut() = r6v(mat_vec(a, body.ipos()));
+    *body.ipos_mut() = r6v(map_point(a, body.ipos()));
     if !full[0].is_nan() {
         // fullinertia = (ixx, iyy, izz, ixy, ixz, iyz) in the body frame;
         // MuJoCo diagonalises it at compile time.
-        let j = [
-            [full[0], full[3], full[4]],
-            [full[3], full[1], full[5]],
-            [full[4], full[5], full[2]],
-        ];
+        #[rustfmt::skip]
+        let j = Matrix3::new(
+            full[0], full[3], full[4],
+            full[3], full[1], full[5],
+            full[4], full[5], full[2],
+        );
         let j2 = scale_tensor(&j, a, m);
-        *body.fullinertia_mut() = r6v([j2[0][0], j2[1][1], j2[2][2], j2[0][1], j2[0][2], j2[1][2]]);
+        *body.fullinertia_mut() = r6v([
+            j2[(0, 0)],
+            j2[(1, 1)],
+            j2[(2, 2)],
+            j2[(0, 1)],
+            j2[(0, 2)],
+            j2[(1, 2)],
+        ]);
         return Ok(());
     }
     let ri = conv.rotation(
@@ -741,21 +720,21 @@ fn scale_inertial(
     )?;
     let inertia = *body.inertia();
     let d = conjugate(a, &ri);
-    let scale_max = d[0][0].abs().max(d[1][1].abs()).max(d[2][2].abs());
-    let off = d[0][1].abs().max(d[0][2].abs()).max(d[1][2].abs());
+    let scale_max = d[(0, 0)].abs().max(d[(1, 1)].abs()).max(d[(2, 2)].abs());
+    let off = d[(0, 1)].abs().max(d[(0, 2)].abs()).max(d[(1, 2)].abs());
     if off <= 1e-12 * scale_max {
         // Aligned with the principal axes: c'_k = m·d_k²·c_k, frame kept.
         let half = 0.5 * (inertia[0] + inertia[1] + inertia[2]);
         let c: [f64; 3] =
-            std::array::from_fn(|k| m * d[k][k] * d[k][k] * (half - inertia[k]).max(0.0));
+            std::array::from_fn(|k| m * d[(k, k)] * d[(k, k)] * (half - inertia[k]).max(0.0));
         *body.inertia_mut() = r6v([c[1] + c[2], c[0] + c[2], c[0] + c[1]]);
         return Ok(());
     }
-    let diag: M3 =
-        std::array::from_fn(|i| std::array::from_fn(|j| if i == j { inertia[i] } else { 0.0 }));
-    let j = mul(&ri, &mul(&diag, &transpose(&ri)));
+    let j = ri * (Matrix3::from_diagonal(&Vector3::from(inertia)) * ri.transpose());
     let j2 = scale_tensor(&j, a, m);
-    let flat: [f64; 9] = std::array::from_fn(|k| j2[k / 3][k % 3]);
+    // MuJoCo's own eigen-solver, so that the principal axes (their order and
+    // signs, hence `iquat`) are those MuJoCo would compute from the tensor.
+    let flat: [f64; 9] = std::array::from_fn(|k| j2[(k / 3, k % 3)]);
     let mut eigval = [0.0; 3];
     let mut eigvec = [0.0; 9];
     let mut quat = [1.0, 0.0, 0.0, 0.0];
@@ -768,37 +747,22 @@ fn scale_inertial(
 }
 
 /// `J' = tr(C')·1 − C'` with `C' = m·A C A`, `C = tr(J)/2·1 − J` (PSD-clamped).
-fn scale_tensor(j: &M3, a: &M3, m: f64) -> M3 {
-    let tr = j[0][0] + j[1][1] + j[2][2];
-    let mut c: M3 = std::array::from_fn(|r| {
-        std::array::from_fn(|s| if r == s { 0.5 * tr - j[r][s] } else { -j[r][s] })
-    });
+fn scale_tensor(j: &Matrix3<f64>, a: &Matrix3<f64>, m: f64) -> Matrix3<f64> {
+    let mut c = Matrix3::from_diagonal_element(0.5 * j.trace()) - j;
     clamp_psd(&mut c);
-    let c2 = mul(a, &mul(&c, a)).map(|row| row.map(|v| v * m));
-    let tr2 = c2[0][0] + c2[1][1] + c2[2][2];
-    std::array::from_fn(|r| {
-        std::array::from_fn(|s| if r == s { tr2 - c2[r][s] } else { -c2[r][s] })
-    })
+    let c2 = (a * (c * a)) * m;
+    Matrix3::from_diagonal_element(c2.trace()) - c2
 }
 
 /// Clamps the negative eigenvalues of a symmetric matrix to zero.
-fn clamp_psd(c: &mut M3) {
-    let flat: [f64; 9] = std::array::from_fn(|k| c[k / 3][k % 3]);
-    let mut val = [0.0; 3];
-    let mut vec = [0.0; 9];
-    let mut quat = [1.0, 0.0, 0.0, 0.0];
-    // SAFETY: plain arrays of the sizes MuJoCo expects.
-    unsafe { mju_eig3(&mut val, &mut vec, &mut quat, &flat) };
-    if val.iter().all(|&v| v >= 0.0) {
+fn clamp_psd(c: &mut Matrix3<f64>) {
+    let mut eigen = SymmetricEigen::new(*c);
+    if eigen.eigenvalues.iter().all(|&v| v >= 0.0) {
         return;
     }
-    // `mat = V diag(λ) Vᵀ` with the eigenvectors as the columns of V
-    // (MuJoCo stores V row-major): rebuild it with max(λ, 0).
-    let v: M3 = std::array::from_fn(|i| std::array::from_fn(|j| vec[3 * i + j]));
-    let l: M3 = std::array::from_fn(|i| {
-        std::array::from_fn(|j| if i == j { val[i].max(0.0) } else { 0.0 })
-    });
-    *c = mul(&v, &mul(&l, &transpose(&v)));
+    // `c = V diag(λ) Vᵀ`: rebuild it with max(λ, 0).
+    eigen.eigenvalues.apply(|v| *v = v.max(0.0));
+    *c = eigen.recompose();
 }
 
 /// One wished mesh scale and the geoms (spec order) that wish it.
@@ -955,7 +919,7 @@ mod tests {
     #[test]
     fn scaling_in_a_rotated_frame_is_symmetric_and_exact_on_aligned_axes() {
         // A frame rotated 90° about z: its x axis is the world's y.
-        let r = quat_to_mat([
+        let r = rotation_of([
             std::f64::consts::FRAC_1_SQRT_2,
             0.0,
             0.0,
@@ -963,12 +927,12 @@ mod tests {
         ]);
         let a = scaling_in_frame(&r, &[1.0, 2.0, 3.0]);
         assert!(
-            (a[0][0] - 2.0).abs() < 1e-12
-                && (a[1][1] - 1.0).abs() < 1e-12
-                && (a[2][2] - 3.0).abs() < 1e-12
+            (a[(0, 0)] - 2.0).abs() < 1e-12
+                && (a[(1, 1)] - 1.0).abs() < 1e-12
+                && (a[(2, 2)] - 3.0).abs() < 1e-12
         );
-        assert!((a[0][1] - a[1][0]).abs() < 1e-15);
-        assert!((area_factor(&a, &[0.0, 0.0, 1.0]) - 2.0).abs() < 1e-12);
+        assert!((a[(0, 1)] - a[(1, 0)]).abs() < 1e-15);
+        assert!((area_factor(&a, &Vector3::z()) - 2.0).abs() < 1e-12);
     }
 
     #[test]
@@ -983,16 +947,16 @@ mod tests {
             ]
         };
         let i = box_inertia(a, b, c, 1.0);
-        let j: M3 = [[i[0], 0.0, 0.0], [0.0, i[1], 0.0], [0.0, 0.0, i[2]]];
+        let j = Matrix3::from_diagonal(&Vector3::from(i));
         let s = [1.1, 0.9, 1.2];
-        let sm: M3 = [[s[0], 0.0, 0.0], [0.0, s[1], 0.0], [0.0, 0.0, s[2]]];
+        let sm = Matrix3::from_diagonal(&Vector3::from(s));
         let j2 = scale_tensor(&j, &sm, 1.3);
         let want = box_inertia(a * s[0], b * s[1], c * s[2], 1.3);
         for k in 0..3 {
             assert!(
-                (j2[k][k] - want[k]).abs() < 1e-12,
+                (j2[(k, k)] - want[k]).abs() < 1e-12,
                 "{k}: {} vs {}",
-                j2[k][k],
+                j2[(k, k)],
                 want[k]
             );
         }
@@ -1014,30 +978,18 @@ mod tests {
 
     #[test]
     fn clamping_keeps_the_positive_part_of_a_second_moment() {
-        let r = quat_to_mat([0.9, 0.1, -0.3, 0.2]);
-        let d: M3 = [[1.0, 0.0, 0.0], [0.0, -0.1, 0.0], [0.0, 0.0, 2.0]];
-        let mut c = mul(&r, &mul(&d, &transpose(&r)));
+        let r = rotation_of([0.9, 0.1, -0.3, 0.2]);
+        let d = Matrix3::from_diagonal(&Vector3::new(1.0, -0.1, 2.0));
+        let mut c = r * (d * r.transpose());
         clamp_psd(&mut c);
-        let want = mul(
-            &r,
-            &mul(
-                &[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 2.0]],
-                &transpose(&r),
-            ),
-        );
+        let want = r * (Matrix3::from_diagonal(&Vector3::new(1.0, 0.0, 2.0)) * r.transpose());
         for i in 0..3 {
             for j in 0..3 {
-                assert!((c[i][j] - want[i][j]).abs() < 1e-12, "{c:?}");
+                assert!((c[(i, j)] - want[(i, j)]).abs() < 1e-12, "{c:?}");
             }
         }
         // A positive definite matrix is left as it is.
-        let pd = mul(
-            &r,
-            &mul(
-                &[[1.0, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, 2.0]],
-                &transpose(&r),
-            ),
-        );
+        let pd = r * (Matrix3::from_diagonal(&Vector3::new(1.0, 0.5, 2.0)) * r.transpose());
         let mut same = pd;
         clamp_psd(&mut same);
         assert_eq!(same, pd);
