@@ -84,6 +84,11 @@ pub struct Rates {
     pub act_s: f64,
     /// Cores of the machine.
     pub cores: usize,
+    /// The vector env's throughput on `cores` threads over one thread (the
+    /// first robot, 4 envs, random actions): what this machine's load
+    /// leaves of its parallelism; 0 where not measured.
+    #[serde(default)]
+    pub env_speedup: f64,
     /// When measured (s since the epoch).
     pub measured: u64,
 }
@@ -166,11 +171,20 @@ impl Rates {
         env: &FallRecoveryConfig,
     ) -> anyhow::Result<Self> {
         let cores = crate::local::cores();
+        let config = env;
         let env = robots
             .iter()
-            .map(|r| measure_env(r, env))
+            .map(|r| measure_env(r, config))
             .collect::<anyhow::Result<Vec<_>>>()?;
         let (update_1_s, update_n_s, act_s) = measure_learner(exe, cores)?;
+        let env_speedup = match robots.first() {
+            Some(r) if cores > 1 => {
+                let one = measure_vector(r, config, 1)?;
+                let n = measure_vector(r, config, cores)?;
+                n / one
+            }
+            _ => 0.0,
+        };
         Ok(Self {
             env,
             update_1_s,
@@ -178,6 +192,7 @@ impl Rates {
             update_n_threads: cores,
             act_s,
             cores,
+            env_speedup,
             measured: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| d.as_secs()),
@@ -234,8 +249,22 @@ impl Rates {
         }
     }
 
-    /// The estimate of a run with settings `c` on `cores` cores.
+    /// The estimate of a run with settings `c` on `cores` cores of this
+    /// machine: the vector env's and the learner's speed-ups as measured
+    /// here (what the machine's load leaves), where `cores` is within the
+    /// measurements; the model's otherwise.
     pub fn estimate(&self, c: &CodesignConfig, cores: usize) -> CellEstimate {
+        self.estimate_on(c, cores, true)
+    }
+
+    /// The estimate of a run with settings `c` on `cores` cores of a quiet
+    /// node with this machine's per-core speed: S_env with
+    /// [`ENV_THREAD_EFFICIENCY`], the learner by [`Self::update_s`].
+    pub fn estimate_on_node(&self, c: &CodesignConfig, cores: usize) -> CellEstimate {
+        self.estimate_on(c, cores, false)
+    }
+
+    fn estimate_on(&self, c: &CodesignConfig, cores: usize, here: bool) -> CellEstimate {
         let counts = Counts::of(c);
         let env = self
             .env
@@ -244,9 +273,23 @@ impl Rates {
             .or_else(|| self.env.first());
         let (step, reset) = env.map_or((7e-4, 0.05), |e| (e.step_s, e.reset_s));
         let t = cores.max(1);
-        let s_env = 1.0 + ENV_THREAD_EFFICIENCY * (t.min(c.envs.max(1)) as f64 - 1.0);
-        let env_s = (counts.env_steps * (step + self.act_s) + counts.resets * reset) / s_env;
-        let learner_s = counts.updates * self.update_s(t);
+        let par = t.min(c.envs.max(1));
+        let measured_here = here && self.env_speedup > 0.0 && self.cores > 1 && par <= self.cores;
+        let s_env = if measured_here {
+            1.0 + (self.env_speedup - 1.0) * (par as f64 - 1.0) / (self.cores as f64 - 1.0)
+        } else {
+            1.0 + ENV_THREAD_EFFICIENCY * (par as f64 - 1.0)
+        };
+        let update = if here && t == self.update_n_threads {
+            self.update_n_s
+        } else if here && t == 1 {
+            self.update_1_s
+        } else {
+            self.update_s(t)
+        };
+        let env_s =
+            (counts.env_steps * (step + self.act_s) + counts.resets * reset) / s_env.max(0.5);
+        let learner_s = counts.updates * update;
         CellEstimate {
             counts,
             cores: t,
@@ -273,6 +316,12 @@ impl Rates {
             self.update_n_threads,
             self.act_s * 1e6
         ));
+        if self.env_speedup > 0.0 {
+            s.push_str(&format!(
+                "  vector env: {:.2}× the one-thread throughput on {} threads (this machine's estimates use it; a node's use 1 + {ENV_THREAD_EFFICIENCY} (t − 1))\n",
+                self.env_speedup, self.cores
+            ));
+        }
         let (p, source) = self.learner_parallel_fraction();
         s.push_str(&format!(
             "  learner parallel fraction p = {p:.2} ({source}); {:.1} ms per update on 2 threads, {:.1} ms on 8 or more\n",
@@ -405,10 +454,11 @@ pub fn grid_estimate(folder: &GridFolder, rates: &Rates) -> anyhow::Result<Strin
         "estimate per cell on {threads} core(s) (env side an upper bound: every episode at full length):\n"
     ));
     let (mut total_wall, mut total_ch, mut max_wall) = (0.0, 0.0, 0.0f64);
+    let (mut node_wall, mut node_ch, mut node_max) = (0.0, 0.0, 0.0f64);
     for cell in folder.cells() {
         let c = folder.config_of(cell)?;
         let e = rates.estimate(&c, threads);
-        let e16 = rates.estimate(&c, 16);
+        let e16 = rates.estimate_on_node(&c, 16);
         s.push_str(&format!(
             "  {:<32} {:>9.0} episodes {:>11.0} env steps {:>9.0} updates  {:>14}  {:>8.2} core-h  (on 16 cores: {})\n",
             cell.name,
@@ -422,6 +472,10 @@ pub fn grid_estimate(folder: &GridFolder, rates: &Rates) -> anyhow::Result<Strin
         total_wall += e.wall_s();
         total_ch += e.core_hours();
         max_wall = max_wall.max(e.wall_s());
+        let en = rates.estimate_on_node(&c, threads);
+        node_wall += en.wall_s();
+        node_ch += en.core_hours();
+        node_max = node_max.max(en.wall_s());
     }
     // Calibration: finished cells' measured wall time against their estimate.
     let mut ratios = Vec::new();
@@ -465,14 +519,15 @@ pub fn grid_estimate(folder: &GridFolder, rates: &Rates) -> anyhow::Result<Strin
     let here = (rates.cores / threads).max(1);
     let node = (16 / threads).max(1);
     s.push_str(&format!(
-        "grid: {n} cells, {:.1} core-hours; on this machine ({} cores, {here} at once): {}; \
-         on one 16-core node ({node} tasks of {threads} cores at once, this machine's per-core speed): {}; \
-         a Slurm array with a node per task: {} (the longest cell)\n",
+        "grid: {n} cells; on this machine: {:.1} core-hours, {} ({} cores, {here} at once); \
+         on quiet nodes with this machine's per-core speed: {:.1} core-hours, {} on one 16-core node \
+         ({node} tasks of {threads} cores at once), {} as a Slurm array with a node per task (the longest cell)\n",
         total_ch,
-        rates.cores,
         human((total_wall / here as f64).max(max_wall)),
-        human((total_wall / node as f64).max(max_wall)),
-        human(max_wall)
+        rates.cores,
+        node_ch,
+        human((node_wall / node as f64).max(node_max)),
+        human(node_max)
     ));
     Ok(s)
 }
@@ -486,4 +541,41 @@ fn unfinished_share(folder: &GridFolder) -> f64 {
         .filter(|c| !folder.cell_dir(c).join("result.json").is_file())
         .count();
     left as f64 / n as f64
+}
+
+/// Control steps per second of a vector env of 4 envs of `robot` on `threads` threads (random actions, about 0.7 s).
+fn measure_vector(robot: &str, config: &FallRecoveryConfig, threads: usize) -> anyhow::Result<f64> {
+    let n = 4;
+    let first = FallRecoveryEnv::from_names(&[robot], config.clone())?;
+    let cache = first.fall_cache().clone();
+    let mut envs = vec![first];
+    for _ in 1..n {
+        envs.push(
+            FallRecoveryEnv::from_names(&[robot], config.clone())?.with_fall_cache(cache.clone()),
+        );
+    }
+    let mut venv = robocraft_env::vector::VectorEnv::new(envs, threads)?;
+    venv.reset(Some(0))?;
+    let mut rng: u64 = 0x2545_F491_4F6C_DD1D;
+    let limit = 2.0 * std::f32::consts::PI;
+    let mut actions = vec![0f32; 5 * n];
+    let mut step = |venv: &mut robocraft_env::vector::VectorEnv<FallRecoveryEnv>| {
+        for a in actions.iter_mut() {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            *a = ((rng >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0) * limit;
+        }
+        venv.step(&actions).map(|_| ())
+    };
+    for _ in 0..10 {
+        step(&mut venv)?;
+    }
+    let t = Instant::now();
+    let mut steps = 0usize;
+    while t.elapsed().as_secs_f64() < 0.7 {
+        step(&mut venv)?;
+        steps += n;
+    }
+    Ok(steps as f64 / t.elapsed().as_secs_f64())
 }

@@ -151,10 +151,13 @@ fn cost_model_counts_and_scaling() {
         update_n_threads: 2,
         act_s: 10e-6,
         cores: 2,
+        env_speedup: 1.0,
         measured: 0,
     };
     let e2 = rates.estimate(&paper, 2);
-    let e16 = rates.estimate(&paper, 16);
+    let e16 = rates.estimate_on_node(&paper, 16);
+    // Here, with the second core measured busy (1.0×), 2 threads are no faster on the env side.
+    assert!(e2.env_s > rates.estimate_on_node(&paper, 2).env_s * 1.5);
     assert!(e16.wall_s() < e2.wall_s() / 3.0, "{e2:?} {e16:?}");
     assert!(
         e16.core_hours() > e2.core_hours(),
