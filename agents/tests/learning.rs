@@ -2,7 +2,8 @@
 //! budget of 6000 env steps (small [64, 64] networks), the deterministic
 //! policy's mean return over 10 seeded episodes beats the random policy's
 //! by at least 700 (random: about −1300; a swing-up that holds the pendulum
-//! up: about −150) and is above −400.
+//! up: about −150) and is above −400. The same holds with learning
+//! overlapped with simulation (`overlap`) and with two updates per env step.
 
 use robocraft_agents::run as eval;
 use robocraft_agents::{Agent, AgentConfig, Algorithm, PolicyHandle, Trainer, TrainerConfig};
@@ -14,6 +15,10 @@ const BUDGET: u64 = 6000;
 const MARGIN: f64 = 700.0;
 
 fn learn(algorithm: Algorithm) -> (f64, f64) {
+    learn_with(algorithm, TrainerConfig::default())
+}
+
+fn learn_with(algorithm: Algorithm, base: TrainerConfig) -> (f64, f64) {
     let mut cfg = AgentConfig::for_algorithm(algorithm);
     cfg.actor_hidden = vec![64, 64];
     cfg.critic_hidden = vec![64, 64];
@@ -26,7 +31,7 @@ fn learn(algorithm: Algorithm) -> (f64, f64) {
     let tc = TrainerConfig {
         learning_starts: 500,
         seed: 7,
-        ..TrainerConfig::default()
+        ..base
     };
     let mut trainer = Trainer::new(agent, venv, tc).unwrap();
     trainer.run_steps(BUDGET, &mut |_| {}).unwrap();
@@ -55,6 +60,32 @@ fn crossq_learns_the_pendulum_swing_up() {
     assert!(
         trained > random + MARGIN && trained > -400.0,
         "CrossQ: trained {trained:.1} vs random {random:.1}"
+    );
+}
+
+#[test]
+fn crossq_learns_with_learning_overlapped_with_simulation() {
+    let overlapped = TrainerConfig {
+        overlap: true,
+        ..TrainerConfig::default()
+    };
+    let (trained, random) = learn_with(Algorithm::CrossQ, overlapped);
+    assert!(
+        trained > random + MARGIN && trained > -400.0,
+        "CrossQ, overlap on: trained {trained:.1} vs random {random:.1}"
+    );
+}
+
+#[test]
+fn sac_learns_with_two_updates_per_env_step() {
+    let utd2 = TrainerConfig {
+        updates_per_step: 2.0,
+        ..TrainerConfig::default()
+    };
+    let (trained, random) = learn_with(Algorithm::Sac, utd2);
+    assert!(
+        trained > random + MARGIN && trained > -400.0,
+        "SAC, 2 updates per env step: trained {trained:.1} vs random {random:.1}"
     );
 }
 

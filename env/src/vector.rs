@@ -189,6 +189,8 @@ pub struct VectorEnv<E: Env + 'static> {
     observation_space: BoxSpace,
     action_space: BoxSpace,
     auto_reset: bool,
+    /// A step sent by [`VectorEnv::step_async`] and not yet collected.
+    pending: Option<Arc<Job<E>>>,
 }
 
 impl<E: Env + 'static> VectorEnv<E> {
@@ -240,6 +242,7 @@ impl<E: Env + 'static> VectorEnv<E> {
             observation_space,
             action_space,
             auto_reset: true,
+            pending: None,
         })
     }
 
@@ -271,6 +274,17 @@ impl<E: Env + 'static> VectorEnv<E> {
     /// Runs a job on all workers and returns its outputs in item order
     /// (the first error, if any item failed).
     fn run(&self, kind: JobKind<E>, len: usize) -> Result<Vec<Output>> {
+        if self.pending.is_some() {
+            return Err(EnvError::Other(
+                "a step sent by step_async is in flight: collect it with step_wait first".into(),
+            ));
+        }
+        let job = self.send(kind, len)?;
+        self.collect(&job)
+    }
+
+    /// Hands a job to every worker without waiting for it.
+    fn send(&self, kind: JobKind<E>, len: usize) -> Result<Arc<Job<E>>> {
         let job = Arc::new(Job {
             kind,
             len,
@@ -280,6 +294,11 @@ impl<E: Env + 'static> VectorEnv<E> {
         for tx in &self.jobs {
             tx.send(job.clone()).map_err(|_| dead())?;
         }
+        Ok(job)
+    }
+
+    /// Waits until every worker is done with `job`; its outputs in order.
+    fn collect(&self, job: &Job<E>) -> Result<Vec<Output>> {
         for _ in &self.jobs {
             self.done.recv().map_err(|_| dead())?;
         }
@@ -333,6 +352,20 @@ impl<E: Env + 'static> VectorEnv<E> {
 
     /// Steps every env with its row of `actions` (`n_envs × act_dim`).
     pub fn step(&mut self, actions: &[f32]) -> Result<VectorStep> {
+        self.step_async(actions)?;
+        self.step_wait()
+    }
+
+    /// Starts a step of every env with `actions` and returns at once, so
+    /// that the caller can work (e.g. learn) while the workers simulate;
+    /// [`VectorEnv::step_wait`] collects it. Any other call in between is
+    /// an error. The results are those of [`VectorEnv::step`].
+    pub fn step_async(&mut self, actions: &[f32]) -> Result<()> {
+        if self.pending.is_some() {
+            return Err(EnvError::Other(
+                "step_async called twice without step_wait in between".into(),
+            ));
+        }
         let act_dim = self.action_space.dim();
         if actions.len() != self.n_envs * act_dim {
             return Err(EnvError::ActionLength {
@@ -345,7 +378,17 @@ impl<E: Env + 'static> VectorEnv<E> {
             act_dim,
             auto_reset: self.auto_reset,
         };
-        let outputs = self.run(kind, self.n_envs)?;
+        self.pending = Some(self.send(kind, self.n_envs)?);
+        Ok(())
+    }
+
+    /// Waits for the step started by [`VectorEnv::step_async`].
+    pub fn step_wait(&mut self) -> Result<VectorStep> {
+        let job = self
+            .pending
+            .take()
+            .ok_or_else(|| EnvError::Other("step_wait without a step_async before it".into()))?;
+        let outputs = self.collect(&job)?;
         let dim = self.observation_space.dim();
         let mut out = VectorStep {
             obs: vec![0f32; self.n_envs * dim],
@@ -403,5 +446,44 @@ impl<E: Env + 'static> Drop for VectorEnv<E> {
         for h in self.handles.drain(..) {
             let _ = h.join();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tasks::Pendulum;
+
+    fn pendulums(n: usize, threads: usize) -> VectorEnv<Pendulum> {
+        let envs = (0..n).map(|_| Pendulum::new().unwrap()).collect();
+        let mut v = VectorEnv::new(envs, threads).unwrap();
+        v.reset(Some(11)).unwrap();
+        v
+    }
+
+    #[test]
+    fn an_async_step_gives_what_a_step_gives() {
+        let (mut a, mut b) = (pendulums(4, 2), pendulums(4, 2));
+        for k in 0..250 {
+            let actions: Vec<f32> = (0..4).map(|i| ((k * 7 + i) % 5) as f32 - 2.0).collect();
+            let sync = a.step(&actions).unwrap();
+            b.step_async(&actions).unwrap();
+            let asynchronous = b.step_wait().unwrap();
+            assert_eq!(sync.obs, asynchronous.obs, "step {k}");
+            assert_eq!(sync.rewards, asynchronous.rewards, "step {k}");
+            assert_eq!(sync.truncated, asynchronous.truncated, "step {k}");
+        }
+    }
+
+    #[test]
+    fn other_calls_while_a_step_is_in_flight_are_errors() {
+        let mut v = pendulums(2, 1);
+        v.step_async(&[0.0, 0.0]).unwrap();
+        assert!(v.step_async(&[0.0, 0.0]).is_err());
+        assert!(v.reset(Some(1)).is_err());
+        assert!(v.step(&[0.0, 0.0]).is_err());
+        v.step_wait().unwrap();
+        assert!(v.step_wait().is_err(), "nothing left to wait for");
+        v.step(&[0.0, 0.0]).unwrap();
     }
 }

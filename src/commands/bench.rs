@@ -35,6 +35,33 @@ pub enum What {
     Env(EnvArgs),
     /// The learner: CrossQ and SAC gradient steps per second, acting cost.
     Learner(LearnerArgs),
+    /// End-to-end training: env steps and updates per second of a short
+    /// seeded CrossQ training, sequential and overlapped, against the
+    /// learner alone.
+    Train(TrainArgs),
+}
+
+/// Arguments of `robocraft bench train`.
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// Robot to train on.
+    #[arg(long, default_value = "bez1")]
+    pub robot: String,
+    /// Envs of the vector env.
+    #[arg(long, default_value_t = 1)]
+    pub envs: usize,
+    /// Env steps per mode, after learning starts.
+    #[arg(long, default_value_t = 400)]
+    pub steps: u64,
+    /// Learner threads (0: every core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Hidden layers of actor and critics, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "512,512,256")]
+    pub hidden: Vec<usize>,
+    /// Exit with an error when a target is missed.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// Arguments of `robocraft bench learner`.
@@ -98,6 +125,22 @@ fn report_targets(targets: &[Target], strict: bool) -> anyhow::Result<()> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.what {
         What::Env(a) => bench_env(a),
+        What::Train(a) => {
+            let opts = robocraft_agents::run::bench::TrainBenchOptions {
+                robot: a.robot,
+                envs: a.envs,
+                steps: a.steps,
+                hidden: a.hidden,
+                threads: a.threads,
+                ..Default::default()
+            };
+            let bench = robocraft_agents::run::bench::train_bench(&opts)?;
+            print!("{bench}");
+            if a.strict && bench.targets().iter().any(|t| !t.met()) {
+                anyhow::bail!("missed the end-to-end target (see above)");
+            }
+            Ok(())
+        }
         What::Learner(a) => {
             let opts = robocraft_agents::run::bench::BenchOptions {
                 threads: a.threads,

@@ -429,6 +429,163 @@ impl fmt::Display for LearnerBench {
     }
 }
 
+/// What `robocraft bench train` measures: a short seeded training.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainBenchOptions {
+    /// Robot to train on (a bundled name, `uhg:<name>` or a profile path).
+    pub robot: String,
+    /// Envs of the vector env.
+    pub envs: usize,
+    /// Env steps after learning starts, per mode.
+    pub steps: u64,
+    /// Env steps of random actions before learning starts.
+    pub learning_starts: u64,
+    /// Hidden layers of actor and critics.
+    pub hidden: Vec<usize>,
+    /// Learner threads (0: every core).
+    pub threads: usize,
+}
+
+impl Default for TrainBenchOptions {
+    /// The paper's networks, one env and one update per env step (the
+    /// issue's end-to-end measurement), bez1.
+    fn default() -> Self {
+        Self {
+            robot: "bez1".into(),
+            envs: 1,
+            steps: 400,
+            learning_starts: 256,
+            hidden: vec![512, 512, 256],
+            threads: 0,
+        }
+    }
+}
+
+/// The figures of `robocraft bench train`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainBench {
+    /// The options measured.
+    pub options: TrainBenchOptions,
+    /// Updates per second of the learner alone on the run's own buffer.
+    pub learner_updates_per_s: f64,
+    /// End-to-end env steps per second, learning after each step.
+    pub sequential_steps_per_s: f64,
+    /// Updates per second in the same window.
+    pub sequential_updates_per_s: f64,
+    /// End-to-end env steps per second with learning overlapped (`overlap`).
+    pub overlapped_steps_per_s: f64,
+    /// Updates per second in the same window.
+    pub overlapped_updates_per_s: f64,
+}
+
+/// End-to-end training must reach this share of the learner-only rate.
+pub const END_TO_END_TARGET: f64 = 0.9;
+
+impl TrainBench {
+    /// The stated targets and the figures measured for them.
+    pub fn targets(&self) -> Vec<Target> {
+        vec![Target::at_least(
+            "overlapped training / learner-only updates",
+            self.overlapped_updates_per_s / self.learner_updates_per_s,
+            END_TO_END_TARGET,
+        )]
+    }
+}
+
+impl fmt::Display for TrainBench {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let o = &self.options;
+        writeln!(
+            f,
+            "training benchmark: CrossQ {:?} on {}, {} env(s), 1 update per env step, {} steps per mode after {} random ones",
+            o.hidden, o.robot, o.envs, o.steps, o.learning_starts
+        )?;
+        writeln!(
+            f,
+            "  learner alone:           {:7.1} updates/s",
+            self.learner_updates_per_s
+        )?;
+        for (what, steps, updates) in [
+            (
+                "sequential",
+                self.sequential_steps_per_s,
+                self.sequential_updates_per_s,
+            ),
+            (
+                "overlapped",
+                self.overlapped_steps_per_s,
+                self.overlapped_updates_per_s,
+            ),
+        ] {
+            writeln!(
+                f,
+                "  {what}, end to end:  {steps:7.1} env steps/s, {updates:7.1} updates/s ({:.0} % of the learner alone)",
+                100.0 * updates / self.learner_updates_per_s
+            )?;
+        }
+        write_targets(f, &self.targets())
+    }
+}
+
+/// Measures `robocraft bench train`: the same seeded training twice, with
+/// learning after each env step and overlapped with it, timed after
+/// learning starts, and the learner alone on the first run's buffer.
+pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
+    use crate::run::envs::{compile_robots, make_envs};
+    use crate::run::trainer::{Trainer, TrainerConfig};
+    let pool = compile_robots(std::slice::from_ref(&opts.robot))?;
+    let env_config = robocraft_env::fall_recovery::FallRecoveryConfig::default();
+    let measure = |overlap: bool| -> Result<(f64, f64, Trainer<_>)> {
+        let mut cfg = AgentConfig::crossq();
+        cfg.actor_hidden = opts.hidden.clone();
+        cfg.critic_hidden = opts.hidden.clone();
+        cfg.threads = opts.threads;
+        let envs = make_envs(&pool, &env_config, opts.envs, 0)?;
+        let (low, high) = (
+            envs.action_space().low.clone(),
+            envs.action_space().high.clone(),
+        );
+        let agent = Agent::new(cfg, envs.observation_space().dim(), low, high)?;
+        let tc = TrainerConfig {
+            learning_starts: opts.learning_starts,
+            buffer_size: 100_000,
+            overlap,
+            ..TrainerConfig::default()
+        };
+        let mut trainer = Trainer::new(agent, envs, tc)?;
+        trainer.run_steps(opts.learning_starts, &mut |_| {})?;
+        let (steps0, updates0) = (trainer.env_steps(), trainer.agent().n_updates());
+        let t = Instant::now();
+        trainer.run_steps(opts.steps, &mut |_| {})?;
+        let secs = t.elapsed().as_secs_f64();
+        let steps = (trainer.env_steps() - steps0) as f64 / secs;
+        let updates = (trainer.agent().n_updates() - updates0) as f64 / secs;
+        Ok((steps, updates, trainer))
+    };
+    let (sequential_steps_per_s, sequential_updates_per_s, mut trainer) = measure(false)?;
+    let (overlapped_steps_per_s, overlapped_updates_per_s, _) = measure(true)?;
+    let updates = opts.steps.max(30);
+    let batch_size = trainer.agent().config().batch_size;
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut batch = Batch::default();
+    let buffer = trainer.buffer().clone();
+    let agent = trainer.agent_mut();
+    let t = Instant::now();
+    for _ in 0..updates {
+        buffer.sample(batch_size, &mut rng, &mut batch);
+        agent.update(&batch)?;
+    }
+    let learner_updates_per_s = updates as f64 / t.elapsed().as_secs_f64();
+    Ok(TrainBench {
+        options: opts.clone(),
+        learner_updates_per_s,
+        sequential_steps_per_s,
+        sequential_updates_per_s,
+        overlapped_steps_per_s,
+        overlapped_updates_per_s,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

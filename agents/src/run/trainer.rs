@@ -43,8 +43,15 @@ pub struct TrainerConfig {
     /// finetuning: a pretrained policy fills the buffer with its own actions).
     #[serde(default = "default_true")]
     pub random_warmup: bool,
-    /// Gradient updates per env step (the update-to-data ratio).
+    /// Gradient updates per env step (the update-to-data ratio; the
+    /// reference project's 8 updates per step of 16 envs is 0.5).
     pub updates_per_step: f64,
+    /// Learn while the envs simulate: each step's updates run while the
+    /// vector env steps the actions chosen before them, so they sample a
+    /// buffer without that step's transitions (one step of data staleness,
+    /// as asynchronous actors have). Off by default: results then depend
+    /// only on the seed, and runs are bit-identical to earlier versions.
+    pub overlap: bool,
     /// Seed of the exploration, minibatch and env-reset generators.
     pub seed: u64,
     /// Loss scalars are averaged and logged every this many env steps.
@@ -63,6 +70,7 @@ impl Default for TrainerConfig {
             learning_starts: 100,
             random_warmup: true,
             updates_per_step: 1.0,
+            overlap: false,
             seed: 0,
             log_every: 1000,
         }
@@ -430,6 +438,27 @@ impl<E: Env + 'static> Trainer<E> {
         Ok(())
     }
 
+    /// The updates that `n_envs` env steps earn at `updates_per_step`, once
+    /// `learning_starts` env steps are in the buffer.
+    fn learn(&mut self, n_envs: usize) -> Result<()> {
+        if self.state.env_steps < self.config.learning_starts || self.buffer.is_empty() {
+            return Ok(());
+        }
+        self.state.update_budget += n_envs as f64 * self.config.updates_per_step;
+        while self.state.update_budget >= 1.0 {
+            self.state.update_budget -= 1.0;
+            self.buffer.sample(
+                self.agent.config().batch_size,
+                &mut self.state.sample_rng,
+                &mut self.batch,
+            );
+            let m = self.agent.update(&self.batch)?;
+            self.state.log_window.add(&m);
+            self.last_metrics = Some(m);
+        }
+        Ok(())
+    }
+
     /// Runs `n` more env steps (rounded up to whole vector steps), calling
     /// `progress` after each vector step.
     pub fn run_steps(&mut self, n: u64, progress: &mut dyn FnMut(&Progress)) -> Result<()> {
@@ -452,7 +481,17 @@ impl<E: Env + 'static> Trainer<E> {
                     .act_normalized(&self.obs, n_envs, false, &mut self.state.rng)?
             };
             let env_actions = self.agent.scale_actions(&actions);
-            let step = self.envs.step(&env_actions)?;
+            let step = if self.config.overlap {
+                self.envs.step_async(&env_actions)?;
+                // The updates this step earns, on the buffer as it was
+                // before the step (learning starts one step later).
+                let learned = self.learn(n_envs);
+                let step = self.envs.step_wait()?;
+                learned?;
+                step
+            } else {
+                self.envs.step(&env_actions)?
+            };
             for i in 0..n_envs {
                 let next = step.infos[i]
                     .final_observation
@@ -477,19 +516,8 @@ impl<E: Env + 'static> Trainer<E> {
             }
             self.obs = step.obs;
 
-            if self.state.env_steps >= self.config.learning_starts {
-                self.state.update_budget += n_envs as f64 * self.config.updates_per_step;
-                while self.state.update_budget >= 1.0 {
-                    self.state.update_budget -= 1.0;
-                    self.buffer.sample(
-                        self.agent.config().batch_size,
-                        &mut self.state.sample_rng,
-                        &mut self.batch,
-                    );
-                    let m = self.agent.update(&self.batch)?;
-                    self.state.log_window.add(&m);
-                    self.last_metrics = Some(m);
-                }
+            if !self.config.overlap {
+                self.learn(n_envs)?;
             }
 
             let elapsed = start.elapsed().as_secs_f64().max(1e-9);
