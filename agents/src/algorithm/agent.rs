@@ -97,7 +97,7 @@ pub enum CriticTargets {
     None,
     /// SAC: Polyak-averaged copies of both critics,
     /// `θ' ← (1 − τ) θ' + τ θ` after every update.
-    Polyak([Mlp; 2]),
+    Polyak(Box<[Mlp; 2]>),
 }
 
 impl CriticTargets {
@@ -273,7 +273,7 @@ impl Agent {
             Mlp::new(critic_spec, config.brn.clone(), &mut init_rng),
         ];
         let targets = match config.algorithm {
-            Algorithm::Sac => CriticTargets::Polyak(critics.clone()),
+            Algorithm::Sac => CriticTargets::Polyak(Box::new(critics.clone())),
             Algorithm::CrossQ => CriticTargets::None,
         };
         let adam = config.adam();
