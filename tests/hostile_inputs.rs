@@ -1110,6 +1110,23 @@ fn hostile_inputs_give_clear_errors() {
         ]),
         &["episode_seconds"],
     );
+    let starts_unknown = write(
+        &root.join("starts_unknown.json"),
+        "[{\"qpos\": [0.0], \"qvel\": [0.0], \"ctrl\": [0.0], \"seed\": 3}]",
+    );
+    add(
+        "eval --starts with an unknown key",
+        v(&[
+            "eval",
+            "--policy",
+            &small,
+            "--robot",
+            "bez1",
+            "--starts",
+            &starts_unknown,
+        ]),
+        &["starts_unknown.json", "unknown field `seed`"],
+    );
     add(
         "train unknown algorithm",
         v(&[

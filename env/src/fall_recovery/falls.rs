@@ -32,8 +32,11 @@ use super::config::FallConfig;
 use crate::error::{EnvError, Result};
 use crate::robot::CompiledRobot;
 
-/// A settled fall: the state an episode starts from.
+/// A settled fall: the state an episode starts from. Read from files too
+/// (`robocraft eval --starts`), so a misspelt key is an error, not a
+/// silently ignored field.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SettledState {
     /// Positions.
     pub qpos: Vec<f64>,
