@@ -105,11 +105,8 @@ pub struct EnvArgs {
 /// 2-thread / 1-thread speed-up of the vector env the project aims for.
 const VECTOR_SPEEDUP_TARGET: f64 = 1.8;
 
-/// Prints the targets and, under `strict`, fails when one was missed.
-fn report_targets(targets: &[Target], strict: bool) -> anyhow::Result<()> {
-    let mut text = String::new();
-    write_targets(&mut text, targets)?;
-    print!("{text}");
+/// Under `strict`, an error naming every missed target.
+fn fail_on_missed(targets: &[Target], strict: bool) -> anyhow::Result<()> {
     let missed: Vec<&str> = targets
         .iter()
         .filter(|t| !t.met())
@@ -136,10 +133,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             };
             let bench = robocraft_agents::run::bench::train_bench(&opts)?;
             print!("{bench}");
-            if a.strict && bench.targets().iter().any(|t| !t.met()) {
-                anyhow::bail!("missed the end-to-end target (see above)");
-            }
-            Ok(())
+            fail_on_missed(&bench.targets(), a.strict)
         }
         What::Learner(a) => {
             let opts = robocraft_agents::run::bench::BenchOptions {
@@ -150,10 +144,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             };
             let bench = robocraft_agents::run::bench::learner_bench(&opts)?;
             print!("{bench}");
-            if a.strict && bench.targets().iter().any(|t| !t.met()) {
-                anyhow::bail!("missed a learner target (see above)");
-            }
-            Ok(())
+            fail_on_missed(&bench.targets(), a.strict)
         }
     }
 }
@@ -322,20 +313,21 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
             .map(|n| n.get())
             .unwrap_or(1)
     );
-    report_targets(
-        &[
-            Target::at_most(
-                "control step, env / raw mj_steps",
-                env_step / raw_step,
-                1.05,
-            ),
-            Target::at_most("reset from the fall cache (ms)", reset_us / 1e3, 1.0),
-            Target::at_least(
-                "vector env, 2 threads / 1 thread",
-                rates[1] / rates[0],
-                VECTOR_SPEEDUP_TARGET,
-            ),
-        ],
-        a.strict,
-    )
+    let targets = [
+        Target::at_most(
+            "control step, env / raw mj_steps",
+            env_step / raw_step,
+            1.05,
+        ),
+        Target::at_most("reset from the fall cache (ms)", reset_us / 1e3, 1.0),
+        Target::at_least(
+            "vector env, 2 threads / 1 thread",
+            rates[1] / rates[0],
+            VECTOR_SPEEDUP_TARGET,
+        ),
+    ];
+    let mut text = String::new();
+    write_targets(&mut text, &targets)?;
+    print!("{text}");
+    fail_on_missed(&targets, a.strict)
 }

@@ -535,7 +535,7 @@ pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
     use crate::run::trainer::{Trainer, TrainerConfig};
     let pool = compile_robots(std::slice::from_ref(&opts.robot))?;
     let env_config = robocraft_env::fall_recovery::FallRecoveryConfig::default();
-    let measure = |overlap: bool| -> Result<(f64, f64, Trainer<_>)> {
+    let measure = |overlap: bool| -> Result<(f64, f64, f64, Trainer<_>)> {
         let mut cfg = AgentConfig::crossq();
         cfg.actor_hidden = opts.hidden.clone();
         cfg.critic_hidden = opts.hidden.clone();
@@ -560,22 +560,20 @@ pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
         let secs = t.elapsed().as_secs_f64();
         let steps = (trainer.env_steps() - steps0) as f64 / secs;
         let updates = (trainer.agent().n_updates() - updates0) as f64 / secs;
-        Ok((steps, updates, trainer))
+        Ok((steps, updates, secs, trainer))
     };
-    let (sequential_steps_per_s, sequential_updates_per_s, mut trainer) = measure(false)?;
-    let (overlapped_steps_per_s, overlapped_updates_per_s, _) = measure(true)?;
-    let updates = opts.steps.max(30);
-    let batch_size = trainer.agent().config().batch_size;
-    let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let mut batch = Batch::default();
-    let buffer = trainer.buffer().clone();
-    let agent = trainer.agent_mut();
-    let t = Instant::now();
-    for _ in 0..updates {
-        buffer.sample(batch_size, &mut rng, &mut batch);
-        agent.update(&batch)?;
-    }
-    let learner_updates_per_s = updates as f64 / t.elapsed().as_secs_f64();
+    let (sequential_steps_per_s, sequential_updates_per_s, secs, trainer) = measure(false)?;
+    let (overlapped_steps_per_s, overlapped_updates_per_s, _, _) = measure(true)?;
+    // The learner alone on the first run's buffer, for as long as a mode ran.
+    let (mut agent, _, buffer) = trainer.into_parts();
+    let batch_size = agent.config().batch_size;
+    let learner_updates_per_s = time_updates(
+        &mut |b| agent.update(b).map(|_| ()),
+        &buffer,
+        batch_size,
+        secs,
+        &mut ChaCha8Rng::seed_from_u64(5),
+    )?;
     Ok(TrainBench {
         options: opts.clone(),
         learner_updates_per_s,
