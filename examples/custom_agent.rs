@@ -13,9 +13,8 @@
 //! prints the robot and its profile, then per fall whether the robot got up,
 //! the return and the episode's length.
 
-use robocraft_env::fall_recovery::evaluation::EpisodeRecord;
+use robocraft_env::fall_recovery::EpisodeRecord;
 use robocraft_env::fall_recovery::observation::{RPY, TARGETS};
-use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
 use robocraft_env::{Env, Policy};
 
 mod common;
@@ -65,16 +64,11 @@ fn run_episode<E: Env>(
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
-    let robot = common::robot_name(args.next().unwrap_or_else(|| "sigmaban".into()));
-    let episodes: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(3);
-    let config = FallRecoveryConfig::default();
-    println!(
-        "pose controller on {}: {episodes} falls, episodes of up to {} s",
-        common::describe_robot(&robot)?,
-        config.episode_seconds
-    );
-    let mut env = FallRecoveryEnv::from_names(&[robot.as_str()], config)?;
+    let common::Episodes {
+        robot,
+        count: episodes,
+        mut env,
+    } = common::episodes_from_args("pose controller")?;
     let mut agent = PoseController {
         gain: 4.0,
         max_speed: 6.0,

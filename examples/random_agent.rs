@@ -10,22 +10,16 @@
 
 use rand::SeedableRng;
 use robocraft_env::Env;
-use robocraft_env::fall_recovery::evaluation::EpisodeRecord;
-use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
+use robocraft_env::fall_recovery::EpisodeRecord;
 
 mod common;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut args = std::env::args().skip(1);
-    let robot = common::robot_name(args.next().unwrap_or_else(|| "sigmaban".into()));
-    let episodes: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(3);
-    let config = FallRecoveryConfig::default();
-    println!(
-        "random agent on {}: {episodes} falls, episodes of up to {} s",
-        common::describe_robot(&robot)?,
-        config.episode_seconds
-    );
-    let mut env = FallRecoveryEnv::from_names(&[robot.as_str()], config)?;
+    let common::Episodes {
+        robot,
+        count: episodes,
+        mut env,
+    } = common::episodes_from_args("random agent")?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let mut got_up = 0;
     for episode in 0..episodes {

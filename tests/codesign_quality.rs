@@ -88,7 +88,7 @@ fn held_out_falls_are_disjoint_from_search_guard_and_finetuning_falls() {
     let Some((dir, r)) = quick_run() else { return };
     let falls = &r["falls"];
     let set = |v: &serde_json::Value| -> Vec<FallId> {
-        robocraft_codesign::falls::FallSet {
+        robocraft_codesign::FallSet {
             seed: v["seed"].as_u64().unwrap(),
             episodes: v["episodes"].as_u64().unwrap() as usize,
         }

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use robocraft_agents::run::{self as checkpoint, Restore};
 use robocraft_agents::{
@@ -25,25 +25,6 @@ fn small_config(algorithm: Algorithm, hidden: Vec<usize>) -> AgentConfig {
     c.brn.warmup_steps = 4;
     c.brn.ramp_steps = 4;
     c
-}
-
-fn random_buffer(o: usize, a: usize, n: usize, seed: u64) -> ReplayBuffer {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut buf = ReplayBuffer::new(n, o, a).unwrap();
-    for _ in 0..n {
-        let ob: Vec<f32> = (0..o).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let nb: Vec<f32> = (0..o).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let ac: Vec<f32> = (0..a).map(|_| rng.random_range(-1.0..1.0)).collect();
-        buf.push(
-            &ob,
-            &ac,
-            rng.random_range(-1.0..1.0),
-            &nb,
-            rng.random_bool(0.1),
-        )
-        .unwrap();
-    }
-    buf
 }
 
 /// Everything numeric an agent holds, for bitwise comparison.
@@ -82,7 +63,7 @@ fn updates(
 fn agent_resume(algorithm: Algorithm) {
     let dir = tempfile::tempdir().unwrap();
     let (o, a) = (6, 2);
-    let buf = random_buffer(o, a, 500, 1);
+    let buf = ReplayBuffer::uniform_noise(500, (o, a), 0.1, 1).unwrap();
     let mut agent = Agent::new(
         small_config(algorithm, vec![16, 16]),
         o,
@@ -309,7 +290,7 @@ fn resuming_needs_the_replay_buffer() {
 fn weights_only_checkpoint_finetunes_like_a_weights_restore() {
     let (full, light) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let (o, a) = (6, 2);
-    let buf = random_buffer(o, a, 500, 1);
+    let buf = ReplayBuffer::uniform_noise(500, (o, a), 0.1, 1).unwrap();
     let config = small_config(Algorithm::CrossQ, vec![16, 16]);
     let mut trained = Agent::new(config.clone(), o, vec![-1.0; a], vec![2.0; a]).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(9);

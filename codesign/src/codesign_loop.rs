@@ -35,7 +35,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use robocraft_env::fall_recovery::evaluation::episodes_batched;
+use robocraft_env::fall_recovery::episodes_batched;
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryEnv, evaluate_batched};
 use robocraft_env::morphology::{DesignSpace, MorphologyCache, MorphologyStore};
 use robocraft_env::vector::VectorEnv;
@@ -298,7 +298,10 @@ fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T> {
 }
 
 impl CodesignRun {
-    /// Starts a new run in `dir` (which must not hold a run already).
+    /// Starts a new run in `dir` (which must not hold a run already): writes
+    /// its settings, searcher and state at iteration 0, then opens it as
+    /// [`CodesignRun::resume`] does, so a new run and a resumed one are built
+    /// by the same code.
     pub fn start(
         config: CodesignConfig,
         dir: &Path,
@@ -306,7 +309,6 @@ impl CodesignRun {
         make_loader: &dyn Fn(&CodesignConfig) -> Box<dyn ControllerLoader>,
     ) -> Result<Self> {
         config.validate()?;
-        let loader = make_loader(&config);
         let paths = RunPaths {
             root: dir.to_owned(),
         };
@@ -321,17 +323,20 @@ impl CodesignRun {
         }
         let mut config = config;
         config.policy = Some(pi0.to_owned());
-        std::fs::create_dir_all(dir).map_err(|e| folder_err(dir, e))?;
-        let text = toml::to_string_pretty(&config).map_err(|e| folder_err(&paths.config(), e))?;
-        robocraft_env::fsutil::write_atomic(paths.config(), text.as_bytes())?;
-        let controller = loader.load(pi0).map_err(RunError::Controller)?;
-        let parts = Self::build(&config, &paths)?;
+        // π0 and the robot are checked before anything is written.
+        make_loader(&config)
+            .load(pi0)
+            .map_err(RunError::Controller)?;
+        let base = CompiledRobot::from_profile(Arc::new(robots::resolve(&config.robot)?))?;
         let searcher = make_searcher(
             config.searcher,
-            parts.space.dim(),
+            DesignSpace::for_robot(&base)?.dim(),
             config.seed,
             &config.searchers,
         )?;
+        std::fs::create_dir_all(dir).map_err(|e| folder_err(dir, e))?;
+        let text = toml::to_string_pretty(&config).map_err(|e| folder_err(&paths.config(), e))?;
+        robocraft_env::fsutil::write_atomic(paths.config(), text.as_bytes())?;
         let state = LoopState {
             iteration: 0,
             stage: Stage::Sample,
@@ -354,21 +359,9 @@ impl CodesignRun {
             elapsed_seconds: 0.0,
             config_text: Some(text),
         };
-        let mut run = Self {
-            config,
-            paths,
-            parts,
-            loader,
-            controller,
-            searcher,
-            state,
-            started: Instant::now(),
-            tensorboard: None,
-            _lock: lock,
-        };
-        run.save_searcher()?;
-        run.save_state()?;
-        Ok(run)
+        write_json(&paths.searcher(state.searcher_version), &searcher.state()?)?;
+        write_json(&paths.state(), &state)?;
+        Self::open(paths, lock, make_loader)
     }
 
     /// Resumes the run in `dir` where it stopped.
@@ -386,6 +379,16 @@ impl CodesignRun {
             ));
         }
         let lock = robocraft_env::fsutil::RunLock::acquire(dir)?;
+        Self::open(paths, lock, make_loader)
+    }
+
+    /// Opens the run folder whose lock this process holds, checking that its
+    /// settings are still those it started with.
+    fn open(
+        paths: RunPaths,
+        lock: robocraft_env::fsutil::RunLock,
+        make_loader: &dyn Fn(&CodesignConfig) -> Box<dyn ControllerLoader>,
+    ) -> Result<Self> {
         let text =
             std::fs::read_to_string(paths.config()).map_err(|e| folder_err(&paths.config(), e))?;
         let config =

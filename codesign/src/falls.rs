@@ -25,7 +25,7 @@
 //! [`evaluate_batched`]: robocraft_env::fall_recovery::evaluate_batched
 
 use robocraft_env::fall_recovery::FallId;
-use robocraft_env::fall_recovery::evaluation::evaluation_episode;
+use robocraft_env::fall_recovery::evaluation_episode;
 use serde::{Deserialize, Serialize};
 
 /// A seeded set of evaluation falls.

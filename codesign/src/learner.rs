@@ -37,7 +37,7 @@ pub fn shipped_policy() -> Result<PathBuf, ControllerError> {
 
 /// A trained agent driving the co-design loop.
 pub struct AgentController {
-    agent: Option<Agent>,
+    agent: Agent,
     env: FallRecoveryConfig,
     envs: usize,
     threads: usize,
@@ -47,23 +47,17 @@ impl AgentController {
     /// Wraps an agent; finetuning runs `envs` envs with `env` settings on `threads` threads.
     pub fn new(agent: Agent, env: FallRecoveryConfig, envs: usize, threads: usize) -> Self {
         Self {
-            agent: Some(agent),
+            agent,
             env,
             envs,
             threads,
         }
     }
-
-    fn agent(&self) -> &Agent {
-        self.agent
-            .as_ref()
-            .expect("the agent is only taken during finetuning")
-    }
 }
 
 impl Policy for AgentController {
     fn act(&mut self, obs: &[f32], n: usize) -> robocraft_env::Result<Vec<f32>> {
-        self.agent()
+        self.agent
             .act(obs, n, true)
             .map_err(|e| robocraft_env::EnvError::Policy(e.to_string()))
     }
@@ -96,7 +90,7 @@ impl Controller for AgentController {
             seed,
             ..TrainerConfig::default()
         };
-        let mut agent = self.agent.take().expect("agent present");
+        let agent = &mut self.agent;
         agent.set_learning_rates(settings.actor_lr as f32, settings.critic_lr as f32);
         agent.set_actor_stats_frozen(settings.freeze_actor_stats);
         let warmup = settings.critic_warmup.min(steps);
@@ -108,11 +102,11 @@ impl Controller for AgentController {
             outcome = trainer.run_steps(steps - warmup, &mut |_| {});
         }
         let episodes = trainer.take_episodes();
-        let (mut agent, _, _) = trainer.into_parts();
-        agent.set_actor_frozen(false);
-        agent.set_actor_stats_frozen(false);
-        agent.set_task(Some(robocraft_agents::TaskRecord::of(&self.env)));
-        self.agent = Some(agent);
+        drop(trainer);
+        self.agent.set_actor_frozen(false);
+        self.agent.set_actor_stats_frozen(false);
+        self.agent
+            .set_task(Some(robocraft_agents::TaskRecord::of(&self.env)));
         outcome?;
         let finished: Vec<f64> = episodes.iter().filter(|e| !e.cut).map(|e| e.ret).collect();
         Ok(FinetuneStats {
@@ -129,7 +123,7 @@ impl Controller for AgentController {
         // Written beside, then renamed: a kill never leaves a half checkpoint under `dir`.
         let tmp = dir.with_extension("partial");
         let _ = std::fs::remove_dir_all(&tmp);
-        save_agent(self.agent(), &tmp)?;
+        save_agent(&self.agent, &tmp)?;
         if dir.exists() {
             std::fs::remove_dir_all(dir)?;
         }

@@ -2,24 +2,34 @@
 //! search and policy finetuning, the searchers, the scores it keeps, and the
 //! reports of finished runs.
 //!
-//! | module | what it is |
-//! |---|---|
-//! | [`codesign_loop`] | Algorithm 1 as a resumable run folder |
-//! | [`config`] | every setting, the `quick`, `medium` and `paper` presets |
-//! | [`finetune`] | the per-iteration policy update and its acceptance rule |
-//! | [`falls`] | which falls each score is measured on (search, guard, held-out) |
-//! | [`search`] | the morphology searchers behind one ask/tell trait |
-//! | [`priority_buffer`] | the Top-K of morphologies |
-//! | [`controller`], [`learner`] | the policy side the loop drives |
-//! | [`decomposition`], [`result`], [`report`] | RQ1-RQ3 figures of finished runs |
-pub mod codesign_loop;
-pub mod config;
-pub mod controller;
-pub mod decomposition;
-pub mod falls;
-pub mod finetune;
-pub mod learner;
-pub mod priority_buffer;
+//! | file | what it is | its face |
+//! |---|---|---|
+//! | `codesign_loop.rs` | Algorithm 1 as a resumable run folder | [`CodesignRun`], [`RunPaths`] |
+//! | `config.rs` | every setting, the `quick`, `medium` and `paper` presets | [`CodesignConfig`], [`Preset`] |
+//! | `finetune.rs` | the per-iteration policy update and its acceptance rule | [`FinetuneConfig`], [`Accept`] |
+//! | `falls.rs` | which falls each score is measured on (search, guard, held-out) | [`FallSet`] |
+//! | [`search`] | the morphology searchers behind one ask/tell trait | [`search::Searcher`] |
+//! | `priority_buffer.rs` | the Top-K of morphologies | [`PriorityBuffer`] |
+//! | `controller.rs`, `learner.rs` | the policy side the loop drives | [`Controller`], [`AgentController`] |
+//! | `decomposition.rs`, `result.rs`, [`report`] | RQ1-RQ3 figures of finished runs | [`Decomposition`], [`RunResult`] |
+mod codesign_loop;
+mod config;
+mod controller;
+mod decomposition;
+mod falls;
+mod finetune;
+mod learner;
+mod priority_buffer;
 pub mod report;
-pub mod result;
+mod result;
 pub mod search;
+
+pub use codesign_loop::{CodesignRun, Event, Result, RunError, RunPaths};
+pub use config::{CodesignConfig, ConfigError, Preset, parse_run_config};
+pub use controller::{Controller, ControllerError, ControllerLoader, FinetuneStats};
+pub use decomposition::{Decomposition, FourEvaluations, rq3_ratio};
+pub use falls::FallSet;
+pub use finetune::{Accept, FinetuneConfig, FinetuneRecord};
+pub use learner::{AgentController, AgentLoader, shipped_policy};
+pub use priority_buffer::{PriorityBuffer, Scored};
+pub use result::{IterationSummary, ParameterValue, RunFalls, RunResult};

@@ -2,10 +2,10 @@
 //! the RQ2 decomposition (its parts sum to ΔJ) and the report files.
 
 use rand::{Rng, SeedableRng};
-use robocraft_codesign::decomposition::{FourEvaluations, rq3_ratio};
-use robocraft_codesign::priority_buffer::{PriorityBuffer, Scored};
 use robocraft_codesign::report::{load_results, write_report};
-use robocraft_codesign::result::{IterationSummary, ParameterValue, RunResult};
+use robocraft_codesign::{FourEvaluations, rq3_ratio};
+use robocraft_codesign::{IterationSummary, ParameterValue, RunResult};
+use robocraft_codesign::{PriorityBuffer, Scored};
 
 fn scored(rng: &mut impl Rng, tag: usize) -> Scored {
     Scored {
@@ -227,7 +227,7 @@ fn report_writes_tables_and_plots() {
 
 #[test]
 fn training_get_up_curve_is_a_moving_share_per_design() {
-    use robocraft_codesign::report::plots::{SUCCESS_WINDOW, get_up_series, success_curve};
+    use robocraft_codesign::report::{SUCCESS_WINDOW, get_up_series, success_curve};
     // bez1: 100 failed falls, then 50 get-ups, with standing starts and an
     // old-format row between them that must not count; nugus: one get-up.
     let mut csv = String::from("env_step,return,length,robot,start,success,head_ratio\n");
@@ -262,7 +262,7 @@ fn training_get_up_curve_is_a_moving_share_per_design() {
 
 #[test]
 fn report_for_a_profile_path_robot_names_its_files_by_a_slug() {
-    use robocraft_codesign::report::plots::robot_slug;
+    use robocraft_codesign::report::robot_slug;
     assert_eq!(robot_slug("bez1"), "bez1");
     assert_eq!(robot_slug("uhg:bez1"), "uhg_bez1");
     assert_eq!(
@@ -328,7 +328,7 @@ fn report_for_a_profile_path_robot_names_its_files_by_a_slug() {
 
 #[test]
 fn tables_never_print_a_negative_zero() {
-    use robocraft_codesign::report::tables::{fixed, rq1, rq2, signed};
+    use robocraft_codesign::report::{fixed, rq1, rq2, signed};
     assert_eq!(fixed(-0.004, 2), "0.00");
     assert_eq!(fixed(-0.0, 2), "0.00");
     assert_eq!(fixed(-0.006, 2), "-0.01");

@@ -5,7 +5,7 @@
 
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use robocraft_codesign::report::plots::{
+use robocraft_codesign::report::{
     CAPTION_SIZE, DESC_SIZE, LABEL_SIZE, font, integer_tick, iteration_ticks, value_tick,
 };
 

@@ -519,7 +519,7 @@ fn test_functions_have_their_known_optima() {
 /// evolutionary and RL searchers stayed random search (0 updates).
 #[test]
 fn every_searcher_updates_its_model_within_the_small_presets() {
-    use robocraft_codesign::config::{CodesignConfig, Preset};
+    use robocraft_codesign::{CodesignConfig, Preset};
     let dim = 12;
     for preset in [Preset::Quick, Preset::Medium] {
         for kind in SearcherKind::ALL {

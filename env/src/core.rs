@@ -88,7 +88,7 @@ pub trait Env: Send {
 /// row-major. The one policy trait of the workspace: the agents' actor
 /// snapshots (`robocraft_agents::PolicyHandle`), the co-design's
 /// controllers and hand-written controllers implement it, and
-/// [`crate::fall_recovery::evaluation`] runs one over a
+/// [`crate::fall_recovery::evaluate_batched`] runs one over a
 /// [`crate::vector::VectorEnv`] with one call per step.
 ///
 /// A closure `FnMut(&[f32], usize) -> Vec<f32>` is a policy that cannot fail.

@@ -1,7 +1,7 @@
 //! # robocraft-env
 //!
 //! The simulation side of RoboCraft: a Gymnasium-style [`Env`] trait with
-//! [`BoxSpace`]s, the MuJoCo wrapper ([`sim`], [`robot`]), the paper's
+//! [`BoxSpace`]s, the MuJoCo wrapper ([`sim`], [`CompiledRobot`]), the paper's
 //! fall-recovery task ([`fall_recovery::FallRecoveryEnv`]), robot profiles
 //! ([`profile`]) and where robots are found ([`robots`]), and a threaded
 //! [`vector::VectorEnv`].
@@ -9,28 +9,28 @@
 //! Where things are:
 //! - the reward: [`fall_recovery::reward`];
 //! - the observation layout: [`fall_recovery::observation`];
-//! - the initial falls and their cache: [`fall_recovery::falls`];
-//! - domain randomisation: [`fall_recovery::randomization`];
+//! - the initial falls and their cache: `fall_recovery/falls.rs` ([`fall_recovery::FallCache`]);
+//! - domain randomisation: `fall_recovery/randomization.rs` ([`fall_recovery::Randomization`]);
 //! - the design space, morphologies and their store: [`morphology`].
 
-pub mod core;
+mod core;
 pub mod error;
 pub mod fall_recovery;
 pub mod fsutil;
 pub mod import;
 pub mod morphology;
 pub mod profile;
-pub mod robot;
+mod robot;
 pub mod robots;
 pub mod sim;
-pub mod space;
+mod space;
 pub mod tasks;
 pub mod vector;
 
 pub use crate::core::{Env, Info, Policy, Step};
 pub use error::{EnvError, Result};
 pub use profile::RobotProfile;
-pub use robot::CompiledRobot;
+pub use robot::{CompiledRobot, RobotIndices};
 pub use space::BoxSpace;
 
 /// The MuJoCo bindings, for users who need the raw model or data.

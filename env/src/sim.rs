@@ -3,7 +3,7 @@
 //! XML that names a model by content hash, and small frame helpers.
 //!
 //! Everything that touches MuJoCo's C structures lives here or in
-//! [`crate::robot`], so that the task code reads as the paper states it.
+//! [`crate::CompiledRobot`], so that the task code reads as the paper states it.
 
 use std::path::Path;
 
@@ -385,8 +385,8 @@ pub fn quat_to_mat(q: [f64; 4]) -> [[f64; 3]; 3] {
 }
 
 /// Roll, pitch and yaw of a rotation matrix (row-major, MuJoCo's `xmat`), as
-/// the reference env defines them: pitch = −atan2(R[6], R[8]),
-/// roll = atan2(R[7], R[8]), yaw = atan2(R[3], R[0]).
+/// the reference env defines them: `pitch = −atan2(R[6], R[8])`,
+/// `roll = atan2(R[7], R[8])`, `yaw = atan2(R[3], R[0])`.
 #[inline]
 pub fn trunk_rpy(r: &[f64; 9]) -> [f64; 3] {
     [r[7].atan2(r[8]), -r[6].atan2(r[8]), r[3].atan2(r[0])]

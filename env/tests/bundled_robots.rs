@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
-use robocraft_env::fall_recovery::falls::generate_fall;
+use robocraft_env::fall_recovery::generate_fall;
 use robocraft_env::fall_recovery::{
     FallConfig, FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions,
 };

@@ -384,7 +384,7 @@ fn falls_are_reproducible_and_cached() {
     let c = config(false);
     let cache = FallCache::new();
     let a = cache.get(&r, &c.falls, 11, 3).unwrap();
-    let b = robocraft_env::fall_recovery::falls::generate_fall(&r, &c.falls, 11, 3).unwrap();
+    let b = robocraft_env::fall_recovery::generate_fall(&r, &c.falls, 11, 3).unwrap();
     assert_eq!(*a, b);
     assert_eq!(cache.len(), 1);
     assert_ne!(*cache.get(&r, &c.falls, 11, 4).unwrap(), b);
@@ -693,7 +693,7 @@ fn standing_start_share_follows_the_probability() {
 #[test]
 fn evaluation_reports_the_final_head_height_and_the_falls() {
     use robocraft_env::fall_recovery::evaluate;
-    use robocraft_env::fall_recovery::evaluation::evaluation_episode;
+    use robocraft_env::fall_recovery::evaluation_episode;
     let mut c = config(true);
     c.episode_seconds = 1.0;
     let r = robot();

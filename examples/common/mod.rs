@@ -2,7 +2,34 @@
 //! outcome (a module, not an example: cargo takes `examples/*.rs` and
 //! `examples/*/main.rs` as examples).
 
-use robocraft_env::fall_recovery::evaluation::EpisodeRecord;
+use robocraft_env::fall_recovery::EpisodeRecord;
+use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
+
+/// An example's episodes: the robot and fall count of its command line
+/// (`[ROBOT] [EPISODES]`, sigmaban and 3 by default) and the env on them.
+// train_sac has a command line of its own.
+#[allow(dead_code)]
+pub struct Episodes {
+    pub robot: String,
+    pub count: u64,
+    pub env: FallRecoveryEnv,
+}
+
+/// Reads the command line, says what `agent` is about to run, and builds the env.
+#[allow(dead_code)]
+pub fn episodes_from_args(agent: &str) -> Result<Episodes, Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let robot = robot_name(args.next().unwrap_or_else(|| "sigmaban".into()));
+    let count: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(3);
+    let config = FallRecoveryConfig::default();
+    println!(
+        "{agent} on {}: {count} falls, episodes of up to {} s",
+        describe_robot(&robot)?,
+        config.episode_seconds
+    );
+    let env = FallRecoveryEnv::from_names(&[robot.as_str()], config)?;
+    Ok(Episodes { robot, count, env })
+}
 
 /// `name` as the env will resolve it: `name` itself if it resolves (a
 /// bundled robot, `uhg:<name>` or a profile path), else `uhg:<name>` (the

@@ -25,10 +25,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use plotters::prelude::*;
-use robocraft_codesign::decomposition::rq3_ratio;
-use robocraft_codesign::report::plots::{LABEL_SIZE, font};
-use robocraft_codesign::report::tables::{Table, fixed, signed};
-use robocraft_codesign::result::RunResult;
+use robocraft_codesign::RunResult;
+use robocraft_codesign::report::{LABEL_SIZE, font};
+use robocraft_codesign::report::{Table, fixed, signed};
+use robocraft_codesign::rq3_ratio;
 
 use crate::folder::GridFolder;
 
@@ -146,19 +146,12 @@ impl Collated {
         let mut header = vec!["Methods".to_string()];
         header.extend(self.robots.iter().cloned());
         header.push("average gain".into());
-        let mut md = Table {
-            header: header.clone(),
-            rows: Vec::new(),
-        };
-        let mut csv = Table {
-            header: {
-                let mut h = vec!["method".to_string()];
-                h.extend(self.robots.iter().cloned());
-                h.push("average_gain_percent".into());
-                h
-            },
-            rows: Vec::new(),
-        };
+        let mut md = Table::with_header(header);
+        let mut csv = Table::with_header(
+            std::iter::once("method".to_string())
+                .chain(self.robots.iter().cloned())
+                .chain(["average_gain_percent".to_string()]),
+        );
         let mut base_md = vec!["Base (initial design)".to_string()];
         let mut base_csv = vec!["base".to_string()];
         for r in &self.robots {
@@ -246,32 +239,20 @@ impl Collated {
         header.extend(self.robots.iter().cloned());
         let mut searcher_row = vec!["best searcher (Table II)".to_string()];
         let mut ratio_row = vec!["Pretrained vs. Finetuned".to_string()];
-        let mut csv = Table {
-            header: [
-                "robot",
-                "best_searcher",
-                "base",
-                "pretrained",
-                "finetuned",
-                "ratio",
-            ]
-            .map(String::from)
-            .to_vec(),
-            rows: Vec::new(),
-        };
+        let mut csv = Table::with_header([
+            "robot",
+            "best_searcher",
+            "base",
+            "pretrained",
+            "finetuned",
+            "ratio",
+        ]);
         for (robot, v) in &values {
             match v {
                 None => {
                     searcher_row.push(MISSING.into());
                     ratio_row.push(MISSING.into());
-                    csv.rows.push(vec![
-                        robot.clone(),
-                        String::new(),
-                        String::new(),
-                        String::new(),
-                        String::new(),
-                        String::new(),
-                    ]);
+                    csv.rows.push(csv.filler_row(robot, ""));
                 }
                 Some((s, base, pre, fin, ratio)) => {
                     searcher_row.push(searcher_label(s).to_string());
@@ -323,7 +304,7 @@ pub fn shares(control: f64, morphology: f64) -> Option<(f64, f64)> {
     (total > 1e-12).then(|| (control.abs() / total, morphology.abs() / total))
 }
 
-/// What [`write`] produced.
+/// What [`write()`] produced.
 #[derive(Clone, Debug)]
 pub struct Collation {
     /// Every file written.
@@ -350,51 +331,27 @@ pub fn write(folder: &GridFolder, out: &Path) -> anyhow::Result<Collation> {
     let (t2, t2csv, headline) = c.table2();
     let (t3, t3csv) = c.table3();
     let fig = c.fig4_values();
-    let mut fig_csv = Table {
-        header: [
-            "robot",
-            "best_searcher",
-            "control",
-            "morphology",
-            "control_share",
-            "morphology_share",
-        ]
-        .map(String::from)
-        .to_vec(),
-        rows: Vec::new(),
-    };
-    let mut fig_md = Table {
-        header: [
-            "robot",
-            "best searcher",
-            "control",
-            "morphology",
-            "control share",
-            "morphology share",
-        ]
-        .map(String::from)
-        .to_vec(),
-        rows: Vec::new(),
-    };
+    let mut fig_csv = Table::with_header([
+        "robot",
+        "best_searcher",
+        "control",
+        "morphology",
+        "control_share",
+        "morphology_share",
+    ]);
+    let mut fig_md = Table::with_header([
+        "robot",
+        "best searcher",
+        "control",
+        "morphology",
+        "control share",
+        "morphology share",
+    ]);
     for (robot, v) in &fig {
         match v {
             None => {
-                fig_csv.rows.push(vec![
-                    robot.clone(),
-                    String::new(),
-                    String::new(),
-                    String::new(),
-                    String::new(),
-                    String::new(),
-                ]);
-                fig_md.rows.push(vec![
-                    robot.clone(),
-                    MISSING.into(),
-                    MISSING.into(),
-                    MISSING.into(),
-                    MISSING.into(),
-                    MISSING.into(),
-                ]);
+                fig_csv.rows.push(fig_csv.filler_row(robot, ""));
+                fig_md.rows.push(fig_md.filler_row(robot, MISSING));
             }
             Some((s, ctl, mor)) => {
                 let sh = shares(*ctl, *mor);

@@ -41,8 +41,8 @@ use std::process::Command;
 use std::time::Instant;
 
 use anyhow::Context;
-use robocraft_codesign::config::CodesignConfig;
-use robocraft_codesign::finetune::Accept;
+use robocraft_codesign::Accept;
+use robocraft_codesign::CodesignConfig;
 use robocraft_env::Env;
 use robocraft_env::fall_recovery::{FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
 use serde::{Deserialize, Serialize};

@@ -19,7 +19,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use robocraft_codesign::config::{CodesignConfig, ConfigError};
+use robocraft_codesign::{CodesignConfig, ConfigError};
 use serde::{Deserialize, Serialize};
 
 use crate::spec::{Cell, GridSpec};
@@ -214,7 +214,7 @@ impl GridFolder {
     pub fn config_of(&self, cell: &Cell) -> anyhow::Result<CodesignConfig> {
         let started = self.cell_dir(cell).join("config.toml");
         if let Ok(text) = std::fs::read_to_string(&started) {
-            return robocraft_codesign::config::parse_run_config(&text)
+            return robocraft_codesign::parse_run_config(&text)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", started.display()));
         }
         cell_config(&self.record.spec, cell, &self.override_path())

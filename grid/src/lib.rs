@@ -3,8 +3,8 @@
 //!
 //! | module | what it is |
 //! |---|---|
-//! | [`spec`] | `GRID.toml`: parsing, checking and expansion into [`spec::Cell`]s |
-//! | [`folder`] | the grid folder's layout (`grid.json`, `cells/`, `logs/`, `slurm/`) |
+//! | `spec.rs` | `GRID.toml`: parsing, checking and expansion into [`Cell`]s |
+//! | `folder.rs` | the grid folder's layout (`grid.json`, `cells/`, `logs/`, `slurm/`) |
 //! | [`local`] | the local backend: N `robocraft codesign` child processes at once |
 //! | [`slurm`] | the Slurm backend: a job-array script, `sbatch`, `squeue`, `sacct` |
 //! | [`status`] | what each cell's run folder (and Slurm) says about it |
@@ -18,11 +18,11 @@
 
 pub mod collate;
 pub mod cost;
-pub mod folder;
+mod folder;
 pub mod local;
 pub mod slurm;
-pub mod spec;
+mod spec;
 pub mod status;
 
-pub use folder::GridFolder;
+pub use folder::{GridFolder, NextStep};
 pub use spec::{Cell, GridSpec};

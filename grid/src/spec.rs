@@ -32,7 +32,7 @@
 
 use std::path::{Path, PathBuf};
 
-use robocraft_codesign::config::Preset;
+use robocraft_codesign::Preset;
 use robocraft_codesign::search::SearcherKind;
 use serde::{Deserialize, Serialize};
 
@@ -529,7 +529,7 @@ impl GridSpec {
 
 /// The deterministic, file-system-safe folder name of a cell.
 pub fn cell_name(robot: &str, searcher: &str, finetune: bool, seed: u64) -> String {
-    let slug = robocraft_codesign::report::plots::robot_slug(robot);
+    let slug = robocraft_codesign::report::robot_slug(robot);
     let plain = slug == robot && !robot.starts_with('.');
     let robot_part = if plain {
         slug

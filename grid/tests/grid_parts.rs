@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use robocraft_codesign::config::{CodesignConfig, Preset};
 use robocraft_codesign::search::SearcherKind;
+use robocraft_codesign::{CodesignConfig, Preset};
 use robocraft_grid::collate::{self, Collated, shares};
 use robocraft_grid::cost::{Counts, EnvRates, Rates, parse_learner_bench};
 use robocraft_grid::{GridFolder, GridSpec, slurm};

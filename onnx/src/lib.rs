@@ -4,13 +4,13 @@
 //! reference project publishes its CrossQ actor as one, and a robot's
 //! on-board runtime reads one.
 //!
-//! - [`import`]: an MLP actor from ONNX (what sbx/jax2tf, PyTorch or
+//! - `import.rs`: an MLP actor from ONNX (what sbx/jax2tf, PyTorch or
 //!   tf2onnx exports of such actors contain: `MatMul`/`Gemm` + `Add`,
 //!   `Relu` or `Max(x, 0)`, `Tanh`, batch normalisation or renormalisation
 //!   at inference, either as `BatchNormalization` or folded into
 //!   `Sub`/`Mul`/`Add` with constants) into our agent's architecture, saved
 //!   as a checkpoint that `eval`, `codesign --policy` and `distill` use;
-//! - [`export`]: our actor as ONNX (opset 17): `observations` (N × 27) in,
+//! - `export.rs`: our actor as ONNX (opset 17): `observations` (N × 27) in,
 //!   `actions` (N × 5, the deterministic `tanh(μ)` in [−1, 1]; the env's
 //!   action is that times the action scale, 2π here) out, the same
 //!   convention as the reference project's published file.
@@ -18,8 +18,8 @@
 //! Both read and write ONNX's protobuf through tract-onnx's generated types;
 //! tract also runs the models in the tests, as the reference inference.
 
-pub mod export;
-pub mod import;
+mod export;
+mod import;
 
 pub use export::{export_actor, export_checkpoint};
 pub use import::{ImportOptions, ImportedActor, import_policy, read_actor};

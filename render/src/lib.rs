@@ -4,34 +4,34 @@
 //! (`mujoco_rs::renderer::MjRenderer`: an offscreen EGL pbuffer; with
 //! Mesa's llvmpipe it needs no GPU and no display):
 //!
-//! - [`scene`]: a robot's *render twin* — its MJCF compiled again with a
+//! - `scene.rs`: a robot's *render twin* — its MJCF compiled again with a
 //!   grid floor, a sky and lighting — that draws any state of the robot;
 //!   the renderer opens lazily, so nothing here costs the simulation
 //!   anything until a picture is asked for;
-//! - [`camera`]: the fixed, documented cameras (side and three-quarter,
+//! - `camera.rs`: the fixed, documented cameras (side and three-quarter,
 //!   orthographic, one scale per robot whatever the morphology);
 //! - [`video`]: get-up episodes recorded from the fall-recovery env and drawn
 //!   frame by frame with an overlay (time, head height against the success
 //!   line, return so far);
 //! - [`encode`]: GIF (the `gif` crate), MP4 (through `ffmpeg` when present)
-//!   and filmstrips; [`image`]: the RGB picture type and PNG in and out;
-//!   [`font`]: a 5 × 7 bitmap font for overlays and captions;
+//!   and filmstrips; `image.rs`: the RGB picture type and PNG in and out;
+//!   `font.rs`: a 5 × 7 bitmap font for overlays and captions;
 //! - [`stills`] and [`compare`] below: the pictures of `robocraft render`.
 //!
 //! Without EGL (no `libEGL.so.1`, no vendor library, no device) the first
 //! picture fails with [`RenderError::NoEgl`], which names the packages to
-//! install ([`error::EGL_PACKAGES`]); `scripts/setup-render.sh` installs them.
+//! install ([`EGL_PACKAGES`]); `scripts/setup-render.sh` installs them.
 
-pub mod camera;
+mod camera;
 pub mod encode;
-pub mod error;
-pub mod font;
-pub mod image;
-pub mod scene;
+mod error;
+mod font;
+mod image;
+mod scene;
 pub mod video;
 
 pub use camera::{Camera, View};
-pub use error::{RenderError, Result};
+pub use error::{EGL_PACKAGES, RenderError, Result};
 pub use image::RgbImage;
 pub use scene::{Quality, Scene, SceneOptions, Style};
 

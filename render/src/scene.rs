@@ -61,13 +61,13 @@ pub struct SceneOptions {
     /// The height (m) the camera scale is set by: the bundled design's
     /// standing head height, the same for all its morphologies.
     pub reference_height: f64,
-    /// Bodies whose geoms are drawn in [`HIGHLIGHT_RGBA`] (the changed link
+    /// Bodies whose geoms are drawn in `HIGHLIGHT_RGBA.rs` (the changed link
     /// groups of a comparison).
     pub highlight_bodies: Vec<String>,
     /// Multisampling and shadow detail.
     pub quality: Quality,
     /// The height (m) every picture spans; `None`: the documented
-    /// [`crate::camera::VIEW_HEIGHT_FACTOR`] × `reference_height`. Videos
+    /// `VIEW_HEIGHT_FACTOR.rs` × `reference_height`. Videos
     /// of get-ups that travel far zoom out with it (see
     /// [`crate::video::fit_view_height`]); two scenes compared must agree.
     pub view_height: Option<f64>,

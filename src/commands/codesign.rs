@@ -6,12 +6,12 @@ use std::time::Instant;
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use robocraft_codesign::codesign_loop::{CodesignRun, Event};
-use robocraft_codesign::config::{CodesignConfig, Preset};
-use robocraft_codesign::learner::{AgentLoader, shipped_policy};
-use robocraft_codesign::report::tables::{fixed, signed};
-use robocraft_codesign::result::RunResult;
+use robocraft_codesign::RunResult;
+use robocraft_codesign::report::{fixed, signed};
 use robocraft_codesign::search::SearcherKind;
+use robocraft_codesign::{AgentLoader, shipped_policy};
+use robocraft_codesign::{CodesignConfig, Preset};
+use robocraft_codesign::{CodesignRun, Event};
 
 /// Arguments of `robocraft codesign`.
 #[derive(clap::Args)]
@@ -106,7 +106,7 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
 /// profile path → its folder's name), not the whole path with its slashes
 /// replaced.
 fn default_run_dir(robot: &str, searcher: &str, preset: Preset) -> PathBuf {
-    let robot = robocraft_codesign::report::plots::robot_slug(robot);
+    let robot = robocraft_codesign::report::robot_slug(robot);
     PathBuf::from("runs").join(format!("{robot}-{searcher}-{}", preset.as_str()))
 }
 

@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use robocraft_codesign::config::Preset;
+use robocraft_codesign::Preset;
 
 /// Arguments of `robocraft demo`.
 #[derive(clap::Args)]

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use robocraft_agents::run::episodes_on_robot;
 use robocraft_agents::run::load_policy;
 use robocraft_agents::run::{compile_robots, make_envs};
-use robocraft_env::fall_recovery::evaluation::EpisodeRecord;
+use robocraft_env::fall_recovery::EpisodeRecord;
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
 
 use super::rollout::SimplePolicy;
@@ -90,9 +90,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let policy_dir = match args.policy.clone() {
         Some(p) => p,
-        None => {
-            robocraft_codesign::learner::shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?
-        }
+        None => robocraft_codesign::shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?,
     };
     let policy = load_policy(&policy_dir)?;
     let mut config = FallRecoveryConfig::default();
@@ -179,7 +177,7 @@ fn eval_from_starts(
     starts: &std::path::Path,
 ) -> anyhow::Result<()> {
     use anyhow::Context;
-    use robocraft_env::fall_recovery::evaluation::run_episode;
+    use robocraft_env::fall_recovery::run_episode;
     use robocraft_env::fall_recovery::{FallRecoveryEnv, FallResetOptions, SettledState};
     let [name] = robots else {
         anyhow::bail!("--starts runs on one robot; {} were given", robots.len());

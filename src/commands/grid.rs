@@ -1,5 +1,5 @@
 //! `robocraft grid`: the paper's experiment grid (robots × searchers ×
-//! finetuning × seeds, see `robocraft_grid::spec`) as one co-design run
+//! finetuning × seeds, see `robocraft_grid::GridSpec`) as one co-design run
 //! folder per cell, run by local child processes or a Slurm job array.
 //!
 //! Forms (`docs/grid.md`):
@@ -13,8 +13,8 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+use robocraft_grid::NextStep;
 use robocraft_grid::cost::{Rates, grid_estimate};
-use robocraft_grid::folder::NextStep;
 use robocraft_grid::local::{LocalOptions, cores, run_local};
 use robocraft_grid::{GridFolder, GridSpec, slurm, status};
 
@@ -51,7 +51,7 @@ pub enum Backend {
 /// Arguments of `robocraft grid [run]`.
 #[derive(clap::Args, Clone)]
 pub struct RunArgs {
-    /// The grid file (TOML: robots, searchers, finetune, seeds, preset, [override], [slurm]).
+    /// The grid file (TOML: robots, searchers, finetune, seeds, preset, `[override]`, `[slurm]`).
     #[arg(required = true)]
     pub grid: Option<PathBuf>,
     /// The grid folder (created; a folder holding the grid resumes it).

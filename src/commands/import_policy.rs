@@ -2,7 +2,7 @@
 //! project's published CrossQ actor) as one of our checkpoints, which
 //! `eval`, `codesign --policy` and `distill --teacher` then use. Critics are
 //! fresh; the checkpoint records the observation convention the policy
-//! expects (see `robocraft_onnx::import`).
+//! expects (see `robocraft_onnx::import_policy`).
 
 use std::path::PathBuf;
 use std::time::Instant;

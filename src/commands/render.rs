@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Context;
-use robocraft_env::fall_recovery::evaluation::evaluation_episode;
+use robocraft_env::fall_recovery::evaluation_episode;
 use robocraft_env::fall_recovery::{FallCache, FallId, FallRecoveryConfig};
 use robocraft_env::import::standing::standing_data;
 use robocraft_env::morphology::DesignSpace;

@@ -44,14 +44,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(run) = &args.training {
         std::fs::create_dir_all(&args.out)?;
         let png = args.out.join("learning_curve.png");
-        robocraft_codesign::report::plots::learning_curve(
+        robocraft_codesign::report::learning_curve(
             &run.join("episodes.csv"),
             &png,
             &format!("training run {}", run.display()),
         )?;
         println!("learning curve: {}", png.display());
         let png = args.out.join("success_curve.png");
-        if robocraft_codesign::report::plots::success_curve(
+        if robocraft_codesign::report::success_curve(
             &run.join("episodes.csv"),
             &png,
             &format!("get-ups from falls, training run {}", run.display()),

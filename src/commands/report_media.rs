@@ -56,7 +56,7 @@ fn run_policies(run: &Path) -> anyhow::Result<(PathBuf, PathBuf)> {
         toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", config_path.display()))?;
     let pi0 = match config.get("policy").and_then(|p| p.as_str()) {
         Some(p) if Path::new(p).join("agent.json").is_file() => PathBuf::from(p),
-        _ => robocraft_codesign::learner::shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?,
+        _ => robocraft_codesign::shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?,
     };
     let state = read_json(&run.join("state.json"))?;
     let pin = match state["policy"].as_str() {
@@ -150,22 +150,23 @@ fn one_run(index: usize, run: &Path, out: &Path) -> anyhow::Result<String> {
         "Get-ups from the first held-out fall of the final evaluations (`robocraft video --fall {fall}`{}), {REPORT_FPS} frames a second:\n\n",
         if held_out.is_none() { "; this run records no held-out seed" } else { "" }
     ));
-    md.push_str(&format!("| {} | {} |\n|---|---|\n", cells[0].0, cells[1].0));
-    md.push_str(&format!(
-        "| ![{}]({}) | ![{}]({}) |\n",
-        cells[0].0,
-        file_name(&cells[0].1),
-        cells[1].0,
-        file_name(&cells[1].1)
-    ));
-    md.push_str(&format!("| {} | {} |\n\n", cells[0].3, cells[1].3));
-    md.push_str(&format!(
-        "Filmstrips: [{}]({}), [{}]({}).\n\n",
-        cells[0].0,
-        file_name(&cells[0].2),
-        cells[1].0,
-        file_name(&cells[1].2)
-    ));
+    // One column per design: title, animation, outcome; then the filmstrips.
+    type Cell<'a> = (&'a str, PathBuf, PathBuf, String);
+    let row = |cell: &dyn Fn(&Cell) -> String| {
+        format!(
+            "| {} |\n",
+            cells.iter().map(cell).collect::<Vec<_>>().join(" | ")
+        )
+    };
+    md.push_str(&row(&|c| c.0.to_string()));
+    md.push_str(&row(&|_| "---".into()));
+    md.push_str(&row(&|c| format!("![{}]({})", c.0, file_name(&c.1))));
+    md.push_str(&row(&|c| c.3.clone()));
+    let strips: Vec<String> = cells
+        .iter()
+        .map(|c| format!("[{}]({})", c.0, file_name(&c.2)))
+        .collect();
+    md.push_str(&format!("\nFilmstrips: {}.\n\n", strips.join(", ")));
     Ok(md)
 }
 

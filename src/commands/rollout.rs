@@ -5,10 +5,10 @@ use std::sync::Arc;
 
 use anyhow::Context;
 use rand::SeedableRng;
+use robocraft_env::BoxSpace;
 use robocraft_env::fall_recovery::{
     EvalSummary, FallRecoveryConfig, FallRecoveryEnv, RewardTerms, evaluate, evaluate_batched,
 };
-use robocraft_env::space::BoxSpace;
 use robocraft_env::vector::VectorEnv;
 use robocraft_env::{CompiledRobot, Env, robots};
 

@@ -216,9 +216,7 @@ pub fn make_video(job: &VideoJob, out: &Path, strip: Option<&Path>) -> anyhow::R
 pub fn run(args: Args) -> anyhow::Result<()> {
     let policy_dir = match args.policy.clone() {
         Some(p) => p,
-        None => {
-            robocraft_codesign::learner::shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?
-        }
+        None => robocraft_codesign::shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?,
     };
     let view = View::parse(&args.view)
         .ok_or_else(|| anyhow::anyhow!("--view '{}': expected side or three-quarter", args.view))?;

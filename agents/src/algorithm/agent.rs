@@ -89,6 +89,43 @@ struct Workspace {
     d_raw: Vec<f32>,
 }
 
+/// Where the critic targets' next-state values come from.
+#[derive(Clone, Copy)]
+enum NextQ {
+    /// CrossQ: rows `b..2b` of the critics' own joint pass over (s, a) and (s', a').
+    JointPass,
+    /// SAC: the Polyak target critics' pass over (s', a').
+    TargetNets,
+}
+
+/// Which of the workspace's actor passes actions are sampled from.
+#[derive(Clone, Copy)]
+enum ActorPass {
+    /// The eval-mode pass on the next observations (for the critic targets).
+    Next,
+    /// The train-mode pass on the batch (for the actor loss).
+    Train,
+}
+
+impl Workspace {
+    /// Samples `b` actions (and their log-probabilities) into `actions`,
+    /// `log_prob` from the actor outputs of `pass`, keeping the noise in `eps`.
+    fn sample_actions(&mut self, rng: &mut ChaCha8Rng, pass: ActorPass, dims: (usize, usize)) {
+        let out = match pass {
+            ActorPass::Next => self.actor_next.output(),
+            ActorPass::Train => self.actor_train.output(),
+        };
+        sample_actions(
+            rng,
+            out,
+            dims,
+            &mut self.eps,
+            &mut self.actions,
+            &mut self.log_prob,
+        );
+    }
+}
+
 /// What the twin critics bootstrap from.
 #[derive(Clone, Debug)]
 pub enum CriticTargets {
@@ -202,6 +239,38 @@ fn fill_normal(rng: &mut ChaCha8Rng, out: &mut Vec<f32>, n: usize) {
     out.resize(n, 0.0);
     for v in out.iter_mut() {
         *v = StandardNormal.sample(rng);
+    }
+}
+
+/// `b` reparameterised samples of the squashed Gaussians whose means and
+/// log σ the actor gave (`out`), with fresh noise from `rng` kept in `eps`
+/// for the backward pass; the log-probabilities go to `log_prob`.
+fn sample_actions(
+    rng: &mut ChaCha8Rng,
+    out: &[f32],
+    (b, a): (usize, usize),
+    eps: &mut Vec<f32>,
+    actions: &mut Vec<f32>,
+    log_prob: &mut Vec<f32>,
+) {
+    fill_normal(rng, eps, b * a);
+    actions.resize(b * a, 0.0);
+    log_prob.resize(b, 0.0);
+    squash::sample(out, b, a, eps, actions, log_prob);
+}
+
+/// The soft Bellman targets r + γ(1 − d)(min(Q₁', Q₂') − α log π(a'|s'))
+/// of a batch, from the two critics' values of the next state-action pairs.
+fn soft_targets(
+    out: &mut [f32],
+    (q0, q1): (&[f32], &[f32]),
+    batch: &Batch,
+    (gamma, alpha): (f32, f32),
+    log_prob: &[f32],
+) {
+    for i in 0..batch.rows {
+        let next = q0[i].min(q1[i]) - alpha * log_prob[i];
+        out[i] = batch.rewards[i] + gamma * (1.0 - batch.terminated[i]) * next;
     }
 }
 
@@ -538,10 +607,9 @@ impl Agent {
         if deterministic {
             squash::deterministic(cache.output(), n, self.act_dim, &mut actions);
         } else {
-            let mut eps = Vec::new();
-            fill_normal(rng, &mut eps, n * self.act_dim);
-            let mut lp = vec![0f32; n];
-            squash::sample(cache.output(), n, self.act_dim, &eps, &mut actions, &mut lp);
+            let (mut eps, mut lp) = (Vec::new(), Vec::new());
+            let out = cache.output();
+            sample_actions(rng, out, (n, self.act_dim), &mut eps, &mut actions, &mut lp);
         }
         Ok(actions)
     }
@@ -639,17 +707,7 @@ impl Agent {
         self.state
             .actor
             .forward_eval(next_obs, b, &mut ws.actor_next, self.active_threads);
-        fill_normal(&mut self.state.noise_rng, &mut ws.eps, b * a);
-        ws.actions.resize(b * a, 0.0);
-        ws.log_prob.resize(b, 0.0);
-        squash::sample(
-            ws.actor_next.output(),
-            b,
-            a,
-            &ws.eps,
-            &mut ws.actions,
-            &mut ws.log_prob,
-        );
+        ws.sample_actions(&mut self.state.noise_rng, ActorPass::Next, (b, a));
     }
 
     /// Gradient of the critic loss for current rows `0..b` of each critic's
@@ -716,23 +774,7 @@ impl Agent {
                 c.forward(x, 2 * b, Mode::Train, cache, inner);
             });
         }
-        let gamma = self.config.gamma;
-        ws.target_q.resize(b, 0.0);
-        {
-            let (q0, q1) = (ws.critic[0].output(), ws.critic[1].output());
-            for i in 0..b {
-                let next = q0[b + i].min(q1[b + i]) - alpha * ws.log_prob[i];
-                ws.target_q[i] = batch.rewards[i] + gamma * (1.0 - batch.terminated[i]) * next;
-            }
-        }
-        let (critic_loss, mean_q) = self.critic_loss_grads(b, 2 * b);
-        self.critic_backward_step();
-        UpdateMetrics {
-            critic_loss,
-            ent_coef: alpha,
-            mean_q,
-            ..Default::default()
-        }
+        self.finish_critic_step(batch, NextQ::JointPass, alpha)
     }
 
     fn critic_step_sac(&mut self, targets: &[Mlp; 2], batch: &Batch) -> UpdateMetrics {
@@ -762,16 +804,32 @@ impl Agent {
                 },
             );
         }
-        let gamma = self.config.gamma;
+        self.finish_critic_step(batch, NextQ::TargetNets, alpha)
+    }
+
+    /// The soft Bellman targets from `next`'s values, the critic loss
+    /// against them on the batch rows of the critics' pass, its gradient
+    /// step, and the step's metrics.
+    fn finish_critic_step(&mut self, batch: &Batch, next: NextQ, alpha: f32) -> UpdateMetrics {
+        let b = batch.rows;
+        let ws = &mut self.ws;
         ws.target_q.resize(b, 0.0);
-        {
-            let (q0, q1) = (ws.target[0].output(), ws.target[1].output());
-            for i in 0..b {
-                let next = q0[i].min(q1[i]) - alpha * ws.log_prob[i];
-                ws.target_q[i] = batch.rewards[i] + gamma * (1.0 - batch.terminated[i]) * next;
-            }
-        }
-        let (critic_loss, mean_q) = self.critic_loss_grads(b, b);
+        let (next_q, total_rows) = match next {
+            NextQ::JointPass => (
+                (&ws.critic[0].output()[b..], &ws.critic[1].output()[b..]),
+                2 * b,
+            ),
+            NextQ::TargetNets => ((ws.target[0].output(), ws.target[1].output()), b),
+        };
+        let gamma = self.config.gamma;
+        soft_targets(
+            &mut ws.target_q,
+            next_q,
+            batch,
+            (gamma, alpha),
+            &ws.log_prob,
+        );
+        let (critic_loss, mean_q) = self.critic_loss_grads(b, total_rows);
         self.critic_backward_step();
         UpdateMetrics {
             critic_loss,
@@ -820,17 +878,7 @@ impl Agent {
                 .stats_mut()
                 .copy_from_slice(&ws.actor_stats);
         }
-        fill_normal(&mut self.state.noise_rng, &mut ws.eps, b * a);
-        ws.actions.resize(b * a, 0.0);
-        ws.log_prob.resize(b, 0.0);
-        squash::sample(
-            ws.actor_train.output(),
-            b,
-            a,
-            &ws.eps,
-            &mut ws.actions,
-            &mut ws.log_prob,
-        );
+        ws.sample_actions(&mut self.state.noise_rng, ActorPass::Train, (b, a));
         ws.x.resize(b * (o + a), 0.0);
         concat_rows(&mut ws.x, 0, obs, &ws.actions, b, o, a);
         {

@@ -1,8 +1,8 @@
 //! The same networks and the same SAC / CrossQ update written with candle's
 //! tensor operations and automatic differentiation.
 //!
-//! This is the reference the hand-written passes of [`crate::nn::mlp`] and
-//! [`crate::algorithm::agent`] are tested against (same parameters, same batch, same
+//! This is the reference the hand-written passes of `nn/mlp.rs` and
+//! `algorithm/agent.rs` are tested against (same parameters, same batch, same
 //! noise: same losses, gradients and statistics), and a device-generic
 //! learner: it runs wherever candle does, including CUDA with the crate's
 //! `cuda` feature. On the CPU it is several times slower than the fused
@@ -32,7 +32,7 @@ use crate::nn::brn::BrnConfig;
 use crate::nn::mlp::{Mlp, MlpSpec, Mode, TensorSlot};
 use crate::nn::squash::{LOG_STD_MAX, LOG_STD_MIN};
 
-/// A network whose parameters are candle [`Var`]s (see [`crate::nn::mlp`] for the layout).
+/// A network whose parameters are candle [`Var`]s (see `nn/mlp.rs` for the layout).
 pub struct CandleMlp {
     spec: MlpSpec,
     brn: BrnConfig,

@@ -5,7 +5,7 @@
 //! It implements the workspace's one policy trait, [`robocraft_env::Policy`]
 //! (deterministic actions, the mode of the policy, unless made
 //! [`PolicyHandle::stochastic`]), so it plugs into
-//! `robocraft_env::fall_recovery::evaluation::evaluate_batched`.
+//! `robocraft_env::fall_recovery::evaluate_batched`.
 
 use std::sync::{Arc, Mutex};
 

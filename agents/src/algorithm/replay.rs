@@ -7,7 +7,8 @@
 //! final observation as `s'`. Minibatches are drawn uniformly with
 //! replacement, as SB3 does.
 
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use crate::error::{AgentError, Result};
 
@@ -97,6 +98,31 @@ impl ReplayBuffer {
     pub fn clear(&mut self) {
         self.pos = 0;
         self.len = 0;
+    }
+
+    /// A full buffer of `capacity` transitions of uniform noise in [−1, 1]
+    /// (terminated with probability `p_terminated`), seeded: data for
+    /// timing or comparing updates where what the data means does not matter.
+    pub fn uniform_noise(
+        capacity: usize,
+        (obs_dim, act_dim): (usize, usize),
+        p_terminated: f64,
+        seed: u64,
+    ) -> Result<Self> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut buf = Self::new(capacity, obs_dim, act_dim)?;
+        fn noise(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
+            (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
+        }
+        for _ in 0..capacity {
+            let ob = noise(&mut rng, obs_dim);
+            let nb = noise(&mut rng, obs_dim);
+            let ac = noise(&mut rng, act_dim);
+            let r = rng.random_range(-1.0..1.0);
+            let done = rng.random_bool(p_terminated);
+            buf.push(&ob, &ac, r, &nb, done)?;
+        }
+        Ok(buf)
     }
 
     /// Adds one transition.

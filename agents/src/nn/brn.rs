@@ -22,7 +22,7 @@
 //! mean and variance handed to a plain normaliser, which places `ε` slightly
 //! differently (a relative difference of order `ε / σ²_B`).
 //!
-//! The functions work on one layer's row-major slices; [`crate::nn::mlp`] calls
+//! The functions work on one layer's row-major slices; `mlp.rs` calls
 //! them. Per-feature scratch values of the forward pass (`1/σ_B`, `r`, `d`)
 //! are kept for the backward pass.
 

@@ -540,31 +540,29 @@ impl Mlp {
             let dpre = &buf_b[..rows * l.output];
             let need_dx = li > 0 || d_input.is_some() || (self.bn_in.is_some() && grads.is_some());
             let w = &self.params[l.w..l.w + l.input * l.output];
+            // dL/dx = dpre·Wᵀ (the next layer down's output gradient).
+            let dx = |out: &mut [f32], threads: usize| {
+                matmul(
+                    rows,
+                    l.input,
+                    l.output,
+                    dpre,
+                    Op::N,
+                    w,
+                    Op::T,
+                    out,
+                    false,
+                    threads,
+                )
+            };
             match grads.as_deref_mut() {
                 Some(g) => {
                     let (gw, gb) = two_mut(g, l.w, l.b, l.input * l.output);
                     if !bias_done {
                         linalg::column_sums(dpre, rows, l.output, &mut gb[..l.output]);
                     }
-                    if need_dx && threads > 1 {
-                        rayon::join(
-                            || matmul(l.input, l.output, rows, x, Op::T, dpre, Op::N, gw, false, 1),
-                            || {
-                                matmul(
-                                    rows,
-                                    l.input,
-                                    l.output,
-                                    dpre,
-                                    Op::N,
-                                    w,
-                                    Op::T,
-                                    &mut buf_a[..],
-                                    false,
-                                    threads - 1,
-                                )
-                            },
-                        );
-                    } else {
+                    // dL/dW = xᵀ·dpre.
+                    let mut dw = move |threads: usize| {
                         matmul(
                             l.input,
                             l.output,
@@ -576,37 +574,20 @@ impl Mlp {
                             gw,
                             false,
                             threads,
-                        );
+                        )
+                    };
+                    if need_dx && threads > 1 {
+                        rayon::join(|| dw(1), || dx(&mut buf_a[..], threads - 1));
+                    } else {
+                        dw(threads);
                         if need_dx {
-                            matmul(
-                                rows,
-                                l.input,
-                                l.output,
-                                dpre,
-                                Op::N,
-                                w,
-                                Op::T,
-                                buf_a,
-                                false,
-                                threads,
-                            );
+                            dx(&mut buf_a[..], threads);
                         }
                     }
                 }
                 None => {
                     if need_dx {
-                        matmul(
-                            rows,
-                            l.input,
-                            l.output,
-                            dpre,
-                            Op::N,
-                            w,
-                            Op::T,
-                            buf_a,
-                            false,
-                            threads,
-                        );
+                        dx(&mut buf_a[..], threads);
                     }
                 }
             }
@@ -704,42 +685,18 @@ fn forward_impl(
     cache.input.clear();
     cache.input.extend_from_slice(&input[..rows * n_in]);
     if let Some(bn) = bn_in {
-        grow(&mut cache.in_y, rows * n_in);
-        let p = BrnParams {
-            scale: &params[bn.scale..bn.scale + n_in],
-            bias: &params[bn.bias..bn.bias + n_in],
+        let bufs = BrnBufs {
+            xhat: &mut cache.in_xhat,
+            y: &mut cache.in_y,
+            aux: &mut cache.in_aux,
         };
-        match (mode, &mut stats) {
-            (Mode::Train, StatsRef::Mut(s)) => {
-                grow(&mut cache.in_xhat, rows * n_in);
-                let (mean, var) = mean_var_mut(s, bn, n_in);
-                brn::forward_train(
-                    &cache.input,
-                    rows,
-                    &p,
-                    mean,
-                    var,
-                    limits,
-                    brn_cfg,
-                    &mut cache.in_xhat,
-                    &mut cache.in_y,
-                    &mut cache.in_aux,
-                    None,
-                );
-            }
-            _ => {
-                let s = stats.get();
-                brn::forward_eval(
-                    &cache.input,
-                    rows,
-                    &p,
-                    &s[bn.mean..bn.mean + n_in],
-                    &s[bn.var..bn.var + n_in],
-                    brn_cfg.epsilon,
-                    &mut cache.in_y,
-                );
-            }
-        }
+        let ctx = BrnCtx {
+            params,
+            mode,
+            limits,
+            cfg: brn_cfg,
+        };
+        brn_forward(&cache.input, rows, bn, n_in, &ctx, &mut stats, None, bufs);
     }
     let nl = layers.len();
     for (li, l) in layers.iter().enumerate() {
@@ -780,48 +737,83 @@ fn forward_impl(
             linalg::bias_relu(&mut lcache.h, rows, &params[l.b..l.b + n]);
         }
         if let Some(bn) = l.bn {
-            grow(&mut lcache.y, rows * n);
-            let p = BrnParams {
-                scale: &params[bn.scale..bn.scale + n],
-                bias: &params[bn.bias..bn.bias + n],
+            let bufs = BrnBufs {
+                xhat: &mut lcache.xhat,
+                y: &mut lcache.y,
+                aux: &mut lcache.aux,
             };
-            match (mode, &mut stats) {
-                (Mode::Train, StatsRef::Mut(s)) => {
-                    grow(&mut lcache.xhat, rows * n);
-                    let (mean, var) = mean_var_mut(s, bn, n);
-                    brn::forward_train(
-                        &lcache.h,
-                        rows,
-                        &p,
-                        mean,
-                        var,
-                        limits,
-                        brn_cfg,
-                        &mut lcache.xhat,
-                        &mut lcache.y,
-                        &mut lcache.aux,
-                        Some(&lcache.sums[..n]),
-                    );
-                }
-                _ => {
-                    let s = stats.get();
-                    brn::forward_eval(
-                        &lcache.h,
-                        rows,
-                        &p,
-                        &s[bn.mean..bn.mean + n],
-                        &s[bn.var..bn.var + n],
-                        brn_cfg.epsilon,
-                        &mut lcache.y,
-                    );
-                }
-            }
+            let ctx = BrnCtx {
+                params,
+                mode,
+                limits,
+                cfg: brn_cfg,
+            };
+            let sums = train_bn.then(|| &lcache.sums[..n]);
+            brn_forward(&lcache.h, rows, bn, n, &ctx, &mut stats, sums, bufs);
         }
     }
     // Make the output slice exact.
     let out = spec.output;
     if let Some(last) = cache.layers.last_mut() {
         last.h.truncate(rows * out);
+    }
+}
+
+/// Where a BRN forward pass writes: the normalised values (train mode), the
+/// output, and what the backward pass needs.
+struct BrnBufs<'a> {
+    xhat: &'a mut Vec<f32>,
+    y: &'a mut Vec<f32>,
+    aux: &'a mut BrnAux,
+}
+
+/// What every BRN forward pass of one network pass shares.
+struct BrnCtx<'a> {
+    params: &'a [f32],
+    mode: Mode,
+    limits: (f32, f32),
+    cfg: &'a BrnConfig,
+}
+
+/// BRN over `x` (rows × n) for the input or a hidden layer: batch statistics
+/// (which also move the running ones) in train mode, the running ones in eval
+/// mode. `sums` are `x`'s column sums when the ReLU pass computed them.
+#[allow(clippy::too_many_arguments)]
+fn brn_forward(
+    x: &[f32],
+    rows: usize,
+    bn: BnIdx,
+    n: usize,
+    ctx: &BrnCtx,
+    stats: &mut StatsRef,
+    sums: Option<&[f32]>,
+    out: BrnBufs,
+) {
+    grow(out.y, rows * n);
+    let p = BrnParams {
+        scale: &ctx.params[bn.scale..bn.scale + n],
+        bias: &ctx.params[bn.bias..bn.bias + n],
+    };
+    match (ctx.mode, stats) {
+        (Mode::Train, StatsRef::Mut(s)) => {
+            grow(out.xhat, rows * n);
+            let (mean, var) = mean_var_mut(s, bn, n);
+            brn::forward_train(
+                x, rows, &p, mean, var, ctx.limits, ctx.cfg, out.xhat, out.y, out.aux, sums,
+            );
+        }
+        (_, s) => {
+            let s = s.get();
+            brn::forward_eval(
+                x,
+                rows,
+                &p,
+                &s[bn.mean..bn.mean + n],
+                &s[bn.var..bn.var + n],
+                ctx.cfg.epsilon,
+                out.y,
+            );
+        }
     }
 }
 

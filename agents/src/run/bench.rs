@@ -199,24 +199,6 @@ fn gemm_rate(threads: usize) -> f64 {
     })
 }
 
-fn filled_buffer(o: usize, a: usize) -> Result<ReplayBuffer> {
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut buf = ReplayBuffer::new(20_000, o, a)?;
-    for _ in 0..20_000 {
-        let ob: Vec<f32> = (0..o).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let nb: Vec<f32> = (0..o).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let ac: Vec<f32> = (0..a).map(|_| rng.random_range(-1.0..1.0)).collect();
-        buf.push(
-            &ob,
-            &ac,
-            rng.random_range(-1.0..1.0),
-            &nb,
-            rng.random_bool(0.01),
-        )?;
-    }
-    Ok(buf)
-}
-
 /// Runs updates for about `seconds`; returns updates per second.
 fn time_updates(
     update: &mut dyn FnMut(&Batch) -> Result<()>,
@@ -257,7 +239,7 @@ fn agent(algorithm: Algorithm, opts: &BenchOptions, threads: usize) -> Result<Ag
 pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
     let threads = resolve_threads(opts.threads);
     let (o, a, bsz) = (opts.obs_dim, opts.act_dim, opts.batch_size);
-    let buf = filled_buffer(o, a)?;
+    let buf = ReplayBuffer::uniform_noise(20_000, (o, a), 0.01, 0)?;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut crossq = agent(Algorithm::CrossQ, opts, threads)?;
     let mut crossq_1t = agent(Algorithm::CrossQ, opts, 1)?;

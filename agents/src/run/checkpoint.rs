@@ -24,6 +24,7 @@
 //! shape, so a truncated, corrupted or foreign checkpoint gives an error
 //! that names the file and what is wrong.
 
+use std::borrow::BorrowMut;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
@@ -587,11 +588,11 @@ fn save_buffer(buffer: &ReplayBuffer, path: &Path) -> Result<String> {
     set.write(path)
 }
 
-impl<E: Env + 'static> Trainer<E> {
+impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
     /// Saves the whole training state into `dir`: the agent, the loop's
     /// counters and generators, and (with `with_buffer`) the replay buffer,
     /// which [`Trainer::resume`] needs. This is an episode boundary: the
-    /// running episodes end and the envs restart (see [`crate::run::trainer`]).
+    /// running episodes end and the envs restart (see `trainer.rs`).
     pub fn save(&mut self, dir: &Path, with_buffer: bool) -> Result<()> {
         self.restart_episodes()?;
         save_agent(self.agent(), dir)?;
@@ -615,7 +616,9 @@ impl<E: Env + 'static> Trainer<E> {
             serde_json::to_string_pretty(&meta).map_err(|e| AgentError::Other(e.to_string()))?;
         write_file(&dir.join("trainer.json"), json.as_bytes())
     }
+}
 
+impl<E: Env + 'static> Trainer<E> {
     /// Resumes the training state saved by [`Trainer::save`] in `dir` on
     /// `envs` (built as for the original run). `threads` overrides the
     /// agent's thread count (results do not depend on it).

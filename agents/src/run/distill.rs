@@ -154,13 +154,7 @@ impl DistillConfig {
 
     /// Checks every value, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
-        if self.robots.is_empty() {
-            return Err(AgentError::setting(
-                "robots",
-                "[]",
-                "must name at least one robot",
-            ));
-        }
+        crate::run::run_folder::require_robots(&self.robots)?;
         for (name, v) in [
             ("num_envs", self.num_envs),
             ("rounds", self.rounds),
@@ -497,11 +491,9 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
             ..TrainerConfig::default()
         };
         student.set_actor_frozen(true);
-        let mut trainer = Trainer::new(student, venv, trainer_config)?;
-        trainer.run_steps(config.critic_warmup_steps, &mut |_| {})?;
-        let (mut s, _, _) = trainer.into_parts();
-        s.set_actor_frozen(false);
-        student = s;
+        Trainer::new(&mut student, venv, trainer_config)?
+            .run_steps(config.critic_warmup_steps, &mut |_| {})?;
+        student.set_actor_frozen(false);
     }
     let final_dir = dir.join("final");
     checkpoint::save_agent(&student, &final_dir)?;

@@ -3,14 +3,16 @@
 //!
 //! The fall-recovery evaluation runs the episodes in parallel on a vector
 //! env with one batched policy call per step
-//! (`robocraft_env::fall_recovery::evaluation::evaluate_batched`); it
+//! (`robocraft_env::fall_recovery::evaluate_batched`); it
 //! uses the same falls as the env crate's sequential `evaluate`, and since a
 //! row's action does not depend on the batch, the same results.
 
 use std::path::Path;
 use std::sync::Arc;
 
-use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig, FallRecoveryEnv, evaluation};
+use robocraft_env::fall_recovery::{
+    EpisodeRecord, EvalSummary, FallRecoveryConfig, FallRecoveryEnv, episodes_batched,
+};
 use robocraft_env::vector::VectorEnv;
 use robocraft_env::{CompiledRobot, Env, Policy};
 
@@ -103,11 +105,9 @@ pub fn episodes_on_robot(
     episodes: usize,
     seed: u64,
     envs: &mut VectorEnv<FallRecoveryEnv>,
-) -> Result<Vec<evaluation::EpisodeRecord>> {
+) -> Result<Vec<EpisodeRecord>> {
     let mut p = policy.clone();
-    Ok(evaluation::episodes_batched(
-        envs, &mut p, robot, episodes, seed,
-    )?)
+    Ok(episodes_batched(envs, &mut p, robot, episodes, seed)?)
 }
 
 /// Evaluates the policy of the checkpoint in `checkpoint_dir` on the robot

@@ -13,7 +13,7 @@
 //!   checkpoint against the task it is run on ([`resolve_observation`],
 //!   `task_check.rs`); weight averaging ([`average_checkpoints`]);
 //! - DAgger distillation ([`distill`]); `episodes.csv` (`episode_log.rs`);
-//!   TensorBoard ([`tensorboard`]); `robocraft bench learner` ([`bench`]).
+//!   TensorBoard ([`tensorboard`]); `robocraft bench learner` ([`mod@bench`]).
 
 pub(crate) mod averaging;
 pub mod bench;

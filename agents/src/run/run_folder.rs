@@ -75,7 +75,7 @@ pub struct TrainConfig {
     pub continue_from: Option<PathBuf>,
     /// Train with `env.observation` even where it is not the convention the
     /// `init_from` or `continue_from` checkpoint was trained with (see
-    /// [`crate::algorithm::task`]); without it such a run is refused.
+    /// `task`); without it such a run is refused.
     pub allow_observation_mismatch: bool,
     /// The agent.
     pub agent: AgentConfig,
@@ -149,13 +149,7 @@ impl TrainConfig {
 
     /// Checks every value, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
-        if self.robots.is_empty() {
-            return Err(AgentError::setting(
-                "robots",
-                "[]",
-                "must name at least one robot",
-            ));
-        }
+        require_robots(&self.robots)?;
         if self.num_envs == 0 || self.num_envs > 1024 {
             return Err(AgentError::setting(
                 "num_envs",
@@ -711,4 +705,16 @@ fn summary_of(
         final_checkpoint,
         eval,
     }
+}
+
+/// A run's `robots` setting names at least one robot.
+pub(crate) fn require_robots(robots: &[String]) -> Result<()> {
+    if robots.is_empty() {
+        return Err(AgentError::setting(
+            "robots",
+            "[]",
+            "must name at least one robot",
+        ));
+    }
+    Ok(())
 }

@@ -16,6 +16,7 @@
 //! from a checkpoint therefore continues exactly as the uninterrupted run
 //! does, transition for transition and update for update.
 
+use std::borrow::BorrowMut;
 use std::collections::VecDeque;
 use std::time::Instant;
 
@@ -232,8 +233,13 @@ impl MetricSums {
 }
 
 /// The training loop over a vector env (see the module docs).
-pub struct Trainer<E: Env + 'static> {
-    agent: Agent,
+///
+/// It owns the agent (`A = Agent`, as [`Trainer::resume`] gives) or borrows
+/// it (`A = &mut Agent`): a caller that keeps its agent between runs, as the
+/// co-design loop's finetuning does, lends it for one run and has it back
+/// when the trainer is dropped.
+pub struct Trainer<E: Env + 'static, A: BorrowMut<Agent> = Agent> {
+    agent: A,
     envs: VectorEnv<E>,
     buffer: ReplayBuffer,
     config: TrainerConfig,
@@ -247,10 +253,10 @@ pub struct Trainer<E: Env + 'static> {
     episode_log: Vec<EpisodeStat>,
 }
 
-impl<E: Env + 'static> Trainer<E> {
+impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
     /// A trainer with an empty buffer; the envs are reset from a seed drawn
     /// from `config.seed`.
-    pub fn new(agent: Agent, envs: VectorEnv<E>, config: TrainerConfig) -> Result<Self> {
+    pub fn new(agent: A, envs: VectorEnv<E>, config: TrainerConfig) -> Result<Self> {
         config.validate("trainer")?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let sample_rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x5a4d_504c_4553);
@@ -265,13 +271,14 @@ impl<E: Env + 'static> Trainer<E> {
             recent: VecDeque::new(),
             log_window: MetricSums::default(),
         };
-        let buffer = ReplayBuffer::new(config.buffer_size, agent.obs_dim(), agent.act_dim())?;
+        let (o, a) = (agent.borrow().obs_dim(), agent.borrow().act_dim());
+        let buffer = ReplayBuffer::new(config.buffer_size, o, a)?;
         Self::from_parts(agent, envs, buffer, config, state)
     }
 
     /// A trainer from saved parts (checkpoint loading); resets the envs with `state.reset_seed`.
     pub fn from_parts(
-        agent: Agent,
+        agent: A,
         mut envs: VectorEnv<E>,
         buffer: ReplayBuffer,
         config: TrainerConfig,
@@ -279,11 +286,12 @@ impl<E: Env + 'static> Trainer<E> {
     ) -> Result<Self> {
         config.validate("trainer")?;
         let (o, a) = (envs.observation_space().dim(), envs.action_space().dim());
-        if o != agent.obs_dim() || a != agent.act_dim() {
+        let built = agent.borrow();
+        if o != built.obs_dim() || a != built.act_dim() {
             return Err(AgentError::Other(format!(
                 "the envs have {o} observation and {a} action components, the agent was built for {} and {}",
-                agent.obs_dim(),
-                agent.act_dim()
+                built.obs_dim(),
+                built.act_dim()
             )));
         }
         if buffer.obs_dim() != o || buffer.act_dim() != a {
@@ -319,12 +327,12 @@ impl<E: Env + 'static> Trainer<E> {
 
     /// The agent.
     pub fn agent(&self) -> &Agent {
-        &self.agent
+        self.agent.borrow()
     }
 
     /// The agent, mutably.
     pub fn agent_mut(&mut self) -> &mut Agent {
-        &mut self.agent
+        self.agent.borrow_mut()
     }
 
     /// The vector env.
@@ -381,7 +389,7 @@ impl<E: Env + 'static> Trainer<E> {
     }
 
     /// Gives the parts back (agent, envs, buffer).
-    pub fn into_parts(self) -> (Agent, VectorEnv<E>, ReplayBuffer) {
+    pub fn into_parts(self) -> (A, VectorEnv<E>, ReplayBuffer) {
         (self.agent, self.envs, self.buffer)
     }
 
@@ -448,11 +456,11 @@ impl<E: Env + 'static> Trainer<E> {
         while self.state.update_budget >= 1.0 {
             self.state.update_budget -= 1.0;
             self.buffer.sample(
-                self.agent.config().batch_size,
+                self.agent().config().batch_size,
                 &mut self.state.sample_rng,
                 &mut self.batch,
             );
-            let m = self.agent.update(&self.batch)?;
+            let m = self.agent.borrow_mut().update(&self.batch)?;
             self.state.log_window.add(&m);
             self.last_metrics = Some(m);
         }
@@ -463,7 +471,7 @@ impl<E: Env + 'static> Trainer<E> {
     /// `progress` after each vector step.
     pub fn run_steps(&mut self, n: u64, progress: &mut dyn FnMut(&Progress)) -> Result<()> {
         let n_envs = self.envs.num_envs();
-        let (o, a) = (self.agent.obs_dim(), self.agent.act_dim());
+        let (o, a) = (self.agent().obs_dim(), self.agent().act_dim());
         let target = self.state.env_steps + n;
         let start = Instant::now();
         let start_steps = self.state.env_steps;
@@ -478,9 +486,10 @@ impl<E: Env + 'static> Trainer<E> {
                     .collect()
             } else {
                 self.agent
+                    .borrow()
                     .act_normalized(&self.obs, n_envs, false, &mut self.state.rng)?
             };
-            let env_actions = self.agent.scale_actions(&actions);
+            let env_actions = self.agent().scale_actions(&actions);
             let step = if self.config.overlap {
                 self.envs.step_async(&env_actions)?;
                 // The updates this step earns, on the buffer as it was
@@ -540,7 +549,7 @@ impl<E: Env + 'static> Trainer<E> {
                 mean_return: (!recent.is_empty())
                     .then(|| recent.iter().map(|e| e.ret).sum::<f64>() / recent.len() as f64),
                 steps_per_second: sps,
-                updates: self.agent.n_updates(),
+                updates: self.agent().n_updates(),
             });
         }
         if let Some(l) = self.logger.as_mut() {
@@ -550,7 +559,7 @@ impl<E: Env + 'static> Trainer<E> {
     }
 }
 
-impl Trainer<robocraft_env::fall_recovery::FallRecoveryEnv> {
+impl<A: BorrowMut<Agent>> Trainer<robocraft_env::fall_recovery::FallRecoveryEnv, A> {
     /// Replaces every env's robot pool (e.g. with the morphologies of the
     /// co-design loop's priority buffer) and restarts the episodes on it.
     pub fn set_pool(

@@ -12,8 +12,14 @@
 //!   `<robot>` the robot's [`plots::robot_slug`] (a profile path's folder:
 //!   `curve_my_robot.png`), names made unique with `_2`, `_3`, ...
 
-pub mod plots;
-pub mod tables;
+mod plots;
+mod tables;
+
+pub use plots::{
+    CAPTION_SIZE, DESC_SIZE, GetUpSeries, LABEL_SIZE, SUCCESS_WINDOW, font, get_up_series,
+    integer_tick, iteration_ticks, learning_curve, robot_slug, success_curve, value_tick,
+};
+pub use tables::{Table, fixed, iterations, rq1, rq2, rq3, scores, signed};
 
 use std::path::{Path, PathBuf};
 

@@ -44,7 +44,7 @@ pub const DESC_SIZE: f64 = 15.0;
 /// Size of captions.
 pub const CAPTION_SIZE: f64 = 22.0;
 
-/// [`FONT`] at `size` pixels.
+/// `FONT` at `size` pixels.
 pub fn font(size: f64) -> FontDesc<'static> {
     FontDesc::new(FONT, size, FontStyle::Normal)
 }

@@ -15,6 +15,24 @@ pub struct Table {
 }
 
 impl Table {
+    /// An empty table with these column headers.
+    pub fn with_header<S: Into<String>>(header: impl IntoIterator<Item = S>) -> Self {
+        Self {
+            header: header.into_iter().map(Into::into).collect(),
+            rows: Vec::new(),
+        }
+    }
+
+    /// A row of `label` followed by `fill` in every other column.
+    pub fn filler_row(&self, label: &str, fill: &str) -> Vec<String> {
+        std::iter::once(label.to_string())
+            .chain(std::iter::repeat_n(
+                fill.to_string(),
+                self.header.len().saturating_sub(1),
+            ))
+            .collect()
+    }
+
     /// CSV text (fields with commas or quotes are quoted).
     pub fn to_csv(&self) -> String {
         let quote = |s: &String| {

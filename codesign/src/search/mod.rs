@@ -11,10 +11,10 @@
 //!
 //! | kind    | file               | method                                               |
 //! |---------|--------------------|------------------------------------------------------|
-//! | `evo`   | [`evolutionary`]   | genetic algorithm: tournament, BLX-α, Gaussian mutation, elitism |
-//! | `cmaes` | [`cmaes`]          | CMA-ES with full covariance and cumulative step-size control |
-//! | `bo`    | [`bayesopt`]       | Gaussian process (RBF) + Expected Improvement, constant-liar batches |
-//! | `rl`    | [`rl`]             | deterministic policy gradient: an MLP proposer ascends a learned score model |
+//! | `evo`   | `evolutionary.rs`   | genetic algorithm: tournament, BLX-α, Gaussian mutation, elitism |
+//! | `cmaes` | `cmaes.rs`          | CMA-ES with full covariance and cumulative step-size control |
+//! | `bo`    | `bayesopt.rs`       | Gaussian process (RBF) + Expected Improvement, constant-liar batches |
+//! | `rl`    | `rl.rs`             | deterministic policy gradient: an MLP proposer ascends a learned score model |
 //!
 //! Common contract (tested for every searcher in `tests/searchers.rs`):
 //!
@@ -31,10 +31,10 @@
 //! New searchers implement [`Searcher`]; [`make_searcher`] builds the bundled
 //! ones by [`SearcherKind`], which parses from `"evo" | "cmaes" | "bo" | "rl"`.
 
-pub mod bayesopt;
-pub mod cmaes;
-pub mod evolutionary;
-pub mod rl;
+mod bayesopt;
+mod cmaes;
+mod evolutionary;
+mod rl;
 pub mod test_functions;
 
 use std::fmt;

@@ -6,7 +6,7 @@
 //! clipped to ±(v_max·dt) around the current target and to the servo's
 //! ctrlrange, and interpolated linearly over the 25 substeps while MuJoCo's
 //! position servos track it. Episodes start from a cached random fall
-//! ([`falls`]) with FRASA's domain randomisation ([`randomization`]); the
+//! (`falls.rs`) with FRASA's domain randomisation (`randomization.rs`); the
 //! observation is assembled in [`observation`], the reward in [`reward`].
 //!
 //! An env holds a *pool* of robots (several designs, or the morphologies of a
@@ -22,11 +22,11 @@
 //!
 //! [`RobotProfile`]: crate::profile::RobotProfile
 
-pub mod config;
-pub mod evaluation;
-pub mod falls;
+mod config;
+mod evaluation;
+mod falls;
 pub mod observation;
-pub mod randomization;
+mod randomization;
 pub mod reward;
 
 use std::sync::Arc;
@@ -36,9 +36,15 @@ use mujoco_rs::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-pub use config::{FallConfig, FallRecoveryConfig, RandomizationConfig};
-pub use evaluation::{EvalSummary, evaluate, evaluate_batched};
-pub use falls::{FallCache, SettledState, StartKind};
+pub use config::{
+    FallConfig, FallRecoveryConfig, MAX_DROP_HEIGHT, MAX_EPISODE_SECONDS, MAX_SETTLE_SECONDS,
+    RandomizationConfig,
+};
+pub use evaluation::{
+    EpisodeRecord, EvalSummary, episodes_batched, evaluate, evaluate_batched, evaluation_episode,
+    run_episode,
+};
+pub use falls::{FALL_ATTEMPTS, FallCache, FallKey, SettledState, StartKind, generate_fall};
 pub use observation::ObservationConvention;
 pub use randomization::Randomization;
 pub use reward::{RewardInputs, RewardTerms};

@@ -4,7 +4,7 @@
 //! 1. **Load** the MJCF into an editable spec ([`MjSpec`]). Mesh files that do
 //!    not exist are an error naming them, unless
 //!    [`ImportOptions::missing_mesh_from_inertia`] asks for the fallback of
-//!    [`from_figures`] (Bez2's torso).
+//!    `from_figures.rs` (Bez2's torso).
 //! 2. **Compile** it ([`sim::compile_spec`], which applies the thin-mesh
 //!    shell-inertia fix NUGUS needs). The compiled model gives what the spec
 //!    alone does not: each mesh's vertices in its geom's frame and every
@@ -12,14 +12,14 @@
 //!    computed from its geoms.
 //! 3. **Make the inertials explicit**: every body gets the compiled inertial,
 //!    so replacing geoms cannot change any mass or inertia.
-//! 4. **Replace each mesh geom** by the enclosing primitive of [`fit`], in
+//! 4. **Replace each mesh geom** by the enclosing primitive of `fit.rs`, in
 //!    place: the geom keeps its class, contact settings, group, material and
 //!    colour. The mesh assets are then deleted, and default classes that set
 //!    `type="mesh"` set `box` instead.
 //! 5. **Exclude** pairs of links whose fitted shapes touch in the zero pose
-//!    ([`exclusions`]).
+//!    (`exclusions.rs`).
 //! 6. **Write** the spec with MuJoCo's XML writer (with the figures it
-//!    rounds to 6 digits put back at full precision, [`precision`]). Bodies (frames and
+//!    rounds to 6 digits put back at full precision, `precision.rs`). Bodies (frames and
 //!    offsets), joints (axes, ranges, damping, armature, frictionloss), servo
 //!    classes and gains, sites, sensors, options and the model's own contact
 //!    exclusions are the spec's, untouched: nothing is re-typed by hand.
@@ -31,10 +31,10 @@
 //! the env will compile it ([`CompiledRobot::from_spec`]), so a profile that
 //! names a missing site or actuator fails here, with the name.
 
-pub mod exclusions;
-pub mod fit;
-pub mod from_figures;
-pub mod precision;
+mod exclusions;
+mod fit;
+mod from_figures;
+mod precision;
 pub mod standing;
 
 use std::collections::BTreeSet;
@@ -65,7 +65,7 @@ pub struct ImportOptions {
     /// conventions. `None`: the conventions.
     pub names: Option<RobotProfile>,
     /// Rebuild a geom whose mesh file is missing from its body's inertial and
-    /// attachment points ([`from_figures`]) instead of failing.
+    /// attachment points (`from_figures.rs`) instead of failing.
     pub missing_mesh_from_inertia: bool,
     /// Where the model came from (the profile's `source`). `None`: the input path.
     pub source: Option<String>,

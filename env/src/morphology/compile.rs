@@ -19,7 +19,7 @@ use crate::sim;
 
 impl DesignSpace {
     /// Edits `spec` (a freshly loaded spec of this robot) into the morphology
-    /// `point` (see [`super::apply`] for what changes and how).
+    /// `point` (see `apply.rs` for what changes and how).
     pub fn apply(&self, point: &[f64], spec: &mut MjSpec) -> Result<()> {
         self.validate(point)?;
         apply::apply(spec, &self.scales(point))

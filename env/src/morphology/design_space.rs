@@ -21,16 +21,11 @@ use mujoco_rs::prelude::*;
 
 use super::apply::{JointScale, LinkScale, Scales};
 use super::describe::{self, describe_joint, describe_link};
-use super::groups::{self, ModelNames, profile_error};
+use super::groups::{self, JointGroupInfo, LinkGroupInfo, ModelNames, profile_error};
+use super::parameter::{Parameter, ParameterKind};
 use crate::error::{EnvError, Result};
 use crate::profile::RobotProfile;
 use crate::robot::CompiledRobot;
-
-// The types of a space kept their paths of before the split into files
-// (`morphology::design_space::Parameter` and so on).
-pub use super::groups::{JointGroupInfo, LinkGroupInfo};
-pub use super::parameter::{Parameter, ParameterKind};
-pub use super::store::Morphology;
 
 /// The design space of one robot (see the module docs).
 #[derive(Clone, Debug)]

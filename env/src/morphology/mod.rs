@@ -7,7 +7,7 @@
 //! is one value per parameter (scale factors: the initial design is all
 //! ones, the centre of the box); searchers see the box as `[0, 1]^d`.
 //!
-//! - [`design_space`]: the [`DesignSpace`] type: its parameters and bounds,
+//! - `design_space.rs`: the [`DesignSpace`] type: its parameters and bounds,
 //!   points and their normalised view;
 //! - `parameter`: what one parameter scales ([`ParameterKind`]) and its
 //!   record ([`Parameter`]);
@@ -17,12 +17,12 @@
 //!   `robocraft space` prints;
 //! - `compile`: a point made into a [`CompiledRobot`] and its canonical XML
 //!   (a [`Morphology`]);
-//! - [`apply`]: how a point edits the model through MuJoCo's own editor
+//! - `apply.rs`: how a point edits the model through MuJoCo's own editor
 //!   (`MjSpec`): primitive sizes or mesh scales, attachment points of child
 //!   links, inertia following mass and size, servo gains and damping;
-//! - [`store`]: a folder keeping each morphology's canonical MJCF once, named
+//! - `store.rs`: a folder keeping each morphology's canonical MJCF once, named
 //!   by its SHA-256;
-//! - [`cache`]: compiled morphologies by point and by hash, thread-safe.
+//! - `cache.rs`: compiled morphologies by point and by hash, thread-safe.
 //!
 //! Morphology-parameterised reset: the fall-recovery env already runs an
 //! episode on any robot given in [`FallResetOptions::robot`], reuses its model
@@ -48,14 +48,14 @@
 //! [`CompiledRobot`]: crate::robot::CompiledRobot
 //! [`FallResetOptions::robot`]: crate::fall_recovery::FallResetOptions
 
-pub mod apply;
-pub mod cache;
+mod apply;
+mod cache;
 mod compile;
 mod describe;
-pub mod design_space;
+mod design_space;
 mod groups;
 mod parameter;
-pub mod store;
+mod store;
 
 pub use cache::{CacheStats, MorphologyCache};
 pub use design_space::DesignSpace;

@@ -1,6 +1,6 @@
 //! Small continuous-control tasks on MuJoCo, built from MJCF strings, for
 //! testing learners against the [`crate::Env`] trait quickly.
 
-pub mod pendulum;
+mod pendulum;
 
-pub use pendulum::{Pendulum, PendulumConfig};
+pub use pendulum::{PENDULUM_MJCF, Pendulum, PendulumConfig};
