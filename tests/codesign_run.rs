@@ -274,6 +274,37 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
         e.contains("changed since the run started") && e.contains("seed: 3 → 5"),
         "{e}"
     );
+
+    // 5. So is a hand-edited state.json or searcher snapshot: each file the
+    // run resumes from carries a seal of its content.
+    std::fs::write(&cfg_path, &text).unwrap();
+    let snapshot = std::fs::read_dir(c.join("searcher"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "json"))
+        .expect("a searcher snapshot");
+    for file in [c.join("state.json"), snapshot] {
+        let original = std::fs::read_to_string(&file).unwrap();
+        let mut v: serde_json::Value = serde_json::from_str(&original).unwrap();
+        assert!(
+            v.get("sha256_of_the_rest").is_some(),
+            "{} is sealed",
+            file.display()
+        );
+        v["edited_by_hand"] = serde_json::Value::Bool(true);
+        std::fs::write(&file, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+        let out = codesign(&["--resume", c.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{e}");
+        assert!(
+            e.contains(file.file_name().unwrap().to_str().unwrap())
+                && e.contains("was changed after this program wrote it"),
+            "{e}"
+        );
+        std::fs::write(&file, original).unwrap();
+    }
 }
 
 #[test]

@@ -302,6 +302,28 @@ fn a_resume_finds_the_newest_complete_checkpoint_without_latest() {
     );
     let last = std::fs::read_to_string(root.join("run/checkpoints/latest")).unwrap();
     assert_eq!(last.trim(), "step_0000000360");
+
+    // A hand-edited trainer.json does not verify (its seal no longer
+    // matches), and with no older resume state the run refuses to start over.
+    let meta = root.join("run/checkpoints/step_0000000360/trainer.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&meta).unwrap()).unwrap();
+    v["state"]["env_steps"] = serde_json::json!(1000);
+    std::fs::write(&meta, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let mut p = spawn(
+        root,
+        &[
+            "train", "--config", "cfg.toml", "--steps", "480", "--out", "run",
+        ],
+        "edited",
+    );
+    let code = wait(&mut p, 300);
+    let e = stderr(root, "edited");
+    assert_eq!(code, Some(1), "{e}");
+    assert!(
+        e.contains("trainer.json") && e.contains("was changed after this program wrote it"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -37,6 +37,7 @@ use std::time::Instant;
 
 use robocraft_env::fall_recovery::episodes_batched;
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryEnv, evaluate_batched};
+use robocraft_env::fsutil::{read_json_sealed, write_json_sealed};
 use robocraft_env::morphology::{DesignSpace, MorphologyCache, MorphologyStore};
 use robocraft_env::vector::VectorEnv;
 use robocraft_env::{CompiledRobot, robots};
@@ -359,8 +360,8 @@ impl CodesignRun {
             elapsed_seconds: 0.0,
             config_text: Some(text),
         };
-        write_json(&paths.searcher(state.searcher_version), &searcher.state()?)?;
-        write_json(&paths.state(), &state)?;
+        write_json_sealed(paths.searcher(state.searcher_version), &searcher.state()?)?;
+        write_json_sealed(paths.state(), &state)?;
         Self::open(paths, lock, make_loader)
     }
 
@@ -395,7 +396,7 @@ impl CodesignRun {
             crate::config::parse_run_config(&text).map_err(|e| folder_err(&paths.config(), e))?;
         config.validate()?;
         let loader = make_loader(&config);
-        let state: LoopState = read_json(&paths.state())?;
+        let state: LoopState = read_json_sealed(paths.state())?;
         if let Some(started) = &state.config_text
             && *started != text
         {
@@ -407,7 +408,7 @@ impl CodesignRun {
                 ),
             ));
         }
-        let snapshot: SearcherState = read_json(&paths.searcher(state.searcher_version))?;
+        let snapshot: SearcherState = read_json_sealed(paths.searcher(state.searcher_version))?;
         let searcher = snapshot.restore()?;
         let policy = match &state.policy {
             Some(p) => paths.root.join(p),
@@ -469,14 +470,16 @@ impl CodesignRun {
     fn save_state(&mut self) -> Result<()> {
         self.state.elapsed_seconds += self.started.elapsed().as_secs_f64();
         self.started = Instant::now();
-        write_json(&self.paths.state(), &self.state)
+        write_json_sealed(self.paths.state(), &self.state)?;
+        Ok(())
     }
 
     fn save_searcher(&self) -> Result<()> {
-        write_json(
-            &self.paths.searcher(self.state.searcher_version),
+        write_json_sealed(
+            self.paths.searcher(self.state.searcher_version),
             &self.searcher.state()?,
-        )
+        )?;
+        Ok(())
     }
 
     /// Writes a new searcher snapshot, then the state that points at it, then

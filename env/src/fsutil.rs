@@ -1,10 +1,68 @@
 //! Small file helpers: atomic writes (write to a temporary file, then rename),
-//! so that a killed process never leaves a half-written file behind.
+//! so that a killed process never leaves a half-written file behind; sealed
+//! JSON, so that a run's saved state edited by hand is noticed on resume;
+//! and the one-writer lock of a run folder.
 
 use std::io::Write;
 use std::path::Path;
 
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use sha2::{Digest, Sha256};
+
 use crate::error::{EnvError, Result};
+
+/// The key under which [`write_json_sealed`] keeps the checksum.
+pub const SEAL_KEY: &str = "sha256_of_the_rest";
+
+/// SHA-256 (hex) of an object's canonical text: compact JSON with the keys in
+/// sorted order (serde_json's maps are sorted), without [`SEAL_KEY`].
+fn seal_of(object: &serde_json::Map<String, serde_json::Value>) -> String {
+    let text = serde_json::to_string(object).unwrap_or_default();
+    format!("{:x}", Sha256::digest(text.as_bytes()))
+}
+
+/// Writes `value` (which must serialize as a JSON object) to `path` as
+/// pretty JSON, atomically, with a SHA-256 of the rest of the object under
+/// [`SEAL_KEY`]. [`read_json_sealed`] checks it, so a run that resumes from
+/// the file knows it resumes from what it wrote, not from a hand edit. (A
+/// guard against mistakes, not against someone who recomputes the hash.)
+pub fn write_json_sealed<T: Serialize>(path: impl AsRef<Path>, value: &T) -> Result<()> {
+    let path = path.as_ref();
+    let bad = |e: String| EnvError::Other(format!("{}: {e}", path.display()));
+    let mut object = match serde_json::to_value(value).map_err(|e| bad(e.to_string()))? {
+        serde_json::Value::Object(o) => o,
+        _ => return Err(bad("only a JSON object can be sealed".into())),
+    };
+    let seal = seal_of(&object);
+    object.insert(SEAL_KEY.into(), seal.into());
+    let text = serde_json::to_string_pretty(&object).map_err(|e| bad(e.to_string()))?;
+    write_atomic(path, text.as_bytes())
+}
+
+/// Reads a file written by [`write_json_sealed`], refusing it when its
+/// content no longer matches its seal (it was edited by hand, or is damaged).
+/// A file without a seal (written by an earlier version) is read as it is.
+pub fn read_json_sealed<T: DeserializeOwned>(path: impl AsRef<Path>) -> Result<T> {
+    let path = path.as_ref();
+    let bad = |e: String| EnvError::Other(format!("{}: {e}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| EnvError::io(path, e))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| bad(format!("corrupt: {e}")))?;
+    let serde_json::Value::Object(mut object) = value else {
+        return Err(bad("corrupt: not a JSON object".into()));
+    };
+    if let Some(recorded) = object.remove(SEAL_KEY) {
+        if recorded.as_str() != Some(seal_of(&object).as_str()) {
+            return Err(bad(format!(
+                "was changed after this program wrote it (its content no longer matches its {SEAL_KEY}): \
+                 a run resumes only from the state it saved itself; restore the file, or start a new run"
+            )));
+        }
+    }
+    serde_json::from_value(serde_json::Value::Object(object))
+        .map_err(|e| bad(format!("corrupt: {e}")))
+}
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder,
 /// flushed to disk, then renamed over `path`. Creates the parent folder.

@@ -612,9 +612,9 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
             buffer_position: self.buffer().position(),
             files,
         };
-        let json =
-            serde_json::to_string_pretty(&meta).map_err(|e| AgentError::Other(e.to_string()))?;
-        write_file(&dir.join("trainer.json"), json.as_bytes())
+        // Sealed: a resumed run continues from counters this program wrote.
+        robocraft_env::fsutil::write_json_sealed(dir.join("trainer.json"), &meta)?;
+        Ok(())
     }
 }
 
@@ -653,7 +653,9 @@ pub fn verify_trainer_checkpoint(dir: &Path) -> Result<u64> {
 /// Reads and checks `trainer.json`.
 fn read_trainer_meta(dir: &Path) -> Result<TrainerMeta> {
     let path = dir.join("trainer.json");
-    let meta: TrainerMeta = read_json(&path)?;
+    // Read for its errors (not found, malformed) first, then for its seal.
+    let _: serde_json::Value = read_json(&path)?;
+    let meta: TrainerMeta = robocraft_env::fsutil::read_json_sealed(&path)?;
     check_header(&path, &meta.format, TRAINER_FORMAT, meta.version)?;
     if !meta.files.contains_key(REPLAY) {
         return Err(AgentError::checkpoint(

@@ -49,6 +49,25 @@ pub struct FallRecoveryConfig {
     pub falls: FallConfig,
     /// Domain randomisation.
     pub randomization: RandomizationConfig,
+    /// What a step whose physics diverges does (NaN or infinite state,
+    /// MuJoCo's divergence warnings, a joint speed above 10⁴): `"error"`, an
+    /// error naming the robot, its model hash and the step; or
+    /// `"end_episode"`, end the episode there (truncated, zero reward, the
+    /// last sound observation, `info.unstable`) and count it in evaluation
+    /// summaries, for studies where some designs are expected to diverge.
+    pub on_unstable: OnUnstable,
+}
+
+/// What a diverging step does (see [`FallRecoveryConfig::on_unstable`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OnUnstable {
+    /// Fail with [`crate::EnvError::NonFinite`]: a diverging simulation is a
+    /// bad model or setting, and its numbers mean nothing.
+    #[default]
+    Error,
+    /// End the episode and go on.
+    EndEpisode,
 }
 
 impl Default for FallRecoveryConfig {
@@ -66,6 +85,7 @@ impl Default for FallRecoveryConfig {
             success_tolerance: 0.2,
             falls: FallConfig::default(),
             randomization: RandomizationConfig::default(),
+            on_unstable: OnUnstable::default(),
         }
     }
 }

@@ -31,14 +31,13 @@ pub mod reward;
 
 use std::sync::Arc;
 
-use mujoco_rs::mujoco_c::mjtWarning;
 use mujoco_rs::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 pub use config::{
     FallConfig, FallRecoveryConfig, MAX_DROP_HEIGHT, MAX_EPISODE_SECONDS, MAX_SETTLE_SECONDS,
-    RandomizationConfig,
+    OnUnstable, RandomizationConfig,
 };
 pub use evaluation::{
     EpisodeRecord, EvalSummary, episodes_batched, evaluate, evaluate_batched, evaluation_episode,
@@ -265,16 +264,18 @@ impl FallRecoveryEnv {
         observation::assemble(&e.history, &inputs, convention)
     }
 
-    fn unstable(data: &MjData<Box<MjModel>>) -> bool {
-        let w = &data.ffi().warning;
-        let bad = [
-            mjtWarning::mjWARN_BADQACC,
-            mjtWarning::mjWARN_BADQVEL,
-            mjtWarning::mjWARN_BADQPOS,
-        ];
-        bad.iter().any(|&k| w[k as usize].number > 0)
-            || data.qvel().iter().any(|v| !v.is_finite() || v.abs() > 1e4)
-            || data.qpos().iter().any(|v| !v.is_finite())
+    /// Why the state cannot be simulated on (see [`falls::divergence`]),
+    /// counting a joint speed above 10⁴ as diverged: no servo-driven joint
+    /// gets there, and MuJoCo warns only much later.
+    fn divergence(data: &MjData<Box<MjModel>>) -> Option<String> {
+        falls::divergence(data).or_else(|| {
+            let (i, v) = data
+                .qvel()
+                .iter()
+                .enumerate()
+                .find(|(_, v)| v.abs() > 1e4)?;
+            Some(format!("qvel[{i}] is {v:.3e}, above 1e4"))
+        })
     }
 
     fn head_success(&self, head_height: f64, robot: &CompiledRobot) -> bool {
@@ -471,7 +472,7 @@ impl Env for FallRecoveryEnv {
         });
 
         let n = e.substeps;
-        let mut unstable = false;
+        let mut unstable = None;
         for k in 1..=n {
             let alpha = k as f64 / n as f64;
             {
@@ -485,8 +486,8 @@ impl Env for FallRecoveryEnv {
                 }
             }
             e.data.step();
-            if Self::unstable(&e.data) {
-                unstable = true;
+            if let Some(detail) = Self::divergence(&e.data) {
+                unstable = Some((k, detail));
                 break;
             }
             e.history.push(Self::sample(&e.robot, &e.data));
@@ -494,7 +495,19 @@ impl Env for FallRecoveryEnv {
         e.targets = goal;
         e.steps += 1;
         let mut info = Info::default();
-        if unstable {
+        if let Some((k, detail)) = unstable {
+            if self.config.on_unstable == OnUnstable::Error {
+                e.finished = true;
+                return Err(falls::non_finite(
+                    &e.robot,
+                    (e.steps - 1) * n + k,
+                    format!("an episode (control step {})", e.steps),
+                    format!(
+                        "{detail}. Check the model and its design parameters; to end such \
+                         episodes instead, set [env] on_unstable = \"end_episode\""
+                    ),
+                ));
+            }
             // The state is garbage: end the episode with zero reward and the
             // last good observation; the next reset starts from a clean state.
             e.finished = true;
