@@ -14,9 +14,10 @@
 //! the following steps (`active` is false) until [`VectorEnv::reset_envs`]
 //! restarts it.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 use crossbeam::channel::{Receiver, Sender, unbounded};
 
@@ -90,6 +91,24 @@ enum JobKind<E: Env> {
 
 struct Shared<E> {
     slots: Vec<Mutex<Slot<E>>>,
+    /// Nanoseconds each worker spent on jobs (from taking a job to handing
+    /// it back), for [`VectorEnv::worker_busy`].
+    busy_ns: Vec<AtomicU64>,
+    /// The CPU time of the same spans, for [`VectorEnv::worker_cpu`].
+    cpu_ns: Vec<AtomicU64>,
+}
+
+/// This thread's CPU time (ns): what it ran, not counting the time it was
+/// runnable but descheduled.
+fn thread_cpu_ns() -> u64 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid, writable timespec; the clock id is a constant
+    // every Linux has. On failure `t` stays zero, which only zeroes a statistic.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -154,8 +173,14 @@ fn run_item<E: Env>(shared: &Shared<E>, job: &Job<E>, k: usize) -> Result<Output
     }
 }
 
-fn worker_loop<E: Env>(shared: Arc<Shared<E>>, jobs: Receiver<Arc<Job<E>>>, done: Sender<()>) {
+fn worker_loop<E: Env>(
+    shared: Arc<Shared<E>>,
+    jobs: Receiver<Arc<Job<E>>>,
+    done: Sender<()>,
+    worker: usize,
+) {
     while let Ok(job) = jobs.recv() {
+        let (start, cpu_start) = (Instant::now(), thread_cpu_ns());
         loop {
             let k = job.next.fetch_add(1, Ordering::Relaxed);
             if k >= job.len {
@@ -174,6 +199,10 @@ fn worker_loop<E: Env>(shared: Arc<Shared<E>>, jobs: Receiver<Arc<Job<E>>>, done
             });
             *lock(&job.out[k]) = Some(result);
         }
+        let busy = start.elapsed().as_nanos() as u64;
+        shared.busy_ns[worker].fetch_add(busy, Ordering::Relaxed);
+        let cpu = thread_cpu_ns().saturating_sub(cpu_start);
+        shared.cpu_ns[worker].fetch_add(cpu, Ordering::Relaxed);
         if done.send(()).is_err() {
             break;
         }
@@ -185,6 +214,7 @@ pub struct VectorEnv<E: Env + 'static> {
     jobs: Vec<Sender<Arc<Job<E>>>>,
     done: Receiver<()>,
     handles: Vec<JoinHandle<()>>,
+    shared: Arc<Shared<E>>,
     n_envs: usize,
     observation_space: BoxSpace,
     action_space: BoxSpace,
@@ -209,7 +239,10 @@ impl<E: Env + 'static> VectorEnv<E> {
                 "all envs of a vector env must share their spaces".into(),
             ));
         }
+        let threads = threads.clamp(1, n_envs);
         let shared = Arc::new(Shared {
+            busy_ns: (0..threads).map(|_| AtomicU64::new(0)).collect(),
+            cpu_ns: (0..threads).map(|_| AtomicU64::new(0)).collect(),
             slots: envs
                 .into_iter()
                 .map(|env| {
@@ -220,7 +253,6 @@ impl<E: Env + 'static> VectorEnv<E> {
                 })
                 .collect(),
         });
-        let threads = threads.clamp(1, n_envs);
         let (done_tx, done_rx) = unbounded();
         let mut jobs = Vec::with_capacity(threads);
         let mut handles = Vec::with_capacity(threads);
@@ -229,7 +261,7 @@ impl<E: Env + 'static> VectorEnv<E> {
             let (shared, done) = (shared.clone(), done_tx.clone());
             let handle = std::thread::Builder::new()
                 .name(format!("robocraft-env-{t}"))
-                .spawn(move || worker_loop(shared, rx, done))
+                .spawn(move || worker_loop(shared, rx, done, t))
                 .map_err(|e| EnvError::Other(format!("spawning a vector env worker: {e}")))?;
             jobs.push(tx);
             handles.push(handle);
@@ -238,6 +270,7 @@ impl<E: Env + 'static> VectorEnv<E> {
             jobs,
             done: done_rx,
             handles,
+            shared,
             n_envs,
             observation_space,
             action_space,
@@ -254,6 +287,30 @@ impl<E: Env + 'static> VectorEnv<E> {
     /// Number of worker threads.
     pub fn num_threads(&self) -> usize {
         self.jobs.len()
+    }
+
+    /// Time each worker thread has spent on jobs since the vector env was
+    /// built (a job runs from the moment a worker takes it to the moment it
+    /// has no env left to take). Against the wall time of the same steps it
+    /// shows how much of it the workers were idle: waiting for the slowest
+    /// env of a step, for the next step's actions, or for a core.
+    pub fn worker_busy(&self) -> Vec<Duration> {
+        self.shared
+            .busy_ns
+            .iter()
+            .map(|ns| Duration::from_nanos(ns.load(Ordering::Relaxed)))
+            .collect()
+    }
+
+    /// The CPU time of the spans [`VectorEnv::worker_busy`] counts: less
+    /// than them by the time a worker was runnable but another process (or
+    /// thread) had its core.
+    pub fn worker_cpu(&self) -> Vec<Duration> {
+        self.shared
+            .cpu_ns
+            .iter()
+            .map(|ns| Duration::from_nanos(ns.load(Ordering::Relaxed)))
+            .collect()
     }
 
     /// Observation space of each env.

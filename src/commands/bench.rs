@@ -10,7 +10,7 @@
 //! Each prints its stated targets with PASS or FAIL and a count of the
 //! targets met; `--strict` makes a missed target an error (exit status 1).
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use rand::SeedableRng;
@@ -270,16 +270,31 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let space = venvs[0].action_space().clone();
-    let mut step_for = |venv: &mut VectorEnv<FallRecoveryEnv>, secs: f64| -> anyhow::Result<f64> {
-        let t = Instant::now();
-        let mut steps = 0usize;
-        while steps < 10 || t.elapsed().as_secs_f64() < secs {
-            let acts: Vec<f32> = (0..a.envs).flat_map(|_| space.sample(&mut rng)).collect();
-            venv.step(&acts)?;
-            steps += 1;
-        }
-        Ok((steps * a.envs) as f64 / t.elapsed().as_secs_f64())
-    };
+    // A round's rate, and the workers' busy time per env step and share of
+    // the wall time, which split a speed-up short of 2 into steps that cost
+    // more on two threads (caches, memory, clock) and workers left idle.
+    let mut step_for =
+        |venv: &mut VectorEnv<FallRecoveryEnv>, secs: f64| -> anyhow::Result<Round> {
+            let total = |d: Vec<Duration>| -> f64 { d.iter().map(Duration::as_secs_f64).sum() };
+            let (busy0, cpu0) = (total(venv.worker_busy()), total(venv.worker_cpu()));
+            let t = Instant::now();
+            let mut steps = 0usize;
+            while steps < 10 || t.elapsed().as_secs_f64() < secs {
+                let acts: Vec<f32> = (0..a.envs).flat_map(|_| space.sample(&mut rng)).collect();
+                venv.step(&acts)?;
+                steps += 1;
+            }
+            let wall = t.elapsed().as_secs_f64();
+            let busy = total(venv.worker_busy()) - busy0;
+            let cpu = total(venv.worker_cpu()) - cpu0;
+            let env_steps = (steps * a.envs) as f64;
+            Ok(Round {
+                rate: env_steps / wall,
+                cost: busy / env_steps,
+                cpu_cost: cpu / env_steps,
+                busy_share: busy / (wall * venv.num_threads() as f64),
+            })
+        };
     // Warm-up: fill the fall cache so that the rounds measure stepping.
     for venv in &mut venvs {
         step_for(venv, (a.seconds / 6.0).max(0.2))?;
@@ -290,22 +305,29 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
             rounds[k].push(step_for(venv, (a.seconds / 3.0).max(0.1))?);
         }
     }
-    let rates: Vec<f64> = rounds
+    let medians: Vec<Round> = rounds
         .into_iter()
         .map(|mut r| {
-            r.sort_by(f64::total_cmp);
+            r.sort_by(|x, y| x.rate.total_cmp(&y.rate));
             r[r.len() / 2]
         })
         .collect();
-    for (threads, rate) in [1, 2].iter().zip(&rates) {
+    let rates: Vec<f64> = medians.iter().map(|r| r.rate).collect();
+    for (threads, r) in [1, 2].iter().zip(&medians) {
         println!(
-            "  vector env, {} envs, {threads} thread(s) {rate:>8.0} control steps/s",
-            a.envs
+            "  vector env, {} envs, {threads} thread(s) {:>8.0} control steps/s  (a step {:.2} ms of a worker, {:.2} ms on its CPU; workers busy {:.0} %)",
+            a.envs,
+            r.rate,
+            r.cost * 1e3,
+            r.cpu_cost * 1e3,
+            100.0 * r.busy_share
         );
     }
     println!(
-        "  speed-up 2 threads / 1       {:>10.2}",
-        rates[1] / rates[0]
+        "  speed-up 2 threads / 1       {:>10.2}  = 2 × {:.2} (a step's cost, 1 thread / 2) × {:.2} (busy share, 2 threads / 1)",
+        rates[1] / rates[0],
+        medians[0].cost / medians[1].cost,
+        medians[1].busy_share / medians[0].busy_share
     );
     println!(
         "  ({name}; machine: {} cores)",
@@ -330,4 +352,17 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     write_targets(&mut text, &targets)?;
     print!("{text}");
     fail_on_missed(&targets, a.strict)
+}
+
+/// One timed round of a vector env (see `bench env`).
+#[derive(Clone, Copy)]
+struct Round {
+    /// Env steps per second.
+    rate: f64,
+    /// Worker seconds per env step.
+    cost: f64,
+    /// Worker CPU seconds per env step.
+    cpu_cost: f64,
+    /// Worker time over threads × wall time.
+    busy_share: f64,
 }
