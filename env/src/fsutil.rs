@@ -52,13 +52,13 @@ pub fn read_json_sealed<T: DeserializeOwned>(path: impl AsRef<Path>) -> Result<T
     let serde_json::Value::Object(mut object) = value else {
         return Err(bad("corrupt: not a JSON object".into()));
     };
-    if let Some(recorded) = object.remove(SEAL_KEY) {
-        if recorded.as_str() != Some(seal_of(&object).as_str()) {
-            return Err(bad(format!(
-                "was changed after this program wrote it (its content no longer matches its {SEAL_KEY}): \
-                 a run resumes only from the state it saved itself; restore the file, or start a new run"
-            )));
-        }
+    if let Some(recorded) = object.remove(SEAL_KEY)
+        && recorded.as_str() != Some(seal_of(&object).as_str())
+    {
+        return Err(bad(format!(
+            "was changed after this program wrote it (its content no longer matches its {SEAL_KEY}): \
+             a run resumes only from the state it saved itself; restore the file, or start a new run"
+        )));
     }
     serde_json::from_value(serde_json::Value::Object(object))
         .map_err(|e| bad(format!("corrupt: {e}")))
