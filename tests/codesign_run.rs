@@ -305,6 +305,25 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
         );
         std::fs::write(&file, original).unwrap();
     }
+
+    // 6. The one setting a resume takes: what a diverging step does (a run
+    // stopped by a diverging design could not go on otherwise).
+    let relaxed = text.replace("on_unstable = \"error\"", "on_unstable = \"end_episode\"");
+    assert_ne!(relaxed, text, "config.toml records on_unstable");
+    std::fs::write(&cfg_path, &relaxed).unwrap();
+    let out = codesign(&["--resume", c.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{e}");
+    assert_eq!(result_of(&c), ra, "taking on_unstable changed the result");
+    std::fs::write(&cfg_path, relaxed.replace("seed = 3", "seed = 5")).unwrap();
+    let out = codesign(&["--resume", c.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{e}");
+    assert!(e.contains("seed: 3 → 5"), "{e}");
 }
 
 #[test]

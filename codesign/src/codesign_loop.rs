@@ -244,8 +244,13 @@ fn folder_err(path: &Path, e: impl std::fmt::Display) -> RunError {
     }
 }
 
-/// The settings that differ between two config texts, `key: old → new`.
-fn changed_settings(old: &str, new: &str) -> String {
+/// The one setting a resumed run may change: whether a diverging step stops
+/// the run or ends its episode. A run stopped by a diverging design would
+/// otherwise stop again at the same step on every resume.
+const RESUMABLE_SETTING: &str = "env.on_unstable";
+
+/// The settings that differ between two config texts: (key, old, new).
+fn changed_settings(old: &str, new: &str) -> Vec<(String, String, String)> {
     fn flatten(prefix: &str, t: &toml::Table, out: &mut Vec<(String, String)>) {
         for (k, v) in t {
             let key = if prefix.is_empty() {
@@ -275,16 +280,10 @@ fn changed_settings(old: &str, new: &str) -> String {
     let mut keys: Vec<&String> = a.iter().chain(&b).map(|(k, _)| k).collect();
     keys.sort();
     keys.dedup();
-    let changed: Vec<String> = keys
-        .into_iter()
+    keys.into_iter()
         .filter(|k| get(&a, k) != get(&b, k))
-        .map(|k| format!("{k}: {} → {}", get(&a, k), get(&b, k)))
-        .collect();
-    if changed.is_empty() {
-        "its text, not its values".into()
-    } else {
-        changed.join(", ")
-    }
+        .map(|k| (k.clone(), get(&a, k), get(&b, k)))
+        .collect()
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
@@ -396,17 +395,31 @@ impl CodesignRun {
             crate::config::parse_run_config(&text).map_err(|e| folder_err(&paths.config(), e))?;
         config.validate()?;
         let loader = make_loader(&config);
-        let state: LoopState = read_json_sealed(paths.state())?;
+        let mut state: LoopState = read_json_sealed(paths.state())?;
         if let Some(started) = &state.config_text
             && *started != text
         {
-            return Err(folder_err(
-                &paths.config(),
-                format!(
-                    "changed since the run started ({}): a resumed run keeps its settings; restore the file, or start a new run with --out",
-                    changed_settings(started, &text)
-                ),
-            ));
+            let changed = changed_settings(started, &text);
+            if changed.is_empty() || changed.iter().any(|(k, _, _)| k != RESUMABLE_SETTING) {
+                let list: Vec<String> = changed
+                    .iter()
+                    .map(|(k, old, new)| format!("{k}: {old} → {new}"))
+                    .collect();
+                let list = if list.is_empty() {
+                    "its text, not its values".to_string()
+                } else {
+                    list.join(", ")
+                };
+                return Err(folder_err(
+                    &paths.config(),
+                    format!(
+                        "changed since the run started ({list}): a resumed run keeps its settings \
+                         (all but {RESUMABLE_SETTING}); restore the file, or start a new run with --out"
+                    ),
+                ));
+            }
+            // The run goes on under the changed rule, and the state says so.
+            state.config_text = Some(text.clone());
         }
         let snapshot: SearcherState = read_json_sealed(paths.searcher(state.searcher_version))?;
         let searcher = snapshot.restore()?;

@@ -40,8 +40,8 @@ pub enum Preset {
     Paper,
     /// Under 5 minutes on two cores after the build: the demo and the tests.
     Quick,
-    /// Meant for under an hour per robot on two cores (not yet timed to its
-    /// end): the smallest run worth reading.
+    /// The smallest run worth reading: bez1 with evo took 26 min on two
+    /// quiet cores (`docs/grid.md`).
     Medium,
 }
 

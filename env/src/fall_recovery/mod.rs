@@ -504,7 +504,8 @@ impl Env for FallRecoveryEnv {
                     format!("an episode (control step {})", e.steps),
                     format!(
                         "{detail}. Check the model and its design parameters; to end such \
-                         episodes instead, set [env] on_unstable = \"end_episode\""
+                         episodes instead, set [env] on_unstable = \"end_episode\" (a co-design \
+                         run takes that change on --resume)"
                     ),
                 ));
             }
