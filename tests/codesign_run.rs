@@ -56,6 +56,15 @@ fn result_of(dir: &Path) -> serde_json::Value {
     v
 }
 
+/// `codesign --resume dir` run to its end: its exit code and stderr.
+fn resume(dir: &Path) -> (Option<i32>, String) {
+    let out = codesign(&["--resume", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr).into_owned();
+    (out.status.code(), e)
+}
+
 fn state_of(dir: &Path) -> Option<serde_json::Value> {
     serde_json::from_str(&std::fs::read_to_string(dir.join("state.json")).ok()?).ok()
 }
@@ -265,11 +274,8 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
     let cfg_path = c.join("config.toml");
     let text = std::fs::read_to_string(&cfg_path).unwrap();
     std::fs::write(&cfg_path, text.replace("seed = 3", "seed = 5")).unwrap();
-    let out = codesign(&["--resume", c.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let e = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{e}");
+    let (code, e) = resume(&c);
+    assert_eq!(code, Some(1), "{e}");
     assert!(
         e.contains("changed since the run started") && e.contains("seed: 3 → 5"),
         "{e}"
@@ -293,11 +299,8 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
         );
         v["edited_by_hand"] = serde_json::Value::Bool(true);
         std::fs::write(&file, serde_json::to_string_pretty(&v).unwrap()).unwrap();
-        let out = codesign(&["--resume", c.to_str().unwrap()])
-            .output()
-            .unwrap();
-        let e = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{e}");
+        let (code, e) = resume(&c);
+        assert_eq!(code, Some(1), "{e}");
         assert!(
             e.contains(file.file_name().unwrap().to_str().unwrap())
                 && e.contains("was changed after this program wrote it"),
@@ -311,18 +314,12 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
     let relaxed = text.replace("on_unstable = \"error\"", "on_unstable = \"end_episode\"");
     assert_ne!(relaxed, text, "config.toml records on_unstable");
     std::fs::write(&cfg_path, &relaxed).unwrap();
-    let out = codesign(&["--resume", c.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let e = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{e}");
+    let (code, e) = resume(&c);
+    assert_eq!(code, Some(0), "{e}");
     assert_eq!(result_of(&c), ra, "taking on_unstable changed the result");
     std::fs::write(&cfg_path, relaxed.replace("seed = 3", "seed = 5")).unwrap();
-    let out = codesign(&["--resume", c.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let e = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{e}");
+    let (code, e) = resume(&c);
+    assert_eq!(code, Some(1), "{e}");
     assert!(e.contains("seed: 3 → 5"), "{e}");
 }
 
