@@ -5,17 +5,23 @@
 //!   against the matmul limit, and the acting cost (see `robocraft_agents::run::bench`);
 //! - `env`: µs per control step against the raw cost of the same 25
 //!   `mj_step`s on the same model and state, resets per second from the fall
-//!   cache, and vector-env throughput with 1 and 2 threads.
+//!   cache, vector-env throughput with 1 and 2 threads, and the same work
+//!   without the vector env on one thread, two threads and two processes
+//!   (what the in-process threads lose against what the machine loses).
+//!   Episodes start from a pool of 32 falls settled before timing.
 //!
 //! Each prints its stated targets with PASS or FAIL and a count of the
 //! targets met; `--strict` makes a missed target an error (exit status 1).
 
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use rand::SeedableRng;
 use robocraft_agents::run::bench::{Target, write_targets};
-use robocraft_env::fall_recovery::{FallId, FallRecoveryEnv, FallResetOptions};
+use robocraft_env::fall_recovery::{
+    FallCache, FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions,
+};
 use robocraft_env::mujoco_rs::prelude::*;
 use robocraft_env::vector::VectorEnv;
 use robocraft_env::{Env, robots};
@@ -39,6 +45,24 @@ pub enum What {
     /// seeded CrossQ training, sequential and overlapped, against the
     /// learner alone.
     Train(TrainArgs),
+    /// One process of `bench env`'s two-process reference (started by it).
+    #[command(hide = true)]
+    EnvWorker(EnvWorkerArgs),
+}
+
+/// Arguments of the hidden `robocraft bench env-worker`: after building
+/// its envs it prints `ready`, waits for a line on standard input, steps
+/// for `seconds` and prints `rate <control steps/s>`.
+#[derive(clap::Args)]
+pub struct EnvWorkerArgs {
+    #[arg(long)]
+    robot: String,
+    #[arg(long)]
+    envs: usize,
+    #[arg(long)]
+    seconds: f64,
+    #[arg(long)]
+    seed: u64,
 }
 
 /// Arguments of `robocraft bench train`.
@@ -122,6 +146,7 @@ fn fail_on_missed(targets: &[Target], strict: bool) -> anyhow::Result<()> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.what {
         What::Env(a) => bench_env(a),
+        What::EnvWorker(a) => env_worker(a),
         What::Train(a) => {
             let opts = robocraft_agents::run::bench::TrainBenchOptions {
                 robot: a.robot,
@@ -149,14 +174,167 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 }
 
+/// Falls the env benchmark's episodes start from. Few enough that the
+/// warm-up settles them all, so that the timed rounds measure stepping and
+/// resets from the cache, not fall generation (about 90 ms a fall, which
+/// would land on whichever thread count is measured first, and on one
+/// worker while the other waits).
+const BENCH_FALLS: u64 = 32;
+
 fn make(robot: &str) -> anyhow::Result<FallRecoveryEnv> {
     let name = if robots::resolve(robot).is_ok() {
         robot.to_string()
     } else {
         format!("uhg:{robot}")
     };
-    FallRecoveryEnv::from_names(&[name.as_str()], Default::default())
+    let mut config = FallRecoveryConfig::default();
+    config.falls.pool_size = BENCH_FALLS;
+    FallRecoveryEnv::from_names(&[name.as_str()], config)
         .with_context(|| format!("loading robot '{robot}'"))
+}
+
+/// A fall cache of `robot` with every fall of the bench pool settled.
+fn settled_falls(robot: &str) -> anyhow::Result<Arc<FallCache>> {
+    let mut env = make(robot)?;
+    for index in 0..BENCH_FALLS {
+        let fall = Some(FallId {
+            seed: env.config().falls.seed,
+            index,
+        });
+        env.reset(
+            None,
+            Some(&FallResetOptions {
+                fall,
+                ..Default::default()
+            }),
+        )?;
+    }
+    Ok(env.fall_cache().clone())
+}
+
+/// `n` envs of `robot` drawing their falls from `falls`.
+fn make_envs(
+    robot: &str,
+    n: usize,
+    falls: &Arc<FallCache>,
+) -> anyhow::Result<Vec<FallRecoveryEnv>> {
+    (0..n)
+        .map(|_| Ok(make(robot)?.with_fall_cache(falls.clone())))
+        .collect()
+}
+
+/// Steps `envs` in turn on this thread, random actions, resetting an env
+/// whose episode ended, for `seconds`: control steps per second. The
+/// vector env's work without its hand-offs.
+fn free_run(envs: &mut [FallRecoveryEnv], seconds: f64, seed: u64) -> anyhow::Result<f64> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let space = envs[0].action_space().clone();
+    for (i, e) in envs.iter_mut().enumerate() {
+        e.reset(Some(seed.wrapping_add(i as u64)), None)?;
+    }
+    let t = Instant::now();
+    let mut steps = 0usize;
+    while steps < 10 || t.elapsed().as_secs_f64() < seconds {
+        for e in envs.iter_mut() {
+            if e.step(&space.sample(&mut rng))?.done() {
+                e.reset(None, None)?;
+            }
+            steps += 1;
+        }
+    }
+    Ok(steps as f64 / t.elapsed().as_secs_f64())
+}
+
+fn env_worker(a: EnvWorkerArgs) -> anyhow::Result<()> {
+    use std::io::{BufRead, Write};
+    let mut envs = make_envs(&a.robot, a.envs, &settled_falls(&a.robot)?)?;
+    free_run(&mut envs, 0.2, a.seed)?;
+    println!("ready");
+    std::io::stdout().flush()?;
+    let mut line = String::new();
+    std::io::stdin().lock().read_line(&mut line)?;
+    let rate = free_run(&mut envs, a.seconds, a.seed)?;
+    println!("rate {rate}");
+    Ok(())
+}
+
+/// Control steps per second of the free-running reference (no vector env)
+/// on all of `envs` envs: one thread; two threads of this process with
+/// half the envs each; two processes with half each, started together.
+fn free_references(
+    robot: &str,
+    envs: usize,
+    seconds: f64,
+    falls: &Arc<FallCache>,
+) -> anyhow::Result<[f64; 3]> {
+    use std::io::{BufRead, BufReader, Write};
+    let half = (envs / 2).max(1);
+    let mut all = make_envs(robot, envs, falls)?;
+    free_run(&mut all, 0.2, 11)?;
+    let one = free_run(&mut all, seconds, 11)?;
+    let (mut left, mut right) = (
+        make_envs(robot, half, falls)?,
+        make_envs(robot, half, falls)?,
+    );
+    let barrier = std::sync::Barrier::new(2);
+    let threads = std::thread::scope(|s| -> anyhow::Result<f64> {
+        let barrier = &barrier;
+        let run = move |envs: &mut Vec<FallRecoveryEnv>, seed: u64| -> anyhow::Result<f64> {
+            free_run(envs, 0.2, seed)?;
+            barrier.wait();
+            free_run(envs, seconds, seed)
+        };
+        let l = s.spawn(move || run(&mut left, 12));
+        let r = run(&mut right, 13)?;
+        let l = l
+            .join()
+            .map_err(|_| anyhow::anyhow!("a reference thread panicked"))??;
+        Ok(l + r)
+    })?;
+    let exe =
+        std::env::current_exe().context("finding this program for the two-process reference")?;
+    let mut children = Vec::new();
+    for seed in [12u64, 13] {
+        let child = std::process::Command::new(&exe)
+            .args(["bench", "env-worker", "--robot", robot])
+            .args([
+                "--envs",
+                &half.to_string(),
+                "--seconds",
+                &seconds.to_string(),
+            ])
+            .args(["--seed", &seed.to_string()])
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .with_context(|| format!("starting {} bench env-worker", exe.display()))?;
+        children.push(child);
+    }
+    let mut outs = Vec::new();
+    for c in &mut children {
+        let mut out = BufReader::new(c.stdout.take().expect("piped"));
+        let mut line = String::new();
+        out.read_line(&mut line)?;
+        anyhow::ensure!(
+            line.trim() == "ready",
+            "bench env-worker said {line:?}, not ready"
+        );
+        outs.push(out);
+    }
+    for c in &mut children {
+        writeln!(c.stdin.as_mut().expect("piped"), "go")?;
+    }
+    let mut processes = 0.0;
+    for (c, out) in children.iter_mut().zip(outs) {
+        let line = out.lines().next().transpose()?.unwrap_or_default();
+        let rate: f64 = line
+            .strip_prefix("rate ")
+            .and_then(|v| v.parse().ok())
+            .with_context(|| format!("bench env-worker printed {line:?}"))?;
+        processes += rate;
+        c.wait()?;
+    }
+    Ok([one, threads, processes])
 }
 
 fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
@@ -258,13 +436,10 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     //    vector envs live side by side and are measured in alternating
     //    rounds, so that a busy machine slows both alike; each round steps
     //    for `seconds / 3`, and the median of three rounds counts.
+    let falls = settled_falls(&a.robot)?;
     let mut venvs = Vec::new();
     for threads in [1usize, 2] {
-        let cache = env.fall_cache().clone();
-        let envs = (0..a.envs)
-            .map(|_| make(&a.robot).map(|e| e.with_fall_cache(cache.clone())))
-            .collect::<anyhow::Result<Vec<_>>>()?;
-        let mut venv = VectorEnv::new(envs, threads)?;
+        let mut venv = VectorEnv::new(make_envs(&a.robot, a.envs, &falls)?, threads)?;
         venv.reset(Some(7))?;
         venvs.push(venv);
     }
@@ -328,6 +503,16 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
         rates[1] / rates[0],
         medians[0].cost / medians[1].cost,
         medians[1].busy_share / medians[0].busy_share
+    );
+    // 4. The same work without the vector env, to tell what the in-process
+    //    threads lose from what the machine loses: one thread; two threads
+    //    with half the envs each, never waiting for each other; two
+    //    processes likewise.
+    let [one, threads, processes] = free_references(&a.robot, a.envs, a.seconds / 3.0, &falls)?;
+    println!(
+        "  free-running reference       {one:>10.0} control steps/s on 1 thread; 2 threads {:.2}×, 2 processes {:.2}× (half the envs each)",
+        threads / one,
+        processes / one
     );
     println!(
         "  ({name}; machine: {} cores)",

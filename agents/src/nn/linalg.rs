@@ -12,10 +12,11 @@
 
 use gemm::Parallelism;
 
+use crate::nn::profile;
 use crate::nn::simd::simd_kernel;
 
 /// Whether a matrix operand is used as stored or transposed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Op {
     /// As stored (row-major).
     N,
@@ -86,6 +87,7 @@ pub fn matmul(
     } else {
         Parallelism::None
     };
+    let started = profile::start();
     // SAFETY: the asserts above bound every index gemm reads or writes:
     // a (m×k), b (k×n) and c (m×n) with the strides computed for their layouts.
     unsafe {
@@ -111,6 +113,18 @@ pub fn matmul(
             parallelism,
         );
     }
+    profile::finish(
+        started,
+        profile::Shape {
+            m,
+            n,
+            k,
+            a_op,
+            b_op,
+            accumulate,
+            threads,
+        },
+    );
 }
 
 /// `y[rows×n] = x[rows×k] · w[k×n]` with `w` stored row-major `[in, out]`.

@@ -12,6 +12,7 @@ pub(crate) mod adam;
 pub mod brn;
 pub(crate) mod linalg;
 pub(crate) mod mlp;
+pub(crate) mod profile;
 pub(crate) mod simd;
 pub(crate) mod squash;
 

@@ -10,6 +10,12 @@
 //! figure is the median of three rounds, the rounds of the different
 //! learners interleaved so that a noisy machine hits them alike.
 //!
+//! Then a profile of the CrossQ update's matrix products (`nn::profile`):
+//! each shape's calls, wall time and rate inside ten policy-delay cycles of
+//! updates against the same product timed alone, the share of the cores'
+//! time spent in products, and the limit the products would set at their
+//! own shapes' rates (the 512³ limit flatters thin and 256-row products).
+//!
 //! candle 0.11 runs its element-wise kernels on a thread pool that
 //! spin-waits for its workers; on a busy two-core machine that costs it a
 //! factor of about three, so measure it with `CANDLE_NUM_THREADS=1` too.
@@ -28,6 +34,7 @@ use crate::algorithm::policy::PolicyHandle;
 use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::error::Result;
 use crate::nn::linalg::{Op, matmul, resolve_threads};
+use crate::nn::profile::{self, Shape};
 
 /// What to measure.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -96,6 +103,68 @@ pub struct LearnerBench {
     pub act_us: f64,
     /// One stochastic batched forward for `act_rows` envs (µs).
     pub act_stochastic_us: f64,
+    /// The matrix products of CrossQ updates on `threads` threads, timed
+    /// inside the updates, slowest first.
+    pub products: Vec<ProductFigure>,
+    /// Wall time of one profiled update (s).
+    pub profiled_update_s: f64,
+}
+
+/// One kind of matrix product of a CrossQ update, timed inside the update
+/// and alone (same shape, layout and threads, nothing else running).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProductFigure {
+    /// `m×n×k, op(a)·op(b)`, e.g. `512x512x256 N·T` (`+=` when it accumulates).
+    pub shape: String,
+    /// The threads `gemm` was given (1 for products run side by side).
+    pub threads: usize,
+    /// Floating-point operations of one product.
+    pub flop: f64,
+    /// Products of this shape per update.
+    pub calls_per_update: f64,
+    /// Their wall time per update (ms).
+    pub ms_per_update: f64,
+    /// Their rate inside the update (GFLOP/s).
+    pub gflops_in_update: f64,
+    /// The same product's rate alone (GFLOP/s).
+    pub gflops_alone: f64,
+}
+
+impl LearnerBench {
+    /// Floating-point work of one update as the profiled products add it up.
+    pub fn profiled_gflop_per_update(&self) -> f64 {
+        self.products
+            .iter()
+            .map(|p| p.calls_per_update * p.flop)
+            .sum::<f64>()
+            / 1e9
+    }
+
+    /// Core-seconds of the products per update (each product's wall time
+    /// times the threads it was given).
+    fn product_core_s(&self) -> f64 {
+        self.products
+            .iter()
+            .map(|p| p.ms_per_update / 1e3 * p.threads as f64)
+            .sum()
+    }
+
+    /// Share of the cores' time in an update spent inside matrix products.
+    pub fn product_core_share(&self) -> f64 {
+        self.product_core_s() / (self.profiled_update_s * self.threads as f64)
+    }
+
+    /// Updates per second the products would allow if each ran at its rate
+    /// alone and the cores were never idle: the roof at the update's own
+    /// shapes, where the printed matmul limit assumes the 512³ rate.
+    pub fn shape_limit(&self) -> f64 {
+        let core_s: f64 = self
+            .products
+            .iter()
+            .map(|p| p.calls_per_update * p.flop / (p.gflops_alone * 1e9) * p.threads as f64)
+            .sum();
+        self.threads as f64 / core_s
+    }
 }
 
 /// A stated target of a benchmark and whether a measured figure met it.
@@ -309,6 +378,9 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
     let matmul_gflops = gemm_rate(threads);
     let matmul_gflops_1t = gemm_rate(1);
 
+    let (products, profiled_update_s) =
+        profile_products(&mut crossq, &buf, bsz, threads, &mut rng)?;
+
     let policy = PolicyHandle::from_agent(&crossq, 0);
     let obs: Vec<f32> = (0..opts.act_rows * o)
         .map(|_| rng.random_range(-1.0..1.0))
@@ -341,7 +413,96 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
         candle_num_threads: std::env::var("CANDLE_NUM_THREADS").ok(),
         act_us: time_act(true)?,
         act_stochastic_us: time_act(false)?,
+        products,
+        profiled_update_s,
     })
+}
+
+/// Times every matrix product of ten policy-delay cycles of updates, then
+/// each shape alone; the figures slowest first, and one update's wall time.
+fn profile_products(
+    agent: &mut Agent,
+    buf: &ReplayBuffer,
+    batch: usize,
+    threads: usize,
+    rng: &mut ChaCha8Rng,
+) -> Result<(Vec<ProductFigure>, f64)> {
+    let updates = 10 * agent.config().policy_delay() as usize;
+    let mut b = Batch::default();
+    let (wall, tallies) = profile::recording(|| -> Result<f64> {
+        let t = Instant::now();
+        for _ in 0..updates {
+            buf.sample(batch, rng, &mut b);
+            agent.update(&b)?;
+        }
+        Ok(t.elapsed().as_secs_f64())
+    });
+    let wall = wall?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a thread pool");
+    let u = updates as f64;
+    let mut figures: Vec<ProductFigure> = tallies
+        .iter()
+        .map(|(shape, tally)| ProductFigure {
+            shape: format!(
+                "{}x{}x{} {:?}·{:?}{}",
+                shape.m,
+                shape.n,
+                shape.k,
+                shape.a_op,
+                shape.b_op,
+                if shape.accumulate { " +=" } else { "" }
+            ),
+            threads: shape.threads,
+            flop: shape.flop(),
+            calls_per_update: tally.calls as f64 / u,
+            ms_per_update: tally.seconds / u * 1e3,
+            gflops_in_update: tally.calls as f64 * shape.flop() / tally.seconds / 1e9,
+            gflops_alone: pool.install(|| alone_gflops(shape)),
+        })
+        .collect();
+    figures.sort_by(|a, b| b.ms_per_update.total_cmp(&a.ms_per_update));
+    Ok((figures, wall / u))
+}
+
+/// `gemm`'s rate on one product of `shape`, best of five timed rounds of
+/// about 5 ms each, in the current rayon pool.
+fn alone_gflops(shape: &Shape) -> f64 {
+    let (m, n, k) = (shape.m, shape.n, shape.k);
+    let a = vec![0.5f32; m * k];
+    let b = vec![0.25f32; k * n];
+    let mut c = vec![0f32; m * n];
+    let mut run = || {
+        matmul(
+            m,
+            n,
+            k,
+            &a,
+            shape.a_op,
+            &b,
+            shape.b_op,
+            &mut c,
+            shape.accumulate,
+            shape.threads,
+        )
+    };
+    for _ in 0..3 {
+        run();
+    }
+    let t = Instant::now();
+    run();
+    let reps = (5e-3 / t.elapsed().as_secs_f64().max(1e-7)).clamp(1.0, 2000.0) as usize;
+    let mut best = f64::MAX;
+    for _ in 0..5 {
+        let t = Instant::now();
+        for _ in 0..reps {
+            run();
+        }
+        best = best.min(t.elapsed().as_secs_f64() / reps as f64);
+    }
+    shape.flop() / best / 1e9
 }
 
 /// CrossQ's updates must reach this share of the matrix-multiply limit (2 threads, quiet machine).
@@ -407,6 +568,39 @@ impl fmt::Display for LearnerBench {
             "  acting, {} envs in one forward: {:.1} us deterministic, {:.1} us sampled",
             o.act_rows, self.act_us, self.act_stochastic_us
         )?;
+        if !self.products.is_empty() {
+            writeln!(
+                f,
+                "  products of one CrossQ update ({:.1} ms profiled; {:.2} GFLOP, the formula {:.2}):",
+                self.profiled_update_s * 1e3,
+                self.profiled_gflop_per_update(),
+                self.crossq_gflop_per_update
+            )?;
+            writeln!(
+                f,
+                "    {:<24} {:>3} {:>6} {:>8} {:>10} {:>10}",
+                "m x n x k, ops", "thr", "calls", "ms", "GFLOP/s", "alone"
+            )?;
+            for p in &self.products {
+                writeln!(
+                    f,
+                    "    {:<24} {:>3} {:>6.2} {:>8.2} {:>10.1} {:>10.1}",
+                    p.shape,
+                    p.threads,
+                    p.calls_per_update,
+                    p.ms_per_update,
+                    p.gflops_in_update,
+                    p.gflops_alone
+                )?;
+            }
+            writeln!(
+                f,
+                "  cores' time in products: {:.0} %; products at their own shapes' rate: limit {:.1} updates/s ({:.0} % reached)",
+                100.0 * self.product_core_share(),
+                self.shape_limit(),
+                100.0 * self.crossq_updates_per_s / self.shape_limit()
+            )?;
+        }
         write_targets(f, &self.targets())
     }
 }
