@@ -251,90 +251,143 @@ fn env_worker(a: EnvWorkerArgs) -> anyhow::Result<()> {
     free_run(&mut envs, 0.2, a.seed)?;
     println!("ready");
     std::io::stdout().flush()?;
-    let mut line = String::new();
-    std::io::stdin().lock().read_line(&mut line)?;
-    let rate = free_run(&mut envs, a.seconds, a.seed)?;
-    println!("rate {rate}");
+    // One round per line read, until standard input closes.
+    for line in std::io::stdin().lock().lines() {
+        line?;
+        let rate = free_run(&mut envs, a.seconds, a.seed)?;
+        println!("rate {rate}");
+        std::io::stdout().flush()?;
+    }
     Ok(())
+}
+
+/// The two `bench env-worker` processes of the free-running reference.
+struct WorkerProcesses {
+    children: Vec<(
+        std::process::Child,
+        std::io::Lines<std::io::BufReader<std::process::ChildStdout>>,
+    )>,
+}
+
+impl WorkerProcesses {
+    fn start(robot: &str, envs: usize, seconds: f64) -> anyhow::Result<Self> {
+        use std::io::BufRead;
+        let exe = std::env::current_exe()
+            .context("finding this program for the two-process reference")?;
+        let mut children = Vec::new();
+        for seed in [12u64, 13] {
+            let mut child = std::process::Command::new(&exe)
+                .args(["bench", "env-worker", "--robot", robot])
+                .args([
+                    "--envs",
+                    &envs.to_string(),
+                    "--seconds",
+                    &seconds.to_string(),
+                ])
+                .args(["--seed", &seed.to_string()])
+                .stdin(std::process::Stdio::piped())
+                .stdout(std::process::Stdio::piped())
+                .spawn()
+                .with_context(|| format!("starting {} bench env-worker", exe.display()))?;
+            let out = std::io::BufReader::new(child.stdout.take().expect("piped")).lines();
+            children.push((child, out));
+        }
+        let mut me = Self { children };
+        for line in me.read_lines()? {
+            anyhow::ensure!(line == "ready", "bench env-worker said {line:?}, not ready");
+        }
+        Ok(me)
+    }
+
+    /// The next line of each child.
+    fn read_lines(&mut self) -> anyhow::Result<Vec<String>> {
+        self.children
+            .iter_mut()
+            .map(|(_, out)| {
+                Ok(out
+                    .next()
+                    .transpose()?
+                    .context("bench env-worker stopped early")?
+                    .trim()
+                    .to_string())
+            })
+            .collect()
+    }
+
+    /// One round on both at once: the sum of their rates.
+    fn round(&mut self) -> anyhow::Result<f64> {
+        use std::io::Write;
+        for (child, _) in &mut self.children {
+            writeln!(child.stdin.as_mut().expect("piped"), "go")?;
+        }
+        self.read_lines()?
+            .iter()
+            .map(|line| {
+                line.strip_prefix("rate ")
+                    .and_then(|v| v.parse::<f64>().ok())
+                    .with_context(|| format!("bench env-worker printed {line:?}"))
+            })
+            .sum()
+    }
+}
+
+impl Drop for WorkerProcesses {
+    fn drop(&mut self) {
+        for (child, _) in &mut self.children {
+            drop(child.stdin.take());
+            let _ = child.wait();
+        }
+    }
 }
 
 /// Control steps per second of the free-running reference (no vector env)
 /// on all of `envs` envs: one thread; two threads of this process with
-/// half the envs each; two processes with half each, started together.
+/// half the envs each; two processes with half each. Three alternating
+/// rounds of `seconds`; the medians.
 fn free_references(
     robot: &str,
     envs: usize,
     seconds: f64,
     falls: &Arc<FallCache>,
 ) -> anyhow::Result<[f64; 3]> {
-    use std::io::{BufRead, BufReader, Write};
     let half = (envs / 2).max(1);
     let mut all = make_envs(robot, envs, falls)?;
-    free_run(&mut all, 0.2, 11)?;
-    let one = free_run(&mut all, seconds, 11)?;
     let (mut left, mut right) = (
         make_envs(robot, half, falls)?,
         make_envs(robot, half, falls)?,
     );
-    let barrier = std::sync::Barrier::new(2);
-    let threads = std::thread::scope(|s| -> anyhow::Result<f64> {
-        let barrier = &barrier;
-        let run = move |envs: &mut Vec<FallRecoveryEnv>, seed: u64| -> anyhow::Result<f64> {
-            free_run(envs, 0.2, seed)?;
-            barrier.wait();
-            free_run(envs, seconds, seed)
-        };
-        let l = s.spawn(move || run(&mut left, 12));
-        let r = run(&mut right, 13)?;
-        let l = l
-            .join()
-            .map_err(|_| anyhow::anyhow!("a reference thread panicked"))??;
-        Ok(l + r)
-    })?;
-    let exe =
-        std::env::current_exe().context("finding this program for the two-process reference")?;
-    let mut children = Vec::new();
-    for seed in [12u64, 13] {
-        let child = std::process::Command::new(&exe)
-            .args(["bench", "env-worker", "--robot", robot])
-            .args([
-                "--envs",
-                &half.to_string(),
-                "--seconds",
-                &seconds.to_string(),
-            ])
-            .args(["--seed", &seed.to_string()])
-            .stdin(std::process::Stdio::piped())
-            .stdout(std::process::Stdio::piped())
-            .spawn()
-            .with_context(|| format!("starting {} bench env-worker", exe.display()))?;
-        children.push(child);
+    let mut processes = WorkerProcesses::start(robot, half, seconds)?;
+    free_run(&mut all, 0.2, 11)?;
+    let mut two_threads = |seconds: f64| -> anyhow::Result<f64> {
+        let barrier = std::sync::Barrier::new(2);
+        std::thread::scope(|s| {
+            let barrier = &barrier;
+            let run = move |envs: &mut Vec<FallRecoveryEnv>, seed: u64| -> anyhow::Result<f64> {
+                barrier.wait();
+                free_run(envs, seconds, seed)
+            };
+            let (l, r) = (&mut left, &mut right);
+            let l = s.spawn(move || run(l, 12));
+            let r = run(r, 13)?;
+            let l = l
+                .join()
+                .map_err(|_| anyhow::anyhow!("a reference thread panicked"))??;
+            Ok(l + r)
+        })
+    };
+    two_threads(0.2)?;
+    let mut rounds = [Vec::new(), Vec::new(), Vec::new()];
+    for _ in 0..3 {
+        rounds[0].push(free_run(&mut all, seconds, 11)?);
+        rounds[1].push(two_threads(seconds)?);
+        rounds[2].push(processes.round()?);
     }
-    let mut outs = Vec::new();
-    for c in &mut children {
-        let mut out = BufReader::new(c.stdout.take().expect("piped"));
-        let mut line = String::new();
-        out.read_line(&mut line)?;
-        anyhow::ensure!(
-            line.trim() == "ready",
-            "bench env-worker said {line:?}, not ready"
-        );
-        outs.push(out);
-    }
-    for c in &mut children {
-        writeln!(c.stdin.as_mut().expect("piped"), "go")?;
-    }
-    let mut processes = 0.0;
-    for (c, out) in children.iter_mut().zip(outs) {
-        let line = out.lines().next().transpose()?.unwrap_or_default();
-        let rate: f64 = line
-            .strip_prefix("rate ")
-            .and_then(|v| v.parse().ok())
-            .with_context(|| format!("bench env-worker printed {line:?}"))?;
-        processes += rate;
-        c.wait()?;
-    }
-    Ok([one, threads, processes])
+    Ok(rounds.map(median))
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 fn bench_env(a: EnvArgs) -> anyhow::Result<()> {

@@ -128,6 +128,10 @@ pub struct ProductFigure {
     pub gflops_in_update: f64,
     /// The same product's rate alone (GFLOP/s).
     pub gflops_alone: f64,
+    /// Its rate, per product, with a copy of it running on each of two
+    /// threads at once, as the two critics' products run (one-thread
+    /// products only).
+    pub gflops_pair: Option<f64>,
 }
 
 impl LearnerBench {
@@ -461,6 +465,11 @@ fn profile_products(
             ms_per_update: tally.seconds / u * 1e3,
             gflops_in_update: tally.calls as f64 * shape.flop() / tally.seconds / 1e9,
             gflops_alone: pool.install(|| alone_gflops(shape)),
+            gflops_pair: (shape.threads == 1 && threads > 1).then(|| {
+                let (a, b) =
+                    pool.install(|| rayon::join(|| alone_gflops(shape), || alone_gflops(shape)));
+                0.5 * (a + b)
+            }),
         })
         .collect();
     figures.sort_by(|a, b| b.ms_per_update.total_cmp(&a.ms_per_update));
@@ -578,19 +587,21 @@ impl fmt::Display for LearnerBench {
             )?;
             writeln!(
                 f,
-                "    {:<24} {:>3} {:>6} {:>8} {:>10} {:>10}",
-                "m x n x k, ops", "thr", "calls", "ms", "GFLOP/s", "alone"
+                "    {:<24} {:>3} {:>6} {:>8} {:>10} {:>10} {:>10}",
+                "m x n x k, ops", "thr", "calls", "ms", "GFLOP/s", "alone", "2 at once"
             )?;
             for p in &self.products {
+                let pair = p.gflops_pair.map_or("-".into(), |g| format!("{g:.1}"));
                 writeln!(
                     f,
-                    "    {:<24} {:>3} {:>6.2} {:>8.2} {:>10.1} {:>10.1}",
+                    "    {:<24} {:>3} {:>6.2} {:>8.2} {:>10.1} {:>10.1} {:>10}",
                     p.shape,
                     p.threads,
                     p.calls_per_update,
                     p.ms_per_update,
                     p.gflops_in_update,
-                    p.gflops_alone
+                    p.gflops_alone,
+                    pair
                 )?;
             }
             writeln!(
