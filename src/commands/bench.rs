@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use rand::SeedableRng;
-use robocraft_agents::run::bench::{Target, write_targets};
+use robocraft_agents::run::bench::{Target, median, write_targets};
 use robocraft_env::fall_recovery::{
     FallCache, FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions,
 };
@@ -51,8 +51,9 @@ pub enum What {
 }
 
 /// Arguments of the hidden `robocraft bench env-worker`: after building
-/// its envs it prints `ready`, waits for a line on standard input, steps
-/// for `seconds` and prints `rate <control steps/s>`.
+/// its envs it prints `ready`; then for each line on standard input it
+/// steps for `seconds` and prints `rate <control steps/s>`, until the
+/// input closes.
 #[derive(clap::Args)]
 pub struct EnvWorkerArgs {
     #[arg(long)]
@@ -383,11 +384,6 @@ fn free_references(
         rounds[2].push(processes.round()?);
     }
     Ok(rounds.map(median))
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn bench_env(a: EnvArgs) -> anyhow::Result<()> {

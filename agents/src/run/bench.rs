@@ -242,34 +242,27 @@ pub fn write_targets(f: &mut impl fmt::Write, targets: &[Target]) -> fmt::Result
     )
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// The middle value (the upper one of an even count).
+pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
 }
 
 fn gemm_rate(threads: usize) -> f64 {
-    let n = 512;
-    let a = vec![0.5f32; n * n];
-    let b = vec![0.25f32; n * n];
-    let mut c = vec![0f32; n * n];
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .expect("a thread pool");
-    pool.install(|| {
-        for _ in 0..3 {
-            matmul(n, n, n, &a, Op::N, &b, Op::N, &mut c, false, threads);
-        }
-        let mut best = f64::MAX;
-        for _ in 0..5 {
-            let t = Instant::now();
-            for _ in 0..10 {
-                matmul(n, n, n, &a, Op::N, &b, Op::N, &mut c, false, threads);
-            }
-            best = best.min(t.elapsed().as_secs_f64() / 10.0);
-        }
-        2.0 * (n * n * n) as f64 / best / 1e9
-    })
+    let square = Shape {
+        m: 512,
+        n: 512,
+        k: 512,
+        a_op: Op::N,
+        b_op: Op::N,
+        accumulate: false,
+        threads,
+    };
+    pool.install(|| product_rate(&square, 30e-3))
 }
 
 /// Runs updates for about `seconds`; returns updates per second.
@@ -464,10 +457,11 @@ fn profile_products(
             calls_per_update: tally.calls as f64 / u,
             ms_per_update: tally.seconds / u * 1e3,
             gflops_in_update: tally.calls as f64 * shape.flop() / tally.seconds / 1e9,
-            gflops_alone: pool.install(|| alone_gflops(shape)),
+            gflops_alone: pool.install(|| product_rate(shape, 5e-3)),
             gflops_pair: (shape.threads == 1 && threads > 1).then(|| {
-                let (a, b) =
-                    pool.install(|| rayon::join(|| alone_gflops(shape), || alone_gflops(shape)));
+                let (a, b) = pool.install(|| {
+                    rayon::join(|| product_rate(shape, 5e-3), || product_rate(shape, 5e-3))
+                });
                 0.5 * (a + b)
             }),
         })
@@ -476,9 +470,10 @@ fn profile_products(
     Ok((figures, wall / u))
 }
 
-/// `gemm`'s rate on one product of `shape`, best of five timed rounds of
-/// about 5 ms each, in the current rayon pool.
-fn alone_gflops(shape: &Shape) -> f64 {
+/// `gemm`'s rate (GFLOP/s) on one product of `shape` in the current rayon
+/// pool: three products to warm up, then the best of five timed rounds of
+/// about `round_s` seconds each.
+fn product_rate(shape: &Shape, round_s: f64) -> f64 {
     let (m, n, k) = (shape.m, shape.n, shape.k);
     let a = vec![0.5f32; m * k];
     let b = vec![0.25f32; k * n];
@@ -502,7 +497,7 @@ fn alone_gflops(shape: &Shape) -> f64 {
     }
     let t = Instant::now();
     run();
-    let reps = (5e-3 / t.elapsed().as_secs_f64().max(1e-7)).clamp(1.0, 2000.0) as usize;
+    let reps = (round_s / t.elapsed().as_secs_f64().max(1e-7)).clamp(1.0, 2000.0) as usize;
     let mut best = f64::MAX;
     for _ in 0..5 {
         let t = Instant::now();
