@@ -4,9 +4,10 @@
 //! demo's settings, 4-5 minutes) is shared by the tests below: it must end
 //! with ΔJ above a stated margin on held-out falls, its held-out falls must
 //! be disjoint from every fall the search, the guard, the selection of ψN
-//! and the finetuning saw, and its searcher must have searched. A second run
-//! finetunes with a destructive learning rate: `accept = "if_better"` must
-//! never keep a policy that scored lower on the guard.
+//! and the finetuning saw, its searcher must have searched, and its ψN must
+//! follow the selection's rule. A second run finetunes with a destructive
+//! learning rate: `accept = "if_better"` must never keep a policy that
+//! scored lower on the guard; it also selects ψN with a margin.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -170,11 +171,59 @@ fn the_quick_runs_searcher_searched_and_each_iteration_records_its_policy_choice
         let margin = f(&ft["guard_margin"]);
         assert!(gain.is_finite() && margin >= 0.0, "{ft}");
         // Kept exactly when the paired gain reached the margin (the rule of
-        // finetune::guard_decision), away from rounding at the boundary.
+        // paired::guard_decision), away from rounding at the boundary.
         if (gain - margin).abs() > 1e-9 {
             assert_eq!(ft["accepted"].as_bool().unwrap(), gain > margin, "{ft}");
         }
     }
+}
+
+/// ψN is ψ0 unless a buffer member's paired gain over ψ0 on the selection
+/// falls clears its margin (`select_z` standard errors), and then it is the
+/// member with the highest lower bound: checked from what `result.json`
+/// records (the difference of two means over the same falls is the mean of
+/// their paired differences).
+fn assert_selection_follows_its_rule(r: &serde_json::Value) {
+    let scores: Vec<f64> = r["selection"].as_array().unwrap().iter().map(f).collect();
+    let margins: Vec<f64> = r["selection_margins"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(f)
+        .collect();
+    assert_eq!(margins.len() + 1, scores.len(), "{r}");
+    let z = f(&r["select_z"]);
+    assert!(margins.iter().all(|m| *m >= 0.0 && (z > 0.0 || *m == 0.0)));
+    let bounds: Vec<f64> = scores[1..]
+        .iter()
+        .zip(&margins)
+        .map(|(s, m)| s - scores[0] - m)
+        .collect();
+    let best = bounds.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if best != 0.0 && best.abs() < 1e-9 {
+        return; // on the boundary: rounding decides (0 exactly is ψ0 itself in the buffer)
+    }
+    let moved = r["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|p| (f(&p["optimised"]) - f(&p["initial"])).abs() > 1e-12);
+    assert_eq!(
+        moved,
+        best > 0.0,
+        "ψN must differ from ψ0 exactly when a member's gain clears its margin: \
+         selection {scores:?}, margins {margins:?}, z {z}"
+    );
+    let e = &r["evaluations"];
+    if best <= 0.0 {
+        assert_eq!(f(&e["pi0_psin"]), f(&e["pi0_psi0"]), "ψ0 kept: {e}");
+    }
+}
+
+#[test]
+fn the_quick_run_keeps_psi0_unless_a_member_beats_it_on_the_selection_falls() {
+    let Some((_, r)) = quick_run() else { return };
+    assert_selection_follows_its_rule(r);
 }
 
 #[test]
@@ -188,8 +237,8 @@ fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
     // finetuned policy saturates its actions and cannot get up.
     std::fs::write(
         &cfg,
-        "iterations = 2\neval_episodes = 4\nfinal_episodes = 4\nselect_episodes = 4\n\
-         [finetune]\nsteps = 300\nactor_lr = 0.1\ncritic_warmup = 0\nlearning_starts = 20\n\
+        "iterations = 2\neval_episodes = 4\nfinal_episodes = 4\nselect_episodes = 8\n\
+         select_z = 1.0\n[finetune]\nsteps = 300\nactor_lr = 0.1\ncritic_warmup = 0\nlearning_starts = 20\n\
          accept = \"if_better\"\nguard_episodes = 4\n",
     )
     .unwrap();
@@ -239,4 +288,7 @@ fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
         assert_eq!(e["pin_psin"], e["pi0_psin"]);
         assert_eq!(f(&r["decomposition"]["control"]), 0.0);
     }
+    // This run selects ψN with a margin, the shared quick run without.
+    assert_eq!(f(&r["select_z"]), 1.0);
+    assert_selection_follows_its_rule(&r);
 }

@@ -345,6 +345,7 @@ fn bad_configs_are_clear_errors() {
         ("iterations = 0\n", "iterations"),
         ("buffer_size = 9\nrounds = 1\nsamples = 4\n", "buffer_size"),
         ("eval_episodes = 0\n", "eval_episodes"),
+        ("select_z = -1.0\n", "select_z"),
         ("[finetune]\nsteps = 0\n", "finetune.steps"),
         ("[finetune]\nactor_lr = -0.001\n", "finetune.actor_lr"),
         ("[finetune]\ncritic_lr = inf\n", "finetune.critic_lr"),

@@ -165,6 +165,9 @@ struct LoopState {
     /// Selection scores of ψ0 and the final buffer (`select_episodes`).
     #[serde(default)]
     selection: Vec<Scored>,
+    /// Their returns, per selection fall (empty in an earlier version's state).
+    #[serde(default)]
+    selection_returns: Vec<Vec<f64>>,
     buffer: PriorityBuffer,
     searcher_version: u64,
     /// Current policy π_i, relative to the run folder (`None`: π0 itself).
@@ -347,6 +350,7 @@ impl CodesignRun {
             rescored: Vec::new(),
             initial_done: false,
             selection: Vec::new(),
+            selection_returns: Vec::new(),
             buffer: PriorityBuffer::new(config.buffer_size),
             searcher_version: 0,
             policy: None,
@@ -845,7 +849,7 @@ impl CodesignRun {
         let after: Vec<f64> = self.state.guard_after.concat();
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
         let (accepted, margin) =
-            crate::finetune::guard_decision(&before, &after, self.config.finetune.guard_z);
+            crate::paired::guard_decision(&before, &after, self.config.finetune.guard_z);
         let (before, after) = (mean(&before), mean(&after));
         if let Some(r) = self.state.finetuned.as_mut() {
             r.guard_before = Some(before);
@@ -907,10 +911,11 @@ impl CodesignRun {
     }
 
     /// ψN: the buffer's best by its last in-loop score, or, with
-    /// `select_episodes > 0`, the best of the buffer and ψ0 under πN over
-    /// selection falls of their own (a validation set: the in-loop best
+    /// `select_episodes > 0`, the choice among ψ0 and the buffer under πN
+    /// over selection falls of their own (a validation set: the in-loop best
     /// is the maximum of noisy scores, so it overestimates, and it may be no
-    /// better than ψ0). ψ0 wins ties.
+    /// better than ψ0). A member replaces ψ0 only when its paired gain over
+    /// ψ0 clears `select_z` standard errors ([`crate::paired::select`]).
     fn select_final_morphology(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<Scored> {
         let best = self
             .state
@@ -925,6 +930,12 @@ impl CodesignRun {
         let centre = self.parts.space.to_unit(&self.parts.space.initial())?;
         let mut candidates = vec![centre];
         candidates.extend(self.state.buffer.members.iter().map(|m| m.point.clone()));
+        if self.state.selection_returns.len() != self.state.selection.len() {
+            // An earlier version kept the means only: score them again (the
+            // same falls, so the same means) to have the returns.
+            self.state.selection.clear();
+            self.state.selection_returns.clear();
+        }
         if self.state.selection.len() < candidates.len() {
             on_event(Event::Stage(format!(
                 "selecting ψN among ψ0 and the buffer's {} over {} falls",
@@ -933,17 +944,26 @@ impl CodesignRun {
             )));
         }
         while self.state.selection.len() < candidates.len() {
-            let s = self.score(&candidates[self.state.selection.len()], falls)?;
-            self.state.selection.push(s);
+            let unit = &candidates[self.state.selection.len()];
+            let robot = self.robot_at(unit)?;
+            let hash = robot.hash.clone();
+            let returns = self.episode_returns(None, robot, falls)?;
+            self.state.selection.push(Scored {
+                point: unit.clone(),
+                hash,
+                score: returns.iter().sum::<f64>() / returns.len().max(1) as f64,
+            });
+            self.state.selection_returns.push(returns);
             self.save_state()?;
         }
-        let mut chosen = self.state.selection[0].clone();
-        for s in &self.state.selection[1..] {
-            if s.score > chosen.score {
-                chosen = s.clone();
-            }
-        }
-        Ok(chosen)
+        let (k, _) = crate::paired::select(&self.state.selection_returns, self.config.select_z);
+        Ok(self.state.selection[k].clone())
+    }
+
+    /// Each buffer member's paired gain over ψ0 on the selection falls and
+    /// its margin (empty without a selection).
+    fn selection_gains(&self) -> Vec<crate::paired::PairedGain> {
+        crate::paired::select(&self.state.selection_returns, self.config.select_z).1
     }
 
     fn final_evaluations(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<()> {
@@ -1035,6 +1055,8 @@ impl CodesignRun {
             curve: self.state.curve.clone(),
             in_loop_best: self.state.buffer.best().map_or(f64::NAN, |b| b.score),
             selection: self.state.selection.iter().map(|s| s.score).collect(),
+            selection_margins: self.selection_gains().iter().map(|g| g.margin).collect(),
+            select_z: self.config.select_z,
             eval_episodes: self.config.eval_episodes,
             falls: Some(self.run_falls()),
             search_progress: self.searcher.progress(),

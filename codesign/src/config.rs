@@ -88,6 +88,14 @@ pub struct CodesignConfig {
     /// more to pick ψN (0: ψN is the buffer's best, as in the paper).
     #[serde(default)]
     pub select_episodes: usize,
+    /// How sure the selection must be that a buffer member beats ψ0: its
+    /// paired gain over ψ0 on the selection falls must clear `select_z`
+    /// standard errors, or ψ0 stays (0: the best mean wins, ψ0 winning ties).
+    /// The best of several noisy means overestimates its design (the
+    /// winner's curse, measured in `docs/finetuning.md`); the margin asks
+    /// the lead to be more than noise.
+    #[serde(default)]
+    pub select_z: f64,
     /// The per-iteration finetuning (`[finetune]`; `enabled = false` is the RQ3 ablation).
     pub finetune: FinetuneConfig,
     /// Seed of the whole run.
@@ -103,6 +111,13 @@ pub struct CodesignConfig {
     /// Searcher hyperparameters.
     pub searchers: SearcherConfig,
 }
+
+/// The small presets' `select_z`: the guard's `guard_z`, so that ψN and
+/// πN are held to the same standard of evidence. It needs many selection
+/// falls (96 in `quick`, 160 in `medium`): the paired gains' standard error
+/// is 3-7 points on 40 falls, as large as the gains the search finds
+/// (`docs/finetuning.md` § The selection with a margin).
+const SELECT_Z: f64 = 1.5;
 
 impl CodesignConfig {
     /// The preset's values for `robot` and `searcher`.
@@ -126,6 +141,7 @@ impl CodesignConfig {
             final_episodes: 200,
             include_initial: false,
             select_episodes: 0,
+            select_z: 0.0,
             finetune: FinetuneConfig::paper(),
             seed: 0,
             envs: 10,
@@ -144,7 +160,8 @@ impl CodesignConfig {
                 eval_episodes: 8,
                 final_episodes: 50,
                 include_initial: true,
-                select_episodes: 24,
+                select_episodes: 96,
+                select_z: SELECT_Z,
                 finetune: FinetuneConfig {
                     steps: 500,
                     actor_lr: 1e-5,
@@ -171,7 +188,8 @@ impl CodesignConfig {
                 eval_episodes: 8,
                 final_episodes: 100,
                 include_initial: true,
-                select_episodes: 40,
+                select_episodes: 160,
+                select_z: SELECT_Z,
                 finetune: FinetuneConfig {
                     steps: 4000,
                     actor_lr: 1e-5,
@@ -268,6 +286,13 @@ impl CodesignConfig {
                     "K must not exceed the samples of one iteration, rounds × samples = {}",
                     self.rounds * self.samples
                 ),
+            );
+        }
+        if !(self.select_z.is_finite() && (0.0..=10.0).contains(&self.select_z)) {
+            return bad(
+                "select_z",
+                &self.select_z,
+                "a number of standard errors from 0 to 10",
             );
         }
         if let Err((name, value, allowed)) = self.finetune.check() {

@@ -233,42 +233,9 @@ pub struct FinetuneRecord {
     pub accepted: bool,
 }
 
-/// The guard's rule: `(keep π', margin)` for the paired returns of π_i
-/// (`before`) and π' (`after`) on the same morphologies and falls.
-pub fn guard_decision(before: &[f64], after: &[f64], z: f64) -> (bool, f64) {
-    let n = before.len().min(after.len());
-    if n == 0 {
-        return (false, 0.0);
-    }
-    let d: Vec<f64> = before.iter().zip(after).map(|(b, a)| a - b).collect();
-    let mean = d.iter().sum::<f64>() / n as f64;
-    let var = if n > 1 {
-        d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64
-    } else {
-        0.0
-    };
-    let margin = z * (var / n as f64).sqrt();
-    (mean >= margin, margin)
-}
-
 #[cfg(test)]
 mod tests {
-    use super::{guard_decision, share_counts};
-
-    #[test]
-    fn the_guard_asks_for_z_standard_errors() {
-        // Equal policies pass at z = 0 only.
-        assert!(guard_decision(&[1.0, 2.0], &[1.0, 2.0], 0.0).0);
-        // A gain of 1 ± 0 passes any z; a noisy gain of mean 1 with
-        // differences ±4 (se 2.3 over 3 pairs) passes z = 0 but not z = 1.
-        assert!(guard_decision(&[0.0; 4], &[1.0; 4], 3.0).0);
-        let (before, after) = ([0.0, 0.0, 0.0], [5.0, -3.0, 1.0]);
-        assert!(guard_decision(&before, &after, 0.0).0);
-        let (keep, margin) = guard_decision(&before, &after, 1.0);
-        assert!(!keep && (margin - 4.0 / 3f64.sqrt()).abs() < 1e-12);
-        // A loss never passes.
-        assert!(!guard_decision(&[3.0, 4.0], &[1.0, 2.0], 0.0).0);
-    }
+    use super::share_counts;
 
     #[test]
     fn share_counts_meet_the_share() {

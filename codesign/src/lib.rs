@@ -8,6 +8,7 @@
 //! | `config.rs` | every setting, the `quick`, `medium` and `paper` presets | [`CodesignConfig`], [`Preset`] |
 //! | `finetune.rs` | the per-iteration policy update and its acceptance rule | [`FinetuneConfig`], [`Accept`] |
 //! | `falls.rs` | which falls each score is measured on (search, guard, held-out) | [`FallSet`] |
+//! | `paired.rs` | paired tests on the same falls: the guard's and the selection's rule | (internal) |
 //! | [`search`] | the morphology searchers behind one ask/tell trait | [`search::Searcher`] |
 //! | `priority_buffer.rs` | the Top-K of morphologies | [`PriorityBuffer`] |
 //! | `controller.rs`, `learner.rs` | the policy side the loop drives | [`Controller`], [`AgentController`] |
@@ -19,6 +20,7 @@ mod decomposition;
 mod falls;
 mod finetune;
 mod learner;
+mod paired;
 mod priority_buffer;
 pub mod report;
 mod result;

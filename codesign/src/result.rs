@@ -99,6 +99,14 @@ pub struct RunResult {
     /// members (empty: ψN is the buffer's best).
     #[serde(default)]
     pub selection: Vec<f64>,
+    /// The margin each buffer member's paired gain over ψ0 had to clear on
+    /// the selection falls (`select_z` standard errors), in `selection`'s
+    /// order less ψ0 (empty: an earlier version's run, or no selection).
+    #[serde(default)]
+    pub selection_margins: Vec<f64>,
+    /// `select_z` of the run (0 in an earlier version's: the best mean).
+    #[serde(default)]
+    pub select_z: f64,
     /// Falls per in-loop evaluation.
     #[serde(default)]
     pub eval_episodes: usize,

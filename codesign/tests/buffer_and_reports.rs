@@ -167,6 +167,8 @@ fn result(robot: &str, searcher: &str, finetune: bool, final_score: f64) -> RunR
         accept: "always".into(),
         in_loop_best: 58.0,
         selection: Vec::new(),
+        selection_margins: Vec::new(),
+        select_z: 0.0,
         eval_episodes: 4,
         falls: None,
         search_progress: None,

@@ -226,19 +226,44 @@ pub fn print_headline(result: &RunResult, dir: &std::path::Path) {
         f2(result.in_loop_best),
         result.eval_episodes
     );
-    if let Some((psi0, buffer)) = result.selection.split_first() {
-        let buffer: Vec<String> = buffer.iter().map(|&v| f2(v)).collect();
-        println!(
-            "  ψN selected under πN on its own falls: ψ0 {}, buffer [{}]",
-            f2(*psi0),
-            buffer.join(", ")
-        );
+    if let Some(line) = selection_line(result) {
+        println!("  {line}");
     }
     if let Some(p) = &result.search_progress {
         println!("  searcher: {} {}", p.count, p.unit);
     }
     println!("  {}", what_changed(result));
     println!("  best morphology: {}", dir.join("best.xml").display());
+}
+
+/// How ψN was chosen among ψ0 and the final buffer on the selection falls
+/// (`None`: no selection, ψN is the buffer's best).
+fn selection_line(result: &RunResult) -> Option<String> {
+    let (psi0, buffer) = result.selection.split_first()?;
+    let f2 = |v| fixed(v, 2);
+    let members: Vec<String> = buffer
+        .iter()
+        .enumerate()
+        .map(|(k, &v)| match result.selection_margins.get(k) {
+            Some(m) if result.select_z > 0.0 => {
+                format!("{} ({} vs ±{})", f2(v), signed(v - psi0, 2), f2(*m))
+            }
+            _ => f2(v),
+        })
+        .collect();
+    let rule = if result.select_z > 0.0 {
+        format!(
+            "a member replaces ψ0 when its paired gain clears {} standard errors",
+            result.select_z
+        )
+    } else {
+        "the best mean wins".to_string()
+    };
+    Some(format!(
+        "ψN selected under πN on its own falls ({rule}): ψ0 {}, buffer [{}]",
+        f2(*psi0),
+        members.join(", ")
+    ))
 }
 
 /// One sentence on what changed: the morphology's largest parameter moves
