@@ -1,7 +1,8 @@
 //! End to end: `robocraft codesign` on a bundled robot with the quick preset
 //! (shrunk further by a config file), its run folder, reproducibility, and
-//! kill-and-resume: a run SIGKILLed mid-evaluation, mid-finetune and during
-//! the final evaluations resumes to exactly the uninterrupted run's result.
+//! kill-and-resume: a run SIGKILLed mid-evaluation, mid-finetune, mid-guard,
+//! while selecting ψN and during the final evaluations resumes to exactly
+//! the uninterrupted run's result.
 //!
 //! The policy π0 is a small CrossQ agent ([64, 64]) saved untrained: the loop
 //! is tested for what it does with a policy, not for the policy's quality.
@@ -21,7 +22,7 @@ fn tiny_config(dir: &Path) -> PathBuf {
     std::fs::write(
         &p,
         "iterations = 2\nrounds = 2\nsamples = 3\nbuffer_size = 2\neval_episodes = 2\nfinal_episodes = 3\n\
-         envs = 2\nthreads = 2\n[env]\nepisode_seconds = 1.5\n\
+         select_episodes = 24\nenvs = 2\nthreads = 2\n[env]\nepisode_seconds = 1.5\n\
          [finetune]\nsteps = 300\ncritic_warmup = 100\nlearning_starts = 50\nreplay_size = 300\n\
          accept = \"if_better\"\nguard_episodes = 2\n",
     )
@@ -210,13 +211,19 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
     let c = tmp.path().join("c");
     let args: Vec<String> = with(&c);
     type KillPoint = fn(&serde_json::Value) -> bool;
-    let kill_when: [(&str, KillPoint); 4] = [
+    let kill_when: [(&str, KillPoint); 5] = [
         ("mid-evaluation", |s| {
             s["evaluations_done"].as_u64().unwrap_or(0) >= 2 && s["stage"] == "Sample"
         }),
         ("mid-finetune", |s| s["stage"] == "Finetune"),
         ("mid-guard", |s| {
             s["stage"] == "Guard" && s["guard_before"].as_array().is_some_and(|g| !g.is_empty())
+        }),
+        ("mid-selection", |s| {
+            s["stage"] == "Final"
+                && s["selection_returns"]
+                    .as_array()
+                    .is_some_and(|r| !r.is_empty())
         }),
         ("final evaluations", |s| s["stage"] == "Final"),
     ];
