@@ -179,10 +179,10 @@ fn the_quick_runs_searcher_searched_and_each_iteration_records_its_policy_choice
 }
 
 /// ψN is ψ0 unless a buffer member's paired gain over ψ0 on the selection
-/// falls clears its margin (`select_z` standard errors), and then it is the
-/// member with the highest lower bound: checked from what `result.json`
-/// records (the difference of two means over the same falls is the mean of
-/// their paired differences).
+/// falls clears its margin (`select_z` standard errors): checked from what
+/// `result.json` records (the difference of two means over the same falls
+/// is the mean of their paired differences). Which member wins among those
+/// that clear is `paired::tests`' to check.
 fn assert_selection_follows_its_rule(r: &serde_json::Value) {
     let scores: Vec<f64> = r["selection"].as_array().unwrap().iter().map(f).collect();
     let margins: Vec<f64> = r["selection_margins"]

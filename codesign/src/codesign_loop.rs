@@ -48,9 +48,11 @@ use crate::controller::{Controller, ControllerError, ControllerLoader};
 use crate::decomposition::FourEvaluations;
 use crate::falls::{FallSet, Stream, set_seed};
 use crate::finetune::{Accept, FinetuneRecord, finetune_pool};
+use crate::paired::PairedGain;
 use crate::priority_buffer::{PriorityBuffer, Scored};
 use crate::result::{IterationSummary, ParameterValue, RunFalls, RunResult};
 use crate::search::{Searcher, SearcherState, make_searcher};
+use robocraft_agents::run::mean;
 use robocraft_agents::run::tensorboard::{EventWriter, ScalarSink};
 
 /// Errors of a co-design run.
@@ -162,10 +164,10 @@ struct LoopState {
     /// Whether the initial design has been scored (`include_initial`).
     #[serde(default)]
     initial_done: bool,
-    /// Selection scores of ψ0 and the final buffer (`select_episodes`).
-    #[serde(default)]
-    selection: Vec<Scored>,
-    /// Their returns, per selection fall (empty in an earlier version's state).
+    /// Returns under πN of ψ0, then of the final buffer's members, per
+    /// selection fall (`select_episodes`). An earlier version's state kept
+    /// only their means, under `selection`, which a resume ignores: those
+    /// runs score the selection again, on the same falls.
     #[serde(default)]
     selection_returns: Vec<Vec<f64>>,
     buffer: PriorityBuffer,
@@ -349,7 +351,6 @@ impl CodesignRun {
             samples: Vec::new(),
             rescored: Vec::new(),
             initial_done: false,
-            selection: Vec::new(),
             selection_returns: Vec::new(),
             buffer: PriorityBuffer::new(config.buffer_size),
             searcher_version: 0,
@@ -847,7 +848,6 @@ impl CodesignRun {
         }
         let before: Vec<f64> = self.state.guard_before.concat();
         let after: Vec<f64> = self.state.guard_after.concat();
-        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
         let (accepted, margin) =
             crate::paired::guard_decision(&before, &after, self.config.finetune.guard_z);
         let (before, after) = (mean(&before), mean(&after));
@@ -916,7 +916,11 @@ impl CodesignRun {
     /// is the maximum of noisy scores, so it overestimates, and it may be no
     /// better than ψ0). A member replaces ψ0 only when its paired gain over
     /// ψ0 clears `select_z` standard errors ([`crate::paired::select`]).
-    fn select_final_morphology(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<Scored> {
+    /// Also returns each member's gain over ψ0 (empty without a selection).
+    fn select_final_morphology(
+        &mut self,
+        on_event: &mut dyn FnMut(Event),
+    ) -> Result<(Scored, Vec<PairedGain>)> {
         let best = self
             .state
             .buffer
@@ -924,46 +928,33 @@ impl CodesignRun {
             .cloned()
             .ok_or_else(|| folder_err(&self.paths.root, "empty priority buffer"))?;
         if self.config.select_episodes == 0 {
-            return Ok(best);
+            return Ok((best, Vec::new()));
         }
         let falls = self.selection_falls();
         let centre = self.parts.space.to_unit(&self.parts.space.initial())?;
         let mut candidates = vec![centre];
         candidates.extend(self.state.buffer.members.iter().map(|m| m.point.clone()));
-        if self.state.selection_returns.len() != self.state.selection.len() {
-            // An earlier version kept the means only: score them again (the
-            // same falls, so the same means) to have the returns.
-            self.state.selection.clear();
-            self.state.selection_returns.clear();
-        }
-        if self.state.selection.len() < candidates.len() {
+        if self.state.selection_returns.len() < candidates.len() {
             on_event(Event::Stage(format!(
                 "selecting ψN among ψ0 and the buffer's {} over {} falls",
                 candidates.len() - 1,
                 falls.episodes
             )));
         }
-        while self.state.selection.len() < candidates.len() {
-            let unit = &candidates[self.state.selection.len()];
-            let robot = self.robot_at(unit)?;
-            let hash = robot.hash.clone();
+        while self.state.selection_returns.len() < candidates.len() {
+            let robot = self.robot_at(&candidates[self.state.selection_returns.len()])?;
             let returns = self.episode_returns(None, robot, falls)?;
-            self.state.selection.push(Scored {
-                point: unit.clone(),
-                hash,
-                score: returns.iter().sum::<f64>() / returns.len().max(1) as f64,
-            });
             self.state.selection_returns.push(returns);
             self.save_state()?;
         }
-        let (k, _) = crate::paired::select(&self.state.selection_returns, self.config.select_z);
-        Ok(self.state.selection[k].clone())
-    }
-
-    /// Each buffer member's paired gain over ψ0 on the selection falls and
-    /// its margin (empty without a selection).
-    fn selection_gains(&self) -> Vec<crate::paired::PairedGain> {
-        crate::paired::select(&self.state.selection_returns, self.config.select_z).1
+        let (k, gains) = crate::paired::select(&self.state.selection_returns, self.config.select_z);
+        let hash = self.robot_at(&candidates[k])?.hash.clone();
+        let chosen = Scored {
+            point: candidates.swap_remove(k),
+            hash,
+            score: mean(&self.state.selection_returns[k]),
+        };
+        Ok((chosen, gains))
     }
 
     fn final_evaluations(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<()> {
@@ -971,7 +962,7 @@ impl CodesignRun {
             "final evaluations over {} falls",
             self.config.final_episodes
         )));
-        let best = self.select_final_morphology(on_event)?;
+        let (best, gains) = self.select_final_morphology(on_event)?;
         let psi_n = self.robot_at(&best.point)?;
         let psi_0 = self.parts.base.clone();
         let pi0_path = self
@@ -1054,8 +1045,13 @@ impl CodesignRun {
             parameters,
             curve: self.state.curve.clone(),
             in_loop_best: self.state.buffer.best().map_or(f64::NAN, |b| b.score),
-            selection: self.state.selection.iter().map(|s| s.score).collect(),
-            selection_margins: self.selection_gains().iter().map(|g| g.margin).collect(),
+            selection: self
+                .state
+                .selection_returns
+                .iter()
+                .map(|r| mean(r))
+                .collect(),
+            selection_margins: gains.iter().map(|g| g.margin).collect(),
             select_z: self.config.select_z,
             eval_episodes: self.config.eval_episodes,
             falls: Some(self.run_falls()),

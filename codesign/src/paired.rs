@@ -14,6 +14,8 @@
 //!
 //! Both ask the mean difference to clear `z` standard errors of itself.
 
+use robocraft_agents::run::mean;
+
 /// The paired gain of `after` over `before`: the mean of the per-fall
 /// differences and the margin it must clear.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -36,7 +38,7 @@ impl PairedGain {
                 margin: 0.0,
             };
         }
-        let mean = d.iter().sum::<f64>() / n as f64;
+        let mean = mean(&d);
         let var = if n > 1 {
             d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64
         } else {
