@@ -357,6 +357,11 @@ fn bad_configs_are_clear_errors() {
         ("[finetune]\nactor_lr = -0.001\n", "finetune.actor_lr"),
         ("[finetune]\ncritic_lr = inf\n", "finetune.critic_lr"),
         ("[finetune]\nbase_share = 1.0\n", "finetune.base_share"),
+        (
+            "[finetune]\nexplore_log_std = 3.0\n",
+            "finetune.explore_log_std",
+        ),
+        ("[finetune]\nent_coef = 0.0\n", "finetune.ent_coef"),
         ("[finetune]\nstepz = 10\n", "stepz"),
         ("[finetune]\naccept = \"sometimes\"\n", "sometimes"),
     ] {

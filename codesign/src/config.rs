@@ -119,6 +119,14 @@ pub struct CodesignConfig {
 /// (`docs/finetuning.md` § The selection with a margin).
 const SELECT_Z: f64 = 1.5;
 
+/// The small presets' finetuning exploration, log σ = −2 (σ ≈ 0.14 before
+/// the tanh), and entropy coefficient, α = 0.01 against a reward of order
+/// 0.3 a step: the shipped policy's own σ and α were never trained, and
+/// finetuning from them lost 10 points on bez1 where these settings gained
+/// (`docs/finetuning.md` § Exploration the finetuning starts from).
+const EXPLORE_LOG_STD: f64 = -2.0;
+const ENT_COEF: f64 = 0.01;
+
 impl CodesignConfig {
     /// The preset's values for `robot` and `searcher`.
     ///
@@ -175,6 +183,8 @@ impl CodesignConfig {
                     accept: Accept::IfBetter,
                     guard_episodes: 10,
                     guard_z: 1.5,
+                    explore_log_std: Some(EXPLORE_LOG_STD),
+                    ent_coef: Some(ENT_COEF),
                     ..FinetuneConfig::paper()
                 },
                 envs: 4,
@@ -203,6 +213,8 @@ impl CodesignConfig {
                     accept: Accept::IfBetter,
                     guard_episodes: 12,
                     guard_z: 1.5,
+                    explore_log_std: Some(EXPLORE_LOG_STD),
+                    ent_coef: Some(ENT_COEF),
                     ..FinetuneConfig::paper()
                 },
                 envs: 6,

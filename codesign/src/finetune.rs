@@ -76,6 +76,21 @@ pub struct FinetuneConfig {
     /// standard errors; 0 keeps it whenever it does not score lower.
     #[serde(default)]
     pub guard_z: f64,
+    /// The exploration noise each finetuning starts from: when set, the
+    /// actor's log σ is made this constant for every observation
+    /// (`Agent::set_log_std`), its means untouched. The shipped policy is a
+    /// distilled student whose σ was never trained (log σ spread over ±4,
+    /// around 0): its stochastic episodes return a third of what its
+    /// deterministic ones do, so the critics would learn the values of a
+    /// policy the loop never evaluates. `None` keeps the checkpoint's σ.
+    #[serde(default)]
+    pub explore_log_std: Option<f64>,
+    /// The entropy coefficient α each finetuning starts from (it is then
+    /// tuned as in training); `None` keeps the checkpoint's. The shipped
+    /// policy's α is its untrained initial value, 1, where the reward is
+    /// of order 0.1 a step.
+    #[serde(default)]
+    pub ent_coef: Option<f64>,
 }
 
 impl FinetuneConfig {
@@ -95,6 +110,8 @@ impl FinetuneConfig {
             accept: Accept::Always,
             guard_episodes: 10,
             guard_z: 0.0,
+            explore_log_std: None,
+            ent_coef: None,
         }
     }
 
@@ -160,6 +177,24 @@ impl FinetuneConfig {
                 "guard_z",
                 &self.guard_z,
                 "must be in [0, 10] standard errors",
+            );
+        }
+        if let Some(v) = self.explore_log_std
+            && !(v.is_finite() && (-10.0..=2.0).contains(&v))
+        {
+            return bad(
+                "explore_log_std",
+                &v,
+                "must be a log standard deviation in [-10, 2] (or left out to keep the policy's own)",
+            );
+        }
+        if let Some(v) = self.ent_coef
+            && !(v.is_finite() && v > 0.0 && v <= 10.0)
+        {
+            return bad(
+                "ent_coef",
+                &v,
+                "must be in (0, 10] (or left out to keep the policy's own)",
             );
         }
         if self.accept == Accept::IfBetter && self.guard_episodes == 0 {

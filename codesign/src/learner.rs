@@ -93,6 +93,12 @@ impl Controller for AgentController {
         let agent = &mut self.agent;
         agent.set_learning_rates(settings.actor_lr as f32, settings.critic_lr as f32);
         agent.set_actor_stats_frozen(settings.freeze_actor_stats);
+        if let Some(log_std) = settings.explore_log_std {
+            agent.set_log_std(log_std as f32);
+        }
+        if let Some(alpha) = settings.ent_coef {
+            agent.set_ent_coef(alpha as f32);
+        }
         let warmup = settings.critic_warmup.min(steps);
         agent.set_actor_frozen(warmup > 0);
         let mut trainer = Trainer::new(agent, venv, config)?;

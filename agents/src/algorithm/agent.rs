@@ -541,6 +541,32 @@ impl Agent {
         self.state.log_alpha.exp()
     }
 
+    /// Sets the entropy coefficient α (its optimiser's moments kept).
+    pub fn set_ent_coef(&mut self, alpha: f32) {
+        self.state.log_alpha = alpha.ln();
+    }
+
+    /// Makes the policy's exploration noise state-independent: the actor's
+    /// log-std outputs become `log_std` for every observation (the head's
+    /// log-std weights zeroed, their biases set), its means untouched. A
+    /// distilled student learned its means only, so its σ is whatever its
+    /// initialisation left (log σ spread over ±4 on the shipped policy),
+    /// and its stochastic actions lose most of what the deterministic ones
+    /// can do; finetuning starts from a known noise instead.
+    pub fn set_log_std(&mut self, log_std: f32) {
+        let a = self.act_dim;
+        let actor = &mut self.state.actor;
+        let out = actor.spec().output;
+        if let Some(w) = actor.param_mut("head.weight") {
+            for row in w.chunks_mut(out) {
+                row[a..].fill(0.0);
+            }
+        }
+        if let Some(b) = actor.param_mut("head.bias") {
+            b[a..].fill(log_std);
+        }
+    }
+
     /// Gradient updates done.
     pub fn n_updates(&self) -> u64 {
         self.state.n_updates

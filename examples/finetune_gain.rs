@@ -1,0 +1,124 @@
+//! What one co-design finetuning does to a policy on one design: finetunes
+//! the shipped policy (or `--policy CKPT`) on a robot's initial design ψ0
+//! with the `medium` preset's `[finetune]` settings (a TOML file laid over
+//! them, as `robocraft codesign --config` does), then scores the policy
+//! before and after on the same held-out falls and prints the paired gain
+//! and its standard error: the evidence the co-design loop's guard weighs.
+//!
+//! ```text
+//! cargo run --release --example finetune_gain -- [robot] [--config FILE] [--falls N] [--seed S] [--policy CKPT] [--policy-noise]
+//! ```
+//! Defaults: bez1, 40 falls, seed 1, the shipped policy. `--policy-noise`
+//! starts the finetuning from the checkpoint's own σ and α instead of the
+//! preset's `explore_log_std` and `ent_coef`: the experiment of
+//! `docs/finetuning.md` § Exploration the finetuning starts from.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use robocraft_agents::run::mean;
+use robocraft_codesign::{
+    AgentLoader, CodesignConfig, Controller, ControllerLoader, Preset, search::SearcherKind,
+    shipped_policy,
+};
+use robocraft_env::fall_recovery::FallRecoveryEnv;
+use robocraft_env::{CompiledRobot, Env};
+
+mod common;
+
+/// Falls of the held-out score are reset with seeds from here on, far from
+/// the finetuning's own fall stream.
+const HELD_OUT_SEED: u64 = 900_000;
+
+fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+    let mut robot = "bez1".to_string();
+    let (mut config_file, mut policy) = (None::<PathBuf>, None::<PathBuf>);
+    let (mut falls, mut seed) = (40u64, 1u64);
+    let mut policy_noise = false;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut value = || args.next().ok_or(format!("{a} needs a value"));
+        match a.as_str() {
+            "--config" => config_file = Some(value()?.into()),
+            "--policy" => policy = Some(value()?.into()),
+            "--falls" => falls = value()?.parse()?,
+            "--seed" => seed = value()?.parse()?,
+            "--policy-noise" => policy_noise = true,
+            _ if a.starts_with("--") => return Err(format!("unknown option {a}").into()),
+            _ => robot = a,
+        }
+    }
+    if falls < 2 {
+        return Err("--falls must be at least 2 (a standard error needs two)".into());
+    }
+    let robot = common::robot_name(robot);
+    let mut config = CodesignConfig::preset(Preset::Medium, &robot, SearcherKind::Evo);
+    if let Some(path) = &config_file {
+        config = config.with_overrides(path)?;
+    }
+    let mut settings = config.finetune.clone();
+    if policy_noise {
+        settings.explore_log_std = None;
+        settings.ent_coef = None;
+    }
+    let loader = AgentLoader {
+        env: config.env.clone(),
+        envs: config.envs,
+        threads: config.threads,
+    };
+    let policy = match policy {
+        Some(p) => p,
+        None => shipped_policy()?,
+    };
+    let mut controller = loader.load(Path::new(&policy))?;
+    let base = CompiledRobot::from_profile(Arc::new(robocraft_env::robots::resolve(&robot)?))?;
+    let mut env = FallRecoveryEnv::new(vec![base.clone()], config.env.clone())?;
+    println!(
+        "finetuning {} on {} (ψ0): {} steps, actor lr {}, explore_log_std {:?}, ent_coef {:?}; scored on {falls} held-out falls",
+        policy.display(),
+        common::describe_robot(&robot)?,
+        settings.steps,
+        settings.actor_lr,
+        settings.explore_log_std,
+        settings.ent_coef,
+    );
+    let before = returns(controller.as_mut(), &mut env, falls)?;
+    let started = std::time::Instant::now();
+    let stats = controller.finetune(vec![base], &settings, seed)?;
+    let after = returns(controller.as_mut(), &mut env, falls)?;
+    let gains: Vec<f64> = after.iter().zip(&before).map(|(a, b)| a - b).collect();
+    let g = mean(&gains);
+    let var = gains.iter().map(|x| (x - g).powi(2)).sum::<f64>() / (gains.len() - 1) as f64;
+    println!(
+        "training episodes' mean return {:.2}; J before {:.2}, after {:.2}: paired gain {g:+.2} ± {:.2} (finetuning {:.0} s)",
+        stats.mean_return,
+        mean(&before),
+        mean(&after),
+        (var / gains.len() as f64).sqrt(),
+        started.elapsed().as_secs_f64(),
+    );
+    Ok(())
+}
+
+/// The deterministic policy's return on each held-out fall.
+fn returns(
+    policy: &mut dyn Controller,
+    env: &mut FallRecoveryEnv,
+    falls: u64,
+) -> Result<Vec<f64>, Box<dyn std::error::Error + Send + Sync>> {
+    (0..falls)
+        .map(|i| {
+            let (mut obs, _) = env.reset(Some(HELD_OUT_SEED + i), None)?;
+            let mut ret = 0.0;
+            loop {
+                let action = policy.act(&obs, 1)?;
+                let step = env.step(&action)?;
+                ret += step.reward;
+                if step.done() {
+                    return Ok(ret);
+                }
+                obs = step.obs;
+            }
+        })
+        .collect()
+}
