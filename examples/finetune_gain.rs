@@ -16,13 +16,13 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use robocraft_agents::run::mean;
+use robocraft_agents::run::{episode_returns, mean};
 use robocraft_codesign::{
-    AgentLoader, CodesignConfig, Controller, ControllerLoader, Preset, search::SearcherKind,
+    AgentLoader, CodesignConfig, ControllerLoader, PairedGain, Preset, search::SearcherKind,
     shipped_policy,
 };
+use robocraft_env::CompiledRobot;
 use robocraft_env::fall_recovery::FallRecoveryEnv;
-use robocraft_env::{CompiledRobot, Env};
 
 mod common;
 
@@ -33,7 +33,7 @@ const HELD_OUT_SEED: u64 = 900_000;
 fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let mut robot = "bez1".to_string();
     let (mut config_file, mut policy) = (None::<PathBuf>, None::<PathBuf>);
-    let (mut falls, mut seed) = (40u64, 1u64);
+    let (mut falls, mut seed) = (40usize, 1u64);
     let mut policy_noise = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -82,43 +82,20 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         settings.explore_log_std,
         settings.ent_coef,
     );
-    let before = returns(controller.as_mut(), &mut env, falls)?;
+    let before = episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED)?;
     let started = std::time::Instant::now();
     let stats = controller.finetune(vec![base], &settings, seed)?;
-    let after = returns(controller.as_mut(), &mut env, falls)?;
-    let gains: Vec<f64> = after.iter().zip(&before).map(|(a, b)| a - b).collect();
-    let g = mean(&gains);
-    let var = gains.iter().map(|x| (x - g).powi(2)).sum::<f64>() / (gains.len() - 1) as f64;
+    let after = episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED)?;
+    // z = 1: the margin is one standard error of the mean paired gain.
+    let gain = PairedGain::of(&before, &after, 1.0);
     println!(
-        "training episodes' mean return {:.2}; J before {:.2}, after {:.2}: paired gain {g:+.2} ± {:.2} (finetuning {:.0} s)",
+        "training episodes' mean return {:.2}; J before {:.2}, after {:.2}: paired gain {:+.2} ± {:.2} (finetuning {:.0} s)",
         stats.mean_return,
         mean(&before),
         mean(&after),
-        (var / gains.len() as f64).sqrt(),
+        gain.mean,
+        gain.margin,
         started.elapsed().as_secs_f64(),
     );
     Ok(())
-}
-
-/// The deterministic policy's return on each held-out fall.
-fn returns(
-    policy: &mut dyn Controller,
-    env: &mut FallRecoveryEnv,
-    falls: u64,
-) -> Result<Vec<f64>, Box<dyn std::error::Error + Send + Sync>> {
-    (0..falls)
-        .map(|i| {
-            let (mut obs, _) = env.reset(Some(HELD_OUT_SEED + i), None)?;
-            let mut ret = 0.0;
-            loop {
-                let action = policy.act(&obs, 1)?;
-                let step = env.step(&action)?;
-                ret += step.reward;
-                if step.done() {
-                    return Ok(ret);
-                }
-                obs = step.obs;
-            }
-        })
-        .collect()
 }

@@ -88,7 +88,7 @@ pub struct FinetuneConfig {
     /// The entropy coefficient α each finetuning starts from (it is then
     /// tuned as in training); `None` keeps the checkpoint's. The shipped
     /// policy's α is its untrained initial value, 1, where the reward is
-    /// of order 0.1 a step.
+    /// of order 0.3 a step.
     #[serde(default)]
     pub ent_coef: Option<f64>,
 }

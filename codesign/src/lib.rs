@@ -33,5 +33,6 @@ pub use decomposition::{Decomposition, FourEvaluations, rq3_ratio};
 pub use falls::FallSet;
 pub use finetune::{Accept, FinetuneConfig, FinetuneRecord};
 pub use learner::{AgentController, AgentLoader, shipped_policy};
+pub use paired::PairedGain;
 pub use priority_buffer::{PriorityBuffer, Scored};
 pub use result::{IterationSummary, ParameterValue, RunFalls, RunResult};

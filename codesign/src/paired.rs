@@ -19,7 +19,7 @@ use robocraft_agents::run::mean;
 /// The paired gain of `after` over `before`: the mean of the per-fall
 /// differences and the margin it must clear.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct PairedGain {
+pub struct PairedGain {
     /// Mean over falls of `after − before`.
     pub mean: f64,
     /// `z` standard errors of that mean (sample standard deviation of the
