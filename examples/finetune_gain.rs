@@ -74,13 +74,14 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let base = CompiledRobot::from_profile(Arc::new(robocraft_env::robots::resolve(&robot)?))?;
     let mut env = FallRecoveryEnv::new(vec![base.clone()], config.env.clone())?;
     println!(
-        "finetuning {} on {} (ψ0): {} steps, actor lr {}, explore_log_std {:?}, ent_coef {:?}; scored on {falls} held-out falls",
+        "finetuning {} on {} (ψ0): {} steps, actor lr {}, explore_log_std {:?}, ent_coef {:?}, anchor {:?}; scored on {falls} held-out falls",
         policy.display(),
         common::describe_robot(&robot)?,
         settings.steps,
         settings.actor_lr,
         settings.explore_log_std,
         settings.ent_coef,
+        settings.anchor,
     );
     let before = episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED)?;
     let started = std::time::Instant::now();

@@ -362,6 +362,7 @@ fn bad_configs_are_clear_errors() {
             "finetune.explore_log_std",
         ),
         ("[finetune]\nent_coef = 0.0\n", "finetune.ent_coef"),
+        ("[finetune]\nanchor = -1.0\n", "finetune.anchor"),
         ("[finetune]\nstepz = 10\n", "stepz"),
         ("[finetune]\naccept = \"sometimes\"\n", "sometimes"),
     ] {

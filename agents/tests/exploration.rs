@@ -1,18 +1,46 @@
 //! Setting a policy's exploration noise: `Agent::set_log_std` makes every
 //! log σ output the given constant and leaves the means, hence the
-//! deterministic policy, exactly as they were; `Agent::set_ent_coef` sets α.
+//! deterministic policy, exactly as they were; `Agent::set_ent_coef` sets α;
+//! `Agent::set_anchor` holds the means near where they were.
 
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use robocraft_agents::nn::MlpCache;
-use robocraft_agents::{Agent, AgentConfig, Algorithm};
+use robocraft_agents::{Agent, AgentConfig, Algorithm, Batch, ReplayBuffer};
+
+fn small_agent(o: usize, a: usize) -> Agent {
+    let mut config = AgentConfig::for_algorithm(Algorithm::CrossQ);
+    config.actor_hidden = vec![16, 16];
+    config.critic_hidden = vec![16, 16];
+    config.batch_size = 32;
+    config.threads = 1;
+    config.lr = 3e-3;
+    // Renormalisation from the start, as in a finetuning of a trained policy.
+    config.brn.warmup_steps = 0;
+    Agent::new(config, o, vec![-1.0; a], vec![1.0; a]).unwrap()
+}
+
+/// The actor's pre-squash means on `obs` (rows × act_dim).
+fn means(agent: &Agent, obs: &[f32], rows: usize) -> Vec<f32> {
+    let a = agent.act_dim();
+    let mut cache = MlpCache::default();
+    agent.actor().forward_eval(obs, rows, &mut cache, 1);
+    cache
+        .output()
+        .chunks(2 * a)
+        .flat_map(|r| r[..a].to_vec())
+        .collect()
+}
+
+/// Root-mean-square distance between two equally long vectors.
+fn rms(x: &[f32], y: &[f32]) -> f32 {
+    (x.iter().zip(y).map(|(p, q)| (p - q).powi(2)).sum::<f32>() / x.len() as f32).sqrt()
+}
 
 #[test]
 fn set_log_std_fixes_sigma_and_keeps_the_means() {
     let (o, a, rows) = (7, 3, 16);
-    let mut config = AgentConfig::for_algorithm(Algorithm::CrossQ);
-    config.actor_hidden = vec![16, 16];
-    config.critic_hidden = vec![16, 16];
-    config.threads = 1;
-    let mut agent = Agent::new(config, o, vec![-1.0; a], vec![1.0; a]).unwrap();
+    let mut agent = small_agent(o, a);
     let obs: Vec<f32> = (0..rows * o)
         .map(|i| ((i * 37 % 23) as f32 - 11.0) / 4.0)
         .collect();
@@ -42,4 +70,35 @@ fn set_log_std_fixes_sigma_and_keeps_the_means() {
         "{}",
         agent.ent_coef()
     );
+}
+
+#[test]
+fn an_anchor_holds_the_means_where_they_were() {
+    let (o, a) = (6, 2);
+    let buf = ReplayBuffer::uniform_noise(500, (o, a), 0.1, 1).unwrap();
+    let probe: Vec<f32> = (0..64 * o)
+        .map(|i| ((i * 37 % 23) as f32 - 11.0) / 8.0)
+        .collect();
+    // The same 300 seeded updates with no anchor, a weak one and a strong one.
+    let drift = |weight: Option<f32>| {
+        let mut agent = small_agent(o, a);
+        let start = means(&agent, &probe, 64);
+        // As a finetuning does: the means move only through the weights.
+        agent.set_actor_stats_frozen(true);
+        agent.set_anchor(weight);
+        let (mut rng, mut batch) = (ChaCha8Rng::seed_from_u64(5), Batch::default());
+        for _ in 0..300 {
+            buf.sample(32, &mut rng, &mut batch);
+            agent.update(&batch).unwrap();
+        }
+        rms(&means(&agent, &probe, 64), &start)
+    };
+    let (free, weak, strong) = (drift(None), drift(Some(0.1)), drift(Some(100.0)));
+    assert!(free > 0.05, "the critics should move a free actor: {free}");
+    assert!(
+        strong < 0.25 * free && strong < weak,
+        "drift of the means: free {free}, weight 0.1 {weak}, weight 100 {strong}"
+    );
+    // A zero weight is no anchor: the same updates, bit for bit.
+    assert_eq!(drift(Some(0.0)), free);
 }

@@ -9,7 +9,11 @@
 //! to the new designs; a share of episodes on the base design, so the policy
 //! does not forget it; and `accept = "if_better"`, which keeps π_i unless
 //! π_{i+1} scores higher on the buffer's morphologies and ψ0 over guard
-//! falls that neither the search nor the finetuning saw.
+//! falls that neither the search nor the finetuning saw. An optional
+//! `anchor` penalises the actor's distance from π_i's means, so that a
+//! finetuning of a policy that already gets up from nearly every fall
+//! moves it only where the critics' gradient is strong (measured in
+//! `docs/finetuning.md` § An anchor to π_i).
 
 use std::sync::Arc;
 
@@ -91,6 +95,11 @@ pub struct FinetuneConfig {
     /// of order 0.3 a step.
     #[serde(default)]
     pub ent_coef: Option<f64>,
+    /// Weight β of a penalty that keeps π' near π_i: each actor update also
+    /// minimises β · the batch mean of ‖μ'(s) − μ_i(s)‖² over the
+    /// pre-squash means (`Agent::set_anchor`). `None` or 0: no penalty.
+    #[serde(default)]
+    pub anchor: Option<f64>,
 }
 
 impl FinetuneConfig {
@@ -112,6 +121,7 @@ impl FinetuneConfig {
             guard_z: 0.0,
             explore_log_std: None,
             ent_coef: None,
+            anchor: None,
         }
     }
 
@@ -195,6 +205,15 @@ impl FinetuneConfig {
                 "ent_coef",
                 &v,
                 "must be in (0, 10] (or left out to keep the policy's own)",
+            );
+        }
+        if let Some(v) = self.anchor
+            && !(v.is_finite() && (0.0..=1e6).contains(&v))
+        {
+            return bad(
+                "anchor",
+                &v,
+                "must be a weight in [0, 1e6] (0 or left out: no penalty)",
             );
         }
         if self.accept == Accept::IfBetter && self.guard_episodes == 0 {

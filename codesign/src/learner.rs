@@ -99,6 +99,7 @@ impl Controller for AgentController {
         if let Some(alpha) = settings.ent_coef {
             agent.set_ent_coef(alpha as f32);
         }
+        agent.set_anchor(settings.anchor.map(|w| w as f32));
         let warmup = settings.critic_warmup.min(steps);
         agent.set_actor_frozen(warmup > 0);
         let mut trainer = Trainer::new(agent, venv, config)?;
@@ -111,6 +112,7 @@ impl Controller for AgentController {
         drop(trainer);
         self.agent.set_actor_frozen(false);
         self.agent.set_actor_stats_frozen(false);
+        self.agent.set_anchor(None);
         self.agent
             .set_task(Some(robocraft_agents::TaskRecord::of(&self.env)));
         outcome?;

@@ -68,7 +68,8 @@ pub struct UpdateMetrics {
 /// Buffers reused across updates.
 #[derive(Default)]
 struct Workspace {
-    /// The actor's running statistics, kept across a training forward when they are frozen.
+    /// Running statistics kept across a training forward that must not move
+    /// them (the actor's when frozen, the anchor's always).
     actor_stats: Vec<f32>,
     actor_next: MlpCache,
     actor_train: MlpCache,
@@ -87,6 +88,16 @@ struct Workspace {
     d_x: [Vec<f32>; 2],
     d_actions: Vec<f32>,
     d_raw: Vec<f32>,
+    /// The anchor actor's outputs on the actor step's batch.
+    anchor: MlpCache,
+}
+
+/// The policy a finetuning must stay near: its actor as it was when
+/// [`Agent::set_anchor`] was called, and the weight of the penalty.
+#[derive(Clone, Debug)]
+struct Anchor {
+    actor: Mlp,
+    weight: f32,
 }
 
 /// Where the critic targets' next-state values come from.
@@ -206,6 +217,7 @@ pub struct Agent {
     /// Updates leave the actor (and α) alone: a critic warm-up.
     actor_frozen: bool,
     actor_stats_frozen: bool,
+    anchor: Option<Anchor>,
 }
 
 /// Runs `f` on both halves of a pair, in parallel when `threads > 1`.
@@ -382,6 +394,7 @@ impl Agent {
             task: None,
             actor_frozen: false,
             actor_stats_frozen: false,
+            anchor: None,
         })
     }
 
@@ -565,6 +578,20 @@ impl Agent {
         if let Some(b) = actor.param_mut("head.bias") {
             b[a..].fill(log_std);
         }
+    }
+
+    /// Anchors the actor to its present means: from now on each actor
+    /// update also minimises `weight · mean over the batch of ‖μ(s) − μ_a(s)‖²`,
+    /// with μ the pre-squash means and μ_a those of the actor as it is now
+    /// (its log σ is free). A finetuning of a good policy on little data
+    /// then moves it only where the critics' gradient outweighs the
+    /// penalty, as the behaviour-cloning term of TD3+BC does. `None` (or a
+    /// weight of 0) removes the anchor. It is not saved in checkpoints.
+    pub fn set_anchor(&mut self, weight: Option<f32>) {
+        self.anchor = weight.filter(|w| *w > 0.0).map(|weight| Anchor {
+            actor: self.state.actor.clone(),
+            weight,
+        });
     }
 
     /// Gradient updates done.
@@ -935,7 +962,6 @@ impl Agent {
                 ws.d_q[k][i] = -1.0 / b as f32;
             }
         }
-        let actor_loss = loss / b as f32;
         let entropy = -sum_lp / b as f32;
         {
             let [c0, c1] = &self.state.critics;
@@ -968,6 +994,7 @@ impl Agent {
             alpha / b as f32,
             &mut ws.d_raw,
         );
+        let loss = loss + self.anchor_gradient(obs, b, threads);
         self.actor_backward_step(threads);
 
         let alpha_loss = self.config.learn_ent_coef.then(|| {
@@ -979,6 +1006,36 @@ impl Agent {
                 .step(std::slice::from_mut(&mut self.state.log_alpha), &[grad]);
             alpha * (entropy - target)
         });
-        (actor_loss, entropy, alpha_loss)
+        (loss / b as f32, entropy, alpha_loss)
+    }
+
+    /// Adds the anchor's penalty gradient to the actor-output gradient of
+    /// the batch `obs` (the train-mode pass in the workspace) and returns
+    /// the penalty summed over the batch (0 without an anchor).
+    fn anchor_gradient(&mut self, obs: &[f32], b: usize, threads: usize) -> f32 {
+        let Some(anchor) = &mut self.anchor else {
+            return 0.0;
+        };
+        let a = self.act_dim;
+        let ws = &mut self.ws;
+        // The anchor's training-mode pass on the same batch, so that the
+        // penalty compares like with like and is 0 before the first step;
+        // its running statistics stay as they were.
+        ws.actor_stats.clear();
+        ws.actor_stats.extend_from_slice(anchor.actor.stats());
+        anchor
+            .actor
+            .forward(obs, b, Mode::Train, &mut ws.anchor, threads);
+        anchor.actor.stats_mut().copy_from_slice(&ws.actor_stats);
+        let (now, then) = (ws.actor_train.output(), ws.anchor.output());
+        let mut penalty = 0.0f32;
+        for i in 0..b {
+            for j in i * 2 * a..i * 2 * a + a {
+                let d = now[j] - then[j];
+                penalty += anchor.weight * d * d;
+                ws.d_raw[j] += 2.0 * anchor.weight * d / b as f32;
+            }
+        }
+        penalty
     }
 }
