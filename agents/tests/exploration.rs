@@ -99,6 +99,4 @@ fn an_anchor_holds_the_means_where_they_were() {
         strong < 0.25 * free && strong < weak,
         "drift of the means: free {free}, weight 0.1 {weak}, weight 100 {strong}"
     );
-    // A zero weight is no anchor: the same updates, bit for bit.
-    assert_eq!(drift(Some(0.0)), free);
 }

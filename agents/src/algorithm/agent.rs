@@ -68,8 +68,8 @@ pub struct UpdateMetrics {
 /// Buffers reused across updates.
 #[derive(Default)]
 struct Workspace {
-    /// Running statistics kept across a training forward that must not move
-    /// them (the actor's when frozen, the anchor's always).
+    /// Scratch for [`forward_train_keeping_stats`] (the actor's statistics
+    /// when frozen, the anchor's always).
     actor_stats: Vec<f32>,
     actor_next: MlpCache,
     actor_train: MlpCache,
@@ -94,7 +94,6 @@ struct Workspace {
 
 /// The policy a finetuning must stay near: its actor as it was when
 /// [`Agent::set_anchor`] was called, and the weight of the penalty.
-#[derive(Clone, Debug)]
 struct Anchor {
     actor: Mlp,
     weight: f32,
@@ -218,6 +217,22 @@ pub struct Agent {
     actor_frozen: bool,
     actor_stats_frozen: bool,
     anchor: Option<Anchor>,
+}
+
+/// A training-mode pass of `net` over `rows` rows of `input` that leaves
+/// its running statistics as they were (`scratch` holds them meanwhile).
+/// The backward pass reads the batch statistics from `cache`, not these.
+fn forward_train_keeping_stats(
+    net: &mut Mlp,
+    (input, rows): (&[f32], usize),
+    cache: &mut MlpCache,
+    scratch: &mut Vec<f32>,
+    threads: usize,
+) {
+    scratch.clear();
+    scratch.extend_from_slice(net.stats());
+    net.forward(input, rows, Mode::Train, cache, threads);
+    net.stats_mut().copy_from_slice(scratch);
 }
 
 /// Runs `f` on both halves of a pair, in parallel when `threads > 1`.
@@ -918,18 +933,17 @@ impl Agent {
         let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
         let ws = &mut self.ws;
         if self.actor_stats_frozen {
-            ws.actor_stats.clear();
-            ws.actor_stats.extend_from_slice(self.state.actor.stats());
-        }
-        self.state
-            .actor
-            .forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
-        if self.actor_stats_frozen {
-            // The backward pass reads the batch statistics from the cache, not these.
+            forward_train_keeping_stats(
+                &mut self.state.actor,
+                (obs, b),
+                &mut ws.actor_train,
+                &mut ws.actor_stats,
+                threads,
+            );
+        } else {
             self.state
                 .actor
-                .stats_mut()
-                .copy_from_slice(&ws.actor_stats);
+                .forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
         }
         ws.sample_actions(&mut self.state.noise_rng, ActorPass::Train, (b, a));
         ws.x.resize(b * (o + a), 0.0);
@@ -1019,14 +1033,14 @@ impl Agent {
         let a = self.act_dim;
         let ws = &mut self.ws;
         // The anchor's training-mode pass on the same batch, so that the
-        // penalty compares like with like and is 0 before the first step;
-        // its running statistics stay as they were.
-        ws.actor_stats.clear();
-        ws.actor_stats.extend_from_slice(anchor.actor.stats());
-        anchor
-            .actor
-            .forward(obs, b, Mode::Train, &mut ws.anchor, threads);
-        anchor.actor.stats_mut().copy_from_slice(&ws.actor_stats);
+        // penalty compares like with like and is 0 before the first step.
+        forward_train_keeping_stats(
+            &mut anchor.actor,
+            (obs, b),
+            &mut ws.anchor,
+            &mut ws.actor_stats,
+            threads,
+        );
         let (now, then) = (ws.actor_train.output(), ws.anchor.output());
         let mut penalty = 0.0f32;
         for i in 0..b {
