@@ -233,13 +233,14 @@ fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
     }
     let tmp = tempfile::tempdir().unwrap();
     let cfg = tmp.path().join("destructive.toml");
-    // Adam at learning rate 0.1 on the actor, from the first update: the
-    // finetuned policy saturates its actions and cannot get up.
+    // Adam at learning rate 0.1 on the actor, from the first update, with
+    // the anchor off: the finetuned policy saturates its actions and cannot
+    // get up.
     std::fs::write(
         &cfg,
         "iterations = 2\neval_episodes = 4\nfinal_episodes = 4\nselect_episodes = 8\n\
          select_z = 1.0\n[finetune]\nsteps = 300\nactor_lr = 0.1\ncritic_warmup = 0\nlearning_starts = 20\n\
-         accept = \"if_better\"\nguard_episodes = 4\n",
+         accept = \"if_better\"\nguard_episodes = 4\nanchor = 0.0\n",
     )
     .unwrap();
     let r = codesign(

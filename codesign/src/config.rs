@@ -127,6 +127,15 @@ const SELECT_Z: f64 = 1.5;
 const EXPLORE_LOG_STD: f64 = -2.0;
 const ENT_COEF: f64 = 0.01;
 
+/// The small presets' anchor β (`[finetune]` `anchor`): `medium`'s 3000
+/// actor updates an iteration moved a policy that already gets up from
+/// 97 % of falls (sigmaban) far enough to lose 14 points, and β = 3 turned
+/// that into a result within the noise. Over the six medium runs it gave
+/// ΔJ > 0 on all six and +20 % on three, and over the five demo seeds a
+/// mean gain of +19.9 % against +8.5 % without (`docs/finetuning.md`
+/// § An anchor to π_i).
+const ANCHOR: f64 = 3.0;
+
 impl CodesignConfig {
     /// The preset's values for `robot` and `searcher`.
     ///
@@ -185,6 +194,7 @@ impl CodesignConfig {
                     guard_z: 1.5,
                     explore_log_std: Some(EXPLORE_LOG_STD),
                     ent_coef: Some(ENT_COEF),
+                    anchor: Some(ANCHOR),
                     ..FinetuneConfig::paper()
                 },
                 envs: 4,
@@ -215,6 +225,7 @@ impl CodesignConfig {
                     guard_z: 1.5,
                     explore_log_std: Some(EXPLORE_LOG_STD),
                     ent_coef: Some(ENT_COEF),
+                    anchor: Some(ANCHOR),
                     ..FinetuneConfig::paper()
                 },
                 envs: 6,

@@ -97,7 +97,8 @@ pub struct FinetuneConfig {
     pub ent_coef: Option<f64>,
     /// Weight β of a penalty that keeps π' near π_i: each actor update also
     /// minimises β · the batch mean of ‖μ'(s) − μ_i(s)‖² over the
-    /// pre-squash means (`Agent::set_anchor`). `None` or 0: no penalty.
+    /// pre-squash means (`Agent::set_anchor`). `None` or 0: no penalty
+    /// (the paper preset); 3 in `quick` and `medium`.
     #[serde(default)]
     pub anchor: Option<f64>,
 }
