@@ -55,6 +55,14 @@ enum Command {
     Video(commands::video::Args),
 }
 
+/// mimalloc rather than glibc's allocator: a vector step's observations and
+/// infos are allocated on one thread and freed on another, and with
+/// mimalloc the 2-thread vector env measured faster (median speed-up 1.79
+/// against 1.53 over five alternating pairs; `docs/performance.md`
+/// § The caller as a worker).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {

@@ -5,8 +5,13 @@
 //! counter (crossbeam channels carry the jobs), so a thread that drew cheap
 //! steps (few contacts) goes on with the next env instead of waiting: the
 //! cost of a step varies a lot between a robot lying still and one in a
-//! tangle. Which thread steps an env does not change its results: every env
-//! has its own state and generator. Observations and actions are flat
+//! tangle. A synchronous call ([`VectorEnv::step`], resets) also puts the
+//! calling thread to work as the last of the `threads`: it would only wait
+//! otherwise, and one thread fewer to wake shortens the hand-off (with one
+//! thread, nothing is handed off at all). [`VectorEnv::step_async`] hands
+//! the step to all the worker threads, so that the caller is free. Which
+//! thread steps an env does not change its results: every env has its own
+//! state and generator. Observations and actions are flat
 //! row-major buffers (`n_envs × dim`). With auto-reset on (the default), an
 //! env whose episode ended is reset at once: its row holds the first
 //! observation of the next episode, and its info keeps the final observation
@@ -75,8 +80,14 @@ enum Output {
 struct Job<E: Env> {
     kind: JobKind<E>,
     len: usize,
+    /// How many worker threads it was handed to.
+    helpers: usize,
     next: AtomicUsize,
     out: Vec<Mutex<Option<Result<Output>>>>,
+    /// When the job was handed out, and when each worker found nothing
+    /// left to take (ns after `sent`): the hand-off and the step's tail.
+    sent: Instant,
+    ends: Vec<AtomicU64>,
 }
 
 enum JobKind<E: Env> {
@@ -91,11 +102,28 @@ enum JobKind<E: Env> {
 
 struct Shared<E> {
     slots: Vec<Mutex<Slot<E>>>,
-    /// Nanoseconds each worker spent on jobs (from taking a job to handing
-    /// it back), for [`VectorEnv::worker_busy`].
+    /// Per worker, the nanoseconds of [`WorkerTimes`]'s fields.
     busy_ns: Vec<AtomicU64>,
-    /// The CPU time of the same spans, for [`VectorEnv::worker_cpu`].
     cpu_ns: Vec<AtomicU64>,
+    wake_ns: Vec<AtomicU64>,
+    tail_ns: Vec<AtomicU64>,
+}
+
+/// Where a worker thread's time went since its vector env was built
+/// (see [`VectorEnv::worker_times`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WorkerTimes {
+    /// On jobs: from taking a job to finding no env of it left to take.
+    pub busy: Duration,
+    /// The CPU time of the `busy` spans: less than them by the time the
+    /// worker was runnable but another thread or process had its core.
+    pub cpu: Duration,
+    /// From a job's hand-out to the worker taking it up (waking a parked
+    /// thread).
+    pub wake: Duration,
+    /// From the worker's end of a job to the last worker's end of it:
+    /// waiting for the step's slowest env.
+    pub tail: Duration,
 }
 
 /// This thread's CPU time (ns): what it ran, not counting the time it was
@@ -173,6 +201,38 @@ fn run_item<E: Env>(shared: &Shared<E>, job: &Job<E>, k: usize) -> Result<Output
     }
 }
 
+/// Takes `job`'s items until none is left, as worker `worker` (the caller
+/// of a synchronous job counts as the last worker), and books the time.
+fn work_on<E: Env>(shared: &Shared<E>, job: &Job<E>, worker: usize) {
+    let (start, cpu_start) = (Instant::now(), thread_cpu_ns());
+    let wake = start.saturating_duration_since(job.sent).as_nanos() as u64;
+    shared.wake_ns[worker].fetch_add(wake, Ordering::Relaxed);
+    loop {
+        let k = job.next.fetch_add(1, Ordering::Relaxed);
+        if k >= job.len {
+            break;
+        }
+        let result =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_item(shared, job, k)))
+                .unwrap_or_else(|p| {
+                    let message = p
+                        .downcast_ref::<String>()
+                        .cloned()
+                        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                        .unwrap_or_else(|| "a panic".into());
+                    Err(EnvError::Worker { index: k, message })
+                });
+        *lock(&job.out[k]) = Some(result);
+    }
+    let end = Instant::now();
+    let busy = end.duration_since(start).as_nanos() as u64;
+    shared.busy_ns[worker].fetch_add(busy, Ordering::Relaxed);
+    let end = end.saturating_duration_since(job.sent).as_nanos() as u64;
+    job.ends[worker].store(end, Ordering::Relaxed);
+    let cpu = thread_cpu_ns().saturating_sub(cpu_start);
+    shared.cpu_ns[worker].fetch_add(cpu, Ordering::Relaxed);
+}
+
 fn worker_loop<E: Env>(
     shared: Arc<Shared<E>>,
     jobs: Receiver<Arc<Job<E>>>,
@@ -180,29 +240,7 @@ fn worker_loop<E: Env>(
     worker: usize,
 ) {
     while let Ok(job) = jobs.recv() {
-        let (start, cpu_start) = (Instant::now(), thread_cpu_ns());
-        loop {
-            let k = job.next.fetch_add(1, Ordering::Relaxed);
-            if k >= job.len {
-                break;
-            }
-            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                run_item(&shared, &job, k)
-            }))
-            .unwrap_or_else(|p| {
-                let message = p
-                    .downcast_ref::<String>()
-                    .cloned()
-                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                    .unwrap_or_else(|| "a panic".into());
-                Err(EnvError::Worker { index: k, message })
-            });
-            *lock(&job.out[k]) = Some(result);
-        }
-        let busy = start.elapsed().as_nanos() as u64;
-        shared.busy_ns[worker].fetch_add(busy, Ordering::Relaxed);
-        let cpu = thread_cpu_ns().saturating_sub(cpu_start);
-        shared.cpu_ns[worker].fetch_add(cpu, Ordering::Relaxed);
+        work_on(&shared, &job, worker);
         if done.send(()).is_err() {
             break;
         }
@@ -240,9 +278,12 @@ impl<E: Env + 'static> VectorEnv<E> {
             ));
         }
         let threads = threads.clamp(1, n_envs);
+        let counters = || (0..threads).map(|_| AtomicU64::new(0)).collect();
         let shared = Arc::new(Shared {
-            busy_ns: (0..threads).map(|_| AtomicU64::new(0)).collect(),
-            cpu_ns: (0..threads).map(|_| AtomicU64::new(0)).collect(),
+            busy_ns: counters(),
+            cpu_ns: counters(),
+            wake_ns: counters(),
+            tail_ns: counters(),
             slots: envs
                 .into_iter()
                 .map(|env| {
@@ -289,27 +330,21 @@ impl<E: Env + 'static> VectorEnv<E> {
         self.jobs.len()
     }
 
-    /// Time each worker thread has spent on jobs since the vector env was
-    /// built (a job runs from the moment a worker takes it to the moment it
-    /// has no env left to take). Against the wall time of the same steps it
-    /// shows how much of it the workers were idle: waiting for the slowest
-    /// env of a step, for the next step's actions, or for a core.
-    pub fn worker_busy(&self) -> Vec<Duration> {
-        self.shared
-            .busy_ns
-            .iter()
-            .map(|ns| Duration::from_nanos(ns.load(Ordering::Relaxed)))
-            .collect()
-    }
-
-    /// The CPU time of the spans [`VectorEnv::worker_busy`] counts: less
-    /// than them by the time a worker was runnable but another process (or
-    /// thread) had its core.
-    pub fn worker_cpu(&self) -> Vec<Duration> {
-        self.shared
-            .cpu_ns
-            .iter()
-            .map(|ns| Duration::from_nanos(ns.load(Ordering::Relaxed)))
+    /// Where each worker thread's time went since the vector env was
+    /// built. Against the wall time of the same steps, `busy` shows how much
+    /// of it the workers were idle, and `wake` and `tail` split that idle
+    /// time into the hand-off and the wait for a step's slowest env; the
+    /// rest is the caller's own work between steps.
+    pub fn worker_times(&self) -> Vec<WorkerTimes> {
+        let s = &self.shared;
+        let ns = |c: &AtomicU64| Duration::from_nanos(c.load(Ordering::Relaxed));
+        (0..self.jobs.len())
+            .map(|w| WorkerTimes {
+                busy: ns(&s.busy_ns[w]),
+                cpu: ns(&s.cpu_ns[w]),
+                wake: ns(&s.wake_ns[w]),
+                tail: ns(&s.tail_ns[w]),
+            })
             .collect()
     }
 
@@ -336,19 +371,26 @@ impl<E: Env + 'static> VectorEnv<E> {
                 "a step sent by step_async is in flight: collect it with step_wait first".into(),
             ));
         }
-        let job = self.send(kind, len)?;
+        // The caller takes items too, as the last worker: one thread fewer
+        // to wake, and none with one thread.
+        let last = self.jobs.len() - 1;
+        let job = self.send(kind, len, last)?;
+        work_on(&self.shared, &job, last);
         self.collect(&job)
     }
 
-    /// Hands a job to every worker without waiting for it.
-    fn send(&self, kind: JobKind<E>, len: usize) -> Result<Arc<Job<E>>> {
+    /// Hands a job to the first `helpers` workers without waiting for it.
+    fn send(&self, kind: JobKind<E>, len: usize, helpers: usize) -> Result<Arc<Job<E>>> {
         let job = Arc::new(Job {
             kind,
             len,
+            helpers,
             next: AtomicUsize::new(0),
             out: (0..len).map(|_| Mutex::new(None)).collect(),
+            sent: Instant::now(),
+            ends: self.jobs.iter().map(|_| AtomicU64::new(0)).collect(),
         });
-        for tx in &self.jobs {
+        for tx in &self.jobs[..helpers] {
             tx.send(job.clone()).map_err(|_| dead())?;
         }
         Ok(job)
@@ -356,8 +398,13 @@ impl<E: Env + 'static> VectorEnv<E> {
 
     /// Waits until every worker is done with `job`; its outputs in order.
     fn collect(&self, job: &Job<E>) -> Result<Vec<Output>> {
-        for _ in &self.jobs {
+        for _ in 0..job.helpers {
             self.done.recv().map_err(|_| dead())?;
+        }
+        let ends: Vec<u64> = job.ends.iter().map(|e| e.load(Ordering::Relaxed)).collect();
+        let last = ends.iter().copied().max().unwrap_or(0);
+        for (tail, end) in self.shared.tail_ns.iter().zip(ends) {
+            tail.fetch_add(last - end, Ordering::Relaxed);
         }
         job.out
             .iter()
@@ -409,8 +456,25 @@ impl<E: Env + 'static> VectorEnv<E> {
 
     /// Steps every env with its row of `actions` (`n_envs × act_dim`).
     pub fn step(&mut self, actions: &[f32]) -> Result<VectorStep> {
-        self.step_async(actions)?;
-        self.step_wait()
+        let kind = self.step_job(actions)?;
+        let outputs = self.run(kind, self.n_envs)?;
+        Ok(self.gather_step(outputs))
+    }
+
+    /// The job of a step with `actions`, checked.
+    fn step_job(&self, actions: &[f32]) -> Result<JobKind<E>> {
+        let act_dim = self.action_space.dim();
+        if actions.len() != self.n_envs * act_dim {
+            return Err(EnvError::ActionLength {
+                expected: self.n_envs * act_dim,
+                got: actions.len(),
+            });
+        }
+        Ok(JobKind::Step {
+            actions: actions.to_vec(),
+            act_dim,
+            auto_reset: self.auto_reset,
+        })
     }
 
     /// Starts a step of every env with `actions` and returns at once, so
@@ -423,19 +487,9 @@ impl<E: Env + 'static> VectorEnv<E> {
                 "step_async called twice without step_wait in between".into(),
             ));
         }
-        let act_dim = self.action_space.dim();
-        if actions.len() != self.n_envs * act_dim {
-            return Err(EnvError::ActionLength {
-                expected: self.n_envs * act_dim,
-                got: actions.len(),
-            });
-        }
-        let kind = JobKind::Step {
-            actions: actions.to_vec(),
-            act_dim,
-            auto_reset: self.auto_reset,
-        };
-        self.pending = Some(self.send(kind, self.n_envs)?);
+        let kind = self.step_job(actions)?;
+        // All workers, so that the caller is free to work meanwhile.
+        self.pending = Some(self.send(kind, self.n_envs, self.jobs.len())?);
         Ok(())
     }
 
@@ -446,6 +500,11 @@ impl<E: Env + 'static> VectorEnv<E> {
             .take()
             .ok_or_else(|| EnvError::Other("step_wait without a step_async before it".into()))?;
         let outputs = self.collect(&job)?;
+        Ok(self.gather_step(outputs))
+    }
+
+    /// A step's outputs, in env order, as a [`VectorStep`].
+    fn gather_step(&self, outputs: Vec<Output>) -> VectorStep {
         let dim = self.observation_space.dim();
         let mut out = VectorStep {
             obs: vec![0f32; self.n_envs * dim],
@@ -475,7 +534,7 @@ impl<E: Env + 'static> VectorEnv<E> {
                 out.active[i] = active;
             }
         }
-        Ok(out)
+        out
     }
 
     /// Runs `f` on every env, in the worker threads (e.g. to swap the robot
@@ -519,16 +578,52 @@ mod tests {
     }
 
     #[test]
-    fn an_async_step_gives_what_a_step_gives() {
-        let (mut a, mut b) = (pendulums(4, 2), pendulums(4, 2));
+    fn steps_are_the_same_on_any_thread_count_sync_or_async() {
+        // The reference: one thread, synchronous (all on the caller).
+        let mut reference = pendulums(4, 1);
+        let mut others: Vec<_> = [1, 2, 3].map(|t| pendulums(4, t)).into();
         for k in 0..250 {
             let actions: Vec<f32> = (0..4).map(|i| ((k * 7 + i) % 5) as f32 - 2.0).collect();
-            let sync = a.step(&actions).unwrap();
-            b.step_async(&actions).unwrap();
-            let asynchronous = b.step_wait().unwrap();
-            assert_eq!(sync.obs, asynchronous.obs, "step {k}");
-            assert_eq!(sync.rewards, asynchronous.rewards, "step {k}");
-            assert_eq!(sync.truncated, asynchronous.truncated, "step {k}");
+            let want = reference.step(&actions).unwrap();
+            for (j, v) in others.iter_mut().enumerate() {
+                // Alternate synchronous and asynchronous steps.
+                let got = if (k + j) % 2 == 0 {
+                    v.step(&actions).unwrap()
+                } else {
+                    v.step_async(&actions).unwrap();
+                    v.step_wait().unwrap()
+                };
+                let threads = v.num_threads();
+                assert_eq!(want.obs, got.obs, "step {k}, {threads} threads");
+                assert_eq!(want.rewards, got.rewards, "step {k}, {threads} threads");
+                assert_eq!(want.truncated, got.truncated, "step {k}, {threads} threads");
+            }
+        }
+    }
+
+    #[test]
+    fn worker_times_fit_in_the_wall_time_of_the_steps() {
+        let mut v = pendulums(6, 2);
+        let before = v.worker_times();
+        let t = Instant::now();
+        for k in 0..300 {
+            let actions = vec![(k % 3) as f32 - 1.0; 6];
+            if k % 2 == 0 {
+                v.step(&actions).unwrap();
+            } else {
+                v.step_async(&actions).unwrap();
+                v.step_wait().unwrap();
+            }
+        }
+        let wall = t.elapsed();
+        for (w, (after, before)) in v.worker_times().iter().zip(&before).enumerate() {
+            let busy = after.busy - before.busy;
+            let spans = busy + (after.wake - before.wake) + (after.tail - before.tail);
+            // A job's wake, busy and tail spans of one worker are disjoint
+            // and lie inside the call that handed it out and collected it.
+            assert!(spans <= wall, "worker {w}: {spans:?} booked in {wall:?}");
+            assert!(busy > Duration::ZERO, "worker {w} booked no time");
+            assert!(after.cpu >= before.cpu);
         }
     }
 

@@ -14,7 +14,7 @@
 //! targets met; `--strict` makes a missed target an error (exit status 1).
 
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use anyhow::Context;
 use rand::SeedableRng;
@@ -126,6 +126,9 @@ pub struct EnvArgs {
     #[arg(long)]
     pub strict: bool,
 }
+
+/// Alternating rounds of each thread count in `bench env`.
+const ENV_ROUNDS: usize = 5;
 
 /// 2-thread / 1-thread speed-up of the vector env the project aims for.
 const VECTOR_SPEEDUP_TARGET: f64 = 1.8;
@@ -492,42 +495,66 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
         venv.reset(Some(7))?;
         venvs.push(venv);
     }
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let space = venvs[0].action_space().clone();
-    // A round's rate, and the workers' busy time per env step and share of
-    // the wall time, which split a speed-up short of 2 into steps that cost
-    // more on two threads (caches, memory, clock) and workers left idle.
-    let mut step_for =
-        |venv: &mut VectorEnv<FallRecoveryEnv>, secs: f64| -> anyhow::Result<Round> {
-            let total = |d: Vec<Duration>| -> f64 { d.iter().map(Duration::as_secs_f64).sum() };
-            let (busy0, cpu0) = (total(venv.worker_busy()), total(venv.worker_cpu()));
-            let t = Instant::now();
-            let mut steps = 0usize;
-            while steps < 10 || t.elapsed().as_secs_f64() < secs {
-                let acts: Vec<f32> = (0..a.envs).flat_map(|_| space.sample(&mut rng)).collect();
-                venv.step(&acts)?;
-                steps += 1;
-            }
-            let wall = t.elapsed().as_secs_f64();
-            let busy = total(venv.worker_busy()) - busy0;
-            let cpu = total(venv.worker_cpu()) - cpu0;
-            let env_steps = (steps * a.envs) as f64;
-            Ok(Round {
-                rate: env_steps / wall,
-                cost: busy / env_steps,
-                cpu_cost: cpu / env_steps,
-                busy_share: busy / (wall * venv.num_threads() as f64),
+    // Each vector env draws its actions from its own generator with the
+    // same seed: a vector env's results do not depend on its thread count,
+    // so both step through the same states, and a round of each is the same
+    // work (the cost of a step varies several-fold with the contacts).
+    let mut rngs: Vec<_> = (0..venvs.len())
+        .map(|_| rand_chacha::ChaCha8Rng::seed_from_u64(3))
+        .collect();
+    // A round of `steps` vector steps: its rate, and the workers' busy time
+    // per env step and share of the wall time, which split a speed-up short
+    // of 2 into steps that cost more on two threads (caches, memory, clock)
+    // and workers left idle.
+    let step_n = |venv: &mut VectorEnv<FallRecoveryEnv>,
+                  rng: &mut rand_chacha::ChaCha8Rng,
+                  steps: usize|
+     -> anyhow::Result<Round> {
+        let sums = |v: &VectorEnv<FallRecoveryEnv>| -> [f64; 4] {
+            v.worker_times().iter().fold([0.0; 4], |s, w| {
+                let secs = [w.busy, w.cpu, w.wake, w.tail].map(|d| d.as_secs_f64());
+                std::array::from_fn(|i| s[i] + secs[i])
             })
         };
-    // Warm-up: fill the fall cache so that the rounds measure stepping.
-    for venv in &mut venvs {
-        step_for(venv, (a.seconds / 6.0).max(0.2))?;
-    }
-    let mut rounds = [Vec::new(), Vec::new()];
-    for _ in 0..3 {
-        for (k, venv) in venvs.iter_mut().enumerate() {
-            rounds[k].push(step_for(venv, (a.seconds / 3.0).max(0.1))?);
+        let before = sums(venv);
+        let t = Instant::now();
+        for _ in 0..steps {
+            let acts: Vec<f32> = (0..a.envs).flat_map(|_| space.sample(rng)).collect();
+            venv.step(&acts)?;
         }
+        let wall = t.elapsed().as_secs_f64();
+        let [busy, cpu, wake, tail] = {
+            let after = sums(venv);
+            std::array::from_fn(|i| after[i] - before[i])
+        };
+        let env_steps = (steps * a.envs) as f64;
+        let worker_wall = wall * venv.num_threads() as f64;
+        Ok(Round {
+            rate: env_steps / wall,
+            cost: busy / env_steps,
+            cpu_cost: cpu / env_steps,
+            busy_share: busy / worker_wall,
+            wake_share: wake / worker_wall,
+            tail_share: tail / worker_wall,
+        })
+    };
+    // Warm-up (fills the fall cache), which also sizes the rounds: as many
+    // vector steps as one thread takes in `seconds / ROUNDS`.
+    let warm = 20;
+    let w = step_n(&mut venvs[0], &mut rngs[0], warm)?;
+    step_n(&mut venvs[1], &mut rngs[1], warm)?;
+    let round_steps = ((a.seconds / ENV_ROUNDS as f64) * w.rate / a.envs as f64)
+        .ceil()
+        .max(10.0) as usize;
+    let mut rounds = [Vec::new(), Vec::new()];
+    let mut ratios = Vec::new();
+    for _ in 0..ENV_ROUNDS {
+        for (k, (venv, rng)) in venvs.iter_mut().zip(&mut rngs).enumerate() {
+            rounds[k].push(step_n(venv, rng, round_steps)?);
+        }
+        ratios
+            .push(rounds[1].last().expect("pushed").rate / rounds[0].last().expect("pushed").rate);
     }
     let medians: Vec<Round> = rounds
         .into_iter()
@@ -536,20 +563,27 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
             r[r.len() / 2]
         })
         .collect();
-    let rates: Vec<f64> = medians.iter().map(|r| r.rate).collect();
     for (threads, r) in [1, 2].iter().zip(&medians) {
         println!(
-            "  vector env, {} envs, {threads} thread(s) {:>8.0} control steps/s  (a step {:.2} ms of a worker, {:.2} ms on its CPU; workers busy {:.0} %)",
+            "  vector env, {} envs, {threads} thread(s) {:>8.0} control steps/s  (a step {:.2} ms of a worker, {:.2} ms on its CPU; workers busy {:.1} %, waking {:.1} %, waiting for the slowest env {:.1} %)",
             a.envs,
             r.rate,
             r.cost * 1e3,
             r.cpu_cost * 1e3,
-            100.0 * r.busy_share
+            100.0 * r.busy_share,
+            100.0 * r.wake_share,
+            100.0 * r.tail_share
         );
     }
+    let speedup = median(ratios.clone());
+    ratios.sort_by(f64::total_cmp);
     println!(
-        "  speed-up 2 threads / 1       {:>10.2}  = 2 × {:.2} (a step's cost, 1 thread / 2) × {:.2} (busy share, 2 threads / 1)",
-        rates[1] / rates[0],
+        "  speed-up 2 threads / 1       {speedup:>10.2}  (median of {ENV_ROUNDS} rounds of {round_steps} vector steps each, same states on both; {:.2}-{:.2})",
+        ratios[0],
+        ratios[ratios.len() - 1]
+    );
+    println!(
+        "    of the medians               2 × {:.2} (a step's cost, 1 thread / 2) × {:.2} (busy share, 2 threads / 1)",
         medians[0].cost / medians[1].cost,
         medians[1].busy_share / medians[0].busy_share
     );
@@ -578,7 +612,7 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
         Target::at_most("reset from the fall cache (ms)", reset_us / 1e3, 1.0),
         Target::at_least(
             "vector env, 2 threads / 1 thread",
-            rates[1] / rates[0],
+            speedup,
             VECTOR_SPEEDUP_TARGET,
         ),
     ];
@@ -599,4 +633,8 @@ struct Round {
     cpu_cost: f64,
     /// Worker time over threads × wall time.
     busy_share: f64,
+    /// Time from a step's hand-out to a worker taking it up, likewise.
+    wake_share: f64,
+    /// Time a worker waited for the step's slowest env, likewise.
+    tail_share: f64,
 }

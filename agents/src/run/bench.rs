@@ -88,6 +88,11 @@ pub struct LearnerBench {
     pub crossq_gflop_per_update: f64,
     /// Updates per second the matrix products alone would allow at `matmul_gflops`.
     pub crossq_matmul_limit: f64,
+    /// CrossQ updates per second over the matmul limit measured in the same
+    /// round (the probe runs right after each round's updates), one per
+    /// round: on a shared machine the cores' speed moves from minute to
+    /// minute, so only figures a moment apart compare.
+    pub crossq_limit_shares: Vec<f64>,
     /// CrossQ updates per second (fused learner, `threads` threads).
     pub crossq_updates_per_s: f64,
     /// CrossQ updates per second on one thread.
@@ -326,15 +331,32 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
             c.update(&b)?;
         }
     }
+    // Work of one CrossQ update: the critics' joint pass (2B rows, forward and
+    // two backward products per layer), the next actions (B rows forward),
+    // and every `policy_delay` updates the actor step (actor forward and
+    // backward, critics' eval forward and input backward, B rows).
+    let macs_c = crossq.critics()[0].macs_per_row() as f64;
+    let macs_a = crossq.actor().macs_per_row() as f64;
+    let b = bsz as f64;
+    let delay = crossq.config().policy_delay() as f64;
+    let macs = 2.0 * 3.0 * 2.0 * b * macs_c
+        + b * macs_a
+        + (3.0 * b * macs_a + 2.0 * 2.0 * b * macs_c) / delay;
+    let gflop = 2.0 * macs / 1e9;
     let (mut cq, mut cq1, mut sc, mut cd) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for _ in 0..3 {
-        cq.push(time_updates(
+    let (mut probes, mut shares) = (Vec::new(), Vec::new());
+    for _ in 0..LEARNER_ROUNDS {
+        let rate = time_updates(
             &mut |b| crossq.update(b).map(|_| ()),
             &buf,
             bsz,
             opts.seconds,
             &mut rng,
-        )?);
+        )?;
+        let probe = gemm_rate(threads);
+        cq.push(rate);
+        probes.push(probe);
+        shares.push(rate * gflop / probe);
         cq1.push(time_updates(
             &mut |b| crossq_1t.update(b).map(|_| ()),
             &buf,
@@ -360,19 +382,7 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
         }
     }
 
-    // Work of one CrossQ update: the critics' joint pass (2B rows, forward and
-    // two backward products per layer), the next actions (B rows forward),
-    // and every `policy_delay` updates the actor step (actor forward and
-    // backward, critics' eval forward and input backward, B rows).
-    let macs_c = crossq.critics()[0].macs_per_row() as f64;
-    let macs_a = crossq.actor().macs_per_row() as f64;
-    let b = bsz as f64;
-    let delay = crossq.config().policy_delay() as f64;
-    let macs = 2.0 * 3.0 * 2.0 * b * macs_c
-        + b * macs_a
-        + (3.0 * b * macs_a + 2.0 * 2.0 * b * macs_c) / delay;
-    let gflop = 2.0 * macs / 1e9;
-    let matmul_gflops = gemm_rate(threads);
+    let matmul_gflops = median(probes);
     let matmul_gflops_1t = gemm_rate(1);
 
     let (products, profiled_update_s) =
@@ -403,6 +413,7 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
         matmul_gflops_1t,
         crossq_gflop_per_update: gflop,
         crossq_matmul_limit: matmul_gflops / gflop,
+        crossq_limit_shares: shares,
         crossq_updates_per_s: median(cq),
         crossq_updates_per_s_1t: median(cq1),
         sac_updates_per_s: median(sc),
@@ -509,6 +520,9 @@ fn product_rate(shape: &Shape, round_s: f64) -> f64 {
     shape.flop() / best / 1e9
 }
 
+/// Rounds of each learner measurement; medians count.
+const LEARNER_ROUNDS: usize = 5;
+
 /// CrossQ's updates must reach this share of the matrix-multiply limit (2 threads, quiet machine).
 pub const MATMUL_SHARE_TARGET: f64 = 0.85;
 
@@ -517,7 +531,7 @@ impl LearnerBench {
     pub fn targets(&self) -> Vec<Target> {
         vec![Target::at_least(
             "CrossQ updates / matmul limit",
-            self.crossq_updates_per_s / self.crossq_matmul_limit,
+            median(self.crossq_limit_shares.clone()),
             MATMUL_SHARE_TARGET,
         )]
     }
@@ -548,6 +562,18 @@ impl fmt::Display for LearnerBench {
             1e3 / self.crossq_updates_per_s,
             100.0 * self.crossq_updates_per_s / self.crossq_matmul_limit
         )?;
+        let mut shares = self.crossq_limit_shares.clone();
+        shares.sort_by(f64::total_cmp);
+        if let (Some(lo), Some(hi)) = (shares.first(), shares.last()) {
+            writeln!(
+                f,
+                "    of the limit measured in the same round: median {:.0} % ({:.0}-{:.0} % over {} rounds)",
+                100.0 * median(shares.clone()),
+                100.0 * lo,
+                100.0 * hi,
+                shares.len()
+            )?;
+        }
         writeln!(
             f,
             "  CrossQ (fused, 1 thread):      {:7.1} updates/s",
