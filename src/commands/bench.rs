@@ -118,8 +118,9 @@ pub struct EnvArgs {
     /// Envs in the vector-env measurement.
     #[arg(long, default_value_t = 8)]
     pub envs: usize,
-    /// Seconds of stepping per vector-env measurement (each thread count is
-    /// measured in alternating rounds of this length; the median counts).
+    /// Seconds of one-thread stepping per vector-env measurement: five
+    /// alternating rounds per thread count, each as many vector steps as one
+    /// thread takes in a fifth of this; the median round ratio counts.
     #[arg(long, default_value_t = 3.0)]
     pub seconds: f64,
     /// Exit with an error when a target is missed.
