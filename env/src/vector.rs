@@ -334,7 +334,9 @@ impl<E: Env + 'static> VectorEnv<E> {
     /// built. Against the wall time of the same steps, `busy` shows how much
     /// of it the workers were idle, and `wake` and `tail` split that idle
     /// time into the hand-off and the wait for a step's slowest env; the
-    /// rest is the caller's own work between steps.
+    /// rest is the caller's own work between steps. The last entry also
+    /// counts the caller's share of synchronous calls, which it works as
+    /// the last worker.
     pub fn worker_times(&self) -> Vec<WorkerTimes> {
         let s = &self.shared;
         let ns = |c: &AtomicU64| Duration::from_nanos(c.load(Ordering::Relaxed));
@@ -363,8 +365,8 @@ impl<E: Env + 'static> VectorEnv<E> {
         self.auto_reset = on;
     }
 
-    /// Runs a job on all workers and returns its outputs in item order
-    /// (the first error, if any item failed).
+    /// Runs a job on the caller and all workers but the last, and returns
+    /// its outputs in item order (the first error, if any item failed).
     fn run(&self, kind: JobKind<E>, len: usize) -> Result<Vec<Output>> {
         if self.pending.is_some() {
             return Err(EnvError::Other(
@@ -623,7 +625,14 @@ mod tests {
             // and lie inside the call that handed it out and collected it.
             assert!(spans <= wall, "worker {w}: {spans:?} booked in {wall:?}");
             assert!(busy > Duration::ZERO, "worker {w} booked no time");
-            assert!(after.cpu >= before.cpu);
+            // CPU time is read inside each busy span, so it cannot exceed
+            // it by more than the two clock reads of each of the 300 jobs.
+            let cpu = after.cpu - before.cpu;
+            let slack = Duration::from_micros(10) * 300;
+            assert!(
+                cpu <= busy + slack,
+                "worker {w}: CPU {cpu:?} over busy {busy:?}"
+            );
         }
     }
 

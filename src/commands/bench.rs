@@ -541,7 +541,7 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
         })
     };
     // Warm-up (fills the fall cache), which also sizes the rounds: as many
-    // vector steps as one thread takes in `seconds / ROUNDS`.
+    // vector steps as one thread takes in `seconds / ENV_ROUNDS`.
     let warm = 20;
     let w = step_n(&mut venvs[0], &mut rngs[0], warm)?;
     step_n(&mut venvs[1], &mut rngs[1], warm)?;
@@ -551,11 +551,11 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     let mut rounds = [Vec::new(), Vec::new()];
     let mut ratios = Vec::new();
     for _ in 0..ENV_ROUNDS {
-        for (k, (venv, rng)) in venvs.iter_mut().zip(&mut rngs).enumerate() {
-            rounds[k].push(step_n(venv, rng, round_steps)?);
-        }
-        ratios
-            .push(rounds[1].last().expect("pushed").rate / rounds[0].last().expect("pushed").rate);
+        let one = step_n(&mut venvs[0], &mut rngs[0], round_steps)?;
+        let two = step_n(&mut venvs[1], &mut rngs[1], round_steps)?;
+        ratios.push(two.rate / one.rate);
+        rounds[0].push(one);
+        rounds[1].push(two);
     }
     let medians: Vec<Round> = rounds
         .into_iter()
