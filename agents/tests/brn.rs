@@ -71,7 +71,6 @@ fn run_train(step: u64, rmean: &[f32], rvar: &[f32]) -> (BrnAux, (f32, f32)) {
     let scale = [1.5f32, 0.5, -2.0];
     let bias = [0.1f32, -0.2, 0.3];
     let (mut m, mut v) = (rmean.to_vec(), rvar.to_vec());
-    let mut xhat = vec![0.0; ROWS * N];
     let mut y = vec![0.0; ROWS * N];
     let mut aux = BrnAux::default();
     let limits = cfg.limits(step);
@@ -86,7 +85,6 @@ fn run_train(step: u64, rmean: &[f32], rvar: &[f32]) -> (BrnAux, (f32, f32)) {
         &mut v,
         limits,
         &cfg,
-        &mut xhat,
         &mut y,
         &mut aux,
         None,

@@ -7,7 +7,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robocraft_agents::algorithm::candle_ref::{CandleAgent, CandleMlp};
 use robocraft_agents::nn::brn::BrnConfig;
-use robocraft_agents::nn::{Mlp, MlpCache, MlpSpec, Mode};
+use robocraft_agents::nn::{Adam, AdamConfig, Mlp, MlpCache, MlpSpec, Mode, SplitEvalCache};
 use robocraft_agents::{Agent, AgentConfig, Algorithm, Batch, PolicyHandle, ReplayBuffer};
 
 fn random(n: usize, rng: &mut ChaCha8Rng, scale: f32) -> Vec<f32> {
@@ -138,6 +138,64 @@ fn joint_forward_equals_two_separate_passes_in_eval_mode() {
     net.forward(&joint, 32, Mode::Train, &mut cj, 1);
     n2.forward(&a, 16, Mode::Train, &mut ca, 1);
     assert_ne!(&cj.output()[..16 * 3], ca.output());
+}
+
+#[test]
+fn eval_pass_split_by_rows_equals_one_pass_on_any_thread_count() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let spec = MlpSpec {
+        input: 27,
+        hidden: vec![96, 64],
+        output: 10,
+        batch_norm: true,
+    };
+    let mut net = Mlp::new(spec, BrnConfig::default(), &mut rng);
+    let mut cache = MlpCache::default();
+    for _ in 0..3 {
+        let x = random(64 * 27, &mut rng, 2.0);
+        net.forward(&x, 64, Mode::Train, &mut cache, 1);
+    }
+    // 37 rows: blocks of unequal length on 2 and 3 threads.
+    let rows = 37;
+    let x = random(rows * 27, &mut rng, 2.0);
+    let mut whole = MlpCache::default();
+    net.forward_eval(&x, rows, &mut whole, 1);
+    for threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut split = SplitEvalCache::default();
+        pool.install(|| net.forward_eval_split(&x, rows, &mut split, threads));
+        assert_eq!(
+            split.output(),
+            whole.output(),
+            "{threads} thread(s): the split pass differs from one pass"
+        );
+    }
+}
+
+#[test]
+fn adam_steps_the_same_on_any_thread_count() {
+    let mut rng = ChaCha8Rng::seed_from_u64(10);
+    let n = 1001;
+    let start = random(n, &mut rng, 1.0);
+    let grads: Vec<Vec<f32>> = (0..3).map(|_| random(n, &mut rng, 1.0)).collect();
+    let run = |threads: usize| {
+        let mut opt = Adam::new(AdamConfig::default(), n);
+        let mut p = start.clone();
+        for g in &grads {
+            opt.step_on(&mut p, g, threads);
+        }
+        (p, opt)
+    };
+    let (one, opt_one) = run(1);
+    assert_ne!(one, start, "the steps moved nothing");
+    for threads in [2, 3] {
+        let (p, opt) = run(threads);
+        assert_eq!(p, one, "{threads} threads: parameters differ");
+        assert_eq!(opt, opt_one, "{threads} threads: moments differ");
+    }
 }
 
 fn batch(rng: &mut ChaCha8Rng, rows: usize, o: usize, a: usize) -> Batch {

@@ -27,7 +27,10 @@
 //! independent networks applied to the same input: they run as one batched
 //! computation, one critic per rayon thread (each thread running its
 //! matrix products single-threaded), which on two cores beats splitting
-//! each product across the cores. [`crate::algorithm::candle_ref`] holds the same
+//! each product across the cores. The actor's evaluation-mode pass on the
+//! next observations is split the same way, by rows: one block of the batch
+//! per thread ([`Mlp::forward_eval_split`]), bit-identical to one pass.
+//! [`crate::algorithm::candle_ref`] holds the same
 //! update in candle's tensor ops, the reference the tests compare against.
 
 use std::sync::{Arc, Mutex};
@@ -42,7 +45,7 @@ use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
 use crate::nn::adam::Adam;
 use crate::nn::linalg::resolve_threads;
-use crate::nn::mlp::{Mlp, MlpCache, MlpSpec, Mode};
+use crate::nn::mlp::{Mlp, MlpCache, MlpSpec, Mode, SplitEvalCache};
 use crate::nn::squash;
 
 /// Multiply-adds of one critic pass below which an update runs on one thread.
@@ -71,7 +74,7 @@ struct Workspace {
     /// Scratch for [`forward_train_keeping_stats`] (the actor's statistics
     /// when frozen, the anchor's always).
     actor_stats: Vec<f32>,
-    actor_next: MlpCache,
+    actor_next: SplitEvalCache,
     actor_train: MlpCache,
     critic: [MlpCache; 2],
     critic_eval: [MlpCache; 2],
@@ -774,7 +777,7 @@ impl Agent {
         let ws = &mut self.ws;
         self.state
             .actor
-            .forward_eval(next_obs, b, &mut ws.actor_next, self.active_threads);
+            .forward_eval_split(next_obs, b, &mut ws.actor_next, self.active_threads);
         ws.sample_actions(&mut self.state.noise_rng, ActorPass::Next, (b, a));
     }
 
@@ -922,7 +925,7 @@ impl Agent {
         );
         self.state
             .actor_opt
-            .step(self.state.actor.params_mut(), &ws.actor_grads);
+            .step_on(self.state.actor.params_mut(), &ws.actor_grads, threads);
     }
 
     /// Actor update (and α's); returns (actor loss, entropy, α loss).

@@ -85,6 +85,14 @@ impl Adam {
 
     /// One step: `params` move against `grads`.
     pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
+        self.step_on(params, grads, 1);
+    }
+
+    /// [`Adam::step`] with the buffer cut into one block per thread of the
+    /// current rayon pool. The step is element-wise, so the result is the
+    /// same on any number of threads.
+    pub fn step_on(&mut self, params: &mut [f32], grads: &[f32], threads: usize) {
+        use rayon::prelude::*;
         assert_eq!(params.len(), self.m.len(), "Adam: parameter count changed");
         assert_eq!(
             grads.len(),
@@ -103,13 +111,19 @@ impl Adam {
         let c2 = 1.0 - (beta2 as f64).powf(self.t as f64);
         let step = (lr as f64 / c1) as f32;
         let inv_sqrt_c2 = (1.0 / c2.sqrt()) as f32;
-        adam_kernel(
-            params,
-            grads,
-            &mut self.m,
-            &mut self.v,
-            [beta1, beta2, step, inv_sqrt_c2, eps],
-        );
+        let k = [beta1, beta2, step, inv_sqrt_c2, eps];
+        if threads <= 1 {
+            adam_kernel(params, grads, &mut self.m, &mut self.v, k);
+            return;
+        }
+        // Blocks of whole cache lines, so that no two threads write one.
+        let block = params.len().div_ceil(threads).next_multiple_of(16).max(16);
+        params
+            .par_chunks_mut(block)
+            .zip(grads.par_chunks(block))
+            .zip(self.m.par_chunks_mut(block))
+            .zip(self.v.par_chunks_mut(block))
+            .for_each(|(((p, g), m), v)| adam_kernel(p, g, m, v, k));
     }
 }
 

@@ -23,8 +23,11 @@
 //! differently (a relative difference of order `ε / σ²_B`).
 //!
 //! The functions work on one layer's row-major slices; `mlp.rs` calls
-//! them. Per-feature scratch values of the forward pass (`1/σ_B`, `r`, `d`)
-//! are kept for the backward pass.
+//! them. Per-feature values of the forward pass (`μ_B`, `1/σ_B`, `r`, `d`)
+//! are kept for the backward pass, which recomputes `(x − μ_B) / σ_B` from
+//! the layer input rather than reading it back: the same operations on the
+//! same values give the same bits, and a stored copy would cost a write and
+//! a read of a batch-sized array per layer.
 
 use serde::{Deserialize, Serialize};
 
@@ -104,6 +107,8 @@ impl BrnConfig {
 /// Per-feature values of a training forward kept for the backward pass.
 #[derive(Clone, Debug, Default)]
 pub struct BrnAux {
+    /// The batch mean `μ_B`.
+    pub mean: Vec<f32>,
     /// `1 / σ_B`.
     pub inv_std: Vec<f32>,
     /// The scale correction `r`.
@@ -114,6 +119,7 @@ pub struct BrnAux {
 
 impl BrnAux {
     fn resize(&mut self, n: usize) {
+        self.mean.resize(n, 0.0);
         self.inv_std.resize(n, 0.0);
         self.r.resize(n, 0.0);
         self.d.resize(n, 0.0);
@@ -143,17 +149,21 @@ simd_kernel! {
     }
 }
 
+/// `x̂ = (x − μ_B) · (1/σ_B)`: the one expression every kernel below uses
+/// for it, so that the forward and backward passes see the same values.
+#[inline(always)]
+fn normalised(x: f32, mean: f32, inv_std: f32) -> f32 {
+    (x - mean) * inv_std
+}
+
 simd_kernel! {
-    /// `x̂ = (x − mean) · inv_std`, `y = x̂ · a + c`, row by row.
-    #[allow(clippy::too_many_arguments)]
-    fn normalise_rows(x: &[f32], rows: usize, mean: &[f32], inv_std: &[f32], a: &[f32], c: &[f32], xhat: &mut [f32], y: &mut [f32]) {
+    /// `y = x̂ · a + c` with `x̂ = (x − mean) · inv_std`, row by row.
+    fn normalise_rows(x: &[f32], rows: usize, mean: &[f32], inv_std: &[f32], a: &[f32], c: &[f32], y: &mut [f32]) {
         let n = mean.len();
         let (inv_std, a, c) = (&inv_std[..n], &a[..n], &c[..n]);
-        for ((xr, hr), yr) in x[..rows * n].chunks_exact(n).zip(xhat[..rows * n].chunks_exact_mut(n)).zip(y[..rows * n].chunks_exact_mut(n)) {
-            for (((((xv, h), yv), m), s), (av, cv)) in xr.iter().zip(hr.iter_mut()).zip(yr.iter_mut()).zip(mean).zip(inv_std).zip(a.iter().zip(c)) {
-                let t = (xv - m) * s;
-                *h = t;
-                *yv = t * av + cv;
+        for (xr, yr) in x[..rows * n].chunks_exact(n).zip(y[..rows * n].chunks_exact_mut(n)) {
+            for ((((xv, yv), m), s), (av, cv)) in xr.iter().zip(yr.iter_mut()).zip(mean).zip(inv_std).zip(a.iter().zip(c)) {
+                *yv = normalised(*xv, *m, *s) * av + cv;
             }
         }
     }
@@ -173,58 +183,59 @@ simd_kernel! {
 }
 
 simd_kernel! {
-    /// Per-feature `Σ dy` and `Σ dy · x̂`.
-    fn grad_sums(dy: &[f32], xhat: &[f32], rows: usize, s1: &mut [f32], s2: &mut [f32]) {
+    /// Per-feature `Σ dy` and `Σ dy · x̂`, with `x̂` from `x`.
+    fn grad_sums(dy: &[f32], x: &[f32], rows: usize, mean: &[f32], inv_std: &[f32], s1: &mut [f32], s2: &mut [f32]) {
         let n = s1.len();
-        let s2 = &mut s2[..n];
+        let (mean, inv_std, s2) = (&mean[..n], &inv_std[..n], &mut s2[..n]);
         s1.fill(0.0);
         s2.fill(0.0);
-        for (dr, hr) in dy[..rows * n].chunks_exact(n).zip(xhat[..rows * n].chunks_exact(n)) {
-            for (((a, b), d), h) in s1.iter_mut().zip(s2.iter_mut()).zip(dr).zip(hr) {
+        for (dr, xr) in dy[..rows * n].chunks_exact(n).zip(x[..rows * n].chunks_exact(n)) {
+            for ((((a, b), d), xv), (m, s)) in s1.iter_mut().zip(s2.iter_mut()).zip(dr).zip(xr).zip(mean.iter().zip(inv_std)) {
                 *a += d;
-                *b += d * h;
+                *b += d * normalised(*xv, *m, *s);
             }
         }
     }
 }
 
 simd_kernel! {
-    /// `dx = k (dy − m1 − x̂ m2)`, row by row.
-    fn renorm_grad_rows(dy: &[f32], xhat: &[f32], rows: usize, k: &[f32], m1: &[f32], m2: &[f32], dx: &mut [f32]) {
-        let n = k.len();
-        let (m1, m2) = (&m1[..n], &m2[..n]);
-        for ((dr, hr), xr) in dy[..rows * n].chunks_exact(n).zip(xhat[..rows * n].chunks_exact(n)).zip(dx[..rows * n].chunks_exact_mut(n)) {
-            for (((((d, h), x), kv), a), b) in dr.iter().zip(hr).zip(xr.iter_mut()).zip(k).zip(m1).zip(m2) {
-                *x = kv * (d - a - h * b);
-            }
-        }
-    }
-}
-
-simd_kernel! {
-    /// [`renorm_grad_rows`] followed by the ReLU mask of the layer below
-    /// (`mask` is its output: the gradient is kept where it is > 0), with
-    /// the column sums of the result (that layer's bias gradient) in `sums`.
+    /// `dx = k (dy − m1 − x̂ m2)`, row by row, with `x̂` from `x`.
     #[allow(clippy::too_many_arguments)]
-    fn renorm_grad_rows_masked(dy: &[f32], xhat: &[f32], rows: usize, k: &[f32], m1: &[f32], m2: &[f32], mask: &[f32], dx: &mut [f32], sums: &mut [f32]) {
+    fn renorm_grad_rows(dy: &[f32], x: &[f32], rows: usize, mean: &[f32], inv_std: &[f32], k: &[f32], m1: &[f32], m2: &[f32], dx: &mut [f32]) {
         let n = k.len();
-        let (m1, m2, sums) = (&m1[..n], &m2[..n], &mut sums[..n]);
+        let (mean, inv_std, m1, m2) = (&mean[..n], &inv_std[..n], &m1[..n], &m2[..n]);
+        for ((dr, xr), gr) in dy[..rows * n].chunks_exact(n).zip(x[..rows * n].chunks_exact(n)).zip(dx[..rows * n].chunks_exact_mut(n)) {
+            for ((((d, xv), g), (m, s)), (kv, (a, b))) in dr.iter().zip(xr).zip(gr.iter_mut()).zip(mean.iter().zip(inv_std)).zip(k.iter().zip(m1.iter().zip(m2))) {
+                *g = kv * (d - a - normalised(*xv, *m, *s) * b);
+            }
+        }
+    }
+}
+
+simd_kernel! {
+    /// [`renorm_grad_rows`] for an input `x` that is a ReLU's output,
+    /// followed by that ReLU's mask (the gradient is kept where `x > 0`),
+    /// with the column sums of the result (the bias gradient of the linear
+    /// layer below) in `sums`.
+    #[allow(clippy::too_many_arguments)]
+    fn renorm_grad_rows_masked(dy: &[f32], x: &[f32], rows: usize, mean: &[f32], inv_std: &[f32], k: &[f32], m1: &[f32], m2: &[f32], dx: &mut [f32], sums: &mut [f32]) {
+        let n = k.len();
+        let (mean, inv_std, m1, m2, sums) = (&mean[..n], &inv_std[..n], &m1[..n], &m2[..n], &mut sums[..n]);
         sums.fill(0.0);
-        for (((dr, hr), mr), xr) in dy[..rows * n].chunks_exact(n).zip(xhat[..rows * n].chunks_exact(n)).zip(mask[..rows * n].chunks_exact(n)).zip(dx[..rows * n].chunks_exact_mut(n)) {
-            for ((((((d, h), m), x), kv), (a, b)), s) in dr.iter().zip(hr).zip(mr).zip(xr.iter_mut()).zip(k).zip(m1.iter().zip(m2)).zip(sums.iter_mut()) {
-                let v = kv * (d - a - h * b);
-                let v = if *m > 0.0 { v } else { 0.0 };
-                *x = v;
-                *s += v;
+        for ((dr, xr), gr) in dy[..rows * n].chunks_exact(n).zip(x[..rows * n].chunks_exact(n)).zip(dx[..rows * n].chunks_exact_mut(n)) {
+            for (((((d, xv), g), (m, s)), (kv, (a, b))), sum) in dr.iter().zip(xr).zip(gr.iter_mut()).zip(mean.iter().zip(inv_std)).zip(k.iter().zip(m1.iter().zip(m2))).zip(sums.iter_mut()) {
+                let v = kv * (d - a - normalised(*xv, *m, *s) * b);
+                let v = if *xv > 0.0 { v } else { 0.0 };
+                *g = v;
+                *sum += v;
             }
         }
     }
 }
 
 /// Training-mode forward: normalises `x` (rows × n) with the batch
-/// statistics and the `(r_max, d_max)` limits, writes `x̂` (before `r`, `d`)
-/// and the output `y`, keeps `1/σ_B, r, d` in `aux`, and updates the running
-/// mean and variance. `sums`, when given, are the column sums of `x`
+/// statistics and the `(r_max, d_max)` limits, writes the output `y`, keeps
+/// `μ_B, 1/σ_B, r, d` in `aux`, and updates the running mean and variance. `sums`, when given, are the column sums of `x`
 /// (computed by the caller's previous pass).
 #[allow(clippy::too_many_arguments)]
 pub fn forward_train(
@@ -235,7 +246,6 @@ pub fn forward_train(
     running_var: &mut [f32],
     limits: (f32, f32),
     cfg: &BrnConfig,
-    xhat: &mut [f32],
     y: &mut [f32],
     aux: &mut BrnAux,
     sums: Option<&[f32]>,
@@ -269,12 +279,13 @@ pub fn forward_train(
         a[j] = p.scale[j] * r;
         c[j] = p.scale[j] * d + p.bias[j];
     }
-    normalise_rows(x, rows, &mean, &aux.inv_std, &a, &c, xhat, y);
+    normalise_rows(x, rows, &mean, &aux.inv_std, &a, &c, y);
     let m = cfg.momentum;
     for j in 0..n {
         running_mean[j] = m * running_mean[j] + (1.0 - m) * mean[j];
         running_var[j] = m * running_var[j] + (1.0 - m) * var[j];
     }
+    aux.mean.copy_from_slice(&mean);
 }
 
 /// The per-feature map `y = a x + c` a layer computes at inference:
@@ -312,28 +323,30 @@ pub fn forward_eval(
     affine_rows(x, rows, &a, &c, y);
 }
 
-/// Training-mode backward: from `dy` (rows × n) computes `dγ`, `dβ` and the
-/// gradient with respect to the layer input, `dx`, through the batch
-/// statistics (with `r`, `d` held constant). With `relu = Some((h, db))`,
-/// `dx` is also taken through the ReLU whose output `h` fed this layer, and
-/// its column sums (the preceding linear layer's bias gradient) go to `db`.
+/// Training-mode backward: from `dy` (rows × n) and the forward pass's
+/// input `x` computes `dγ`, `dβ` and the gradient with respect to the layer
+/// input, `dx`, through the batch statistics (with `r`, `d` held constant).
+/// With `relu_bias_grad = Some(db)`, `x` is the output of a ReLU: `dx` is
+/// also taken through it, and its column sums (the bias gradient of the
+/// linear layer below) go to `db`.
 #[allow(clippy::too_many_arguments)]
 pub fn backward_train(
     dy: &[f32],
-    xhat: &[f32],
+    x: &[f32],
     rows: usize,
     scale: &[f32],
     aux: &BrnAux,
     dscale: &mut [f32],
     dbias: &mut [f32],
     dx: &mut [f32],
-    relu: Option<(&[f32], &mut [f32])>,
+    relu_bias_grad: Option<&mut [f32]>,
 ) {
     let n = scale.len();
+    let (mean, inv_std) = (&aux.mean, &aux.inv_std);
     // S1 = Σ dy, S2 = Σ dy·x̂ per feature.
     let mut s1 = vec![0f32; n];
     let mut s2 = vec![0f32; n];
-    grad_sums(dy, xhat, rows, &mut s1, &mut s2);
+    grad_sums(dy, x, rows, mean, inv_std, &mut s1, &mut s2);
     for j in 0..n {
         dbias[j] = s1[j];
         dscale[j] = aux.r[j] * s2[j] + aux.d[j] * s1[j];
@@ -345,9 +358,9 @@ pub fn backward_train(
         .collect();
     let m1: Vec<f32> = s1.iter().map(|s| s * inv_rows).collect();
     let m2: Vec<f32> = s2.iter().map(|s| s * inv_rows).collect();
-    match relu {
-        Some((h, db)) => renorm_grad_rows_masked(dy, xhat, rows, &k, &m1, &m2, h, dx, db),
-        None => renorm_grad_rows(dy, xhat, rows, &k, &m1, &m2, dx),
+    match relu_bias_grad {
+        Some(db) => renorm_grad_rows_masked(dy, x, rows, mean, inv_std, &k, &m1, &m2, dx, db),
+        None => renorm_grad_rows(dy, x, rows, mean, inv_std, &k, &m1, &m2, dx),
     }
 }
 

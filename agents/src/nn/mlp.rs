@@ -114,8 +114,6 @@ pub struct Mlp {
 struct LayerCache {
     /// ReLU output (rows × out); the head's output for the last layer.
     h: Vec<f32>,
-    /// Normalised activations before `r`, `d` (train mode with BRN).
-    xhat: Vec<f32>,
     /// BRN output (the next layer's input) when the layer has BRN.
     y: Vec<f32>,
     aux: BrnAux,
@@ -129,7 +127,6 @@ pub struct MlpCache {
     mode: Option<Mode>,
     rows: usize,
     input: Vec<f32>,
-    in_xhat: Vec<f32>,
     in_y: Vec<f32>,
     in_aux: BrnAux,
     layers: Vec<LayerCache>,
@@ -146,6 +143,21 @@ impl MlpCache {
     /// Rows of the last forward pass.
     pub fn rows(&self) -> usize {
         self.rows
+    }
+}
+
+/// The caches of an evaluation-mode pass split by rows
+/// ([`Mlp::forward_eval_split`]), and its output gathered in row order.
+#[derive(Clone, Debug, Default)]
+pub struct SplitEvalCache {
+    parts: Vec<MlpCache>,
+    output: Vec<f32>,
+}
+
+impl SplitEvalCache {
+    /// The network output of the last pass (rows × output).
+    pub fn output(&self) -> &[f32] {
+        &self.output
     }
 }
 
@@ -425,6 +437,40 @@ impl Mlp {
         );
     }
 
+    /// [`Mlp::forward_eval`] with the rows split into one block per thread,
+    /// each block a whole pass on one thread of the current rayon pool.
+    ///
+    /// An evaluation-mode pass has no batch statistics, and `gemm` computes
+    /// a row the same way in any batch (see the `nn::linalg` module), so the output
+    /// is bit-identical to one pass over all rows. Split this way, the
+    /// element-wise passes run on every core, and no product waits for the
+    /// other thread's half of it.
+    pub fn forward_eval_split(
+        &self,
+        input: &[f32],
+        rows: usize,
+        cache: &mut SplitEvalCache,
+        threads: usize,
+    ) {
+        use rayon::prelude::*;
+        let parts = threads.clamp(1, rows.max(1));
+        cache.parts.resize_with(parts, MlpCache::default);
+        let n_in = self.spec.input;
+        let bound = |i: usize| rows * i / parts;
+        cache
+            .parts
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, part)| {
+                let (first, end) = (bound(i), bound(i + 1));
+                self.forward_eval(&input[first * n_in..end * n_in], end - first, part, 1);
+            });
+        cache.output.clear();
+        for part in &cache.parts {
+            cache.output.extend_from_slice(part.output());
+        }
+    }
+
     /// Backward pass of the last forward in `cache`, from `d_out` (rows ×
     /// output). Writes parameter gradients into `grads` (same layout as
     /// [`Mlp::params`]; train mode only) and the input gradient into
@@ -456,7 +502,6 @@ impl Mlp {
         grow(&mut cache.buf_b, rows * width);
         let MlpCache {
             input,
-            in_xhat,
             in_y,
             in_aux,
             layers: lc,
@@ -489,14 +534,14 @@ impl Mlp {
                         let (gs, gb) = upper.split_at_mut(bn.bias - bn.scale);
                         brn::backward_train(
                             &buf_a[..rows * n],
-                            &lc[li].xhat,
+                            h,
                             rows,
                             &self.params[bn.scale..bn.scale + n],
                             &lc[li].aux,
                             &mut gs[..n],
                             &mut gb[..n],
                             &mut buf_b[..rows * n],
-                            Some((h, &mut lower[l.b..l.b + n])),
+                            Some(&mut lower[l.b..l.b + n]),
                         );
                         bias_done = true;
                     }
@@ -600,7 +645,7 @@ impl Mlp {
                 let (gs, gb) = two_mut(g, bn.scale, bn.bias, n);
                 brn::backward_train(
                     &buf_a[..rows * n],
-                    in_xhat,
+                    &input[..rows * n],
                     rows,
                     &self.params[bn.scale..bn.scale + n],
                     in_aux,
@@ -686,7 +731,6 @@ fn forward_impl(
     cache.input.extend_from_slice(&input[..rows * n_in]);
     if let Some(bn) = bn_in {
         let bufs = BrnBufs {
-            xhat: &mut cache.in_xhat,
             y: &mut cache.in_y,
             aux: &mut cache.in_aux,
         };
@@ -738,7 +782,6 @@ fn forward_impl(
         }
         if let Some(bn) = l.bn {
             let bufs = BrnBufs {
-                xhat: &mut lcache.xhat,
                 y: &mut lcache.y,
                 aux: &mut lcache.aux,
             };
@@ -759,10 +802,9 @@ fn forward_impl(
     }
 }
 
-/// Where a BRN forward pass writes: the normalised values (train mode), the
-/// output, and what the backward pass needs.
+/// Where a BRN forward pass writes: the output, and what the backward pass
+/// needs.
 struct BrnBufs<'a> {
-    xhat: &'a mut Vec<f32>,
     y: &'a mut Vec<f32>,
     aux: &'a mut BrnAux,
 }
@@ -796,10 +838,9 @@ fn brn_forward(
     };
     match (ctx.mode, stats) {
         (Mode::Train, StatsRef::Mut(s)) => {
-            grow(out.xhat, rows * n);
             let (mean, var) = mean_var_mut(s, bn, n);
             brn::forward_train(
-                x, rows, &p, mean, var, ctx.limits, ctx.cfg, out.xhat, out.y, out.aux, sums,
+                x, rows, &p, mean, var, ctx.limits, ctx.cfg, out.y, out.aux, sums,
             );
         }
         (_, s) => {

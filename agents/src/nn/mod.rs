@@ -17,4 +17,4 @@ pub(crate) mod simd;
 pub(crate) mod squash;
 
 pub use adam::{Adam, AdamConfig};
-pub use mlp::{Mlp, MlpCache, MlpSpec, Mode, TensorSlot};
+pub use mlp::{Mlp, MlpCache, MlpSpec, Mode, SplitEvalCache, TensorSlot};
