@@ -7,8 +7,14 @@
 //! `gemm` rate on a 512³ product; the floating-point work of one CrossQ
 //! update and hence the rate the matrix products alone would allow; the
 //! time of one batched deterministic forward for 16 envs. Each learner
-//! figure is the median of three rounds, the rounds of the different
+//! figure is the median of five rounds, the rounds of the different
 //! learners interleaved so that a noisy machine hits them alike.
+//!
+//! The target compares CrossQ with the probe round by round, each side by
+//! its fastest fifth: of the probe's twenty 20 ms rounds, and of the
+//! update round's policy-delay cycles. On a shared machine other tenants
+//! only ever add time, so both figures then estimate the quiet machine.
+//! The whole-round ratio is printed beside it.
 //!
 //! Then a profile of the CrossQ update's matrix products (`nn::profile`):
 //! each shape's calls, wall time and rate inside ten policy-delay cycles of
@@ -93,6 +99,11 @@ pub struct LearnerBench {
     /// round: on a shared machine the cores' speed moves from minute to
     /// minute, so only figures a moment apart compare.
     pub crossq_limit_shares: Vec<f64>,
+    /// The same with each round's rate over its fastest fifth of
+    /// policy-delay cycles, against the probe's fastest fifth of its rounds:
+    /// both sides of the ratio leave out the moments other tenants slowed
+    /// them. The target is judged on these.
+    pub crossq_fast_limit_shares: Vec<f64>,
     /// CrossQ updates per second (fused learner, `threads` threads).
     pub crossq_updates_per_s: f64,
     /// CrossQ updates per second on one thread.
@@ -267,29 +278,47 @@ fn gemm_rate(threads: usize) -> f64 {
         accumulate: false,
         threads,
     };
-    pool.install(|| product_rate(&square, 30e-3))
+    pool.install(|| product_rate(&square, 20e-3, PROBE_ROUNDS))
 }
 
-/// Runs updates for about `seconds`; returns updates per second.
+/// Updates per second of one round of [`time_updates`].
+#[derive(Clone, Copy, Debug)]
+struct UpdateRate {
+    /// Over the whole round.
+    mean: f64,
+    /// Over its fastest fifth of policy-delay cycles: the round's rate with
+    /// the moments other tenants slowed it left out, as the matmul probe
+    /// keeps its fastest fifth of rounds ([`product_rate`]).
+    fast: f64,
+}
+
+/// Runs updates for about `seconds` in whole policy-delay cycles (3
+/// updates, so that every round has the same mix of critic and actor
+/// steps), each cycle timed.
 fn time_updates(
     update: &mut dyn FnMut(&Batch) -> Result<()>,
     buf: &ReplayBuffer,
     batch: usize,
     seconds: f64,
     rng: &mut ChaCha8Rng,
-) -> Result<f64> {
+) -> Result<UpdateRate> {
+    const CYCLE: usize = 3;
     let mut b = Batch::default();
-    // Whole policy-delay cycles, so that every round has the same mix.
     let t = Instant::now();
-    let mut n = 0u64;
-    while n < 6 || t.elapsed().as_secs_f64() < seconds {
-        for _ in 0..3 {
+    let mut cycles = Vec::new();
+    while cycles.len() < 2 || t.elapsed().as_secs_f64() < seconds {
+        let c = Instant::now();
+        for _ in 0..CYCLE {
             buf.sample(batch, rng, &mut b);
             update(&b)?;
-            n += 1;
         }
+        cycles.push(c.elapsed().as_secs_f64());
     }
-    Ok(n as f64 / t.elapsed().as_secs_f64())
+    let mean = (CYCLE * cycles.len()) as f64 / t.elapsed().as_secs_f64();
+    cycles.sort_by(f64::total_cmp);
+    let fastest = &cycles[..cycles.len().div_ceil(5)];
+    let fast = (CYCLE * fastest.len()) as f64 / fastest.iter().sum::<f64>();
+    Ok(UpdateRate { mean, fast })
 }
 
 fn agent(algorithm: Algorithm, opts: &BenchOptions, threads: usize) -> Result<Agent> {
@@ -344,7 +373,7 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
         + (3.0 * b * macs_a + 2.0 * 2.0 * b * macs_c) / delay;
     let gflop = 2.0 * macs / 1e9;
     let (mut cq, mut cq1, mut sc, mut cd) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut probes, mut shares) = (Vec::new(), Vec::new());
+    let (mut probes, mut shares, mut fast_shares) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..LEARNER_ROUNDS {
         let rate = time_updates(
             &mut |b| crossq.update(b).map(|_| ()),
@@ -354,31 +383,41 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
             &mut rng,
         )?;
         let probe = gemm_rate(threads);
-        cq.push(rate);
+        cq.push(rate.mean);
         probes.push(probe);
-        shares.push(rate * gflop / probe);
-        cq1.push(time_updates(
-            &mut |b| crossq_1t.update(b).map(|_| ()),
-            &buf,
-            bsz,
-            opts.seconds,
-            &mut rng,
-        )?);
-        sc.push(time_updates(
-            &mut |b| sac.update(b).map(|_| ()),
-            &buf,
-            bsz,
-            opts.seconds,
-            &mut rng,
-        )?);
-        if let Some(c) = candle.as_mut() {
-            cd.push(time_updates(
-                &mut |b| c.update(b).map(|_| ()),
+        shares.push(rate.mean * gflop / probe);
+        fast_shares.push(rate.fast * gflop / probe);
+        cq1.push(
+            time_updates(
+                &mut |b| crossq_1t.update(b).map(|_| ()),
                 &buf,
                 bsz,
                 opts.seconds,
                 &mut rng,
-            )?);
+            )?
+            .mean,
+        );
+        sc.push(
+            time_updates(
+                &mut |b| sac.update(b).map(|_| ()),
+                &buf,
+                bsz,
+                opts.seconds,
+                &mut rng,
+            )?
+            .mean,
+        );
+        if let Some(c) = candle.as_mut() {
+            cd.push(
+                time_updates(
+                    &mut |b| c.update(b).map(|_| ()),
+                    &buf,
+                    bsz,
+                    opts.seconds,
+                    &mut rng,
+                )?
+                .mean,
+            );
         }
     }
 
@@ -414,6 +453,7 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
         crossq_gflop_per_update: gflop,
         crossq_matmul_limit: matmul_gflops / gflop,
         crossq_limit_shares: shares,
+        crossq_fast_limit_shares: fast_shares,
         crossq_updates_per_s: median(cq),
         crossq_updates_per_s_1t: median(cq1),
         sac_updates_per_s: median(sc),
@@ -468,10 +508,13 @@ fn profile_products(
             calls_per_update: tally.calls as f64 / u,
             ms_per_update: tally.seconds / u * 1e3,
             gflops_in_update: tally.calls as f64 * shape.flop() / tally.seconds / 1e9,
-            gflops_alone: pool.install(|| product_rate(shape, 5e-3)),
+            gflops_alone: pool.install(|| product_rate(shape, 5e-3, 5)),
             gflops_pair: (shape.threads == 1 && threads > 1).then(|| {
                 let (a, b) = pool.install(|| {
-                    rayon::join(|| product_rate(shape, 5e-3), || product_rate(shape, 5e-3))
+                    rayon::join(
+                        || product_rate(shape, 5e-3, 5),
+                        || product_rate(shape, 5e-3, 5),
+                    )
                 });
                 0.5 * (a + b)
             }),
@@ -481,10 +524,14 @@ fn profile_products(
     Ok((figures, wall / u))
 }
 
+/// Timed rounds of the 512³ probe; its rate is that of their fastest fifth.
+const PROBE_ROUNDS: usize = 20;
+
 /// `gemm`'s rate (GFLOP/s) on one product of `shape` in the current rayon
-/// pool: three products to warm up, then the best of five timed rounds of
-/// about `round_s` seconds each.
-fn product_rate(shape: &Shape, round_s: f64) -> f64 {
+/// pool: three products to warm up, then `rounds` timed rounds of about
+/// `round_s` seconds each, of which the fastest fifth count (the fastest
+/// one of five).
+fn product_rate(shape: &Shape, round_s: f64, rounds: usize) -> f64 {
     let (m, n, k) = (shape.m, shape.n, shape.k);
     let a = vec![0.5f32; m * k];
     let b = vec![0.25f32; k * n];
@@ -509,15 +556,18 @@ fn product_rate(shape: &Shape, round_s: f64) -> f64 {
     let t = Instant::now();
     run();
     let reps = (round_s / t.elapsed().as_secs_f64().max(1e-7)).clamp(1.0, 2000.0) as usize;
-    let mut best = f64::MAX;
-    for _ in 0..5 {
-        let t = Instant::now();
-        for _ in 0..reps {
-            run();
-        }
-        best = best.min(t.elapsed().as_secs_f64() / reps as f64);
-    }
-    shape.flop() / best / 1e9
+    let mut per_product: Vec<f64> = (0..rounds.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..reps {
+                run();
+            }
+            t.elapsed().as_secs_f64() / reps as f64
+        })
+        .collect();
+    per_product.sort_by(f64::total_cmp);
+    let fastest = &per_product[..per_product.len().div_ceil(5)];
+    shape.flop() * fastest.len() as f64 / fastest.iter().sum::<f64>() / 1e9
 }
 
 /// Rounds of each learner measurement; medians count.
@@ -530,8 +580,8 @@ impl LearnerBench {
     /// The stated targets and the figures measured for them.
     pub fn targets(&self) -> Vec<Target> {
         vec![Target::at_least(
-            "CrossQ updates / matmul limit",
-            median(self.crossq_limit_shares.clone()),
+            "CrossQ updates / matmul limit (fastest fifth)",
+            median(self.crossq_fast_limit_shares.clone()),
             MATMUL_SHARE_TARGET,
         )]
     }
@@ -562,17 +612,25 @@ impl fmt::Display for LearnerBench {
             1e3 / self.crossq_updates_per_s,
             100.0 * self.crossq_updates_per_s / self.crossq_matmul_limit
         )?;
-        let mut shares = self.crossq_limit_shares.clone();
-        shares.sort_by(f64::total_cmp);
-        if let (Some(lo), Some(hi)) = (shares.first(), shares.last()) {
-            writeln!(
-                f,
-                "    of the limit measured in the same round: median {:.0} % ({:.0}-{:.0} % over {} rounds)",
-                100.0 * median(shares.clone()),
-                100.0 * lo,
-                100.0 * hi,
-                shares.len()
-            )?;
+        for (shares, what) in [
+            (&self.crossq_limit_shares, "whole rounds"),
+            (
+                &self.crossq_fast_limit_shares,
+                "fastest fifth of each round",
+            ),
+        ] {
+            let mut shares = shares.clone();
+            shares.sort_by(f64::total_cmp);
+            if let (Some(lo), Some(hi)) = (shares.first(), shares.last()) {
+                writeln!(
+                    f,
+                    "    of the limit measured in the same round, {what}: median {:.0} % ({:.0}-{:.0} % over {} rounds)",
+                    100.0 * median(shares.clone()),
+                    100.0 * lo,
+                    100.0 * hi,
+                    shares.len()
+                )?;
+            }
         }
         writeln!(
             f,
@@ -781,7 +839,8 @@ pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
         batch_size,
         secs,
         &mut ChaCha8Rng::seed_from_u64(5),
-    )?;
+    )?
+    .mean;
     Ok(TrainBench {
         options: opts.clone(),
         learner_updates_per_s,
@@ -795,6 +854,30 @@ pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_fast_rate_leaves_out_the_slowed_cycles() {
+        // Every other policy-delay cycle is slowed tenfold, as by another
+        // tenant: the whole-round rate halves and more, the fastest fifth
+        // keeps the quick cycles' rate.
+        let buf = ReplayBuffer::uniform_noise(100, (2, 1), 0.01, 0).unwrap();
+        let mut calls = 0u64;
+        let mut update = |_: &Batch| -> Result<()> {
+            let slow = (calls / 3) % 2 == 1;
+            calls += 1;
+            std::thread::sleep(std::time::Duration::from_millis(if slow { 20 } else { 2 }));
+            Ok(())
+        };
+        let rate =
+            time_updates(&mut update, &buf, 4, 0.3, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+        assert!(rate.mean < 100.0, "whole round: {} updates/s", rate.mean);
+        assert!(
+            rate.fast > 3.0 * rate.mean && rate.fast < 510.0,
+            "fastest fifth: {} updates/s (whole round {})",
+            rate.fast,
+            rate.mean
+        );
+    }
 
     #[test]
     fn targets_say_pass_or_fail_by_their_direction() {
