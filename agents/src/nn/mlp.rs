@@ -453,9 +453,15 @@ impl Mlp {
         threads: usize,
     ) {
         use rayon::prelude::*;
+        let n_in = self.spec.input;
+        assert!(
+            input.len() >= rows * n_in,
+            "forward: input has {} values, needs {}",
+            input.len(),
+            rows * n_in
+        );
         let parts = threads.clamp(1, rows.max(1));
         cache.parts.resize_with(parts, MlpCache::default);
-        let n_in = self.spec.input;
         let bound = |i: usize| rows * i / parts;
         cache
             .parts
