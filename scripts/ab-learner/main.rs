@@ -18,6 +18,19 @@ macro_rules! make {
     }};
 }
 
+/// One policy-delay cycle (3 updates) of `agent` on batches from `buf`;
+/// its wall time in seconds.
+macro_rules! cycle {
+    ($agent:ident, $buf:ident, $rng:ident, $batch:ident) => {{
+        let t = Instant::now();
+        for _ in 0..3 {
+            $buf.sample(256, &mut $rng, &mut $batch);
+            $agent.update(&$batch).unwrap();
+        }
+        t.elapsed().as_secs_f64()
+    }};
+}
+
 fn main() {
     use agents_base as base;
     use robocraft_agents as new;
@@ -31,22 +44,8 @@ fn main() {
     let bufb = new::ReplayBuffer::uniform_noise(20_000, (27, 5), 0.01, 0).unwrap();
     let (mut ra, mut rb) = (ChaCha8Rng::seed_from_u64(1), ChaCha8Rng::seed_from_u64(1));
     let (mut ba, mut bb) = (base::Batch::default(), new::Batch::default());
-    let mut cyc_a = || {
-        let t = Instant::now();
-        for _ in 0..3 {
-            bufa.sample(256, &mut ra, &mut ba);
-            a.update(&ba).unwrap();
-        }
-        t.elapsed().as_secs_f64()
-    };
-    let mut cyc_b = || {
-        let t = Instant::now();
-        for _ in 0..3 {
-            bufb.sample(256, &mut rb, &mut bb);
-            b.update(&bb).unwrap();
-        }
-        t.elapsed().as_secs_f64()
-    };
+    let mut cyc_a = || cycle!(a, bufa, ra, ba);
+    let mut cyc_b = || cycle!(b, bufb, rb, bb);
     for _ in 0..4 {
         cyc_a();
         cyc_b();

@@ -315,10 +315,16 @@ fn time_updates(
         cycles.push(c.elapsed().as_secs_f64());
     }
     let mean = (CYCLE * cycles.len()) as f64 / t.elapsed().as_secs_f64();
-    cycles.sort_by(f64::total_cmp);
-    let fastest = &cycles[..cycles.len().div_ceil(5)];
-    let fast = (CYCLE * fastest.len()) as f64 / fastest.iter().sum::<f64>();
+    let fast = CYCLE as f64 / fastest_fifth_mean(cycles);
     Ok(UpdateRate { mean, fast })
+}
+
+/// The mean of the fastest fifth of `times` (at least one of them): the
+/// figure with the moments other tenants slowed it left out.
+fn fastest_fifth_mean(mut times: Vec<f64>) -> f64 {
+    times.sort_by(f64::total_cmp);
+    let fastest = &times[..times.len().div_ceil(5)];
+    fastest.iter().sum::<f64>() / fastest.len() as f64
 }
 
 fn agent(algorithm: Algorithm, opts: &BenchOptions, threads: usize) -> Result<Agent> {
@@ -556,7 +562,7 @@ fn product_rate(shape: &Shape, round_s: f64, rounds: usize) -> f64 {
     let t = Instant::now();
     run();
     let reps = (round_s / t.elapsed().as_secs_f64().max(1e-7)).clamp(1.0, 2000.0) as usize;
-    let mut per_product: Vec<f64> = (0..rounds.max(1))
+    let per_product: Vec<f64> = (0..rounds.max(1))
         .map(|_| {
             let t = Instant::now();
             for _ in 0..reps {
@@ -565,9 +571,7 @@ fn product_rate(shape: &Shape, round_s: f64, rounds: usize) -> f64 {
             t.elapsed().as_secs_f64() / reps as f64
         })
         .collect();
-    per_product.sort_by(f64::total_cmp);
-    let fastest = &per_product[..per_product.len().div_ceil(5)];
-    shape.flop() * fastest.len() as f64 / fastest.iter().sum::<f64>() / 1e9
+    shape.flop() / fastest_fifth_mean(per_product) / 1e9
 }
 
 /// Rounds of each learner measurement; medians count.
