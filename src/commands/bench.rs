@@ -18,7 +18,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use rand::SeedableRng;
-use robocraft_agents::run::bench::{Target, median, write_targets};
+use robocraft_agents::run::bench::{Target, fastest_fifth_mean, median, write_targets};
 use robocraft_env::fall_recovery::{
     FallCache, FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions,
 };
@@ -118,9 +118,10 @@ pub struct EnvArgs {
     /// Envs in the vector-env measurement.
     #[arg(long, default_value_t = 8)]
     pub envs: usize,
-    /// Seconds of one-thread stepping per vector-env measurement: five
-    /// alternating rounds per thread count, each as many vector steps as one
-    /// thread takes in a fifth of this; the median round ratio counts.
+    /// Seconds of one-thread stepping per vector-env measurement: twenty
+    /// alternating rounds per thread count of the same work, each as many
+    /// vector steps as one thread takes in a twentieth of this; the ratio
+    /// of the two thread counts' fastest fifths of rounds counts.
     #[arg(long, default_value_t = 3.0)]
     pub seconds: f64,
     /// Exit with an error when a target is missed.
@@ -128,8 +129,8 @@ pub struct EnvArgs {
     pub strict: bool,
 }
 
-/// Alternating rounds of each thread count in `bench env`.
-const ENV_ROUNDS: usize = 5;
+/// Rounds of each thread count in `bench env`, alternating.
+const ENV_ROUNDS: usize = 20;
 
 /// 2-thread / 1-thread speed-up of the vector env the project aims for.
 const VECTOR_SPEEDUP_TARGET: f64 = 1.8;
@@ -486,9 +487,15 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     );
 
     // 3. Vector env throughput with 1 and 2 threads, random actions. Both
-    //    vector envs live side by side and are measured in alternating
-    //    rounds, so that a busy machine slows both alike; each round steps
-    //    for `seconds / 3`, and the median of three rounds counts.
+    //    vector envs live side by side and are timed in short alternating
+    //    rounds (ABBA order). Every round is the same work: each starts from
+    //    the same reset and draws its actions from a generator with the same
+    //    seed, and a vector env's results do not depend on its thread count,
+    //    so all rounds step through the same states (a step's cost varies
+    //    several-fold with the contacts). That makes the rounds of one thread
+    //    count comparable with each other, and the fastest fifth of each
+    //    side is its rate with the rounds another tenant slowed left out;
+    //    the median of the paired rounds' ratios is printed beside it.
     let falls = settled_falls(&a.robot)?;
     let mut venvs = Vec::new();
     for threads in [1usize, 2] {
@@ -497,21 +504,13 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
         venvs.push(venv);
     }
     let space = venvs[0].action_space().clone();
-    // Each vector env draws its actions from its own generator with the
-    // same seed: a vector env's results do not depend on its thread count,
-    // so both step through the same states, and a round of each is the same
-    // work (the cost of a step varies several-fold with the contacts).
-    let mut rngs: Vec<_> = (0..venvs.len())
-        .map(|_| rand_chacha::ChaCha8Rng::seed_from_u64(3))
-        .collect();
-    // A round of `steps` vector steps: its rate, and the workers' busy time
-    // per env step and share of the wall time, which split a speed-up short
-    // of 2 into steps that cost more on two threads (caches, memory, clock)
-    // and workers left idle.
-    let step_n = |venv: &mut VectorEnv<FallRecoveryEnv>,
-                  rng: &mut rand_chacha::ChaCha8Rng,
-                  steps: usize|
-     -> anyhow::Result<Round> {
+    // A round of `steps` vector steps from the round's reset: its rate, and
+    // the workers' busy time per env step and share of the wall time, which
+    // split a speed-up short of 2 into steps that cost more on two threads
+    // (caches, memory, clock) and workers left idle.
+    let step_n = |venv: &mut VectorEnv<FallRecoveryEnv>, steps: usize| -> anyhow::Result<Round> {
+        venv.reset(Some(7))?;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let sums = |v: &VectorEnv<FallRecoveryEnv>| -> [f64; 4] {
             v.worker_times().iter().fold([0.0; 4], |s, w| {
                 let secs = [w.busy, w.cpu, w.wake, w.tail].map(|d| d.as_secs_f64());
@@ -520,9 +519,10 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
         };
         let before = sums(venv);
         let t = Instant::now();
+        let mut last = Vec::new();
         for _ in 0..steps {
-            let acts: Vec<f32> = (0..a.envs).flat_map(|_| space.sample(rng)).collect();
-            venv.step(&acts)?;
+            let acts: Vec<f32> = (0..a.envs).flat_map(|_| space.sample(&mut rng)).collect();
+            last = venv.step(&acts)?.obs;
         }
         let wall = t.elapsed().as_secs_f64();
         let [busy, cpu, wake, tail] = {
@@ -532,6 +532,8 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
         let env_steps = (steps * a.envs) as f64;
         let worker_wall = wall * venv.num_threads() as f64;
         Ok(Round {
+            end: last.iter().map(|v| v.to_bits()).collect(),
+            wall,
             rate: env_steps / wall,
             cost: busy / env_steps,
             cpu_cost: cpu / env_steps,
@@ -543,25 +545,43 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     // Warm-up (fills the fall cache), which also sizes the rounds: as many
     // vector steps as one thread takes in `seconds / ENV_ROUNDS`.
     let warm = 20;
-    let w = step_n(&mut venvs[0], &mut rngs[0], warm)?;
-    step_n(&mut venvs[1], &mut rngs[1], warm)?;
+    let w = step_n(&mut venvs[0], warm)?;
+    step_n(&mut venvs[1], warm)?;
     let round_steps = ((a.seconds / ENV_ROUNDS as f64) * w.rate / a.envs as f64)
         .ceil()
         .max(10.0) as usize;
     let mut rounds = [Vec::new(), Vec::new()];
     let mut ratios = Vec::new();
-    for _ in 0..ENV_ROUNDS {
-        let one = step_n(&mut venvs[0], &mut rngs[0], round_steps)?;
-        let two = step_n(&mut venvs[1], &mut rngs[1], round_steps)?;
+    for r in 0..ENV_ROUNDS {
+        let order = if r % 2 == 0 { [0, 1] } else { [1, 0] };
+        let mut pair = [None, None];
+        for i in order {
+            pair[i] = Some(step_n(&mut venvs[i], round_steps)?);
+        }
+        let [Some(one), Some(two)] = pair else {
+            unreachable!("both thread counts ran this round")
+        };
         ratios.push(two.rate / one.rate);
         rounds[0].push(one);
         rounds[1].push(two);
     }
+    // The same work in every round, so the fastest fifth of the round
+    // times is a rate. Checked: a round that ended elsewhere would make the
+    // figure compare different work.
+    let ends_differ = rounds.iter().flatten().any(|r| r.end != rounds[0][0].end);
+    anyhow::ensure!(
+        !ends_differ,
+        "bench env: the vector env's rounds did not end in the same state, so they are not the same work (is {}'s stepping deterministic?)",
+        a.robot
+    );
+    let [fast_one, fast_two] =
+        [0, 1].map(|i| fastest_fifth_mean(rounds[i].iter().map(|r| r.wall).collect()));
+    let speedup = fast_one / fast_two;
     let medians: Vec<Round> = rounds
         .into_iter()
         .map(|mut r| {
             r.sort_by(|x, y| x.rate.total_cmp(&y.rate));
-            r[r.len() / 2]
+            r.swap_remove(r.len() / 2)
         })
         .collect();
     for (threads, r) in [1, 2].iter().zip(&medians) {
@@ -576,10 +596,10 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
             100.0 * r.tail_share
         );
     }
-    let speedup = median(ratios.clone());
+    let paired = median(ratios.clone());
     ratios.sort_by(f64::total_cmp);
     println!(
-        "  speed-up 2 threads / 1       {speedup:>10.2}  (median of {ENV_ROUNDS} rounds of {round_steps} vector steps each, same states on both; {:.2}-{:.2})",
+        "  speed-up 2 threads / 1       {speedup:>10.2}  (fastest fifth of {ENV_ROUNDS} rounds each of {round_steps} vector steps, the same states in every round; median of the paired rounds {paired:.2}, {:.2}-{:.2})",
         ratios[0],
         ratios[ratios.len() - 1]
     );
@@ -612,7 +632,7 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
         ),
         Target::at_most("reset from the fall cache (ms)", reset_us / 1e3, 1.0),
         Target::at_least(
-            "vector env, 2 threads / 1 thread",
+            "vector env, 2 threads / 1 thread (fastest fifth)",
             speedup,
             VECTOR_SPEEDUP_TARGET,
         ),
@@ -624,8 +644,13 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
 }
 
 /// One timed round of a vector env (see `bench env`).
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 struct Round {
+    /// The observations after the round's last step, as bits: equal in
+    /// every round when the rounds are the same work.
+    end: Vec<u32>,
+    /// Wall seconds of the round.
+    wall: f64,
     /// Env steps per second.
     rate: f64,
     /// Worker seconds per env step.

@@ -264,6 +264,15 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The mean of the fastest fifth of `times` (at least one of them; NaN for
+/// none): the time of a repeated piece of work with the moments other
+/// tenants slowed it left out.
+pub fn fastest_fifth_mean(mut times: Vec<f64>) -> f64 {
+    times.sort_by(f64::total_cmp);
+    let fastest = &times[..times.len().div_ceil(5)];
+    fastest.iter().sum::<f64>() / fastest.len() as f64
+}
+
 fn gemm_rate(threads: usize) -> f64 {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -317,14 +326,6 @@ fn time_updates(
     let mean = (CYCLE * cycles.len()) as f64 / t.elapsed().as_secs_f64();
     let fast = CYCLE as f64 / fastest_fifth_mean(cycles);
     Ok(UpdateRate { mean, fast })
-}
-
-/// The mean of the fastest fifth of `times` (at least one of them): the
-/// figure with the moments other tenants slowed it left out.
-fn fastest_fifth_mean(mut times: Vec<f64>) -> f64 {
-    times.sort_by(f64::total_cmp);
-    let fastest = &times[..times.len().div_ceil(5)];
-    fastest.iter().sum::<f64>() / fastest.len() as f64
 }
 
 fn agent(algorithm: Algorithm, opts: &BenchOptions, threads: usize) -> Result<Agent> {
@@ -881,6 +882,18 @@ mod tests {
             rate.fast,
             rate.mean
         );
+    }
+
+    #[test]
+    fn the_fastest_fifth_is_the_mean_of_the_shortest_times() {
+        // Ten rounds, in no order: the two shortest (1.0 and 2.0) count.
+        let times = vec![9.0, 2.0, 7.0, 30.0, 1.0, 5.0, 8.0, 6.0, 4.0, 3.0];
+        assert_eq!(fastest_fifth_mean(times), 1.5);
+        // Fewer than five rounds: the shortest alone.
+        assert_eq!(fastest_fifth_mean(vec![3.0, 2.5, 4.0]), 2.5);
+        // Eleven rounds: a fifth rounds up, to three.
+        let times = (1..=11).rev().map(f64::from).collect();
+        assert_eq!(fastest_fifth_mean(times), 2.0);
     }
 
     #[test]
