@@ -1083,6 +1083,31 @@ fn hostile_inputs_give_clear_errors() {
         &["episode_seconds"],
     );
     add(
+        "bench env zero steps",
+        v(&["bench", "env", "--robot", "bez1", "--steps", "0"]),
+        &["--steps 0", "at least 1"],
+    );
+    add(
+        "bench env zero envs",
+        v(&["bench", "env", "--robot", "bez1", "--envs", "0"]),
+        &["--envs 0", "at least 1"],
+    );
+    add(
+        "bench env negative seconds",
+        v(&["bench", "env", "--robot", "bez1", "--seconds=-1"]),
+        &["--seconds -1", "positive"],
+    );
+    add(
+        "bench learner NaN seconds",
+        v(&["bench", "learner", "--seconds", "NaN"]),
+        &["bench.seconds", "positive"],
+    );
+    add(
+        "bench train zero steps",
+        v(&["bench", "train", "--steps", "0"]),
+        &["bench.steps", "at least 1"],
+    );
+    add(
         "rollout episode NaN s",
         v(&[
             "rollout",

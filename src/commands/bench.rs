@@ -392,6 +392,15 @@ fn free_references(
 }
 
 fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
+    // Checked before any measurement, so that a typo costs no waiting.
+    for (flag, v) in [("--steps", a.steps), ("--envs", a.envs)] {
+        anyhow::ensure!(v >= 1, "bench env {flag} {v}: must be at least 1");
+    }
+    anyhow::ensure!(
+        a.seconds.is_finite() && a.seconds > 0.0,
+        "bench env --seconds {}: must be a positive, finite number of seconds",
+        a.seconds
+    );
     let mut env = make(&a.robot)?;
     let name = env.pool()[0].profile.name.clone();
     println!(

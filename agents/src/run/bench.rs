@@ -38,7 +38,7 @@ use crate::algorithm::candle_ref::CandleAgent;
 use crate::algorithm::config::{AgentConfig, Algorithm};
 use crate::algorithm::policy::PolicyHandle;
 use crate::algorithm::replay::{Batch, ReplayBuffer};
-use crate::error::Result;
+use crate::error::{AgentError, Result};
 use crate::nn::linalg::{Op, matmul, resolve_threads};
 use crate::nn::profile::{self, Shape};
 
@@ -342,8 +342,33 @@ fn agent(algorithm: Algorithm, opts: &BenchOptions, threads: usize) -> Result<Ag
     )
 }
 
+impl BenchOptions {
+    /// Checks every option's range; the error names the first one outside.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.seconds.is_finite() && self.seconds > 0.0) {
+            return Err(AgentError::setting(
+                "bench.seconds",
+                self.seconds,
+                "must be a positive, finite number of seconds",
+            ));
+        }
+        for (name, v) in [
+            ("bench.batch_size", self.batch_size),
+            ("bench.obs_dim", self.obs_dim),
+            ("bench.act_dim", self.act_dim),
+            ("bench.act_rows", self.act_rows),
+        ] {
+            if v == 0 {
+                return Err(AgentError::setting(name, v, "must be at least 1"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Measures the figures of `robocraft bench learner`.
 pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
+    opts.validate()?;
     let threads = resolve_threads(opts.threads);
     let (o, a, bsz) = (opts.obs_dim, opts.act_dim, opts.batch_size);
     let buf = ReplayBuffer::uniform_noise(20_000, (o, a), 0.01, 0)?;
@@ -802,6 +827,14 @@ impl fmt::Display for TrainBench {
 /// learning after each env step and overlapped with it, timed after
 /// learning starts, and the learner alone on the first run's buffer.
 pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
+    for (name, v) in [
+        ("bench.envs", opts.envs as u64),
+        ("bench.steps", opts.steps),
+    ] {
+        if v == 0 {
+            return Err(AgentError::setting(name, v, "must be at least 1"));
+        }
+    }
     use crate::run::envs::{compile_robots, make_envs};
     use crate::run::trainer::{Trainer, TrainerConfig};
     let pool = compile_robots(std::slice::from_ref(&opts.robot))?;
@@ -894,6 +927,51 @@ mod tests {
         // Eleven rounds: a fifth rounds up, to three.
         let times = (1..=11).rev().map(f64::from).collect();
         assert_eq!(fastest_fifth_mean(times), 2.0);
+    }
+
+    #[test]
+    fn out_of_range_options_are_refused_by_name() {
+        for (opts, name) in [
+            (
+                BenchOptions {
+                    seconds: 0.0,
+                    ..Default::default()
+                },
+                "bench.seconds",
+            ),
+            (
+                BenchOptions {
+                    seconds: f64::NAN,
+                    ..Default::default()
+                },
+                "bench.seconds",
+            ),
+            (
+                BenchOptions {
+                    batch_size: 0,
+                    ..Default::default()
+                },
+                "bench.batch_size",
+            ),
+        ] {
+            let Err(err) = learner_bench(&opts) else {
+                panic!("{name} out of range was accepted")
+            };
+            let err = err.to_string();
+            assert!(err.contains(name), "{err}");
+        }
+        let Err(err) = train_bench(&TrainBenchOptions {
+            steps: 0,
+            ..Default::default()
+        }) else {
+            panic!("zero steps were accepted")
+        };
+        let err = err.to_string();
+        assert!(
+            err.contains("bench.steps") && err.contains("at least 1"),
+            "{err}"
+        );
+        assert!(BenchOptions::default().validate().is_ok());
     }
 
     #[test]
