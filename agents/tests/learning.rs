@@ -4,6 +4,8 @@
 //! by at least 700 (random: about −1300; a swing-up that holds the pendulum
 //! up: about −150) and is above −400. The same holds with learning
 //! overlapped with simulation (`overlap`) and with two updates per env step.
+//! Overlapped training takes the same steps whether the vector env steps on
+//! the learner's thread pool or on its own workers.
 
 use robocraft_agents::run as eval;
 use robocraft_agents::{Agent, AgentConfig, Algorithm, PolicyHandle, Trainer, TrainerConfig};
@@ -74,6 +76,48 @@ fn crossq_learns_with_learning_overlapped_with_simulation() {
         trained > random + MARGIN && trained > -400.0,
         "CrossQ, overlap on: trained {trained:.1} vs random {random:.1}"
     );
+}
+
+/// Parameters after a short overlapped CrossQ run on `envs` pendulums
+/// stepped by `threads` vector-env threads.
+fn overlapped_params(envs: usize, threads: usize) -> Vec<u32> {
+    let mut cfg = AgentConfig::for_algorithm(Algorithm::CrossQ);
+    cfg.actor_hidden = vec![32, 32];
+    cfg.critic_hidden = vec![32, 32];
+    cfg.batch_size = 32;
+    cfg.threads = 2;
+    cfg.seed = 3;
+    let pendulums: Vec<_> = (0..envs).map(|_| Pendulum::new().unwrap()).collect();
+    let space = pendulums[0].action_space().clone();
+    let agent = Agent::new(cfg, 3, space.low.clone(), space.high.clone()).unwrap();
+    let venv = VectorEnv::new(pendulums, threads).unwrap();
+    let tc = TrainerConfig {
+        learning_starts: 100,
+        overlap: true,
+        seed: 3,
+        ..TrainerConfig::default()
+    };
+    let mut trainer = Trainer::new(agent, venv, tc).unwrap();
+    trainer.run_steps(300, &mut |_| {}).unwrap();
+    let agent = trainer.agent();
+    assert!(agent.n_updates() > 0);
+    [agent.actor(), &agent.critics()[0], &agent.critics()[1]]
+        .iter()
+        .flat_map(|m| m.params().iter().map(|v| v.to_bits()))
+        .collect()
+}
+
+#[test]
+fn overlap_learns_the_same_on_the_learners_pool_as_on_env_workers() {
+    // A one-thread vector env steps beside the update on the learner's pool,
+    // one with workers steps on them: the same transitions and updates, so
+    // the same parameters bit for bit.
+    let on_pool = overlapped_params(2, 1);
+    let on_workers = overlapped_params(2, 2);
+    assert_eq!(on_pool, on_workers);
+    // And a run that differs (another env count) does differ: the
+    // comparison can fail.
+    assert_ne!(overlapped_params(1, 1), on_pool);
 }
 
 #[test]

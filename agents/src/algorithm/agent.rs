@@ -632,6 +632,11 @@ impl Agent {
         self.threads
     }
 
+    /// The thread pool the updates run on.
+    pub(crate) fn pool(&self) -> &Arc<rayon::ThreadPool> {
+        &self.pool
+    }
+
     /// What it has learned, for checkpoint saving.
     pub(crate) fn state(&self) -> &AgentState {
         &self.state

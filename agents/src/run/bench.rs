@@ -762,7 +762,8 @@ impl Default for TrainBenchOptions {
 pub struct TrainBench {
     /// The options measured.
     pub options: TrainBenchOptions,
-    /// Updates per second of the learner alone on the run's own buffer.
+    /// Updates per second of the learner alone on the run's own buffer
+    /// (this and the rates below: the median of the rounds).
     pub learner_updates_per_s: f64,
     /// End-to-end env steps per second, learning after each step.
     pub sequential_steps_per_s: f64,
@@ -772,6 +773,11 @@ pub struct TrainBench {
     pub overlapped_steps_per_s: f64,
     /// Updates per second in the same window.
     pub overlapped_updates_per_s: f64,
+    /// Each round's overlapped updates/s over the learner alone's in the
+    /// same round.
+    pub overlapped_shares: Vec<f64>,
+    /// The same for the sequential mode.
+    pub sequential_shares: Vec<f64>,
 }
 
 /// End-to-end training must reach this share of the learner-only rate.
@@ -781,8 +787,8 @@ impl TrainBench {
     /// The stated targets and the figures measured for them.
     pub fn targets(&self) -> Vec<Target> {
         vec![Target::at_least(
-            "overlapped training / learner-only updates",
-            self.overlapped_updates_per_s / self.learner_updates_per_s,
+            "overlapped training / learner-only updates (median round)",
+            median(self.overlapped_shares.clone()),
             END_TO_END_TARGET,
         )]
     }
@@ -801,22 +807,30 @@ impl fmt::Display for TrainBench {
             "  learner alone:           {:7.1} updates/s",
             self.learner_updates_per_s
         )?;
-        for (what, steps, updates) in [
+        for (what, steps, updates, shares) in [
             (
                 "sequential",
                 self.sequential_steps_per_s,
                 self.sequential_updates_per_s,
+                &self.sequential_shares,
             ),
             (
                 "overlapped",
                 self.overlapped_steps_per_s,
                 self.overlapped_updates_per_s,
+                &self.overlapped_shares,
             ),
         ] {
+            let (lo, hi) = shares
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
             writeln!(
                 f,
-                "  {what}, end to end:  {steps:7.1} env steps/s, {updates:7.1} updates/s ({:.0} % of the learner alone)",
-                100.0 * updates / self.learner_updates_per_s
+                "  {what}, end to end:  {steps:7.1} env steps/s, {updates:7.1} updates/s ({:.0} % of the learner alone in the same round: median of {}, {:.0}-{:.0} %)",
+                100.0 * median(shares.clone()),
+                shares.len(),
+                100.0 * lo,
+                100.0 * hi
             )?;
         }
         write_targets(f, &self.targets())
@@ -824,8 +838,9 @@ impl fmt::Display for TrainBench {
 }
 
 /// Measures `robocraft bench train`: the same seeded training twice, with
-/// learning after each env step and overlapped with it, timed after
-/// learning starts, and the learner alone on the first run's buffer.
+/// learning after each env step and overlapped with it, and the learner
+/// alone on the first run's buffer, timed after learning starts in
+/// five alternating rounds; each round's ratios count.
 pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
     for (name, v) in [
         ("bench.envs", opts.envs as u64),
@@ -839,7 +854,7 @@ pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
     use crate::run::trainer::{Trainer, TrainerConfig};
     let pool = compile_robots(std::slice::from_ref(&opts.robot))?;
     let env_config = robocraft_env::fall_recovery::FallRecoveryConfig::default();
-    let measure = |overlap: bool| -> Result<(f64, f64, f64, Trainer<_>)> {
+    let start = |overlap: bool| -> Result<Trainer<_>> {
         let mut cfg = AgentConfig::crossq();
         cfg.actor_hidden = opts.hidden.clone();
         cfg.critic_hidden = opts.hidden.clone();
@@ -858,35 +873,88 @@ pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
         };
         let mut trainer = Trainer::new(agent, envs, tc)?;
         trainer.run_steps(opts.learning_starts, &mut |_| {})?;
+        Ok(trainer)
+    };
+    // (env steps/s, updates/s, seconds) of `steps` more env steps.
+    let timed = |trainer: &mut Trainer<_>, steps: u64| -> Result<(f64, f64, f64)> {
         let (steps0, updates0) = (trainer.env_steps(), trainer.agent().n_updates());
         let t = Instant::now();
-        trainer.run_steps(opts.steps, &mut |_| {})?;
+        trainer.run_steps(steps, &mut |_| {})?;
         let secs = t.elapsed().as_secs_f64();
-        let steps = (trainer.env_steps() - steps0) as f64 / secs;
-        let updates = (trainer.agent().n_updates() - updates0) as f64 / secs;
-        Ok((steps, updates, secs, trainer))
+        Ok((
+            (trainer.env_steps() - steps0) as f64 / secs,
+            (trainer.agent().n_updates() - updates0) as f64 / secs,
+            secs,
+        ))
     };
-    let (sequential_steps_per_s, sequential_updates_per_s, secs, trainer) = measure(false)?;
-    let (overlapped_steps_per_s, overlapped_updates_per_s, _, _) = measure(true)?;
-    // The learner alone on the first run's buffer, for as long as a mode ran.
-    let (mut agent, _, buffer) = trainer.into_parts();
-    let batch_size = agent.config().batch_size;
-    let learner_updates_per_s = time_updates(
-        &mut |b| agent.update(b).map(|_| ()),
-        &buffer,
-        batch_size,
-        secs,
-        &mut ChaCha8Rng::seed_from_u64(5),
-    )?
-    .mean;
+    let mut sequential = start(false)?;
+    let mut overlapped = start(true)?;
+    let round_steps = opts.steps.div_ceil(TRAIN_ROUNDS as u64);
+    let mut rounds = Vec::with_capacity(TRAIN_ROUNDS);
+    // The learner alone runs for as long as the last sequential round took
+    // (the first round times the sequential mode first).
+    let mut last_seconds = 0.0;
+    for r in 0..TRAIN_ROUNDS {
+        // A round of each mode and of the learner alone, in an order that
+        // turns round every round (ABC, CBA), so that a drifting load
+        // weighs on all three alike.
+        let mut round = TrainRound::default();
+        let mut order = [0, 1, 2];
+        if r % 2 == 1 {
+            order.reverse();
+        }
+        for what in order {
+            match what {
+                0 => {
+                    let (steps, updates, secs) = timed(&mut sequential, round_steps)?;
+                    round.sequential = (steps, updates);
+                    last_seconds = secs;
+                }
+                1 => {
+                    round.overlapped =
+                        timed(&mut overlapped, round_steps).map(|(s, u, _)| (s, u))?
+                }
+                _ => {
+                    // The learner alone on the sequential run's buffer.
+                    let buffer = sequential.buffer().clone();
+                    let batch_size = sequential.agent().config().batch_size;
+                    let agent = sequential.agent_mut();
+                    round.learner = time_updates(
+                        &mut |b| agent.update(b).map(|_| ()),
+                        &buffer,
+                        batch_size,
+                        last_seconds,
+                        &mut ChaCha8Rng::seed_from_u64(5 + r as u64),
+                    )?
+                    .mean;
+                }
+            }
+        }
+        rounds.push(round);
+    }
+    let med = |f: &dyn Fn(&TrainRound) -> f64| median(rounds.iter().map(f).collect());
     Ok(TrainBench {
         options: opts.clone(),
-        learner_updates_per_s,
-        sequential_steps_per_s,
-        sequential_updates_per_s,
-        overlapped_steps_per_s,
-        overlapped_updates_per_s,
+        learner_updates_per_s: med(&|r| r.learner),
+        sequential_steps_per_s: med(&|r| r.sequential.0),
+        sequential_updates_per_s: med(&|r| r.sequential.1),
+        overlapped_steps_per_s: med(&|r| r.overlapped.0),
+        overlapped_updates_per_s: med(&|r| r.overlapped.1),
+        overlapped_shares: rounds.iter().map(|r| r.overlapped.1 / r.learner).collect(),
+        sequential_shares: rounds.iter().map(|r| r.sequential.1 / r.learner).collect(),
     })
+}
+
+/// Alternating rounds of each mode in `bench train`.
+const TRAIN_ROUNDS: usize = 5;
+
+/// One round of `bench train`: (env steps/s, updates/s) of each mode and
+/// the learner alone's updates/s.
+#[derive(Clone, Copy, Default)]
+struct TrainRound {
+    sequential: (f64, f64),
+    overlapped: (f64, f64),
+    learner: f64,
 }
 
 #[cfg(test)]

@@ -28,7 +28,7 @@ use crate::algorithm::agent::{Agent, UpdateMetrics};
 use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::error::{AgentError, Result};
 use crate::run::tensorboard::ScalarSink;
-use robocraft_env::vector::VectorEnv;
+use robocraft_env::vector::{VectorEnv, VectorStep};
 use robocraft_env::{Env, Info};
 
 /// Settings of the training loop.
@@ -229,6 +229,39 @@ impl MetricSums {
             }
         }
         *self = Self::default();
+    }
+}
+
+/// The parts of a [`Trainer`] an update uses, borrowed apart from its envs
+/// so that the two can run at once.
+struct Learner<'a> {
+    agent: &'a mut Agent,
+    buffer: &'a ReplayBuffer,
+    config: &'a TrainerConfig,
+    state: &'a mut TrainerState,
+    batch: &'a mut Batch,
+    last_metrics: &'a mut Option<UpdateMetrics>,
+}
+
+impl Learner<'_> {
+    /// See [`Trainer::learn`].
+    fn learn(&mut self, n_envs: usize) -> Result<()> {
+        if self.state.env_steps < self.config.learning_starts || self.buffer.is_empty() {
+            return Ok(());
+        }
+        self.state.update_budget += n_envs as f64 * self.config.updates_per_step;
+        while self.state.update_budget >= 1.0 {
+            self.state.update_budget -= 1.0;
+            self.buffer.sample(
+                self.agent.config().batch_size,
+                &mut self.state.sample_rng,
+                self.batch,
+            );
+            let m = self.agent.update(self.batch)?;
+            self.state.log_window.add(&m);
+            *self.last_metrics = Some(m);
+        }
+        Ok(())
     }
 }
 
@@ -449,22 +482,45 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
     /// The updates that `n_envs` env steps earn at `updates_per_step`, once
     /// `learning_starts` env steps are in the buffer.
     fn learn(&mut self, n_envs: usize) -> Result<()> {
-        if self.state.env_steps < self.config.learning_starts || self.buffer.is_empty() {
-            return Ok(());
+        self.learner_and_envs().0.learn(n_envs)
+    }
+
+    /// The learner's parts and the envs, borrowed apart.
+    fn learner_and_envs(&mut self) -> (Learner<'_>, &mut VectorEnv<E>) {
+        let learner = Learner {
+            agent: self.agent.borrow_mut(),
+            buffer: &self.buffer,
+            config: &self.config,
+            state: &mut self.state,
+            batch: &mut self.batch,
+            last_metrics: &mut self.last_metrics,
+        };
+        (learner, &mut self.envs)
+    }
+
+    /// One overlapped vector step: the envs step `actions` while the agent
+    /// makes the updates the step earns, on the buffer as it was before it.
+    ///
+    /// A vector env of one thread steps on the learner's own thread pool,
+    /// beside the update (`rayon::join`): its thread then takes up the
+    /// update's work when the step is done, instead of competing with the
+    /// update's threads for the cores. A vector env with workers of its own
+    /// steps on them (`step_async`) while this thread learns.
+    fn overlapped_step(&mut self, actions: &[f32], n_envs: usize) -> Result<VectorStep> {
+        let (mut learner, envs) = self.learner_and_envs();
+        if envs.num_threads() == 1 {
+            let pool = learner.agent.pool().clone();
+            let (step, learned) =
+                pool.install(|| rayon::join(|| envs.step(actions), || learner.learn(n_envs)));
+            learned?;
+            Ok(step?)
+        } else {
+            envs.step_async(actions)?;
+            let learned = learner.learn(n_envs);
+            let step = envs.step_wait()?;
+            learned?;
+            Ok(step)
         }
-        self.state.update_budget += n_envs as f64 * self.config.updates_per_step;
-        while self.state.update_budget >= 1.0 {
-            self.state.update_budget -= 1.0;
-            self.buffer.sample(
-                self.agent().config().batch_size,
-                &mut self.state.sample_rng,
-                &mut self.batch,
-            );
-            let m = self.agent.borrow_mut().update(&self.batch)?;
-            self.state.log_window.add(&m);
-            self.last_metrics = Some(m);
-        }
-        Ok(())
     }
 
     /// Runs `n` more env steps (rounded up to whole vector steps), calling
@@ -491,13 +547,9 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
             };
             let env_actions = self.agent().scale_actions(&actions);
             let step = if self.config.overlap {
-                self.envs.step_async(&env_actions)?;
-                // The updates this step earns, on the buffer as it was
-                // before the step (learning starts one step later).
-                let learned = self.learn(n_envs);
-                let step = self.envs.step_wait()?;
-                learned?;
-                step
+                // Learning starts one step later than without overlap: the
+                // step's updates see the buffer as it was before it.
+                self.overlapped_step(&env_actions, n_envs)?
             } else {
                 self.envs.step(&env_actions)?
             };
