@@ -50,8 +50,11 @@ pub struct TrainerConfig {
     /// Learn while the envs simulate: each step's updates run while the
     /// vector env steps the actions chosen before them, so they sample a
     /// buffer without that step's transitions (one step of data staleness,
-    /// as asynchronous actors have). Off by default: results then depend
-    /// only on the seed, and runs are bit-identical to earlier versions.
+    /// as asynchronous actors have). A one-thread vector env steps on the
+    /// learner's thread pool, beside the update; one with more threads on
+    /// its own workers; both give the same run. Off by default: results
+    /// then depend only on the seed, and runs are bit-identical to earlier
+    /// versions.
     pub overlap: bool,
     /// Seed of the exploration, minibatch and env-reset generators.
     pub seed: u64,
