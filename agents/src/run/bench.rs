@@ -352,17 +352,12 @@ impl BenchOptions {
                 "must be a positive, finite number of seconds",
             ));
         }
-        for (name, v) in [
-            ("bench.batch_size", self.batch_size),
-            ("bench.obs_dim", self.obs_dim),
-            ("bench.act_dim", self.act_dim),
-            ("bench.act_rows", self.act_rows),
-        ] {
-            if v == 0 {
-                return Err(AgentError::setting(name, v, "must be at least 1"));
-            }
-        }
-        Ok(())
+        AgentError::require_counts(&[
+            ("bench.batch_size", self.batch_size as u64),
+            ("bench.obs_dim", self.obs_dim as u64),
+            ("bench.act_dim", self.act_dim as u64),
+            ("bench.act_rows", self.act_rows as u64),
+        ])
     }
 }
 
@@ -842,14 +837,10 @@ impl fmt::Display for TrainBench {
 /// alone on the first run's buffer, timed after learning starts in
 /// five alternating rounds; each round's ratios count.
 pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
-    for (name, v) in [
+    AgentError::require_counts(&[
         ("bench.envs", opts.envs as u64),
         ("bench.steps", opts.steps),
-    ] {
-        if v == 0 {
-            return Err(AgentError::setting(name, v, "must be at least 1"));
-        }
-    }
+    ])?;
     use crate::run::envs::{compile_robots, make_envs};
     use crate::run::trainer::{Trainer, TrainerConfig};
     let pool = compile_robots(std::slice::from_ref(&opts.robot))?;

@@ -155,17 +155,13 @@ impl DistillConfig {
     /// Checks every value, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         crate::run::run_folder::require_robots(&self.robots)?;
-        for (name, v) in [
-            ("num_envs", self.num_envs),
-            ("rounds", self.rounds),
-            ("steps_per_round", self.steps_per_round),
-            ("batch_size", self.batch_size),
-            ("dataset_size", self.dataset_size),
-        ] {
-            if v == 0 {
-                return Err(AgentError::setting(name, v, "must be at least 1"));
-            }
-        }
+        AgentError::require_counts(&[
+            ("num_envs", self.num_envs as u64),
+            ("rounds", self.rounds as u64),
+            ("steps_per_round", self.steps_per_round as u64),
+            ("batch_size", self.batch_size as u64),
+            ("dataset_size", self.dataset_size as u64),
+        ])?;
         for (name, map) in [
             ("robot_teachers", &self.robot_teachers),
             ("front_teachers", &self.front_teachers),
