@@ -515,8 +515,9 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
             let pool = learner.agent.pool().clone();
             let (step, learned) =
                 pool.install(|| rayon::join(|| envs.step(actions), || learner.learn(n_envs)));
+            let step = step?;
             learned?;
-            Ok(step?)
+            Ok(step)
         } else {
             envs.step_async(actions)?;
             let learned = learner.learn(n_envs);
