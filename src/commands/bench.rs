@@ -18,7 +18,9 @@ use std::time::Instant;
 
 use anyhow::Context;
 use rand::SeedableRng;
-use robocraft_agents::run::bench::{Target, fastest_fifth_mean, median, write_targets};
+use robocraft_agents::run::bench::{
+    Target, fastest_fifth_mean, median, median_and_range, write_targets,
+};
 use robocraft_env::fall_recovery::{
     FallCache, FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions,
 };
@@ -559,21 +561,19 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
     let round_steps = ((a.seconds / ENV_ROUNDS as f64) * w.rate / a.envs as f64)
         .ceil()
         .max(10.0) as usize;
-    let mut rounds = [Vec::new(), Vec::new()];
-    let mut ratios = Vec::new();
+    let mut rounds: [Vec<Round>; 2] = [Vec::new(), Vec::new()];
     for r in 0..ENV_ROUNDS {
         let order = if r % 2 == 0 { [0, 1] } else { [1, 0] };
-        let mut pair = [None, None];
         for i in order {
-            pair[i] = Some(step_n(&mut venvs[i], round_steps)?);
+            rounds[i].push(step_n(&mut venvs[i], round_steps)?);
         }
-        let [Some(one), Some(two)] = pair else {
-            unreachable!("both thread counts ran this round")
-        };
-        ratios.push(two.rate / one.rate);
-        rounds[0].push(one);
-        rounds[1].push(two);
     }
+    // Round r of one thread against round r of two, run side by side.
+    let ratios: Vec<f64> = rounds[0]
+        .iter()
+        .zip(&rounds[1])
+        .map(|(one, two)| two.rate / one.rate)
+        .collect();
     // The same work in every round, so the fastest fifth of the round
     // times is a rate. Checked: a round that ended elsewhere would make the
     // figure compare different work.
@@ -605,12 +605,9 @@ fn bench_env(a: EnvArgs) -> anyhow::Result<()> {
             100.0 * r.tail_share
         );
     }
-    let paired = median(ratios.clone());
-    ratios.sort_by(f64::total_cmp);
+    let (paired, lo, hi) = median_and_range(&ratios);
     println!(
-        "  speed-up 2 threads / 1       {speedup:>10.2}  (fastest fifth of {ENV_ROUNDS} rounds each of {round_steps} vector steps, the same states in every round; median of the paired rounds {paired:.2}, {:.2}-{:.2})",
-        ratios[0],
-        ratios[ratios.len() - 1]
+        "  speed-up 2 threads / 1       {speedup:>10.2}  (fastest fifth of {ENV_ROUNDS} rounds each of {round_steps} vector steps, the same states in every round; median of the paired rounds {paired:.2}, {lo:.2}-{hi:.2})"
     );
     println!(
         "    of the medians               2 × {:.2} (a step's cost, 1 thread / 2) × {:.2} (busy share, 2 threads / 1)",

@@ -264,6 +264,20 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The median, lowest and highest of `v` (NaN for none).
+pub fn median_and_range(v: &[f64]) -> (f64, f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    let mut sorted = v.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    (
+        sorted[sorted.len() / 2],
+        sorted[0],
+        sorted[sorted.len() - 1],
+    )
+}
+
 /// The mean of the fastest fifth of `times` (at least one of them; NaN for
 /// none): the time of a repeated piece of work with the moments other
 /// tenants slowed it left out.
@@ -644,13 +658,12 @@ impl fmt::Display for LearnerBench {
                 "fastest fifth of each round",
             ),
         ] {
-            let mut shares = shares.clone();
-            shares.sort_by(f64::total_cmp);
-            if let (Some(lo), Some(hi)) = (shares.first(), shares.last()) {
+            if !shares.is_empty() {
+                let (mid, lo, hi) = median_and_range(shares);
                 writeln!(
                     f,
                     "    of the limit measured in the same round, {what}: median {:.0} % ({:.0}-{:.0} % over {} rounds)",
-                    100.0 * median(shares.clone()),
+                    100.0 * mid,
                     100.0 * lo,
                     100.0 * hi,
                     shares.len()
@@ -816,13 +829,11 @@ impl fmt::Display for TrainBench {
                 &self.overlapped_shares,
             ),
         ] {
-            let (lo, hi) = shares
-                .iter()
-                .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+            let (mid, lo, hi) = median_and_range(shares);
             writeln!(
                 f,
                 "  {what}, end to end:  {steps:7.1} env steps/s, {updates:7.1} updates/s ({:.0} % of the learner alone in the same round: median of {}, {:.0}-{:.0} %)",
-                100.0 * median(shares.clone()),
+                100.0 * mid,
                 shares.len(),
                 100.0 * lo,
                 100.0 * hi
@@ -907,12 +918,11 @@ pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
                 }
                 _ => {
                     // The learner alone on the sequential run's buffer.
-                    let buffer = sequential.buffer().clone();
-                    let batch_size = sequential.agent().config().batch_size;
-                    let agent = sequential.agent_mut();
+                    let (agent, buffer) = sequential.agent_and_buffer();
+                    let batch_size = agent.config().batch_size;
                     round.learner = time_updates(
                         &mut |b| agent.update(b).map(|_| ()),
-                        &buffer,
+                        buffer,
                         batch_size,
                         last_seconds,
                         &mut ChaCha8Rng::seed_from_u64(5 + r as u64),
@@ -986,6 +996,13 @@ mod tests {
         // Eleven rounds: a fifth rounds up, to three.
         let times = (1..=11).rev().map(f64::from).collect();
         assert_eq!(fastest_fifth_mean(times), 2.0);
+    }
+
+    #[test]
+    fn median_and_range_of_unsorted_figures() {
+        assert_eq!(median_and_range(&[0.9, 0.7, 1.2, 0.8]), (0.9, 0.7, 1.2));
+        assert_eq!(median_and_range(&[2.0]), (2.0, 2.0, 2.0));
+        assert!(median_and_range(&[]).0.is_nan());
     }
 
     #[test]

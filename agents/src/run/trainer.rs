@@ -387,6 +387,12 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
         &self.buffer
     }
 
+    /// The agent, mutably, and the replay buffer at once (to time updates
+    /// on the run's own data).
+    pub(crate) fn agent_and_buffer(&mut self) -> (&mut Agent, &ReplayBuffer) {
+        (self.agent.borrow_mut(), &self.buffer)
+    }
+
     /// The replay buffer, mutably (e.g. to clear it between finetuning stages).
     pub fn buffer_mut(&mut self) -> &mut ReplayBuffer {
         &mut self.buffer
