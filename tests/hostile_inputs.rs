@@ -1108,6 +1108,11 @@ fn hostile_inputs_give_clear_errors() {
         &["bench.steps", "at least 1"],
     );
     add(
+        "bench train zero updates per step",
+        v(&["bench", "train", "--utd", "0"]),
+        &["bench.updates_per_step", "positive"],
+    );
+    add(
         "rollout episode NaN s",
         v(&[
             "rollout",

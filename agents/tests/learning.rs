@@ -79,18 +79,19 @@ fn crossq_learns_with_learning_overlapped_with_simulation() {
 }
 
 /// Parameters after a short overlapped CrossQ run on `envs` pendulums
-/// stepped by `threads` vector-env threads.
-fn overlapped_params(envs: usize, threads: usize) -> Vec<u32> {
+/// stepped by `env_threads` vector-env threads, learning on
+/// `learner_threads`.
+fn overlapped_params(envs: usize, env_threads: usize, learner_threads: usize) -> Vec<u32> {
     let mut cfg = AgentConfig::for_algorithm(Algorithm::CrossQ);
     cfg.actor_hidden = vec![32, 32];
     cfg.critic_hidden = vec![32, 32];
     cfg.batch_size = 32;
-    cfg.threads = 2;
+    cfg.threads = learner_threads;
     cfg.seed = 3;
     let pendulums: Vec<_> = (0..envs).map(|_| Pendulum::new().unwrap()).collect();
     let space = pendulums[0].action_space().clone();
     let agent = Agent::new(cfg, 3, space.low.clone(), space.high.clone()).unwrap();
-    let venv = VectorEnv::new(pendulums, threads).unwrap();
+    let venv = VectorEnv::new(pendulums, env_threads).unwrap();
     let tc = TrainerConfig {
         learning_starts: 100,
         overlap: true,
@@ -109,15 +110,21 @@ fn overlapped_params(envs: usize, threads: usize) -> Vec<u32> {
 
 #[test]
 fn overlap_learns_the_same_on_the_learners_pool_as_on_env_workers() {
-    // A one-thread vector env steps beside the update on the learner's pool,
-    // one with workers steps on them: the same transitions and updates, so
-    // the same parameters bit for bit.
-    let on_pool = overlapped_params(2, 1);
-    let on_workers = overlapped_params(2, 2);
-    assert_eq!(on_pool, on_workers);
+    // A learner of two threads steps the envs as tasks of its own pool
+    // beside the update; a one-thread learner leaves them to the vector
+    // env's workers. Either way, on any worker count: the same transitions
+    // and updates, so the same parameters bit for bit.
+    let on_pool = overlapped_params(2, 1, 2);
+    for (env_threads, learner_threads) in [(2, 2), (1, 1), (2, 1)] {
+        assert_eq!(
+            overlapped_params(2, env_threads, learner_threads),
+            on_pool,
+            "{env_threads} env thread(s), {learner_threads} learner thread(s)"
+        );
+    }
     // And a run that differs (another env count) does differ: the
     // comparison can fail.
-    assert_ne!(overlapped_params(1, 1), on_pool);
+    assert_ne!(overlapped_params(1, 1, 2), on_pool);
 }
 
 #[test]

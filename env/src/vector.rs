@@ -9,9 +9,12 @@
 //! calling thread to work as the last of the `threads`: it would only wait
 //! otherwise, and one thread fewer to wake shortens the hand-off (with one
 //! thread, nothing is handed off at all). [`VectorEnv::step_async`] hands
-//! the step to all the worker threads, so that the caller is free. Which
-//! thread steps an env does not change its results: every env has its own
-//! state and generator. Observations and actions are flat
+//! the step to all the worker threads, so that the caller is free.
+//! [`VectorEnv::step_in_pool`] instead steps the envs as tasks of the
+//! caller's rayon pool, so that a learner busy on that pool and the envs
+//! share its threads by work stealing rather than compete for the cores.
+//! Which thread steps an env does not change its results: every env has
+//! its own state and generator. Observations and actions are flat
 //! row-major buffers (`n_envs × dim`). With auto-reset on (the default), an
 //! env whose episode ended is reset at once: its row holds the first
 //! observation of the next episode, and its info keeps the final observation
@@ -201,6 +204,30 @@ fn run_item<E: Env>(shared: &Shared<E>, job: &Job<E>, k: usize) -> Result<Output
     }
 }
 
+/// Runs item `k` of `job` and leaves its result in the job's outputs; a
+/// panic inside the env becomes that item's error.
+fn run_guarded<E: Env>(shared: &Shared<E>, job: &Job<E>, k: usize) {
+    let result =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_item(shared, job, k)))
+            .unwrap_or_else(|p| {
+                let message = p
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_else(|| "a panic".into());
+                Err(EnvError::Worker { index: k, message })
+            });
+    *lock(&job.out[k]) = Some(result);
+}
+
+/// A job's outputs in item order (the first error, if any item failed).
+fn outputs<E: Env>(job: &Job<E>) -> Result<Vec<Output>> {
+    job.out
+        .iter()
+        .map(|o| lock(o).take().unwrap_or_else(|| Err(dead())))
+        .collect()
+}
+
 /// Takes `job`'s items until none is left, as worker `worker` (the caller
 /// of a synchronous job counts as the last worker), and books the time.
 fn work_on<E: Env>(shared: &Shared<E>, job: &Job<E>, worker: usize) {
@@ -212,17 +239,7 @@ fn work_on<E: Env>(shared: &Shared<E>, job: &Job<E>, worker: usize) {
         if k >= job.len {
             break;
         }
-        let result =
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_item(shared, job, k)))
-                .unwrap_or_else(|p| {
-                    let message = p
-                        .downcast_ref::<String>()
-                        .cloned()
-                        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                        .unwrap_or_else(|| "a panic".into());
-                    Err(EnvError::Worker { index: k, message })
-                });
-        *lock(&job.out[k]) = Some(result);
+        run_guarded(shared, job, k);
     }
     let end = Instant::now();
     let busy = end.duration_since(start).as_nanos() as u64;
@@ -368,11 +385,7 @@ impl<E: Env + 'static> VectorEnv<E> {
     /// Runs a job on the caller and all workers but the last, and returns
     /// its outputs in item order (the first error, if any item failed).
     fn run(&self, kind: JobKind<E>, len: usize) -> Result<Vec<Output>> {
-        if self.pending.is_some() {
-            return Err(EnvError::Other(
-                "a step sent by step_async is in flight: collect it with step_wait first".into(),
-            ));
-        }
+        self.check_no_pending()?;
         // The caller takes items too, as the last worker: one thread fewer
         // to wake, and none with one thread.
         let last = self.jobs.len() - 1;
@@ -381,9 +394,19 @@ impl<E: Env + 'static> VectorEnv<E> {
         self.collect(&job)
     }
 
-    /// Hands a job to the first `helpers` workers without waiting for it.
-    fn send(&self, kind: JobKind<E>, len: usize, helpers: usize) -> Result<Arc<Job<E>>> {
-        let job = Arc::new(Job {
+    /// An error while a step sent by `step_async` waits to be collected.
+    fn check_no_pending(&self) -> Result<()> {
+        if self.pending.is_some() {
+            return Err(EnvError::Other(
+                "a step sent by step_async is in flight: collect it with step_wait first".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// A job of `len` items for `helpers` workers, not yet handed out.
+    fn job(&self, kind: JobKind<E>, len: usize, helpers: usize) -> Arc<Job<E>> {
+        Arc::new(Job {
             kind,
             len,
             helpers,
@@ -391,7 +414,12 @@ impl<E: Env + 'static> VectorEnv<E> {
             out: (0..len).map(|_| Mutex::new(None)).collect(),
             sent: Instant::now(),
             ends: self.jobs.iter().map(|_| AtomicU64::new(0)).collect(),
-        });
+        })
+    }
+
+    /// Hands a job to the first `helpers` workers without waiting for it.
+    fn send(&self, kind: JobKind<E>, len: usize, helpers: usize) -> Result<Arc<Job<E>>> {
+        let job = self.job(kind, len, helpers);
         for tx in &self.jobs[..helpers] {
             tx.send(job.clone()).map_err(|_| dead())?;
         }
@@ -408,10 +436,7 @@ impl<E: Env + 'static> VectorEnv<E> {
         for (tail, end) in self.shared.tail_ns.iter().zip(ends) {
             tail.fetch_add(last - end, Ordering::Relaxed);
         }
-        job.out
-            .iter()
-            .map(|o| lock(o).take().unwrap_or_else(|| Err(dead())))
-            .collect()
+        outputs(job)
     }
 
     /// Resets every env: env `i` gets seed `seed + i` when `seed` is given.
@@ -493,6 +518,30 @@ impl<E: Env + 'static> VectorEnv<E> {
         // All workers, so that the caller is free to work meanwhile.
         self.pending = Some(self.send(kind, self.n_envs, self.jobs.len())?);
         Ok(())
+    }
+
+    /// Steps every env with its row of `actions` as tasks of the current
+    /// rayon pool (one task per env), not on this vector env's workers.
+    ///
+    /// Meant for a pool that has other work at the same time, such as a
+    /// learner's update run beside the step in `rayon::join`: the update's
+    /// threads and the envs then share the pool's threads by work stealing
+    /// (a thread done with its envs takes up the update's work, and one
+    /// waiting in the update takes envs), instead of the vector env's
+    /// workers competing with them for the cores. The results are those of
+    /// [`VectorEnv::step`]. These steps are not counted in
+    /// [`VectorEnv::worker_times`], which is about the workers.
+    pub fn step_in_pool(&mut self, actions: &[f32]) -> Result<VectorStep> {
+        use rayon::prelude::*;
+        self.check_no_pending()?;
+        let job = self.job(self.step_job(actions)?, self.n_envs, 0);
+        let shared = &*self.shared;
+        (0..job.len)
+            .into_par_iter()
+            .with_max_len(1)
+            .for_each(|k| run_guarded(shared, &job, k));
+        let outputs = outputs(&job)?;
+        Ok(self.gather_step(outputs))
     }
 
     /// Waits for the step started by [`VectorEnv::step_async`].
@@ -580,20 +629,26 @@ mod tests {
     }
 
     #[test]
-    fn steps_are_the_same_on_any_thread_count_sync_or_async() {
+    fn steps_are_the_same_on_any_thread_count_sync_async_or_in_a_pool() {
         // The reference: one thread, synchronous (all on the caller).
         let mut reference = pendulums(4, 1);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
         let mut others: Vec<_> = [1, 2, 3].map(|t| pendulums(4, t)).into();
         for k in 0..250 {
             let actions: Vec<f32> = (0..4).map(|i| ((k * 7 + i) % 5) as f32 - 2.0).collect();
             let want = reference.step(&actions).unwrap();
             for (j, v) in others.iter_mut().enumerate() {
-                // Alternate synchronous and asynchronous steps.
-                let got = if (k + j) % 2 == 0 {
-                    v.step(&actions).unwrap()
-                } else {
-                    v.step_async(&actions).unwrap();
-                    v.step_wait().unwrap()
+                // Take turns: synchronous, asynchronous, and on a rayon pool.
+                let got = match (k + j) % 3 {
+                    0 => v.step(&actions).unwrap(),
+                    1 => {
+                        v.step_async(&actions).unwrap();
+                        v.step_wait().unwrap()
+                    }
+                    _ => pool.install(|| v.step_in_pool(&actions)).unwrap(),
                 };
                 let threads = v.num_threads();
                 assert_eq!(want.obs, got.obs, "step {k}, {threads} threads");
@@ -636,6 +691,57 @@ mod tests {
         }
     }
 
+    /// A pendulum whose step panics on an action of exactly 9.
+    struct Fragile(Pendulum);
+
+    impl Env for Fragile {
+        type Options = ();
+        fn observation_space(&self) -> &BoxSpace {
+            self.0.observation_space()
+        }
+        fn action_space(&self) -> &BoxSpace {
+            self.0.action_space()
+        }
+        fn reset(&mut self, seed: Option<u64>, _: Option<&()>) -> Result<(Vec<f32>, Info)> {
+            self.0.reset(seed, None)
+        }
+        fn step(&mut self, action: &[f32]) -> Result<crate::core::Step> {
+            assert!(action[0] != 9.0, "fragile env {}", action[0]);
+            self.0.step(action)
+        }
+    }
+
+    #[test]
+    fn a_panicking_env_is_an_error_naming_it_on_every_path() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        for threads in [1, 2] {
+            let envs = (0..3).map(|_| Fragile(Pendulum::new().unwrap())).collect();
+            let mut v = VectorEnv::new(envs, threads).unwrap();
+            v.reset(Some(1)).unwrap();
+            let bad = [0.0, 9.0, 0.0];
+            let errors = [
+                v.step(&bad).unwrap_err(),
+                v.step_async(&bad).and_then(|_| v.step_wait()).unwrap_err(),
+                pool.install(|| v.step_in_pool(&bad)).unwrap_err(),
+            ];
+            for e in errors {
+                match e {
+                    EnvError::Worker { index, message } => {
+                        assert_eq!(index, 1, "{threads} thread(s)");
+                        assert!(message.contains("fragile env 9"), "{message}");
+                    }
+                    other => panic!("{threads} thread(s): {other}"),
+                }
+            }
+            // The vector env goes on working after the failed steps.
+            v.step_in_pool(&[0.0; 3]).unwrap();
+            v.step(&[0.0; 3]).unwrap();
+        }
+    }
+
     #[test]
     fn other_calls_while_a_step_is_in_flight_are_errors() {
         let mut v = pendulums(2, 1);
@@ -643,6 +749,7 @@ mod tests {
         assert!(v.step_async(&[0.0, 0.0]).is_err());
         assert!(v.reset(Some(1)).is_err());
         assert!(v.step(&[0.0, 0.0]).is_err());
+        assert!(v.step_in_pool(&[0.0, 0.0]).is_err());
         v.step_wait().unwrap();
         assert!(v.step_wait().is_err(), "nothing left to wait for");
         v.step(&[0.0, 0.0]).unwrap();

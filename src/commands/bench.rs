@@ -86,6 +86,10 @@ pub struct TrainArgs {
     /// Hidden layers of actor and critics, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "512,512,256")]
     pub hidden: Vec<usize>,
+    /// Gradient updates per env step (the stated target is for 1; the
+    /// reference project's 8 per step of 16 envs is `--envs 16 --utd 0.5`).
+    #[arg(long, default_value_t = 1.0)]
+    pub utd: f64,
     /// Exit with an error when a target is missed.
     #[arg(long)]
     pub strict: bool,
@@ -162,6 +166,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 steps: a.steps,
                 hidden: a.hidden,
                 threads: a.threads,
+                updates_per_step: a.utd,
                 ..Default::default()
             };
             let bench = robocraft_agents::run::bench::train_bench(&opts)?;

@@ -748,6 +748,9 @@ pub struct TrainBenchOptions {
     pub hidden: Vec<usize>,
     /// Learner threads (0: every core).
     pub threads: usize,
+    /// Gradient updates per env step (the trainer's `updates_per_step`;
+    /// the stated target is for 1).
+    pub updates_per_step: f64,
 }
 
 impl Default for TrainBenchOptions {
@@ -761,6 +764,7 @@ impl Default for TrainBenchOptions {
             learning_starts: 256,
             hidden: vec![512, 512, 256],
             threads: 0,
+            updates_per_step: 1.0,
         }
     }
 }
@@ -792,8 +796,15 @@ pub struct TrainBench {
 pub const END_TO_END_TARGET: f64 = 0.9;
 
 impl TrainBench {
-    /// The stated targets and the figures measured for them.
+    /// The stated targets and the figures measured for them: the issue
+    /// states the end-to-end share at 1 update per env step, where the
+    /// learner dominates a training step; with fewer updates per step the
+    /// simulation takes a growing share and the learner-only rate is no
+    /// longer the bound, so no target is stated there.
     pub fn targets(&self) -> Vec<Target> {
+        if self.options.updates_per_step < 1.0 {
+            return Vec::new();
+        }
         vec![Target::at_least(
             "overlapped training / learner-only updates (median round)",
             median(self.overlapped_shares.clone()),
@@ -807,8 +818,8 @@ impl fmt::Display for TrainBench {
         let o = &self.options;
         writeln!(
             f,
-            "training benchmark: CrossQ {:?} on {}, {} env(s), 1 update per env step, {} steps per mode after {} random ones",
-            o.hidden, o.robot, o.envs, o.steps, o.learning_starts
+            "training benchmark: CrossQ {:?} on {}, {} env(s), {} update(s) per env step, {} steps per mode after {} random ones",
+            o.hidden, o.robot, o.envs, o.updates_per_step, o.steps, o.learning_starts
         )?;
         writeln!(
             f,
@@ -839,7 +850,14 @@ impl fmt::Display for TrainBench {
                 100.0 * hi
             )?;
         }
-        write_targets(f, &self.targets())
+        let targets = self.targets();
+        if targets.is_empty() {
+            return writeln!(
+                f,
+                "  no target below 1 update per env step (the end-to-end target is stated for 1)"
+            );
+        }
+        write_targets(f, &targets)
     }
 }
 
@@ -852,6 +870,14 @@ pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
         ("bench.envs", opts.envs as u64),
         ("bench.steps", opts.steps),
     ])?;
+    let utd = opts.updates_per_step;
+    if !(utd.is_finite() && utd > 0.0) {
+        return Err(AgentError::setting(
+            "bench.updates_per_step",
+            utd,
+            "must be a positive finite number",
+        ));
+    }
     use crate::run::envs::{compile_robots, make_envs};
     use crate::run::trainer::{Trainer, TrainerConfig};
     let pool = compile_robots(std::slice::from_ref(&opts.robot))?;
@@ -871,6 +897,7 @@ pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
             learning_starts: opts.learning_starts,
             buffer_size: 100_000,
             overlap,
+            updates_per_step: utd,
             ..TrainerConfig::default()
         };
         let mut trainer = Trainer::new(agent, envs, tc)?;
@@ -1047,6 +1074,16 @@ mod tests {
             err.contains("bench.steps") && err.contains("at least 1"),
             "{err}"
         );
+        for utd in [0.0, -1.0, f64::NAN] {
+            let Err(err) = train_bench(&TrainBenchOptions {
+                updates_per_step: utd,
+                ..Default::default()
+            }) else {
+                panic!("{utd} updates per env step were accepted")
+            };
+            let err = err.to_string();
+            assert!(err.contains("bench.updates_per_step"), "{utd}: {err}");
+        }
         assert!(BenchOptions::default().validate().is_ok());
     }
 
@@ -1068,5 +1105,36 @@ mod tests {
         assert!(text.contains("FAIL share"), "{text}");
         assert!(text.contains("PASS ratio"), "{text}");
         assert!(text.contains("targets: 1 of 2 met"), "{text}");
+    }
+
+    #[test]
+    fn the_end_to_end_target_is_judged_at_one_update_per_env_step_only() {
+        let at = |updates_per_step: f64| TrainBench {
+            options: TrainBenchOptions {
+                updates_per_step,
+                ..TrainBenchOptions::default()
+            },
+            learner_updates_per_s: 40.0,
+            sequential_steps_per_s: 36.0,
+            sequential_updates_per_s: 36.0,
+            overlapped_steps_per_s: 37.0,
+            overlapped_updates_per_s: 37.0,
+            overlapped_shares: vec![0.95, 0.80, 0.91, 0.85, 0.93],
+            sequential_shares: vec![0.9; 5],
+        };
+        let targets = at(1.0).targets();
+        assert_eq!(targets.len(), 1);
+        // The median of the rounds' shares, not their mean (0.888).
+        assert_eq!(targets[0].value, 0.91);
+        assert!(targets[0].met());
+        assert!(at(2.0).targets()[0].met());
+        let below = at(0.5);
+        assert!(below.targets().is_empty());
+        let text = below.to_string();
+        assert!(text.contains("0.5 update(s) per env step"), "{text}");
+        assert!(
+            text.contains("no target below 1 update per env step"),
+            "{text}"
+        );
     }
 }

@@ -50,9 +50,10 @@ pub struct TrainerConfig {
     /// Learn while the envs simulate: each step's updates run while the
     /// vector env steps the actions chosen before them, so they sample a
     /// buffer without that step's transitions (one step of data staleness,
-    /// as asynchronous actors have). A one-thread vector env steps on the
-    /// learner's thread pool, beside the update; one with more threads on
-    /// its own workers; both give the same run. Off by default: results
+    /// as asynchronous actors have). With a learner of several threads
+    /// the envs step on the learner's thread pool, beside the update; with
+    /// a one-thread learner on the vector env's workers; both give the same
+    /// run. Off by default: results
     /// then depend only on the seed, and runs are bit-identical to earlier
     /// versions.
     pub overlap: bool,
@@ -510,17 +511,19 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
     /// One overlapped vector step: the envs step `actions` while the agent
     /// makes the updates the step earns, on the buffer as it was before it.
     ///
-    /// A vector env of one thread steps on the learner's own thread pool,
-    /// beside the update (`rayon::join`): its thread then takes up the
-    /// update's work when the step is done, instead of competing with the
-    /// update's threads for the cores. A vector env with workers of its own
-    /// steps on them (`step_async`) while this thread learns.
+    /// A learner of several threads keeps them all busy, so the envs step
+    /// as tasks of the learner's own pool, beside the update
+    /// (`rayon::join`, [`VectorEnv::step_in_pool`]): a thread done with its
+    /// envs takes up the update's work, instead of the vector env's workers
+    /// competing with the update's threads for the cores. A one-thread
+    /// learner leaves the other cores to the vector env's workers
+    /// (`step_async`) while this thread learns.
     fn overlapped_step(&mut self, actions: &[f32], n_envs: usize) -> Result<VectorStep> {
         let (mut learner, envs) = self.learner_and_envs();
-        if envs.num_threads() == 1 {
-            let pool = learner.agent.pool().clone();
-            let (step, learned) =
-                pool.install(|| rayon::join(|| envs.step(actions), || learner.learn(n_envs)));
+        let pool = learner.agent.pool().clone();
+        if pool.current_num_threads() > 1 {
+            let (step, learned) = pool
+                .install(|| rayon::join(|| envs.step_in_pool(actions), || learner.learn(n_envs)));
             let step = step?;
             learned?;
             Ok(step)
