@@ -53,9 +53,8 @@ pub struct TrainerConfig {
     /// as asynchronous actors have). With a learner of several threads
     /// the envs step on the learner's thread pool, beside the update; with
     /// a one-thread learner on the vector env's workers; both give the same
-    /// run. Off by default: results
-    /// then depend only on the seed, and runs are bit-identical to earlier
-    /// versions.
+    /// run. Off by default: results then depend only on the seed, and runs
+    /// are bit-identical to earlier versions.
     pub overlap: bool,
     /// Seed of the exploration, minibatch and env-reset generators.
     pub seed: u64,
