@@ -31,6 +31,17 @@ macro_rules! cycle {
     }};
 }
 
+/// The actor's and both critics' parameters of `agent`, one after the other.
+macro_rules! params {
+    ($agent:ident) => {{
+        let mut p = $agent.actor().params().to_vec();
+        for c in $agent.critics() {
+            p.extend_from_slice(c.params());
+        }
+        p
+    }};
+}
+
 fn main() {
     use agents_base as base;
     use robocraft_agents as new;
@@ -99,4 +110,18 @@ fn main() {
         fb * 1e3,
         fa / fb
     );
+    // Both agents saw the same batches, so a change that keeps the numerics
+    // leaves their parameters equal bit for bit.
+    let (pa, pb) = (params!(a), params!(b));
+    let differ = pa.iter().zip(&pb).filter(|(x, y)| x.to_bits() != y.to_bits()).count();
+    let max = pa.iter().zip(&pb).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+    if pa.len() == pb.len() && differ == 0 {
+        println!("  parameters after {} updates each: bit-identical", 3 * (4 + ratios.len()));
+    } else {
+        println!(
+            "  parameters after {} updates each: {differ} of {} differ (largest difference {max:e})",
+            3 * (4 + ratios.len()),
+            pa.len().max(pb.len())
+        );
+    }
 }

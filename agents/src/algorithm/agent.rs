@@ -46,6 +46,7 @@ use crate::error::{AgentError, Result};
 use crate::nn::adam::Adam;
 use crate::nn::linalg::resolve_threads;
 use crate::nn::mlp::{Mlp, MlpCache, MlpSpec, Mode, SplitEvalCache};
+use crate::nn::profile::{self, Phase};
 use crate::nn::squash;
 
 /// Multiply-adds of one critic pass below which an update runs on one thread.
@@ -780,10 +781,15 @@ impl Agent {
     fn next_actions(&mut self, next_obs: &[f32], b: usize) {
         let a = self.act_dim;
         let ws = &mut self.ws;
-        self.state
-            .actor
-            .forward_eval_split(next_obs, b, &mut ws.actor_next, self.active_threads);
-        ws.sample_actions(&mut self.state.noise_rng, ActorPass::Next, (b, a));
+        profile::phase(Phase::NextActions, || {
+            self.state.actor.forward_eval_split(
+                next_obs,
+                b,
+                &mut ws.actor_next,
+                self.active_threads,
+            );
+            ws.sample_actions(&mut self.state.noise_rng, ActorPass::Next, (b, a));
+        });
     }
 
     /// Gradient of the critic loss for current rows `0..b` of each critic's
@@ -819,15 +825,17 @@ impl Agent {
         let [k0, k1] = &mut ws.critic;
         let [g0, g1] = &mut ws.critic_grads;
         let [d0, d1] = &ws.d_q;
-        par_pair(
-            threads,
-            [(c0, o0, k0, g0, d0), (c1, o1, k1, g1, d1)],
-            |_, (c, opt, cache, g, d)| {
-                g.resize(c.num_params(), 0.0);
-                c.backward(cache, d, Some(g), None, inner);
-                opt.step(c.params_mut(), g);
-            },
-        );
+        profile::phase(Phase::CriticBackward, || {
+            par_pair(
+                threads,
+                [(c0, o0, k0, g0, d0), (c1, o1, k1, g1, d1)],
+                |_, (c, opt, cache, g, d)| {
+                    g.resize(c.num_params(), 0.0);
+                    c.backward(cache, d, Some(g), None, inner);
+                    opt.step(c.params_mut(), g);
+                },
+            )
+        });
     }
 
     fn critic_step_crossq(&mut self, batch: &Batch) -> UpdateMetrics {
@@ -846,8 +854,10 @@ impl Agent {
             let [c0, c1] = &mut self.state.critics;
             let [k0, k1] = &mut ws.critic;
             let x = &ws.x;
-            par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| {
-                c.forward(x, 2 * b, Mode::Train, cache, inner);
+            profile::phase(Phase::CriticForward, || {
+                par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| {
+                    c.forward(x, 2 * b, Mode::Train, cache, inner);
+                })
             });
         }
         self.finish_critic_step(batch, NextQ::JointPass, alpha)
@@ -871,14 +881,16 @@ impl Agent {
             let [c0, c1] = &mut self.state.critics;
             let [k0, k1] = &mut ws.critic;
             let (x, x_next) = (&ws.x, &ws.x_next);
-            par_pair(
-                threads,
-                [(t0, tk0, c0, k0), (t1, tk1, c1, k1)],
-                |_, (t, tcache, c, cache)| {
-                    t.forward_eval(x_next, b, tcache, inner);
-                    c.forward(x, b, Mode::Train, cache, inner);
-                },
-            );
+            profile::phase(Phase::CriticForward, || {
+                par_pair(
+                    threads,
+                    [(t0, tk0, c0, k0), (t1, tk1, c1, k1)],
+                    |_, (t, tcache, c, cache)| {
+                        t.forward_eval(x_next, b, tcache, inner);
+                        c.forward(x, b, Mode::Train, cache, inner);
+                    },
+                )
+            });
         }
         self.finish_critic_step(batch, NextQ::TargetNets, alpha)
     }
@@ -920,17 +932,20 @@ impl Agent {
     /// and takes an Adam step.
     fn actor_backward_step(&mut self, threads: usize) {
         let ws = &mut self.ws;
-        ws.actor_grads.resize(self.state.actor.num_params(), 0.0);
-        self.state.actor.backward(
-            &mut ws.actor_train,
-            &ws.d_raw,
-            Some(&mut ws.actor_grads),
-            None,
-            threads,
-        );
-        self.state
-            .actor_opt
-            .step_on(self.state.actor.params_mut(), &ws.actor_grads, threads);
+        let state = &mut self.state;
+        profile::phase(Phase::ActorBackward, || {
+            ws.actor_grads.resize(state.actor.num_params(), 0.0);
+            state.actor.backward(
+                &mut ws.actor_train,
+                &ws.d_raw,
+                Some(&mut ws.actor_grads),
+                None,
+                threads,
+            );
+            state
+                .actor_opt
+                .step_on(state.actor.params_mut(), &ws.actor_grads, threads);
+        });
     }
 
     /// Actor update (and α's); returns (actor loss, entropy, α loss).
@@ -940,28 +955,33 @@ impl Agent {
         let threads = self.active_threads;
         let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
         let ws = &mut self.ws;
-        if self.actor_stats_frozen {
-            forward_train_keeping_stats(
-                &mut self.state.actor,
-                (obs, b),
-                &mut ws.actor_train,
-                &mut ws.actor_stats,
-                threads,
-            );
-        } else {
-            self.state
-                .actor
-                .forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
-        }
-        ws.sample_actions(&mut self.state.noise_rng, ActorPass::Train, (b, a));
+        let state = &mut self.state;
+        profile::phase(Phase::ActorForward, || {
+            if self.actor_stats_frozen {
+                forward_train_keeping_stats(
+                    &mut state.actor,
+                    (obs, b),
+                    &mut ws.actor_train,
+                    &mut ws.actor_stats,
+                    threads,
+                );
+            } else {
+                state
+                    .actor
+                    .forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
+            }
+            ws.sample_actions(&mut state.noise_rng, ActorPass::Train, (b, a));
+        });
         ws.x.resize(b * (o + a), 0.0);
         concat_rows(&mut ws.x, 0, obs, &ws.actions, b, o, a);
         {
             let [c0, c1] = &self.state.critics;
             let [k0, k1] = &mut ws.critic_eval;
             let x = &ws.x;
-            par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| {
-                c.forward_eval(x, b, cache, inner)
+            profile::phase(Phase::CriticEvalForward, || {
+                par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| {
+                    c.forward_eval(x, b, cache, inner)
+                })
             });
         }
         // loss = mean(α log π − min_k Q_k); the min's gradient goes to the smaller critic.
@@ -990,14 +1010,16 @@ impl Agent {
             let [k0, k1] = &mut ws.critic_eval;
             let [dx0, dx1] = &mut ws.d_x;
             let [d0, d1] = &ws.d_q;
-            par_pair(
-                threads,
-                [(c0, k0, dx0, d0), (c1, k1, dx1, d1)],
-                |_, (c, cache, dx, d)| {
-                    dx.resize(b * (o + a), 0.0);
-                    c.backward(cache, d, None, Some(dx), inner);
-                },
-            );
+            profile::phase(Phase::CriticEvalBackward, || {
+                par_pair(
+                    threads,
+                    [(c0, k0, dx0, d0), (c1, k1, dx1, d1)],
+                    |_, (c, cache, dx, d)| {
+                        dx.resize(b * (o + a), 0.0);
+                        c.backward(cache, d, None, Some(dx), inner);
+                    },
+                )
+            });
         }
         ws.d_actions.resize(b * a, 0.0);
         for i in 0..b {

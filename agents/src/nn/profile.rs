@@ -1,16 +1,19 @@
-//! Per-shape timing of the learner's matrix products, for `robocraft bench
-//! learner`: which products an update makes, how long each takes inside the
-//! update, and how fast `gemm` runs the same shape alone.
+//! Timing of the learner for `robocraft bench learner`: which matrix
+//! products an update makes, how long each takes inside the update, and how
+//! fast `gemm` runs the same shape alone; and how long each step of the
+//! update ([`Phase`]) takes, with the products' work done inside it.
 //!
 //! [`linalg::matmul`](crate::nn::linalg::matmul) asks [`start`] for a clock
-//! reading and hands it back to [`finish`]; both are a relaxed atomic load
-//! while profiling is off, so the products of ordinary training pay nothing
-//! measurable. While [`recording`] runs, every product in the process is
-//! counted, whichever thread makes it (the bench runs alone).
+//! reading and hands it back to [`finish`], and the agent runs each step of
+//! an update through [`phase`]; all three are a relaxed atomic load while
+//! profiling is off, so ordinary training pays nothing measurable. While
+//! [`recording`] runs, every product in the process is counted, whichever
+//! thread makes it, and credited to the step that is running (the bench
+//! runs alone, and the steps of an update follow one another).
 
 use std::collections::BTreeMap;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::time::Instant;
 
 use crate::nn::linalg::Op;
@@ -43,8 +46,131 @@ pub(crate) struct Tally {
     pub seconds: f64,
 }
 
+/// The steps of a gradient update, in the order they run. What an update
+/// does between them (targets, losses, sampling the batch's noise) is the
+/// rest of its time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(u8)]
+pub(crate) enum Phase {
+    /// The actor's evaluation-mode pass on the next observations, and the
+    /// next actions sampled from it.
+    NextActions,
+    /// Both critics' training-mode forward passes (and SAC's target critics).
+    CriticForward,
+    /// Both critics' backward passes and Adam steps.
+    CriticBackward,
+    /// The actor's training-mode pass on the observations, and the actions
+    /// sampled from it (policy-delay updates only).
+    ActorForward,
+    /// Both critics in evaluation mode on those actions.
+    CriticEvalForward,
+    /// Both critics' backward passes to the actions.
+    CriticEvalBackward,
+    /// The actor's backward pass and Adam step.
+    ActorBackward,
+    /// A step of this module's tests, which no update runs.
+    #[cfg(test)]
+    Test,
+}
+
+impl Phase {
+    /// What the step is, for a table.
+    pub fn label(self) -> &'static str {
+        match self {
+            Phase::NextActions => "next actions (actor, eval)",
+            Phase::CriticForward => "critics forward (train)",
+            Phase::CriticBackward => "critics backward + Adam",
+            Phase::ActorForward => "actor forward (train)",
+            Phase::CriticEvalForward => "critics forward (eval)",
+            Phase::CriticEvalBackward => "critics backward to actions",
+            Phase::ActorBackward => "actor backward + Adam",
+            #[cfg(test)]
+            Phase::Test => "test",
+        }
+    }
+
+    /// The step whose discriminant is `i`.
+    fn from_index(i: u8) -> Option<Phase> {
+        [
+            Phase::NextActions,
+            Phase::CriticForward,
+            Phase::CriticBackward,
+            Phase::ActorForward,
+            Phase::CriticEvalForward,
+            Phase::CriticEvalBackward,
+            Phase::ActorBackward,
+            #[cfg(test)]
+            Phase::Test,
+        ]
+        .into_iter()
+        .find(|&p| p as u8 == i)
+    }
+}
+
+/// Runs of one step, their wall time, and the work of the products made
+/// while it ran.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct PhaseTally {
+    pub calls: u64,
+    pub seconds: f64,
+    pub flop: f64,
+}
+
+/// What [`recording`] counted.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(crate) struct Recording {
+    /// Every product, by shape.
+    pub products: BTreeMap<Shape, Tally>,
+    /// Every step of the updates, in [`Phase`] order.
+    pub phases: BTreeMap<Phase, PhaseTally>,
+}
+
+impl Recording {
+    /// Adds `other`'s counts and times to these.
+    pub fn add(&mut self, other: &Recording) {
+        for (shape, t) in &other.products {
+            let e = self.products.entry(*shape).or_default();
+            e.calls += t.calls;
+            e.seconds += t.seconds;
+        }
+        for (phase, t) in &other.phases {
+            let e = self.phases.entry(*phase).or_default();
+            e.calls += t.calls;
+            e.seconds += t.seconds;
+            e.flop += t.flop;
+        }
+    }
+}
+
 static ON: AtomicBool = AtomicBool::new(false);
-static TALLIES: Mutex<BTreeMap<Shape, Tally>> = Mutex::new(BTreeMap::new());
+/// The running step's discriminant plus one; 0 between steps.
+static CURRENT: AtomicU8 = AtomicU8::new(0);
+static TALLIES: Mutex<Recording> = Mutex::new(Recording {
+    products: BTreeMap::new(),
+    phases: BTreeMap::new(),
+});
+
+fn tallies() -> std::sync::MutexGuard<'static, Recording> {
+    TALLIES.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Runs `f` as step `p` of an update, timing it while profiling is on.
+#[inline]
+pub(crate) fn phase<R>(p: Phase, f: impl FnOnce() -> R) -> R {
+    if !ON.load(Ordering::Relaxed) {
+        return f();
+    }
+    CURRENT.store(p as u8 + 1, Ordering::Relaxed);
+    let t = Instant::now();
+    let r = f();
+    let s = t.elapsed().as_secs_f64();
+    CURRENT.store(0, Ordering::Relaxed);
+    let mut tallies = tallies();
+    let e = tallies.phases.entry(p).or_default();
+    e.calls += 1;
+    e.seconds += s;
+    r
+}
 
 /// A clock reading when profiling is on.
 #[inline]
@@ -57,21 +183,25 @@ pub(crate) fn start() -> Option<Instant> {
 pub(crate) fn finish(started: Option<Instant>, shape: Shape) {
     if let Some(t) = started {
         let s = t.elapsed().as_secs_f64();
-        let mut tallies = TALLIES.lock().unwrap_or_else(|e| e.into_inner());
-        let e = tallies.entry(shape).or_default();
+        let mut tallies = tallies();
+        let e = tallies.products.entry(shape).or_default();
         e.calls += 1;
         e.seconds += s;
+        let current = CURRENT.load(Ordering::Relaxed);
+        if let Some(p) = current.checked_sub(1).and_then(Phase::from_index) {
+            tallies.phases.entry(p).or_default().flop += shape.flop();
+        }
     }
 }
 
-/// Runs `f` with profiling on; its result and the products it made.
-pub(crate) fn recording<R>(f: impl FnOnce() -> R) -> (R, BTreeMap<Shape, Tally>) {
-    TALLIES.lock().unwrap_or_else(|e| e.into_inner()).clear();
+/// Runs `f` with profiling on; its result, the products it made and the
+/// steps it ran.
+pub(crate) fn recording<R>(f: impl FnOnce() -> R) -> (R, Recording) {
+    *tallies() = Recording::default();
     ON.store(true, Ordering::Relaxed);
     let r = f();
     ON.store(false, Ordering::Relaxed);
-    let tallies = std::mem::take(&mut *TALLIES.lock().unwrap_or_else(|e| e.into_inner()));
-    (r, tallies)
+    (r, std::mem::take(&mut *tallies()))
 }
 
 #[cfg(test)]
@@ -80,16 +210,22 @@ mod tests {
     use crate::nn::linalg::matmul;
 
     #[test]
-    fn recording_counts_each_shape_and_nothing_outside_it() {
+    fn recording_counts_each_shape_and_step_and_nothing_outside_it() {
         let (a, b) = (vec![1f32; 6 * 4], vec![1f32; 4 * 3]);
         let mut c = vec![0f32; 6 * 3];
         matmul(6, 3, 4, &a, Op::N, &b, Op::N, &mut c, false, 1);
-        let ((), tallies) = recording(|| {
-            for _ in 0..3 {
-                matmul(6, 3, 4, &a, Op::N, &b, Op::N, &mut c, false, 1);
-            }
+        let ((), rec) = recording(|| {
+            phase(Phase::Test, || {
+                for _ in 0..3 {
+                    matmul(6, 3, 4, &a, Op::N, &b, Op::N, &mut c, false, 1);
+                }
+            });
             matmul(3, 6, 4, &b, Op::T, &a, Op::T, &mut c, true, 1);
+            phase(Phase::Test, || ());
         });
+        // Outside a recording a step is not counted.
+        phase(Phase::Test, || ());
+        let tallies = &rec.products;
         matmul(6, 3, 4, &a, Op::N, &b, Op::N, &mut c, false, 1);
         let plain = Shape {
             m: 6,
@@ -111,5 +247,16 @@ mod tests {
         };
         assert_eq!(tallies[&transposed].calls, 1);
         assert_eq!(plain.flop(), 144.0);
+        // The products inside a step are credited to it, the one between
+        // steps to none; the step outside the recording is not counted.
+        let step = rec.phases[&Phase::Test];
+        assert_eq!((step.calls, step.flop), (2, 3.0 * 144.0));
+        assert!(step.seconds > 0.0);
+        // Recordings add up.
+        let mut sum = rec.clone();
+        sum.add(&rec);
+        assert_eq!(sum.products[&plain].calls, 6);
+        assert_eq!(sum.phases[&Phase::Test].flop, 6.0 * 144.0);
+        assert_eq!(sum.phases[&Phase::Test].seconds, 2.0 * step.seconds);
     }
 }

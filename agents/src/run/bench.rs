@@ -16,11 +16,16 @@
 //! only ever add time, so both figures then estimate the quiet machine.
 //! The whole-round ratio is printed beside it.
 //!
-//! Then a profile of the CrossQ update's matrix products (`nn::profile`):
-//! each shape's calls, wall time and rate inside ten policy-delay cycles of
-//! updates against the same product timed alone, the share of the cores'
-//! time spent in products, and the limit the products would set at their
-//! own shapes' rates (the 512³ limit flatters thin and 256-row products).
+//! Then a profile of the CrossQ update (`nn::profile`), from the fastest
+//! fifth of twenty policy-delay cycles of updates: each product shape's
+//! calls, wall time and rate inside the update against the same product
+//! timed alone, the share of the cores' time spent in products, the limit
+//! the products would set at their own shapes' rates (the 512³ limit
+//! flatters thin and 256-row products); and each step of the update (next
+//! actions, critics forward, critics backward and Adam, the actor's steps)
+//! with its share of the update's time and the rate at which it turns its
+//! products' work over, element-wise passes and idle threads included,
+//! against the probe's.
 //!
 //! candle 0.11 runs its element-wise kernels on a thread pool that
 //! spin-waits for its workers; on a busy two-core machine that costs it a
@@ -124,6 +129,30 @@ pub struct LearnerBench {
     pub products: Vec<ProductFigure>,
     /// Wall time of one profiled update (s).
     pub profiled_update_s: f64,
+    /// The steps of the profiled updates, in the order they run.
+    #[serde(default)]
+    pub phases: Vec<PhaseFigure>,
+}
+
+/// One step of a CrossQ update (`nn::profile::Phase`), timed inside the
+/// profiled updates, with the work of the matrix products made in it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PhaseFigure {
+    /// What the step is, e.g. `critics backward + Adam`.
+    pub phase: String,
+    /// Its wall time per update (ms), policy-delay steps averaged over the
+    /// updates.
+    pub ms_per_update: f64,
+    /// The floating-point work of its products per update (GFLOP).
+    pub gflop_per_update: f64,
+}
+
+impl PhaseFigure {
+    /// The step's rate over its wall time, element-wise work and idle
+    /// threads included (GFLOP/s).
+    pub fn gflops(&self) -> f64 {
+        self.gflop_per_update / (self.ms_per_update / 1e3)
+    }
 }
 
 /// One kind of matrix product of a CrossQ update, timed inside the update
@@ -465,7 +494,7 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
     let matmul_gflops = median(probes);
     let matmul_gflops_1t = gemm_rate(1);
 
-    let (products, profiled_update_s) =
+    let (products, phases, profiled_update_s) =
         profile_products(&mut crossq, &buf, bsz, threads, &mut rng)?;
 
     let policy = PolicyHandle::from_agent(&crossq, 0);
@@ -504,35 +533,65 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
         act_stochastic_us: time_act(false)?,
         products,
         profiled_update_s,
+        phases,
     })
 }
 
-/// Times every matrix product of ten policy-delay cycles of updates, then
-/// each shape alone; the figures slowest first, and one update's wall time.
+/// Policy-delay cycles of updates profiled; the fastest fifth of them count.
+const PROFILED_CYCLES: usize = 20;
+
+/// Times every matrix product and every step of [`PROFILED_CYCLES`]
+/// policy-delay cycles of updates, then each product's shape alone. The
+/// figures are those of the fastest fifth of the cycles, the estimator of
+/// the target, so that the table explains the figure the target judges:
+/// the products slowest first, the steps in the order they run, and one
+/// update's wall time.
 fn profile_products(
     agent: &mut Agent,
     buf: &ReplayBuffer,
     batch: usize,
     threads: usize,
     rng: &mut ChaCha8Rng,
-) -> Result<(Vec<ProductFigure>, f64)> {
-    let updates = 10 * agent.config().policy_delay() as usize;
+) -> Result<(Vec<ProductFigure>, Vec<PhaseFigure>, f64)> {
+    let delay = agent.config().policy_delay() as usize;
     let mut b = Batch::default();
-    let (wall, tallies) = profile::recording(|| -> Result<f64> {
-        let t = Instant::now();
-        for _ in 0..updates {
-            buf.sample(batch, rng, &mut b);
-            agent.update(&b)?;
-        }
-        Ok(t.elapsed().as_secs_f64())
-    });
-    let wall = wall?;
+    let mut cycles = Vec::with_capacity(PROFILED_CYCLES);
+    for _ in 0..PROFILED_CYCLES {
+        let (wall, recording) = profile::recording(|| -> Result<f64> {
+            let t = Instant::now();
+            for _ in 0..delay {
+                buf.sample(batch, rng, &mut b);
+                agent.update(&b)?;
+            }
+            Ok(t.elapsed().as_secs_f64())
+        });
+        cycles.push((wall?, recording));
+    }
+    cycles.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let kept = (cycles.len() / 5).max(1);
+    let mut recording = profile::Recording::default();
+    let mut wall = 0.0;
+    for (w, r) in cycles.into_iter().take(kept) {
+        wall += w;
+        recording.add(&r);
+    }
+    let updates = kept * delay;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .expect("a thread pool");
     let u = updates as f64;
-    let mut figures: Vec<ProductFigure> = tallies
+    let phases = recording
+        .phases
+        .iter()
+        .map(|(phase, tally)| PhaseFigure {
+            phase: phase.label().into(),
+            ms_per_update: tally.seconds / u * 1e3,
+            gflop_per_update: tally.flop / u / 1e9,
+        })
+        .collect();
+    let mut figures: Vec<ProductFigure> = recording
+        .products
         .iter()
         .map(|(shape, tally)| ProductFigure {
             shape: format!(
@@ -562,7 +621,7 @@ fn profile_products(
         })
         .collect();
     figures.sort_by(|a, b| b.ms_per_update.total_cmp(&a.ms_per_update));
-    Ok((figures, wall / u))
+    Ok((figures, phases, wall / u))
 }
 
 /// Timed rounds of the 512³ probe; its rate is that of their fastest fifth.
@@ -623,6 +682,44 @@ impl LearnerBench {
             median(self.crossq_fast_limit_shares.clone()),
             MATMUL_SHARE_TARGET,
         )]
+    }
+}
+
+impl LearnerBench {
+    /// The table of an update's steps: where its time goes, and how fast
+    /// each step turns its products' work over against the 512³ probe.
+    fn write_phases(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let total_ms = self.profiled_update_s * 1e3;
+        writeln!(
+            f,
+            "  steps of one CrossQ update (the same cycles; a step's rate is its products' work over its wall time, against the probe's {:.1} GFLOP/s):",
+            self.matmul_gflops
+        )?;
+        writeln!(
+            f,
+            "    {:<30} {:>8} {:>7} {:>7} {:>9} {:>9}",
+            "step", "ms", "share", "GFLOP", "GFLOP/s", "of probe"
+        )?;
+        for p in &self.phases {
+            writeln!(
+                f,
+                "    {:<30} {:>8.2} {:>6.1}% {:>7.3} {:>9.1} {:>8.0}%",
+                p.phase,
+                p.ms_per_update,
+                100.0 * p.ms_per_update / total_ms,
+                p.gflop_per_update,
+                p.gflops(),
+                100.0 * p.gflops() / self.matmul_gflops
+            )?;
+        }
+        let rest = total_ms - self.phases.iter().map(|p| p.ms_per_update).sum::<f64>();
+        writeln!(
+            f,
+            "    {:<30} {:>8.2} {:>6.1}%",
+            "the rest (targets, losses)",
+            rest,
+            100.0 * rest / total_ms
+        )
     }
 }
 
@@ -697,7 +794,7 @@ impl fmt::Display for LearnerBench {
         if !self.products.is_empty() {
             writeln!(
                 f,
-                "  products of one CrossQ update ({:.1} ms profiled; {:.2} GFLOP, the formula {:.2}):",
+                "  products of one CrossQ update (the fastest fifth of {PROFILED_CYCLES} policy-delay cycles: {:.1} ms; {:.2} GFLOP, the formula {:.2}):",
                 self.profiled_update_s * 1e3,
                 self.profiled_gflop_per_update(),
                 self.crossq_gflop_per_update
@@ -728,6 +825,9 @@ impl fmt::Display for LearnerBench {
                 self.shape_limit(),
                 100.0 * self.crossq_updates_per_s / self.shape_limit()
             )?;
+        }
+        if !self.phases.is_empty() {
+            self.write_phases(f)?;
         }
         write_targets(f, &self.targets())
     }
