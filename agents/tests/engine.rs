@@ -176,6 +176,79 @@ fn eval_pass_split_by_rows_equals_one_pass_on_any_thread_count() {
 }
 
 #[test]
+fn eval_pass_beside_train_pass_equals_one_after_the_other() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let spec = MlpSpec {
+        input: 27,
+        hidden: vec![96, 64],
+        output: 10,
+        batch_norm: true,
+    };
+    let brn = BrnConfig {
+        warmup_steps: 2,
+        ..BrnConfig::default()
+    };
+    let mut start = Mlp::new(spec, brn, &mut rng);
+    let mut warm = MlpCache::default();
+    for _ in 0..3 {
+        start.forward(
+            &random(64 * 27, &mut rng, 2.0),
+            64,
+            Mode::Train,
+            &mut warm,
+            1,
+        );
+    }
+    let (eval_x, train_x) = (
+        random(40 * 27, &mut rng, 2.0),
+        random(33 * 27, &mut rng, 2.0),
+    );
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    for keep_stats in [false, true] {
+        // One after the other: the eval pass first, then the train pass.
+        let mut seq = start.clone();
+        let (mut seq_eval, mut seq_train) = (SplitEvalCache::default(), MlpCache::default());
+        seq.forward_eval_split(&eval_x, 40, &mut seq_eval, 1);
+        let stats_before = seq.stats().to_vec();
+        seq.forward(&train_x, 33, Mode::Train, &mut seq_train, 2);
+        assert_ne!(
+            seq.stats(),
+            &stats_before[..],
+            "the train pass moved no statistics"
+        );
+        if keep_stats {
+            seq.stats_mut().copy_from_slice(&stats_before);
+        }
+        // Side by side.
+        let mut both = start.clone();
+        let (mut eval, mut train) = (SplitEvalCache::default(), MlpCache::default());
+        let mut scratch = Vec::new();
+        pool.install(|| {
+            both.forward_eval_beside_train(
+                (&eval_x, 40, &mut eval),
+                (&train_x, 33, &mut train),
+                keep_stats,
+                &mut scratch,
+            )
+        });
+        let tag = format!("keep_stats={keep_stats}");
+        assert_eq!(eval.output(), seq_eval.output(), "{tag}: eval outputs");
+        assert_eq!(train.output(), seq_train.output(), "{tag}: train outputs");
+        assert_eq!(both.stats(), seq.stats(), "{tag}: running statistics");
+        assert_eq!(both.bn_steps(), seq.bn_steps(), "{tag}: BRN clock");
+        // The same backward pass from either train cache.
+        let d = random(33 * 10, &mut rng, 1.0);
+        let (mut g_seq, mut g_both) = (vec![0f32; seq.num_params()], vec![0f32; both.num_params()]);
+        seq.backward(&mut seq_train, &d, Some(&mut g_seq), None, 1);
+        both.backward(&mut train, &d, Some(&mut g_both), None, 1);
+        assert_eq!(g_both, g_seq, "{tag}: gradients");
+    }
+}
+
+#[test]
 fn adam_steps_the_same_on_any_thread_count() {
     let mut rng = ChaCha8Rng::seed_from_u64(10);
     let n = 1001;

@@ -77,6 +77,9 @@ struct Workspace {
     actor_stats: Vec<f32>,
     actor_next: SplitEvalCache,
     actor_train: MlpCache,
+    /// Whether `actor_train` already holds this update's training-mode
+    /// pass of the actor (run beside the next actions' pass).
+    actor_train_ready: bool,
     critic: [MlpCache; 2],
     critic_eval: [MlpCache; 2],
     target: [MlpCache; 2],
@@ -750,6 +753,15 @@ impl Agent {
         };
         // The targets are taken out for the step, so that it can borrow
         // them beside the critics it trains, and put back Polyak-updated.
+        let actor_due = !self.actor_frozen
+            && self
+                .state
+                .n_updates
+                .is_multiple_of(self.config.policy_delay() as u64);
+        // The actor's training pass depends only on the actor and the
+        // batch, not on the critics' step: with two threads it runs at the
+        // start, beside the next actions' pass.
+        self.next_actions(batch, actor_due && self.active_threads > 1);
         let mut metrics = match std::mem::replace(&mut self.state.targets, CriticTargets::None) {
             CriticTargets::None => self.critic_step_crossq(batch),
             CriticTargets::Polyak(mut targets) => {
@@ -761,12 +773,7 @@ impl Agent {
                 m
             }
         };
-        if !self.actor_frozen
-            && self
-                .state
-                .n_updates
-                .is_multiple_of(self.config.policy_delay() as u64)
-        {
+        if actor_due {
             let (actor_loss, entropy, alpha_loss) = self.actor_step(&batch.obs, batch.rows);
             metrics.actor_loss = Some(actor_loss);
             metrics.entropy = Some(entropy);
@@ -777,19 +784,34 @@ impl Agent {
     }
 
     /// Next actions and their log-probabilities from the actor in eval mode
-    /// (into `ws.actions`, `ws.log_prob`).
-    fn next_actions(&mut self, next_obs: &[f32], b: usize) {
-        let a = self.act_dim;
+    /// (into `ws.actions`, `ws.log_prob`); with `with_train_pass`, the
+    /// actor's training-mode pass on the batch's observations too, beside
+    /// it (into `ws.actor_train`, for the actor step).
+    fn next_actions(&mut self, batch: &Batch, with_train_pass: bool) {
+        let (b, a) = (batch.rows, self.act_dim);
         let ws = &mut self.ws;
-        profile::phase(Phase::NextActions, || {
-            self.state.actor.forward_eval_split(
-                next_obs,
-                b,
-                &mut ws.actor_next,
-                self.active_threads,
-            );
-            ws.sample_actions(&mut self.state.noise_rng, ActorPass::Next, (b, a));
-        });
+        let actor = &mut self.state.actor;
+        if with_train_pass {
+            profile::phase(Phase::ActorPasses, || {
+                actor.forward_eval_beside_train(
+                    (&batch.next_obs, b, &mut ws.actor_next),
+                    (&batch.obs, b, &mut ws.actor_train),
+                    self.actor_stats_frozen,
+                    &mut ws.actor_stats,
+                )
+            });
+            ws.actor_train_ready = true;
+        } else {
+            profile::phase(Phase::NextActions, || {
+                actor.forward_eval_split(
+                    &batch.next_obs,
+                    b,
+                    &mut ws.actor_next,
+                    self.active_threads,
+                )
+            });
+        }
+        ws.sample_actions(&mut self.state.noise_rng, ActorPass::Next, (b, a));
     }
 
     /// Gradient of the critic loss for current rows `0..b` of each critic's
@@ -842,7 +864,6 @@ impl Agent {
         let b = batch.rows;
         let (o, a) = (self.obs_dim, self.act_dim);
         let alpha = self.ent_coef();
-        self.next_actions(&batch.next_obs, b);
         // One joint batch: rows 0..b are (s, a), rows b..2b are (s', a').
         let ws = &mut self.ws;
         ws.x.resize(2 * b * (o + a), 0.0);
@@ -867,7 +888,6 @@ impl Agent {
         let b = batch.rows;
         let (o, a) = (self.obs_dim, self.act_dim);
         let alpha = self.ent_coef();
-        self.next_actions(&batch.next_obs, b);
         let threads = self.active_threads;
         let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
         let ws = &mut self.ws;
@@ -957,7 +977,9 @@ impl Agent {
         let ws = &mut self.ws;
         let state = &mut self.state;
         profile::phase(Phase::ActorForward, || {
-            if self.actor_stats_frozen {
+            if std::mem::take(&mut ws.actor_train_ready) {
+                // Already run beside the next actions.
+            } else if self.actor_stats_frozen {
                 forward_train_keeping_stats(
                     &mut state.actor,
                     (obs, b),

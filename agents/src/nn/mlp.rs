@@ -477,6 +477,60 @@ impl Mlp {
         }
     }
 
+    /// An evaluation-mode pass over `eval` and a training-mode pass over
+    /// `train`, side by side, one per thread of the current rayon pool
+    /// (each on one thread): bit-identical to [`Mlp::forward_eval_split`]
+    /// of `eval` followed by [`Mlp::forward`] of `train` in `Mode::Train`.
+    /// The evaluation pass reads the running statistics as they were before
+    /// the training pass, which moves a copy of them (in `scratch`) and
+    /// writes it back after both finish, unless `keep_stats` (then the
+    /// running statistics stay as they were, as with frozen statistics;
+    /// the BRN clock advances either way, as [`Mlp::forward`]'s does).
+    ///
+    /// The agent runs the actor's two passes of a policy-delay update this
+    /// way: each is a whole 256-row pass on one core, where one after the
+    /// other each would be split over both.
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward_eval_beside_train(
+        &mut self,
+        eval: (&[f32], usize, &mut SplitEvalCache),
+        train: (&[f32], usize, &mut MlpCache),
+        keep_stats: bool,
+        scratch: &mut Vec<f32>,
+    ) {
+        let limits = self.brn.limits(self.bn_steps);
+        if self.spec.batch_norm {
+            self.bn_steps += 1;
+        }
+        scratch.clear();
+        scratch.extend_from_slice(&self.stats);
+        let (eval_input, eval_rows, eval_cache) = eval;
+        let (train_input, train_rows, train_cache) = train;
+        let this = &*self;
+        rayon::join(
+            || this.forward_eval_split(eval_input, eval_rows, eval_cache, 1),
+            || {
+                forward_impl(
+                    &this.spec,
+                    &this.brn,
+                    &this.layers,
+                    this.bn_in,
+                    &this.params,
+                    StatsRef::Mut(&mut scratch[..]),
+                    train_input,
+                    train_rows,
+                    Mode::Train,
+                    limits,
+                    train_cache,
+                    1,
+                )
+            },
+        );
+        if !keep_stats {
+            self.stats.copy_from_slice(scratch);
+        }
+    }
+
     /// Backward pass of the last forward in `cache`, from `d_out` (rows ×
     /// output). Writes parameter gradients into `grads` (same layout as
     /// [`Mlp::params`]; train mode only) and the input gradient into

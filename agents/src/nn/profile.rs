@@ -52,15 +52,17 @@ pub(crate) struct Tally {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 #[repr(u8)]
 pub(crate) enum Phase {
-    /// The actor's evaluation-mode pass on the next observations, and the
-    /// next actions sampled from it.
+    /// The actor's evaluation-mode pass on the next observations.
     NextActions,
+    /// That pass beside the actor's training-mode pass on the observations,
+    /// one per thread (policy-delay updates on two or more threads).
+    ActorPasses,
     /// Both critics' training-mode forward passes (and SAC's target critics).
     CriticForward,
     /// Both critics' backward passes and Adam steps.
     CriticBackward,
-    /// The actor's training-mode pass on the observations, and the actions
-    /// sampled from it (policy-delay updates only).
+    /// The actor's training-mode pass on the observations where it did not
+    /// run beside the next actions (policy-delay updates only).
     ActorForward,
     /// Both critics in evaluation mode on those actions.
     CriticEvalForward,
@@ -78,6 +80,7 @@ impl Phase {
     pub fn label(self) -> &'static str {
         match self {
             Phase::NextActions => "next actions (actor, eval)",
+            Phase::ActorPasses => "next actions beside actor train",
             Phase::CriticForward => "critics forward (train)",
             Phase::CriticBackward => "critics backward + Adam",
             Phase::ActorForward => "actor forward (train)",
@@ -93,6 +96,7 @@ impl Phase {
     fn from_index(i: u8) -> Option<Phase> {
         [
             Phase::NextActions,
+            Phase::ActorPasses,
             Phase::CriticForward,
             Phase::CriticBackward,
             Phase::ActorForward,
