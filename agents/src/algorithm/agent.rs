@@ -30,6 +30,9 @@
 //! each product across the cores. The actor's evaluation-mode pass on the
 //! next observations is split the same way, by rows: one block of the batch
 //! per thread ([`Mlp::forward_eval_split`]), bit-identical to one pass.
+//! On a policy-delay update the actor's training-mode pass, which needs
+//! only the actor and the batch, runs at the start beside that pass, one
+//! whole pass per thread ([`Mlp::forward_eval_beside_train`]).
 //! [`crate::algorithm::candle_ref`] holds the same
 //! update in candle's tensor ops, the reference the tests compare against.
 
@@ -751,8 +754,6 @@ impl Agent {
         } else {
             self.threads
         };
-        // The targets are taken out for the step, so that it can borrow
-        // them beside the critics it trains, and put back Polyak-updated.
         let actor_due = !self.actor_frozen
             && self
                 .state
@@ -762,6 +763,8 @@ impl Agent {
         // batch, not on the critics' step: with two threads it runs at the
         // start, beside the next actions' pass.
         self.next_actions(batch, actor_due && self.active_threads > 1);
+        // The targets are taken out for the step, so that it can borrow
+        // them beside the critics it trains, and put back Polyak-updated.
         let mut metrics = match std::mem::replace(&mut self.state.targets, CriticTargets::None) {
             CriticTargets::None => self.critic_step_crossq(batch),
             CriticTargets::Polyak(mut targets) => {

@@ -490,7 +490,6 @@ impl Mlp {
     /// The agent runs the actor's two passes of a policy-delay update this
     /// way: each is a whole 256-row pass on one core, where one after the
     /// other each would be split over both.
-    #[allow(clippy::too_many_arguments)]
     pub fn forward_eval_beside_train(
         &mut self,
         eval: (&[f32], usize, &mut SplitEvalCache),
