@@ -140,21 +140,29 @@ fn joint_forward_equals_two_separate_passes_in_eval_mode() {
     assert_ne!(&cj.output()[..16 * 3], ca.output());
 }
 
-#[test]
-fn eval_pass_split_by_rows_equals_one_pass_on_any_thread_count() {
-    let mut rng = ChaCha8Rng::seed_from_u64(9);
+/// An actor-shaped network (27 inputs, [96, 64], 10 outputs) with BRN,
+/// after three training passes on random batches, so that its running
+/// statistics are away from their initial values.
+fn actor_sized_net(brn: BrnConfig, rng: &mut ChaCha8Rng) -> Mlp {
     let spec = MlpSpec {
         input: 27,
         hidden: vec![96, 64],
         output: 10,
         batch_norm: true,
     };
-    let mut net = Mlp::new(spec, BrnConfig::default(), &mut rng);
+    let mut net = Mlp::new(spec, brn, rng);
     let mut cache = MlpCache::default();
     for _ in 0..3 {
-        let x = random(64 * 27, &mut rng, 2.0);
+        let x = random(64 * 27, rng, 2.0);
         net.forward(&x, 64, Mode::Train, &mut cache, 1);
     }
+    net
+}
+
+#[test]
+fn eval_pass_split_by_rows_equals_one_pass_on_any_thread_count() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let net = actor_sized_net(BrnConfig::default(), &mut rng);
     // 37 rows: blocks of unequal length on 2 and 3 threads.
     let rows = 37;
     let x = random(rows * 27, &mut rng, 2.0);
@@ -178,27 +186,11 @@ fn eval_pass_split_by_rows_equals_one_pass_on_any_thread_count() {
 #[test]
 fn eval_pass_beside_train_pass_equals_one_after_the_other() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let spec = MlpSpec {
-        input: 27,
-        hidden: vec![96, 64],
-        output: 10,
-        batch_norm: true,
-    };
     let brn = BrnConfig {
         warmup_steps: 2,
         ..BrnConfig::default()
     };
-    let mut start = Mlp::new(spec, brn, &mut rng);
-    let mut warm = MlpCache::default();
-    for _ in 0..3 {
-        start.forward(
-            &random(64 * 27, &mut rng, 2.0),
-            64,
-            Mode::Train,
-            &mut warm,
-            1,
-        );
-    }
+    let start = actor_sized_net(brn, &mut rng);
     let (eval_x, train_x) = (
         random(40 * 27, &mut rng, 2.0),
         random(33 * 27, &mut rng, 2.0),

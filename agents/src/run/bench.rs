@@ -683,9 +683,7 @@ impl LearnerBench {
             MATMUL_SHARE_TARGET,
         )]
     }
-}
 
-impl LearnerBench {
     /// The table of an update's steps: where its time goes, and how fast
     /// each step turns its products' work over against the 512³ probe.
     fn write_phases(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
