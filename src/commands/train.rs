@@ -35,6 +35,10 @@ pub struct Args {
     /// Seed of the run.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Log losses, mean Q and its allowed range to TensorBoard every this
+    /// many env steps (default 200).
+    #[arg(long, value_name = "STEPS")]
+    pub log_every: Option<u64>,
     /// Run folder; a folder that holds a run is resumed.
     #[arg(long)]
     pub out: PathBuf,
@@ -69,6 +73,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(seed) = args.seed {
         config.agent.seed = seed;
         config.trainer.seed = seed;
+    }
+    if let Some(n) = args.log_every {
+        config.trainer.log_every = n;
     }
     if args.init_from.is_some() {
         config.init_from = args.init_from.clone();

@@ -13,7 +13,8 @@
 //!   checkpoint against the task it is run on ([`resolve_observation`],
 //!   `task_check.rs`); weight averaging ([`average_checkpoints`]);
 //! - DAgger distillation ([`distill`]); `episodes.csv` (`episode_log.rs`);
-//!   TensorBoard ([`tensorboard`]); `robocraft bench learner` ([`mod@bench`]).
+//!   TensorBoard ([`tensorboard`]) with the critics' value range beside
+//!   their mean Q ([`value_bound`]); `robocraft bench learner` ([`mod@bench`]).
 
 pub(crate) mod averaging;
 pub mod bench;
@@ -27,6 +28,7 @@ pub(crate) mod selection;
 pub(crate) mod task_check;
 pub mod tensorboard;
 pub(crate) mod trainer;
+pub mod value_bound;
 
 pub use averaging::{average_checkpoints, refresh_actor_statistics};
 pub use checkpoint::{
@@ -45,4 +47,6 @@ pub use evaluation::{
 pub use run_folder::{RobotEval, TrainConfig, TrainSummary, train};
 pub use selection::{CandidateScore, FallSet, RobotScore, rank};
 pub use task_check::{checkpoint_observation, fall_recovery_observation, resolve_observation};
-pub use trainer::{EpisodeStat, MetricSums, Progress, Trainer, TrainerConfig, TrainerState};
+pub use trainer::{
+    EpisodeStat, MetricSums, Progress, Trainer, TrainerConfig, TrainerState, WarningHook,
+};

@@ -544,6 +544,11 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     trainer.set_logger(Some(Box::new(events.clone())));
 
     let bar = steps_bar(config.total_steps, trainer.env_steps(), progress)?;
+    // Warnings (critics leaving their value range) print above the bar.
+    let warn_bar = bar.clone();
+    trainer.set_warning_hook(Some(Box::new(move |m: &str| {
+        warn_bar.suspend(|| eprintln!("warning: {m}"))
+    })));
 
     let mut episode_log = EpisodeLog::open(
         &run_dir.join("episodes.csv"),

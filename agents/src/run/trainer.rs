@@ -28,6 +28,7 @@ use crate::algorithm::agent::{Agent, UpdateMetrics};
 use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::error::{AgentError, Result};
 use crate::run::tensorboard::ScalarSink;
+use crate::run::value_bound::soft_value_range;
 use robocraft_env::vector::{VectorEnv, VectorStep};
 use robocraft_env::{Env, Info};
 
@@ -58,7 +59,9 @@ pub struct TrainerConfig {
     pub overlap: bool,
     /// Seed of the exploration, minibatch and env-reset generators.
     pub seed: u64,
-    /// Loss scalars are averaged and logged every this many env steps.
+    /// Loss scalars are averaged and logged every this many env steps
+    /// (with the range of values the critics may take, see
+    /// [`crate::run::value_bound`]).
     pub log_every: u64,
 }
 
@@ -67,7 +70,8 @@ fn default_true() -> bool {
 }
 
 impl Default for TrainerConfig {
-    /// SB3 / sbx defaults: a buffer of 10⁶, 100 random steps first, one update per step.
+    /// SB3 / sbx defaults: a buffer of 10⁶, 100 random steps first, one
+    /// update per step; losses logged every 200 env steps.
     fn default() -> Self {
         Self {
             buffer_size: 1_000_000,
@@ -76,7 +80,7 @@ impl Default for TrainerConfig {
             updates_per_step: 1.0,
             overlap: false,
             seed: 0,
-            log_every: 1000,
+            log_every: 200,
         }
     }
 }
@@ -182,6 +186,10 @@ pub struct TrainerState {
     /// empty, in checkpoints from before it was saved).
     #[serde(default)]
     pub log_window: MetricSums,
+    /// The least and largest reward stored so far (for the critics' value
+    /// range; absent in checkpoints from before it was kept).
+    #[serde(default)]
+    pub reward_range: Option<(f64, f64)>,
 }
 
 /// Accumulated loss scalars between two log points.
@@ -212,6 +220,15 @@ impl MetricSums {
                 acc.1 += 1;
             }
         }
+    }
+
+    /// The window's mean Q, α and entropy (where the actor was updated).
+    fn means(&self) -> Option<(f64, f64, Option<f64>)> {
+        let n = self.n as f64;
+        (self.n > 0).then(|| {
+            let (s, k) = self.entropy;
+            (self.q / n, self.alpha / n, (k > 0).then(|| s / k as f64))
+        })
     }
 
     fn log(&mut self, sink: &mut dyn ScalarSink, step: u64) {
@@ -287,7 +304,15 @@ pub struct Trainer<E: Env + 'static, A: BorrowMut<Agent> = Agent> {
     last_metrics: Option<UpdateMetrics>,
     logger: Option<Box<dyn ScalarSink>>,
     episode_log: Vec<EpisodeStat>,
+    /// Where warnings go (standard error when unset).
+    warn: Option<WarningHook>,
+    /// Whether the critics' mean Q was outside its range at the last log point.
+    q_outside: bool,
 }
+
+/// A receiver of the trainer's warnings (e.g. one that prints them above a
+/// progress bar).
+pub type WarningHook = Box<dyn FnMut(&str) + Send>;
 
 impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
     /// A trainer with an empty buffer; the envs are reset from a seed drawn
@@ -306,6 +331,7 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
             reset_seed,
             recent: VecDeque::new(),
             log_window: MetricSums::default(),
+            reward_range: None,
         };
         let (o, a) = (agent.borrow().obs_dim(), agent.borrow().act_dim());
         let buffer = ReplayBuffer::new(config.buffer_size, o, a)?;
@@ -353,12 +379,64 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
             last_metrics: None,
             logger: None,
             episode_log: Vec::new(),
+            warn: None,
+            q_outside: false,
         })
     }
 
     /// Sends scalars to `sink` (e.g. a TensorBoard [`crate::run::tensorboard::EventWriter`]).
     pub fn set_logger(&mut self, sink: Option<Box<dyn ScalarSink>>) {
         self.logger = sink;
+    }
+
+    /// Sends warnings (e.g. critics whose mean Q left the range the rewards
+    /// allow) to `hook` instead of standard error.
+    pub fn set_warning_hook(&mut self, hook: Option<WarningHook>) {
+        self.warn = hook;
+    }
+
+    fn warning(&mut self, message: &str) {
+        match self.warn.as_mut() {
+            Some(hook) => hook(message),
+            None => eprintln!("robocraft: warning: {message}"),
+        }
+    }
+
+    /// Logs the window's loss scalars, the critics' value range beside
+    /// their mean Q, and warns when Q enters or leaves that range.
+    fn log_window(&mut self) {
+        let step = self.state.env_steps;
+        let means = self.state.log_window.means();
+        let Some(l) = self.logger.as_mut() else {
+            return;
+        };
+        self.state.log_window.log(l.as_mut(), step);
+        let (Some((q, alpha, entropy)), Some(rewards)) = (means, self.state.reward_range) else {
+            return;
+        };
+        let gamma = self.agent.borrow().config().gamma as f64;
+        let act_dim = self.agent.borrow().act_dim();
+        let Some(range) = soft_value_range(rewards, gamma, alpha, act_dim, entropy) else {
+            return;
+        };
+        l.scalar("train/q_bound_low", step, range.low);
+        l.scalar("train/q_bound_high", step, range.high);
+        let outside = range.excludes(q);
+        if outside != self.q_outside {
+            self.q_outside = outside;
+            let message = if outside {
+                format!(
+                    "at env step {step} the critics' mean Q {q:.2} left [{:.2}, {:.2}], the soft values that rewards in [{:.3}, {:.3}], γ {gamma:.4} and α {alpha:.3} allow: the critics are diverging (lower the learning rate, or resume from an earlier checkpoint)",
+                    range.low, range.high, rewards.0, rewards.1
+                )
+            } else {
+                format!(
+                    "at env step {step} the critics' mean Q {q:.2} is back in [{:.2}, {:.2}]",
+                    range.low, range.high
+                )
+            };
+            self.warning(&message);
+        }
     }
 
     /// The agent.
@@ -577,6 +655,9 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
                     next,
                     step.terminated[i],
                 )?;
+                let r = step.rewards[i] as f32 as f64;
+                let (lo, hi) = self.state.reward_range.unwrap_or((r, r));
+                self.state.reward_range = Some((lo.min(r), hi.max(r)));
                 self.ep_returns[i] += step.rewards[i];
                 self.ep_lengths[i] += 1;
             }
@@ -598,8 +679,8 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
             if self.state.env_steps >= next_log {
                 next_log =
                     (self.state.env_steps / self.config.log_every + 1) * self.config.log_every;
+                self.log_window();
                 if let Some(l) = self.logger.as_mut() {
-                    self.state.log_window.log(l.as_mut(), self.state.env_steps);
                     l.scalar("time/steps_per_second", self.state.env_steps, sps);
                     l.flush();
                 }
