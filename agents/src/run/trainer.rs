@@ -426,7 +426,7 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
             self.q_outside = outside;
             let message = if outside {
                 format!(
-                    "at env step {step} the critics' mean Q {q:.2} left [{:.2}, {:.2}], the soft values that rewards in [{:.3}, {:.3}], γ {gamma:.4} and α {alpha:.3} allow: the critics are diverging (lower the learning rate, or resume from an earlier checkpoint)",
+                    "at env step {step} the critics' mean Q {q:.2} left [{:.2}, {:.2}], the soft values that rewards in [{:.3}, {:.3}], γ {gamma:.4} and α {alpha:.3} allow: the critics over- or underestimate. Early in a run, while α falls from its initial value, CrossQ overshoots like this for a few thousand steps (sbx's CrossQ too, see docs/learning_parity.md); if it lasts, lower the learning rate or resume from an earlier checkpoint",
                     range.low, range.high, rewards.0, rewards.1
                 )
             } else {
