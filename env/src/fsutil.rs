@@ -1,7 +1,9 @@
 //! Small file helpers: atomic writes (write to a temporary file, then rename),
 //! so that a killed process never leaves a half-written file behind; sealed
 //! JSON, so that a run's saved state edited by hand is noticed on resume;
-//! and the one-writer lock of a run folder.
+//! and the one-writer lock of a run folder. None of them follows a symbolic
+//! link or writes over a special file where it creates or replaces a file
+//! ([`check_replaceable`]).
 
 use std::io::Write;
 use std::path::Path;
@@ -64,22 +66,120 @@ pub fn read_json_sealed<T: DeserializeOwned>(path: impl AsRef<Path>) -> Result<T
         .map_err(|e| bad(format!("corrupt: {e}")))
 }
 
+/// What a path is when it is not a regular file, for refusals.
+fn kind_of(meta: &std::fs::Metadata) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    let t = meta.file_type();
+    if t.is_symlink() {
+        "a symbolic link"
+    } else if t.is_dir() {
+        "a folder"
+    } else if t.is_fifo() {
+        "a named pipe"
+    } else if t.is_block_device() || t.is_char_device() {
+        "a device"
+    } else if t.is_socket() {
+        "a socket"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// Refuses a `path` that this program would replace or truncate but that
+/// is not a regular file (a symbolic link, a named pipe, a device, a
+/// folder): writing over it would replace a file elsewhere, or a special
+/// file, with a regular one. A path that does not exist is fine.
+pub fn check_replaceable(path: &Path) -> Result<()> {
+    match std::fs::symlink_metadata(path) {
+        Ok(meta) if meta.file_type().is_file() => Ok(()),
+        Ok(meta) => Err(EnvError::Other(format!(
+            "{}: is {}, not a regular file; refusing to write over it (give the path of a new or \
+             regular file)",
+            path.display(),
+            kind_of(&meta)
+        ))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(EnvError::io(path, e)),
+    }
+}
+
+/// Opens `path` for writing without following a symbolic link: created
+/// (or, with `append`, opened at its end; otherwise truncated) only where
+/// it is a regular file or new. A named pipe, a device or a link in its
+/// place is refused with an error that names it, rather than written into
+/// or through. For files written as a stream (logs, event files, images);
+/// whole files go through [`write_atomic`].
+pub fn open_for_writing(path: impl AsRef<Path>, append: bool) -> Result<std::fs::File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let path = path.as_ref();
+    check_replaceable(path)?;
+    let mut options = std::fs::OpenOptions::new();
+    options
+        .create(true)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK);
+    if append {
+        options.append(true);
+    } else {
+        options.write(true).truncate(true);
+    }
+    let file = options.open(path).map_err(|e| EnvError::io(path, e))?;
+    // Checked again on what was opened: something may have been put there
+    // between the check and the open.
+    let meta = file.metadata().map_err(|e| EnvError::io(path, e))?;
+    if !meta.file_type().is_file() {
+        return Err(EnvError::Other(format!(
+            "{}: is {}, not a regular file; refusing to write into it",
+            path.display(),
+            kind_of(&meta)
+        )));
+    }
+    Ok(file)
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder,
 /// flushed to disk, then renamed over `path`. Creates the parent folder.
+///
+/// The temporary file has a unique name and is created exclusively
+/// (`O_EXCL`, `O_NOFOLLOW`), so that nothing planted under that name is
+/// followed or reused; it is removed when the write fails. `path` itself
+/// must be a regular file or new ([`check_replaceable`]): a symbolic link,
+/// a named pipe or a device given as an output is refused, not replaced.
 pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
+    use std::os::unix::fs::OpenOptionsExt;
+    static TEMPS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let path = path.as_ref();
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(|e| EnvError::io(dir, e))?;
+    check_replaceable(path)?;
     let file_name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
-    let tmp = dir.join(format!(".{file_name}.tmp{}", std::process::id()));
-    let mut f = std::fs::File::create(&tmp).map_err(|e| EnvError::io(&tmp, e))?;
-    f.write_all(bytes).map_err(|e| EnvError::io(&tmp, e))?;
-    f.sync_all().map_err(|e| EnvError::io(&tmp, e))?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(|e| EnvError::io(path, e))
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let tmp = dir.join(format!(
+        ".{file_name}.tmp{}-{}-{nanos:08x}",
+        std::process::id(),
+        TEMPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+    ));
+    let written = (|| {
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .custom_flags(libc::O_NOFOLLOW)
+            .open(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    })();
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(EnvError::io(&tmp, e));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        EnvError::io(path, e)
+    })
 }
 
 /// The exclusive lock of a run folder: one writer per folder.
@@ -114,13 +214,28 @@ impl RunLock {
         let dir = dir.as_ref();
         std::fs::create_dir_all(dir).map_err(|e| EnvError::io(dir, e))?;
         let path = dir.join(Self::FILE_NAME);
-        let mut file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)
-            .map_err(|e| EnvError::io(&path, e))?;
+        // Opened without following a link and without truncating: a lock
+        // file planted as a link to another file must not empty that file.
+        check_replaceable(&path)?;
+        let mut file = {
+            use std::os::unix::fs::OpenOptionsExt;
+            std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
+                .open(&path)
+                .map_err(|e| EnvError::io(&path, e))?
+        };
+        let meta = file.metadata().map_err(|e| EnvError::io(&path, e))?;
+        if !meta.file_type().is_file() {
+            return Err(EnvError::Other(format!(
+                "{}: is {}, not a regular file; a run folder's lock must be one (remove it)",
+                path.display(),
+                kind_of(&meta)
+            )));
+        }
         match file.try_lock() {
             Ok(()) => {}
             Err(std::fs::TryLockError::WouldBlock) => {

@@ -75,13 +75,21 @@ impl GridFolder {
         }
         // Every cell checked before anything is written: a bad grid leaves no folder.
         let cells = spec.cells();
-        static PROBES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-        let probe = std::env::temp_dir().join(format!(
-            "robocraft-grid-override-{}-{}.toml",
-            std::process::id(),
-            PROBES.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
-        ));
-        write(&probe, &spec.override_toml())?;
+        // A temporary file of a random name, created exclusively: nothing
+        // another user planted in the shared temp folder is followed.
+        let mut probe_file = tempfile::Builder::new()
+            .prefix("robocraft-grid-override-")
+            .suffix(".toml")
+            .tempfile()
+            .context("creating a temporary file for the grid file's [override] check")?;
+        {
+            use std::io::Write;
+            probe_file
+                .write_all(spec.override_toml().as_bytes())
+                .and_then(|()| probe_file.flush())
+                .with_context(|| format!("writing {}", probe_file.path().display()))?;
+        }
+        let probe = probe_file.path().to_path_buf();
         let checked: anyhow::Result<()> = cells.iter().try_for_each(|cell| {
             cell_config(spec, cell, &probe)
                 .map(|_| ())
@@ -94,7 +102,7 @@ impl GridFolder {
                     )
                 })
         });
-        let _ = std::fs::remove_file(&probe);
+        drop(probe_file);
         checked?;
         std::fs::create_dir_all(root.join("cells"))
             .with_context(|| format!("creating {}", root.display()))?;

@@ -104,8 +104,89 @@ pub fn cells_to_submit(folder: &GridFolder) -> (Vec<Cell>, Vec<String>) {
     (run, held)
 }
 
-/// The text of the job-array script for `cells`.
-pub fn script_text(folder: &GridFolder, exe: &Path, cells: &[Cell], cells_file: &Path) -> String {
+/// Refuses a `value` (named `what`) that cannot go into the script
+/// safely: a control character (a newline would end a comment or an
+/// `#SBATCH` line and start a command), or, where `token`, a space or a
+/// quote (an `#SBATCH` option's value is one word).
+fn check_script_text(what: &str, value: &str, token: bool) -> anyhow::Result<()> {
+    let bad = value
+        .chars()
+        .find(|&c| c.is_control() || (token && (c.is_whitespace() || c == '"' || c == '\'')));
+    match bad {
+        Some(c) => anyhow::bail!(
+            "{what} {value:?} has the character {c:?}, which cannot go into a Slurm script: \
+             {} (rename it, or choose another)",
+            if token {
+                "an #SBATCH value is one word without control characters, spaces or quotes"
+            } else {
+                "names and paths in it may not hold control characters such as newlines"
+            }
+        ),
+        None => Ok(()),
+    }
+}
+
+/// Every name, path and setting that the script for `cells` would hold,
+/// checked with [`check_script_text`].
+fn check_script_inputs(
+    folder: &GridFolder,
+    exe: &Path,
+    cells: &[Cell],
+    cells_file: &Path,
+) -> anyhow::Result<()> {
+    let spec = &folder.record.spec;
+    let r = &spec.slurm;
+    let path = |p: &Path| p.display().to_string();
+    for (what, value) in [
+        ("the grid file's path", path(&spec.file)),
+        ("the grid folder (--out)", path(&folder.root)),
+        ("the robocraft executable's path", path(exe)),
+        ("the cell list's path", path(cells_file)),
+    ] {
+        check_script_text(what, &value, false)?;
+    }
+    if folder.root.display().to_string().contains('"') {
+        anyhow::bail!(
+            "the grid folder (--out) {:?} has a double quote, which cannot go into the script's \
+             #SBATCH --output line; choose another folder",
+            folder.root.display().to_string()
+        );
+    }
+    for (what, value) in [
+        ("[slurm] mem", Some(&r.mem)),
+        ("[slurm] time", Some(&r.time)),
+    ]
+    .into_iter()
+    .chain([
+        ("[slurm] partition", r.partition.as_ref()),
+        ("[slurm] account", r.account.as_ref()),
+    ]) {
+        if let Some(v) = value {
+            check_script_text(what, v, true)?;
+        }
+    }
+    for e in &r.extra {
+        check_script_text("[slurm] extra", e, false)?;
+    }
+    for c in cells {
+        check_script_text("a cell name", &c.name, false)?;
+        for a in folder.start_args(c) {
+            check_script_text(&format!("cell {}'s argument", c.name), &a, false)?;
+        }
+    }
+    Ok(())
+}
+
+/// The text of the job-array script for `cells`; every name, path and
+/// setting in it is checked first (no control characters anywhere, one
+/// word for each `#SBATCH` value) and single-quoted where the shell reads it.
+pub fn script_text(
+    folder: &GridFolder,
+    exe: &Path,
+    cells: &[Cell],
+    cells_file: &Path,
+) -> anyhow::Result<String> {
+    check_script_inputs(folder, exe, cells, cells_file)?;
     let spec = &folder.record.spec;
     let r = &spec.slurm;
     let mut s = String::from("#!/bin/bash\n");
@@ -153,10 +234,13 @@ pub fn script_text(folder: &GridFolder, exe: &Path, cells: &[Cell], cells_file: 
         s.push_str("#SBATCH --requeue\n");
     }
     s.push_str("#SBATCH --open-mode=append\n");
-    s.push_str(&format!(
-        "#SBATCH --output={}/logs/slurm-%A_%a.out\n",
-        folder.root.display()
-    ));
+    // A path with spaces double-quoted: sbatch reads a quoted value as one word.
+    let output = format!("{}/logs/slurm-%A_%a.out", folder.root.display());
+    if output.contains(char::is_whitespace) {
+        s.push_str(&format!("#SBATCH --output=\"{output}\"\n"));
+    } else {
+        s.push_str(&format!("#SBATCH --output={output}\n"));
+    }
     for e in &r.extra {
         s.push_str(&format!("#SBATCH {e}\n"));
     }
@@ -195,7 +279,7 @@ pub fn script_text(folder: &GridFolder, exe: &Path, cells: &[Cell], cells_file: 
          }} >>\"$LOG\" 2>&1\n",
         r.cpus
     ));
-    s
+    Ok(s)
 }
 
 /// Writes the next job-array script and its cell list for `cells`.
@@ -213,7 +297,7 @@ pub fn write_array(folder: &GridFolder, exe: &Path, cells: &[Cell]) -> anyhow::R
         .enumerate()
         .map(|(i, c)| format!("{i}\t{}\n", c.name))
         .collect();
-    let text = script_text(folder, exe, cells, &cells_file);
+    let text = script_text(folder, exe, cells, &cells_file)?;
     write(&cells_file, &list)?;
     write(&script, &text)?;
     Ok(ArrayScript {

@@ -127,13 +127,19 @@ fn run_cmd(args: RunArgs) -> anyhow::Result<()> {
         spec.preset_name()
     );
     if args.dry_run {
+        // The script first: names it cannot hold are refused before the
+        // rates are measured (tens of seconds).
+        let (todo, held) = slurm::cells_to_submit(&folder);
+        let cells_file = folder.slurm_dir().join("array-NNNN.cells");
+        let script = match args.backend {
+            Backend::Slurm => Some(slurm::script_text(&folder, &exe, &todo, &cells_file)?),
+            Backend::Local => None,
+        };
         let rates = Rates::for_grid(&folder, &exe, args.rebench)?;
         match args.backend {
             Backend::Slurm => {
-                let (todo, held) = slurm::cells_to_submit(&folder);
-                let cells_file = folder.slurm_dir().join("array-NNNN.cells");
                 println!("--- the job-array script (dry run: not written, not submitted) ---");
-                print!("{}", slurm::script_text(&folder, &exe, &todo, &cells_file));
+                print!("{}", script.unwrap_or_default());
                 println!("---");
                 if !held.is_empty() {
                     println!("left out, still held by Slurm: {}", held.join(", "));

@@ -51,10 +51,7 @@ impl EpisodeLog {
             })
             .collect();
         robocraft_env::fsutil::write_atomic(path, format!("{HEADER}\n{kept}").as_bytes())?;
-        let file = std::fs::OpenOptions::new()
-            .append(true)
-            .open(path)
-            .map_err(|e| AgentError::io(path, e))?;
+        let file = robocraft_env::fsutil::open_for_writing(path, true)?;
         Ok(Self {
             path: path.to_owned(),
             file,

@@ -137,12 +137,21 @@ impl EventWriter {
                 "events.out.tfevents.{secs}.{host}.{}.{n}",
                 std::process::id()
             ));
-            if !p.exists() {
+            if std::fs::symlink_metadata(&p).is_err() {
                 break p;
             }
             n += 1;
         };
-        let file = File::create(&path).map_err(|e| AgentError::io(&path, e))?;
+        // A new file, created exclusively: never one planted under its name.
+        let file = {
+            use std::os::unix::fs::OpenOptionsExt;
+            std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .custom_flags(libc::O_NOFOLLOW)
+                .open(&path)
+                .map_err(|e| AgentError::io(&path, e))?
+        };
         let mut w = Self {
             path,
             out: BufWriter::new(file),
