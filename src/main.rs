@@ -64,6 +64,14 @@ enum Command {
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
+    // Output into a closed pipe (`robocraft space --robot bez1 | head -1`)
+    // ends the process quietly, as it does other Unix tools, instead of
+    // panicking in `println!` (Rust ignores SIGPIPE by default).
+    // SAFETY: called first in main, before any thread starts; it only
+    // restores the default disposition of one signal.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo(a) => commands::demo::run(a),

@@ -316,6 +316,19 @@ pub fn what_changed(result: &RunResult) -> String {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    // A co-design takes minutes to days: never start one into a folder the
+    // user did not name.
+    if args.out.is_none() && args.resume.is_none() {
+        let suggested = default_run_dir(&args.robot, &args.searcher, args.preset);
+        anyhow::bail!(
+            "codesign needs --out DIR (the new run folder) or --resume DIR (a run to continue); \
+             e.g. robocraft codesign --robot {} --searcher {} --preset {} --out {}",
+            args.robot,
+            args.searcher,
+            args.preset.as_str(),
+            suggested.display()
+        );
+    }
     let (result, dir) = run_with_progress(args)?;
     let files = robocraft_codesign::report::write_report(
         std::slice::from_ref(&result),
