@@ -54,7 +54,7 @@ pub fn soft_value_range(
     entropy: Option<f64>,
 ) -> Option<ValueRange> {
     let (r_min, r_max) = rewards;
-    if !(gamma < 1.0 && gamma >= 0.0 && r_min <= r_max && alpha.is_finite()) {
+    if !((0.0..1.0).contains(&gamma) && r_min <= r_max && alpha.is_finite()) {
         return None;
     }
     let horizon = 1.0 / (1.0 - gamma);
