@@ -2,7 +2,9 @@
 //! that are symbolic links, named pipes or devices are refused, not
 //! followed or replaced; a run folder's lock planted as a link does not
 //! truncate what it points to; names with newlines, quotes and `$()` never
-//! reach a generated Slurm script unchecked. A table of cases run through
+//! reach a generated Slurm script unchecked; settings files that are pipes
+//! or too large, and endless input streams, are refused before memory is
+//! taken. A table of cases run through
 //! the binary, each with the text its error must hold and the files it
 //! must leave alone.
 
@@ -132,6 +134,24 @@ fn hostile_files_are_refused_and_left_alone() {
     let marker = root.join("injected");
     let injected_out = root.join(format!("g\ntouch {}\n", s(&marker)));
     let quoted_out = root.join(format!("g'$(touch {})'", s(&marker)));
+    // Settings that are a pipe (it would read as an empty file: all
+    // defaults, a paper-sized run) or far too large.
+    let fifo_toml = root.join("pipe.toml");
+    mkfifo(&fifo_toml);
+    let huge_toml = root.join("huge.toml");
+    std::fs::write(&huge_toml, "#".repeat(5 << 20)).unwrap();
+    let train = |config: &Path, out: &str| -> Vec<String> {
+        [
+            "train",
+            "--config",
+            &s(config),
+            "--out",
+            &s(&root.join(out)),
+        ]
+        .iter()
+        .map(|a| a.to_string())
+        .collect()
+    };
 
     let mut cases = vec![
         Case {
@@ -171,6 +191,27 @@ fn hostile_files_are_refused_and_left_alone() {
             ],
             needles: vec!["grid folder", "cannot go into a Slurm script"],
             untouched: vec![victim.clone()],
+        },
+        Case {
+            name: "train --config a named pipe",
+            args: train(&fifo_toml, "fifo_run"),
+            needles: vec!["pipe.toml", "named pipe", "settings file"],
+            untouched: vec![],
+        },
+        Case {
+            name: "train --config a 5 MiB file",
+            args: train(&huge_toml, "huge_run"),
+            needles: vec!["huge.toml", "larger than 4 MiB"],
+            untouched: vec![],
+        },
+        Case {
+            name: "eval --starts an endless stream",
+            args: ["eval", "--robot", "bez1", "--starts", "/dev/zero"]
+                .iter()
+                .map(|a| a.to_string())
+                .collect(),
+            needles: vec!["/dev/zero", "larger than 512 MiB"],
+            untouched: vec![],
         },
     ];
     if let Some(dev) = device_node(&root.join("null.xml")) {

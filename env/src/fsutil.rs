@@ -66,6 +66,77 @@ pub fn read_json_sealed<T: DeserializeOwned>(path: impl AsRef<Path>) -> Result<T
         .map_err(|e| bad(format!("corrupt: {e}")))
 }
 
+/// The most this program reads from a settings file (TOML: configs,
+/// profiles, grid files): far above any real one, far below a mistake.
+pub const MAX_SETTINGS_BYTES: u64 = 4 << 20;
+/// The most this program reads from a data file given on the command line
+/// (a starts file, an ONNX model).
+pub const MAX_DATA_BYTES: u64 = 512 << 20;
+
+/// Reads at most `limit` bytes of `path`: a larger file, or an endless
+/// stream (`/dev/zero`, a pipe that never closes), is an error once `limit`
+/// is passed, before more memory is taken. Opening a named pipe does not
+/// wait for a writer. The error is an [`std::io::Error`] (kind
+/// `InvalidData`) that says the limit, for the caller to name the file.
+pub fn read_limited(path: impl AsRef<Path>, limit: u64) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    use std::os::fd::AsRawFd;
+    use std::os::unix::fs::OpenOptionsExt;
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)?;
+    // Blocking again for the reads: O_NONBLOCK was only for the open.
+    // SAFETY: fcntl on a descriptor this function owns, with valid flags.
+    unsafe {
+        let fd = file.as_raw_fd();
+        let flags = libc::fcntl(fd, libc::F_GETFL);
+        if flags >= 0 {
+            libc::fcntl(fd, libc::F_SETFL, flags & !libc::O_NONBLOCK);
+        }
+    }
+    let mut bytes = Vec::new();
+    file.take(limit + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "larger than {} MiB, the most this program reads from such a file",
+                limit >> 20
+            ),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// [`read_limited`] as UTF-8 text.
+pub fn read_text_limited(path: impl AsRef<Path>, limit: u64) -> std::io::Result<String> {
+    String::from_utf8(read_limited(path, limit)?).map_err(|e| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("not UTF-8 text ({e})"),
+        )
+    })
+}
+
+/// A settings file (TOML) as text: a regular file of at most
+/// [`MAX_SETTINGS_BYTES`]. A named pipe or a device is refused (an empty
+/// pipe would read as a file of defaults), as is a larger file.
+pub fn read_settings(path: impl AsRef<Path>) -> std::io::Result<String> {
+    let path = path.as_ref();
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!(
+                "is {}, not a regular file: a settings file must be one",
+                kind_of(&meta)
+            ),
+        ));
+    }
+    read_text_limited(path, MAX_SETTINGS_BYTES)
+}
+
 /// What a path is when it is not a regular file, for refusals.
 fn kind_of(meta: &std::fs::Metadata) -> &'static str {
     use std::os::unix::fs::FileTypeExt;

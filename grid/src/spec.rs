@@ -139,7 +139,7 @@ const SLURM_KEYS: [&str; 7] = [
 impl GridSpec {
     /// Reads and checks a grid file.
     pub fn load(path: &Path) -> Result<Self, GridError> {
-        let text = std::fs::read_to_string(path).map_err(|e| GridError {
+        let text = robocraft_env::fsutil::read_settings(path).map_err(|e| GridError {
             file: path.to_owned(),
             key: "(file)".into(),
             value: path.display().to_string(),

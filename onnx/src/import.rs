@@ -583,10 +583,11 @@ impl ImportedActor {
 /// Reads `onnx` and writes it as a weights-only checkpoint into `out`
 /// (critics fresh), recording the convention it expects; returns the agent.
 pub fn import_policy(onnx: &Path, out: &Path, options: &ImportOptions) -> Result<Agent> {
-    let bytes = std::fs::read(onnx).map_err(|source| OnnxError::Io {
-        path: PathBuf::from(onnx),
-        source,
-    })?;
+    let bytes = robocraft_env::fsutil::read_limited(onnx, robocraft_env::fsutil::MAX_DATA_BYTES)
+        .map_err(|source| OnnxError::Io {
+            path: PathBuf::from(onnx),
+            source,
+        })?;
     let actor = read_actor(&bytes, onnx)?;
     let (obs, act) = (robocraft_env::fall_recovery::observation::OBS_DIM, 5);
     if actor.input != obs || actor.output != act {

@@ -183,7 +183,8 @@ fn eval_from_starts(
         anyhow::bail!("--starts runs on one robot; {} were given", robots.len());
     };
     let text =
-        std::fs::read_to_string(starts).with_context(|| format!("reading {}", starts.display()))?;
+        robocraft_env::fsutil::read_text_limited(starts, robocraft_env::fsutil::MAX_DATA_BYTES)
+            .with_context(|| format!("reading {}", starts.display()))?;
     let states: Vec<SettledState> = serde_json::from_str(&text).with_context(|| {
         format!(
             "{}: expected a JSON list of {{\"qpos\", \"qvel\", \"ctrl\"}} states",
