@@ -18,9 +18,13 @@
 //! row-major buffers (`n_envs × dim`). With auto-reset on (the default), an
 //! env whose episode ended is reset at once: its row holds the first
 //! observation of the next episode, and its info keeps the final observation
-//! and info of the finished one. With auto-reset off, a finished env sits out
-//! the following steps (`active` is false) until [`VectorEnv::reset_envs`]
-//! restarts it.
+//! and info of the finished one ([`AutoReset::SameStep`]). With
+//! [`AutoReset::NextStep`] (Gymnasium 1.x's default, EnvPool's), the step
+//! that ends an episode returns its last observation, and the env's next
+//! step ignores its action and resets it instead: its row holds the first
+//! observation of the next episode, with reward 0, both flags false and the
+//! reset's info. With auto-reset off, a finished env sits out the following
+//! steps (`active` is false) until [`VectorEnv::reset_envs`] restarts it.
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -48,6 +52,19 @@ pub struct VectorStep {
     pub infos: Vec<Info>,
     /// Whether each env took part in this step (always true with auto-reset).
     pub active: Vec<bool>,
+}
+
+/// What a vector env does with an env whose episode ended (see the module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum AutoReset {
+    /// Reset it in the step that ended the episode; the info keeps the
+    /// final observation and info.
+    #[default]
+    SameStep,
+    /// Reset it in its next step, whose action is ignored.
+    NextStep,
+    /// Leave it finished (inactive) until it is reset explicitly.
+    Off,
 }
 
 /// A reset request for one env: its index, seed and options.
@@ -97,7 +114,7 @@ enum JobKind<E: Env> {
     Step {
         actions: Vec<f32>,
         act_dim: usize,
-        auto_reset: bool,
+        auto_reset: AutoReset,
     },
     Reset(Vec<Mutex<Option<ResetRequest<E::Options>>>>),
     Call(Arc<EnvFn<E>>),
@@ -155,21 +172,39 @@ fn run_item<E: Env>(shared: &Shared<E>, job: &Job<E>, k: usize) -> Result<Output
             auto_reset,
         } => {
             let mut slot = lock(&shared.slots[k]);
-            if slot.finished && !auto_reset {
-                return Ok(Output::Step {
-                    obs: Vec::new(),
-                    reward: 0.0,
-                    terminated: false,
-                    truncated: false,
-                    info: Info::default(),
-                    active: false,
-                });
+            if slot.finished {
+                match auto_reset {
+                    AutoReset::Off => {
+                        return Ok(Output::Step {
+                            obs: Vec::new(),
+                            reward: 0.0,
+                            terminated: false,
+                            truncated: false,
+                            info: Info::default(),
+                            active: false,
+                        });
+                    }
+                    AutoReset::NextStep => {
+                        let (obs, info) = slot.env.reset(None, None)?;
+                        slot.finished = false;
+                        return Ok(Output::Step {
+                            obs,
+                            reward: 0.0,
+                            terminated: false,
+                            truncated: false,
+                            info,
+                            active: true,
+                        });
+                    }
+                    // Only before the first reset: the env's step says so.
+                    AutoReset::SameStep => {}
+                }
             }
             let step = slot.env.step(&actions[k * act_dim..(k + 1) * act_dim])?;
             let done = step.done();
             let (mut obs, mut info) = (step.obs, step.info);
             if done {
-                if *auto_reset {
+                if *auto_reset == AutoReset::SameStep {
                     let (next, next_info) = slot.env.reset(None, None)?;
                     let final_info = std::mem::replace(&mut info, next_info);
                     info.final_info = Some(Box::new(final_info));
@@ -273,7 +308,7 @@ pub struct VectorEnv<E: Env + 'static> {
     n_envs: usize,
     observation_space: BoxSpace,
     action_space: BoxSpace,
-    auto_reset: bool,
+    auto_reset: AutoReset,
     /// A step sent by [`VectorEnv::step_async`] and not yet collected.
     pending: Option<Arc<Job<E>>>,
 }
@@ -332,7 +367,7 @@ impl<E: Env + 'static> VectorEnv<E> {
             n_envs,
             observation_space,
             action_space,
-            auto_reset: true,
+            auto_reset: AutoReset::SameStep,
             pending: None,
         })
     }
@@ -377,9 +412,23 @@ impl<E: Env + 'static> VectorEnv<E> {
         &self.action_space
     }
 
-    /// Switches auto-reset on or off.
+    /// Switches auto-reset on ([`AutoReset::SameStep`]) or off.
     pub fn set_auto_reset(&mut self, on: bool) {
-        self.auto_reset = on;
+        self.auto_reset = if on {
+            AutoReset::SameStep
+        } else {
+            AutoReset::Off
+        };
+    }
+
+    /// Sets what happens to an env whose episode ended (see [`AutoReset`]).
+    pub fn set_auto_reset_mode(&mut self, mode: AutoReset) {
+        self.auto_reset = mode;
+    }
+
+    /// What happens to an env whose episode ended.
+    pub fn auto_reset_mode(&self) -> AutoReset {
+        self.auto_reset
     }
 
     /// Runs a job on the caller and all workers but the last, and returns
@@ -688,6 +737,43 @@ mod tests {
                 cpu <= busy + slack,
                 "worker {w}: CPU {cpu:?} over busy {busy:?}"
             );
+        }
+    }
+
+    #[test]
+    fn next_step_auto_reset_resets_on_the_step_after_the_end() {
+        // Same seeds, same actions: the two modes agree up to the end of
+        // the first episodes (200 steps), then differ as documented.
+        let mut same = pendulums(2, 2);
+        let mut next = pendulums(2, 1);
+        next.set_auto_reset_mode(AutoReset::NextStep);
+        assert_eq!(next.auto_reset_mode(), AutoReset::NextStep);
+        let actions = [0.5, -0.5];
+        for k in 0..200 {
+            let a = same.step(&actions).unwrap();
+            let b = next.step(&actions).unwrap();
+            assert_eq!(a.truncated, b.truncated, "step {k}");
+            assert_eq!(a.rewards, b.rewards, "step {k}");
+            if k < 199 {
+                assert_eq!(a.obs, b.obs, "step {k}");
+                assert!(!a.truncated[0]);
+                continue;
+            }
+            // The last step: the same step keeps the final observation in
+            // its info, the next-step mode returns it as the observation.
+            assert!(a.truncated.iter().all(|&t| t) && b.truncated.iter().all(|&t| t));
+            for i in 0..2 {
+                let final_obs = a.infos[i].final_observation.as_ref().unwrap();
+                assert_eq!(&b.obs[i * 3..(i + 1) * 3], &final_obs[..]);
+                assert!(b.infos[i].final_observation.is_none());
+            }
+            // The next step ignores the actions and resets: the first
+            // observation of the next episode, reward 0, no flags.
+            let c = next.step(&[9.0, 9.0]).unwrap();
+            assert_eq!(c.obs, a.obs);
+            assert_eq!(c.rewards, vec![0.0, 0.0]);
+            assert!(c.truncated.iter().chain(&c.terminated).all(|&f| !f));
+            assert!(c.active.iter().all(|&x| x));
         }
     }
 

@@ -583,6 +583,15 @@ impl ImportedActor {
 /// Reads `onnx` and writes it as a weights-only checkpoint into `out`
 /// (critics fresh), recording the convention it expects; returns the agent.
 pub fn import_policy(onnx: &Path, out: &Path, options: &ImportOptions) -> Result<Agent> {
+    let agent = load_onnx_agent(onnx, options)?;
+    save_agent_weights(&agent, out)?;
+    Ok(agent)
+}
+
+/// Reads `onnx` into an agent (critics fresh) that records the convention
+/// it expects, without writing a checkpoint: a fall-recovery actor (27-d
+/// observations, 5-d actions) or an error naming its widths.
+pub fn load_onnx_agent(onnx: &Path, options: &ImportOptions) -> Result<Agent> {
     let bytes = std::fs::read(onnx).map_err(|source| OnnxError::Io {
         path: PathBuf::from(onnx),
         source,
@@ -604,6 +613,5 @@ pub fn import_policy(onnx: &Path, out: &Path, options: &ImportOptions) -> Result
         episode_seconds: options.episode_seconds,
         control_dt: 0.05,
     }));
-    save_agent_weights(&agent, out)?;
     Ok(agent)
 }

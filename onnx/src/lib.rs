@@ -22,7 +22,7 @@ mod export;
 mod import;
 
 pub use export::{export_actor, export_checkpoint};
-pub use import::{ImportOptions, ImportedActor, import_policy, read_actor};
+pub use import::{ImportOptions, ImportedActor, import_policy, load_onnx_agent, read_actor};
 
 use std::path::PathBuf;
 

@@ -76,19 +76,11 @@ impl Design {
         if !path.is_file() {
             anyhow::bail!("--morphology {}: no such file", path.display());
         }
-        let mut spec = sim::load_spec(path)?;
-        let robot = CompiledRobot::from_spec(base.clone(), &mut spec, &path.display().to_string())
-            .with_context(|| format!("{}: not a morphology of robot '{name}'", path.display()))?;
-        // The morphology's own success line, as co-design scores it.
+        // With the morphology's own success line, as co-design scores it.
         let space = DesignSpace::from_profile(base.clone())?;
-        let profile = space.profile_for(&robot.model);
-        let robot = match Arc::try_unwrap(robot) {
-            Ok(mut r) => {
-                r.profile = profile;
-                Arc::new(r)
-            }
-            Err(shared) => shared,
-        };
+        let robot = space
+            .load_mjcf(path)
+            .with_context(|| format!("{}: not a morphology of robot '{name}'", path.display()))?;
         Ok(Self {
             robot,
             mjcf: path.to_owned(),

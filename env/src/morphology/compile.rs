@@ -116,6 +116,21 @@ impl DesignSpace {
         }
     }
 
+    /// Loads a morphology of this robot from an MJCF file (one written by
+    /// `robocraft morph`, a co-design run or [`Self::build`]), with its own
+    /// profile as [`Self::compile`] gives it (the standing head height
+    /// scaled with the model). A file whose model lacks what the profile
+    /// names is an error.
+    pub fn load_mjcf(&self, path: &Path) -> Result<Arc<CompiledRobot>> {
+        let mut spec = sim::load_spec(path)?;
+        let robot = CompiledRobot::from_spec(
+            self.profile().clone(),
+            &mut spec,
+            &path.display().to_string(),
+        )?;
+        Ok(self.with_own_profile(robot))
+    }
+
     /// Loads the stored morphology `hash` of this robot (with its own
     /// profile, as [`Self::compile`] gives it).
     pub fn load_stored(&self, store: &MorphologyStore, hash: &str) -> Result<Arc<CompiledRobot>> {
