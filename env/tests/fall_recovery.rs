@@ -878,3 +878,33 @@ fn episode_length_and_control_period_have_physical_bounds() {
     ok.episode_seconds = 3600.0;
     assert!(FallRecoveryEnv::new(vec![robot()], ok).is_ok());
 }
+
+#[test]
+fn bundled_robots_with_servo_ranges_past_pi_stay_in_the_observation_space() {
+    // bez1's and bez2's shoulder pitch servos reach -225°: driving the arms
+    // there must keep the observations in the declared space (Gymnasium's
+    // env checker warns otherwise).
+    for name in ["bez1", "bez2"] {
+        let mut c = FallRecoveryConfig::default();
+        c.falls.pool_size = 2;
+        c.terminate = false;
+        let mut env = FallRecoveryEnv::from_names(&[name], c).unwrap();
+        let (obs, _) = env.reset(Some(0), None).unwrap();
+        assert!(env.observation_space().contains(&obs), "{name}: {obs:?}");
+        let shoulder_down = [0.0, -6.0, 0.0, 0.0, 0.0];
+        let mut lowest = f32::INFINITY;
+        for _ in 0..40 {
+            let s = env.step(&shoulder_down).unwrap();
+            assert!(
+                env.observation_space().contains(&s.obs),
+                "{name}: {:?}",
+                s.obs
+            );
+            lowest = lowest.min(s.obs[observation::TARGETS.start + 1]);
+        }
+        assert!(
+            lowest < -std::f32::consts::PI,
+            "{name}: the shoulder target stopped at {lowest}"
+        );
+    }
+}

@@ -102,13 +102,19 @@ pub const HEAD_HEIGHT: usize = 21;
 /// Previous action.
 pub const PREV_ACTION: Range<usize> = 22..27;
 
-/// The observation space: angles within ±π, velocities and heights unbounded,
-/// previous action within the action bounds.
+/// The observation space: trunk angles within ±π (they are `atan2`s),
+/// joint angles and their servo targets within one turn, ±2π (servo ranges
+/// may pass ±π: bez1's and bez2's shoulder pitch reach −225°), velocities and
+/// heights unbounded, previous action within the action bounds.
 pub fn observation_space(max_joint_velocity: f32) -> BoxSpace {
     let inf = f32::INFINITY;
     let mut low = vec![-inf; OBS_DIM];
     let mut high = vec![inf; OBS_DIM];
-    for i in Q.chain(TARGETS).chain(RPY) {
+    for i in Q.chain(TARGETS) {
+        low[i] = -2.0 * PI;
+        high[i] = 2.0 * PI;
+    }
+    for i in RPY {
         low[i] = -PI;
         high[i] = PI;
     }
