@@ -2,7 +2,13 @@
 # `make test` (the test suite). Both fetch MuJoCo first if it is missing.
 CARGO ?= cargo
 
-.PHONY: demo test mujoco render-deps bench lint
+.PHONY: demo test test-rust test-python python mujoco render-deps bench lint
+
+# The Python package (python/, docs/python.md): a venv made from pinned PyPI
+# packages, into which `make python` builds and installs the wheel.
+PYTHON ?= python3
+VENV ?= .venv-py
+WHEELS := target/wheels
 
 # The renderer's system packages (EGL, Mesa) are checked every time: a quick
 # dpkg query; installed as root when missing, else the command is printed.
@@ -17,8 +23,25 @@ render-deps:
 demo: mujoco
 	$(CARGO) run --release -- demo
 
-test: mujoco
+test: test-rust test-python
+
+test-rust: mujoco
 	$(CARGO) test --release --workspace --all-targets
+
+$(VENV)/.installed: python/requirements-test.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install -q -r python/requirements-test.txt
+	touch $@
+
+# Builds the robocraft wheel (abi3, release) and installs it into $(VENV).
+python: mujoco $(VENV)/.installed
+	rm -f $(WHEELS)/robocraft-*.whl
+	$(VENV)/bin/maturin build --release -m python/Cargo.toml -o $(WHEELS) -i $(VENV)/bin/python
+	$(VENV)/bin/pip install -q --force-reinstall --no-deps $(WHEELS)/robocraft-*.whl
+
+# The tests import the installed wheel (not python/robocraft): run from python/tests.
+test-python: python
+	cd python/tests && ../../$(VENV)/bin/python -m pytest -q -p no:cacheprovider .
 
 lint: mujoco
 	$(CARGO) fmt --all -- --check

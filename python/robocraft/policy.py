@@ -76,6 +76,12 @@ class Policy:
 
     __call__ = act
 
+    def export_onnx(self, path: str | os.PathLike) -> Path:
+        """Writes a checkpoint policy's actor as ONNX (opset 17; outputs in
+        [-1, 1], times 2π for the env), loadable with :meth:`Policy.load`."""
+        self._core.export_onnx(os.fspath(path))
+        return Path(path)
+
     def __repr__(self) -> str:
         return f"Policy({str(self.path)!r}, observation={self.observation!r})"
 

@@ -1,7 +1,7 @@
 //! Rust errors as Python exceptions: bad input (a wrong action, an unknown
 //! robot, a bad setting, a model MuJoCo refuses) is a `ValueError`, a
-//! missing file an `OSError`, a call out of order or a diverged simulation
-//! a `RuntimeError`; the message is the Rust error's, which names the
+//! missing file an `OSError`, a call out of order, a diverged simulation or
+//! a failed worker a `RuntimeError`; the message is the Rust error's, which names the
 //! problem.
 
 use pyo3::PyErr;
@@ -21,7 +21,10 @@ pub fn env_err(e: EnvError) -> PyErr {
         | EnvError::MissingElement { .. }
         | EnvError::Profile { .. }
         | EnvError::InvalidSetting { .. }
-        | EnvError::Policy(_) => PyValueError::new_err(message),
+        | EnvError::Policy(_)
+        // Mostly a malformed argument: a design point of another length,
+        // a start state of another model, an env index out of range.
+        | EnvError::Other(_) => PyValueError::new_err(message),
         EnvError::Io { .. } => PyOSError::new_err(message),
         _ => PyRuntimeError::new_err(message),
     }

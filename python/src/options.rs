@@ -26,9 +26,7 @@ use crate::errors::{env_err, value_err};
 pub fn parse_config(json: Option<&str>, path: Option<&Path>) -> PyResult<FallRecoveryConfig> {
     let config: FallRecoveryConfig = match (json, path) {
         (Some(_), Some(_)) => return Err(value_err("give config as a dict or a file, not both")),
-        (Some(text), None) => {
-            serde_json::from_str(text).map_err(|e| value_err(format!("config: {e}")))?
-        }
+        (Some(text), None) => serde_json::from_str(text).map_err(|e| json_config_err(text, e))?,
         (None, Some(path)) => {
             let text = std::fs::read_to_string(path).map_err(|e| {
                 pyo3::exceptions::PyOSError::new_err(format!("config {}: {e}", path.display()))
@@ -52,6 +50,25 @@ pub fn parse_config(json: Option<&str>, path: Option<&Path>) -> PyResult<FallRec
     };
     config.validate().map_err(env_err)?;
     Ok(config)
+}
+
+/// The error of a config dict: serde_json's message gives only a column of
+/// the dumped text, so the dict is read again as TOML, whose message shows
+/// the offending `key = value` line.
+fn json_config_err(text: &str, e: serde_json::Error) -> PyErr {
+    let as_toml = serde_json::from_str::<serde_json::Value>(text)
+        .ok()
+        .and_then(|v| toml::Value::try_from(v).ok())
+        .and_then(|v| toml::to_string(&v).ok());
+    if let Some(toml_text) = as_toml
+        && let Err(te) = toml::from_str::<FallRecoveryConfig>(&toml_text)
+    {
+        return value_err(format!(
+            "config: {}",
+            robocraft_env::error::toml_message(&toml_text, &te)
+        ));
+    }
+    value_err(format!("config: {e}"))
 }
 
 /// A robot given by name (bundled, `uhg:<name>` or a profile TOML),

@@ -115,6 +115,18 @@ impl RustPolicy {
         self.source.clone()
     }
 
+    /// Writes the actor as ONNX (opset 17: `observations` N × obs_dim in,
+    /// `actions` N × act_dim in [−1, 1] out; times the action scale for the
+    /// env), as `robocraft export --onnx` does. Checkpoint policies only.
+    fn export_onnx(&self, path: PathBuf) -> PyResult<()> {
+        let dir = self.checkpoint.as_ref().ok_or_else(|| {
+            value_err(
+                "export_onnx: this policy was loaded from ONNX already; export a checkpoint's",
+            )
+        })?;
+        robocraft_onnx::export_checkpoint(dir, &path).map_err(onnx_err)
+    }
+
     /// Actions in env units for a `(n, obs_dim)` batch: the policy's mode
     /// when `deterministic`, else samples. One forward pass, GIL released.
     #[pyo3(signature = (obs, deterministic=true))]
