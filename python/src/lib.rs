@@ -42,7 +42,6 @@ fn _robocraft(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<policy::RustPolicy>()?;
     m.add_function(wrap_pyfunction!(policy::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(env::rust_rollout, m)?)?;
-    m.add_function(wrap_pyfunction!(vector::rust_vector_rate, m)?)?;
     m.add_function(wrap_pyfunction!(options::available_robots, m)?)?;
     m.add_function(wrap_pyfunction!(options::assets_dir, m)?)?;
     Ok(())

@@ -8,11 +8,11 @@ use std::collections::BTreeSet;
 use std::path::PathBuf;
 
 use numpy::{
-    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+    PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use rand::SeedableRng;
 use robocraft_env::Info;
 use robocraft_env::fall_recovery::FallRecoveryEnv;
 use robocraft_env::vector::{AutoReset, VectorEnv};
@@ -218,6 +218,38 @@ impl RustVectorEnv {
         ))
     }
 
+    /// Control steps per second of this Rust [`VectorEnv`] alone: reset
+    /// with `seed` (env `i` seeded `seed + i`, as `reset(seed=seed)`), then
+    /// stepped with each `(num_envs, act_dim)` slice of `actions`
+    /// (`(steps, num_envs, act_dim)`) with no Python in between. The
+    /// reference of `python/examples/bench_vector.py`, which times `step`
+    /// on the same envs with the same actions: the same work.
+    fn rust_steps_per_second(
+        &mut self,
+        py: Python<'_>,
+        actions: PyReadonlyArray3<'_, f32>,
+        seed: u64,
+    ) -> PyResult<f64> {
+        let shape = actions.shape().to_vec();
+        let (n, act_dim) = (self.venv.num_envs(), self.venv.action_space().dim());
+        if shape[1..] != [n, act_dim] {
+            return Err(value_err(format!(
+                "actions have shape {shape:?}, expected (steps, {n}, {act_dim})"
+            )));
+        }
+        let actions = actions.as_slice()?.to_vec();
+        let venv = &mut self.venv;
+        py.allow_threads(|| -> robocraft_env::Result<f64> {
+            venv.reset(Some(seed))?;
+            let t = std::time::Instant::now();
+            for a in actions.chunks_exact(n * act_dim) {
+                venv.step(a)?;
+            }
+            Ok((shape[0] * n) as f64 / t.elapsed().as_secs_f64())
+        })
+        .map_err(env_err)
+    }
+
     /// Steps every env with its row of `actions` (`(num_envs, act_dim)`
     /// `float32`): `(obs, rewards, terminated, truncated, infos)`.
     #[allow(clippy::type_complexity)]
@@ -292,38 +324,4 @@ impl RustVectorEnv {
             infos,
         ))
     }
-}
-
-/// Control steps per second of the Rust [`VectorEnv`] alone, stepped
-/// `steps` times from `reset(seed)` with uniform random actions drawn in
-/// Rust (as `robocraft bench env` does), for the Python-side throughput
-/// comparison run in the same process.
-#[pyfunction]
-#[pyo3(signature = (robots, store, num_envs, threads, steps, seed=7, config_json=None))]
-pub fn rust_vector_rate(
-    py: Python<'_>,
-    robots: Vec<String>,
-    store: PathBuf,
-    num_envs: usize,
-    threads: usize,
-    steps: usize,
-    seed: u64,
-    config_json: Option<&str>,
-) -> PyResult<f64> {
-    let config = parse_config(config_json, None)?;
-    let pool = robot_pool(&robots, None, &store)?;
-    let mut venv =
-        robocraft_agents::run::make_envs(&pool, &config, num_envs, threads).map_err(agent_err)?;
-    py.allow_threads(|| -> robocraft_env::Result<f64> {
-        venv.reset(Some(seed))?;
-        let space = venv.action_space().clone();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let t = std::time::Instant::now();
-        for _ in 0..steps {
-            let acts: Vec<f32> = (0..num_envs).flat_map(|_| space.sample(&mut rng)).collect();
-            venv.step(&acts)?;
-        }
-        Ok((steps * num_envs) as f64 / t.elapsed().as_secs_f64())
-    })
-    .map_err(env_err)
 }
