@@ -29,8 +29,7 @@ test-rust: mujoco
 	$(CARGO) test --release --workspace --all-targets
 
 $(VENV)/.installed: python/requirements-test.txt
-	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install -q -r python/requirements-test.txt
+	PYTHON=$(PYTHON) VENV=$(VENV) ./scripts/setup-python-venv.sh
 	touch $@
 
 # Builds the robocraft wheel (abi3, release) and installs it into $(VENV).

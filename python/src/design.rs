@@ -156,7 +156,12 @@ impl RustDesignSpace {
     }
 
     /// The design vector of a normalised `u ∈ [0, 1]^d`.
-    fn from_unit<'py>(&self, py: Python<'py>, u: Vec<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    #[pyo3(name = "from_unit")]
+    fn point_from_unit<'py>(
+        &self,
+        py: Python<'py>,
+        u: Vec<f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let p = self.cache.space().from_unit(&u).map_err(env_err)?;
         Ok(PyArray1::from_vec(py, p))
     }
@@ -181,7 +186,7 @@ impl RustDesignSpace {
             let u: Vec<f64> = (0..d).map(|_| rng.random::<f64>()).collect();
             out.extend(space.from_unit(&u).map_err(env_err)?);
         }
-        Ok(PyArray1::from_vec(py, out).reshape([n, d])?)
+        PyArray1::from_vec(py, out).reshape([n, d])
     }
 
     /// Compiles the morphology `x` (checked: every point compiles to a

@@ -258,7 +258,7 @@ impl RustRenderer {
         let img = scene.render(&camera).map_err(render_err)?;
         let (w, h) = (img.width as usize, img.height as usize);
         let flat = PyArray1::from_vec(py, img.data);
-        Ok(flat.reshape([h, w, 3])?)
+        flat.reshape([h, w, 3])
     }
 }
 

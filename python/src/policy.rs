@@ -153,7 +153,7 @@ impl RustPolicy {
         let actions = py
             .allow_threads(|| handle.actions(&flat, n, deterministic))
             .map_err(agent_err)?;
-        Ok(PyArray1::from_vec(py, actions).reshape([n, self.handle.act_dim()])?)
+        PyArray1::from_vec(py, actions).reshape([n, self.handle.act_dim()])
     }
 }
 

@@ -157,3 +157,34 @@ def test_step_before_reset_is_an_error():
     venv = robocraft.FallRecoveryVectorEnv(2, "bez1", config=CONFIG)
     with pytest.raises(RuntimeError, match="reset"):
         venv.step(np.zeros((2, 5), dtype=np.float32))
+
+
+def test_step_releases_the_gil():
+    """While one thread is inside step() (Rust stepping 48 envs on one
+    worker, tens of ms), another runs Python code: the longest pause of a
+    Python loop is far shorter than a step. Holding the GIL, the loop would
+    stop for the whole step."""
+    import threading
+    import time
+
+    venv = robocraft.FallRecoveryVectorEnv(48, "bez1", config=CONFIG, threads=1)
+    venv.reset(seed=0)
+    actions = np.zeros((48, 5), dtype=np.float32)
+    venv.step(actions)  # settle the falls first
+    durations = []
+
+    def stepping():
+        for _ in range(4):
+            t = time.perf_counter()
+            venv.step(actions)
+            durations.append(time.perf_counter() - t)
+
+    worker = threading.Thread(target=stepping)
+    last, longest = time.perf_counter(), 0.0
+    worker.start()
+    while worker.is_alive():
+        now = time.perf_counter()
+        longest = max(longest, now - last)
+        last = now
+    worker.join()
+    assert longest < 0.5 * min(durations), (longest, durations)

@@ -12,7 +12,7 @@ use robocraft_env::fall_recovery::evaluation_episode;
 use robocraft_env::fall_recovery::{FallCache, FallId, FallRecoveryConfig};
 use robocraft_env::import::standing::standing_data;
 use robocraft_env::morphology::DesignSpace;
-use robocraft_env::{CompiledRobot, RobotProfile, robots, sim};
+use robocraft_env::{CompiledRobot, RobotProfile, robots};
 use robocraft_render::{Quality, Scene, SceneOptions, View};
 
 /// Arguments of `robocraft render`.
