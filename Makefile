@@ -40,7 +40,7 @@ python: mujoco $(VENV)/.installed
 
 # The tests import the installed wheel (not python/robocraft): run from python/tests.
 test-python: python
-	cd python/tests && ../../$(VENV)/bin/python -m pytest -q -p no:cacheprovider .
+	cd python/tests && $(abspath $(VENV))/bin/python -m pytest -q -rs -p no:cacheprovider .
 
 lint: mujoco
 	$(CARGO) fmt --all -- --check
