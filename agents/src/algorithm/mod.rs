@@ -7,12 +7,14 @@
 //! batches in evaluation threads while the agent keeps training; a
 //! [`TaskRecord`] says which task a policy was trained on. [`candle_ref`]
 //! is the same update in candle's tensor ops with autograd: the tests'
-//! reference for the fused kernels' gradients.
+//! reference for the fused kernels' gradients. [`ppo`] is PPO on candle,
+//! the policy-gradient agent.
 
 pub(crate) mod agent;
 pub mod candle_ref;
 pub(crate) mod config;
 pub(crate) mod policy;
+pub mod ppo;
 pub(crate) mod replay;
 pub(crate) mod task;
 

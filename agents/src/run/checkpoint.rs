@@ -113,7 +113,7 @@ pub struct TrainerMeta {
     pub files: BTreeMap<String, String>,
 }
 
-fn sha256_hex(bytes: &[u8]) -> String {
+pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes)
         .iter()
         .map(|b| format!("{b:02x}"))
@@ -134,12 +134,12 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
 
 /// A set of named f32 tensors to serialise.
 #[derive(Default)]
-struct TensorSet {
+pub(crate) struct TensorSet {
     entries: Vec<(String, Vec<usize>, Vec<u8>)>,
 }
 
 impl TensorSet {
-    fn add(&mut self, name: String, shape: Vec<usize>, data: &[f32]) {
+    pub(crate) fn add(&mut self, name: String, shape: Vec<usize>, data: &[f32]) {
         self.entries.push((name, shape, f32_bytes(data)));
     }
 
@@ -154,7 +154,7 @@ impl TensorSet {
     }
 
     /// Serialises and writes the set; returns the file's SHA-256.
-    fn write(&self, path: &Path) -> Result<String> {
+    pub(crate) fn write(&self, path: &Path) -> Result<String> {
         let views = self
             .entries
             .iter()
@@ -173,13 +173,13 @@ impl TensorSet {
 }
 
 /// A tensor file read and checked against its recorded hash.
-struct TensorFile {
+pub(crate) struct TensorFile {
     path: PathBuf,
     bytes: Vec<u8>,
 }
 
 /// The bytes of `path`, checked against the SHA-256 its checkpoint recorded.
-fn read_verified(path: &Path, want: &str) -> Result<Vec<u8>> {
+pub(crate) fn read_verified(path: &Path, want: &str) -> Result<Vec<u8>> {
     let bytes = std::fs::read(path)
         .map_err(|e| AgentError::checkpoint(path, format!("cannot read: {e}")))?;
     let got = sha256_hex(&bytes);
@@ -193,7 +193,7 @@ fn read_verified(path: &Path, want: &str) -> Result<Vec<u8>> {
 }
 
 impl TensorFile {
-    fn open(dir: &Path, name: &str, files: &BTreeMap<String, String>) -> Result<Self> {
+    pub(crate) fn open(dir: &Path, name: &str, files: &BTreeMap<String, String>) -> Result<Self> {
         let path = dir.join(name);
         let Some(want) = files.get(name) else {
             return Err(AgentError::checkpoint(
@@ -208,12 +208,12 @@ impl TensorFile {
         Ok(Self { path, bytes })
     }
 
-    fn tensors(&self) -> SafeTensors<'_> {
+    pub(crate) fn tensors(&self) -> SafeTensors<'_> {
         SafeTensors::deserialize(&self.bytes).expect("checked in open")
     }
 
     /// Copies tensor `name` of shape `shape` into `out`.
-    fn read_into(
+    pub(crate) fn read_into(
         &self,
         st: &SafeTensors,
         name: &str,
@@ -292,7 +292,7 @@ impl TensorFile {
     }
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         AgentError::checkpoint(
             path,
@@ -399,7 +399,7 @@ fn write_agent(agent: &Agent, dir: &Path, with_optimizer: bool) -> Result<()> {
 }
 
 /// Checks the `format` and `version` fields of a checkpoint's JSON file.
-fn check_header(path: &Path, format: &str, expected: &str, version: u32) -> Result<()> {
+pub(crate) fn check_header(path: &Path, format: &str, expected: &str, version: u32) -> Result<()> {
     if format != expected {
         return Err(AgentError::checkpoint(
             path,

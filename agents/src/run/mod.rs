@@ -3,6 +3,9 @@
 //! benchmark.
 //!
 //! - [`Trainer`]: env steps and updates on a vector env (`trainer.rs`);
+//!   [`PpoTrainer`], PPO's rollouts and updates (`ppo_trainer.rs`), and
+//!   [`train_ppo`], its run folder (`ppo_run.rs`, checkpoints in
+//!   `ppo_checkpoint.rs`);
 //! - [`train`]: a resumable training run in a folder, from a [`TrainConfig`]
 //!   (`run_folder.rs`), on robots compiled by [`compile_robots`] and envs
 //!   made by [`make_envs`] (`envs.rs`);
@@ -22,6 +25,9 @@ pub(crate) mod distill;
 pub(crate) mod envs;
 pub(crate) mod episode_log;
 pub(crate) mod evaluation;
+pub(crate) mod ppo_checkpoint;
+pub(crate) mod ppo_run;
+pub(crate) mod ppo_trainer;
 pub(crate) mod run_folder;
 pub(crate) mod selection;
 pub(crate) mod task_check;
@@ -42,6 +48,12 @@ pub use evaluation::{
     episode_returns, episodes_on_robot, evaluate_checkpoint, evaluate_on_robot, mean,
     random_returns,
 };
+pub use ppo_checkpoint::{
+    PPO_FORMAT, PPO_META, PPO_TRAINER_FORMAT, PpoMeta, is_ppo_checkpoint, load_ppo_agent,
+    read_ppo_meta, save_ppo_agent, verify_ppo_checkpoint,
+};
+pub use ppo_run::{PpoTrainConfig, train_ppo};
+pub use ppo_trainer::{PpoTrainer, PpoTrainerState};
 pub use run_folder::{RobotEval, TrainConfig, TrainSummary, train};
 pub use selection::{CandidateScore, FallSet, RobotScore, rank};
 pub use task_check::{checkpoint_observation, fall_recovery_observation, resolve_observation};

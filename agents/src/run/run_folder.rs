@@ -239,12 +239,12 @@ pub(crate) fn steps_bar(total: u64, done: u64, progress: bool) -> Result<indicat
 }
 
 /// The checkpoint a run folder resumes from, and how it was chosen.
-struct ResumePoint {
-    dir: PathBuf,
+pub(crate) struct ResumePoint {
+    pub(crate) dir: PathBuf,
     /// The env step it was saved at.
-    step: u64,
+    pub(crate) step: u64,
     /// A line for the user: which checkpoint, and why that one.
-    note: String,
+    pub(crate) note: String,
 }
 
 /// The step of a checkpoint folder name `step_<N>`.
@@ -253,12 +253,15 @@ fn checkpoint_step(name: &str) -> Option<u64> {
 }
 
 /// The newest checkpoint of `run_dir` that verifies as a complete resume
-/// state ([`checkpoint::verify_trainer_checkpoint`]), whatever
+/// state (`verify`: [`checkpoint::verify_trainer_checkpoint`], or PPO's), whatever
 /// `checkpoints/latest` says (it is only a pointer, and a kill can leave it
 /// missing, dangling or one behind). `None` when the run has no checkpoint
 /// folder yet; an error, never a silent restart, when it has checkpoints
 /// but none can be resumed from.
-fn find_resume_point(run_dir: &Path) -> Result<Option<ResumePoint>> {
+pub(crate) fn find_resume_point(
+    run_dir: &Path,
+    verify: fn(&Path) -> Result<u64>,
+) -> Result<Option<ResumePoint>> {
     let root = run_dir.join("checkpoints");
     if !root.is_dir() {
         return Ok(None);
@@ -279,7 +282,7 @@ fn find_resume_point(run_dir: &Path) -> Result<Option<ResumePoint>> {
         .map(|n| n.trim().to_string());
     let mut rejected = Vec::new();
     for (step, dir) in &steps {
-        match checkpoint::verify_trainer_checkpoint(dir) {
+        match verify(dir) {
             Ok(saved) if saved == *step => {
                 let name = dir.file_name().and_then(|n| n.to_str()).unwrap_or("");
                 let why = match &latest {
@@ -357,7 +360,12 @@ fn check_continued_settings<E: robocraft_env::Env + 'static>(
 
 /// The settings that differ between two configs, as dotted paths with
 /// both values (`env.episode_seconds: 5 in the run, 10 now`).
-fn differing_settings(saved: &toml::Value, new: &toml::Value, prefix: &str, out: &mut Vec<String>) {
+pub(crate) fn differing_settings(
+    saved: &toml::Value,
+    new: &toml::Value,
+    prefix: &str,
+    out: &mut Vec<String>,
+) {
     match (saved, new) {
         (toml::Value::Table(a), toml::Value::Table(b)) => {
             let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
@@ -422,7 +430,7 @@ fn check_same_run(saved: &TrainConfig, new: &TrainConfig, path: &Path) -> Result
 /// The copy of the run's config each checkpoint keeps: a resume checks
 /// `config.toml` against it, so an edited `config.toml` cannot mix
 /// settings into a run.
-const CHECKPOINT_CONFIG: &str = "run_config.toml";
+pub(crate) const CHECKPOINT_CONFIG: &str = "run_config.toml";
 
 /// Trains (or resumes training) into `run_dir` (see the module docs).
 /// `progress` shows an indicatif bar with steps/s and the latest return.
@@ -443,7 +451,7 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
         );
     }
     let config_path = run_dir.join("config.toml");
-    let resume = find_resume_point(run_dir)?;
+    let resume = find_resume_point(run_dir, checkpoint::verify_trainer_checkpoint)?;
     if let Some(point) = &resume {
         if !config_path.is_file() {
             return Err(AgentError::Config {
