@@ -25,7 +25,7 @@ enum Command {
     ImportPolicy(commands::import_policy::Args),
     /// Roll out a policy on a robot and report.
     Rollout(commands::rollout::Args),
-    /// Train a policy (SAC or CrossQ).
+    /// Train a policy (CrossQ, SAC or PPO).
     Train(commands::train::Args),
     /// Evaluate a policy checkpoint on a robot.
     Eval(commands::eval::Args),

@@ -68,3 +68,264 @@ fn ppo_learns_the_pendulum_swing_up() {
         "PPO: trained {trained:.1} vs random {random:.1}"
     );
 }
+
+/// Every parameter of the trainer's two networks, as bits.
+fn param_bits(trainer: &PpoTrainer<Pendulum>) -> Vec<u32> {
+    let params = trainer.agent().parameters().unwrap();
+    params
+        .iter()
+        .flat_map(|(_, v)| v.iter().map(|x| x.to_bits()))
+        .collect()
+}
+
+fn small_pendulum_config(seed: u64) -> PpoConfig {
+    PpoConfig {
+        n_steps: 64,
+        batch_size: 32,
+        n_epochs: 3,
+        actor_hidden: vec![16, 16],
+        value_hidden: vec![16, 16],
+        normalize_reward: true,
+        target_kl: Some(0.05),
+        seed,
+        ..PpoConfig::default()
+    }
+}
+
+#[test]
+fn a_saved_and_resumed_trainer_takes_the_updates_of_an_uninterrupted_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("ckpt");
+    let mut whole = pendulum_trainer(small_pendulum_config(5), 2);
+    whole.run_rollout().unwrap();
+    whole.save(&dir).unwrap();
+    let saved = param_bits(&whole);
+    for _ in 0..3 {
+        whole.run_rollout().unwrap();
+    }
+    assert_ne!(
+        param_bits(&whole),
+        saved,
+        "the updates changed the networks"
+    );
+
+    let pendulums = vec![Pendulum::new().unwrap(), Pendulum::new().unwrap()];
+    let mut resumed =
+        PpoTrainer::resume(&dir, VectorEnv::new(pendulums, 1).unwrap(), None).unwrap();
+    assert_eq!(param_bits(&resumed), saved);
+    assert_eq!(resumed.env_steps(), 128);
+    for _ in 0..3 {
+        resumed.run_rollout().unwrap();
+    }
+    assert_eq!(resumed.env_steps(), whole.env_steps());
+    assert_eq!(resumed.agent().n_updates(), whole.agent().n_updates());
+    assert_eq!(param_bits(&resumed), param_bits(&whole), "resume is exact");
+    assert_eq!(resumed.agent().obs_norm, whole.agent().obs_norm);
+
+    // The comparison can fail: another seed gives other parameters.
+    let mut other = pendulum_trainer(small_pendulum_config(6), 2);
+    for _ in 0..4 {
+        other.run_rollout().unwrap();
+    }
+    assert_ne!(param_bits(&other), param_bits(&whole));
+
+    // A damaged weights file is refused, naming it.
+    let w = dir.join("weights.safetensors");
+    let mut bytes = std::fs::read(&w).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 1;
+    std::fs::write(&w, bytes).unwrap();
+    let pendulums = vec![Pendulum::new().unwrap(), Pendulum::new().unwrap()];
+    let err = PpoTrainer::resume(&dir, VectorEnv::new(pendulums, 1).unwrap(), None)
+        .err()
+        .expect("a corrupt checkpoint must not load")
+        .to_string();
+    assert!(
+        err.contains("weights.safetensors") && err.contains("SHA-256"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_ppo_actor_started_from_a_crossq_or_sac_actor_acts_as_it_does() {
+    use robocraft_agents::{Agent, AgentConfig, PolicyHandle};
+    use robocraft_env::Policy;
+    let tmp = tempfile::tempdir().unwrap();
+    for (k, mut cfg) in [AgentConfig::crossq(), AgentConfig::sac()]
+        .into_iter()
+        .enumerate()
+    {
+        cfg.actor_hidden = vec![32, 16];
+        cfg.critic_hidden = vec![8];
+        cfg.threads = 1;
+        cfg.seed = 11;
+        let (low, high) = (vec![-2.0f32; 3], vec![2.0f32; 3]);
+        let mut agent = Agent::new(cfg.clone(), 6, low.clone(), high.clone()).unwrap();
+        // Non-trivial batch-renormalisation statistics: train a few steps.
+        if cfg.batch_norm() {
+            let mut buffer = robocraft_agents::ReplayBuffer::new(512, 6, 3).unwrap();
+            let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
+            for _ in 0..512 {
+                let o: Vec<f32> = (0..6)
+                    .map(|j| {
+                        rand::Rng::random_range(&mut rng, -3.0..3.0) * (j as f32 + 1.0) + j as f32
+                    })
+                    .collect();
+                let a: Vec<f32> = (0..3)
+                    .map(|_| rand::Rng::random_range(&mut rng, -1.0..1.0))
+                    .collect();
+                buffer.push(&o, &a, 1.0, &o, false).unwrap();
+            }
+            let mut batch = robocraft_agents::Batch::default();
+            for _ in 0..30 {
+                buffer.sample(64, &mut rng, &mut batch);
+                agent.update(&batch).unwrap();
+            }
+        }
+        let dir = tmp.path().join(format!("actor{k}"));
+        robocraft_agents::run::save_agent(&agent, &dir).unwrap();
+        let mut ppo_cfg = PpoConfig {
+            actor_hidden: cfg.actor_hidden.clone(),
+            activation: robocraft_agents::algorithm::ppo::Activation::Relu,
+            ..PpoConfig::default()
+        };
+        let mut ppo = PpoAgent::new(ppo_cfg.clone(), 6, low.clone(), high.clone()).unwrap();
+        ppo.init_actor_from(&dir).unwrap();
+        let obs: Vec<f32> = (0..6 * 20)
+            .map(|i| ((i * 37 % 101) as f32 / 10.0 - 5.0) * (1.0 + (i % 6) as f32))
+            .collect();
+        let want = PolicyHandle::from_agent(&agent, 0)
+            .actions(&obs, 20, true)
+            .unwrap();
+        let got = ppo.policy(true).act(&obs, 20).unwrap();
+        let worst = want
+            .iter()
+            .zip(&got)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        assert!(
+            worst < 1e-3,
+            "{:?}: actions differ by up to {worst}",
+            cfg.algorithm
+        );
+        assert!(!ppo.obs_norm.learning, "the normaliser stays fixed");
+
+        // A tanh PPO actor, or other widths, cannot take the checkpoint.
+        ppo_cfg.activation = robocraft_agents::algorithm::ppo::Activation::Tanh;
+        let mut tanh = PpoAgent::new(ppo_cfg.clone(), 6, low.clone(), high.clone()).unwrap();
+        let e = tanh.init_actor_from(&dir).unwrap_err().to_string();
+        assert!(e.contains("ppo.activation"), "{e}");
+        ppo_cfg.activation = robocraft_agents::algorithm::ppo::Activation::Relu;
+        ppo_cfg.actor_hidden = vec![32];
+        let mut narrow = PpoAgent::new(ppo_cfg, 6, low, high).unwrap();
+        let e = narrow.init_actor_from(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains("ppo.actor_hidden") && e.contains("[32, 16]"),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn bad_ppo_settings_are_errors_that_name_the_field() {
+    let cases: Vec<(&str, PpoConfig)> = vec![
+        (
+            "ppo.n_steps",
+            PpoConfig {
+                n_steps: 0,
+                ..PpoConfig::default()
+            },
+        ),
+        (
+            "ppo.batch_size",
+            PpoConfig {
+                batch_size: 0,
+                ..PpoConfig::default()
+            },
+        ),
+        (
+            "ppo.gamma",
+            PpoConfig {
+                gamma: 1.5,
+                ..PpoConfig::default()
+            },
+        ),
+        (
+            "ppo.gae_lambda",
+            PpoConfig {
+                gae_lambda: -0.1,
+                ..PpoConfig::default()
+            },
+        ),
+        (
+            "ppo.clip_range",
+            PpoConfig {
+                clip_range: 0.0,
+                ..PpoConfig::default()
+            },
+        ),
+        (
+            "ppo.target_kl",
+            PpoConfig {
+                target_kl: Some(f32::NAN),
+                ..PpoConfig::default()
+            },
+        ),
+        (
+            "ppo.lr",
+            PpoConfig {
+                lr: -1.0,
+                ..PpoConfig::default()
+            },
+        ),
+        (
+            "ppo.ent_coef",
+            PpoConfig {
+                ent_coef: -0.1,
+                ..PpoConfig::default()
+            },
+        ),
+        (
+            "ppo.actor_hidden",
+            PpoConfig {
+                actor_hidden: vec![],
+                ..PpoConfig::default()
+            },
+        ),
+        (
+            "ppo.log_std_init",
+            PpoConfig {
+                log_std_init: 5.0,
+                ..PpoConfig::default()
+            },
+        ),
+    ];
+    for (field, cfg) in cases {
+        let e = PpoAgent::new(cfg, 3, vec![-1.0], vec![1.0])
+            .err()
+            .expect(field)
+            .to_string();
+        assert!(e.contains(&format!("'{field}'")), "{field}: {e}");
+    }
+    // A device this build cannot open says how to get it.
+    #[cfg(not(feature = "cuda"))]
+    {
+        let cfg = PpoConfig {
+            device: robocraft_agents::algorithm::ppo::DeviceKind::Cuda,
+            ..PpoConfig::default()
+        };
+        let e = PpoAgent::new(cfg, 3, vec![-1.0], vec![1.0])
+            .err()
+            .expect("cuda")
+            .to_string();
+        assert!(
+            e.contains("ppo.device") && e.contains("--features cuda"),
+            "{e}"
+        );
+    }
+    // An unknown field of a config file is named.
+    let e = toml::from_str::<PpoConfig>("n_step = 5")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("n_step"), "{e}");
+}

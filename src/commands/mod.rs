@@ -20,4 +20,5 @@ pub mod rollout;
 pub mod select;
 pub mod space;
 pub mod train;
+pub mod train_ppo;
 pub mod video;

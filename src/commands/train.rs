@@ -1,4 +1,5 @@
-//! `robocraft train`: train a policy (CrossQ or SAC) on one or several
+//! `robocraft train`: train a policy (CrossQ, SAC or PPO; PPO in
+//! `train_ppo.rs`) on one or several
 //! robots into a resumable run folder (config, TensorBoard events,
 //! checkpoints, final evaluation).
 
@@ -13,7 +14,7 @@ pub struct Args {
     /// Robots, comma separated (each episode runs on one); default: the seven bundled ones.
     #[arg(long, value_delimiter = ',')]
     pub robots: Vec<String>,
-    /// Algorithm: crossq or sac.
+    /// Algorithm: crossq, sac or ppo (default: crossq, or ppo for a config with a [ppo] section).
     #[arg(long)]
     pub algorithm: Option<String>,
     /// Env steps in total (all envs together).
@@ -46,6 +47,9 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if super::train_ppo::wanted(&args)? {
+        return super::train_ppo::run(args);
+    }
     let mut config = match &args.config {
         Some(p) => TrainConfig::load(p)?,
         None if args.quick => TrainConfig::quick(),
@@ -58,7 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let algorithm = match a.as_str() {
             "crossq" => Algorithm::CrossQ,
             "sac" => Algorithm::Sac,
-            other => anyhow::bail!("unknown algorithm '{other}': use 'crossq' or 'sac'"),
+            other => anyhow::bail!("unknown algorithm '{other}': use 'crossq', 'sac' or 'ppo'"),
         };
         let keep = config.agent.clone();
         config.agent = robocraft_agents::AgentConfig { algorithm, ..keep };

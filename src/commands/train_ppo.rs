@@ -1,0 +1,69 @@
+//! `robocraft train --algorithm ppo` (or a config file with a `[ppo]`
+//! section): PPO on candle into a resumable run folder, with the same
+//! flags as the off-policy `train` where they apply.
+
+use robocraft_agents::run::{PpoTrainConfig, train_ppo};
+
+use super::train::Args;
+
+/// Whether `args` ask for PPO: `--algorithm ppo`, or no `--algorithm` and
+/// a config file with a `[ppo]` section.
+pub fn wanted(args: &Args) -> anyhow::Result<bool> {
+    if let Some(a) = &args.algorithm {
+        return Ok(a == "ppo");
+    }
+    let Some(path) = &args.config else {
+        return Ok(false);
+    };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("config {}: cannot read the file: {e}", path.display()))?;
+    Ok(text
+        .parse::<toml::Table>()
+        .is_ok_and(|t| t.get("ppo").is_some_and(toml::Value::is_table)))
+}
+
+/// Runs PPO training as `args` say.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.continue_from.is_some() {
+        anyhow::bail!(
+            "--continue-from is not supported with --algorithm ppo: resume a PPO run by training \
+             into its folder again, or start one from an actor with --init-from"
+        );
+    }
+    let mut config = match &args.config {
+        Some(p) => PpoTrainConfig::load(p)?,
+        None if args.quick => PpoTrainConfig::quick(),
+        None => PpoTrainConfig::default(),
+    };
+    if !args.robots.is_empty() {
+        config.robots = args.robots.clone();
+    }
+    if let Some(s) = args.steps {
+        config.total_steps = s;
+    }
+    if let Some(seed) = args.seed {
+        config.ppo.seed = seed;
+    }
+    if args.init_from.is_some() {
+        config.init_from = args.init_from.clone();
+    }
+    if args.observation.observation.is_some() {
+        config.env.observation = args.observation.observation;
+    }
+    if args.observation.allow_observation_mismatch {
+        config.allow_observation_mismatch = true;
+    }
+    let summary = train_ppo(&config, &args.out, true)?;
+    println!(
+        "trained PPO for {} env steps ({} gradient steps, {:.0} steps/s this session) into {}",
+        summary.env_steps,
+        summary.updates,
+        summary.steps_per_second,
+        summary.run_dir.display()
+    );
+    println!("final checkpoint: {}", summary.final_checkpoint.display());
+    for r in &summary.eval {
+        super::rollout::print_summary(&format!("evaluation on {}", r.robot), &r.summary);
+    }
+    Ok(())
+}
