@@ -1,0 +1,197 @@
+//! `robocraft train --algorithm ppo` run folders: a run SIGKILLed after its
+//! first checkpoint and resumed ends with the same parameters (final
+//! weights and Adam moments, byte for byte), TensorBoard scalars and
+//! episode log as a run that was never stopped; a bad setting is an error
+//! that names it.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use robocraft_agents::run::tensorboard::read_dir_scalars;
+
+/// A few seconds of PPO on bez1: rollouts of 2 × 100 steps, a checkpoint
+/// every 400 steps (every second rollout).
+fn config(total_steps: u64) -> String {
+    format!(
+        "robots = [\"bez1\"]
+total_steps = {total_steps}
+num_envs = 2
+env_threads = 1
+checkpoint_every = 400
+eval_episodes = 0
+[ppo]
+n_steps = 100
+batch_size = 50
+n_epochs = 4
+actor_hidden = [32, 32]
+value_hidden = [32, 32]
+normalize_reward = true
+seed = 3
+[env]
+episode_seconds = 0.5
+[env.falls]
+pool_size = 4
+settle_seconds = 0.5
+"
+    )
+}
+
+fn spawn(cwd: &Path, args: &[&str], tag: &str) -> Child {
+    Command::new(common::exe())
+        .args(args)
+        .current_dir(cwd)
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(cwd.join(format!("{tag}.stdout"))).unwrap())
+        .stderr(std::fs::File::create(cwd.join(format!("{tag}.stderr"))).unwrap())
+        .spawn()
+        .unwrap()
+}
+
+fn wait(child: &mut Child, secs: u64) -> Option<i32> {
+    let t = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s.code();
+        }
+        if t.elapsed() > Duration::from_secs(secs) {
+            let _ = child.kill();
+            panic!("a train run hung for {secs} s");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn stderr(cwd: &Path, tag: &str) -> String {
+    std::fs::read_to_string(cwd.join(format!("{tag}.stderr"))).unwrap_or_default()
+}
+
+/// The scalars of a run folder but the wall-clock ones, sorted.
+fn scalars(dir: &Path) -> Vec<(String, u64, u32)> {
+    let mut v: Vec<_> = read_dir_scalars(dir)
+        .unwrap()
+        .into_iter()
+        .filter(|r| !r.tag.starts_with("time/"))
+        .map(|r| (r.tag, r.step, r.value.to_bits()))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_killed_ppo_run_resumes_to_the_parameters_of_an_uninterrupted_one() {
+    if common::skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    std::fs::write(root.join("cfg.toml"), config(4000)).unwrap();
+    let args = |out: &'static str| {
+        [
+            "train",
+            "--algorithm",
+            "ppo",
+            "--config",
+            "cfg.toml",
+            "--out",
+            out,
+        ]
+    };
+    let mut a = spawn(root, &args("whole"), "whole");
+    assert_eq!(wait(&mut a, 300), Some(0), "{}", stderr(root, "whole"));
+
+    let mut b = spawn(root, &args("killed"), "killed1");
+    let latest = root.join("killed/checkpoints/latest");
+    let t = Instant::now();
+    while !std::fs::read_to_string(&latest).is_ok_and(|s| s.trim() == "step_0000000400") {
+        assert!(
+            b.try_wait().unwrap().is_none(),
+            "the run ended before it could be killed: {}",
+            stderr(root, "killed1")
+        );
+        assert!(t.elapsed() < Duration::from_secs(300), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    b.kill().unwrap();
+    b.wait().unwrap();
+    assert!(
+        !root.join("killed/final").exists(),
+        "the kill came after the end of the run"
+    );
+    let mut c = spawn(root, &args("killed"), "killed2");
+    assert_eq!(wait(&mut c, 300), Some(0), "{}", stderr(root, "killed2"));
+    let e = stderr(root, "killed2");
+    assert!(e.contains("resuming from") && e.contains("at step"), "{e}");
+
+    for file in ["weights.safetensors", "optimizer.safetensors"] {
+        let whole = std::fs::read(root.join("whole/final").join(file)).unwrap();
+        let killed = std::fs::read(root.join("killed/final").join(file)).unwrap();
+        assert!(
+            whole == killed,
+            "final/{file} differs after a kill and a resume"
+        );
+    }
+    let (whole, killed) = (scalars(&root.join("whole")), scalars(&root.join("killed")));
+    for tag in [
+        "train/approx_kl",
+        "train/value_loss",
+        "rollout/ep_return",
+        "rollout/bez1/ep_return",
+    ] {
+        assert!(whole.iter().any(|(t, _, _)| t == tag), "no {tag} scalar");
+    }
+    assert_eq!(
+        whole, killed,
+        "the scalars differ after a kill and a resume"
+    );
+    assert_eq!(
+        std::fs::read_to_string(root.join("whole/episodes.csv")).unwrap(),
+        std::fs::read_to_string(root.join("killed/episodes.csv")).unwrap(),
+    );
+    // The comparison can fail: another seed trains other parameters.
+    std::fs::write(
+        root.join("cfg2.toml"),
+        config(800).replace("seed = 3", "seed = 4"),
+    )
+    .unwrap();
+    let mut d = spawn(
+        root,
+        &["train", "--config", "cfg2.toml", "--out", "other"],
+        "other",
+    );
+    assert_eq!(wait(&mut d, 300), Some(0), "{}", stderr(root, "other"));
+    let other = std::fs::read(root.join("other/final/weights.safetensors")).unwrap();
+    let step800 =
+        std::fs::read(root.join("whole/checkpoints/step_0000000800/weights.safetensors")).unwrap();
+    assert!(other != step800);
+}
+
+#[test]
+fn a_bad_ppo_setting_is_an_error_naming_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    std::fs::write(
+        root.join("bad.toml"),
+        config(400).replace("n_epochs = 4", "n_epochs = 0"),
+    )
+    .unwrap();
+    let mut p = spawn(
+        root,
+        &["train", "--config", "bad.toml", "--out", "run"],
+        "bad",
+    );
+    assert_eq!(wait(&mut p, 60), Some(1));
+    let e = stderr(root, "bad");
+    assert!(e.contains("ppo.n_epochs") && e.contains("1..="), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    let mut p = spawn(
+        root,
+        &["train", "--algorithm", "pop", "--out", "run2"],
+        "unknown",
+    );
+    assert_eq!(wait(&mut p, 60), Some(1));
+    let e = stderr(root, "unknown");
+    assert!(e.contains("'ppo'"), "{e}");
+}
