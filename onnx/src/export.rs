@@ -19,9 +19,9 @@ use crate::{OnnxError, Result};
 use robocraft_agents::Agent;
 use robocraft_agents::run::load_agent_weights;
 
-const FLOAT: i32 = pb::tensor_proto::DataType::Float as i32;
+pub(crate) const FLOAT: i32 = pb::tensor_proto::DataType::Float as i32;
 
-fn tensor(name: &str, dims: &[usize], values: &[f32]) -> pb::TensorProto {
+pub(crate) fn tensor(name: &str, dims: &[usize], values: &[f32]) -> pb::TensorProto {
     pb::TensorProto {
         name: name.into(),
         dims: dims.iter().map(|&d| d as i64).collect(),
@@ -31,7 +31,7 @@ fn tensor(name: &str, dims: &[usize], values: &[f32]) -> pb::TensorProto {
     }
 }
 
-fn value_info(name: &str, width: usize) -> pb::ValueInfoProto {
+pub(crate) fn value_info(name: &str, width: usize) -> pb::ValueInfoProto {
     use pb::tensor_shape_proto::{Dimension, dimension::Value};
     pb::ValueInfoProto {
         name: name.into(),
@@ -57,7 +57,7 @@ fn value_info(name: &str, width: usize) -> pb::ValueInfoProto {
     }
 }
 
-fn node(op: &str, name: &str, inputs: &[&str], output: &str) -> pb::NodeProto {
+pub(crate) fn node(op: &str, name: &str, inputs: &[&str], output: &str) -> pb::NodeProto {
     pb::NodeProto {
         op_type: op.into(),
         name: name.into(),
@@ -182,11 +182,15 @@ pub fn export_actor(agent: &Agent) -> Result<Vec<u8>> {
     Ok(model.encode_to_vec())
 }
 
-/// Writes the actor of the checkpoint in `dir` as ONNX to `out` (written
+/// Writes the actor of the checkpoint in `dir` (SAC/CrossQ or PPO) as ONNX to `out` (written
 /// beside, then renamed).
 pub fn export_checkpoint(dir: &Path, out: &Path) -> Result<()> {
-    let agent = load_agent_weights(dir)?;
-    let bytes = export_actor(&agent)?;
+    let bytes = if robocraft_agents::run::is_ppo_checkpoint(dir) {
+        let agent = robocraft_agents::run::load_ppo_agent(dir, None)?;
+        crate::export_ppo::export_ppo_actor(&agent)?
+    } else {
+        export_actor(&load_agent_weights(dir)?)?
+    };
     robocraft_env::fsutil::write_atomic(out, &bytes)
         .map_err(|e| OnnxError::Graph(format!("writing {}: {e}", out.display())))?;
     Ok(())

@@ -13,15 +13,18 @@
 //! - `export.rs`: our actor as ONNX (opset 17): `observations` (N × 27) in,
 //!   `actions` (N × 5, the deterministic `tanh(μ)` in [−1, 1]; the env's
 //!   action is that times the action scale, 2π here) out, the same
-//!   convention as the reference project's published file.
+//!   convention as the reference project's published file; `export_ppo.rs`
+//!   the same for a PPO actor, with its observation normaliser in front.
 //!
 //! Both read and write ONNX's protobuf through tract-onnx's generated types;
 //! tract also runs the models in the tests, as the reference inference.
 
 mod export;
+mod export_ppo;
 mod import;
 
 pub use export::{export_actor, export_checkpoint};
+pub use export_ppo::export_ppo_actor;
 pub use import::{ImportOptions, ImportedActor, import_policy, read_actor};
 
 use std::path::PathBuf;

@@ -26,6 +26,13 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let ppo = robocraft_agents::run::is_ppo_checkpoint(&args.checkpoint);
+    if ppo && args.out.is_some() {
+        anyhow::bail!(
+            "{} is a PPO checkpoint: only --onnx exports it (a weights-only copy is SAC/CrossQ's)",
+            args.checkpoint.display()
+        );
+    }
     if let Some(out) = &args.out {
         if *out == args.checkpoint {
             anyhow::bail!(
@@ -50,7 +57,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.checkpoint.display(),
             onnx.display(),
             started.elapsed().as_secs_f64(),
-            checkpoint_observation(&args.checkpoint)?
+            if ppo {
+                robocraft_agents::run::read_ppo_meta(&args.checkpoint)?
+                    .task
+                    .map_or("unrecorded".to_string(), |t| t.observation.to_string())
+            } else {
+                checkpoint_observation(&args.checkpoint)?.to_string()
+            }
         );
     }
     Ok(())

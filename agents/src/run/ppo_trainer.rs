@@ -308,9 +308,12 @@ impl<E: Env + 'static> PpoTrainer<E> {
     /// One rollout and the update on it; logs the update's scalars at the
     /// env step it ends on.
     pub fn run_rollout(&mut self) -> Result<PpoMetrics> {
+        let started = Instant::now();
         let rollout = self.collect()?;
+        let collected = started.elapsed().as_secs_f64();
         let warmup = (self.state.rollouts as usize) < self.agent.config().value_warmup_rollouts;
         let m = self.agent.update(&rollout, warmup)?;
+        let updated = started.elapsed().as_secs_f64() - collected;
         self.state.rollouts += 1;
         self.last_metrics = Some(m);
         let at = self.state.env_steps;
@@ -331,6 +334,8 @@ impl<E: Env + 'static> PpoTrainer<E> {
                 ("train/learning_rate", lr),
                 ("train/reward_scale", scale),
                 ("train/value_warmup", f64::from(u8::from(warmup))),
+                ("time/rollout_seconds", collected),
+                ("time/update_seconds", updated),
             ] {
                 l.scalar(tag, at, v);
             }
