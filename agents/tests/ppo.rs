@@ -329,3 +329,77 @@ fn bad_ppo_settings_are_errors_that_name_the_field() {
         .to_string();
     assert!(e.contains("n_step"), "{e}");
 }
+
+/// Mean return of `policy` on 10 seeded falls of `robot` (5 s episodes).
+fn fall_recovery_return(
+    policy: &mut dyn robocraft_env::Policy,
+    envs: &mut VectorEnv<robocraft_env::fall_recovery::FallRecoveryEnv>,
+    robot: std::sync::Arc<robocraft_env::CompiledRobot>,
+) -> f64 {
+    let records =
+        robocraft_env::fall_recovery::episodes_batched(envs, policy, robot, 10, 1000).unwrap();
+    records.iter().map(|r| r.ret).sum::<f64>() / records.len() as f64
+}
+
+#[test]
+fn ppo_beats_a_random_policy_on_fall_recovery() {
+    // bez1, 5 s episodes (100 steps), 8 envs, 24 576 env steps of PPO:
+    // the deterministic policy's mean return on 10 held-out seeded falls
+    // beats uniform random actions' on the same falls by at least 8
+    // (measured: 13.9 against 5.3). This budget is far too small to learn
+    // to get up: the untrained policy, whose mean action starts near zero
+    // (the head's small initial weights), and zero actions score more than
+    // the trained one, which has learned from its noisy σ = 1 exploration.
+    // The margin over random is a smoke test of training on the real task,
+    // not evidence of get-ups (see docs/ppo.md).
+    if robocraft_env::robots::resolve("bez1").is_err() {
+        eprintln!("skipping: bundled robot bez1 not found");
+        return;
+    }
+    let budget = 24_576;
+    let env_config = robocraft_env::fall_recovery::FallRecoveryConfig {
+        episode_seconds: 5.0,
+        ..Default::default()
+    };
+    let pool = eval::compile_robots(&["bez1".to_string()]).unwrap();
+    let envs = eval::make_envs(&pool, &env_config, 8, 0).unwrap();
+    let space = envs.action_space().clone();
+    let config = PpoConfig {
+        n_steps: 128,
+        seed: 2,
+        ..PpoConfig::default()
+    };
+    let mut envs = envs;
+    let mut agent = PpoAgent::new(
+        config,
+        envs.observation_space().dim(),
+        space.low.clone(),
+        space.high.clone(),
+    )
+    .unwrap();
+    let untrained = fall_recovery_return(&mut agent.policy(true), &mut envs, pool[0].clone());
+    let mut trainer = PpoTrainer::new(agent, envs).unwrap();
+    let t = std::time::Instant::now();
+    trainer
+        .run_until(budget, &mut |p| {
+            println!("{} steps: mean return {:?}", p.env_steps, p.mean_return)
+        })
+        .unwrap();
+    println!("trained in {:.1} s", t.elapsed().as_secs_f64());
+    let (mut agent, mut envs) = trainer.into_parts();
+    let trained = fall_recovery_return(&mut agent.policy(true), &mut envs, pool[0].clone());
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+    let mut random =
+        |_: &[f32], n: usize| -> Vec<f32> { (0..n).flat_map(|_| space.sample(&mut rng)).collect() };
+    let random = fall_recovery_return(&mut random, &mut envs, pool[0].clone());
+    let mut zero = |_: &[f32], n: usize| vec![0f32; n * 5];
+    let zero = fall_recovery_return(&mut zero, &mut envs, pool[0].clone());
+    println!(
+        "PPO on bez1: trained {trained:.2}, untrained {untrained:.2}, random {random:.2}, \
+         zero actions {zero:.2}"
+    );
+    assert!(
+        trained > random + 8.0,
+        "PPO on bez1: trained {trained:.2} vs random {random:.2}"
+    );
+}

@@ -92,11 +92,13 @@ impl PpoTrainConfig {
     /// A run of a few minutes on two cores: sigmaban, 16 envs of 256 steps
     /// (4096 per rollout), 5 s episodes, 40 960 env steps.
     pub fn quick() -> Self {
-        let mut c = Self::default();
-        c.robots = vec!["sigmaban".into()];
-        c.total_steps = 40_960;
-        c.checkpoint_every = 20_480;
-        c.eval_episodes = 4;
+        let mut c = Self {
+            robots: vec!["sigmaban".into()],
+            total_steps: 40_960,
+            checkpoint_every: 20_480,
+            eval_episodes: 4,
+            ..Self::default()
+        };
         c.ppo.n_steps = 256;
         c.env.episode_seconds = 5.0;
         c

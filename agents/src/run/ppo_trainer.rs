@@ -262,7 +262,7 @@ impl<E: Env + 'static> PpoTrainer<E> {
                 .rewards
                 .scale(&step.rewards, &dones, cfg.gamma as f64);
             self.state.env_steps += n as u64;
-            for i in 0..n {
+            for (i, &done) in dones.iter().enumerate() {
                 self.ep_returns[i] += step.rewards[i];
                 self.ep_lengths[i] += 1;
                 if step.truncated[i] && !step.terminated[i] {
@@ -272,7 +272,7 @@ impl<E: Env + 'static> PpoTrainer<E> {
                         .unwrap_or(&step.obs[i * od..(i + 1) * od]);
                     truncated.push((t * n + i, self.agent.obs_norm.normalize(last, cfg.clip_obs)));
                 }
-                if dones[i] {
+                if done {
                     let last = step.infos[i]
                         .final_info
                         .as_deref()

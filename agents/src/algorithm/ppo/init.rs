@@ -25,11 +25,12 @@ use crate::nn::brn::inference_affine;
 /// The scale of the normaliser put in front of a SAC actor.
 const RAW_SCALE: f64 = 100.0;
 
+/// A linear layer's weights `[in, out]` and biases, or an affine map's `(a, c)`.
+type Pair = (Vec<f32>, Vec<f32>);
+
 /// Linear layers `(W [in, out], b)` of `agent`'s actor with its batch
 /// renormalisation folded in, and the input affine map `(a, c)` it starts with.
-fn folded_layers(
-    agent: &Agent,
-) -> Result<(Vec<(Vec<f32>, Vec<f32>)>, Option<(Vec<f32>, Vec<f32>)>)> {
+fn folded_layers(agent: &Agent) -> Result<(Vec<Pair>, Option<Pair>)> {
     let actor = agent.actor();
     let spec = actor.spec();
     let eps = actor.brn_config().epsilon;
@@ -41,7 +42,7 @@ fn folded_layers(
             .ok_or_else(|| missing(n))
     };
     let stat = |n: &str| actor.stat(n).map(<[f32]>::to_vec).ok_or_else(|| missing(n));
-    let affine = |n: &str| -> Result<(Vec<f32>, Vec<f32>)> {
+    let affine = |n: &str| -> Result<Pair> {
         Ok(inference_affine(
             &param(&format!("{n}.scale"))?,
             &param(&format!("{n}.bias"))?,
@@ -51,7 +52,7 @@ fn folded_layers(
         ))
     };
     let mut layers = Vec::new();
-    let mut pending: Option<(Vec<f32>, Vec<f32>)> = None;
+    let mut pending: Option<Pair> = None;
     let names: Vec<String> = (0..spec.hidden.len())
         .map(|l| format!("fc{l}"))
         .chain(std::iter::once("head".to_string()))

@@ -56,9 +56,10 @@ fn orthogonal<R: Rng + ?Sized>(rows: usize, cols: usize, gain: f64, rng: &mut R)
         .collect();
     for j in 0..k {
         for i in 0..j {
-            let d: f64 = (0..n).map(|r| q[i][r] * q[j][r]).sum();
-            for r in 0..n {
-                q[j][r] -= d * q[i][r];
+            let d: f64 = q[i].iter().zip(&q[j]).map(|(a, b)| a * b).sum();
+            let (done, rest) = q.split_at_mut(j);
+            for (x, y) in rest[0].iter_mut().zip(&done[i]) {
+                *x -= d * y;
             }
         }
         let norm = q[j].iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);

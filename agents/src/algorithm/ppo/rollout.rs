@@ -47,12 +47,12 @@ impl Rollout {
     pub fn compute_gae(&mut self, last_values: &[f32], gamma: f32, lambda: f32) {
         let (t_max, n) = (self.n_steps, self.n_envs);
         self.advantages = vec![0.0; t_max * n];
-        for i in 0..n {
+        for (i, &last) in last_values.iter().enumerate().take(n) {
             let mut gae = 0.0f32;
             for t in (0..t_max).rev() {
                 let row = t * n + i;
                 let next_value = if t + 1 == t_max {
-                    last_values[i]
+                    last
                 } else {
                     self.values[row + n]
                 };
