@@ -6,11 +6,9 @@
 
 mod common;
 
-use std::path::Path;
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use robocraft_agents::run::tensorboard::read_dir_scalars;
+use common::{scalars, spawn, stderr, wait};
 
 /// A few seconds of PPO on bez1: rollouts of 2 × 100 steps, a checkpoint
 /// every 400 steps (every second rollout).
@@ -37,47 +35,6 @@ pool_size = 4
 settle_seconds = 0.5
 "
     )
-}
-
-fn spawn(cwd: &Path, args: &[&str], tag: &str) -> Child {
-    Command::new(common::exe())
-        .args(args)
-        .current_dir(cwd)
-        .stdin(Stdio::null())
-        .stdout(std::fs::File::create(cwd.join(format!("{tag}.stdout"))).unwrap())
-        .stderr(std::fs::File::create(cwd.join(format!("{tag}.stderr"))).unwrap())
-        .spawn()
-        .unwrap()
-}
-
-fn wait(child: &mut Child, secs: u64) -> Option<i32> {
-    let t = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s.code();
-        }
-        if t.elapsed() > Duration::from_secs(secs) {
-            let _ = child.kill();
-            panic!("a train run hung for {secs} s");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-fn stderr(cwd: &Path, tag: &str) -> String {
-    std::fs::read_to_string(cwd.join(format!("{tag}.stderr"))).unwrap_or_default()
-}
-
-/// The scalars of a run folder but the wall-clock ones, sorted.
-fn scalars(dir: &Path) -> Vec<(String, u64, u32)> {
-    let mut v: Vec<_> = read_dir_scalars(dir)
-        .unwrap()
-        .into_iter()
-        .filter(|r| !r.tag.starts_with("time/"))
-        .map(|r| (r.tag, r.step, r.value.to_bits()))
-        .collect();
-    v.sort();
-    v
 }
 
 #[test]

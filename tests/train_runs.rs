@@ -8,10 +8,10 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Barrier};
 use std::time::{Duration, Instant};
 
+use common::{scalars, spawn, stderr, wait};
 use robocraft_agents::run::tensorboard::read_dir_scalars;
 
 /// A few seconds of training on bez1; `log_every` does not divide
@@ -40,36 +40,6 @@ pool_size = 4
 settle_seconds = 0.5
 "
     )
-}
-
-fn spawn(cwd: &Path, args: &[&str], tag: &str) -> Child {
-    Command::new(common::exe())
-        .args(args)
-        .current_dir(cwd)
-        .stdin(Stdio::null())
-        .stdout(std::fs::File::create(cwd.join(format!("{tag}.stdout"))).unwrap())
-        .stderr(std::fs::File::create(cwd.join(format!("{tag}.stderr"))).unwrap())
-        .spawn()
-        .unwrap()
-}
-
-/// Waits for `child` (at most `secs`, then kills it and fails); its exit code.
-fn wait(child: &mut Child, secs: u64) -> Option<i32> {
-    let t = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s.code();
-        }
-        if t.elapsed() > Duration::from_secs(secs) {
-            let _ = child.kill();
-            panic!("a train run hung for {secs} s");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-fn stderr(cwd: &Path, tag: &str) -> String {
-    std::fs::read_to_string(cwd.join(format!("{tag}.stderr"))).unwrap_or_default()
 }
 
 fn event_files(dir: &Path) -> usize {
@@ -139,19 +109,6 @@ fn two_trains_started_together_on_one_folder_give_one_run_and_one_clear_error() 
             .is_file()
     );
     assert_eq!(std::fs::read_to_string(run.join("run.lock")).unwrap(), "");
-}
-
-/// Every scalar of a run folder but the wall-clock ones, as (tag, step,
-/// value bits), sorted: what TensorBoard plots.
-fn scalars(dir: &Path) -> Vec<(String, u64, u32)> {
-    let mut v: Vec<_> = read_dir_scalars(dir)
-        .unwrap()
-        .into_iter()
-        .filter(|r| !r.tag.starts_with("time/"))
-        .map(|r| (r.tag, r.step, r.value.to_bits()))
-        .collect();
-    v.sort();
-    v
 }
 
 /// Trains into `root/<out>`, SIGKILLs the run once its first checkpoint

@@ -1,8 +1,8 @@
 //! # robocraft-agents
 //!
 //! The control side of RoboCraft: SAC and CrossQ (paper Section IV-A and
-//! its setup), the replay buffer, the trainer, checkpoints and TensorBoard
-//! logging.
+//! its setup), PPO on candle ([`algorithm::ppo`]), the replay buffer, the
+//! trainers, checkpoints and TensorBoard logging.
 //!
 //! Three layers, each importing only from the ones below it:
 //! - [`nn`]: the numeric kernels (fused MLP, batch renormalisation, the

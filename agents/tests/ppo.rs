@@ -403,3 +403,46 @@ fn ppo_beats_a_random_policy_on_fall_recovery() {
         "PPO on bez1: trained {trained:.2} vs random {random:.2}"
     );
 }
+
+#[test]
+fn the_value_warm_up_freezes_the_actor_and_the_kl_limit_stops_the_epochs() {
+    let actor_bits = |t: &PpoTrainer<Pendulum>| -> Vec<u32> {
+        let p = t.agent().parameters().unwrap();
+        p.iter()
+            .filter(|(n, _)| n.starts_with("actor."))
+            .flat_map(|(_, v)| v.iter().map(|x| x.to_bits()))
+            .collect()
+    };
+    let config = PpoConfig {
+        value_warmup_rollouts: 1,
+        ..small_pendulum_config(8)
+    };
+    let mut t = pendulum_trainer(config, 2);
+    let (actor0, all0) = (actor_bits(&t), param_bits(&t));
+    t.run_rollout().unwrap();
+    assert_eq!(
+        actor_bits(&t),
+        actor0,
+        "the warm-up leaves the actor as it was"
+    );
+    assert_ne!(param_bits(&t), all0, "the warm-up trains the value network");
+    t.run_rollout().unwrap();
+    assert_ne!(actor_bits(&t), actor0, "after the warm-up the actor trains");
+
+    // With a tiny KL limit (its estimate is f32 rounding, about 1e-8, while
+    // the policy has not moved), the epochs stop once the policy has moved:
+    // after some minibatch steps, before the 3 × 4 of a full update.
+    let config = PpoConfig {
+        target_kl: Some(1e-5),
+        ..small_pendulum_config(8)
+    };
+    let mut t = pendulum_trainer(config, 2);
+    let m = t.run_rollout().unwrap();
+    assert!(m.stopped_early && (1..12).contains(&m.minibatches), "{m:?}");
+    let config = PpoConfig {
+        target_kl: None,
+        ..small_pendulum_config(8)
+    };
+    let m = pendulum_trainer(config, 2).run_rollout().unwrap();
+    assert!(!m.stopped_early && m.minibatches == 3 * 4, "{m:?}");
+}

@@ -160,6 +160,24 @@ pub fn export_actor(agent: &Agent) -> Result<Vec<u8>> {
     ));
     nodes.push(node("Tanh", "tanh", &["mean/out"], "actions"));
 
+    Ok(actor_model(
+        "actor",
+        "RoboCraft actor: deterministic action tanh(mu) in [-1, 1]; env action = low + (a + 1)(high - low)/2",
+        nodes,
+        inits,
+        (spec.input, act),
+    ))
+}
+
+/// The encoded opset-17 model of an actor graph from `observations`
+/// (N × dims.0) to `actions` (N × dims.1).
+pub(crate) fn actor_model(
+    name: &str,
+    doc: &str,
+    nodes: Vec<pb::NodeProto>,
+    inits: Vec<pb::TensorProto>,
+    dims: (usize, usize),
+) -> Vec<u8> {
     let model = pb::ModelProto {
         ir_version: 8,
         opset_import: vec![pb::OperatorSetIdProto {
@@ -168,18 +186,18 @@ pub fn export_actor(agent: &Agent) -> Result<Vec<u8>> {
         }],
         producer_name: "robocraft".into(),
         producer_version: env!("CARGO_PKG_VERSION").into(),
-        doc_string: "RoboCraft actor: deterministic action tanh(mu) in [-1, 1]; env action = low + (a + 1)(high - low)/2".into(),
+        doc_string: doc.into(),
         graph: Some(pb::GraphProto {
-            name: "actor".into(),
+            name: name.into(),
             node: nodes,
             initializer: inits,
-            input: vec![value_info("observations", spec.input)],
-            output: vec![value_info("actions", act)],
+            input: vec![value_info("observations", dims.0)],
+            output: vec![value_info("actions", dims.1)],
             ..Default::default()
         }),
         ..Default::default()
     };
-    Ok(model.encode_to_vec())
+    model.encode_to_vec()
 }
 
 /// Writes the actor of the checkpoint in `dir` (SAC/CrossQ or PPO) as ONNX to `out` (written

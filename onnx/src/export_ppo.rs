@@ -5,11 +5,8 @@
 //! (only the clip when normalisation is off); each hidden layer is `Gemm`
 //! then `Tanh` or `Relu`, as the actor's activation.
 
-use prost::Message;
-use tract_onnx::pb;
-
 use crate::Result;
-use crate::export::{node, tensor, value_info};
+use crate::export::{actor_model, node, tensor};
 use robocraft_agents::algorithm::ppo::{Activation, PpoAgent};
 
 /// The ONNX model of `agent`'s actor (see the module docs).
@@ -101,24 +98,11 @@ pub fn export_ppo_actor(agent: &PpoAgent) -> Result<Vec<u8>> {
         ));
         current = next;
     }
-    let model = pb::ModelProto {
-        ir_version: 8,
-        opset_import: vec![pb::OperatorSetIdProto {
-            domain: String::new(),
-            version: 17,
-        }],
-        producer_name: "robocraft".into(),
-        producer_version: env!("CARGO_PKG_VERSION").into(),
-        doc_string: "RoboCraft PPO actor: deterministic action tanh(mu) in [-1, 1] of clipped normalised observations; env action = low + (a + 1)(high - low)/2".into(),
-        graph: Some(pb::GraphProto {
-            name: "ppo_actor".into(),
-            node: nodes,
-            initializer: inits,
-            input: vec![value_info("observations", obs_dim)],
-            output: vec![value_info("actions", act)],
-            ..Default::default()
-        }),
-        ..Default::default()
-    };
-    Ok(model.encode_to_vec())
+    Ok(actor_model(
+        "ppo_actor",
+        "RoboCraft PPO actor: deterministic action tanh(mu) in [-1, 1] of clipped normalised observations; env action = low + (a + 1)(high - low)/2",
+        nodes,
+        inits,
+        (obs_dim, act),
+    ))
 }

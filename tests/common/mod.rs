@@ -1,6 +1,8 @@
 //! Helpers shared by the command-line tests.
 
 use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
 
 use robocraft_agents::run::save_agent;
 use robocraft_agents::{Agent, AgentConfig};
@@ -48,4 +50,53 @@ pub fn succeeded(out: std::process::Output) -> std::process::Output {
         String::from_utf8_lossy(&out.stderr)
     );
     out
+}
+
+#[allow(dead_code)]
+/// Starts the binary with `args` in `cwd`, its output to `<tag>.stdout` and `<tag>.stderr`.
+pub fn spawn(cwd: &Path, args: &[&str], tag: &str) -> Child {
+    Command::new(exe())
+        .args(args)
+        .current_dir(cwd)
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(cwd.join(format!("{tag}.stdout"))).unwrap())
+        .stderr(std::fs::File::create(cwd.join(format!("{tag}.stderr"))).unwrap())
+        .spawn()
+        .unwrap()
+}
+
+#[allow(dead_code)]
+/// Waits for `child` (at most `secs`, then kills it and fails); its exit code.
+pub fn wait(child: &mut Child, secs: u64) -> Option<i32> {
+    let t = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s.code();
+        }
+        if t.elapsed() > Duration::from_secs(secs) {
+            let _ = child.kill();
+            panic!("a train run hung for {secs} s");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[allow(dead_code)]
+/// The stderr that [`spawn`] saved under `tag`.
+pub fn stderr(cwd: &Path, tag: &str) -> String {
+    std::fs::read_to_string(cwd.join(format!("{tag}.stderr"))).unwrap_or_default()
+}
+
+/// Every scalar of a run folder but the wall-clock ones, as (tag, step,
+/// value bits), sorted: what TensorBoard plots.
+#[allow(dead_code)]
+pub fn scalars(dir: &Path) -> Vec<(String, u64, u32)> {
+    let mut v: Vec<_> = robocraft_agents::run::tensorboard::read_dir_scalars(dir)
+        .unwrap()
+        .into_iter()
+        .filter(|r| !r.tag.starts_with("time/"))
+        .map(|r| (r.tag, r.step, r.value.to_bits()))
+        .collect();
+    v.sort();
+    v
 }
