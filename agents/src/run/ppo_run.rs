@@ -329,8 +329,6 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
                 config.to_toml()?.as_bytes(),
             )?;
             trainer.save(&dir)?;
-            // The cut episodes of the save are in no log; the next chunk starts clean.
-            let _ = trainer.take_episodes();
             robocraft_env::fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
         }
     }
