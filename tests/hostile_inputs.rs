@@ -1164,11 +1164,11 @@ fn hostile_inputs_give_clear_errors() {
             "--config",
             &tiny,
             "--algorithm",
-            "ppo",
+            "a2c",
             "--out",
             &out("alg"),
         ]),
-        &["unknown algorithm 'ppo'"],
+        &["unknown algorithm 'a2c'", "'ppo'"],
     );
     add(
         "rollout unknown policy",

@@ -113,7 +113,7 @@ pub struct TrainerMeta {
     pub files: BTreeMap<String, String>,
 }
 
-pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
+fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes)
         .iter()
         .map(|b| format!("{b:02x}"))
