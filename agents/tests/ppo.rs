@@ -348,8 +348,8 @@ fn ppo_beats_a_random_policy_on_fall_recovery() {
     // beats uniform random actions' on the same falls by at least 8
     // (measured: 13.9 against 5.3). This budget is far too small to learn
     // to get up: the untrained policy, whose mean action starts near zero
-    // (the head's small initial weights), and zero actions score more than
-    // the trained one, which has learned from its noisy σ = 1 exploration.
+    // (the head's small initial weights; 21.2), and zero actions (22.0)
+    // score more than the trained one, which has learned from its noisy σ = 1 exploration.
     // The margin over random is a smoke test of training on the real task,
     // not evidence of get-ups (see docs/ppo.md).
     if robocraft_env::robots::resolve("bez1").is_err() {
