@@ -269,6 +269,17 @@ def run_python(side: str, algo: str, robot: str, seed: int, out: Path) -> dict:
             q = model.critic(torch.as_tensor(obs), torch.as_tensor(act))
             return float(torch.stack([x.mean() for x in q]).mean())
 
+    def entropy_coefficient() -> float | None:
+        # Read from the optimiser's state: sbx's `train/ent_coef` log entry
+        # holds the entropy coefficient's *loss* (its `_train` returns it
+        # in that slot), not α.
+        if side == "sbx":
+            params = getattr(getattr(model, "ent_coef_state", None), "params", {})
+            if "log_ent_coef" in params:
+                return float(jnp.exp(params["log_ent_coef"]))
+            return None
+        return float(model.log_ent_coef.exp().item()) if model.log_ent_coef is not None else None
+
     record = {"mean_q": [], "critic_loss": [], "ent_coef": [], "evals": []}
 
     class Probe(BaseCallback):
@@ -279,9 +290,9 @@ def run_python(side: str, algo: str, robot: str, seed: int, out: Path) -> dict:
                 loss = model.logger.name_to_value.get("train/critic_loss")
                 if loss is not None:
                     record["critic_loss"].append((t, float(loss)))
-                alpha = model.logger.name_to_value.get("train/ent_coef")
+                alpha = entropy_coefficient()
                 if alpha is not None:
-                    record["ent_coef"].append((t, float(alpha)))
+                    record["ent_coef"].append((t, alpha))
             if t % s["eval_every"] < n:
                 step = t - t % s["eval_every"]
                 act = lambda o: model.predict(o, deterministic=True)[0]  # noqa: E731
