@@ -11,7 +11,7 @@
 use std::sync::{Arc, Mutex};
 
 use robocraft_agents::run::tensorboard::ScalarSink;
-use robocraft_agents::{Agent, AgentConfig, Algorithm, Trainer, TrainerConfig};
+use robocraft_agents::{Agent, AgentConfig, Algorithm, EntCoefLoss, Trainer, TrainerConfig};
 use robocraft_env::Env;
 use robocraft_env::tasks::{KnownValue, KnownValueConfig};
 use robocraft_env::vector::VectorEnv;
@@ -207,5 +207,54 @@ fn critics_out_of_their_range_are_warned_about() {
             .first()
             .is_some_and(|w| w.contains("left") && w.contains("γ 0.9")),
         "warnings: {warnings:?}"
+    );
+}
+
+/// `ln α` and the number of α steps after about 1200 CrossQ updates (α and
+/// the actor every third, policy delay 3) from α = 1 on the known-value
+/// task, where the actor maximises its entropy and so stays above the
+/// target (−1) all along: every step on `log α` points down.
+fn log_alpha_after_400_steps(loss: EntCoefLoss) -> (f64, u64) {
+    let mut cfg = AgentConfig::for_algorithm(Algorithm::CrossQ);
+    cfg.actor_hidden = vec![32, 32];
+    cfg.critic_hidden = vec![32, 32];
+    cfg.gamma = GAMMA;
+    cfg.ent_coef_loss = loss;
+    cfg.threads = 1;
+    cfg.seed = 2;
+    let space = task(LONG.0).action_space().clone();
+    let agent = Agent::new(cfg, 3, space.low.clone(), space.high.clone()).unwrap();
+    let venv = VectorEnv::new(vec![task(LONG.0)], 1).unwrap();
+    let tc = TrainerConfig {
+        learning_starts: 100,
+        seed: 2,
+        ..TrainerConfig::default()
+    };
+    let mut trainer = Trainer::new(agent, venv, tc).unwrap();
+    trainer.run_steps(1300, &mut |_| {}).unwrap();
+    let updates = trainer.agent().n_updates();
+    (
+        (trainer.agent().ent_coef() as f64).ln(),
+        updates.div_ceil(3),
+    )
+}
+
+#[test]
+fn the_log_form_of_the_entropy_loss_moves_log_alpha_at_adams_full_rate() {
+    // SB3's and sbx 0.28's loss, log α (H − H_target): a gradient of
+    // constant sign and slowly changing size, so Adam steps log α by about
+    // its learning rate (1e-3) each time: ln α ≈ −0.4 after 400 steps.
+    let (log_form, steps) = log_alpha_after_400_steps(EntCoefLoss::Log);
+    let full_rate = -1e-3 * steps as f64;
+    assert!(
+        (log_form - full_rate).abs() < 0.05 * full_rate.abs(),
+        "log form: ln α = {log_form:.4} after {steps} steps, Adam's full rate {full_rate:.4}"
+    );
+    // The α form's gradient shrinks with α: slower.
+    let (alpha_form, _) = log_alpha_after_400_steps(EntCoefLoss::Alpha);
+    println!("ln α after 400 steps: log form {log_form:.4}, α form {alpha_form:.4}");
+    assert!(
+        alpha_form > log_form + 0.01,
+        "α form {alpha_form:.4}, log form {log_form:.4}"
     );
 }

@@ -270,9 +270,8 @@ def run_python(side: str, algo: str, robot: str, seed: int, out: Path) -> dict:
             return float(torch.stack([x.mean() for x in q]).mean())
 
     def entropy_coefficient() -> float | None:
-        # Read from the optimiser's state: sbx's `train/ent_coef` log entry
-        # holds the entropy coefficient's *loss* (its `_train` returns it
-        # in that slot), not α.
+        # α itself, read from the optimiser's state at this step (the
+        # logger's entry is the last train() call's).
         if side == "sbx":
             params = getattr(getattr(model, "ent_coef_state", None), "params", {})
             if "log_ent_coef" in params:

@@ -1067,13 +1067,11 @@ impl Agent {
         self.actor_backward_step(threads);
 
         let alpha_loss = self.config.learn_ent_coef.then(|| {
-            let target = self.config.target_entropy(a);
-            // d/d(log α) of α (H − H_target) is α (H − H_target).
-            let grad = alpha * (entropy - target);
+            let (loss, grad) = self.config.ent_coef_loss_and_grad(alpha, entropy, a);
             self.state
                 .alpha_opt
                 .step(std::slice::from_mut(&mut self.state.log_alpha), &[grad]);
-            alpha * (entropy - target)
+            loss
         });
         (loss / b as f32, entropy, alpha_loss)
     }

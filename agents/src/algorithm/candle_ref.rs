@@ -420,13 +420,10 @@ impl CandleAgent {
             metrics.actor_loss = Some(actor_loss.to_scalar::<f32>()?);
             metrics.entropy = Some(entropy);
             if self.config.learn_ent_coef {
-                let target = self.config.target_entropy(a);
-                let alpha = alpha as f32;
-                self.alpha_opt.step(
-                    std::slice::from_mut(&mut self.log_alpha),
-                    &[alpha * (entropy - target)],
-                );
-                metrics.ent_coef_loss = Some(alpha * (entropy - target));
+                let (loss, grad) = self.config.ent_coef_loss_and_grad(alpha as f32, entropy, a);
+                self.alpha_opt
+                    .step(std::slice::from_mut(&mut self.log_alpha), &[grad]);
+                metrics.ent_coef_loss = Some(loss);
             }
         }
         if let Some(targets) = self.targets.as_mut() {

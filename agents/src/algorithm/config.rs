@@ -51,6 +51,24 @@ impl std::str::FromStr for Algorithm {
     }
 }
 
+/// How the entropy coefficient's loss is written. Both descend towards the
+/// target entropy; they differ in the size of the step on `log α`, which
+/// Adam does not fully normalise away when it changes from step to step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EntCoefLoss {
+    /// `α (H − H_target)`: the gradient on `log α` is `α (H − H_target)`,
+    /// shrinking with α (the SAC paper's objective by the chain rule; older
+    /// sbx releases). Adam then moves `log α` at about half its learning
+    /// rate while α falls (measured: α 1 → 0.85 in 333 steps at 1e-3).
+    #[default]
+    Alpha,
+    /// `log α (H − H_target)`: the gradient on `log α` is `H − H_target`
+    /// (SB3, softlearning, sbx 0.28): `log α` moves at Adam's full rate
+    /// (α 1 → 0.72 in the same steps).
+    Log,
+}
+
 /// Every setting of an [`crate::algorithm::agent::Agent`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -82,6 +100,9 @@ pub struct AgentConfig {
     pub learn_ent_coef: bool,
     /// Target entropy; default −(action dimension).
     pub target_entropy: Option<f32>,
+    /// The entropy coefficient's loss: `alpha` (default) or `log` (SB3's
+    /// and sbx 0.28's); see [`EntCoefLoss`].
+    pub ent_coef_loss: EntCoefLoss,
     /// Batch renormalisation settings (CrossQ).
     pub brn: BrnConfig,
     /// Threads of the update (0: `RAYON_NUM_THREADS`, else every core).
@@ -113,6 +134,7 @@ impl AgentConfig {
             ent_coef_init: 1.0,
             learn_ent_coef: true,
             target_entropy: None,
+            ent_coef_loss: EntCoefLoss::Alpha,
             brn: BrnConfig::default(),
             threads: 0,
             seed: 0,
@@ -174,6 +196,17 @@ impl AgentConfig {
     /// The target entropy for an action space of `act_dim` components.
     pub fn target_entropy(&self, act_dim: usize) -> f32 {
         self.target_entropy.unwrap_or(-(act_dim as f32))
+    }
+
+    /// The entropy coefficient's loss and its gradient on `log α`, for
+    /// coefficient `alpha`, entropy estimate `entropy` and `act_dim`
+    /// action components (see [`EntCoefLoss`]).
+    pub fn ent_coef_loss_and_grad(&self, alpha: f32, entropy: f32, act_dim: usize) -> (f32, f32) {
+        let gap = entropy - self.target_entropy(act_dim);
+        match self.ent_coef_loss {
+            EntCoefLoss::Alpha => (alpha * gap, alpha * gap),
+            EntCoefLoss::Log => (alpha.ln() * gap, gap),
+        }
     }
 
     /// Checks every value, naming the first bad one (`prefix` is where the

@@ -19,7 +19,7 @@ pub(crate) mod replay;
 pub(crate) mod task;
 
 pub use agent::{Agent, CriticTargets, UpdateMetrics};
-pub use config::{AgentConfig, Algorithm};
+pub use config::{AgentConfig, Algorithm, EntCoefLoss};
 pub use policy::PolicyHandle;
 pub use replay::{Batch, ReplayBuffer};
 pub use task::TaskRecord;
