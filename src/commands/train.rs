@@ -14,7 +14,7 @@ pub struct Args {
     /// Robots, comma separated (each episode runs on one); default: the seven bundled ones.
     #[arg(long, value_delimiter = ',')]
     pub robots: Vec<String>,
-    /// Algorithm: crossq, sac or ppo (default: crossq, or ppo for a config with a [ppo] section).
+    /// Algorithm: crossq, sac or ppo (default: crossq, or ppo for a config with a `[ppo]` section).
     #[arg(long)]
     pub algorithm: Option<String>,
     /// Env steps in total (all envs together).
