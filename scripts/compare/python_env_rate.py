@@ -40,15 +40,23 @@ def main() -> None:
     rng = np.random.default_rng(0)
     low, high = env.action_space.low, env.action_space.high
     env.reset(seed=0)
-    steps, resets, start = 0, 0, time.perf_counter()
+    steps, resets, start, in_step = 0, 0, time.perf_counter(), 0.0
     while time.perf_counter() - start < args.seconds:
-        _, _, term, trunc, _ = env.step(rng.uniform(low, high).astype(np.float32))
+        action = rng.uniform(low, high).astype(np.float32)
+        t = time.perf_counter()
+        _, _, term, trunc, _ = env.step(action)
+        in_step += time.perf_counter() - t
         steps += 1
         if term or trunc:
             env.reset()
             resets += 1
     rate = steps / (time.perf_counter() - start)
-    print(f"{args.side} {args.robot}: {rate:.1f} env steps/s ({steps} steps, {resets} resets)")
+    # Resets differ in kind: ours settles a new random fall (1000 physics
+    # steps) unless it is cached, the reference draws a stored start state.
+    print(
+        f"{args.side} {args.robot}: {rate:.1f} env steps/s with resets, "
+        f"{steps / in_step:.1f} counting step() alone ({steps} steps, {resets} resets)"
+    )
 
 
 if __name__ == "__main__":
