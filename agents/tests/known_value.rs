@@ -64,9 +64,8 @@ fn task(p: f64) -> KnownValue {
     .unwrap()
 }
 
-/// Trains `algorithm` on the known-value task and returns the log and the
-/// true soft value of the learnt policy (from its last logged entropy).
-fn train(algorithm: Algorithm, learn_alpha: bool, p: f64, steps: u64) -> (Recorder, f64) {
+/// [64, 64] networks at γ = `GAMMA`, α from `ALPHA` (learnt or fixed), one thread.
+fn agent_config(algorithm: Algorithm, learn_alpha: bool, seed: u64) -> AgentConfig {
     let mut cfg = AgentConfig::for_algorithm(algorithm);
     cfg.actor_hidden = vec![64, 64];
     cfg.critic_hidden = vec![64, 64];
@@ -74,7 +73,14 @@ fn train(algorithm: Algorithm, learn_alpha: bool, p: f64, steps: u64) -> (Record
     cfg.ent_coef_init = ALPHA;
     cfg.learn_ent_coef = learn_alpha;
     cfg.threads = 1;
-    cfg.seed = 11;
+    cfg.seed = seed;
+    cfg
+}
+
+/// Trains `algorithm` on the known-value task and returns the log and the
+/// true soft value of the learnt policy (from its last logged entropy).
+fn train(algorithm: Algorithm, learn_alpha: bool, p: f64, steps: u64) -> (Recorder, f64) {
+    let cfg = agent_config(algorithm, learn_alpha, 11);
     let env = task(p);
     let space = env.action_space().clone();
     let obs_dim = env.observation_space().dim();
@@ -158,13 +164,7 @@ fn critics_out_of_their_range_are_warned_about() {
     // Critics that learnt Q ≈ 6.9 on rewards of 1, moved to a task whose
     // rewards are all 0 (soft values of at most 0.31): the first log
     // point finds them far outside, and the trainer says so.
-    let mut cfg = AgentConfig::for_algorithm(Algorithm::CrossQ);
-    cfg.actor_hidden = vec![64, 64];
-    cfg.critic_hidden = vec![64, 64];
-    cfg.gamma = GAMMA;
-    cfg.ent_coef_init = ALPHA;
-    cfg.learn_ent_coef = false;
-    cfg.threads = 1;
+    let cfg = agent_config(Algorithm::CrossQ, false, 0);
     let space = task(LONG.0).action_space().clone();
     let agent = Agent::new(cfg, 3, space.low.clone(), space.high.clone()).unwrap();
     let tc = TrainerConfig {
