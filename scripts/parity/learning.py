@@ -149,7 +149,7 @@ def tb_scalars(path: Path) -> dict[str, list[tuple[int, float]]]:
     return out
 
 
-def run_ours(algo: str, robot: str, seed: int, out: Path, binary: Path) -> dict:
+def run_ours(algo: str, robot: str, seed: int, out: Path, binary: Path, ent_coef_loss: str) -> dict:
     import robocraft
 
     s = SETTINGS
@@ -167,6 +167,7 @@ lr = {s["lr"]}
 gamma = {s["gamma"]}
 batch_size = {s["batch_size"]}
 policy_delay = {s["policy_delay"][algo]}
+ent_coef_loss = "{ent_coef_loss}"
 seed = {seed}
 [trainer]
 buffer_size = {s["buffer_size"]}
@@ -308,7 +309,9 @@ def cmd_run(args) -> None:
     for key in ("steps", "eval_every", "eval_falls"):
         if getattr(args, key) is not None:
             SETTINGS[key] = getattr(args, key)
-    name = f"{args.algo}-{args.robot}-{args.side}-s{args.seed}"
+    # Ours with sbx 0.28's / SB3's form of the entropy loss is its own side.
+    side = args.side + ("-log" if args.side == "ours" and args.ent_coef_loss == "log" else "")
+    name = f"{args.algo}-{args.robot}-{side}-s{args.seed}"
     out = Path(args.root) / name
     if (out / "result.json").exists():
         print(f"{name}: done already")
@@ -316,11 +319,11 @@ def cmd_run(args) -> None:
     if out.exists():
         shutil.rmtree(out)  # a killed run starts over: only finished runs are kept
     if args.side == "ours":
-        result = run_ours(args.algo, args.robot, args.seed, out, Path(args.robocraft))
+        result = run_ours(args.algo, args.robot, args.seed, out, Path(args.robocraft), args.ent_coef_loss)
     else:
         result = run_python(args.side, args.algo, args.robot, args.seed, out)
     result.update(
-        {"side": args.side, "algo": args.algo, "robot": args.robot, "seed": args.seed, "settings": SETTINGS}
+        {"side": side, "algo": args.algo, "robot": args.robot, "seed": args.seed, "settings": SETTINGS}
     )
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / "result.json.tmp"
@@ -409,6 +412,13 @@ def main() -> None:
     r.add_argument("--robot", default="bez1")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--robocraft", default=str(Path(__file__).resolve().parents[2] / "target/release/robocraft"))
+    r.add_argument(
+        "--ent-coef-loss",
+        choices=["alpha", "log"],
+        default="alpha",
+        help="ours: the entropy coefficient's loss (alpha: our default; log: sbx 0.28's and SB3's); "
+        "'log' runs are the side 'ours-log'",
+    )
     r.add_argument("--steps", type=int, help="env steps (default: SETTINGS)")
     r.add_argument("--eval-every", type=int, help="env steps between evaluations")
     r.add_argument("--eval-falls", type=int, help="evaluation falls per point")

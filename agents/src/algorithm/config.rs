@@ -59,13 +59,14 @@ impl std::str::FromStr for Algorithm {
 pub enum EntCoefLoss {
     /// `α (H − H_target)`: the gradient on `log α` is `α (H − H_target)`,
     /// shrinking with α (the SAC paper's objective by the chain rule; older
-    /// sbx releases). Adam then moves `log α` at about half its learning
-    /// rate while α falls (measured: α 1 → 0.85 in 333 steps at 1e-3).
+    /// sbx releases). Adam's steps on `log α` then fall below its learning
+    /// rate as α falls (measured on bez1: α 0.03 at 20k env steps where the
+    /// log form's is 0.003).
     #[default]
     Alpha,
     /// `log α (H − H_target)`: the gradient on `log α` is `H − H_target`
     /// (SB3, softlearning, sbx 0.28): `log α` moves at Adam's full rate
-    /// (α 1 → 0.72 in the same steps).
+    /// while the entropy stays on one side of its target.
     Log,
 }
 
