@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The learning-parity sweep: our CrossQ against sbx's on the given robots and
-# seeds, alternating sides so that a sweep cut short stays balanced; then
+# The learning-parity sweep: our CrossQ (with its default entropy loss and
+# with sbx 0.28's) against sbx's on the given robots and seeds, alternating
+# sides so that a sweep cut short stays balanced; then
 # SAC against SB3's on the first robot. Finished runs are skipped, so the
 # same command resumes a killed sweep. Usage:
 #   scripts/parity/sweep.sh ROOT [ROBOTS] [SEEDS]     (defaults: "bez1 sigmaban", "0 1 2")
@@ -17,6 +18,8 @@ for robot in $robots; do
     for side in ours sbx; do
       python "$here/learning.py" run --side "$side" --algo crossq --robot "$robot" --seed "$seed" --robocraft "$bin" "$root"
     done
+    # Ours with sbx 0.28's form of the entropy coefficient's loss (side ours-log).
+    python "$here/learning.py" run --side ours --ent-coef-loss log --algo crossq --robot "$robot" --seed "$seed" --robocraft "$bin" "$root"
   done
 done
 first="${robots%% *}"
