@@ -28,7 +28,7 @@ use robocraft_env::{Env, Info};
 use crate::algorithm::ppo::{PpoAgent, PpoMetrics, RewardScaler, Rollout};
 use crate::error::{AgentError, Result};
 use crate::run::tensorboard::ScalarSink;
-use crate::run::trainer::{EpisodeStat, Progress};
+use crate::run::trainer::{EpisodeStat, Progress, record_finished_episode};
 
 /// The loop's counters and generators (saved in `trainer.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -61,21 +61,6 @@ pub struct PpoTrainer<E: Env + 'static> {
     logger: Option<Box<dyn ScalarSink>>,
     finished: Vec<EpisodeStat>,
     last_metrics: Option<PpoMetrics>,
-}
-
-/// The record of an episode of env `i` ending with `last` (none: cut).
-fn episode_stat(env_step: u64, ret: f64, length: usize, last: Option<&Info>) -> EpisodeStat {
-    let get = |key: &str| last.and_then(|info| info.get(key));
-    EpisodeStat {
-        env_step,
-        ret,
-        length,
-        cut: last.is_none(),
-        success: get("success").map(|v| v > 0.5),
-        head_ratio: get("head_ratio"),
-        robot_index: get("robot_index").map(|v| v as usize),
-        standing_start: get("standing_start").is_some_and(|v| v > 0.5),
-    }
 }
 
 impl<E: Env + 'static> PpoTrainer<E> {
@@ -187,7 +172,7 @@ impl<E: Env + 'static> PpoTrainer<E> {
     }
 
     fn finish_episode(&mut self, i: usize, last: Option<&Info>) {
-        let stat = episode_stat(
+        let stat = EpisodeStat::from_last_info(
             self.state.env_steps,
             self.ep_returns[i],
             self.ep_lengths[i],
@@ -199,21 +184,7 @@ impl<E: Env + 'static> PpoTrainer<E> {
             return;
         }
         self.state.episodes += 1;
-        if let Some(l) = self.logger.as_mut() {
-            l.scalar("rollout/ep_return", stat.env_step, stat.ret);
-            l.scalar("rollout/ep_length", stat.env_step, stat.length as f64);
-            if let (Some(success), false) = (stat.success, stat.standing_start) {
-                l.scalar(
-                    "rollout/success",
-                    stat.env_step,
-                    f64::from(u8::from(success)),
-                );
-            }
-        }
-        self.state.recent.push_back(stat);
-        while self.state.recent.len() > 20 {
-            self.state.recent.pop_front();
-        }
+        record_finished_episode(stat, self.logger.as_mut(), &mut self.state.recent);
         self.finished.push(stat);
     }
 

@@ -145,6 +145,55 @@ pub struct EpisodeStat {
     pub standing_start: bool,
 }
 
+impl EpisodeStat {
+    /// The record of an episode that ended at `env_step` with return `ret`
+    /// after `length` steps; `last` is the info of its last step (none when
+    /// it was cut).
+    pub(crate) fn from_last_info(
+        env_step: u64,
+        ret: f64,
+        length: usize,
+        last: Option<&Info>,
+    ) -> Self {
+        let get = |key: &str| last.and_then(|info| info.get(key));
+        Self {
+            env_step,
+            ret,
+            length,
+            cut: last.is_none(),
+            success: get("success").map(|v| v > 0.5),
+            head_ratio: get("head_ratio"),
+            robot_index: get("robot_index").map(|v| v as usize),
+            standing_start: get("standing_start").is_some_and(|v| v > 0.5),
+        }
+    }
+}
+
+/// Logs a finished (not cut) episode's return, length and success, and
+/// keeps it among the `recent` 20 that the progress display averages: what
+/// every training loop does with an episode that ends.
+pub(crate) fn record_finished_episode(
+    stat: EpisodeStat,
+    logger: Option<&mut Box<dyn ScalarSink>>,
+    recent: &mut VecDeque<EpisodeStat>,
+) {
+    if let Some(l) = logger {
+        l.scalar("rollout/ep_return", stat.env_step, stat.ret);
+        l.scalar("rollout/ep_length", stat.env_step, stat.length as f64);
+        if let (Some(success), false) = (stat.success, stat.standing_start) {
+            l.scalar(
+                "rollout/success",
+                stat.env_step,
+                f64::from(u8::from(success)),
+            );
+        }
+    }
+    recent.push_back(stat);
+    while recent.len() > 20 {
+        recent.pop_front();
+    }
+}
+
 /// What the progress callback sees after every vector step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Progress {
@@ -516,39 +565,19 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
     /// Records env `i`'s episode; `last` is the info of its last step
     /// (none when it is cut).
     fn finish_episode(&mut self, i: usize, last: Option<&Info>) {
-        let get = |key: &str| last.and_then(|info| info.get(key));
-        let cut = last.is_none();
-        let stat = EpisodeStat {
-            env_step: self.state.env_steps,
-            ret: self.ep_returns[i],
-            length: self.ep_lengths[i],
-            cut,
-            success: get("success").map(|v| v > 0.5),
-            head_ratio: get("head_ratio"),
-            robot_index: get("robot_index").map(|v| v as usize),
-            standing_start: get("standing_start").is_some_and(|v| v > 0.5),
-        };
+        let stat = EpisodeStat::from_last_info(
+            self.state.env_steps,
+            self.ep_returns[i],
+            self.ep_lengths[i],
+            last,
+        );
         self.ep_returns[i] = 0.0;
         self.ep_lengths[i] = 0;
-        if cut {
+        if stat.cut {
             return;
         }
         self.state.episodes += 1;
-        if let Some(l) = self.logger.as_mut() {
-            l.scalar("rollout/ep_return", stat.env_step, stat.ret);
-            l.scalar("rollout/ep_length", stat.env_step, stat.length as f64);
-            if let (Some(success), false) = (stat.success, stat.standing_start) {
-                l.scalar(
-                    "rollout/success",
-                    stat.env_step,
-                    f64::from(u8::from(success)),
-                );
-            }
-        }
-        self.state.recent.push_back(stat);
-        while self.state.recent.len() > 20 {
-            self.state.recent.pop_front();
-        }
+        record_finished_episode(stat, self.logger.as_mut(), &mut self.state.recent);
         self.episode_log.push(stat);
     }
 
