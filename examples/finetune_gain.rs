@@ -11,7 +11,7 @@
 //! Defaults: bez1, 40 falls, seed 1, the shipped policy. `--policy-noise`
 //! starts the finetuning from the checkpoint's own σ and α instead of the
 //! preset's `explore_log_std` and `ent_coef`: the experiment of
-//! `docs/finetuning.md` § Exploration the finetuning starts from.
+//! `docs/notebook/finetuning.md` § Exploration the finetuning starts from.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

@@ -58,7 +58,7 @@ enum Command {
 /// mimalloc rather than glibc's allocator: a vector step's observations and
 /// infos are allocated on one thread and freed on another, and with
 /// mimalloc the 2-thread vector env measured faster (median speed-up 1.79
-/// against 1.53 over five alternating pairs; `docs/performance.md`
+/// against 1.53 over five alternating pairs; `docs/notebook/performance.md`
 /// § The caller as a worker).
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;

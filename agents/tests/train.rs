@@ -274,13 +274,13 @@ fn config_files_are_checked() {
 /// Every training config in the repository loads and validates: the ones
 /// the README points users to (`assets/*.toml`: the shipped policy's
 /// distillation and the two training stages of its delayed-convention teacher) and the records of earlier policies and experiments
-/// (`docs/experiments/*.toml`). A misspelt field or a bad value fails here,
+/// (`docs/notebook/experiments/*.toml`). A misspelt field or a bad value fails here,
 /// not hours into a user's run.
 #[test]
 fn shipped_training_configs_load() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     // (folder, at least this many configs in it)
-    for (folder, at_least) in [("assets", 3), ("docs/experiments", 5)] {
+    for (folder, at_least) in [("assets", 3), ("docs/notebook/experiments", 5)] {
         let dir = root.join(folder);
         let mut checked = 0;
         for entry in std::fs::read_dir(&dir).unwrap() {

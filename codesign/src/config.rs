@@ -92,7 +92,7 @@ pub struct CodesignConfig {
     /// paired gain over ψ0 on the selection falls must clear `select_z`
     /// standard errors, or ψ0 stays (0: the best mean wins, ψ0 winning ties).
     /// The best of several noisy means overestimates its design (the
-    /// winner's curse, measured in `docs/finetuning.md`); the margin asks
+    /// winner's curse, measured in `docs/notebook/finetuning.md`); the margin asks
     /// the lead to be more than noise.
     #[serde(default)]
     pub select_z: f64,
@@ -116,14 +116,14 @@ pub struct CodesignConfig {
 /// πN are held to the same standard of evidence. It needs many selection
 /// falls (96 in `quick`, 160 in `medium`): the paired gains' standard error
 /// is 3-7 points on 40 falls, as large as the gains the search finds
-/// (`docs/finetuning.md` § The selection with a margin).
+/// (`docs/notebook/finetuning.md` § The selection with a margin).
 const SELECT_Z: f64 = 1.5;
 
 /// The small presets' finetuning exploration, log σ = −2 (σ ≈ 0.14 before
 /// the tanh), and entropy coefficient, α = 0.01 against a reward of order
 /// 0.3 a step: the shipped policy's own σ and α were never trained, and
 /// finetuning from them lost 10 points on bez1 where these settings gained
-/// (`docs/finetuning.md` § Exploration the finetuning starts from).
+/// (`docs/notebook/finetuning.md` § Exploration the finetuning starts from).
 const EXPLORE_LOG_STD: f64 = -2.0;
 const ENT_COEF: f64 = 0.01;
 
@@ -132,7 +132,7 @@ const ENT_COEF: f64 = 0.01;
 /// 97 % of falls (sigmaban) far enough to lose 14 points, and β = 3 turned
 /// that into a result within the noise. Over the six medium runs it gave
 /// ΔJ > 0 on all six and +20 % on three, and over the five demo seeds a
-/// mean gain of +19.9 % against +8.5 % without (`docs/finetuning.md`
+/// mean gain of +19.9 % against +8.5 % without (`docs/notebook/finetuning.md`
 /// § An anchor to π_i).
 const ANCHOR: f64 = 3.0;
 
@@ -144,7 +144,7 @@ impl CodesignConfig {
     /// run: the evolutionary population is one iteration's samples, the RL
     /// searcher's warm-up no more than that, CMA-ES's λ = N_s. The paper
     /// preset keeps the paper's values. The finetuning defaults of `quick`
-    /// and `medium` were chosen by the experiment in `docs/finetuning.md`.
+    /// and `medium` were chosen by the experiment in `docs/notebook/finetuning.md`.
     pub fn preset(preset: Preset, robot: &str, searcher: SearcherKind) -> Self {
         let base = Self {
             robot: robot.into(),
@@ -244,7 +244,7 @@ impl CodesignConfig {
         self.searchers.rl.warmup = per_iteration;
         self.searchers.cmaes.population = Some(self.samples.max(2));
         // Local search around the initial design: most of the ±50 % box's
-        // random morphologies score below ψ0 (measured in docs/finetuning.md).
+        // random morphologies score below ψ0 (measured in docs/notebook/finetuning.md).
         self.searchers.evo.initial_spread = Some(0.15);
         self.searchers.cmaes.sigma0 = 0.15;
     }

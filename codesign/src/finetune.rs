@@ -4,7 +4,7 @@
 //!
 //! A finetuning that starts with fresh optimisers and an empty replay buffer
 //! can wreck a good pretrained policy in a few hundred updates (measured in
-//! `docs/finetuning.md`). Four settings protect it: a critic warm-up with
+//! `docs/notebook/finetuning.md`). Four settings protect it: a critic warm-up with
 //! the actor frozen, so the actor's first gradients come from a critic fitted
 //! to the new designs; a share of episodes on the base design, so the policy
 //! does not forget it; and `accept = "if_better"`, which keeps π_i unless
@@ -13,7 +13,7 @@
 //! `anchor` penalises the actor's distance from π_i's means, so that a
 //! finetuning of a policy that already gets up from nearly every fall
 //! moves it only where the critics' gradient is strong (measured in
-//! `docs/finetuning.md` § An anchor to π_i).
+//! `docs/notebook/finetuning.md` § An anchor to π_i).
 
 use std::sync::Arc;
 

@@ -12,17 +12,9 @@
 
 use gemm::Parallelism;
 
+pub(crate) use crate::nn::layout::Op;
 use crate::nn::profile;
 use crate::nn::simd::simd_kernel;
-
-/// Whether a matrix operand is used as stored or transposed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Op {
-    /// As stored (row-major).
-    N,
-    /// Transposed: the stored matrix is the transpose of the operand.
-    T,
-}
 
 /// `c[m×n] = a[m×k] · b[k×n]` (or `c += ...` with `accumulate`), all row-major.
 ///
@@ -235,5 +227,62 @@ pub fn resolve_threads(requested: usize) -> usize {
                     .map(|n| n.get())
                     .unwrap_or(1)
             })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::profile::{Phase, Shape, phase, recording};
+
+    #[test]
+    fn recording_counts_each_shape_and_step_and_nothing_outside_it() {
+        let (a, b) = (vec![1f32; 6 * 4], vec![1f32; 4 * 3]);
+        let mut c = vec![0f32; 6 * 3];
+        matmul(6, 3, 4, &a, Op::N, &b, Op::N, &mut c, false, 1);
+        let ((), rec) = recording(|| {
+            phase(Phase::Test, || {
+                for _ in 0..3 {
+                    matmul(6, 3, 4, &a, Op::N, &b, Op::N, &mut c, false, 1);
+                }
+            });
+            matmul(3, 6, 4, &b, Op::T, &a, Op::T, &mut c, true, 1);
+            phase(Phase::Test, || ());
+        });
+        // Outside a recording a step is not counted.
+        phase(Phase::Test, || ());
+        let tallies = &rec.products;
+        matmul(6, 3, 4, &a, Op::N, &b, Op::N, &mut c, false, 1);
+        let plain = Shape {
+            m: 6,
+            n: 3,
+            k: 4,
+            a_op: Op::N,
+            b_op: Op::N,
+            accumulate: false,
+            threads: 1,
+        };
+        assert_eq!(tallies[&plain].calls, 3);
+        let transposed = Shape {
+            m: 3,
+            n: 6,
+            a_op: Op::T,
+            b_op: Op::T,
+            accumulate: true,
+            ..plain
+        };
+        assert_eq!(tallies[&transposed].calls, 1);
+        assert_eq!(plain.flop(), 144.0);
+        // The products inside a step are credited to it, the one between
+        // steps to none; the step outside the recording is not counted.
+        let step = rec.phases[&Phase::Test];
+        assert_eq!((step.calls, step.flop), (2, 3.0 * 144.0));
+        assert!(step.seconds > 0.0);
+        // Recordings add up.
+        let mut sum = rec.clone();
+        sum.add(&rec);
+        assert_eq!(sum.products[&plain].calls, 6);
+        assert_eq!(sum.phases[&Phase::Test].flop, 6.0 * 144.0);
+        assert_eq!(sum.phases[&Phase::Test].seconds, 2.0 * step.seconds);
     }
 }

@@ -10,6 +10,7 @@
 
 pub(crate) mod adam;
 pub mod brn;
+pub(crate) mod layout;
 pub(crate) mod linalg;
 pub(crate) mod mlp;
 pub(crate) mod profile;

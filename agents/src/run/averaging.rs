@@ -19,7 +19,7 @@
 //! [`refresh_actor_statistics`] is SWA's batch-norm update for the actor:
 //! it re-estimates the running statistics on replayed observations. On the
 //! shipped policy's checkpoints it traded bez2's get-ups for sigmaban's
-//! (see `docs/experiments.md`), so the shipped mean keeps the averaged
+//! (see `docs/notebook/experiments.md`), so the shipped mean keeps the averaged
 //! statistics.
 
 use std::path::{Path, PathBuf};
