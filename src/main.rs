@@ -79,7 +79,12 @@ fn main() {
         Command::Import(a) => commands::import::run(a),
         Command::ImportPolicy(a) => commands::import_policy::run(a),
         Command::Rollout(a) => commands::rollout::run(a),
-        Command::Train(a) => commands::train::run(a),
+        // PPO has its own trainer and config; the flags are shared.
+        Command::Train(a) => match commands::train_ppo::wanted(&a) {
+            Ok(true) => commands::train_ppo::run(a),
+            Ok(false) => commands::train::run(a),
+            Err(e) => Err(e),
+        },
         Command::Eval(a) => commands::eval::run(a),
         Command::Distill(a) => commands::distill::run(a),
         Command::Select(a) => commands::select::run(a),

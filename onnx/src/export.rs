@@ -10,14 +10,11 @@
 //! `low + (a + 1)(high − low)/2` (±2π times it for the fall-recovery task),
 //! which is what `import-policy --action-scale` undoes.
 
-use std::path::Path;
-
 use prost::Message;
 use tract_onnx::pb;
 
 use crate::{OnnxError, Result};
 use robocraft_agents::Agent;
-use robocraft_agents::run::load_agent_weights;
 
 pub(crate) const FLOAT: i32 = pb::tensor_proto::DataType::Float as i32;
 
@@ -198,18 +195,4 @@ pub(crate) fn actor_model(
         ..Default::default()
     };
     model.encode_to_vec()
-}
-
-/// Writes the actor of the checkpoint in `dir` (SAC/CrossQ or PPO) as ONNX to `out` (written
-/// beside, then renamed).
-pub fn export_checkpoint(dir: &Path, out: &Path) -> Result<()> {
-    let bytes = if robocraft_agents::run::is_ppo_checkpoint(dir) {
-        let agent = robocraft_agents::run::load_ppo_agent(dir, None)?;
-        crate::export_ppo::export_ppo_actor(&agent)?
-    } else {
-        export_actor(&load_agent_weights(dir)?)?
-    };
-    robocraft_env::fsutil::write_atomic(out, &bytes)
-        .map_err(|e| OnnxError::Graph(format!("writing {}: {e}", out.display())))?;
-    Ok(())
 }

@@ -14,16 +14,19 @@
 //!   `actions` (N × 5, the deterministic `tanh(μ)` in [−1, 1]; the env's
 //!   action is that times the action scale, 2π here) out, the same
 //!   convention as the reference project's published file; `export_ppo.rs`
-//!   the same for a PPO actor, with its observation normaliser in front.
+//!   the same for a PPO actor, with its observation normaliser in front;
+//!   `export_checkpoint.rs` writes either from a checkpoint folder.
 //!
 //! Both read and write ONNX's protobuf through tract-onnx's generated types;
 //! tract also runs the models in the tests, as the reference inference.
 
 mod export;
+mod export_checkpoint;
 mod export_ppo;
 mod import;
 
-pub use export::{export_actor, export_checkpoint};
+pub use export::export_actor;
+pub use export_checkpoint::export_checkpoint;
 pub use export_ppo::export_ppo_actor;
 pub use import::{ImportOptions, ImportedActor, import_policy, load_onnx_agent, read_actor};
 

@@ -1,5 +1,5 @@
-//! `robocraft train`: train a policy (CrossQ, SAC or PPO; PPO in
-//! `train_ppo.rs`) on one or several
+//! `robocraft train`: train a policy (CrossQ or SAC here; `main` hands
+//! `--algorithm ppo` to `train_ppo.rs`, which shares these flags) on one or several
 //! robots into a resumable run folder (config, TensorBoard events,
 //! checkpoints, final evaluation).
 
@@ -51,9 +51,6 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if super::train_ppo::wanted(&args)? {
-        return super::train_ppo::run(args);
-    }
     let mut config = match &args.config {
         Some(p) => TrainConfig::load(p)?,
         None if args.quick => TrainConfig::quick(),
