@@ -65,6 +65,37 @@ SETTINGS = {
 }
 
 
+# The largest reward a step can pay (R_up 1 + R_pitch 1 + R_vel 0.1 + R_var
+# 0.05 + R_collision 0.1) and the largest entropy of the tanh-squashed
+# Gaussian on 5 actions (5 ln 2): with them the soft value of any policy is
+# at most (R_MAX + γ α H_MAX) / (1 − γ) for the α of the moment.
+R_MAX = 2.25
+H_MAX = 5 * math.log(2)
+
+
+def soft_ceiling(alpha: float) -> float:
+    g = SETTINGS["gamma"]
+    return (R_MAX + g * alpha * H_MAX) / (1 - g)
+
+
+def q_against_ceiling(r: dict) -> dict:
+    """The run's logged mean Q after learning starts against the soft
+    ceiling at the α logged at the same step, and against R_MAX / (1 − γ)
+    (the plain return bound, which the entropy bonus may pass)."""
+    alpha = {s: a for s, a in r.get("ent_coef", []) if a == a}
+    plain = R_MAX / (1 - SETTINGS["gamma"])
+    worst, last_above_plain = None, None
+    for step, q in r.get("mean_q", []):
+        if q != q or step <= SETTINGS["learning_starts"] or step not in alpha:
+            continue
+        margin = q - soft_ceiling(alpha[step])
+        if worst is None or margin > worst[0]:
+            worst = (margin, step, q, soft_ceiling(alpha[step]))
+        if q > plain:
+            last_above_plain = step
+    return {"worst": worst, "last_above_plain": last_above_plain}
+
+
 def env_config() -> dict:
     return {"episode_seconds": SETTINGS["episode_seconds"]}
 
@@ -398,6 +429,21 @@ def cmd_report(args) -> None:
             + "; training wall time: "
             + ", ".join(f"{s} {secs[s]:.0f} s" for s in sides)
             + f". Plot: `{png.name}`."
+        )
+    lines.append(
+        "\n### Mean Q against the ceiling\n\n"
+        f"Per run, after learning starts: the largest margin of the logged mean Q over the soft ceiling "
+        f"(R_MAX {R_MAX} a step plus γαH_MAX, H_MAX = 5 ln 2, at the α logged at that step; negative: inside), "
+        f"and the last logged step at which mean Q was above the plain return bound R_MAX/(1 − γ) = "
+        f"{R_MAX / (1 - SETTINGS['gamma']):.0f}, which the entropy bonus may pass while α is large.\n"
+    )
+    lines += ["| run | worst margin (step: Q, ceiling) | last step above plain bound |", "|---|---|---|"]
+    for r in sorted(results, key=lambda r: (r["algo"], r["robot"], r["side"], r["seed"])):
+        c = q_against_ceiling(r)
+        w = c["worst"]
+        cell = "-" if w is None else f"{w[0]:+.1f} ({w[1]}: {w[2]:.1f}, {w[3]:.1f})"
+        lines.append(
+            f"| {r['algo']} {r['robot']} {r['side']} s{r['seed']} | {cell} | {c['last_above_plain'] or 'never'} |"
         )
     (out / "parity.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
