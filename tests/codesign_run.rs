@@ -365,6 +365,15 @@ fn bad_configs_are_clear_errors() {
         ("[finetune]\nanchor = -1.0\n", "finetune.anchor"),
         ("[finetune]\nstepz = 10\n", "stepz"),
         ("[finetune]\naccept = \"sometimes\"\n", "sometimes"),
+        // Searcher sections come from the registry: an unknown one, or an
+        // unknown field or bad value in a known one, is named.
+        ("[searchers.ga]\npopulation = 5\n", "[searchers.ga]"),
+        ("[searchers.evo]\npopulaton = 5\n", "populaton"),
+        ("[searchers.evo]\npopulation = 1\n", "population = 1"),
+        (
+            "[searchers.cmaes]\nsigma0 = \"wide\"\n",
+            "[searchers.cmaes]",
+        ),
     ] {
         let p = tmp.path().join("bad.toml");
         std::fs::write(&p, toml).unwrap();

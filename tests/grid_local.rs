@@ -242,7 +242,7 @@ fn bad_grid_files_are_clear_errors() {
         (
             "robots = [\"bez1\"]\nsearchers = [\"evo\", \"gradient\"]\n",
             "unknown searcher",
-            &["searchers[1]", "gradient", "evo, cmaes, bo, rl"],
+            &["searchers[1]", "gradient", "evo, bo, cmaes, rl"],
         ),
         (
             "robots = []\nsearchers = [\"evo\"]\n",

@@ -103,7 +103,7 @@ fn main() {
     let config = SearcherConfig::default();
     println!("searcher benchmarks: one ask + tell round of {BATCH} candidates at d = {DIM}");
 
-    for kind in [SearcherKind::Evo, SearcherKind::Cmaes] {
+    for kind in [SearcherKind::EVO, SearcherKind::CMAES] {
         let mut s = make_searcher(kind, DIM, 1, &config).unwrap();
         let (mean, p99) = time_rounds(s.as_mut(), 200, 5000);
         println!(
@@ -114,7 +114,7 @@ fn main() {
     }
 
     // BO holding 3000 observations: told at once (untimed set-up), then rounds.
-    let mut s = make_searcher(SearcherKind::Bo, DIM, 1, &config).unwrap();
+    let mut s = make_searcher(SearcherKind::BO, DIM, 1, &config).unwrap();
     let f = TestFunction::Sphere { dim: DIM };
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let xs: Vec<Vec<f64>> = (0..3000)
@@ -142,12 +142,16 @@ fn main() {
         show(t, "ms")
     );
 
-    let mut s = make_searcher(SearcherKind::Rl, DIM, 1, &config).unwrap();
+    let mut s = make_searcher(SearcherKind::RL, DIM, 1, &config).unwrap();
     let (mean, p99) = time_rounds(s.as_mut(), 10, 100);
     println!(
         "   rl: mean {} per round; p99 round {} (100 rounds, {} updates per round)",
         show(mean, "ms"),
         show_wall(p99, "ms"),
-        BATCH * config.rl.updates_per_observation
+        BATCH
+            * config
+                .typed::<robocraft_codesign::search::RlConfig>(SearcherKind::RL)
+                .unwrap()
+                .updates_per_observation
     );
 }

@@ -7,7 +7,7 @@ use robocraft_env::fall_recovery::FallRecoveryConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::finetune::{Accept, FinetuneConfig};
-use crate::search::{SearcherConfig, SearcherKind};
+use crate::search::{CodesignBudget, SearcherConfig, SearcherKind};
 
 /// Errors of configuration.
 #[derive(Debug, thiserror::Error)]
@@ -136,6 +136,39 @@ const ENT_COEF: f64 = 0.01;
 /// § An anchor to π_i).
 const ANCHOR: f64 = 3.0;
 
+/// The finetuning of the small presets (`quick`, `medium`): `steps` env
+/// steps an iteration with a replay of the same size, the critics warmed
+/// up for `critic_warmup` updates after `learning_starts` steps, and a
+/// guard of `guard_episodes` falls; the rest is what the experiment in
+/// `docs/notebook/finetuning.md` chose for both (a slow actor, frozen actor
+/// statistics, π_i kept unless the finetuned policy scores higher, a set σ
+/// and α to explore from, an anchor to π_i).
+fn small_preset_finetune(
+    steps: u64,
+    critic_warmup: u64,
+    learning_starts: u64,
+    guard_episodes: usize,
+) -> FinetuneConfig {
+    FinetuneConfig {
+        steps,
+        actor_lr: 1e-5,
+        critic_lr: 1e-3,
+        critic_warmup,
+        learning_starts,
+        replay_size: steps as usize,
+        updates_per_step: 1.0,
+        freeze_actor_stats: true,
+        base_share: 0.25,
+        accept: Accept::IfBetter,
+        guard_episodes,
+        guard_z: 1.5,
+        explore_log_std: Some(EXPLORE_LOG_STD),
+        ent_coef: Some(ENT_COEF),
+        anchor: Some(ANCHOR),
+        ..FinetuneConfig::paper()
+    }
+}
+
 impl CodesignConfig {
     /// The preset's values for `robot` and `searcher`.
     ///
@@ -179,24 +212,7 @@ impl CodesignConfig {
                 include_initial: true,
                 select_episodes: 96,
                 select_z: SELECT_Z,
-                finetune: FinetuneConfig {
-                    steps: 500,
-                    actor_lr: 1e-5,
-                    critic_lr: 1e-3,
-                    critic_warmup: 250,
-                    learning_starts: 100,
-                    replay_size: 500,
-                    updates_per_step: 1.0,
-                    freeze_actor_stats: true,
-                    base_share: 0.25,
-                    accept: Accept::IfBetter,
-                    guard_episodes: 10,
-                    guard_z: 1.5,
-                    explore_log_std: Some(EXPLORE_LOG_STD),
-                    ent_coef: Some(ENT_COEF),
-                    anchor: Some(ANCHOR),
-                    ..FinetuneConfig::paper()
-                },
+                finetune: small_preset_finetune(500, 250, 100, 10),
                 envs: 4,
                 ..base
             },
@@ -210,24 +226,7 @@ impl CodesignConfig {
                 include_initial: true,
                 select_episodes: 160,
                 select_z: SELECT_Z,
-                finetune: FinetuneConfig {
-                    steps: 4000,
-                    actor_lr: 1e-5,
-                    critic_lr: 1e-3,
-                    critic_warmup: 1000,
-                    learning_starts: 500,
-                    replay_size: 4000,
-                    updates_per_step: 1.0,
-                    freeze_actor_stats: true,
-                    base_share: 0.25,
-                    accept: Accept::IfBetter,
-                    guard_episodes: 12,
-                    guard_z: 1.5,
-                    explore_log_std: Some(EXPLORE_LOG_STD),
-                    ent_coef: Some(ENT_COEF),
-                    anchor: Some(ANCHOR),
-                    ..FinetuneConfig::paper()
-                },
+                finetune: small_preset_finetune(4000, 1000, 500, 12),
                 envs: 6,
                 ..base
             },
@@ -239,14 +238,13 @@ impl CodesignConfig {
 
     /// Fits the searchers' budgets to N_r × N_s samples per iteration (see [`Self::preset`]).
     fn scale_searchers(&mut self) {
-        let per_iteration = self.rounds * self.samples;
-        self.searchers.evo.population = per_iteration.max(2);
-        self.searchers.rl.warmup = per_iteration;
-        self.searchers.cmaes.population = Some(self.samples.max(2));
-        // Local search around the initial design: most of the ±50 % box's
-        // random morphologies score below ψ0 (measured in docs/notebook/finetuning.md).
-        self.searchers.evo.initial_spread = Some(0.15);
-        self.searchers.cmaes.sigma0 = 0.15;
+        let budget = CodesignBudget {
+            per_iteration: self.rounds * self.samples,
+            per_round: self.samples,
+        };
+        self.searchers
+            .fit_codesign(budget)
+            .expect("the default searcher configs fit any budget");
     }
 
     /// The preset with the values of a TOML file laid over it (any subset).
@@ -326,6 +324,13 @@ impl CodesignConfig {
                 allowed,
             });
         }
+        self.searchers
+            .validate()
+            .map_err(|e| ConfigError::Invalid {
+                name: "searchers".into(),
+                value: String::new(),
+                allowed: e.to_string(),
+            })?;
         self.env.validate().map_err(|e| ConfigError::Invalid {
             name: "env".into(),
             value: String::new(),

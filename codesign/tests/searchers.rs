@@ -7,8 +7,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use robocraft_codesign::search::test_functions::{BRANIN_MIN, HARTMANN6_MIN, TestFunction};
 use robocraft_codesign::search::{
-    BayesOptConfig, CmaEs, CmaEsConfig, EvolutionaryConfig, EvolutionarySearcher, SearchError,
-    Searcher, SearcherConfig, SearcherKind, SearcherState, make_searcher,
+    BayesOptConfig, CmaEs, CmaEsConfig, EvolutionaryConfig, EvolutionarySearcher, RlConfig,
+    SearchError, Searcher, SearcherConfig, SearcherKind, SearcherState, make_searcher,
 };
 
 /// Runs `searcher` on `f` for `budget` evaluations in batches of `batch`;
@@ -96,13 +96,13 @@ fn cmaes_handles_asks_of_any_size() {
 // ---------------------------------------------------------------- BO
 
 fn bo_config_fitted() -> SearcherConfig {
-    SearcherConfig {
-        bo: BayesOptConfig {
-            fit_hyperparameters: true,
-            ..BayesOptConfig::default()
-        },
-        ..SearcherConfig::default()
-    }
+    let bo = BayesOptConfig {
+        fit_hyperparameters: true,
+        ..BayesOptConfig::default()
+    };
+    SearcherConfig::default()
+        .with(SearcherKind::BO, &bo)
+        .unwrap()
 }
 
 /// BO (10 random initial points, EI, length scale fitted by marginal
@@ -110,7 +110,7 @@ fn bo_config_fitted() -> SearcherConfig {
 #[test]
 fn bo_branin_within_0_05_in_40_evaluations() {
     let f = TestFunction::Branin;
-    let mut s = make_searcher(SearcherKind::Bo, 2, 1, &bo_config_fitted()).unwrap();
+    let mut s = make_searcher(SearcherKind::BO, 2, 1, &bo_config_fitted()).unwrap();
     let best = minimise(s.as_mut(), f, 40, 1);
     assert!(
         best - BRANIN_MIN < 0.05,
@@ -122,7 +122,7 @@ fn bo_branin_within_0_05_in_40_evaluations() {
 #[test]
 fn bo_hartmann6_within_0_3_in_100_evaluations() {
     let f = TestFunction::Hartmann6;
-    let mut s = make_searcher(SearcherKind::Bo, 6, 1, &bo_config_fitted()).unwrap();
+    let mut s = make_searcher(SearcherKind::BO, 6, 1, &bo_config_fitted()).unwrap();
     let best = minimise(s.as_mut(), f, 100, 1);
     assert!(
         best - HARTMANN6_MIN < 0.3,
@@ -134,7 +134,7 @@ fn bo_hartmann6_within_0_3_in_100_evaluations() {
 #[test]
 fn bo_batches_are_spread_by_the_constant_liar() {
     let f = TestFunction::Branin;
-    let mut s = searcher(SearcherKind::Bo, 2, 2);
+    let mut s = searcher(SearcherKind::BO, 2, 2);
     minimise(s.as_mut(), f, 15, 5);
     let xs = s.ask(5).unwrap();
     for i in 0..5 {
@@ -195,7 +195,7 @@ fn rl_beats_random_search_on_sphere_10d_at_1000_evaluations() {
     let mut rl = Vec::new();
     let mut random = Vec::new();
     for seed in 0..5 {
-        let mut s = searcher(SearcherKind::Rl, 10, seed);
+        let mut s = searcher(SearcherKind::RL, 10, seed);
         rl.push(minimise(s.as_mut(), f, 1000, 10));
         let mut rng = ChaCha8Rng::seed_from_u64(1000 + seed);
         let best = (0..1000)
@@ -216,7 +216,7 @@ fn rl_beats_random_search_on_sphere_10d_at_1000_evaluations() {
 /// and ask sizes, with a score that pulls towards a corner.
 #[test]
 fn every_searcher_keeps_candidates_in_the_box() {
-    for kind in SearcherKind::ALL {
+    for kind in SearcherKind::all() {
         for dim in [1, 3, 12] {
             let mut s = searcher(kind, dim, 5);
             assert_eq!(s.dim(), dim);
@@ -251,10 +251,10 @@ fn every_searcher_copes_with_noisy_scores() {
     let f = TestFunction::Sphere { dim: 5 };
     let noise = Normal::new(0.0, 2.0).unwrap();
     for (kind, budget) in [
-        (SearcherKind::Evo, 1000),
-        (SearcherKind::Cmaes, 1000),
-        (SearcherKind::Bo, 60),
-        (SearcherKind::Rl, 600),
+        (SearcherKind::EVO, 1000),
+        (SearcherKind::CMAES, 1000),
+        (SearcherKind::BO, 60),
+        (SearcherKind::RL, 600),
     ] {
         let mut rng = ChaCha8Rng::seed_from_u64(77);
         let random_best = (0..budget)
@@ -287,7 +287,7 @@ fn every_searcher_copes_with_noisy_scores() {
 /// outside the box are clear errors, and leave the searcher unchanged.
 #[test]
 fn bad_tells_are_clear_errors_and_change_nothing() {
-    for kind in SearcherKind::ALL {
+    for kind in SearcherKind::all() {
         let mut s = searcher(kind, 3, 8);
         // Some history first, so that state is not trivial.
         for _ in 0..5 {
@@ -364,10 +364,9 @@ fn bad_tells_are_clear_errors_and_change_nothing() {
 #[test]
 fn every_searcher_resumes_exactly_from_serialised_state() {
     let f = TestFunction::Sphere { dim: 4 };
-    let runs = SearcherKind::ALL
-        .iter()
-        .map(|&kind| (kind, SearcherConfig::default()))
-        .chain([(SearcherKind::Bo, bo_config_fitted())]);
+    let runs = SearcherKind::all()
+        .map(|kind| (kind, SearcherConfig::default()))
+        .chain([(SearcherKind::BO, bo_config_fitted())]);
     for (kind, config) in runs {
         let mut a = make_searcher(kind, 4, 21, &config).unwrap();
         let score = |xs: &[Vec<f64>]| xs.iter().map(|x| f.score(x)).collect::<Vec<_>>();
@@ -415,7 +414,7 @@ fn every_searcher_resumes_exactly_from_serialised_state() {
 /// Same seed, same proposals; different seed, different proposals.
 #[test]
 fn searchers_are_seeded() {
-    for kind in SearcherKind::ALL {
+    for kind in SearcherKind::all() {
         let first = |seed| searcher(kind, 3, seed).ask(4).unwrap();
         assert_eq!(first(1), first(1), "{kind}");
         assert_ne!(first(1), first(2), "{kind}");
@@ -426,10 +425,10 @@ fn searchers_are_seeded() {
 #[test]
 fn searchers_are_made_by_name() {
     for (name, kind) in [
-        ("evo", SearcherKind::Evo),
-        ("cmaes", SearcherKind::Cmaes),
-        ("bo", SearcherKind::Bo),
-        ("rl", SearcherKind::Rl),
+        ("evo", SearcherKind::EVO),
+        ("cmaes", SearcherKind::CMAES),
+        ("bo", SearcherKind::BO),
+        ("rl", SearcherKind::RL),
     ] {
         let parsed: SearcherKind = name.parse().unwrap();
         assert_eq!(parsed, kind);
@@ -438,10 +437,10 @@ fn searchers_are_made_by_name() {
     }
     let err = "ga".parse::<SearcherKind>().unwrap_err().to_string();
     assert!(
-        err.contains("'ga'") && err.contains("evo|cmaes|bo|rl"),
+        err.contains("'ga'") && err.contains("evo|bo|cmaes|rl"),
         "{err}"
     );
-    let err = make_searcher(SearcherKind::Evo, 0, 0, &SearcherConfig::default())
+    let err = make_searcher(SearcherKind::EVO, 0, 0, &SearcherConfig::default())
         .err()
         .unwrap();
     assert!(err.to_string().contains("dimension"), "{err}");
@@ -452,26 +451,31 @@ fn searchers_are_made_by_name() {
 fn config_defaults_are_the_paper_values() {
     let c: SearcherConfig = serde_json::from_str("{}").unwrap();
     assert_eq!(c, SearcherConfig::default());
-    assert_eq!(c.evo.population, 50);
-    assert_eq!(c.evo.tournament_size, 3);
-    assert_eq!(c.evo.blx_alpha, 0.3);
-    assert_eq!(c.evo.mutation_rate, 0.1);
-    assert_eq!(c.evo.mutation_strength, 0.1);
-    assert_eq!(c.evo.elites(), 5);
-    assert_eq!(c.cmaes.sigma0, 0.3);
-    assert_eq!(c.cmaes.initial_mean, None);
-    assert_eq!(c.bo.length_scale, 1.0);
-    assert_eq!(c.bo.noise, 1e-5);
-    assert_eq!(c.bo.n_initial, 10);
-    assert!(!c.bo.fit_hyperparameters);
-    assert_eq!(c.rl.hidden, 64);
-    assert_eq!(c.rl.learning_rate, 1e-3);
-    assert_eq!(c.rl.exploration_noise, 0.1);
-    assert_eq!(c.rl.replay_size, 1000);
-    assert_eq!(c.rl.batch_size, 32);
+    let evo: EvolutionaryConfig = c.typed(SearcherKind::EVO).unwrap();
+    let cmaes: CmaEsConfig = c.typed(SearcherKind::CMAES).unwrap();
+    let bo: BayesOptConfig = c.typed(SearcherKind::BO).unwrap();
+    let rl: RlConfig = c.typed(SearcherKind::RL).unwrap();
+    assert_eq!(evo.population, 50);
+    assert_eq!(evo.tournament_size, 3);
+    assert_eq!(evo.blx_alpha, 0.3);
+    assert_eq!(evo.mutation_rate, 0.1);
+    assert_eq!(evo.mutation_strength, 0.1);
+    assert_eq!(evo.elites(), 5);
+    assert_eq!(cmaes.sigma0, 0.3);
+    assert_eq!(cmaes.initial_mean, None);
+    assert_eq!(bo.length_scale, 1.0);
+    assert_eq!(bo.noise, 1e-5);
+    assert_eq!(bo.n_initial, 10);
+    assert!(!bo.fit_hyperparameters);
+    assert_eq!(rl.hidden, 64);
+    assert_eq!(rl.learning_rate, 1e-3);
+    assert_eq!(rl.exploration_noise, 0.1);
+    assert_eq!(rl.replay_size, 1000);
+    assert_eq!(rl.batch_size, 32);
     let partial: SearcherConfig = serde_json::from_str(r#"{"evo": {"population": 20}}"#).unwrap();
-    assert_eq!(partial.evo.population, 20);
-    assert_eq!(partial.evo.tournament_size, 3);
+    let partial: EvolutionaryConfig = partial.typed(SearcherKind::EVO).unwrap();
+    assert_eq!(partial.population, 20);
+    assert_eq!(partial.tournament_size, 3);
     // Hansen's default population for n = 10 and n = 40.
     assert_eq!(
         CmaEs::new(40, 0, CmaEsConfig::default())
@@ -522,7 +526,7 @@ fn every_searcher_updates_its_model_within_the_small_presets() {
     use robocraft_codesign::{CodesignConfig, Preset};
     let dim = 12;
     for preset in [Preset::Quick, Preset::Medium] {
-        for kind in SearcherKind::ALL {
+        for kind in SearcherKind::all() {
             let c = CodesignConfig::preset(preset, "bez1", kind);
             let mut s = make_searcher(kind, dim, 7, &c.searchers).unwrap();
             let f = TestFunction::Sphere { dim };
@@ -544,7 +548,7 @@ fn every_searcher_updates_its_model_within_the_small_presets() {
                 c.iterations * c.rounds * c.samples
             );
             // Generation-based searchers step at least once per iteration after the first.
-            if matches!(kind, SearcherKind::Evo | SearcherKind::Cmaes) {
+            if [SearcherKind::EVO, SearcherKind::CMAES].contains(&kind) {
                 assert!(
                     p.count >= c.iterations - 1,
                     "{kind} {preset:?}: {per_iteration:?}"
@@ -553,6 +557,6 @@ fn every_searcher_updates_its_model_within_the_small_presets() {
         }
     }
     // The paper preset keeps the paper's values.
-    let paper = CodesignConfig::preset(Preset::Paper, "bez1", SearcherKind::Evo);
+    let paper = CodesignConfig::preset(Preset::Paper, "bez1", SearcherKind::EVO);
     assert_eq!(paper.searchers, SearcherConfig::default());
 }

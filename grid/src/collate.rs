@@ -29,6 +29,7 @@ use robocraft_codesign::RunResult;
 use robocraft_codesign::report::{LABEL_SIZE, font};
 use robocraft_codesign::report::{Table, fixed, signed};
 use robocraft_codesign::rq3_ratio;
+use robocraft_codesign::search::SearcherKind;
 
 use crate::folder::GridFolder;
 
@@ -41,14 +42,12 @@ pub type Table3Value = (String, Option<(String, f64, Option<f64>, f64, Option<f6
 /// Mark of a missing (unfinished) cell.
 pub const MISSING: &str = "—";
 
-/// The paper's name of a searcher (Table II's row labels).
+/// The paper's name of a searcher (Table II's row labels), from the
+/// searcher registry; a name it does not know is shown as it is.
 pub fn searcher_label(s: &str) -> &str {
-    match s {
-        "rl" => "RL",
-        "evo" => "Evolutionary search",
-        "bo" => "Bayesian optimization",
-        "cmaes" => "CMA-ES",
-        other => other,
+    match s.parse::<SearcherKind>() {
+        Ok(kind) => kind.label(),
+        Err(_) => s,
     }
 }
 

@@ -3,7 +3,7 @@
 //! ```toml
 //! preset = "quick"                  # quick | medium | paper
 //! robots = ["bez1", "sigmaban", "examples/robots/my_robot/profile.toml"]
-//! searchers = ["evo", "cmaes", "bo", "rl"]
+//! searchers = ["evo", "cmaes", "bo", "rl"]      # any registered searcher
 //! finetune = [true, false]          # false: the RQ3 runs (`codesign --no-finetune`)
 //! seeds = [0]
 //! threads = 2                       # cores per cell (default: [slurm] cpus, else 1)
@@ -33,7 +33,7 @@
 use std::path::{Path, PathBuf};
 
 use robocraft_codesign::Preset;
-use robocraft_codesign::search::SearcherKind;
+use robocraft_codesign::search::{self, SearcherKind};
 use serde::{Deserialize, Serialize};
 
 /// A grid file that is wrong: the file, the key, its value and what is allowed.
@@ -250,7 +250,10 @@ impl GridSpec {
                 err(
                     &format!("searchers[{i}]"),
                     format!("{s:?}"),
-                    "unknown searcher; allowed: evo, cmaes, bo, rl".into(),
+                    format!(
+                        "unknown searcher; allowed: {}",
+                        search::searcher_names(", ")
+                    ),
                 )
             })?;
             searchers.push(kind);

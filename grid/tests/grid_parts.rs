@@ -129,7 +129,7 @@ fn the_slurm_script_has_the_resources_and_one_task_per_cell() {
 
 #[test]
 fn cost_model_counts_and_scaling() {
-    let paper = CodesignConfig::preset(Preset::Paper, "bez1", SearcherKind::Evo);
+    let paper = CodesignConfig::preset(Preset::Paper, "bez1", SearcherKind::EVO);
     let c = Counts::of(&paper);
     // 100 × 3 × 10 samples + 99 × 5 re-scored, 10 falls each, + 4 × 200 finals.
     assert_eq!(c.episodes, ((3000 + 495) * 10 + 800) as f64);

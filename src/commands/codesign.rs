@@ -19,8 +19,8 @@ pub struct Args {
     /// Robot: a bundled name, `uhg:<name>`, or a profile TOML.
     #[arg(long, default_value = "bez1", conflicts_with = "resume")]
     pub robot: String,
-    /// Morphology searcher: evo, cmaes, bo or rl.
-    #[arg(long, default_value = "evo", conflicts_with = "resume")]
+    /// Morphology searcher (any registered searcher).
+    #[arg(long, default_value = "evo", conflicts_with = "resume", value_parser = super::searcher_names())]
     pub searcher: String,
     /// Settings preset.
     #[arg(long, value_enum, default_value_t = Preset::Quick, conflicts_with = "resume")]

@@ -12,8 +12,8 @@ pub struct Args {
     /// Robot to co-design.
     #[arg(long, default_value = "bez1")]
     pub robot: String,
-    /// Morphology searcher.
-    #[arg(long, default_value = "evo")]
+    /// Morphology searcher (any registered searcher).
+    #[arg(long, default_value = "evo", value_parser = super::searcher_names())]
     pub searcher: String,
     /// Pretrained policy (default: the shipped one in assets/policy).
     #[arg(long)]

@@ -22,3 +22,13 @@ pub mod space;
 pub mod train;
 pub mod train_ppo;
 pub mod video;
+
+/// The `--searcher` values: every searcher in the registry, each with its
+/// one-line description for `--help`.
+pub fn searcher_names() -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(
+        robocraft_codesign::search::REGISTRY
+            .iter()
+            .map(|s| clap::builder::PossibleValue::new(s.name).help(s.about)),
+    )
+}

@@ -82,6 +82,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
+use super::registry::{CodesignBudget, SearcherKind, SearcherSpec, config_of, state_of, to_value};
 use super::{
     BestSoFar, Result, SearchError, SearchProgress, Searcher, SearcherState, check_dim,
     check_range, clip_to_box, uniform_point, validate_tell,
@@ -99,9 +100,22 @@ pub enum Liar {
     Max,
 }
 
+/// Bayesian optimisation in the registry.
+pub(crate) const SPEC: SearcherSpec = SearcherSpec {
+    name: "bo",
+    label: "Bayesian optimization",
+    about: "Gaussian process (RBF kernel) and Expected Improvement, constant-liar batches",
+    default_config: || to_value(&BayesOptConfig::default()),
+    check_config: |c| config_of::<BayesOptConfig>("bo", c).and_then(|c| c.validate()),
+    build: |dim, seed, c| Ok(Box::new(BayesOpt::new(dim, seed, config_of("bo", c)?)?)),
+    restore: |state| Ok(Box::new(BayesOpt::from_state(state_of("bo", state)?)?)),
+    // Its model needs no population: the budget changes nothing.
+    fit_codesign: |_, _: CodesignBudget| Ok(()),
+};
+
 /// Hyperparameters of [`BayesOpt`]; the defaults are the paper's where it gives them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct BayesOptConfig {
     /// RBF length scale ℓ in box units (1.0; the initial value if fitted).
     pub length_scale: f64,
@@ -889,7 +903,7 @@ impl Searcher for BayesOpt {
     }
 
     fn state(&self) -> Result<SearcherState> {
-        Ok(SearcherState::Bo(Box::new(self.state.clone())))
+        SearcherState::new(SearcherKind::BO, &self.state)
     }
 }
 

@@ -55,14 +55,41 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
+use super::registry::{
+    CodesignBudget, SearcherKind, SearcherSpec, config_of, edit_config, state_of, to_value,
+};
 use super::{
     BestSoFar, Result, SearchError, SearchProgress, Searcher, SearcherState, check_dim,
     check_range, clip_to_box, validate_tell,
 };
 
+/// CMA-ES in the registry.
+pub(crate) const SPEC: SearcherSpec = SearcherSpec {
+    name: "cmaes",
+    label: "CMA-ES",
+    about: "CMA-ES with full covariance and cumulative step-size control",
+    default_config: || to_value(&CmaEsConfig::default()),
+    // The initial mean's length is checked against the dimension at build.
+    check_config: |c| config_of::<CmaEsConfig>("cmaes", c).map(drop),
+    build: |dim, seed, c| Ok(Box::new(CmaEs::new(dim, seed, config_of("cmaes", c)?)?)),
+    restore: |state| {
+        let s: CmaEs = state_of("cmaes", state)?;
+        s.validate()?;
+        Ok(Box::new(s))
+    },
+    fit_codesign: |c, budget: CodesignBudget| {
+        edit_config("cmaes", c, |c: &mut CmaEsConfig| {
+            c.population = Some(budget.per_round.max(2));
+            // A local search around the initial design, as the evolutionary
+            // searcher's.
+            c.sigma0 = 0.15;
+        })
+    },
+};
+
 /// Hyperparameters of [`CmaEs`]; the defaults are the paper's (the rest are Hansen's).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct CmaEsConfig {
     /// Initial step size σ0, in box units (0.3).
     pub sigma0: f64,
@@ -411,6 +438,6 @@ impl Searcher for CmaEs {
     }
 
     fn state(&self) -> Result<SearcherState> {
-        Ok(SearcherState::Cmaes(Box::new(self.clone())))
+        SearcherState::new(SearcherKind::CMAES, self)
     }
 }

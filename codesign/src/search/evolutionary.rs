@@ -40,14 +40,47 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, StandardNormal};
 use serde::{Deserialize, Serialize};
 
+use super::registry::{
+    CodesignBudget, SearcherKind, SearcherSpec, config_of, edit_config, state_of, to_value,
+};
 use super::{
     BestSoFar, Result, SearchError, SearchProgress, Searcher, SearcherState, check_dim,
     check_range, clip_to_box, uniform_point, validate_tell,
 };
 
+/// The evolutionary searcher in the registry.
+pub(crate) const SPEC: SearcherSpec = SearcherSpec {
+    name: "evo",
+    label: "Evolutionary search",
+    about: "genetic algorithm: tournament, BLX-α crossover, Gaussian mutation, elitism",
+    default_config: || to_value(&EvolutionaryConfig::default()),
+    check_config: |c| config_of::<EvolutionaryConfig>("evo", c).and_then(|c| c.validate()),
+    build: |dim, seed, c| {
+        Ok(Box::new(EvolutionarySearcher::new(
+            dim,
+            seed,
+            config_of("evo", c)?,
+        )?))
+    },
+    restore: |state| {
+        let s: EvolutionarySearcher = state_of("evo", state)?;
+        s.validate()?;
+        Ok(Box::new(s))
+    },
+    fit_codesign: |c, budget: CodesignBudget| {
+        edit_config("evo", c, |c: &mut EvolutionaryConfig| {
+            c.population = budget.per_iteration.max(2);
+            // Local search around the initial design: most of the ±50 %
+            // box's random morphologies score below ψ0 (measured in
+            // docs/notebook/finetuning.md).
+            c.initial_spread = Some(0.15);
+        })
+    },
+};
+
 /// Hyperparameters of [`EvolutionarySearcher`]; the defaults are the paper's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct EvolutionaryConfig {
     /// Number of individuals in a generation (50).
     pub population: usize,
@@ -343,6 +376,6 @@ impl Searcher for EvolutionarySearcher {
     }
 
     fn state(&self) -> Result<SearcherState> {
-        Ok(SearcherState::Evo(Box::new(self.clone())))
+        SearcherState::new(SearcherKind::EVO, self)
     }
 }

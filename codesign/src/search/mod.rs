@@ -28,17 +28,19 @@
 //!   for bit) what the uninterrupted one would have asked. This holds at any
 //!   point, including between an `ask` and its `tell`.
 //!
-//! New searchers implement [`Searcher`]; [`make_searcher`] builds the bundled
-//! ones by [`SearcherKind`], which parses from `"evo" | "cmaes" | "bo" | "rl"`.
+//! A new searcher is one file: its type implements [`Searcher`] and its
+//! `SPEC` ([`SearcherSpec`]: name, label, how to build, restore and fit it
+//! to a co-design budget) is listed in [`REGISTRY`] (`registry.rs`). Its name
+//! then parses as a [`SearcherKind`], its config section
+//! (`[searchers.<name>]`) is read by [`SearcherConfig`], its snapshots by
+//! [`SearcherState`], and the CLI, grid files and reports offer it.
 
 mod bayesopt;
 mod cmaes;
 mod evolutionary;
+mod registry;
 mod rl;
 pub mod test_functions;
-
-use std::fmt;
-use std::str::FromStr;
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -47,6 +49,10 @@ use serde::{Deserialize, Serialize};
 pub use bayesopt::{BayesOpt, BayesOptConfig, BayesOptState};
 pub use cmaes::{CmaEs, CmaEsConfig};
 pub use evolutionary::{EvolutionaryConfig, EvolutionarySearcher};
+pub use registry::{
+    CodesignBudget, REGISTRY, SearcherConfig, SearcherKind, SearcherSpec, SearcherState, config_of,
+    edit_config, make_searcher, searcher_names, state_of, to_value,
+};
 pub use rl::{RlConfig, RlSearcher, RlState};
 
 /// Everything that can go wrong when asking or telling a searcher.
@@ -90,7 +96,7 @@ pub enum SearchError {
         /// The value given.
         value: f64,
     },
-    /// A searcher name that is not one of the bundled kinds.
+    /// A searcher name that is not in the registry.
     #[error("unknown searcher '{name}': allowed values are {allowed}")]
     UnknownKind {
         /// The name asked for.
@@ -166,146 +172,6 @@ impl SearchProgress {
             count,
             unit: unit.into(),
         }
-    }
-}
-
-/// The bundled searcher kinds, parsed from `"evo" | "cmaes" | "bo" | "rl"`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SearcherKind {
-    /// Evolutionary search ([`EvolutionarySearcher`]).
-    Evo,
-    /// CMA-ES ([`CmaEs`]).
-    Cmaes,
-    /// Bayesian optimisation ([`BayesOpt`]).
-    Bo,
-    /// RL searcher ([`RlSearcher`]).
-    Rl,
-}
-
-impl SearcherKind {
-    /// Every kind, in the order of the paper's tables.
-    pub const ALL: [SearcherKind; 4] = [
-        SearcherKind::Evo,
-        SearcherKind::Bo,
-        SearcherKind::Cmaes,
-        SearcherKind::Rl,
-    ];
-
-    /// The name that [`FromStr`] accepts.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            SearcherKind::Evo => "evo",
-            SearcherKind::Cmaes => "cmaes",
-            SearcherKind::Bo => "bo",
-            SearcherKind::Rl => "rl",
-        }
-    }
-}
-
-impl fmt::Display for SearcherKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl FromStr for SearcherKind {
-    type Err = SearchError;
-
-    fn from_str(s: &str) -> Result<Self> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "evo" => Ok(SearcherKind::Evo),
-            "cmaes" => Ok(SearcherKind::Cmaes),
-            "bo" => Ok(SearcherKind::Bo),
-            "rl" => Ok(SearcherKind::Rl),
-            _ => Err(SearchError::UnknownKind {
-                name: s.to_string(),
-                allowed: "evo|cmaes|bo|rl".to_string(),
-            }),
-        }
-    }
-}
-
-/// Hyperparameters of every bundled searcher; each field defaults to the paper's values.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct SearcherConfig {
-    /// Evolutionary search.
-    pub evo: EvolutionaryConfig,
-    /// CMA-ES.
-    pub cmaes: CmaEsConfig,
-    /// Bayesian optimisation.
-    pub bo: BayesOptConfig,
-    /// RL searcher.
-    pub rl: RlConfig,
-}
-
-/// Builds a searcher of `kind` over `[0, 1]^dim`, seeded with `seed`.
-///
-/// Errors when `dim` is zero or the configuration of that kind is invalid.
-pub fn make_searcher(
-    kind: SearcherKind,
-    dim: usize,
-    seed: u64,
-    config: &SearcherConfig,
-) -> Result<Box<dyn Searcher>> {
-    Ok(match kind {
-        SearcherKind::Evo => Box::new(EvolutionarySearcher::new(dim, seed, config.evo.clone())?),
-        SearcherKind::Cmaes => Box::new(CmaEs::new(dim, seed, config.cmaes.clone())?),
-        SearcherKind::Bo => Box::new(BayesOpt::new(dim, seed, config.bo.clone())?),
-        SearcherKind::Rl => Box::new(RlSearcher::new(dim, seed, config.rl.clone())?),
-    })
-}
-
-/// The serialisable state of any bundled searcher (see [`Searcher::state`]).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SearcherState {
-    /// State of an [`EvolutionarySearcher`].
-    Evo(Box<EvolutionarySearcher>),
-    /// State of a [`CmaEs`].
-    Cmaes(Box<CmaEs>),
-    /// State of a [`BayesOpt`] (its Cholesky factor is rebuilt on restore).
-    Bo(Box<BayesOptState>),
-    /// State of an [`RlSearcher`] (network weights and Adam moments as numbers).
-    Rl(Box<RlState>),
-}
-
-impl SearcherState {
-    /// The kind of searcher this state belongs to.
-    pub fn kind(&self) -> SearcherKind {
-        match self {
-            SearcherState::Evo(_) => SearcherKind::Evo,
-            SearcherState::Cmaes(_) => SearcherKind::Cmaes,
-            SearcherState::Bo(_) => SearcherKind::Bo,
-            SearcherState::Rl(_) => SearcherKind::Rl,
-        }
-    }
-
-    /// Builds the searcher back, ready to continue exactly where the snapshot was taken.
-    pub fn restore(self) -> Result<Box<dyn Searcher>> {
-        Ok(match self {
-            SearcherState::Evo(s) => {
-                s.validate()?;
-                s
-            }
-            SearcherState::Cmaes(s) => {
-                s.validate()?;
-                s
-            }
-            SearcherState::Bo(s) => Box::new(BayesOpt::from_state(*s)?),
-            SearcherState::Rl(s) => Box::new(RlSearcher::from_state(*s)?),
-        })
-    }
-
-    /// The state as a JSON value.
-    pub fn to_json(&self) -> Result<serde_json::Value> {
-        serde_json::to_value(self).map_err(|e| SearchError::State(e.to_string()))
-    }
-
-    /// Parses a state from a JSON value written by [`SearcherState::to_json`].
-    pub fn from_json(value: serde_json::Value) -> Result<Self> {
-        serde_json::from_value(value).map_err(|e| SearchError::State(e.to_string()))
     }
 }
 

@@ -34,14 +34,31 @@ use rand_distr::{Distribution, StandardNormal};
 use robocraft_agents::nn::{Adam, AdamConfig, Mlp, MlpCache, MlpSpec, Mode, brn::BrnConfig};
 use serde::{Deserialize, Serialize};
 
+use super::registry::{
+    CodesignBudget, SearcherKind, SearcherSpec, config_of, edit_config, state_of, to_value,
+};
 use super::{
     BestSoFar, Result, SearchError, SearchProgress, Searcher, SearcherState, check_dim,
     check_range, clip_to_box, uniform_point, validate_tell,
 };
 
+/// The RL searcher in the registry.
+pub(crate) const SPEC: SearcherSpec = SearcherSpec {
+    name: "rl",
+    label: "RL",
+    about: "deterministic policy gradient: an MLP proposer ascends a learned score model",
+    default_config: || to_value(&RlConfig::default()),
+    check_config: |c| config_of::<RlConfig>("rl", c).and_then(|c| c.validate()),
+    build: |dim, seed, c| Ok(Box::new(RlSearcher::new(dim, seed, config_of("rl", c)?)?)),
+    restore: |state| Ok(Box::new(RlSearcher::from_state(state_of("rl", state)?)?)),
+    fit_codesign: |c, budget: CodesignBudget| {
+        edit_config("rl", c, |c: &mut RlConfig| c.warmup = budget.per_iteration)
+    },
+};
+
 /// Hyperparameters of [`RlSearcher`]; the defaults are the paper's where it gives them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct RlConfig {
     /// Units in each of the two hidden layers (64).
     pub hidden: usize,
@@ -417,15 +434,18 @@ impl Searcher for RlSearcher {
     }
 
     fn state(&self) -> Result<SearcherState> {
-        Ok(SearcherState::Rl(Box::new(RlState {
-            config: self.config.clone(),
-            dim: self.dim,
-            rng: self.rng.clone(),
-            replay: self.replay.clone(),
-            replay_next: self.replay_next,
-            actor: self.actor.state(),
-            critic: self.critic.state(),
-            best: self.best.clone(),
-        })))
+        SearcherState::new(
+            SearcherKind::RL,
+            &RlState {
+                config: self.config.clone(),
+                dim: self.dim,
+                rng: self.rng.clone(),
+                replay: self.replay.clone(),
+                replay_next: self.replay_next,
+                actor: self.actor.state(),
+                critic: self.critic.state(),
+                best: self.best.clone(),
+            },
+        )
     }
 }
