@@ -88,7 +88,10 @@ fn bench_reset(name: &str, robot: &Arc<CompiledRobot>, space: &Arc<DesignSpace>)
     cached_env
         .reset(
             Some(0),
-            Some(&cache.reset_options(&point, fall(0)).unwrap()),
+            Some(&FallResetOptions::on(
+                cache.get_or_compile(&point).unwrap(),
+                fall(0),
+            )),
         )
         .unwrap();
     let first = t.elapsed();
@@ -101,7 +104,10 @@ fn bench_reset(name: &str, robot: &Arc<CompiledRobot>, space: &Arc<DesignSpace>)
         cached_env
             .reset(
                 Some(i),
-                Some(&cache.reset_options(&point, fall(i)).unwrap()),
+                Some(&FallResetOptions::on(
+                    cache.get_or_compile(&point).unwrap(),
+                    fall(i),
+                )),
             )
             .unwrap();
     }
@@ -118,7 +124,7 @@ fn bench_reset(name: &str, robot: &Arc<CompiledRobot>, space: &Arc<DesignSpace>)
         t_plain += t.elapsed();
         let t = Instant::now();
         for i in 0..per_block {
-            let options = cache.reset_options(&point, fall(i)).unwrap();
+            let options = FallResetOptions::on(cache.get_or_compile(&point).unwrap(), fall(i));
             cached_env
                 .reset(Some(b * per_block + i), Some(&options))
                 .unwrap();
@@ -133,7 +139,13 @@ fn bench_reset(name: &str, robot: &Arc<CompiledRobot>, space: &Arc<DesignSpace>)
     for i in 0..rounds {
         let p = if i % 2 == 0 { &point } else { &other };
         cached_env
-            .reset(Some(i), Some(&cache.reset_options(p, fall(i)).unwrap()))
+            .reset(
+                Some(i),
+                Some(&FallResetOptions::on(
+                    cache.get_or_compile(p).unwrap(),
+                    fall(i),
+                )),
+            )
             .unwrap();
     }
     let switching = t.elapsed();

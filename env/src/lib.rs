@@ -11,7 +11,8 @@
 //! - the observation layout: [`fall_recovery::observation`];
 //! - the initial falls and their cache: `fall_recovery/falls.rs` ([`fall_recovery::FallCache`]);
 //! - domain randomisation: `fall_recovery/randomization.rs` ([`fall_recovery::Randomization`]);
-//! - the design space, morphologies and their store: [`morphology`].
+//! - the design space, morphologies and their store: [`morphology`];
+//! - the standing pose a robot is checked in and falls start from: [`standing`].
 
 mod core;
 pub mod error;
@@ -24,6 +25,7 @@ mod robot;
 pub mod robots;
 pub mod sim;
 mod space;
+pub mod standing;
 pub mod tasks;
 pub mod vector;
 

@@ -13,7 +13,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 
 use proptest::prelude::*;
-use robocraft_env::fall_recovery::{FallId, FallRecoveryConfig, FallRecoveryEnv};
+use robocraft_env::fall_recovery::{FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
 use robocraft_env::morphology::{DesignSpace, MorphologyCache, MorphologyStore, ParameterKind};
 use robocraft_env::mujoco_rs::prelude::*;
 use robocraft_env::{CompiledRobot, Env, RobotProfile, robots, sim};
@@ -920,7 +920,13 @@ fn reset_runs_the_episode_on_a_cached_morphology() {
         .unwrap();
     let fall = Some(FallId { seed: 0, index: 0 });
     let (obs, _) = env
-        .reset(Some(1), Some(&cache.reset_options(&point, fall).unwrap()))
+        .reset(
+            Some(1),
+            Some(&FallResetOptions::on(
+                cache.get_or_compile(&point).unwrap(),
+                fall,
+            )),
+        )
         .unwrap();
     let morph = env.current_robot().unwrap().clone();
     assert_ne!(morph.hash, robot.hash);
@@ -934,8 +940,14 @@ fn reset_runs_the_episode_on_a_cached_morphology() {
     assert!(step.obs.iter().all(|v| v.is_finite()));
     // Same morphology again: no compile, and its own falls (keyed by hash).
     let falls = env.fall_cache().len();
-    env.reset(Some(2), Some(&cache.reset_options(&point, fall).unwrap()))
-        .unwrap();
+    env.reset(
+        Some(2),
+        Some(&FallResetOptions::on(
+            cache.get_or_compile(&point).unwrap(),
+            fall,
+        )),
+    )
+    .unwrap();
     assert_eq!(cache.stats().compiles, 1);
     assert_eq!(
         env.fall_cache().len(),

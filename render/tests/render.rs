@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use robocraft_env::fall_recovery::{FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
-use robocraft_env::import::standing::standing_data;
 use robocraft_env::morphology::DesignSpace;
+use robocraft_env::standing::standing_data;
 use robocraft_env::{CompiledRobot, robots};
 use robocraft_render::encode::{Palette, decode_gif, write_gif};
 use robocraft_render::video::{VideoOptions, camera_for, record_episode, render_frames};

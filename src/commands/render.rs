@@ -10,8 +10,8 @@ use std::sync::Arc;
 use anyhow::Context;
 use robocraft_env::fall_recovery::evaluation_episode;
 use robocraft_env::fall_recovery::{FallCache, FallId, FallRecoveryConfig};
-use robocraft_env::import::standing::standing_data;
 use robocraft_env::morphology::DesignSpace;
+use robocraft_env::standing::standing_data;
 use robocraft_env::{CompiledRobot, RobotProfile, robots};
 use robocraft_render::{Quality, Scene, SceneOptions, View};
 

@@ -239,7 +239,7 @@ fn settle_for<M: ModelType>(
 }
 
 /// Generates standing start `index` of pool `seed`, reproducibly: the
-/// standing pose (see [`crate::import::standing`]) crouched by c uniform in
+/// standing pose (see [`crate::standing`]) crouched by c uniform in
 /// `standing_crouch`: the knee bends by 2c, hip and ankle pitch by c the
 /// other way (FRASA's perturbation of its target pose), in the direction the
 /// knee's control range allows most of (robots differ in which way their
@@ -260,7 +260,7 @@ pub fn generate_standing(
     );
     let model = &robot.model;
     let ranges = model.actuator_ctrlrange();
-    let mut targets = crate::import::standing::standing_targets(robot);
+    let mut targets = crate::standing::standing_targets(robot);
     let [lo, hi] = config.standing_crouch;
     let knee = robot.ids.left_actuators[3];
     let [klo, khi] = ranges[knee];
@@ -282,7 +282,7 @@ pub fn generate_standing(
         }
     }
     let lean = draw(&mut rng, config.standing_lean_deg).to_radians();
-    let mut data = crate::import::standing::pitched_data(robot, &targets, lean);
+    let mut data = crate::standing::pitched_data(robot, &targets, lean);
     let settle = config
         .standing_settle_seconds
         .unwrap_or(config.settle_seconds);
@@ -368,7 +368,7 @@ fn try_fall(
         }
         let f = ids.free_qpos;
         qpos[f..f + 3].copy_from_slice(&[0.0, 0.0, config.drop_height]);
-        qpos[f + 3..f + 7].copy_from_slice(&crate::import::standing::pitch_quaternion(pitch));
+        qpos[f + 3..f + 7].copy_from_slice(&crate::standing::pitch_quaternion(pitch));
     }
     data.ctrl_mut().copy_from_slice(&ctrl);
     // Lift the robot out of the floor if the drawn pose reaches below it

@@ -77,6 +77,19 @@ pub struct FallResetOptions {
     pub start: Option<Arc<SettledState>>,
 }
 
+impl FallResetOptions {
+    /// Options that run the next episode on `robot` (e.g. a morphology from
+    /// a [`crate::morphology::MorphologyCache`]), optionally from a given
+    /// fall: `env.reset(seed, Some(&FallResetOptions::on(cache.get_or_compile(&point)?, None)))`.
+    pub fn on(robot: Arc<CompiledRobot>, fall: Option<FallId>) -> Self {
+        FallResetOptions {
+            robot: Some(robot),
+            fall,
+            start: None,
+        }
+    }
+}
+
 /// The simulation of the current episode: a private model copy (domain
 /// randomisation edits it) and its data.
 struct Episode {

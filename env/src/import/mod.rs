@@ -26,7 +26,7 @@
 //!
 //! The profile ([`RobotProfile`]) names the sites and actuators (the
 //! conventions, or the names of a template profile), the standing head height
-//! (given, or measured in the standing pose of [`standing`]), where the model
+//! (given, or measured in the standing pose of [`crate::standing`]), where the model
 //! came from and notes on how it was built. Before anything is returned, the result is compiled as
 //! the env will compile it ([`CompiledRobot::from_spec`]), so a profile that
 //! names a missing site or actuator fails here, with the name.
@@ -35,7 +35,6 @@ mod exclusions;
 mod fit;
 mod from_figures;
 mod precision;
-pub mod standing;
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -49,6 +48,7 @@ use crate::error::{EnvError, Result};
 use crate::profile::RobotProfile;
 use crate::robot::CompiledRobot;
 use crate::sim;
+use crate::standing;
 use fit::{CandidateFrame, Primitive, PrimitiveKind, mat_t_mat, mat_to_quat, mat_vec, quat_to_mat};
 
 /// What to import and how.
@@ -57,7 +57,7 @@ pub struct ImportOptions {
     /// The robot's name: the profile's `name` and the MJCF's file stem.
     pub name: String,
     /// Standing head height above the feet (m). `None`: measured in the
-    /// standing pose of [`standing`] (all joints at 0, within the servo
+    /// standing pose of [`crate::standing`] (all joints at 0, within the servo
     /// ranges): the camera site above the mean of the foot sites.
     pub standing_head_height: Option<f64>,
     /// A profile whose names (sites, sensors, actuators, free joint, groups,

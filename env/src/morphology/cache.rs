@@ -21,7 +21,6 @@ use std::sync::{Arc, Mutex};
 use super::design_space::DesignSpace;
 use super::store::MorphologyStore;
 use crate::error::Result;
-use crate::fall_recovery::{FallId, FallResetOptions};
 use crate::robot::CompiledRobot;
 
 type Slot = Arc<Mutex<Option<Arc<CompiledRobot>>>>;
@@ -174,17 +173,6 @@ impl MorphologyCache {
     /// The morphology with content hash `hash`, if held.
     pub fn by_hash(&self, hash: &str) -> Option<Arc<CompiledRobot>> {
         self.lock().by_hash.get(hash).cloned()
-    }
-
-    /// Reset options that run the next episode on the morphology `point`
-    /// (compiled on first use), optionally from a given fall:
-    /// `env.reset(seed, Some(&cache.reset_options(&point, None)?))`.
-    pub fn reset_options(&self, point: &[f64], fall: Option<FallId>) -> Result<FallResetOptions> {
-        Ok(FallResetOptions {
-            robot: Some(self.get_or_compile(point)?),
-            fall,
-            ..Default::default()
-        })
     }
 
     /// Counters.

@@ -34,14 +34,14 @@
 //! ```no_run
 //! # use std::sync::Arc;
 //! # use robocraft_env::{Env, CompiledRobot, robots};
-//! # use robocraft_env::fall_recovery::{FallRecoveryEnv, FallRecoveryConfig};
+//! # use robocraft_env::fall_recovery::{FallRecoveryEnv, FallRecoveryConfig, FallResetOptions};
 //! # use robocraft_env::morphology::MorphologyCache;
 //! # fn main() -> robocraft_env::Result<()> {
 //! let robot = CompiledRobot::from_profile(Arc::new(robots::resolve("uhg:sigmaban")?))?;
 //! let cache = MorphologyCache::for_robot(robot.clone())?;
 //! let point = cache.space().point_from(&[("knee.scale_z", 1.1)])?;
 //! let mut env = FallRecoveryEnv::new(vec![robot], FallRecoveryConfig::default())?;
-//! let (obs, _) = env.reset(Some(0), Some(&cache.reset_options(&point, None)?))?;
+//! let (obs, _) = env.reset(Some(0), Some(&FallResetOptions::on(cache.get_or_compile(&point)?, None)))?;
 //! # let _ = obs; Ok(()) }
 //! ```
 //!
