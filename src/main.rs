@@ -2,6 +2,8 @@
 //! benchmarks. Each subcommand lives in its own file under `commands/`.
 
 mod commands;
+mod machine;
+mod progress;
 
 use clap::{Parser, Subcommand};
 

@@ -36,7 +36,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use robocraft_env::fall_recovery::episodes_batched;
-use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryEnv, evaluate_batched};
+use robocraft_env::fall_recovery::{EpisodeRecord, EvalSummary, FallRecoveryEnv, evaluate_batched};
 use robocraft_env::fsutil::{read_json_sealed, write_json_sealed};
 use robocraft_env::morphology::{DesignSpace, MorphologyCache, MorphologyStore};
 use robocraft_env::vector::VectorEnv;
@@ -47,13 +47,13 @@ use crate::config::CodesignConfig;
 use crate::controller::{Controller, ControllerError, ControllerLoader};
 use crate::decomposition::FourEvaluations;
 use crate::falls::{FallSet, Stream, set_seed};
-use crate::finetune::{Accept, FinetuneRecord, finetune_pool};
+use crate::finetune::{Accept, FinetuneLog, FinetuneRecord, finetune_pool};
 use crate::paired::PairedGain;
 use crate::priority_buffer::{PriorityBuffer, Scored};
-use crate::result::{IterationSummary, ParameterValue, RunFalls, RunResult};
+use crate::result::{HeldOutReturns, IterationSummary, ParameterValue, RunFalls, RunResult};
 use crate::search::{Searcher, SearcherState, make_searcher};
 use robocraft_agents::run::mean;
-use robocraft_agents::run::tensorboard::{EventWriter, ScalarSink};
+use robocraft_agents::run::tensorboard::{EventWriter, ScalarSink, SharedWriter};
 
 /// Errors of a co-design run.
 #[derive(Debug, thiserror::Error)]
@@ -148,6 +148,16 @@ enum Stage {
 /// The final evaluations, in the order they are run.
 const FINALS: [&str; 4] = ["pi0_psi0", "pi0_psin", "pin_psi0", "pin_psin"];
 
+/// A final evaluation's name as the reports write it (`pi0_psin`: `J(π0, ψN)`).
+fn final_label(name: &str) -> &'static str {
+    match name {
+        "pi0_psi0" => "J(π0, ψ0)",
+        "pi0_psin" => "J(π0, ψN)",
+        "pin_psi0" => "J(πN, ψ0)",
+        _ => "J(πN, ψN)",
+    }
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct LoopState {
     iteration: usize,
@@ -184,6 +194,11 @@ struct LoopState {
     guard_after: Vec<Vec<f64>>,
     curve: Vec<IterationSummary>,
     finals: Vec<(String, EvalSummary)>,
+    /// Each held-out fall's return of the finished final evaluations, in
+    /// `finals`' order (an earlier version's state has none: its result
+    /// then records no per-fall returns).
+    #[serde(default)]
+    final_returns: Vec<(String, Vec<f64>)>,
     evaluations_done: usize,
     elapsed_seconds: f64,
     /// `config.toml` as the run started, to refuse a resume with edited
@@ -236,8 +251,9 @@ pub struct CodesignRun {
     searcher: Box<dyn Searcher>,
     state: LoopState,
     started: Instant,
-    /// TensorBoard scalars of this session (a new event file per session).
-    tensorboard: Option<EventWriter>,
+    /// TensorBoard scalars of this session (a new event file per session),
+    /// shared with the finetuning trainer; `Err` once it could not be opened.
+    tensorboard: Option<std::result::Result<SharedWriter, ()>>,
     /// The run folder's one-writer lock, held while this value lives.
     _lock: robocraft_env::fsutil::RunLock,
 }
@@ -360,6 +376,7 @@ impl CodesignRun {
             guard_after: Vec::new(),
             curve: Vec::new(),
             finals: Vec::new(),
+            final_returns: Vec::new(),
             evaluations_done: 0,
             elapsed_seconds: 0.0,
             config_text: Some(text),
@@ -512,21 +529,27 @@ impl CodesignRun {
         Ok(())
     }
 
-    /// TensorBoard: the buffer's best and mean, and every sample's score.
-    /// Logging never stops the run: a file that cannot be written is reported once.
-    fn log_iteration(&mut self, summary: &IterationSummary) {
+    /// This session's TensorBoard writer, opened on first use. Logging
+    /// never stops the run: a file that cannot be written is reported once.
+    fn tensorboard(&mut self) -> Option<SharedWriter> {
         if self.tensorboard.is_none() {
             let dir = self.paths.tensorboard();
             let _ = std::fs::create_dir_all(&dir);
-            match EventWriter::create(&dir) {
-                Ok(w) => self.tensorboard = Some(w),
-                Err(e) => {
+            self.tensorboard = Some(EventWriter::create(&dir).map(SharedWriter::new).map_err(
+                |e| {
                     eprintln!("TensorBoard logging off: {e}");
-                    return;
-                }
-            }
+                },
+            ));
         }
-        let Some(tb) = self.tensorboard.as_mut() else {
+        self.tensorboard
+            .as_ref()
+            .and_then(|t| t.as_ref().ok())
+            .cloned()
+    }
+
+    /// TensorBoard: the buffer's best and mean, and every sample's score.
+    fn log_iteration(&mut self, summary: &IterationSummary) {
+        let Some(mut tb) = self.tensorboard() else {
             return;
         };
         let step = summary.iteration as u64;
@@ -535,6 +558,29 @@ impl CodesignRun {
         for (k, score) in summary.samples.iter().enumerate() {
             tb.scalar(&format!("codesign/sample_{k:02}"), step, *score);
         }
+        tb.flush();
+    }
+
+    /// TensorBoard, per iteration `i`: the finetuning's mean training return
+    /// and, with a guard, π_i's and the finetuned policy's guard scores (on
+    /// guard falls no search or finetuning saw) and whether it was kept.
+    fn log_finetune(&mut self, i: usize, record: &FinetuneRecord) {
+        let Some(mut tb) = self.tensorboard() else {
+            return;
+        };
+        let step = i as u64;
+        if let Some(r) = record.train_return {
+            tb.scalar("codesign/finetune_train_return", step, r);
+        }
+        if let (Some(before), Some(after)) = (record.guard_before, record.guard_after) {
+            tb.scalar("codesign/guard_before", step, before);
+            tb.scalar("codesign/guard_after", step, after);
+        }
+        tb.scalar(
+            "codesign/finetune_kept",
+            step,
+            f64::from(u8::from(record.accepted)),
+        );
         tb.flush();
     }
 
@@ -594,24 +640,40 @@ impl CodesignRun {
         Ok(self.parts.cache.get_or_compile(&point)?)
     }
 
+    /// The current policy's summary over `episodes` falls of `seed`.
     fn evaluate(
         &mut self,
-        controller: Option<&mut dyn Controller>,
         robot: Arc<CompiledRobot>,
         episodes: usize,
         seed: u64,
     ) -> Result<EvalSummary> {
-        let policy: &mut dyn robocraft_env::Policy = match controller {
-            Some(c) => c,
-            None => &mut *self.controller,
-        };
         Ok(evaluate_batched(
             &mut self.parts.venv,
-            policy,
+            &mut *self.controller,
             robot,
             episodes,
             seed,
             self.config.env.episode_seconds,
+        )?)
+    }
+
+    /// Each fall's episode, in fall order.
+    fn episodes(
+        &mut self,
+        controller: Option<&mut dyn Controller>,
+        robot: Arc<CompiledRobot>,
+        falls: FallSet,
+    ) -> Result<Vec<EpisodeRecord>> {
+        let policy: &mut dyn robocraft_env::Policy = match controller {
+            Some(c) => c,
+            None => &mut *self.controller,
+        };
+        Ok(episodes_batched(
+            &mut self.parts.venv,
+            policy,
+            robot,
+            falls.episodes,
+            falls.seed,
         )?)
     }
 
@@ -622,24 +684,14 @@ impl CodesignRun {
         robot: Arc<CompiledRobot>,
         falls: FallSet,
     ) -> Result<Vec<f64>> {
-        let policy: &mut dyn robocraft_env::Policy = match controller {
-            Some(c) => c,
-            None => &mut *self.controller,
-        };
-        let records = episodes_batched(
-            &mut self.parts.venv,
-            policy,
-            robot,
-            falls.episodes,
-            falls.seed,
-        )?;
+        let records = self.episodes(controller, robot, falls)?;
         Ok(records.iter().map(|r| r.ret).collect())
     }
 
     fn score(&mut self, unit: &[f64], falls: FallSet) -> Result<Scored> {
         let robot = self.robot_at(unit)?;
         let hash = robot.hash.clone();
-        let s = self.evaluate(None, robot, falls.episodes, falls.seed)?;
+        let s = self.evaluate(robot, falls.episodes, falls.seed)?;
         Ok(Scored {
             point: unit.to_vec(),
             hash,
@@ -769,9 +821,13 @@ impl CodesignRun {
             .seed
             .wrapping_mul(1_000_003)
             .wrapping_add(i as u64);
+        let logger = self.tensorboard().map(|tb| {
+            Box::new(FinetuneLog::new(tb, i, settings.steps, self.config.envs))
+                as Box<dyn ScalarSink>
+        });
         let stats = self
             .controller
-            .finetune(pool, &settings, seed)
+            .finetune(pool, &settings, seed, logger)
             .map_err(RunError::Controller)?;
         let dir = self.paths.policy(i + 1);
         self.controller.save(&dir).map_err(RunError::Controller)?;
@@ -888,6 +944,9 @@ impl CodesignRun {
             );
         }
         let record = self.state.finetuned.take();
+        if let Some(r) = &record {
+            self.log_finetune(i, r);
+        }
         if let Some(summary) = self.state.curve.get_mut(i) {
             summary.finetune = record;
             let path = self.paths.iteration(i);
@@ -972,24 +1031,50 @@ impl CodesignRun {
             .ok_or_else(|| folder_err(&self.paths.config(), "names no policy"))?;
         let mut pi0 = self.loader.load(&pi0_path).map_err(RunError::Controller)?;
         let held_out = self.held_out_falls();
-        let (episodes, seed) = (held_out.episodes, held_out.seed);
-        for name in FINALS {
+        let episodes = held_out.episodes;
+        for (k, name) in FINALS.into_iter().enumerate() {
             if self.state.finals.iter().any(|(n, _)| n == name) {
                 continue;
             }
+            on_event(Event::Stage(format!(
+                "final evaluation {} of {}: {} over {episodes} held-out falls",
+                k + 1,
+                FINALS.len(),
+                final_label(name)
+            )));
             let robot = if name.ends_with("psi0") {
                 psi_0.clone()
             } else {
                 psi_n.clone()
             };
-            let s = if name.starts_with("pi0") {
-                self.evaluate(Some(&mut *pi0), robot, episodes, seed)?
+            let controller: Option<&mut dyn Controller> = if name.starts_with("pi0") {
+                Some(&mut *pi0)
             } else {
-                self.evaluate(None, robot, episodes, seed)?
+                None
             };
+            let records = self.episodes(controller, robot, held_out)?;
+            let s = EvalSummary::from_episodes(&records, self.config.env.episode_seconds);
             self.state.finals.push((name.to_string(), s));
+            self.state
+                .final_returns
+                .push((name.to_string(), records.iter().map(|r| r.ret).collect()));
             self.save_state()?;
         }
+        let returns_of = |name: &str| {
+            self.state
+                .final_returns
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, r)| r.clone())
+        };
+        let held_out_returns = (|| {
+            Some(HeldOutReturns {
+                pi0_psi0: returns_of("pi0_psi0")?,
+                pi0_psin: returns_of("pi0_psin")?,
+                pin_psi0: returns_of("pin_psi0")?,
+                pin_psin: returns_of("pin_psin")?,
+            })
+        })();
         let get = |name: &str, f: fn(&EvalSummary) -> f64| {
             self.state
                 .finals
@@ -1017,6 +1102,8 @@ impl CodesignRun {
                 name: p.name.clone(),
                 initial: *a,
                 optimised: *b,
+                low: Some(p.low),
+                high: Some(p.high),
             })
             .collect();
         let xml = self
@@ -1056,9 +1143,24 @@ impl CodesignRun {
             eval_episodes: self.config.eval_episodes,
             falls: Some(self.run_falls()),
             search_progress: self.searcher.progress(),
+            held_out_returns,
             wall_seconds: self.state.elapsed_seconds + self.started.elapsed().as_secs_f64(),
         };
         write_json(&self.paths.result(), &result)?;
+        // The held-out J of the four cases, at the step after the last iteration.
+        if let Some(mut tb) = self.tensorboard() {
+            let step = self.config.iterations as u64;
+            let e = &result.evaluations;
+            for (name, v) in [
+                ("pi0_psi0", e.pi0_psi0),
+                ("pi0_psin", e.pi0_psin),
+                ("pin_psi0", e.pin_psi0),
+                ("pin_psin", e.pin_psin),
+            ] {
+                tb.scalar(&format!("heldout/J_{name}"), step, v);
+            }
+            tb.flush();
+        }
         self.state.stage = Stage::Done;
         self.save_state()
     }

@@ -8,6 +8,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
+use robocraft_agents::run::tensorboard::ScalarSink;
 use robocraft_env::{CompiledRobot, Policy};
 
 use crate::finetune::FinetuneConfig;
@@ -28,12 +29,14 @@ pub struct FinetuneStats {
 pub trait Controller: Policy + Send {
     /// Finetunes with `settings` on episodes drawn from `pool` (the priority
     /// buffer's morphologies and, for its share, the initial design),
-    /// reproducibly from `seed`.
+    /// reproducibly from `seed`, logging its training scalars to `logger`
+    /// when given (every `settings.log_every` env steps).
     fn finetune(
         &mut self,
         pool: Vec<Arc<CompiledRobot>>,
         settings: &FinetuneConfig,
         seed: u64,
+        logger: Option<Box<dyn ScalarSink>>,
     ) -> Result<FinetuneStats, ControllerError>;
 
     /// Saves the policy to a checkpoint folder (atomically: a kill leaves

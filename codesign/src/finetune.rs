@@ -17,6 +17,7 @@
 
 use std::sync::Arc;
 
+use robocraft_agents::run::tensorboard::ScalarSink;
 use robocraft_env::CompiledRobot;
 use serde::{Deserialize, Serialize};
 
@@ -101,6 +102,11 @@ pub struct FinetuneConfig {
     /// (the paper preset); 3 in `quick` and `medium`.
     #[serde(default)]
     pub anchor: Option<f64>,
+    /// The finetuning trainer logs its losses and returns to the run's
+    /// TensorBoard every this many env steps (`None`: the trainer's
+    /// default, `TrainerConfig::log_every`, 200).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub log_every: Option<u64>,
 }
 
 impl FinetuneConfig {
@@ -123,6 +129,7 @@ impl FinetuneConfig {
             explore_log_std: None,
             ent_coef: None,
             anchor: None,
+            log_every: None,
         }
     }
 
@@ -217,6 +224,13 @@ impl FinetuneConfig {
                 "must be a weight in [0, 1e6] (0 or left out: no penalty)",
             );
         }
+        if self.log_every == Some(0) {
+            return bad(
+                "log_every",
+                &0,
+                "must be at least 1 env step (or left out for the trainer's 200)",
+            );
+        }
         if self.accept == Accept::IfBetter && self.guard_episodes == 0 {
             return bad(
                 "guard_episodes",
@@ -263,6 +277,42 @@ fn share_counts(k: usize, share: f64) -> (usize, usize) {
         }
     }
     (best.0, best.1)
+}
+
+/// The run's TensorBoard as one finetuning's trainer sees it: its tags
+/// under `finetune/` (`finetune/train/critic_loss`, ...) and its env steps
+/// on the run's continuous finetuning axis, iteration `i` starting at
+/// `i × (steps + 2 × envs)` (the trainer rounds each of its two phases up to
+/// whole vector steps, so no iteration's steps reach the next one's).
+pub struct FinetuneLog<S: ScalarSink> {
+    inner: S,
+    offset: u64,
+}
+
+impl<S: ScalarSink> FinetuneLog<S> {
+    /// The log of iteration `iteration`'s finetuning of `steps` env steps on `envs` envs.
+    pub fn new(inner: S, iteration: usize, steps: u64, envs: usize) -> Self {
+        Self {
+            inner,
+            offset: Self::stride(steps, envs) * iteration as u64,
+        }
+    }
+
+    /// Env steps between two iterations' starts on the finetuning axis.
+    pub fn stride(steps: u64, envs: usize) -> u64 {
+        steps + 2 * envs as u64
+    }
+}
+
+impl<S: ScalarSink> ScalarSink for FinetuneLog<S> {
+    fn scalar(&mut self, tag: &str, step: u64, value: f64) {
+        self.inner
+            .scalar(&format!("finetune/{tag}"), self.offset + step, value);
+    }
+
+    fn flush(&mut self) {
+        self.inner.flush();
+    }
 }
 
 /// What one iteration's finetuning did and which policy the loop kept.

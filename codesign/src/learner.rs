@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use robocraft_agents::Agent;
+use robocraft_agents::run::tensorboard::ScalarSink;
 use robocraft_agents::run::{load_agent, save_agent};
 use robocraft_agents::{Trainer, TrainerConfig};
 use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
@@ -69,6 +70,7 @@ impl Controller for AgentController {
         pool: Vec<Arc<CompiledRobot>>,
         settings: &FinetuneConfig,
         seed: u64,
+        logger: Option<Box<dyn ScalarSink>>,
     ) -> Result<FinetuneStats, ControllerError> {
         let steps = settings.steps;
         let envs = (0..self.envs)
@@ -88,6 +90,9 @@ impl Controller for AgentController {
             random_warmup: false,
             updates_per_step: settings.updates_per_step,
             seed,
+            log_every: settings
+                .log_every
+                .unwrap_or(TrainerConfig::default().log_every),
             ..TrainerConfig::default()
         };
         let agent = &mut self.agent;
@@ -103,6 +108,7 @@ impl Controller for AgentController {
         let warmup = settings.critic_warmup.min(steps);
         agent.set_actor_frozen(warmup > 0);
         let mut trainer = Trainer::new(agent, venv, config)?;
+        trainer.set_logger(logger);
         let mut outcome = trainer.run_steps(warmup, &mut |_| {});
         if outcome.is_ok() && steps > warmup {
             trainer.agent_mut().set_actor_frozen(false);

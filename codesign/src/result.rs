@@ -17,6 +17,12 @@ pub struct ParameterValue {
     pub initial: f64,
     /// Value of the optimised morphology.
     pub optimised: f64,
+    /// Lowest value of its design-space range (`None`: an earlier version's run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub low: Option<f64>,
+    /// Highest value of its design-space range (`None`: an earlier version's run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub high: Option<f64>,
 }
 
 /// One iteration's scores.
@@ -116,8 +122,28 @@ pub struct RunResult {
     /// How many generations or model updates the searcher made.
     #[serde(default)]
     pub search_progress: Option<SearchProgress>,
+    /// Each held-out fall's return in the four final evaluations, in fall
+    /// order (`None`: an earlier version's run). The report's get-up media
+    /// pick their falls from them ([`crate::report::showcase_falls`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held_out_returns: Option<HeldOutReturns>,
     /// Wall time of the run (s).
     pub wall_seconds: f64,
+}
+
+/// The per-fall returns behind [`RunResult::evaluations`], one list per
+/// case, in the order of the held-out falls (fall `k` is episode `k` of
+/// `robocraft eval --seed <held-out seed>`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HeldOutReturns {
+    /// J(π0, ψ0) per fall.
+    pub pi0_psi0: Vec<f64>,
+    /// J(π0, ψN) per fall.
+    pub pi0_psin: Vec<f64>,
+    /// J(πN, ψ0) per fall.
+    pub pin_psi0: Vec<f64>,
+    /// J(πN, ψN) per fall.
+    pub pin_psin: Vec<f64>,
 }
 
 fn always() -> String {

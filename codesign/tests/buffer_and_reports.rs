@@ -147,11 +147,15 @@ fn result(robot: &str, searcher: &str, finetune: bool, final_score: f64) -> RunR
                 name: "thigh.scale_z".into(),
                 initial: 1.0,
                 optimised: 1.15,
+                low: Some(0.8),
+                high: Some(1.2),
             },
             ParameterValue {
                 name: "knee.damping".into(),
                 initial: 1.0,
                 optimised: 0.7,
+                low: Some(0.5),
+                high: Some(1.5),
             },
         ],
         curve: (0..3)
@@ -172,6 +176,7 @@ fn result(robot: &str, searcher: &str, finetune: bool, final_score: f64) -> RunR
         eval_episodes: 4,
         falls: None,
         search_progress: None,
+        held_out_returns: None,
         wall_seconds: 1.0,
     }
 }

@@ -16,7 +16,8 @@
 //! - [`encode`]: GIF (the `gif` crate), MP4 (through `ffmpeg` when present)
 //!   and filmstrips; `image.rs`: the RGB picture type and PNG in and out;
 //!   `font.rs`: a 5 × 7 bitmap font for overlays and captions;
-//! - [`stills`] and [`compare`] below: the pictures of `robocraft render`.
+//! - [`stills`] and [`compare`] below: the pictures of `robocraft render`
+//!   (a comparison can overlay the initial design's outline on the optimised one).
 //!
 //! Without EGL (no `libEGL.so.1`, no vendor library, no device) the first
 //! picture fails with [`RenderError::NoEgl`], which names the packages to
@@ -69,22 +70,44 @@ pub fn scale_bar(img: &mut RgbImage, camera: &Camera) {
     font::draw_text(img, 14 + px, y - 2 * scale as i64, "0.1 M", scale, INK);
 }
 
+/// Colour of the initial design's outline drawn over the optimised one.
+pub const OUTLINE_INK: [u8; 3] = [200, 20, 120];
+
 /// Two designs in the same pose, views in rows and designs in columns
 /// (`titles` over the columns), with `caption` lines (e.g. the changed link
 /// groups) under the picture. Both scenes must have the same scale.
+///
+/// With `left_outline` (the left design's twin in [`Style::Plain`], in the
+/// same pose) a third column overlays the two: the right design drawn as in
+/// its column, and the left one's outline over it in [`OUTLINE_INK`], both
+/// from the right design's camera, so that a change of a few pixels shows
+/// as a gap between the outline and the body.
 pub fn compare(
     left: &mut Scene,
     right: &mut Scene,
+    mut left_outline: Option<&mut Scene>,
     titles: [&str; 2],
     views: &[View],
     caption: &[String],
 ) -> Result<RgbImage> {
     let (hl, hr) = (left.options().view_height(), right.options().view_height());
-    if (hl - hr).abs() > 1e-9 * hl.max(1.0) {
+    let ho = left_outline
+        .as_ref()
+        .map_or(hl, |s| s.options().view_height());
+    if (hl - hr).abs() > 1e-9 * hl.max(1.0) || (hl - ho).abs() > 1e-9 * hl.max(1.0) {
         return Err(RenderError::invalid(
             "view height",
             format!("{hl} and {hr}"),
             "a comparison draws both designs at one scale: give both scenes the same reference and view height",
+        ));
+    }
+    if let Some(o) = left_outline.as_ref()
+        && o.options().style != Style::Plain
+    {
+        return Err(RenderError::invalid(
+            "outline scene style",
+            format!("{:?}", o.options().style),
+            "the outline is traced from a Plain picture (the robot alone on black)",
         ));
     }
     let mut rows = Vec::new();
@@ -95,6 +118,18 @@ pub fn compare(
             let camera = scene.camera(view);
             let mut img = scene.render(&camera)?;
             label_tile(&mut img, &format!("{title} - {}", view.name()), &camera);
+            pair.push(img);
+        }
+        if let Some(outline_scene) = left_outline.as_deref_mut() {
+            let camera = right.camera(view);
+            let mut img = right.render(&camera)?;
+            let mask = outline_scene.render(&camera)?;
+            draw_outline(&mut img, &mask, OUTLINE_INK);
+            label_tile(
+                &mut img,
+                &format!("{} over {} - {}", titles[0], titles[1], view.name()),
+                &camera,
+            );
             pair.push(img);
         }
         rows.push(RgbImage::hstack(&pair, 4, PAPER));
@@ -127,6 +162,44 @@ pub fn compare(
     Ok(out)
 }
 
+/// Whether a pixel of a [`Style::Plain`] picture is the robot (the rest is black).
+fn is_robot(p: [u8; 3]) -> bool {
+    p.iter().map(|&c| c as u32).sum::<u32>() > 24
+}
+
+/// Draws over `img` the outline of the robot in `mask` (a [`Style::Plain`]
+/// picture of the same size and camera), two pixels wide, in `ink`.
+pub fn draw_outline(img: &mut RgbImage, mask: &RgbImage, ink: [u8; 3]) {
+    if (img.width, img.height) != (mask.width, mask.height) {
+        return;
+    }
+    let (w, h) = (mask.width as i64, mask.height as i64);
+    let inside = |x: i64, y: i64| {
+        x >= 0 && y >= 0 && x < w && y < h && is_robot(mask.get(x as u32, y as u32))
+    };
+    for y in 0..h {
+        for x in 0..w {
+            // A robot pixel with a background pixel within two pixels: the rim.
+            if inside(x, y)
+                && [
+                    (-2, 0),
+                    (2, 0),
+                    (0, -2),
+                    (0, 2),
+                    (-1, 0),
+                    (1, 0),
+                    (0, -1),
+                    (0, 1),
+                ]
+                .iter()
+                .any(|(dx, dy)| !inside(x + dx, y + dy))
+            {
+                img.put(x, y, ink);
+            }
+        }
+    }
+}
+
 /// Splits `text` into lines of at most `max` characters at spaces.
 fn wrap(text: &str, max: usize) -> Vec<String> {
     let mut lines = Vec::new();
@@ -144,4 +217,26 @@ fn wrap(text: &str, max: usize) -> Vec<String> {
         lines.push(line);
     }
     lines
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_outline_is_the_rim_of_the_mask_and_leaves_the_rest() {
+        // A 6 x 6 robot square in a 20 x 20 plain picture.
+        let mut mask = RgbImage::filled(20, 20, [0, 0, 0]);
+        mask.fill_rect(7, 7, 6, 6, [120, 130, 150], 1.0);
+        let mut img = RgbImage::filled(20, 20, [250, 250, 250]);
+        draw_outline(&mut img, &mask, OUTLINE_INK);
+        // The rim (two pixels wide) is inked, the core and the outside are not.
+        assert_eq!(img.get(7, 7), OUTLINE_INK);
+        assert_eq!(img.get(8, 10), OUTLINE_INK);
+        assert_eq!(img.get(12, 12), OUTLINE_INK);
+        assert_eq!(img.get(9, 9), [250, 250, 250]);
+        assert_eq!(img.get(10, 10), [250, 250, 250]);
+        assert_eq!(img.get(6, 10), [250, 250, 250]);
+        assert_eq!(img.count(|p| p == OUTLINE_INK), 36 - 4);
+    }
 }

@@ -1,17 +1,16 @@
 //! `robocraft codesign`: Algorithm 1 on one robot, as a resumable run folder.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::time::Instant;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
+use robocraft_codesign::CodesignRun;
 use robocraft_codesign::RunResult;
-use robocraft_codesign::report::{fixed, signed};
+use robocraft_codesign::report::{DesignChanges, fixed, signed};
 use robocraft_codesign::search::SearcherKind;
 use robocraft_codesign::{AgentLoader, shipped_policy};
 use robocraft_codesign::{CodesignConfig, Preset};
-use robocraft_codesign::{CodesignRun, Event};
+
+use crate::progress::Progress;
 
 /// Arguments of `robocraft codesign`.
 #[derive(clap::Args)]
@@ -91,9 +90,17 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
             dir,
         )
     };
+    let command = if args.resume.is_some() {
+        "codesign --resume"
+    } else {
+        "codesign"
+    };
+    if let Err(e) = crate::machine::record_session(&dir, command, run.config().threads) {
+        eprintln!("robocraft: no machine record in {}: {e:#}", dir.display());
+    }
     let total = run.config().total_evaluations();
     let mut progress = Progress::new(total);
-    if let Progress::Lines { .. } = progress {
+    if progress.is_lines() {
         println!("co-design into {}: {total} evaluations", dir.display());
     }
     let result = run.run(&mut |event| progress.show(event))?;
@@ -108,87 +115,6 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
 fn default_run_dir(robot: &str, searcher: &str, preset: Preset) -> PathBuf {
     let robot = robocraft_codesign::report::robot_slug(robot);
     PathBuf::from("runs").join(format!("{robot}-{searcher}-{}", preset.as_str()))
-}
-
-/// How a run shows its progress: indicatif's bar on a terminal; plain
-/// lines on stdout where stderr is not one (CI, logs, a cluster job), since
-/// indicatif then hides the bar and every line printed through it.
-enum Progress {
-    /// The bar, with the iteration lines printed above it.
-    Bar(ProgressBar),
-    /// Timestamped lines: stages, iterations, every tenth of the evaluations.
-    Lines {
-        /// When the run (or its resumption) started.
-        started: Instant,
-        /// The last tenth of the evaluations shown.
-        shown: Option<usize>,
-    },
-}
-
-impl Progress {
-    fn new(total: usize) -> Self {
-        if !std::io::stderr().is_terminal() {
-            return Self::Lines {
-                started: Instant::now(),
-                shown: None,
-            };
-        }
-        let bar = ProgressBar::new(total as u64);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} evaluations {msg}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        Self::Bar(bar)
-    }
-
-    fn show(&mut self, event: Event) {
-        match self {
-            Self::Bar(bar) => match event {
-                Event::Evaluated { done, score, .. } => {
-                    bar.set_position(done as u64);
-                    bar.set_message(format!("last J {}", fixed(score, 2)));
-                }
-                Event::Iteration { index, best, mean } => {
-                    bar.println(iteration_line(index, best, mean))
-                }
-                Event::Stage(s) => bar.set_message(s),
-            },
-            Self::Lines { started, shown } => {
-                let t = started.elapsed().as_secs();
-                let stamp = format!("[{:02}:{:02}:{:02}]", t / 3600, t / 60 % 60, t % 60);
-                match event {
-                    Event::Evaluated { done, total, score } => {
-                        let tenth = done * 10 / total.max(1);
-                        if *shown != Some(tenth) {
-                            *shown = Some(tenth);
-                            let score = fixed(score, 2);
-                            println!("{stamp} {done}/{total} evaluations, last J {score}");
-                        }
-                    }
-                    Event::Iteration { index, best, mean } => {
-                        println!("{stamp} {}", iteration_line(index, best, mean));
-                    }
-                    Event::Stage(s) => println!("{stamp} {s}"),
-                }
-            }
-        }
-    }
-
-    fn finish(&self) {
-        if let Self::Bar(bar) = self {
-            bar.finish_and_clear();
-        }
-    }
-}
-
-fn iteration_line(index: usize, best: f64, mean: f64) -> String {
-    format!(
-        "iteration {index}: buffer best {}, mean {}",
-        fixed(best, 2),
-        fixed(mean, 2)
-    )
 }
 
 /// Prints the headline numbers of a finished run.
@@ -267,32 +193,24 @@ fn selection_line(result: &RunResult) -> Option<String> {
 }
 
 /// One sentence on what changed: the morphology's largest parameter moves
-/// and the policy's finetunings, with their shares of ΔJ.
+/// (those beyond [`robocraft_codesign::report::CHANGE_THRESHOLD`] of their
+/// range, counted as the report's pictures count them) and the policy's
+/// finetunings, with their shares of ΔJ.
 pub fn what_changed(result: &RunResult) -> String {
     let d = &result.decomposition;
-    let mut moves: Vec<_> = result
-        .parameters
-        .iter()
-        .filter(|p| (p.optimised - p.initial).abs() > 1e-9)
-        .map(|p| {
-            let rel = (p.optimised - p.initial) / p.initial.abs().max(1e-9);
-            (rel, p)
-        })
-        .collect();
-    moves.sort_by(|a, b| b.0.abs().total_cmp(&a.0.abs()));
-    let named: Vec<String> = moves
-        .iter()
-        .take(3)
-        .map(|(rel, p)| format!("{} {}%", p.name, signed(100.0 * rel, 0)))
-        .collect();
-    let morphology = if named.is_empty() {
-        "the morphology is the initial one".to_string()
+    let changes = DesignChanges::of(&result.parameters, None);
+    let morphology = if changes.moved.is_empty() {
+        format!(
+            "the morphology is the initial one within {:.0} % of each range ({}) and adds {}",
+            100.0 * robocraft_codesign::report::CHANGE_THRESHOLD,
+            changes.count_phrase(),
+            signed(d.morphology, 2)
+        )
     } else {
         format!(
-            "the morphology ({} of {} parameters moved, most {}) adds {}",
-            moves.len(),
-            result.parameters.len(),
-            named.join(", "),
+            "the morphology ({}, most {}) adds {}",
+            changes.count_phrase(),
+            changes.largest(3).join(", "),
             signed(d.morphology, 2)
         )
     };

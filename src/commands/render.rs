@@ -2,12 +2,15 @@
 //! file or a co-design run's best design) from the fixed cameras of
 //! `robocraft-render` (side and three-quarter, orthographic, one scale per
 //! robot), standing or in a seeded fall; `--compare` draws the initial and
-//! the optimised design side by side and names the changed link groups.
+//! the optimised design side by side, then the initial's outline over the
+//! optimised one, and paints and names the link groups that changed beyond
+//! [`CHANGE_THRESHOLD`] of their range (counted as the CLI counts them).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Context;
+use robocraft_codesign::report::{CHANGE_THRESHOLD, DesignChanges, load_results};
 use robocraft_env::fall_recovery::evaluation_episode;
 use robocraft_env::fall_recovery::{FallCache, FallId, FallRecoveryConfig};
 use robocraft_env::import::standing::standing_data;
@@ -35,7 +38,8 @@ pub struct Args {
     #[arg(long, default_value = "both")]
     pub view: String,
     /// Draw the initial design and the morphology (or the run's best) side
-    /// by side, the changed link groups highlighted and named under the picture.
+    /// by side and overlaid, the link groups changed by more than 5 % of a
+    /// range highlighted and named under the picture.
     #[arg(long)]
     pub compare: bool,
     /// Width of each view (pixels).
@@ -86,6 +90,17 @@ impl Design {
             mjcf: path.to_owned(),
             base,
         })
+    }
+
+    /// The design alone on black ([`robocraft_render::Style::Plain`]) at
+    /// the bundled design's scale: the mask its outline is traced from.
+    pub fn plain_scene(&self, width: u32, height: u32) -> anyhow::Result<Scene> {
+        let mut options = SceneOptions::new(self.base.standing_head_height);
+        options.style = robocraft_render::Style::Plain;
+        options.quality = Quality::Still;
+        options.width = width;
+        options.height = height;
+        Ok(Scene::from_file(&self.mjcf, options)?)
     }
 
     /// The render twin of this design at the bundled design's scale.
@@ -149,19 +164,31 @@ pub fn parse_views(text: &str) -> anyhow::Result<Vec<View>> {
         .ok_or_else(|| anyhow::anyhow!("--view '{text}': expected side, three-quarter or both"))
 }
 
-/// The link groups whose bodies differ (masses, geom sizes or geom
-/// placements) between the initial design and `other`, with their bodies.
-pub fn changed_link_groups(
-    base: &Arc<RobotProfile>,
+/// The link groups whose bodies changed beyond the report's threshold
+/// between the initial design and `other`, for a morphology whose parameter
+/// values are not known (a file from `robocraft morph`): a body changed when
+/// its mass, or a size or placement of one of its geoms, differs by more
+/// than [`CHANGE_THRESHOLD`] of the design space's size or mass range, the
+/// same share of the range that counts a parameter as moved (the
+/// parameters are scale factors of these quantities).
+pub fn changed_link_groups_by_model(
+    space: &DesignSpace,
     initial: &CompiledRobot,
     other: &CompiledRobot,
-) -> anyhow::Result<Vec<(String, Vec<String>)>> {
-    let space = DesignSpace::from_profile(base.clone())?;
+) -> anyhow::Result<Vec<String>> {
     let (a, b) = (&initial.model, &other.model);
     if a.ffi().nbody != b.ffi().nbody || a.ffi().ngeom != b.ffi().ngeom {
         anyhow::bail!("the two designs have different bodies: is the morphology of another robot?");
     }
-    let close = |x: f64, y: f64| (x - y).abs() <= 1e-6 * (1.0 + x.abs().max(y.abs()));
+    let bounds = &space.profile().design_bounds;
+    let span = |r: [f64; 2]| (r[1] - r[0]).abs().max(1e-9);
+    let (size_tol, mass_tol) = (
+        CHANGE_THRESHOLD * span(bounds.size),
+        CHANGE_THRESHOLD * span(bounds.mass),
+    );
+    // Relative changes; a placement near the body's origin is measured
+    // against a millimetre, so that rounding of a zero offset is no change.
+    let moved = |x: f64, y: f64, tol: f64| (x - y).abs() > tol * x.abs().max(y.abs()).max(1e-3);
     let body_changed = |name: &str| -> bool {
         let id = |m: &robocraft_env::mujoco_rs::prelude::MjModel| {
             m.name_to_id(
@@ -174,15 +201,15 @@ pub fn changed_link_groups(
         };
         // Its own mass and geoms (sizes, placement in the body); not where
         // it hangs from its parent, which the parent's scaling moves.
-        if !close(a.body_mass()[i], b.body_mass()[j]) {
+        if moved(a.body_mass()[i], b.body_mass()[j], mass_tol) {
             return true;
         }
         (0..a.ffi().ngeom as usize)
             .filter(|&g| a.geom_bodyid()[g] as usize == i)
             .any(|g| {
                 (0..3).any(|k| {
-                    !close(a.geom_size()[g][k], b.geom_size()[g][k])
-                        || !close(a.geom_pos()[g][k], b.geom_pos()[g][k])
+                    moved(a.geom_size()[g][k], b.geom_size()[g][k], size_tol)
+                        || moved(a.geom_pos()[g][k], b.geom_pos()[g][k], size_tol)
                 })
             })
     };
@@ -190,66 +217,62 @@ pub fn changed_link_groups(
         .link_groups()
         .iter()
         .filter(|g| g.bodies.iter().any(|b| body_changed(b)))
-        .map(|g| (g.name.clone(), g.bodies.clone()))
+        .map(|g| g.name.clone())
         .collect())
 }
 
-/// The comparison picture of `initial` and `other` in `pose`: views in
-/// rows, the designs in columns, changed link groups highlighted and named
-/// (with `values`, a parameter → value list, when known).
-pub fn compare_picture(
+/// The bodies of the link groups named `groups` (those painted orange).
+fn bodies_of(space: &DesignSpace, groups: &[String]) -> Vec<String> {
+    space
+        .link_groups()
+        .iter()
+        .filter(|g| groups.contains(&g.name))
+        .flat_map(|g| g.bodies.clone())
+        .collect()
+}
+
+/// The caption of a comparison: the changed link groups (painted), the
+/// changed servo groups, the count and largest moves of the parameters
+/// (when `changes` is known: a run's), head height and mass.
+fn compare_caption(
     initial: &Design,
     other: &Design,
-    pose: &str,
-    views: &[View],
-    size: (u32, u32),
-    values: &[(String, f64)],
-) -> anyhow::Result<robocraft_render::RgbImage> {
-    let changed = changed_link_groups(&initial.base, &initial.robot, &other.robot)?;
-    let bodies: Vec<String> = changed.iter().flat_map(|(_, b)| b.clone()).collect();
-    let mut left = initial.scene(size.0, size.1, bodies.clone(), Quality::Still, None)?;
-    let mut right = other.scene(size.0, size.1, bodies, Quality::Still, None)?;
-    left.set_qpos(&pose_qpos(&initial.robot, pose)?)?;
-    right.set_qpos(&pose_qpos(&other.robot, pose)?)?;
+    groups: &[String],
+    changes: Option<&DesignChanges>,
+    space: &DesignSpace,
+) -> Vec<String> {
+    let share = format!("{:.0} %", 100.0 * CHANGE_THRESHOLD);
     let mut caption = Vec::new();
-    if changed.is_empty() {
-        caption.push("No link group changed (same sizes and masses).".to_string());
+    if groups.is_empty() {
+        caption.push(format!(
+            "No link group changed by more than {share} of a size or mass range."
+        ));
     } else {
         caption.push(format!(
-            "Changed link groups (orange): {}",
-            changed
-                .iter()
-                .map(|(n, _)| n.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
+            "Changed link groups (orange: a size or mass moved more than {share} of its range): {}",
+            groups.join(", ")
         ));
     }
-    // The parameters that moved most (all of them when few did).
-    let mut moved: Vec<&(String, f64)> = values
-        .iter()
-        .filter(|(_, v)| (v - 1.0).abs() > 5e-4)
-        .collect();
-    moved.sort_by(|a, b| (b.1 - 1.0).abs().total_cmp(&(a.1 - 1.0).abs()));
-    const SHOWN: usize = 10;
-    if !moved.is_empty() {
-        let list: Vec<String> = moved
-            .iter()
-            .take(SHOWN)
-            .map(|(n, v)| format!("{n} {v:.3}"))
-            .collect();
-        caption.push(format!(
-            "{} (x initial): {}{}",
-            if moved.len() > SHOWN {
-                format!(
-                    "The {SHOWN} parameters of {} moved that moved most",
-                    moved.len()
-                )
-            } else {
-                "Parameters moved".to_string()
-            },
-            list.join(", "),
-            if moved.len() > SHOWN { ", ..." } else { "" }
-        ));
+    if let Some(c) = changes {
+        let servos = c.joint_groups(Some(space));
+        if !servos.is_empty() {
+            caption.push(format!(
+                "Changed servo groups (stiffness or damping, not drawn): {}",
+                servos.join(", ")
+            ));
+        }
+        const SHOWN: usize = 8;
+        let largest = c.largest(SHOWN);
+        caption.push(if largest.is_empty() {
+            format!("{}.", c.count_phrase())
+        } else {
+            format!(
+                "{}; largest: {}{}",
+                c.count_phrase(),
+                largest.join(", "),
+                if c.moved.len() > SHOWN { ", ..." } else { "" }
+            )
+        });
     }
     caption.push(format!(
         "Standing head height {:.3} m -> {:.3} m; mass {:.3} kg -> {:.3} kg; 0.1 m bars at one scale.",
@@ -258,31 +281,61 @@ pub fn compare_picture(
         initial.robot.mass(),
         other.robot.mass()
     ));
-    Ok(robocraft_render::compare(
+    caption.push(
+        "Right: the optimised design with the initial design's outline in magenta (a gap shows a change)."
+            .to_string(),
+    );
+    caption
+}
+
+/// The comparison picture of `initial` and `other` in `pose`: views in
+/// rows; the initial design, the other, and the initial's outline over the
+/// other in columns; the link groups that moved beyond [`CHANGE_THRESHOLD`]
+/// highlighted and named. `changes` are the other design's parameter moves
+/// when known (a run's `result.json`), else the groups come from comparing
+/// the two models. Returns the picture and its caption lines.
+pub fn compare_picture(
+    initial: &Design,
+    other: &Design,
+    pose: &str,
+    views: &[View],
+    size: (u32, u32),
+    changes: Option<&DesignChanges>,
+) -> anyhow::Result<(robocraft_render::RgbImage, Vec<String>)> {
+    let space = DesignSpace::from_profile(initial.base.clone())?;
+    let groups = match changes {
+        Some(c) => c.link_groups(Some(&space)),
+        None => changed_link_groups_by_model(&space, &initial.robot, &other.robot)?,
+    };
+    let bodies = bodies_of(&space, &groups);
+    let mut left = initial.scene(size.0, size.1, bodies.clone(), Quality::Still, None)?;
+    let mut right = other.scene(size.0, size.1, bodies, Quality::Still, None)?;
+    let mut outline = initial.plain_scene(size.0, size.1)?;
+    let initial_qpos = pose_qpos(&initial.robot, pose)?;
+    left.set_qpos(&initial_qpos)?;
+    outline.set_qpos(&initial_qpos)?;
+    right.set_qpos(&pose_qpos(&other.robot, pose)?)?;
+    let caption = compare_caption(initial, other, &groups, changes, &space);
+    let img = robocraft_render::compare(
         &mut left,
         &mut right,
+        Some(&mut outline),
         ["initial", "optimised"],
         views,
         &caption,
-    )?)
+    )?;
+    Ok((img, caption))
 }
 
-/// The parameter values of a run's best design, from its `result.json`.
-pub fn run_parameters(run: &Path) -> Vec<(String, f64)> {
-    let Ok(text) = std::fs::read_to_string(run.join("result.json")) else {
-        return Vec::new();
-    };
-    let Ok(value) = serde_json::from_str::<serde_json::Value>(&text) else {
-        return Vec::new();
-    };
-    value["parameters"]
-        .as_array()
-        .map(|ps| {
-            ps.iter()
-                .filter_map(|p| Some((p["name"].as_str()?.to_string(), p["optimised"].as_f64()?)))
-                .collect()
-        })
-        .unwrap_or_default()
+/// The parameter changes of a run's best design, from its `result.json`.
+pub fn run_changes(run: &Path) -> anyhow::Result<DesignChanges> {
+    let results = load_results(&[run.to_owned()])?;
+    let result = results
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("{}: no result", run.display()))?;
+    let base = robots::resolve(&result.robot)?;
+    let space = DesignSpace::from_profile(Arc::new(base))?;
+    Ok(DesignChanges::of(&result.parameters, Some(&space)))
 }
 
 /// The best design's MJCF of a co-design run folder.
@@ -327,15 +380,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         };
         let initial = Design::load(&args.robot, None)?;
         let other = Design::load(&args.robot, Some(mjcf))?;
-        let values = args.run.as_deref().map(run_parameters).unwrap_or_default();
+        let changes = args.run.as_deref().map(run_changes).transpose()?;
         compare_picture(
             &initial,
             &other,
             &args.pose,
             &views,
             (args.width, args.height),
-            &values,
+            changes.as_ref(),
         )?
+        .0
     } else {
         let design = Design::load(&args.robot, mjcf.as_deref())?;
         let mut scene = design.scene(args.width, args.height, Vec::new(), Quality::Still, None)?;

@@ -1,8 +1,11 @@
 //! The pictures `robocraft report` adds to its Markdown (kept apart from
 //! the tables and plots): per co-design run, the initial design next to the
-//! best one (changed link groups named) and get-ups of π0 on ψ0 and πN on
-//! ψN from the first held-out fall of the run's final evaluations (GIF at
-//! 10 frames a second, plus filmstrips); per robot of a training run, a
+//! best one and overlaid on it (the groups changed beyond the threshold
+//! painted and named, the caption repeated in the Markdown), and get-ups of
+//! π0 on ψ0 and πN on ψN from two held-out falls of the run's final
+//! evaluations, the one with the largest paired gain and a median one, both
+//! returns in the caption (GIF at 10 frames a second, plus filmstrips); per
+//! robot of a training run, a
 //! filmstrip of the trained policy's get-up. Pictures that cannot be drawn
 //! (no EGL on the machine, a file missing) are reported and skipped: the
 //! tables and plots never depend on them.
@@ -15,7 +18,10 @@ use robocraft_render::video::{VideoOptions, strip_frames};
 use robocraft_render::{Quality, View};
 
 use super::observation::ObservationArgs;
-use super::render::{Design, compare_picture, run_parameters};
+use robocraft_codesign::RunResult;
+use robocraft_codesign::report::{load_results, showcase_falls};
+
+use super::render::{Design, compare_picture, run_changes};
 use super::video::{VideoJob, draw, fitted_view_height, record};
 
 /// Frame rate of the reports' GIFs.
@@ -66,41 +72,110 @@ fn run_policies(run: &Path) -> anyhow::Result<(PathBuf, PathBuf)> {
     Ok((pi0, pin))
 }
 
+/// The held-out falls the get-ups are drawn from, each with its caption:
+/// the largest paired gain and the median one when the run records its
+/// per-fall returns ([`showcase_falls`]), else the first held-out fall.
+fn media_falls(result: &RunResult) -> Vec<(usize, String)> {
+    if let Some(r) = &result.held_out_returns {
+        let chosen = showcase_falls(&r.pi0_psi0, &r.pin_psin);
+        if !chosen.is_empty() {
+            return chosen
+                .iter()
+                .enumerate()
+                .map(|(k, f)| {
+                    let why = if k == 0 {
+                        "the held-out fall with the largest paired gain"
+                    } else {
+                        "the held-out fall with the median paired gain"
+                    };
+                    (f.index, format!("{why}, {}", f.caption()))
+                })
+                .collect();
+        }
+    }
+    vec![(
+        0,
+        "the first held-out fall (this run records no per-fall returns)".to_string(),
+    )]
+}
+
 /// Draws the pictures of one co-design run into `out`; returns its Markdown.
 fn one_run(index: usize, run: &Path, out: &Path) -> anyhow::Result<String> {
-    let result = read_json(&run.join("result.json"))?;
-    let robot = result["robot"].as_str().unwrap_or("robot").to_string();
-    let searcher = result["searcher"].as_str().unwrap_or("search").to_string();
+    let result = load_results(&[run.to_owned()])?
+        .pop()
+        .ok_or_else(|| anyhow::anyhow!("{}: no result", run.display()))?;
+    let robot = result.robot.clone();
+    let searcher = result.searcher.clone();
     let name = format!("run{}_{}_{}", index + 1, slug(&robot), slug(&searcher));
     let initial = Design::load(&robot, None)?;
     let best = Design::load(&robot, Some(&super::render::run_best(run)?))?;
-    let compare = compare_picture(
+    let changes = run_changes(run)?;
+    let (compare, caption) = compare_picture(
         &initial,
         &best,
         "standing",
         &View::ALL,
         (480, 360),
-        &run_parameters(run),
+        Some(&changes),
     )?;
     let compare_png = out.join(format!("robots_{name}.png"));
     compare.save_png(&compare_png)?;
+    let mut md = format!(
+        "### {robot} / {searcher} (`{}`)\n\n![initial and best design of {robot}]({})\n\n{}\n\n",
+        run.display(),
+        file_name(&compare_png),
+        caption.join("  \n")
+    );
 
-    let held_out = result["falls"]["held_out"]["seed"].as_u64();
-    let fall = format!("{}:0", held_out.unwrap_or(0));
-    let seconds = result["episode_seconds"].as_f64();
+    let held_out = result.falls.as_ref().map(|f| f.held_out.seed);
     let (pi0, pin) = run_policies(run)?;
+    for (shown, (fall_index, why)) in media_falls(&result).into_iter().enumerate() {
+        let fall = format!("{}:{fall_index}", held_out.unwrap_or(0));
+        let tag = format!("{name}_fall{fall_index}");
+        let cells = getups(
+            &initial,
+            &best,
+            (&pi0, &pin),
+            &fall,
+            result.episode_seconds,
+            &tag,
+            out,
+        )?;
+        md.push_str(&format!(
+            "{}Get-ups from {why} (`robocraft video --fall {fall}`{}), {REPORT_FPS} frames a second:\n\n",
+            if shown == 0 { "" } else { "\n" },
+            if held_out.is_none() { "; this run records no held-out seed" } else { "" }
+        ));
+        md.push_str(&getup_table(&cells));
+    }
+    Ok(md)
+}
+
+/// One get-up: its title, GIF, filmstrip and outcome.
+type Cell = (&'static str, PathBuf, PathBuf, String);
+
+/// Records and draws π0 on ψ0 and πN on ψN from `fall` (both at one scale).
+fn getups(
+    initial: &Design,
+    best: &Design,
+    (pi0, pin): (&Path, &Path),
+    fall: &str,
+    seconds: f64,
+    tag: &str,
+    out: &Path,
+) -> anyhow::Result<Vec<Cell>> {
     let observation = ObservationArgs::default();
-    let jobs: Vec<(VideoJob, &str, &str)> = [
-        (&initial, &pi0, "initial", "π0 on ψ0"),
-        (&best, &pin, "final", "πN on ψN"),
+    let jobs: Vec<(VideoJob, &str, &'static str)> = [
+        (initial, pi0, "initial", "π0 on ψ0"),
+        (best, pin, "final", "πN on ψN"),
     ]
     .into_iter()
-    .map(|(design, policy, tag, title)| {
+    .map(|(design, policy, which, title)| {
         let job = VideoJob {
             design,
             policy_dir: policy,
-            fall: &fall,
-            seconds,
+            fall,
+            seconds: Some(seconds),
             randomize: true,
             size: (480, 360),
             video: VideoOptions {
@@ -110,7 +185,7 @@ fn one_run(index: usize, run: &Path, out: &Path) -> anyhow::Result<String> {
             },
             observation: &observation,
         };
-        (job, tag, title)
+        (job, which, title)
     })
     .collect();
     // Both get-ups at one scale: the one that travels farther sets it.
@@ -122,9 +197,9 @@ fn one_run(index: usize, run: &Path, out: &Path) -> anyhow::Result<String> {
         recordings.push(rec);
     }
     let mut cells = Vec::new();
-    for ((job, tag, title), rec) in jobs.iter().zip(&recordings) {
-        let gif = out.join(format!("getup_{name}_{tag}.gif"));
-        let strip = out.join(format!("getup_{name}_{tag}_strip.png"));
+    for ((job, which, title), rec) in jobs.iter().zip(&recordings) {
+        let gif = out.join(format!("getup_{tag}_{which}.gif"));
+        let strip = out.join(format!("getup_{tag}_{which}_strip.png"));
         let r = draw(job, rec, view_height, &gif, Some(&strip))?;
         cells.push((
             *title,
@@ -141,23 +216,19 @@ fn one_run(index: usize, run: &Path, out: &Path) -> anyhow::Result<String> {
             ),
         ));
     }
-    let mut md = format!(
-        "### {robot} / {searcher} (`{}`)\n\n![initial and best design of {robot}]({})\n\n",
-        run.display(),
-        file_name(&compare_png)
-    );
-    md.push_str(&format!(
-        "Get-ups from the first held-out fall of the final evaluations (`robocraft video --fall {fall}`{}), {REPORT_FPS} frames a second:\n\n",
-        if held_out.is_none() { "; this run records no held-out seed" } else { "" }
-    ));
-    // One column per design: title, animation, outcome; then the filmstrips.
-    type Cell<'a> = (&'a str, PathBuf, PathBuf, String);
+    Ok(cells)
+}
+
+/// The Markdown of one fall's get-ups: one column per design (title,
+/// animation, outcome), then links to the filmstrips.
+fn getup_table(cells: &[Cell]) -> String {
     let row = |cell: &dyn Fn(&Cell) -> String| {
         format!(
             "| {} |\n",
             cells.iter().map(cell).collect::<Vec<_>>().join(" | ")
         )
     };
+    let mut md = String::new();
     md.push_str(&row(&|c| c.0.to_string()));
     md.push_str(&row(&|_| "---".into()));
     md.push_str(&row(&|c| format!("![{}]({})", c.0, file_name(&c.1))));
@@ -167,7 +238,7 @@ fn one_run(index: usize, run: &Path, out: &Path) -> anyhow::Result<String> {
         .map(|c| format!("[{}]({})", c.0, file_name(&c.2)))
         .collect();
     md.push_str(&format!("\nFilmstrips: {}.\n\n", strips.join(", ")));
-    Ok(md)
+    md
 }
 
 /// Adds the co-design runs' pictures to the report in `out` (appending a
@@ -175,7 +246,7 @@ fn one_run(index: usize, run: &Path, out: &Path) -> anyhow::Result<String> {
 /// line saying why; the rest of the report is untouched.
 pub fn add_codesign_media(runs: &[PathBuf], out: &Path, markdown: &Path) -> anyhow::Result<()> {
     let mut md = String::from(
-        "\n## The robots (MuJoCo renders)\n\nInitial design (left) and best design (right) at one scale, standing; changed link groups in orange.\n\n",
+        "\n## The robots (MuJoCo renders)\n\nInitial design (left), best design (middle) and the initial's outline over the best (right), at one scale, standing; link groups changed beyond the threshold in orange.\n\n",
     );
     for (i, run) in runs.iter().enumerate() {
         match one_run(i, run, out) {

@@ -94,6 +94,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         config.allow_observation_mismatch = true;
     }
     let summary = train(&config, &args.out, true)?;
+    if let Err(e) = crate::machine::record_session(&summary.run_dir, "train", config.agent.threads)
+    {
+        eprintln!(
+            "robocraft: no machine record in {}: {e:#}",
+            summary.run_dir.display()
+        );
+    }
     println!(
         "trained {} env steps ({} updates, {:.0} steps/s this session) into {}",
         summary.env_steps,

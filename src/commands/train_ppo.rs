@@ -60,6 +60,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         config.allow_observation_mismatch = true;
     }
     let summary = train_ppo(&config, &args.out, true)?;
+    if let Err(e) =
+        crate::machine::record_session(&summary.run_dir, "train (ppo)", config.env_threads)
+    {
+        eprintln!(
+            "robocraft: no machine record in {}: {e:#}",
+            summary.run_dir.display()
+        );
+    }
     println!(
         "trained PPO for {} env steps ({} gradient steps, {:.0} steps/s this session) into {}",
         summary.env_steps,

@@ -10,10 +10,18 @@
 //! - `curve_<robot>.png`: best score per iteration per searcher;
 //!   `parameters_<robot>_<searcher>.png`: initial vs optimised parameters,
 //!   `<robot>` the robot's [`plots::robot_slug`] (a profile path's folder:
-//!   `curve_my_robot.png`), names made unique with `_2`, `_3`, ...
+//!   `curve_my_robot.png`), names made unique with `_2`, `_3`, ...;
+//! - [`DesignChanges`]: which parameters and groups of ψN moved beyond
+//!   [`CHANGE_THRESHOLD`] of their range (the CLI's and the pictures' one count);
+//! - [`showcase_falls`]: the held-out falls the get-up media show.
 
+mod changes;
 mod plots;
+mod showcase;
 mod tables;
+
+pub use changes::{CHANGE_THRESHOLD, DesignChanges, ParameterChange};
+pub use showcase::{ShowcaseFall, showcase_falls};
 
 pub use plots::{
     CAPTION_SIZE, DESC_SIZE, GetUpSeries, LABEL_SIZE, SUCCESS_WINDOW, font, get_up_series,
