@@ -267,7 +267,7 @@ fn compare_caption(
             format!("{}.", c.count_phrase())
         } else {
             format!(
-                "{}; largest: {}{}",
+                "{}. Largest: {}{}",
                 c.count_phrase(),
                 largest.join(", "),
                 if c.moved.len() > SHOWN { ", ..." } else { "" }
@@ -405,4 +405,49 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         started.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// bez1 with every parameter nudged by `noise` (as an evolutionary
+    /// search leaves them) and `knee.scale_z` set to `knee`.
+    fn nudged(space: &DesignSpace, noise: f64, knee: f64) -> Arc<CompiledRobot> {
+        let mut point: Vec<f64> = vec![1.0 + noise; space.dim()];
+        point[space.index_of("knee.scale_z").expect("bez1 has a knee group")] = knee;
+        space.compile(&point).expect("a point inside the bounds compiles")
+    }
+
+    #[test]
+    fn a_morphology_with_one_changed_group_is_reported_as_that_group() {
+        let Ok(base) = robots::resolve("bez1") else {
+            eprintln!("skipping: bundled robot bez1 not found");
+            return;
+        };
+        let base = Arc::new(base);
+        let space = DesignSpace::from_profile(base.clone()).unwrap();
+        let initial = CompiledRobot::from_profile(base).unwrap();
+        // Noise of 0.4 % (1 % of the ±20 % range) is below the threshold;
+        // the knee's height by 12 % (30 % of the range) is above it.
+        let one = nudged(&space, 0.004, 1.12);
+        assert_eq!(
+            changed_link_groups_by_model(&space, &initial, &one).unwrap(),
+            vec!["knee".to_string()]
+        );
+        let none = nudged(&space, 0.004, 1.004);
+        assert!(
+            changed_link_groups_by_model(&space, &initial, &none)
+                .unwrap()
+                .is_empty()
+        );
+        // Every group moved by 4 % (10 % of the range): all of them.
+        let all = nudged(&space, 0.04, 1.04);
+        assert_eq!(
+            changed_link_groups_by_model(&space, &initial, &all)
+                .unwrap()
+                .len(),
+            space.link_groups().len()
+        );
+    }
 }
