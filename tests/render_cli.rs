@@ -67,8 +67,11 @@ fn render_writes_both_views_and_a_comparison() {
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let img = robocraft_render::RgbImage::load_png(&cmp).unwrap();
-    assert_eq!(img.width, 644);
+    // Initial, optimised, and the initial's outline over the optimised.
+    assert_eq!(img.width, 3 * 320 + 2 * 4);
     assert!(img.height > 240, "no caption under the pictures");
+    let outline = img.count(|p| p == robocraft_render::OUTLINE_INK);
+    assert!(outline > 100, "no outline of the initial design: {outline} pixels");
 }
 
 #[test]
