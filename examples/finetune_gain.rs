@@ -85,7 +85,7 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     );
     let before = episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED)?;
     let started = std::time::Instant::now();
-    let stats = controller.finetune(vec![base], &settings, seed)?;
+    let stats = controller.finetune(vec![base], &settings, seed, None)?;
     let after = episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED)?;
     // z = 1: the margin is one standard error of the mean paired gain.
     let gain = PairedGain::of(&before, &after, 1.0);

@@ -47,7 +47,15 @@ fn a_piped_run_never_goes_silent_and_its_tensorboard_report_and_machine_record_s
     let cfg = tiny_config(tmp.path());
     let run = tmp.path().join("run");
     let mut child = Command::new(exe())
-        .args(["codesign", "--robot", "bez1", "--searcher", "evo", "--seed", "1"])
+        .args([
+            "codesign",
+            "--robot",
+            "bez1",
+            "--searcher",
+            "evo",
+            "--seed",
+            "1",
+        ])
         .arg("--policy")
         .arg(&pi0)
         .arg("--config")
@@ -98,10 +106,7 @@ fn a_piped_run_never_goes_silent_and_its_tensorboard_report_and_machine_record_s
         "the final stages took {stage_time:?}: too short to test the heartbeat; lengthen them"
     );
     for phase in ["still selecting ψN", "still final evaluation"] {
-        assert!(
-            text.contains(phase),
-            "no heartbeat '{phase}' in:\n{text}"
-        );
+        assert!(text.contains(phase), "no heartbeat '{phase}' in:\n{text}");
     }
     for stage in [
         "final evaluation 1 of 4: J(π0, ψ0) over 96 held-out falls",
@@ -130,7 +135,10 @@ fn a_piped_run_never_goes_silent_and_its_tensorboard_report_and_machine_record_s
     assert!(
         !finetune.is_empty(),
         "no finetune/train/* tags; tags: {:?}",
-        scalars.iter().map(|r| &r.tag).collect::<std::collections::BTreeSet<_>>()
+        scalars
+            .iter()
+            .map(|r| &r.tag)
+            .collect::<std::collections::BTreeSet<_>>()
     );
     // log_every = 20 over 120 steps: several points per iteration, and
     // iteration 1's start after iteration 0's end (stride 120 + 2 x 2).
@@ -154,7 +162,10 @@ fn a_piped_run_never_goes_silent_and_its_tensorboard_report_and_machine_record_s
         .iter()
         .find(|r| r.tag == "heldout/J_pin_psin")
         .unwrap();
-    assert_eq!(held.step, 2, "the held-out J is logged after the last iteration");
+    assert_eq!(
+        held.step, 2,
+        "the held-out J is logged after the last iteration"
+    );
     let j = result["evaluations"]["pin_psin"].as_f64().unwrap();
     assert!((held.value as f64 - j).abs() <= 1e-4 * j.abs().max(1.0));
 
@@ -215,10 +226,7 @@ fn a_piped_run_never_goes_silent_and_its_tensorboard_report_and_machine_record_s
         "the CLI says '{cli_count}', the report's caption does not:\n{md}"
     );
     let gains: Vec<f64> = before.iter().zip(&after).map(|(b, a)| a - b).collect();
-    let best = gains
-        .iter()
-        .copied()
-        .fold(f64::NEG_INFINITY, f64::max);
+    let best = gains.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let k = gains.iter().position(|&g| g == best).unwrap();
     let caption = format!(
         "largest paired gain, fall {k}: return {} (π0 on ψ0) -> {} (πN on ψN)",
@@ -226,9 +234,13 @@ fn a_piped_run_never_goes_silent_and_its_tensorboard_report_and_machine_record_s
         fixed(after[k], 2)
     );
     assert!(md.contains(&caption), "no '{caption}' in:\n{md}");
-    assert!(md.contains("median paired gain") || gains.len() == 1, "{md}");
     assert!(
-        out.join(format!("getup_run1_bez1_evo_fall{k}_final.gif")).is_file(),
+        md.contains("median paired gain") || gains.len() == 1,
+        "{md}"
+    );
+    assert!(
+        out.join(format!("getup_run1_bez1_evo_fall{k}_final.gif"))
+            .is_file(),
         "no get-up GIF of fall {k}"
     );
 }

@@ -71,7 +71,10 @@ fn render_writes_both_views_and_a_comparison() {
     assert_eq!(img.width, 3 * 320 + 2 * 4);
     assert!(img.height > 240, "no caption under the pictures");
     let outline = img.count(|p| p == robocraft_render::OUTLINE_INK);
-    assert!(outline > 100, "no outline of the initial design: {outline} pixels");
+    assert!(
+        outline > 100,
+        "no outline of the initial design: {outline} pixels"
+    );
 }
 
 #[test]

@@ -415,8 +415,12 @@ mod tests {
     /// search leaves them) and `knee.scale_z` set to `knee`.
     fn nudged(space: &DesignSpace, noise: f64, knee: f64) -> Arc<CompiledRobot> {
         let mut point: Vec<f64> = vec![1.0 + noise; space.dim()];
-        point[space.index_of("knee.scale_z").expect("bez1 has a knee group")] = knee;
-        space.compile(&point).expect("a point inside the bounds compiles")
+        point[space
+            .index_of("knee.scale_z")
+            .expect("bez1 has a knee group")] = knee;
+        space
+            .compile(&point)
+            .expect("a point inside the bounds compiles")
     }
 
     #[test]
