@@ -347,8 +347,11 @@ def cmd_run(args) -> None:
     if (out / "result.json").exists():
         print(f"{name}: done already")
         return
-    if out.exists():
-        shutil.rmtree(out)  # a killed run starts over: only finished runs are kept
+    if out.exists() and not (args.side == "ours" and (out / "train").is_dir()):
+        # A killed sbx/SB3 run starts over (only finished runs are kept);
+        # ours resumes its training run exactly from the last checkpoint
+        # (its train_seconds then count the resumed part only).
+        shutil.rmtree(out)
     if args.side == "ours":
         result = run_ours(args.algo, args.robot, args.seed, out, Path(args.robocraft), args.ent_coef_loss)
     else:
