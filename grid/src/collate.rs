@@ -207,7 +207,10 @@ impl Collated {
     }
 
     /// Table III rows: robot → (best searcher, base, pretrained, finetuned, ratio).
-    #[allow(clippy::type_complexity)]
+    #[allow(
+        clippy::type_complexity,
+        reason = "Table III's row: robot, then best searcher with its two terms and their spreads"
+    )]
     pub fn table3_values(
         &self,
     ) -> Vec<(String, Option<(String, f64, Option<f64>, f64, Option<f64>)>)> {

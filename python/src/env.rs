@@ -174,7 +174,10 @@ impl RustEnv {
     }
 
     /// One control step: `(obs, reward, terminated, truncated, info)`.
-    #[allow(clippy::type_complexity)]
+    #[allow(
+        clippy::type_complexity,
+        reason = "the Gymnasium step tuple (obs, reward, terminated, truncated, info) as pyo3 returns it"
+    )]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
@@ -268,7 +271,10 @@ impl RustRenderer {
 /// flags. The seeding tests compare the Python env against it.
 #[pyfunction]
 #[pyo3(signature = (robots, store, seed, actions, config_json=None, morphology=None))]
-#[allow(clippy::type_complexity)]
+#[allow(
+    clippy::type_complexity,
+    reason = "the rollout's arrays as one Python tuple"
+)]
 pub fn rust_rollout<'py>(
     py: Python<'py>,
     robots: Vec<String>,

@@ -191,7 +191,10 @@ impl RustPolicy {
 /// dict of lists, one entry per design.
 #[pyfunction]
 #[pyo3(signature = (policy, robot, designs, store, episodes=10, seed=0, num_envs=0, config_json=None))]
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the Python function's keyword arguments, one per setting"
+)]
 pub fn evaluate<'py>(
     py: Python<'py>,
     policy: &RustPolicy,

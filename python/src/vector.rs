@@ -93,7 +93,10 @@ impl RustVectorEnv {
     /// per core, at most one per env), sharing one cache of falls.
     #[new]
     #[pyo3(signature = (num_envs, robots, store, config_json=None, config_path=None, morphology=None, threads=0, autoreset_mode="next_step"))]
-    #[allow(clippy::too_many_arguments)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the Python constructor's keyword arguments, one per setting"
+    )]
     fn new(
         num_envs: usize,
         robots: Vec<String>,
@@ -252,7 +255,10 @@ impl RustVectorEnv {
 
     /// Steps every env with its row of `actions` (`(num_envs, act_dim)`
     /// `float32`): `(obs, rewards, terminated, truncated, infos)`.
-    #[allow(clippy::type_complexity)]
+    #[allow(
+        clippy::type_complexity,
+        reason = "the Gymnasium step tuple (obs, reward, terminated, truncated, info) as pyo3 returns it"
+    )]
     fn step<'py>(
         &mut self,
         py: Python<'py>,

@@ -79,7 +79,10 @@ impl Net {
     /// A network `input → hidden… → output`, orthogonally initialised
     /// (gain √2 for the hidden layers, `head_gain` for the head, zero
     /// biases but `head_bias`).
-    #[allow(clippy::too_many_arguments)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the layer sizes, initial scales and RNG of one network, each named as in the paper"
+    )]
     pub fn new<R: Rng + ?Sized>(
         input: usize,
         hidden: &[usize],
