@@ -2,7 +2,7 @@
 # `make test` (the test suite). Both fetch MuJoCo first if it is missing.
 CARGO ?= cargo
 
-.PHONY: demo test test-rust test-python python mujoco render-deps bench lint
+.PHONY: demo test test-rust test-python python mujoco system-deps render-deps bench lint
 
 # The Python package (python/, docs/python.md): a venv made from pinned PyPI
 # packages, into which `make python` builds and installs the wheel.
@@ -10,9 +10,14 @@ PYTHON ?= python3
 VENV ?= .venv-py
 WHEELS := target/wheels
 
-# The renderer's system packages (EGL, Mesa) are checked every time: a quick
-# dpkg query; installed as root when missing, else the command is printed.
-mujoco: .mujoco/lib/libmujoco.so render-deps
+# The system packages (the build's pkg-config and fontconfig, the plots'
+# monospace font, ffmpeg for MP4; the renderer's EGL and Mesa) are checked
+# every time: quick queries; installed as root when missing, else the
+# command is printed (and a missing build package stops here).
+mujoco: .mujoco/lib/libmujoco.so system-deps render-deps
+
+system-deps:
+	./scripts/setup-system.sh
 
 render-deps:
 	./scripts/setup-render.sh

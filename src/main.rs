@@ -47,7 +47,7 @@ enum Command {
     Grid(commands::grid::Args),
     /// Build reports from co-design runs.
     Report(commands::report::Args),
-    /// Benchmarks (env, learner, searchers, design space).
+    /// Benchmarks: the env, the learner, end-to-end training (`cargo bench` runs the others).
     Bench(commands::bench::Args),
     /// Draw a robot or a morphology with MuJoCo's renderer (PNG).
     Render(commands::render::Args),

@@ -356,14 +356,94 @@ pub fn read_jobs(folder: &GridFolder) -> Vec<Job> {
         .unwrap_or_default()
 }
 
+/// The state [`known_tasks`] gives a task of a recorded job that neither
+/// `squeue` nor `sacct` lists although `squeue` answered: the task has left
+/// the queue (finished, failed or cancelled; without accounting Slurm keeps
+/// no record of which). [`crate::status`] calls a cell whose task left the
+/// queue without ever starting (no `== slurm job` line for it in the cell's
+/// log) cancelled.
+pub const LEFT_QUEUE: &str = "LEFT_QUEUE";
+
+/// Array tasks expanded from one pending line of `sacct` or `squeue` at
+/// most: a hostile or corrupt range (`1_[0-4294967295]`) must not fill memory.
+const MAX_RANGE: u64 = 100_000;
+
+/// Task states from `sacct -n -P -X -o JobID,State` or `squeue -h -r -o
+/// %i|%T` output, by task id (`JOB_INDEX`). A line that stands for many
+/// tasks (`4242_[2-5,7%2]`: tasks of an array that never started, as sacct
+/// lists them, `%2` the throttle) gives each of its tasks; a state with a
+/// suffix (`CANCELLED by 1000`) is given as its first word. Lines that are
+/// not `id|state` are skipped.
+pub(crate) fn parse_task_states(text: &str) -> BTreeMap<String, String> {
+    let mut states = BTreeMap::new();
+    for line in text.lines() {
+        let Some((id, state)) = line.split_once('|') else {
+            continue;
+        };
+        let (id, state) = (id.trim(), state.trim());
+        let Some(state) = state.split_whitespace().next() else {
+            continue;
+        };
+        match id.split_once("_[") {
+            Some((job, range)) => {
+                let range = range.trim_end_matches(']');
+                let range = range.split_once('%').map_or(range, |(r, _)| r);
+                let mut budget = MAX_RANGE;
+                for part in range.split(',') {
+                    let (a, b) = part.split_once('-').unwrap_or((part, part));
+                    let (Ok(a), Ok(b)) = (a.trim().parse::<u64>(), b.trim().parse::<u64>()) else {
+                        continue;
+                    };
+                    for i in (a..=b).take(budget as usize) {
+                        states.insert(format!("{job}_{i}"), state.to_string());
+                        budget -= 1;
+                    }
+                }
+            }
+            None => {
+                states.insert(id.to_string(), state.to_string());
+            }
+        }
+    }
+    states
+}
+
+/// The latest Slurm task of every cell of `jobs` (oldest first) from the
+/// task states Slurm gave (sacct's, then squeue's over them); where
+/// `squeue_answered`, a task Slurm no longer lists is [`LEFT_QUEUE`], else
+/// it is left out (nothing is known about it).
+pub(crate) fn latest_tasks(
+    jobs: &[Job],
+    states: &BTreeMap<String, String>,
+    squeue_answered: bool,
+) -> BTreeMap<String, SlurmTask> {
+    let mut tasks = BTreeMap::new();
+    for job in jobs {
+        for (i, name) in job.cells.iter().enumerate() {
+            let id = format!("{}_{i}", job.job_id);
+            let state = match states.get(&id) {
+                Some(state) => state.clone(),
+                None if squeue_answered => LEFT_QUEUE.to_string(),
+                None => {
+                    // A later job's task replaces an earlier one, even
+                    // when nothing is known about it.
+                    tasks.remove(name);
+                    continue;
+                }
+            };
+            tasks.insert(name.clone(), SlurmTask { id, state });
+        }
+    }
+    tasks
+}
+
 /// The latest Slurm task of every cell of the recorded jobs, by cell name,
 /// from `squeue` (live tasks) and `sacct` (finished ones, where accounting
 /// is on); and a note on what Slurm answered.
 pub fn known_tasks(folder: &GridFolder) -> (BTreeMap<String, SlurmTask>, Option<String>) {
     let jobs = read_jobs(folder);
-    let mut tasks = BTreeMap::new();
     if jobs.is_empty() {
-        return (tasks, None);
+        return (BTreeMap::new(), None);
     }
     let ids: Vec<&str> = jobs.iter().map(|j| j.job_id.as_str()).collect();
     let mut notes = vec![format!("jobs {}", ids.join(", "))];
@@ -375,12 +455,7 @@ pub fn known_tasks(folder: &GridFolder) -> (BTreeMap<String, SlurmTask>, Option<
         .output()
     {
         Ok(o) if o.status.success() => {
-            for line in String::from_utf8_lossy(&o.stdout).lines() {
-                if let Some((id, state)) = line.split_once('|') {
-                    let state = state.split_whitespace().next().unwrap_or(state);
-                    states.insert(id.trim().to_string(), state.to_string());
-                }
-            }
+            states.extend(parse_task_states(&String::from_utf8_lossy(&o.stdout)));
         }
         Ok(o) => notes.push(format!(
             "sacct unavailable ({})",
@@ -392,57 +467,96 @@ pub fn known_tasks(folder: &GridFolder) -> (BTreeMap<String, SlurmTask>, Option<
         )),
         Err(e) => notes.push(format!("sacct not run ({e})")),
     }
+    let mut squeue_answered = false;
     match Command::new("squeue")
         .args(["-h", "-r", "-o", "%i|%T", "-j"])
         .arg(ids.join(","))
         .output()
     {
         Ok(o) if o.status.success() => {
-            for line in String::from_utf8_lossy(&o.stdout).lines() {
-                if let Some((id, state)) = line.split_once('|') {
-                    states.insert(id.trim().to_string(), state.trim().to_string());
-                }
-            }
+            squeue_answered = true;
+            states.extend(parse_task_states(&String::from_utf8_lossy(&o.stdout)));
         }
         Ok(o) => {
             // squeue refuses ids it no longer knows: every job has left the queue.
             let e = String::from_utf8_lossy(&o.stderr);
-            if !e.contains("Invalid job id") {
+            if e.contains("Invalid job id") {
+                squeue_answered = true;
+            } else {
                 notes.push(format!("squeue failed: {}", e.trim()));
             }
         }
         Err(e) => notes.push(format!("squeue not run ({e})")),
     }
-    for job in &jobs {
-        for (i, name) in job.cells.iter().enumerate() {
-            let id = format!("{}_{i}", job.job_id);
-            if let Some(state) = states.get(&id) {
-                tasks.insert(
-                    name.clone(),
-                    SlurmTask {
-                        id,
-                        state: state.clone(),
-                    },
-                );
-            } else if let Some(state) = states.get(&format!("{}_[{i}", job.job_id)) {
-                tasks.insert(
-                    name.clone(),
-                    SlurmTask {
-                        id,
-                        state: state.clone(),
-                    },
-                );
-            } else {
-                // A later job's task replaces an earlier one; one Slurm no
-                // longer lists has left the queue.
-                tasks.remove(name);
-            }
-        }
-    }
-    (tasks, Some(notes.join("; ")))
+    (
+        latest_tasks(&jobs, &states, squeue_answered),
+        Some(notes.join("; ")),
+    )
 }
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {
     robocraft_env::fsutil::write_atomic(path, text.as_bytes())
         .with_context(|| format!("writing {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `sacct -n -P -X -o JobID,State -j 4242,4243` after `scancel 4242`
+    /// cancelled a four-task array whose task 0 had finished and task 1 was
+    /// running (the never-started tasks 2-3 come as one line), and a second
+    /// array whose task 1 waits behind a throttle of 1.
+    const SACCT: &str = "4242_0|COMPLETED\n\
+                         4242_1|CANCELLED by 1000\n\
+                         4242_[2-3]|CANCELLED by 1000\n\
+                         4243_0|RUNNING\n\
+                         4243_[1,3-4%1]|PENDING\n";
+
+    fn job(id: &str, cells: &[&str]) -> Job {
+        Job {
+            job_id: id.into(),
+            script: PathBuf::from("x.sbatch"),
+            cells: cells.iter().map(|c| c.to_string()).collect(),
+            submitted: 0,
+        }
+    }
+
+    #[test]
+    fn sacct_lines_give_every_task_of_a_range() {
+        let states = parse_task_states(SACCT);
+        let get = |id: &str| states.get(id).map(String::as_str);
+        assert_eq!(get("4242_0"), Some("COMPLETED"));
+        assert_eq!(get("4242_1"), Some("CANCELLED"));
+        assert_eq!(get("4242_2"), Some("CANCELLED"));
+        assert_eq!(get("4242_3"), Some("CANCELLED"));
+        assert_eq!(get("4243_1"), Some("PENDING"));
+        assert_eq!(get("4243_2"), None);
+        assert_eq!(get("4243_4"), Some("PENDING"));
+        assert_eq!(states.len(), 8, "{states:?}");
+        // Hostile ranges stay bounded; junk lines are skipped.
+        let huge = parse_task_states("1_[0-4294967295]|PENDING\nno bar\n2_[x-y]|PENDING\n3|\n");
+        assert!(huge.len() as u64 <= MAX_RANGE, "{}", huge.len());
+        assert!(!huge.contains_key("2_x"));
+    }
+
+    #[test]
+    fn cancelled_pending_tasks_are_not_lost() {
+        let jobs = [job("4242", &["a", "b", "c", "d"])];
+        let tasks = latest_tasks(&jobs, &parse_task_states(SACCT), true);
+        assert_eq!(tasks["c"].state, "CANCELLED");
+        assert_eq!(tasks["d"].id, "4242_3");
+        // Without accounting and with squeue answering, the tasks it no
+        // longer lists have left the queue ...
+        let tasks = latest_tasks(&jobs, &BTreeMap::new(), true);
+        assert_eq!(tasks["a"].state, LEFT_QUEUE);
+        assert!(!tasks["a"].is_active());
+        // ... and where squeue did not answer nothing is claimed.
+        assert!(latest_tasks(&jobs, &BTreeMap::new(), false).is_empty());
+        // A later job's task replaces an earlier one.
+        let jobs = [job("4242", &["a", "b"]), job("4243", &["b"])];
+        let tasks = latest_tasks(&jobs, &parse_task_states(SACCT), true);
+        assert_eq!(tasks["b"].id, "4243_0");
+        assert_eq!(tasks["b"].state, "RUNNING");
+    }
 }

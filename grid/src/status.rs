@@ -8,6 +8,7 @@
 //! | `done` | `result.json` is written |
 //! | `running` | a live process holds the run's `run.lock`, or Slurm says RUNNING |
 //! | `queued` | Slurm holds the cell's array task as PENDING (or requeued) |
+//! | `cancelled` | Slurm cancelled its task (sacct: CANCELLED), or the task left the queue without starting (`scancel` of a pending task where accounting is off) |
 //! | `failed` | its last start ended with an error (the log's last `robocraft: error:`) |
 //! | `interrupted` | started (`state.json`), not running, no error: killed or cancelled; resumes |
 //! | `pending` | not started |
@@ -30,6 +31,8 @@ pub enum CellState {
     Running,
     /// Waiting in Slurm's queue.
     Queued,
+    /// Its Slurm task was cancelled (or left the queue without starting).
+    Cancelled,
     /// The last start ended with an error.
     Failed,
     /// Started, stopped without an error; resumes where it stopped.
@@ -45,6 +48,7 @@ impl CellState {
             CellState::Done => "done",
             CellState::Running => "running",
             CellState::Queued => "queued",
+            CellState::Cancelled => "cancelled",
             CellState::Failed => "failed",
             CellState::Interrupted => "interrupted",
             CellState::Pending => "pending",
@@ -93,6 +97,7 @@ impl GridStatus {
             CellState::Done,
             CellState::Running,
             CellState::Queued,
+            CellState::Cancelled,
             CellState::Failed,
             CellState::Interrupted,
             CellState::Pending,
@@ -215,6 +220,8 @@ pub fn cell_status(folder: &GridFolder, cell: &Cell, task: Option<&SlurmTask>) -
         CellState::Running
     } else if slurm_active {
         CellState::Queued
+    } else if task.is_some_and(|t| cancelled(t, &folder.log(cell))) {
+        CellState::Cancelled
     } else if last_error.is_some() || exit_code.is_some_and(|c| c != 0) {
         CellState::Failed
     } else if state_json.is_some() {
@@ -256,6 +263,21 @@ pub fn lock_holder(dir: &Path) -> Option<u32> {
     let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
     let cmdline = String::from_utf8_lossy(&cmdline);
     cmdline.contains("robocraft").then_some(pid)
+}
+
+/// Whether Slurm cancelled `task`: sacct says CANCELLED, or the task left
+/// the queue without the cell's log recording its start (the job script's
+/// first line, `== slurm job <task> ...`).
+fn cancelled(task: &SlurmTask, log: &Path) -> bool {
+    if task.state.starts_with("CANCELLED") {
+        return true;
+    }
+    if task.state != slurm::LEFT_QUEUE {
+        return false;
+    }
+    let started = format!("== slurm job {} ", task.id);
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    !text.lines().any(|l| l.starts_with(&started))
 }
 
 /// The last error line and exit status of a cell's last start, from its

@@ -35,7 +35,7 @@ pub struct Args {
 pub enum GridCommand {
     /// Run (or resume) a grid: the same as `robocraft grid GRID.toml --out DIR`.
     Run(RunArgs),
-    /// A table of the grid's cells: done / running / queued / failed / interrupted / pending.
+    /// A table of the grid's cells: done / running / queued / cancelled / failed / interrupted / pending.
     Status(StatusArgs),
 }
 

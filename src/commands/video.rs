@@ -150,6 +150,14 @@ fn check_outputs(out: &Path, strip: Option<&Path>) -> anyhow::Result<String> {
     if ext != "gif" && ext != "mp4" {
         anyhow::bail!("--out {}: write a .gif or an .mp4", out.display());
     }
+    // Before the episode is simulated and drawn (minutes), not after.
+    if ext == "mp4" && !robocraft_render::encode::ffmpeg_available() {
+        anyhow::bail!(
+            "--out {}: an MP4 is encoded by ffmpeg, which is not on the PATH: install it \
+             (`sudo apt-get install ffmpeg`, or `make setup` as root) or write a .gif",
+            out.display()
+        );
+    }
     if let Some(s) = strip
         && !s
             .extension()
