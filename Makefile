@@ -2,7 +2,7 @@
 # `make test` (the test suite). Both fetch MuJoCo first if it is missing.
 CARGO ?= cargo
 
-.PHONY: demo test test-rust test-python python mujoco system-deps render-deps bench lint
+.PHONY: demo install test test-rust test-python python mujoco system-deps render-deps bench lint
 
 # The Python package (python/, docs/python.md): a venv made from pinned PyPI
 # packages, into which `make python` builds and installs the wheel.
@@ -27,6 +27,13 @@ render-deps:
 
 demo: mujoco
 	$(CARGO) run --release -- demo
+
+# A relocatable install (scripts/install.sh): PREFIX/bin/robocraft runs from
+# any folder, MuJoCo and the assets beside the binary in PREFIX/lib/robocraft.
+PREFIX ?= $(HOME)/.local
+install: mujoco
+	$(CARGO) build --release --bin robocraft
+	./scripts/install.sh $(PREFIX)
 
 test: test-rust test-python
 

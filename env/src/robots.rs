@@ -26,12 +26,24 @@ pub const REFERENCE_HEAD_HEIGHTS: [(&str, f64); 7] = [
     ("nugus", 0.80869),
 ];
 
-/// The folder of bundled assets: `$ROBOCRAFT_ASSETS`, else the repository's
-/// `assets/` (as `<repository>/assets`, without the `env/..` it is found by).
+/// The folder of bundled assets (robots, the shipped policy):
+/// `$ROBOCRAFT_ASSETS`; else `assets/` beside the running binary when it
+/// holds `robots/` (an installed binary: `scripts/install.sh` puts them
+/// there); else the repository's `assets/` (as `<repository>/assets`,
+/// without the `env/..` it is found by), compiled in.
 pub fn assets_dir() -> PathBuf {
-    std::env::var_os("ROBOCRAFT_ASSETS")
-        .map(PathBuf::from)
+    if let Some(dir) = std::env::var_os("ROBOCRAFT_ASSETS") {
+        return PathBuf::from(dir);
+    }
+    beside_the_binary()
         .unwrap_or_else(|| beside_the_crate("../assets"))
+}
+
+/// `assets/` in the running binary's folder, if it holds `robots/`.
+fn beside_the_binary() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let dir = exe.parent()?.join("assets");
+    dir.join("robots").is_dir().then_some(dir)
 }
 
 /// `relative` to this crate's folder, with `..` resolved: the paths built
