@@ -2,7 +2,7 @@
 # `make test` (the test suite). Both fetch MuJoCo first if it is missing.
 CARGO ?= cargo
 
-.PHONY: demo install test test-rust test-python python mujoco system-deps render-deps bench lint
+.PHONY: demo install test examples test-rust test-python python mujoco system-deps render-deps bench lint
 
 # The Python package (python/, docs/python.md): a venv made from pinned PyPI
 # packages, into which `make python` builds and installs the wheel.
@@ -35,7 +35,14 @@ install: mujoco
 	$(CARGO) build --release --bin robocraft
 	./scripts/install.sh $(PREFIX)
 
-test: test-rust test-python
+test: test-rust examples test-python
+
+# The examples as the programs `cargo run --example` runs (`cargo test
+# --all-targets` builds them as test harnesses), each smoke-run on a
+# short budget by scripts/run-examples.sh.
+examples: mujoco
+	$(CARGO) build --release --examples
+	./scripts/run-examples.sh
 
 test-rust: mujoco
 	$(CARGO) test --release --workspace --all-targets

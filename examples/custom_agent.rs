@@ -1,119 +1,223 @@
-//! Writing a new agent against the `Env` trait: a keyframe get-up
-//! controller whose poses are learnt by the cross-entropy method (CEM).
+//! Writing a new agent against the `Env` trait: a model-predictive
+//! controller that plans with a second copy of the env, using a trained
+//! policy as its prior.
 //!
 //! ```text
-//! cargo run --release --example custom_agent -- [robot] [--generations G] [--population P] [--falls F] [--eval E] [--threads T]
+//! cargo run --release --example custom_agent -- [robot] [--falls N] [--plans P] [--horizon H] [--policy CKPT] [--no-randomization] [--expect-gain G]
 //! ```
-//! Defaults: bez1, 12 generations of 16 candidates, each scored on 6
-//! training falls, then 12 held-out falls, 2 threads. The controller
-//! ([`Keyframes`]) reads the trunk pitch of the first observation to tell
-//! a fall on the face from one on the back, then drives the five sagittal
-//! servo targets through four poses of that side (1.25 s each) and on to
-//! the standing pose (all zero), reading the current targets from the
-//! observation. CEM ([`Cem`]) samples pose sets around a mean, keeps the
-//! best quarter by mean return on the training falls and moves the mean
-//! and spread to them. At the end the learnt controller and the
-//! zero-action policy are scored on the same held-out falls (seeds the
-//! learner never saw), and both are printed: the controller's return
-//! beside the baseline's, and how often each got up.
+//! Defaults: bez1, 8 held-out falls, 8 plans, a 1.5 s horizon, the shipped
+//! policy. Every 0.5 s the agent ([`Planner`]) copies the episode's state
+//! (positions, velocities, servo targets) into its model env (the same
+//! robot without domain randomisation: the model is not exactly the
+//! world), tries each plan there for the horizon, and carries out the
+//! best one's first half-second. A plan is the prior policy's action plus
+//! a constant offset per servo: none, the last best plan's, and offsets
+//! drawn from a normal. A plan scores the env's reward plus a bonus for
+//! head height along the way, and loses heavily for ending the episode
+//! early (a trunk past the pitch or pitch-rate limit: how the policy's
+//! failed get-ups end).
+//!
+//! On the same held-out falls it prints the planner's return beside the
+//! prior policy's alone and the zero-action policy's (the servos hold the
+//! fall's targets), and how often each got up. `--expect-gain G` makes a
+//! planner that does not beat the zero-action policy by G per episode an
+//! error (exit status 1): the smoke test of `make examples`.
 //!
 //! Anything that implements `robocraft_env::Policy` (observations in,
 //! actions out; the trait the trained agents implement too) runs on any
-//! `Env` this way; `robocraft train` trains the paper's agents.
+//! `Env` the same way; this one also reads the simulator's state, which a
+//! learnt policy never sees.
+
+use std::path::PathBuf;
+use std::sync::Arc;
 
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use robocraft_env::fall_recovery::observation::{RPY, TARGETS};
-use robocraft_env::fall_recovery::{EpisodeRecord, FallRecoveryConfig, FallRecoveryEnv};
-use robocraft_env::{Env, Policy};
+use robocraft_agents::PolicyHandle;
+use robocraft_env::fall_recovery::{
+    EpisodeRecord, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions, SettledState,
+};
+use robocraft_env::Env;
 
 mod common;
 
-/// Poses per side.
-const POSES: usize = 4;
-/// Control steps each pose is driven towards (1.25 s at 20 Hz).
-const POSE_STEPS: usize = 25;
-/// Servo targets per pose: elbow, shoulder pitch, hip pitch, knee, ankle pitch.
+/// Servos the actions drive: elbow, shoulder pitch, hip pitch, knee, ankle pitch.
 const JOINTS: usize = 5;
-/// Parameters of a controller: the poses of both sides (rad).
-const PARAMS: usize = 2 * POSES * JOINTS;
-/// Held-out falls are reset with seeds from here on, far from the
-/// training falls' `0..F`.
+/// Control steps carried out between two plannings (0.5 s at 20 Hz).
+const REPLAN_STEPS: usize = 10;
+/// A plan's bonus per metre of head height per control step: the reward
+/// alone says little until the head is near standing height.
+const HEIGHT_BONUS: f64 = 4.0;
+/// What a plan loses for ending the episode early.
+const TERMINATION_COST: f64 = 50.0;
+/// How much better (in score) than the prior's own plan an offset plan
+/// must be predicted to do to be carried out.
+const SWITCH_MARGIN: f64 = 20.0;
+/// Standard deviation of the drawn offsets (rad/s; the actions' bound is 2π).
+const OFFSET_STD: f32 = 0.5;
+/// Held-out falls are reset with seeds from here on.
 const HELD_OUT_SEED: u64 = 10_000;
 
-/// A get-up as four poses per side (face down, on the back), each driven
-/// towards for [`POSE_STEPS`] control steps by a proportional law on the
-/// servo targets, then the standing pose.
-#[derive(Clone)]
-struct Keyframes {
-    /// `[side][pose][joint]`, flattened (side 0: face down, pitch > 0).
-    poses: [f32; PARAMS],
-    /// Proportional gain (1/s) from target error to target velocity.
-    gain: f32,
-    /// The action space's bound (rad/s).
-    max_speed: f32,
-    /// The side of this episode's fall and its control steps so far.
-    side: usize,
+/// The trained policy's deterministic action for one observation.
+fn prior_action(prior: &PolicyHandle, obs: &[f32]) -> robocraft_env::Result<Vec<f32>> {
+    prior
+        .actions(obs, 1, true)
+        .map_err(|e| robocraft_env::EnvError::Policy(e.to_string()))
+}
+
+/// `action + offset`, within the bound.
+fn offset(mut action: Vec<f32>, by: &[f32; JOINTS], bound: f32) -> Vec<f32> {
+    for (a, o) in action.iter_mut().zip(by) {
+        *a = (*a + o).clamp(-bound, bound);
+    }
+    action
+}
+
+/// The model-predictive controller (see the module docs).
+struct Planner {
+    /// The world's env settings and robot, reset to the episode's seed
+    /// from copies of the world's state.
+    model: FallRecoveryEnv,
+    /// The episode's seed: resetting the model with it draws the world's
+    /// domain randomisation again.
+    seed: u64,
+    /// The randomisation's servo-target offsets, per actuator (learnt at
+    /// the first planning): the model adds them to a start state's
+    /// targets, which the world's state already holds.
+    offsets: Option<Vec<f64>>,
+    prior: PolicyHandle,
+    plans: usize,
+    horizon: usize,
+    bound: f32,
+    rng: rand_chacha::ChaCha8Rng,
+    /// The offset being carried out and the control steps so far.
+    current: [f32; JOINTS],
     step: usize,
 }
 
-impl Keyframes {
-    /// Starts an episode whose first observation is `obs`.
-    fn begin(&mut self, obs: &[f32]) {
-        self.side = usize::from(obs[RPY.start + 1] <= 0.0);
-        self.step = 0;
+impl Planner {
+    fn new(
+        robot: &str,
+        config: &FallRecoveryConfig,
+        prior: PolicyHandle,
+        plans: usize,
+        horizon: usize,
+        seed: u64,
+    ) -> robocraft_env::Result<Self> {
+        let model = FallRecoveryEnv::from_names(&[robot], config.clone())?;
+        let bound = model.action_space().high[0];
+        Ok(Self {
+            model,
+            seed,
+            offsets: None,
+            prior,
+            plans,
+            horizon,
+            bound,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+            current: [0.0; JOINTS],
+            step: 0,
+        })
     }
 
-    /// The pose driven towards now.
-    fn goal(&self) -> [f32; JOINTS] {
-        let pose = self.step / POSE_STEPS;
-        if pose >= POSES {
-            return [0.0; JOINTS];
+    /// The offsets of one planning: none, the last best one, drawn ones.
+    fn candidates(&mut self) -> Vec<[f32; JOINTS]> {
+        let normal = Normal::new(0.0, OFFSET_STD).expect("a positive deviation");
+        let mut out = vec![[0.0; JOINTS], self.current];
+        while out.len() < self.plans {
+            out.push(std::array::from_fn(|_| normal.sample(&mut self.rng)));
         }
-        let at = (self.side * POSES + pose) * JOINTS;
-        self.poses[at..at + JOINTS].try_into().expect("five joints")
+        out
     }
-}
 
-impl Policy for Keyframes {
-    fn act(&mut self, obs: &[f32], n: usize) -> robocraft_env::Result<Vec<f32>> {
-        let width = obs.len() / n.max(1);
-        let mut actions = Vec::with_capacity(n * JOINTS);
-        for row in obs.chunks(width) {
-            let goal = self.goal();
-            actions.extend((0..JOINTS).map(|i| {
-                (self.gain * (goal[i] - row[TARGETS.start + i]))
-                    .clamp(-self.max_speed, self.max_speed)
-            }));
+    /// A plan's score from `start` in the model env.
+    fn score(&mut self, start: &Arc<SettledState>, by: &[f32; JOINTS]) -> robocraft_env::Result<f64> {
+        let options = FallResetOptions {
+            start: Some(start.clone()),
+            ..Default::default()
+        };
+        let (mut obs, _) = self.model.reset(Some(self.seed), Some(&options))?;
+        let mut score = 0.0;
+        for _ in 0..self.horizon {
+            let action = offset(prior_action(&self.prior, &obs)?, by, self.bound);
+            let step = self.model.step(&action)?;
+            let height = step.info.scalars.get("head_height").copied().unwrap_or(0.0);
+            score += step.reward + HEIGHT_BONUS * height.max(0.0);
+            if step.terminated {
+                return Ok(score - TERMINATION_COST);
+            }
+            if step.done() {
+                break;
+            }
+            obs = step.obs;
+        }
+        Ok(score)
+    }
+
+    /// Plans from the world's state and keeps the best offset.
+    fn replan(&mut self, start: SettledState) -> robocraft_env::Result<()> {
+        let start = Arc::new(start);
+        let candidates = self.candidates();
+        // The prior's own plan first: the model is not the world, so an
+        // offset replaces it only when predicted to be clearly better.
+        let prior = self.score(&start, &candidates[0])?;
+        let mut best = (prior + SWITCH_MARGIN, [0.0; JOINTS]);
+        for by in &candidates[1..] {
+            let s = self.score(&start, by)?;
+            if s > best.0 {
+                best = (s, *by);
+            }
+        }
+        self.current = best.1;
+        Ok(())
+    }
+
+    /// The randomisation's target offsets: the world's targets at the
+    /// episode's start (`ctrl`) less those of the same fall without
+    /// randomisation.
+    fn learn_offsets(&self, ctrl: &[f64]) -> robocraft_env::Result<Vec<f64>> {
+        let mut config = self.model.config().clone();
+        config.randomization.enabled = false;
+        let robot = self.model.pool()[0].clone();
+        let mut plain = FallRecoveryEnv::new(vec![robot], config)?;
+        plain.reset(Some(self.seed), None)?;
+        let data = plain
+            .data()
+            .ok_or_else(|| robocraft_env::EnvError::Other("no episode after a reset".into()))?;
+        Ok(ctrl.iter().zip(data.ctrl()).map(|(c, p)| c - p).collect())
+    }
+
+    /// One action in `world`, planning every [`REPLAN_STEPS`] control steps.
+    fn act_in(&mut self, world: &FallRecoveryEnv, obs: &[f32]) -> robocraft_env::Result<Vec<f32>> {
+        if self.step % REPLAN_STEPS == 0 {
+            let data = world
+                .data()
+                .ok_or_else(|| robocraft_env::EnvError::Other("no episode to plan in".into()))?;
+            let ctrl = data.ctrl().to_vec();
+            let (qpos, qvel) = (data.qpos().to_vec(), data.qvel().to_vec());
+            if self.offsets.is_none() {
+                self.offsets = Some(self.learn_offsets(&ctrl)?);
+            }
+            let offsets = self.offsets.as_deref().unwrap_or_default();
+            let ctrl = ctrl.iter().zip(offsets).map(|(c, o)| c - o).collect();
+            self.replan(SettledState { qpos, qvel, ctrl })?;
         }
         self.step += 1;
-        Ok(actions)
+        Ok(offset(prior_action(&self.prior, obs)?, &self.current, self.bound))
     }
 }
 
-/// The zero-action policy: the servos hold the targets the fall left.
-struct ZeroAction;
-
-impl Policy for ZeroAction {
-    fn act(&mut self, obs: &[f32], n: usize) -> robocraft_env::Result<Vec<f32>> {
-        let _ = obs;
-        Ok(vec![0.0; n * JOINTS])
-    }
-}
-
-/// Runs one episode of `policy` on any env from the fall `seed` picks;
-/// `begin` sees the first observation.
-fn run_episode<E: Env, P: Policy>(
-    env: &mut E,
-    policy: &mut P,
-    begin: impl FnOnce(&mut P, &[f32]),
+/// One episode of `act` from the fall `seed` picks.
+fn run_episode(
+    env: &mut FallRecoveryEnv,
     seed: u64,
+    mut act: impl FnMut(&FallRecoveryEnv, &[f32]) -> robocraft_env::Result<Vec<f32>>,
 ) -> robocraft_env::Result<EpisodeRecord> {
     let (mut obs, _) = env.reset(Some(seed), None)?;
-    begin(policy, &obs);
     let mut record = EpisodeRecord::starting_at(&obs);
     loop {
-        let step = env.step(&policy.act(&obs, 1)?)?;
+        let action = act(env, &obs)?;
+        let step = env.step(&action)?;
         record.add(&step);
         if step.done() {
             return Ok(record);
@@ -122,194 +226,118 @@ fn run_episode<E: Env, P: Policy>(
     }
 }
 
-/// The episodes of a controller with `poses` on the falls of `seeds`.
-fn episodes(
-    env: &mut FallRecoveryEnv,
-    template: &Keyframes,
-    poses: &[f32; PARAMS],
-    seeds: impl Iterator<Item = u64>,
-) -> robocraft_env::Result<Vec<EpisodeRecord>> {
-    let mut agent = Keyframes {
-        poses: *poses,
-        ..template.clone()
-    };
-    seeds
-        .map(|s| run_episode(env, &mut agent, Keyframes::begin, s))
-        .collect()
-}
-
 fn mean_return(records: &[EpisodeRecord]) -> f64 {
     records.iter().map(|r| r.ret).sum::<f64>() / records.len().max(1) as f64
-}
-
-/// The cross-entropy method over the controller's poses: a diagonal
-/// Gaussian whose mean and spread move to the best quarter of each
-/// generation.
-struct Cem {
-    mean: [f32; PARAMS],
-    std: [f32; PARAMS],
-    rng: rand_chacha::ChaCha8Rng,
-}
-
-impl Cem {
-    /// Poses start at the standing pose, spread by one radian.
-    fn new(seed: u64) -> Self {
-        Self {
-            mean: [0.0; PARAMS],
-            std: [1.0; PARAMS],
-            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
-        }
-    }
-
-    /// `n` candidates; the first is the mean itself (so the best found so
-    /// far is always scored again).
-    fn ask(&mut self, n: usize) -> Vec<[f32; PARAMS]> {
-        let unit = Normal::new(0.0f32, 1.0).expect("a unit normal");
-        let mut out = vec![self.mean];
-        while out.len() < n {
-            let mut x = self.mean;
-            for (i, v) in x.iter_mut().enumerate() {
-                *v = (*v + self.std[i] * unit.sample(&mut self.rng)).clamp(-3.0, 3.0);
-            }
-            out.push(x);
-        }
-        out
-    }
-
-    /// Moves the mean and spread to the best quarter of `scored`.
-    fn tell(&mut self, mut scored: Vec<([f32; PARAMS], f64)>) {
-        scored.sort_by(|a, b| b.1.total_cmp(&a.1));
-        let elites = &scored[..(scored.len() / 4).max(2).min(scored.len())];
-        let k = elites.len() as f32;
-        for i in 0..PARAMS {
-            let m = elites.iter().map(|(x, _)| x[i]).sum::<f32>() / k;
-            let var = elites.iter().map(|(x, _)| (x[i] - m).powi(2)).sum::<f32>() / k;
-            self.mean[i] = m;
-            // A floor keeps the search alive; the noise term shrinks it slowly.
-            self.std[i] = (0.7 * var.sqrt() + 0.3 * self.std[i]).max(0.05);
-        }
-    }
 }
 
 /// The command line.
 struct Options {
     robot: String,
-    generations: usize,
-    population: usize,
     falls: u64,
-    eval: u64,
-    threads: usize,
+    plans: usize,
+    horizon: usize,
+    policy: Option<PathBuf>,
+    randomize: bool,
+    expect_gain: Option<f64>,
 }
 
-fn options() -> Result<Options, Box<dyn std::error::Error>> {
+fn options() -> Result<Options, Box<dyn std::error::Error + Send + Sync>> {
     let mut o = Options {
         robot: "bez1".into(),
-        generations: 12,
-        population: 16,
-        falls: 6,
-        eval: 12,
-        threads: 2,
+        falls: 8,
+        plans: 8,
+        horizon: 30,
+        policy: None,
+        randomize: true,
+        expect_gain: None,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut value = || args.next().ok_or(format!("{a} needs a value"));
         match a.as_str() {
-            "--generations" => o.generations = value()?.parse()?,
-            "--population" => o.population = value()?.parse()?,
             "--falls" => o.falls = value()?.parse()?,
-            "--eval" => o.eval = value()?.parse()?,
-            "--threads" => o.threads = value()?.parse()?,
+            "--plans" => o.plans = value()?.parse()?,
+            "--horizon" => o.horizon = value()?.parse()?,
+            "--policy" => o.policy = Some(value()?.into()),
+            "--no-randomization" => o.randomize = false,
+            "--expect-gain" => o.expect_gain = Some(value()?.parse()?),
             _ if a.starts_with("--") => return Err(format!("unknown option {a}").into()),
             _ => o.robot = a,
         }
     }
-    if o.population < 4 || o.falls == 0 || o.eval == 0 || o.threads == 0 {
-        return Err("--population must be at least 4; --falls, --eval and --threads at least 1".into());
+    if o.falls == 0 || o.plans < 2 || o.horizon < REPLAN_STEPS {
+        return Err(format!(
+            "--falls must be at least 1, --plans at least 2, --horizon at least {REPLAN_STEPS} steps"
+        )
+        .into());
     }
     o.robot = common::robot_name(o.robot);
     Ok(o)
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let o = options()?;
-    let config = FallRecoveryConfig::default();
-    println!(
-        "keyframe controller learnt by CEM on {}: {} generations × {} candidates × {} falls, then {} held-out falls",
-        common::describe_robot(&o.robot)?,
-        o.generations,
-        o.population,
-        o.falls,
-        o.eval
-    );
-    let mut envs = (0..o.threads)
-        .map(|_| FallRecoveryEnv::from_names(&[o.robot.as_str()], config.clone()))
-        .collect::<Result<Vec<_>, _>>()?;
-    let template = Keyframes {
-        poses: [0.0; PARAMS],
-        gain: 8.0,
-        max_speed: envs[0].action_space().high[0],
-        side: 0,
-        step: 0,
+    let policy = match &o.policy {
+        Some(p) => p.clone(),
+        None => robocraft_codesign::shipped_policy()?,
     };
-    let mut cem = Cem::new(0);
-    for generation in 0..o.generations {
-        let candidates = cem.ask(o.population);
-        // Candidates split over the threads, one env each.
-        let chunk = candidates.len().div_ceil(o.threads);
-        let scores: Vec<f64> = std::thread::scope(|s| {
-            let handles: Vec<_> = candidates
-                .chunks(chunk)
-                .zip(envs.iter_mut())
-                .map(|(part, env)| {
-                    let template = &template;
-                    s.spawn(move || {
-                        part.iter()
-                            .map(|p| episodes(env, template, p, 0..o.falls).map(|r| mean_return(&r)))
-                            .collect::<robocraft_env::Result<Vec<f64>>>()
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().expect("a scoring thread panicked"))
-                .collect::<robocraft_env::Result<Vec<Vec<f64>>>>()
-        })?
-        .into_iter()
-        .flatten()
-        .collect();
-        let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let prior = robocraft_agents::run::load_policy(&policy)?;
+    let mut config = FallRecoveryConfig::default();
+    config.randomization.enabled = o.randomize;
+    println!(
+        "planner with prior {} on {}: {} plans over {:.1} s every {:.1} s, {} held-out falls",
+        policy.display(),
+        common::describe_robot(&o.robot)?,
+        o.plans,
+        o.horizon as f64 * config.control_dt,
+        REPLAN_STEPS as f64 * config.control_dt,
+        o.falls
+    );
+    let mut world = FallRecoveryEnv::from_names(&[o.robot.as_str()], config)?;
+    let started = std::time::Instant::now();
+    let (mut planned, mut alone, mut zero) = (Vec::new(), Vec::new(), Vec::new());
+    for seed in HELD_OUT_SEED..HELD_OUT_SEED + o.falls {
+        let mut planner = Planner::new(
+            &o.robot,
+            world.config(),
+            prior.clone(),
+            o.plans,
+            o.horizon,
+            seed,
+        )?;
+        let r = run_episode(&mut world, seed, |w, obs| planner.act_in(w, obs))?;
+        let p = run_episode(&mut world, seed, |_, obs| prior_action(&prior, obs))?;
+        let z = run_episode(&mut world, seed, |_, _| Ok(vec![0.0; JOINTS]))?;
         println!(
-            "generation {:>2}: mean's return {:6.2}, best {:6.2} on the training falls",
-            generation + 1,
-            scores[0],
-            best
-        );
-        cem.tell(candidates.into_iter().zip(scores).collect());
-    }
-
-    let env = &mut envs[0];
-    let held_out = HELD_OUT_SEED..HELD_OUT_SEED + o.eval;
-    let learnt = episodes(env, &template, &cem.mean, held_out.clone())?;
-    let zero: Vec<EpisodeRecord> = held_out
-        .clone()
-        .map(|s| run_episode(env, &mut ZeroAction, |_, _| {}, s))
-        .collect::<Result<_, _>>()?;
-    for (seed, (r, z)) in held_out.zip(learnt.iter().zip(&zero)) {
-        println!(
-            "fall {seed}: {} (zero action: return {:.2})",
-            common::outcome(r),
+            "fall {seed}: {} (policy alone {:.2}{}, zero action {:.2})",
+            common::outcome(&r),
+            p.ret,
+            if p.success { ", got up" } else { "" },
             z.ret
         );
+        planned.push(r);
+        alone.push(p);
+        zero.push(z);
     }
     let got_up = |r: &[EpisodeRecord]| r.iter().filter(|e| e.success).count();
+    let (mine, base) = (mean_return(&planned), mean_return(&zero));
     println!(
-        "{}: learnt controller return {:.2} (got up from {} of {} falls), zero action {:.2} (got up from {}) on the same held-out falls",
+        "{}: planner return {mine:.2} (got up from {} of {} falls), policy alone {:.2} ({}), zero action {base:.2} ({}) on the same falls, in {:.0} s",
         o.robot,
-        mean_return(&learnt),
-        got_up(&learnt),
-        o.eval,
-        mean_return(&zero),
-        got_up(&zero)
+        got_up(&planned),
+        o.falls,
+        mean_return(&alone),
+        got_up(&alone),
+        got_up(&zero),
+        started.elapsed().as_secs_f64()
     );
+    if let Some(g) = o.expect_gain
+        && mine < base + g
+    {
+        return Err(format!(
+            "--expect-gain {g}: the planner's return {mine:.2} is not {g} above the zero-action policy's {base:.2}"
+        )
+        .into());
+    }
     Ok(())
 }

@@ -6,9 +6,11 @@
 //! and its standard error: the evidence the co-design loop's guard weighs.
 //!
 //! ```text
-//! cargo run --release --example finetune_gain -- [robot] [--config FILE] [--falls N] [--seed S] [--policy CKPT] [--policy-noise]
+//! cargo run --release --example finetune_gain -- [robot] [--config FILE] [--steps N] [--falls N] [--seed S] [--policy CKPT] [--policy-noise]
 //! ```
-//! Defaults: bez1, 40 falls, seed 1, the shipped policy. `--policy-noise`
+//! Defaults: bez1, 40 falls, seed 1, the shipped policy, the preset's
+//! steps (`--steps N` finetunes for N env steps, its learning start and
+//! critic warm-up cut to a quarter of them where longer). `--policy-noise`
 //! starts the finetuning from the checkpoint's own σ and α instead of the
 //! preset's `explore_log_std` and `ent_coef`: the experiment of
 //! `docs/finetuning.md` § Exploration the finetuning starts from.
@@ -35,6 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let (mut config_file, mut policy) = (None::<PathBuf>, None::<PathBuf>);
     let (mut falls, mut seed) = (40usize, 1u64);
     let mut policy_noise = false;
+    let mut steps = None::<u64>;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut value = || args.next().ok_or(format!("{a} needs a value"));
@@ -42,6 +45,7 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
             "--config" => config_file = Some(value()?.into()),
             "--policy" => policy = Some(value()?.into()),
             "--falls" => falls = value()?.parse()?,
+            "--steps" => steps = Some(value()?.parse()?),
             "--seed" => seed = value()?.parse()?,
             "--policy-noise" => policy_noise = true,
             _ if a.starts_with("--") => return Err(format!("unknown option {a}").into()),
@@ -57,6 +61,14 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         config = config.with_overrides(path)?;
     }
     let mut settings = config.finetune.clone();
+    if let Some(n) = steps {
+        if n < 4 {
+            return Err("--steps must be at least 4".into());
+        }
+        settings.steps = n;
+        settings.learning_starts = settings.learning_starts.min(n / 4);
+        settings.critic_warmup = settings.critic_warmup.min(n / 4);
+    }
     if policy_noise {
         settings.explore_log_std = None;
         settings.ent_coef = None;
