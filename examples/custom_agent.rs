@@ -34,10 +34,10 @@ use std::sync::Arc;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use robocraft_agents::PolicyHandle;
+use robocraft_env::Env;
 use robocraft_env::fall_recovery::{
     EpisodeRecord, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions, SettledState,
 };
-use robocraft_env::Env;
 
 mod common;
 
@@ -131,7 +131,11 @@ impl Planner {
     }
 
     /// A plan's score from `start` in the model env.
-    fn score(&mut self, start: &Arc<SettledState>, by: &[f32; JOINTS]) -> robocraft_env::Result<f64> {
+    fn score(
+        &mut self,
+        start: &Arc<SettledState>,
+        by: &[f32; JOINTS],
+    ) -> robocraft_env::Result<f64> {
         let options = FallResetOptions {
             start: Some(start.clone()),
             ..Default::default()
@@ -189,7 +193,7 @@ impl Planner {
 
     /// One action in `world`, planning every [`REPLAN_STEPS`] control steps.
     fn act_in(&mut self, world: &FallRecoveryEnv, obs: &[f32]) -> robocraft_env::Result<Vec<f32>> {
-        if self.step % REPLAN_STEPS == 0 {
+        if self.step.is_multiple_of(REPLAN_STEPS) {
             let data = world
                 .data()
                 .ok_or_else(|| robocraft_env::EnvError::Other("no episode to plan in".into()))?;
@@ -203,7 +207,11 @@ impl Planner {
             self.replan(SettledState { qpos, qvel, ctrl })?;
         }
         self.step += 1;
-        Ok(offset(prior_action(&self.prior, obs)?, &self.current, self.bound))
+        Ok(offset(
+            prior_action(&self.prior, obs)?,
+            &self.current,
+            self.bound,
+        ))
     }
 }
 

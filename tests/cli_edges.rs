@@ -106,7 +106,12 @@ fn cancelled_slurm_cells_are_called_cancelled() {
     let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap());
     let out = common::succeeded(
         Command::new(common::exe())
-            .args(["grid", grid.to_str().unwrap(), "--out", dir.to_str().unwrap()])
+            .args([
+                "grid",
+                grid.to_str().unwrap(),
+                "--out",
+                dir.to_str().unwrap(),
+            ])
             .args(["--backend", "slurm", "--submit"])
             .env("PATH", &path)
             .output()
@@ -124,8 +129,16 @@ fn cancelled_slurm_cells_are_called_cancelled() {
     // A task that started (its log says so) and left the queue was not
     // cancelled before it started: it is not called cancelled.
     let log = dir.join("logs/bez1-evo-ft-s0.log");
-    assert!(log.parent().unwrap().is_dir(), "no logs/ in {}", dir.display());
-    std::fs::write(&log, "== slurm job 4242_0 (restart 0) on node at 2026-01-01T00:00:00Z\n").unwrap();
+    assert!(
+        log.parent().unwrap().is_dir(),
+        "no logs/ in {}",
+        dir.display()
+    );
+    std::fs::write(
+        &log,
+        "== slurm job 4242_0 (restart 0) on node at 2026-01-01T00:00:00Z\n",
+    )
+    .unwrap();
     let s = grid_status(&bin, &dir);
     assert!(s.contains("4 cells: 3 cancelled, 1 pending"), "{s}");
 
@@ -154,18 +167,27 @@ fn bench_help_lists_only_its_own_benchmarks() {
         .filter_map(|l| l.split_whitespace().next())
         .filter(|name| *name != "help")
         .collect();
-    assert!(listed.contains(&"env") && listed.contains(&"learner"), "{help}");
+    assert!(
+        listed.contains(&"env") && listed.contains(&"learner"),
+        "{help}"
+    );
     for name in &listed {
         run(&["bench", name, "--help"]);
     }
     for other in ["searchers", "design_space"] {
         assert!(!listed.contains(&other), "{help}");
-        assert!(help.contains(&format!("cargo bench -p")), "{help}");
+        assert!(help.contains("cargo bench -p"), "{help}");
         assert!(help.contains(&format!("--bench {other}")), "{help}");
     }
     let top = run(&["--help"]);
-    let line = top.lines().find(|l| l.trim_start().starts_with("bench ")).unwrap();
-    assert!(!line.contains("searchers") && !line.contains("design space"), "{line}");
+    let line = top
+        .lines()
+        .find(|l| l.trim_start().starts_with("bench "))
+        .unwrap();
+    assert!(
+        !line.contains("searchers") && !line.contains("design space"),
+        "{line}"
+    );
 }
 
 /// Without ffmpeg on the PATH, an MP4 is refused at once, saying what to
@@ -188,7 +210,10 @@ fn mp4_without_ffmpeg_fails_before_rendering() {
     let seconds = started.elapsed().as_secs_f64();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("ffmpeg") && err.contains("x.mp4") && err.contains(".gif"), "{err}");
+    assert!(
+        err.contains("ffmpeg") && err.contains("x.mp4") && err.contains(".gif"),
+        "{err}"
+    );
     assert!(!tmp.path().join("x.mp4").exists());
     // Loading the robot and the policy takes well under a second; a
     // simulated and drawn episode takes tens of seconds.

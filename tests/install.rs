@@ -48,7 +48,15 @@ fn copied_binary_runs_from_any_folder() {
     // Loads a robot and simulates a fall.
     let out = run_clean(
         &copy,
-        &["rollout", "--robot", "bez1", "--policy", "zero", "--episodes", "1"],
+        &[
+            "rollout",
+            "--robot",
+            "bez1",
+            "--policy",
+            "zero",
+            "--episodes",
+            "1",
+        ],
         &elsewhere,
         &[],
     );
@@ -72,7 +80,11 @@ fn installed_binary_runs_from_any_folder_and_names_a_missing_library() {
 
     let out = run_clean(&launcher, &["robots"], &elsewhere, &[]);
     assert!(out.status.success(), "{}", text(&out));
-    assert!(text(&out).contains("bez1"), "{}", text(&out));
+    let robots = format!(
+        "Bundled robots live in {}",
+        home.join("assets/robots").display()
+    );
+    assert!(text(&out).contains(&robots), "{}", text(&out));
     // The shipped policy is the installed copy, not the checkout's.
     let out = run_clean(
         &launcher,
@@ -90,8 +102,14 @@ fn installed_binary_runs_from_any_folder_and_names_a_missing_library() {
     let out = run_clean(&launcher, &["robots"], &elsewhere, &[]);
     let t = text(&out);
     assert_eq!(out.status.code(), Some(127), "{t}");
-    assert!(t.contains("libmujoco.so.3.17.0") && t.contains(&home.display().to_string()), "{t}");
-    assert!(t.contains("ROBOCRAFT_MUJOCO_DIR") && t.contains("scripts/install.sh"), "{t}");
+    assert!(
+        t.contains("libmujoco.so.3.17.0") && t.contains(&home.display().to_string()),
+        "{t}"
+    );
+    assert!(
+        t.contains("ROBOCRAFT_MUJOCO_DIR") && t.contains("scripts/install.sh"),
+        "{t}"
+    );
     assert!(!t.contains("cannot open shared object file"), "{t}");
     // ... and ROBOCRAFT_MUJOCO_DIR points it at one.
     let lib = checkout().join(".mujoco/lib");
@@ -123,7 +141,12 @@ fn setup_names_every_missing_system_package() {
         .unwrap();
     let t = text(&out);
     assert_eq!(out.status.code(), Some(1), "{t}");
-    for p in ["pkg-config", "libfontconfig1-dev", "fonts-dejavu-core", "ffmpeg"] {
+    for p in [
+        "pkg-config",
+        "libfontconfig1-dev",
+        "fonts-dejavu-core",
+        "ffmpeg",
+    ] {
         assert!(t.contains(p), "{p} not named: {t}");
     }
     assert!(t.contains("sudo apt-get install"), "{t}");

@@ -35,8 +35,7 @@ pub fn assets_dir() -> PathBuf {
     if let Some(dir) = std::env::var_os("ROBOCRAFT_ASSETS") {
         return PathBuf::from(dir);
     }
-    beside_the_binary()
-        .unwrap_or_else(|| beside_the_crate("../assets"))
+    beside_the_binary().unwrap_or_else(|| beside_the_crate("../assets"))
 }
 
 /// `assets/` in the running binary's folder, if it holds `robots/`.

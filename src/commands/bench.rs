@@ -30,9 +30,11 @@ use robocraft_env::{Env, robots};
 
 /// Arguments of `robocraft bench`.
 #[derive(clap::Args)]
-#[command(after_help = "The searchers' and the design space's benchmarks are not subcommands: \
+#[command(
+    after_help = "The searchers' and the design space's benchmarks are not subcommands: \
     run them with `cargo bench -p robocraft-codesign --bench searchers` and \
-    `cargo bench -p robocraft-env --bench design_space`.")]
+    `cargo bench -p robocraft-env --bench design_space`."
+)]
 pub struct Args {
     /// What to measure.
     #[command(subcommand)]
