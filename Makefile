@@ -2,7 +2,7 @@
 # `make test` (the test suite). Both fetch MuJoCo first if it is missing.
 CARGO ?= cargo
 
-.PHONY: demo test test-rust test-python python mujoco render-deps bench lint
+.PHONY: demo install test examples test-rust test-python python mujoco system-deps render-deps bench lint
 
 # The Python package (python/, docs/python.md): a venv made from pinned PyPI
 # packages, into which `make python` builds and installs the wheel.
@@ -10,9 +10,14 @@ PYTHON ?= python3
 VENV ?= .venv-py
 WHEELS := target/wheels
 
-# The renderer's system packages (EGL, Mesa) are checked every time: a quick
-# dpkg query; installed as root when missing, else the command is printed.
-mujoco: .mujoco/lib/libmujoco.so render-deps
+# The system packages (the build's pkg-config and fontconfig, the plots'
+# monospace font, ffmpeg for MP4; the renderer's EGL and Mesa) are checked
+# every time: quick queries; installed as root when missing, else the
+# command is printed (and a missing build package stops here).
+mujoco: .mujoco/lib/libmujoco.so system-deps render-deps
+
+system-deps:
+	./scripts/setup-system.sh
 
 render-deps:
 	./scripts/setup-render.sh
@@ -23,7 +28,21 @@ render-deps:
 demo: mujoco
 	$(CARGO) run --release -- demo
 
-test: test-rust test-python
+# A relocatable install (scripts/install.sh): PREFIX/bin/robocraft runs from
+# any folder, MuJoCo and the assets beside the binary in PREFIX/lib/robocraft.
+PREFIX ?= $(HOME)/.local
+install: mujoco
+	$(CARGO) build --release --bin robocraft
+	./scripts/install.sh $(PREFIX)
+
+test: test-rust examples test-python
+
+# The examples as the programs `cargo run --example` runs (`cargo test
+# --all-targets` builds them as test harnesses), each smoke-run on a
+# short budget by scripts/run-examples.sh.
+examples: mujoco
+	$(CARGO) build --release --examples
+	./scripts/run-examples.sh
 
 test-rust: mujoco
 	$(CARGO) test --release --workspace --all-targets
