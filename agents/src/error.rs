@@ -52,13 +52,15 @@ pub enum AgentError {
     /// candle failed (the reference implementation).
     #[error("candle: {0}")]
     Candle(#[from] candle_core::Error),
-    /// File system errors, with the path involved.
-    #[error("{path}: {source}")]
+    /// File system errors, with the path involved. (The OS error is part
+    /// of the message, not a `source`, so that a chain printed with `{:#}`
+    /// does not show it twice.)
+    #[error("{path}: {error}")]
     Io {
         /// The path being read or written.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Anything else, with a message.
     #[error("{0}")]
@@ -73,7 +75,7 @@ impl AgentError {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         AgentError::Io {
             path: path.into(),
-            source,
+            error: source,
         }
     }
 

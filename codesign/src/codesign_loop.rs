@@ -187,9 +187,15 @@ struct LoopState {
     evaluations_done: usize,
     elapsed_seconds: f64,
     /// `config.toml` as the run started, to refuse a resume with edited
-    /// settings (`None`: a run of an earlier version).
+    /// settings. Every sealed state has it (the seal came after it), so a
+    /// resume refuses a state without it rather than skip the check.
     #[serde(default)]
     config_text: Option<String>,
+    /// This run's id, inside the sealed part of its searcher snapshots, so
+    /// that another run's snapshot is refused (`None`: a run of an earlier
+    /// version, whose snapshots name no run).
+    #[serde(default)]
+    run_id: Option<String>,
 }
 
 /// What the loop reports as it goes (for progress bars and logs).
@@ -291,6 +297,29 @@ fn changed_settings(old: &str, new: &str) -> Vec<(String, String, String)> {
         .collect()
 }
 
+/// A new run's id: its settings, folder, process and start time, hashed
+/// with the standard library's randomly keyed hasher, so that two runs
+/// (even of one config in one folder) never share one.
+fn new_run_id(config_text: &str, dir: &Path) -> String {
+    use std::hash::{BuildHasher, Hash, Hasher};
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    (config_text, dir, std::process::id(), nanos).hash(&mut h);
+    format!("{:016x}", h.finish())
+}
+
+/// Writes a searcher snapshot, sealed and bound to the run `run_id` (none:
+/// a run of an earlier version, whose snapshots are unbound).
+fn write_snapshot(path: &Path, snapshot: &SearcherState, run_id: Option<&str>) -> Result<()> {
+    match run_id {
+        Some(id) => robocraft_env::fsutil::write_json_sealed_for(path, snapshot, id)?,
+        None => write_json_sealed(path, snapshot)?,
+    }
+    Ok(())
+}
+
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     let text = serde_json::to_string_pretty(value).map_err(|e| folder_err(path, e))?;
     robocraft_env::fsutil::write_atomic(path, text.as_bytes())?;
@@ -362,9 +391,14 @@ impl CodesignRun {
             finals: Vec::new(),
             evaluations_done: 0,
             elapsed_seconds: 0.0,
+            run_id: Some(new_run_id(&text, dir)),
             config_text: Some(text),
         };
-        write_json_sealed(paths.searcher(state.searcher_version), &searcher.state()?)?;
+        write_snapshot(
+            &paths.searcher(state.searcher_version),
+            &searcher.state()?,
+            state.run_id.as_deref(),
+        )?;
         write_json_sealed(paths.state(), &state)?;
         Self::open(paths, lock, make_loader)
     }
@@ -401,9 +435,15 @@ impl CodesignRun {
         config.validate()?;
         let loader = make_loader(&config);
         let mut state: LoopState = read_json_sealed(paths.state())?;
-        if let Some(started) = &state.config_text
-            && *started != text
-        {
+        let Some(started) = &state.config_text else {
+            return Err(folder_err(
+                &paths.state(),
+                "records no config_text (the settings the run started with), which every state \
+                 this program seals has: a resume checks its settings against them; restore the \
+                 file, or start a new run",
+            ));
+        };
+        if *started != text {
             let changed = changed_settings(started, &text);
             if changed.is_empty() || changed.iter().any(|(k, _, _)| k != RESUMABLE_SETTING) {
                 let list: Vec<String> = changed
@@ -426,7 +466,11 @@ impl CodesignRun {
             // The run goes on under the changed rule, and the state says so.
             state.config_text = Some(text.clone());
         }
-        let snapshot: SearcherState = read_json_sealed(paths.searcher(state.searcher_version))?;
+        let path = paths.searcher(state.searcher_version);
+        let snapshot: SearcherState = match &state.run_id {
+            Some(id) => robocraft_env::fsutil::read_json_sealed_for(&path, id)?,
+            None => read_json_sealed(&path)?,
+        };
         let searcher = snapshot.restore()?;
         let policy = match &state.policy {
             Some(p) => paths.root.join(p),
@@ -493,11 +537,11 @@ impl CodesignRun {
     }
 
     fn save_searcher(&self) -> Result<()> {
-        write_json_sealed(
-            self.paths.searcher(self.state.searcher_version),
+        write_snapshot(
+            &self.paths.searcher(self.state.searcher_version),
             &self.searcher.state()?,
-        )?;
-        Ok(())
+            self.state.run_id.as_deref(),
+        )
     }
 
     /// Writes a new searcher snapshot, then the state that points at it, then
@@ -753,7 +797,7 @@ impl CodesignRun {
         if self.state.stage == Stage::Final {
             self.final_evaluations(on_event)?;
         }
-        let result: RunResult = read_json(&self.paths.result())?;
+        let result: RunResult = read_json_sealed(self.paths.result())?;
         Ok(result)
     }
 
@@ -1058,7 +1102,8 @@ impl CodesignRun {
             search_progress: self.searcher.progress(),
             wall_seconds: self.state.elapsed_seconds + self.started.elapsed().as_secs_f64(),
         };
-        write_json(&self.paths.result(), &result)?;
+        // Sealed: reports and grids read it as this program wrote it.
+        write_json_sealed(self.paths.result(), &result)?;
         self.state.stage = Stage::Done;
         self.save_state()
     }

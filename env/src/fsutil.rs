@@ -1,9 +1,20 @@
 //! Small file helpers: atomic writes (write to a temporary file, then rename),
 //! so that a killed process never leaves a half-written file behind; sealed
 //! JSON, so that a run's saved state edited by hand is noticed on resume;
-//! and the one-writer lock of a run folder. None of them follows a symbolic
-//! link or writes over a special file where it creates or replaces a file
-//! ([`check_replaceable`]).
+//! size-limited reads; and the one-writer lock of a run folder. None of them
+//! follows a symbolic link or writes over a special file where it creates or
+//! replaces a file ([`check_replaceable`]).
+//!
+//! The rule for sealed files (`state.json`, searcher snapshots,
+//! `trainer.json`, `agent.json`, `result.json`, `grid.json`): the reader
+//! refuses a file whose content does not match its seal, and a file with
+//! no seal at all, since a seal that can be deleted guards nothing. The one
+//! exception is a format that once had no seal and says its version: a file
+//! that declares a version from before the seal is read as it is
+//! ([`read_json_sealed_since`]; `agent.json` version 1, the shipped
+//! policies). A file that belongs to one run (a searcher snapshot) names
+//! that run inside its sealed part ([`write_json_sealed_for`]), so another
+//! run's file, sealed as it may be, is refused.
 
 use std::io::Write;
 use std::path::Path;
@@ -24,46 +35,154 @@ fn seal_of(object: &serde_json::Map<String, serde_json::Value>) -> String {
     format!("{:x}", Sha256::digest(text.as_bytes()))
 }
 
+/// The key under which [`write_json_sealed_for`] names the run a file
+/// belongs to, inside the sealed part.
+pub const OWNER_KEY: &str = "sealed_for";
+
 /// Writes `value` (which must serialize as a JSON object) to `path` as
 /// pretty JSON, atomically, with a SHA-256 of the rest of the object under
 /// [`SEAL_KEY`]. [`read_json_sealed`] checks it, so a run that resumes from
 /// the file knows it resumes from what it wrote, not from a hand edit. (A
 /// guard against mistakes, not against someone who recomputes the hash.)
 pub fn write_json_sealed<T: Serialize>(path: impl AsRef<Path>, value: &T) -> Result<()> {
-    let path = path.as_ref();
+    write_sealed(path.as_ref(), value, None)
+}
+
+/// [`write_json_sealed`], with `owner` (a run id) under [`OWNER_KEY`] in
+/// the sealed part: [`read_json_sealed_for`] refuses the file in any other
+/// run, so a sealed file copied from another run folder is not taken.
+pub fn write_json_sealed_for<T: Serialize>(
+    path: impl AsRef<Path>,
+    value: &T,
+    owner: &str,
+) -> Result<()> {
+    write_sealed(path.as_ref(), value, Some(owner))
+}
+
+fn write_sealed<T: Serialize>(path: &Path, value: &T, owner: Option<&str>) -> Result<()> {
     let bad = |e: String| EnvError::Other(format!("{}: {e}", path.display()));
     let mut object = match serde_json::to_value(value).map_err(|e| bad(e.to_string()))? {
         serde_json::Value::Object(o) => o,
         _ => return Err(bad("only a JSON object can be sealed".into())),
     };
+    if let Some(owner) = owner {
+        object.insert(OWNER_KEY.into(), owner.into());
+    }
     let seal = seal_of(&object);
     object.insert(SEAL_KEY.into(), seal.into());
     let text = serde_json::to_string_pretty(&object).map_err(|e| bad(e.to_string()))?;
     write_atomic(path, text.as_bytes())
 }
 
+/// Which files without a seal a reader still takes: none
+/// ([`read_json_sealed`]), or those whose integer field `key` declares a
+/// format version below `first_sealed`, written before the format had a
+/// seal ([`read_json_sealed_since`]).
+#[derive(Clone, Copy)]
+struct Unsealed<'a> {
+    key: &'a str,
+    first_sealed: u64,
+}
+
 /// Reads a file written by [`write_json_sealed`], refusing it when its
-/// content no longer matches its seal (it was edited by hand, or is damaged).
-/// A file without a seal (written by an earlier version) is read as it is.
+/// content no longer matches its seal (it was edited by hand, or is
+/// damaged), and when it has no seal at all: a seal that could be deleted
+/// would guard nothing. (Files of formats that once had no seal are read
+/// with [`read_json_sealed_since`].)
 pub fn read_json_sealed<T: DeserializeOwned>(path: impl AsRef<Path>) -> Result<T> {
-    let path = path.as_ref();
+    let object = read_sealed(path.as_ref(), None, None)?;
+    from_object(path.as_ref(), object)
+}
+
+/// [`read_json_sealed`] for a format whose field `version_key` says its
+/// version and whose versions below `first_sealed` were written without a
+/// seal: such a file is read as it is; any other without a seal is refused.
+pub fn read_json_sealed_since<T: DeserializeOwned>(
+    path: impl AsRef<Path>,
+    version_key: &str,
+    first_sealed: u64,
+) -> Result<T> {
+    let unsealed = Unsealed {
+        key: version_key,
+        first_sealed,
+    };
+    let object = read_sealed(path.as_ref(), Some(unsealed), None)?;
+    from_object(path.as_ref(), object)
+}
+
+/// Reads a file written by [`write_json_sealed_for`] for `owner`: sealed
+/// as [`read_json_sealed`] requires, and naming `owner` under
+/// [`OWNER_KEY`]. A file of another run, or of none, is refused.
+pub fn read_json_sealed_for<T: DeserializeOwned>(path: impl AsRef<Path>, owner: &str) -> Result<T> {
+    let object = read_sealed(path.as_ref(), None, Some(owner))?;
+    from_object(path.as_ref(), object)
+}
+
+fn from_object<T: DeserializeOwned>(
+    path: &Path,
+    object: serde_json::Map<String, serde_json::Value>,
+) -> Result<T> {
+    serde_json::from_value(serde_json::Value::Object(object))
+        .map_err(|e| EnvError::Other(format!("{}: corrupt: {e}", path.display())))
+}
+
+/// The object of a sealed file, its seal checked (and removed), and its
+/// owner checked (and removed) when `owner` is given.
+fn read_sealed(
+    path: &Path,
+    unsealed: Option<Unsealed<'_>>,
+    owner: Option<&str>,
+) -> Result<serde_json::Map<String, serde_json::Value>> {
     let bad = |e: String| EnvError::Other(format!("{}: {e}", path.display()));
-    let text = std::fs::read_to_string(path).map_err(|e| EnvError::io(path, e))?;
+    let bytes = read_limited(path, MAX_DATA_BYTES).map_err(|e| EnvError::io(path, e))?;
     let value: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| bad(format!("corrupt: {e}")))?;
+        serde_json::from_slice(&bytes).map_err(|e| bad(format!("corrupt: {e}")))?;
     let serde_json::Value::Object(mut object) = value else {
         return Err(bad("corrupt: not a JSON object".into()));
     };
-    if let Some(recorded) = object.remove(SEAL_KEY)
-        && recorded.as_str() != Some(seal_of(&object).as_str())
-    {
-        return Err(bad(format!(
-            "was changed after this program wrote it (its content no longer matches its {SEAL_KEY}): \
-             a run resumes only from the state it saved itself; restore the file, or start a new run"
-        )));
+    match object.remove(SEAL_KEY) {
+        Some(recorded) if recorded.as_str() == Some(seal_of(&object).as_str()) => {}
+        Some(_) => {
+            return Err(bad(format!(
+                "was changed after this program wrote it (its content no longer matches its \
+                 {SEAL_KEY}): a file is read only as this program wrote it; restore the file, or \
+                 start a new run"
+            )));
+        }
+        None => {
+            let old = unsealed.and_then(|u| {
+                let version = object.get(u.key)?.as_u64()?;
+                (version < u.first_sealed).then_some(version)
+            });
+            if old.is_none() || owner.is_some() {
+                return Err(bad(format!(
+                    "has no {SEAL_KEY}: this program seals the file when it writes it, so one \
+                     without a seal was edited (the seal removed) or is not this program's{}; \
+                     restore the file, or start a new run",
+                    unsealed.map_or(String::new(), |u| format!(
+                        " (only files of {} below {} were written without one)",
+                        u.key, u.first_sealed
+                    ))
+                )));
+            }
+        }
     }
-    serde_json::from_value(serde_json::Value::Object(object))
-        .map_err(|e| bad(format!("corrupt: {e}")))
+    if let Some(owner) = owner {
+        match object.remove(OWNER_KEY) {
+            Some(v) if v.as_str() == Some(owner) => {}
+            found => {
+                return Err(bad(format!(
+                    "belongs to {} and not to this run ({owner}): a run resumes only from files \
+                     it wrote itself; restore this run's file, or start a new run",
+                    found
+                        .as_ref()
+                        .and_then(|v| v.as_str())
+                        .map_or("no run".to_string(), |o| format!("run {o}"))
+                )));
+            }
+        }
+    }
+    Ok(object)
 }
 
 /// The most this program reads from a settings file (TOML: configs,
@@ -378,4 +497,41 @@ fn held_message(dir: &Path, path: &Path) -> String {
         dir.display(),
         path.display()
     )
+}
+
+/// `path` made absolute with its links resolved, for comparing paths: the
+/// longest part that exists is canonicalised and the rest (not yet
+/// created) appended, so an output that does not exist yet compares too.
+fn resolved(path: &Path) -> std::path::PathBuf {
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_owned());
+    let mut existing = absolute.as_path();
+    let mut rest = Vec::new();
+    loop {
+        if let Ok(canonical) = std::fs::canonicalize(existing) {
+            return rest.iter().rev().fold(canonical, |p, n| p.join(n));
+        }
+        match (existing.parent(), existing.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_owned());
+                existing = parent;
+            }
+            _ => return absolute,
+        }
+    }
+}
+
+/// Whether writing `output` would write over `input` or into it: the same
+/// file or folder (through any links, `..` or a hard link), or a path
+/// inside the folder `input`. A command refuses such an output, whatever
+/// `--force` says: it would destroy what it is reading.
+pub fn writes_over(output: &Path, input: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    if let (Ok(a), Ok(b)) = (std::fs::metadata(output), std::fs::metadata(input))
+        && a.dev() == b.dev()
+        && a.ino() == b.ino()
+    {
+        return true;
+    }
+    let (output, input) = (resolved(output), resolved(input));
+    output == input || output.starts_with(&input)
 }

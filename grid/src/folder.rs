@@ -118,23 +118,22 @@ impl GridFolder {
             spec: spec.clone(),
             cells,
         };
-        let json = serde_json::to_string_pretty(&record)?;
-        write(&root.join("grid.json"), &json)?;
+        // Sealed: status, report and the scheduler read the cells as written.
+        robocraft_env::fsutil::write_json_sealed(root.join("grid.json"), &record)?;
         Ok(Self { root, record })
     }
 
     /// Opens an existing grid folder.
     pub fn open(root: &Path) -> anyhow::Result<Self> {
         let path = root.join("grid.json");
-        let text = std::fs::read_to_string(&path).with_context(|| {
-            format!(
-                "{}: not a grid folder (no readable grid.json; `robocraft grid GRID.toml --out {}` makes one)",
+        if !path.is_file() {
+            anyhow::bail!(
+                "{}: not a grid folder (no grid.json; `robocraft grid GRID.toml --out {}` makes one)",
                 root.display(),
                 root.display()
-            )
-        })?;
-        let record: GridRecord =
-            serde_json::from_str(&text).with_context(|| format!("{}: corrupt", path.display()))?;
+            );
+        }
+        let record: GridRecord = robocraft_env::fsutil::read_json_sealed(&path)?;
         let root = std::fs::canonicalize(root).unwrap_or_else(|_| root.to_owned());
         Ok(Self { root, record })
     }

@@ -36,6 +36,10 @@ use robocraft_codesign::Preset;
 use robocraft_codesign::search::SearcherKind;
 use serde::{Deserialize, Serialize};
 
+/// The most cells a grid may have (robots × searchers × finetune × seeds):
+/// far above the paper's 56, far below a typo in a list of seeds.
+pub const MAX_CELLS: usize = 10_000;
+
 /// A grid file that is wrong: the file, the key, its value and what is allowed.
 #[derive(Debug, thiserror::Error)]
 #[error("{}: {key} = {value}: {allowed}", file.display())]
@@ -463,6 +467,26 @@ impl GridSpec {
                 "override.finetune.enabled",
                 v.to_string(),
                 "set by the grid's finetune list".into(),
+            ));
+        }
+
+        // Counted before any cell is made: a grid file with lists of
+        // thousands would otherwise write a huge grid.json and start them.
+        let cells = [robots.len(), searchers.len(), finetune.len(), seeds.len()]
+            .iter()
+            .try_fold(1usize, |n, &k| n.checked_mul(k))
+            .unwrap_or(usize::MAX);
+        if cells > MAX_CELLS {
+            return Err(err(
+                "seeds",
+                format!(
+                    "{} robots × {} searchers × {} finetune × {} seeds = {cells} cells",
+                    robots.len(),
+                    searchers.len(),
+                    finetune.len(),
+                    seeds.len()
+                ),
+                format!("a grid of at most {MAX_CELLS} cells (split it into several grids)"),
             ));
         }
 

@@ -465,6 +465,25 @@ fn actor_from_stages(input: usize, stages: Vec<Stage>) -> Result<ImportedActor> 
         }
         _ => None,
     };
+    // A NaN or an infinity in a weight makes every action NaN: refused
+    // here, naming where, rather than when the checkpoint is loaded.
+    for (k, stage) in stages.iter().enumerate() {
+        let arrays: Vec<(&str, &[f32])> = match stage {
+            Stage::Affine { a, c } => vec![("scale", a), ("shift", c)],
+            Stage::Linear { w, b, .. } => vec![("weight", w), ("bias", b)],
+            Stage::Relu | Stage::Tanh => Vec::new(),
+        };
+        for (what, values) in arrays {
+            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                return Err(OnnxError::Graph(format!(
+                    "layer {k} ({}): its {what} holds {} at index {i}; a policy's weights must be \
+                     finite numbers",
+                    order().split(" → ").nth(k).unwrap_or("?"),
+                    values[i]
+                )));
+            }
+        }
+    }
     affines.push(take_affine(&mut it));
     loop {
         let Some(Stage::Linear { w, b, output, .. }) = it.next() else {
@@ -593,9 +612,9 @@ pub fn import_policy(onnx: &Path, out: &Path, options: &ImportOptions) -> Result
 /// observations, 5-d actions) or an error naming its widths.
 pub fn load_onnx_agent(onnx: &Path, options: &ImportOptions) -> Result<Agent> {
     let bytes = robocraft_env::fsutil::read_limited(onnx, robocraft_env::fsutil::MAX_DATA_BYTES)
-        .map_err(|source| OnnxError::Io {
+        .map_err(|error| OnnxError::Io {
             path: PathBuf::from(onnx),
-            source,
+            error,
         })?;
     let actor = read_actor(&bytes, onnx)?;
     let (obs, act) = (robocraft_env::fall_recovery::observation::OBS_DIM, 5);

@@ -32,13 +32,14 @@ use std::path::PathBuf;
 /// Everything that can go wrong reading or writing an ONNX policy.
 #[derive(Debug, thiserror::Error)]
 pub enum OnnxError {
-    /// A file that cannot be read or written.
-    #[error("{path}: {source}")]
+    /// A file that cannot be read or written (the OS error in the
+    /// message, not a `source`: `{:#}` shows it once).
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Bytes that are not an ONNX model.
     #[error("{path}: not an ONNX model: {message}")]

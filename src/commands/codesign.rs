@@ -81,8 +81,10 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
         let dir = args.out.clone().unwrap_or_else(|| {
             default_run_dir(&config.robot, config.searcher.as_str(), args.preset)
         });
-        let pi0 = match &args.policy {
-            Some(p) => p.clone(),
+        // --policy, else the config's `policy`, else the shipped one: a
+        // config's policy is never silently replaced.
+        let pi0 = match args.policy.clone().or_else(|| config.policy.clone()) {
+            Some(p) => p,
             None => shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?,
         };
         args.observation.apply(&mut config.env, &pi0)?;

@@ -10,6 +10,8 @@ use std::time::Instant;
 use robocraft_agents::run::checkpoint_observation;
 use robocraft_agents::run::{load_agent, save_agent_weights};
 
+use super::overwrite::{refuse_existing, refuse_own_input};
+
 /// Arguments of `robocraft export`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -22,6 +24,9 @@ pub struct Args {
     /// (N × 27) in, `actions` (N × 5, in [−1, 1]; times 2π for the env) out.
     #[arg(long)]
     pub onnx: Option<PathBuf>,
+    /// Replace an existing checkpoint at --out, or file at --onnx.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs the command.
@@ -33,13 +38,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.checkpoint.display()
         );
     }
+    // Every output checked before anything is written.
     if let Some(out) = &args.out {
-        if *out == args.checkpoint {
-            anyhow::bail!(
-                "--out {} is the checkpoint being exported; write the export elsewhere",
-                out.display()
-            );
+        refuse_own_input("--out", out, "the checkpoint", &args.checkpoint)?;
+        refuse_existing("--out", out, "a checkpoint (or other files)", args.force)?;
+    }
+    if let Some(onnx) = &args.onnx {
+        refuse_own_input("--onnx", onnx, "the checkpoint", &args.checkpoint)?;
+        if let Some(out) = &args.out {
+            refuse_own_input("--onnx", onnx, "--out", out)?;
         }
+        refuse_existing("--onnx", onnx, "a file", args.force)?;
+    }
+    if let Some(out) = &args.out {
         let agent = load_agent(&args.checkpoint, None)?;
         save_agent_weights(&agent, out)?;
         println!(

@@ -9,6 +9,8 @@ use robocraft_env::RobotProfile;
 use robocraft_env::import::{self, ImportOptions, Imported};
 use robocraft_env::robots;
 
+use super::overwrite::{refuse_existing, refuse_own_input};
+
 /// Arguments of `robocraft import`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -42,6 +44,10 @@ pub struct Args {
     /// Folder of the reference models, for `--bundled`.
     #[arg(long, requires = "bundled")]
     pub reference_dir: Option<PathBuf>,
+    /// Replace an existing robot folder at --out (`--bundled` replaces the
+    /// bundled robots without it: that is what it is for).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs the command.
@@ -69,6 +75,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (Some(mjcf), Some(name)) = (args.mjcf, args.name) else {
         anyhow::bail!("give the MJCF to import and --name (or --bundled)");
     };
+    let out = args
+        .out
+        .unwrap_or_else(|| robots::assets_dir().join("robots").join(&name));
+    refuse_existing("--out", &out, "a robot folder (or other files)", args.force)?;
     let names = match &args.profile {
         Some(p) => Some(
             RobotProfile::load(p)
@@ -97,9 +107,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             e
         }
     })?;
-    let out = args
-        .out
-        .unwrap_or_else(|| robots::assets_dir().join("robots").join(&name));
+    let written = [out.join(&imported.profile.mjcf), out.join("profile.toml")];
+    for file in &written {
+        refuse_own_input("--out", file, "the MJCF", &mjcf)?;
+        if let Some(names) = &args.profile {
+            refuse_own_input("--out", file, "--profile", names)?;
+        }
+    }
     let profile = imported.write(&out)?;
     summarise(&imported, &profile);
     Ok(())

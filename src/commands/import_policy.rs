@@ -10,6 +10,8 @@ use std::time::Instant;
 use robocraft_env::fall_recovery::ObservationConvention;
 use robocraft_onnx::{ImportOptions, import_policy};
 
+use super::overwrite::{refuse_existing, refuse_own_input};
+
 /// Arguments of `robocraft import-policy`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -30,10 +32,20 @@ pub struct Args {
     /// reference env's is 5).
     #[arg(long, default_value_t = 5.0)]
     pub episode_seconds: f64,
+    /// Replace an existing checkpoint at --out.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    refuse_own_input("--out", &args.out, "the ONNX file", &args.onnx)?;
+    refuse_existing(
+        "--out",
+        &args.out,
+        "a checkpoint (or other files)",
+        args.force,
+    )?;
     let started = Instant::now();
     let options = ImportOptions {
         action_scale: args.action_scale,

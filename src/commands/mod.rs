@@ -1,4 +1,5 @@
-//! One module per subcommand: its arguments (clap) and its `run`.
+//! One module per subcommand: its arguments (clap) and its `run`; and
+//! `overwrite`, the refusals they share before writing.
 
 pub mod average;
 pub mod bench;
@@ -12,6 +13,7 @@ pub mod import;
 pub mod import_policy;
 pub mod morph;
 pub mod observation;
+pub(crate) mod overwrite;
 pub mod render;
 pub mod report;
 pub mod report_media;

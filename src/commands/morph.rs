@@ -8,6 +8,8 @@ use std::sync::Arc;
 use robocraft_env::morphology::{DesignSpace, MorphologyStore};
 use robocraft_env::{fsutil, robots};
 
+use super::overwrite::{refuse_existing, refuse_own_input};
+
 /// Arguments of `robocraft morph`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -25,6 +27,9 @@ pub struct Args {
     /// Also keep it in this morphology store, as `<sha256>.xml`.
     #[arg(long)]
     pub store: Option<PathBuf>,
+    /// Replace an existing file at --out.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs the command.
@@ -33,6 +38,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         anyhow::bail!("say where to write the morphology: --out file.xml and/or --store DIR");
     }
     let profile = Arc::new(robots::resolve(&args.robot)?);
+    if let Some(out) = &args.out {
+        // The robot's own files are its inputs: never written over.
+        refuse_own_input("--out", out, "the robot's MJCF", &profile.mjcf_path())?;
+        refuse_own_input("--out", out, "the robot's profile", &profile.file_path())?;
+        refuse_existing("--out", out, "a file", args.force)?;
+    }
     let space = DesignSpace::from_profile(profile.clone())?;
     let point = space.parse_assignments(&args.set)?;
     let morph = space.build(&point)?;

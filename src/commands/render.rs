@@ -269,10 +269,10 @@ pub fn compare_picture(
 
 /// The parameter values of a run's best design, from its `result.json`.
 pub fn run_parameters(run: &Path) -> Vec<(String, f64)> {
-    let Ok(text) = std::fs::read_to_string(run.join("result.json")) else {
-        return Vec::new();
-    };
-    let Ok(value) = serde_json::from_str::<serde_json::Value>(&text) else {
+    // Sealed: a result edited by hand labels nothing.
+    let Ok(value) =
+        robocraft_env::fsutil::read_json_sealed::<serde_json::Value>(run.join("result.json"))
+    else {
         return Vec::new();
     };
     value["parameters"]

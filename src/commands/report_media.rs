@@ -40,10 +40,9 @@ fn slug(s: &str) -> String {
         .collect()
 }
 
+/// A run's sealed `state.json` or `result.json`, its seal checked.
 fn read_json(path: &Path) -> anyhow::Result<serde_json::Value> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    robocraft_env::fsutil::read_json_sealed(path).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 /// π0 and πN of a co-design run folder: the run's `policy` setting, and

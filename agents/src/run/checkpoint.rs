@@ -48,8 +48,12 @@ use robocraft_env::vector::VectorEnv;
 pub const AGENT_FORMAT: &str = "robocraft-agent";
 /// The `format` field of `trainer.json`.
 pub const TRAINER_FORMAT: &str = "robocraft-trainer";
-/// The version this code writes and reads.
+/// The version this code writes and reads (of every file but `agent.json`).
 pub const VERSION: u32 = 1;
+/// The version of `agent.json` this code writes: 2, sealed (see
+/// `robocraft_env::fsutil`). Version 1, written without a seal (the shipped
+/// policies), is still read; a version 2 file without its seal is refused.
+pub const AGENT_VERSION: u32 = 2;
 
 const WEIGHTS: &str = "weights.safetensors";
 const OPTIMIZER: &str = "optimizer.safetensors";
@@ -61,7 +65,7 @@ const REPLAY: &str = "replay.safetensors";
 pub struct AgentMeta {
     /// [`AGENT_FORMAT`].
     pub format: String,
-    /// [`VERSION`].
+    /// [`AGENT_VERSION`] (1 in checkpoints from before the seal).
     pub version: u32,
     /// The agent's settings.
     pub config: AgentConfig,
@@ -374,7 +378,7 @@ fn write_agent(agent: &Agent, dir: &Path, with_optimizer: bool) -> Result<()> {
     }
     let meta = AgentMeta {
         format: AGENT_FORMAT.into(),
-        version: VERSION,
+        version: AGENT_VERSION,
         config: agent.config().clone(),
         obs_dim: agent.obs_dim(),
         action_low: agent.action_low().to_vec(),
@@ -394,22 +398,39 @@ fn write_agent(agent: &Agent, dir: &Path, with_optimizer: bool) -> Result<()> {
         files,
         task: agent.task().cloned(),
     };
-    let json = serde_json::to_string_pretty(&meta).map_err(|e| AgentError::Other(e.to_string()))?;
-    write_file(&dir.join("agent.json"), json.as_bytes())
+    // Sealed: a checkpoint's description (and the hashes of its tensor files
+    // in it) is read only as this program wrote it.
+    robocraft_env::fsutil::write_json_sealed(dir.join("agent.json"), &meta)?;
+    Ok(())
 }
 
 /// Checks the `format` and `version` fields of a checkpoint's JSON file.
 pub(crate) fn check_header(path: &Path, format: &str, expected: &str, version: u32) -> Result<()> {
+    check_header_of(path, format, expected, version, &[VERSION])
+}
+
+/// [`check_header`] for a file of which this build reads the versions `reads`.
+fn check_header_of(
+    path: &Path,
+    format: &str,
+    expected: &str,
+    version: u32,
+    reads: &[u32],
+) -> Result<()> {
     if format != expected {
         return Err(AgentError::checkpoint(
             path,
             format!("format '{format}' is not '{expected}'"),
         ));
     }
-    if version != VERSION {
+    if !reads.contains(&version) {
+        let reads: Vec<String> = reads.iter().map(u32::to_string).collect();
         return Err(AgentError::checkpoint(
             path,
-            format!("version {version} cannot be read by this build (it reads version {VERSION})"),
+            format!(
+                "version {version} cannot be read by this build (it reads version {})",
+                reads.join(" or ")
+            ),
         ));
     }
     Ok(())
@@ -418,8 +439,17 @@ pub(crate) fn check_header(path: &Path, format: &str, expected: &str, version: u
 /// Reads and checks `agent.json`.
 pub fn read_agent_meta(dir: &Path) -> Result<AgentMeta> {
     let path = dir.join("agent.json");
-    let meta: AgentMeta = read_json(&path)?;
-    check_header(&path, &meta.format, AGENT_FORMAT, meta.version)?;
+    // Read for its errors (not found, malformed) first, then for its seal.
+    let _: serde_json::Value = read_json(&path)?;
+    let meta: AgentMeta =
+        robocraft_env::fsutil::read_json_sealed_since(&path, "version", AGENT_VERSION.into())?;
+    check_header_of(
+        &path,
+        &meta.format,
+        AGENT_FORMAT,
+        meta.version,
+        &[1, AGENT_VERSION],
+    )?;
     meta.config
         .validate("config")
         .map_err(|e| AgentError::checkpoint(&path, e.to_string()))?;

@@ -46,6 +46,7 @@ use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
 use crate::run::checkpoint::{self, load_policy};
 use crate::run::envs::{compile_robots, make_envs};
+use crate::run::limits;
 use crate::run::run_folder::RobotEval;
 use crate::run::task_check::fall_recovery_observation;
 use crate::run::tensorboard::EventWriter;
@@ -162,6 +163,26 @@ impl DistillConfig {
             ("batch_size", self.batch_size as u64),
             ("dataset_size", self.dataset_size as u64),
         ])?;
+        use crate::run::limits::{MAX_ENVS, MAX_EPISODES, MAX_TRANSITIONS, require_in_range};
+        require_in_range(&[
+            ("num_envs", self.num_envs as u64, MAX_ENVS),
+            ("dataset_size", self.dataset_size as u64, MAX_TRANSITIONS),
+            (
+                "batch_size",
+                self.batch_size as u64,
+                self.dataset_size as u64,
+            ),
+        ])?;
+        if self.critic_warmup_steps > 0 {
+            require_in_range(&[(
+                "critic_warmup_steps",
+                self.critic_warmup_steps,
+                MAX_TRANSITIONS,
+            )])?;
+        }
+        if self.eval_episodes > 0 {
+            require_in_range(&[("eval_episodes", self.eval_episodes as u64, MAX_EPISODES)])?;
+        }
         for (name, map) in [
             ("robot_teachers", &self.robot_teachers),
             ("front_teachers", &self.front_teachers),
@@ -243,9 +264,38 @@ fn to_unit(actions: &[f32], low: &[f32], high: &[f32]) -> Vec<f32> {
 pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<DistillSummary> {
     config.validate()?;
     std::fs::create_dir_all(dir).map_err(|e| AgentError::io(dir, e))?;
+    // One writer per folder: two distillations in one folder would write
+    // each other's rounds.
+    let _lock = robocraft_env::fsutil::RunLock::acquire(dir)?;
     let config_path = dir.join("config.toml");
     let text = toml::to_string_pretty(config)
         .map_err(|e| AgentError::Other(format!("writing the config as TOML: {e}")))?;
+    let ckpt_root = dir.join("checkpoints");
+    let latest_path = ckpt_root.join("latest");
+    let rounds_there = rounds_in(&ckpt_root);
+    if !config_path.is_file() && !rounds_there.is_empty() {
+        return Err(AgentError::Config {
+            path: config_path,
+            message: format!(
+                "is missing, but {} holds rounds ({}): a distillation resumes only under the \
+                 settings it started with; restore the file, or distil into a new folder",
+                ckpt_root.display(),
+                rounds_there.join(", ")
+            ),
+        });
+    }
+    if !latest_path.is_file() && !rounds_there.is_empty() {
+        return Err(AgentError::checkpoint(
+            &latest_path,
+            format!(
+                "is missing, but the folder holds rounds ({}): this would restart from round 0 \
+                 over them; restore it (its one line names the newest complete round, e.g. {}), \
+                 or distil into a new folder",
+                rounds_there.join(", "),
+                rounds_there.last().map_or("round_0000", String::as_str)
+            ),
+        ));
+    }
     if config_path.is_file() {
         // Only the number of rounds may change (grow) between sessions.
         let saved = DistillConfig::load(&config_path)?;
@@ -308,13 +358,37 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
         .collect::<Result<Vec<_>>>()?;
     let space = envs[0].action_space().clone();
     let obs_dim = envs[0].observation_space().dim();
+    // Both buffers checked against the machine before the first round, not
+    // when the warm-up comes after hours of rounds.
+    let memory = |name: &str, n: u64| limits::check_buffer_memory(name, n, obs_dim, space.dim());
+    memory("dataset_size", config.dataset_size as u64)?;
+    if config.critic_warmup_steps > 0 {
+        memory("critic_warmup_steps", config.critic_warmup_steps.max(1024))?;
+    }
 
     // The student, the dataset and the sampling generator: from the newest
     // round's checkpoint, else fresh.
-    let ckpt_root = dir.join("checkpoints");
-    let latest = std::fs::read_to_string(ckpt_root.join("latest"))
-        .ok()
-        .map(|n| ckpt_root.join(n.trim()));
+    let latest = match std::fs::read_to_string(&latest_path) {
+        Ok(n) => {
+            let name = n.trim();
+            if !rounds_there.iter().any(|r| r == name) {
+                return Err(AgentError::checkpoint(
+                    &latest_path,
+                    format!(
+                        "names '{name}', which is not a round of this folder ({}); restore it",
+                        if rounds_there.is_empty() {
+                            "it has none".to_string()
+                        } else {
+                            rounds_there.join(", ")
+                        }
+                    ),
+                ));
+            }
+            Some(ckpt_root.join(name))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => return Err(AgentError::io(&latest_path, e)),
+    };
     let (mut student, mut dataset, mut state) = match &latest {
         Some(at) => {
             let state: DistillState = serde_json::from_str(
@@ -559,6 +633,23 @@ fn label(
 
 /// Writes round `round`'s checkpoint beside its place, renames it in, then
 /// points `latest` at it and drops the previous round's dataset.
+/// The complete rounds under `root` (`round_<N>`, sorted; a `.partial`
+/// one is not complete).
+fn rounds_in(root: &Path) -> Vec<String> {
+    let mut rounds: Vec<String> = std::fs::read_dir(root)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| e.file_name().into_string().ok())
+        .filter(|n| {
+            n.strip_prefix("round_")
+                .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+        })
+        .collect();
+    rounds.sort();
+    rounds
+}
+
 fn save_round(
     student: &Agent,
     dataset: &ReplayBuffer,

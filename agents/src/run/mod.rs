@@ -17,7 +17,9 @@
 //!   `task_check.rs`); weight averaging ([`average_checkpoints`]);
 //! - DAgger distillation ([`distill`]); `episodes.csv` (`episode_log.rs`);
 //!   TensorBoard ([`tensorboard`]) with the critics' value range beside
-//!   their mean Q ([`value_bound`]); `robocraft bench learner` ([`mod@bench`]).
+//!   their mean Q ([`value_bound`]); `robocraft bench learner` ([`mod@bench`]);
+//! - [`limits`]: the largest counts a user may give, and a buffer's memory
+//!   checked against the machine's.
 
 pub(crate) mod averaging;
 pub mod bench;
@@ -26,6 +28,7 @@ pub(crate) mod distill;
 pub(crate) mod envs;
 pub(crate) mod episode_log;
 pub(crate) mod evaluation;
+pub mod limits;
 pub(crate) mod ppo_checkpoint;
 pub(crate) mod ppo_run;
 pub(crate) mod ppo_trainer;
@@ -38,8 +41,8 @@ pub mod value_bound;
 
 pub use averaging::{average_checkpoints, refresh_actor_statistics};
 pub use checkpoint::{
-    AGENT_FORMAT, AgentMeta, REPLAY_FILE, Restore, TRAINER_FORMAT, TrainerMeta, VERSION,
-    list_tensors, load_agent, load_agent_weights, load_dataset, load_into, load_policy,
+    AGENT_FORMAT, AGENT_VERSION, AgentMeta, REPLAY_FILE, Restore, TRAINER_FORMAT, TrainerMeta,
+    VERSION, list_tensors, load_agent, load_agent_weights, load_dataset, load_into, load_policy,
     load_replay, read_agent_meta, save_agent, save_agent_weights, save_dataset,
     verify_trainer_checkpoint,
 };

@@ -150,12 +150,10 @@ impl TrainConfig {
     /// Checks every value, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         require_robots(&self.robots)?;
-        if self.num_envs == 0 || self.num_envs > 1024 {
-            return Err(AgentError::setting(
-                "num_envs",
-                self.num_envs,
-                "must be in 1..=1024",
-            ));
+        use crate::run::limits::{MAX_ENVS, MAX_EPISODES, require_in_range};
+        require_in_range(&[("num_envs", self.num_envs as u64, MAX_ENVS)])?;
+        if self.eval_episodes > 0 {
+            require_in_range(&[("eval_episodes", self.eval_episodes as u64, MAX_EPISODES)])?;
         }
         if self.total_steps == 0 {
             return Err(AgentError::setting(

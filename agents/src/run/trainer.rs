@@ -95,13 +95,11 @@ impl TrainerConfig {
                 format!("{prefix}.{f}")
             }
         };
-        if self.buffer_size == 0 {
-            return Err(AgentError::setting(
-                name("buffer_size"),
-                0,
-                "must be at least 1",
-            ));
-        }
+        crate::run::limits::require_in_range(&[(
+            &name("buffer_size"),
+            self.buffer_size as u64,
+            crate::run::limits::MAX_TRANSITIONS,
+        )])?;
         if !(self.updates_per_step.is_finite() && self.updates_per_step >= 0.0) {
             return Err(AgentError::setting(
                 name("updates_per_step"),
@@ -383,6 +381,7 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
             reward_range: None,
         };
         let (o, a) = (agent.borrow().obs_dim(), agent.borrow().act_dim());
+        crate::run::limits::check_buffer_memory("buffer_size", config.buffer_size as u64, o, a)?;
         let buffer = ReplayBuffer::new(config.buffer_size, o, a)?;
         Self::from_parts(agent, envs, buffer, config, state)
     }

@@ -52,14 +52,17 @@ pub fn load_results(dirs: &[PathBuf]) -> Result<Vec<RunResult>, ReportError> {
     dirs.iter()
         .map(|d| {
             let path = d.join("result.json");
-            let text = std::fs::read_to_string(&path).map_err(|e| ReportError::Run {
-                path: path.clone(),
-                message: format!(
-                    "{e} (has the run finished? `robocraft codesign --resume {}` finishes it)",
-                    d.display()
-                ),
-            })?;
-            serde_json::from_str(&text).map_err(|e| ReportError::Run {
+            if !path.exists() {
+                return Err(ReportError::Run {
+                    path,
+                    message: format!(
+                        "not found (has the run finished? `robocraft codesign --resume {}` finishes it)",
+                        d.display()
+                    ),
+                });
+            }
+            // Sealed: a report shows a run's results as the run wrote them.
+            robocraft_env::fsutil::read_json_sealed(&path).map_err(|e| ReportError::Run {
                 path,
                 message: e.to_string(),
             })

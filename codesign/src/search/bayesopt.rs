@@ -101,7 +101,8 @@ pub enum Liar {
 
 /// Hyperparameters of [`BayesOpt`]; the defaults are the paper's where it gives them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+// An unknown key (a typo, a setting of another searcher) is an error, not dropped.
+#[serde(default, deny_unknown_fields)]
 pub struct BayesOptConfig {
     /// RBF length scale ℓ in box units (1.0; the initial value if fitted).
     pub length_scale: f64,

@@ -62,7 +62,8 @@ use super::{
 
 /// Hyperparameters of [`CmaEs`]; the defaults are the paper's (the rest are Hansen's).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+// An unknown key (a typo, a setting of another searcher) is an error, not dropped.
+#[serde(default, deny_unknown_fields)]
 pub struct CmaEsConfig {
     /// Initial step size σ0, in box units (0.3).
     pub sigma0: f64,

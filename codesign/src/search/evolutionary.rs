@@ -47,7 +47,8 @@ use super::{
 
 /// Hyperparameters of [`EvolutionarySearcher`]; the defaults are the paper's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+// An unknown key (a typo, a setting of another searcher) is an error, not dropped.
+#[serde(default, deny_unknown_fields)]
 pub struct EvolutionaryConfig {
     /// Number of individuals in a generation (50).
     pub population: usize,

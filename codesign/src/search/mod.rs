@@ -228,7 +228,8 @@ impl FromStr for SearcherKind {
 
 /// Hyperparameters of every bundled searcher; each field defaults to the paper's values.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+// An unknown key (a typo, a setting of another searcher) is an error, not dropped.
+#[serde(default, deny_unknown_fields)]
 pub struct SearcherConfig {
     /// Evolutionary search.
     pub evo: EvolutionaryConfig,

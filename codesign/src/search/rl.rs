@@ -41,7 +41,8 @@ use super::{
 
 /// Hyperparameters of [`RlSearcher`]; the defaults are the paper's where it gives them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+// An unknown key (a typo, a setting of another searcher) is an error, not dropped.
+#[serde(default, deny_unknown_fields)]
 pub struct RlConfig {
     /// Units in each of the two hidden layers (64).
     pub hidden: usize,

@@ -120,7 +120,9 @@ impl DesignSpace {
     /// `robocraft morph`, a co-design run or [`Self::build`]), with its own
     /// profile as [`Self::compile`] gives it (the standing head height
     /// scaled with the model). A file whose model lacks what the profile
-    /// names is an error.
+    /// names is an error, as is the model of another robot (one whose
+    /// link and joint groups are not this robot's), which would otherwise
+    /// pass for a morphology of this one.
     pub fn load_mjcf(&self, path: &Path) -> Result<Arc<CompiledRobot>> {
         let mut spec = sim::load_spec(path)?;
         let robot = CompiledRobot::from_spec(
@@ -128,6 +130,28 @@ impl DesignSpace {
             &mut spec,
             &path.display().to_string(),
         )?;
+        let theirs = DesignSpace::for_robot(&robot)?;
+        let same_groups = theirs.link_groups() == self.link_groups()
+            && theirs.joint_groups() == self.joint_groups();
+        if !same_groups {
+            let names = |s: &DesignSpace| {
+                s.link_groups()
+                    .iter()
+                    .map(|g| g.name.as_str())
+                    .chain(s.joint_groups().iter().map(|g| g.name.as_str()))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            return Err(EnvError::Other(format!(
+                "{}: is not a morphology of robot '{}': its groups are [{}], the robot's [{}] (a \
+                 morphology changes sizes and gains, not which bodies and joints there are); give \
+                 the robot this model belongs to",
+                path.display(),
+                self.profile().name,
+                names(&theirs),
+                names(self)
+            )));
+        }
         Ok(self.with_own_profile(robot))
     }
 

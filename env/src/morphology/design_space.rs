@@ -214,6 +214,14 @@ impl DesignSpace {
                 value: value.into(),
                 allowed: "a number (a scale factor of the initial design)".into(),
             })?;
+            // Given twice, one value would silently win over the other.
+            if let Some((_, first)) = parsed.iter().find(|(n, _)| n == name) {
+                return Err(EnvError::InvalidSetting {
+                    name: name.into(),
+                    value: format!("{first} and {v}"),
+                    allowed: "one value: the parameter is set twice".into(),
+                });
+            }
             parsed.push((name.to_string(), v));
         }
         self.point_from(&parsed)
