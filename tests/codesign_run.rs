@@ -313,8 +313,37 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
                 && e.contains("was changed after this program wrote it"),
             "{e}"
         );
+        // A seal deleted is no way round it: a file without one is refused.
+        v.as_object_mut().unwrap().remove("sha256_of_the_rest");
+        std::fs::write(&file, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+        let (code, e) = resume(&c);
+        assert_eq!(code, Some(1), "{e}");
+        assert!(e.contains("has no sha256_of_the_rest"), "{e}");
         std::fs::write(&file, original).unwrap();
     }
+    // Nor is a state (sealed as this program would) that drops the settings
+    // the run started with: strict resume cannot be switched off.
+    let state_path = c.join("state.json");
+    let original = std::fs::read_to_string(&state_path).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&original).unwrap();
+    v.as_object_mut().unwrap().remove("sha256_of_the_rest");
+    v["config_text"] = serde_json::Value::Null;
+    robocraft_env::fsutil::write_json_sealed(&state_path, &v).unwrap();
+    let (code, e) = resume(&c);
+    assert_eq!(code, Some(1), "{e}");
+    assert!(e.contains("records no config_text"), "{e}");
+    std::fs::write(&state_path, &original).unwrap();
+    // Nor another run's searcher snapshot, sealed as it is: run a's, at the
+    // version c's state points to, names run a.
+    let version = v["searcher_version"].as_u64().unwrap();
+    let name = |dir: &Path| dir.join("searcher").join(format!("{version:08}.json"));
+    let (ours, theirs) = (name(&c), name(&a));
+    let kept = std::fs::read(&ours).unwrap();
+    std::fs::copy(&theirs, &ours).unwrap();
+    let (code, e) = resume(&c);
+    assert_eq!(code, Some(1), "{e}");
+    assert!(e.contains("not to this run"), "{e}");
+    std::fs::write(&ours, kept).unwrap();
 
     // 6. The one setting a resume takes: what a diverging step does (a run
     // stopped by a diverging design could not go on otherwise).

@@ -52,7 +52,7 @@ fn exported_policy_acts_as_its_checkpoint() {
     let same = export(&full, &full);
     let e = String::from_utf8_lossy(&same.stderr);
     assert!(
-        !same.status.success() && e.contains("is the checkpoint being exported"),
+        !same.status.success() && e.contains("is the same path as the checkpoint"),
         "{e}"
     );
     assert!(full.join("optimizer.safetensors").exists());

@@ -1449,3 +1449,487 @@ fn run_ok(cwd: &Path, args: &[&str]) -> String {
     assert_eq!(o.code, Some(0), "{args:?} failed: {}", o.stderr);
     o.stderr
 }
+
+/// The file-safety classes of issue 45, as one table (case, arguments, the
+/// texts stderr must hold) run by one loop, each judged as the corpus above
+/// is (exit 1, no panic, no hang, the OS error once): symbolic links, named
+/// pipes, device nodes, a parent that is not a folder, an output that is its
+/// own input or an existing checkpoint/robot/model, injection characters,
+/// peeled and borrowed seals, huge sizes, and the silent cases made errors.
+/// The file the links point to is checked untouched at the end.
+#[test]
+fn file_safety_classes_give_clear_errors() {
+    if common::skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    let s = |p: &Path| p.display().to_string();
+    let at = |name: &str| s(&root.join(name));
+
+    // Fixtures: a checkpoint and its ONNX, a victim file and a link to it,
+    // a named pipe, a plain file (as a parent), an exported morphology.
+    let small = s(&common::small_policy(root, "small", 0));
+    run_ok(root, &["export", &small, "--onnx", &at("small.onnx")]);
+    let existing = s(&common::small_policy(root, "existing", 1));
+    let victim = root.join("victim.txt");
+    std::fs::write(&victim, "keep me").unwrap();
+    std::os::unix::fs::symlink(&victim, root.join("link")).unwrap();
+    let fifo = at("pipe");
+    let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success(), "mkfifo");
+    write(&root.join("plain"), "a file, not a folder");
+    write(&root.join("m_existing.xml"), "<mujoco/>");
+    run_ok(
+        root,
+        &["morph", "--robot", "bez2", "--out", &at("bez2.xml")],
+    );
+    let locked = root.join("locked");
+    std::fs::create_dir_all(&locked).unwrap();
+    std::os::unix::fs::symlink(&victim, locked.join("run.lock")).unwrap();
+    let bez1_xml = s(&robocraft_env::robots::assets_dir().join("robots/bez1/bez1.xml"));
+    let robot_folder = root.join("robot_folder");
+    std::fs::create_dir_all(&robot_folder).unwrap();
+    write(&robot_folder.join("profile.toml"), "name = \"x\"");
+
+    // An ONNX actor with a NaN weight (our exporter writes what it is given).
+    let nan_onnx = {
+        let mut agent = robocraft_agents::run::load_agent(Path::new(&small), None).unwrap();
+        agent.actor_mut().params_mut()[3] = f32::NAN;
+        let p = root.join("nan.onnx");
+        std::fs::write(&p, robocraft_onnx::export_actor(&agent).unwrap()).unwrap();
+        s(&p)
+    };
+    // Seals: a checkpoint whose agent.json lost its seal, one edited under
+    // it, a run's result.json and a grid's grid.json without one.
+    let edit_json = |dir: &str, file: &str, edit: &dyn Fn(&mut serde_json::Value)| {
+        let d = root.join(dir);
+        copy_dir(Path::new(&small), &d);
+        let p = d.join(file);
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        edit(&mut v);
+        std::fs::write(&p, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+        s(&d)
+    };
+    let peeled = edit_json("peeled", "agent.json", &|v| {
+        v.as_object_mut().unwrap().remove("sha256_of_the_rest");
+    });
+    let edited = edit_json("edited", "agent.json", &|v| v["n_updates"] = 99.into());
+    let unsealed_run = root.join("unsealed_run");
+    std::fs::create_dir_all(&unsealed_run).unwrap();
+    write(&unsealed_run.join("result.json"), "{\"robot\": \"bez1\"}");
+    let grid_toml = write(
+        &root.join("g.toml"),
+        "robots = [\"bez1\"]\nsearchers = [\"evo\"]\n",
+    );
+    run_ok(
+        root,
+        &["grid", &grid_toml, "--out", &at("grid"), "--dry-run"],
+    );
+    let grid_json = root.join("grid/grid.json");
+    let mut g: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&grid_json).unwrap()).unwrap();
+    g.as_object_mut().unwrap().remove("sha256_of_the_rest");
+    std::fs::write(&grid_json, g.to_string()).unwrap();
+    // Sizes and silent settings.
+    let distill_cfg = |name: &str, line: &str| {
+        write(
+            &root.join(format!("{name}.toml")),
+            &format!("robots = [\"bez1\"]\n{line}\n"),
+        )
+    };
+    let seeds: Vec<String> = (0..20_000).map(|i| i.to_string()).collect();
+    let huge_grid = write(
+        &root.join("huge_grid.toml"),
+        &format!(
+            "robots = [\"bez1\"]\nsearchers = [\"evo\"]\nseeds = [{}]\n",
+            seeds.join(", ")
+        ),
+    );
+    let no_latest = root.join("no_latest");
+    std::fs::create_dir_all(no_latest.join("checkpoints/round_0000")).unwrap();
+    let searcher_typo = write(
+        &root.join("searcher_typo.toml"),
+        "[searchers.cmaes]\nsigma_typo = 0.3\n",
+    );
+    let huge_buffer = write(
+        &root.join("huge_buffer.toml"),
+        "robots = [\"bez1\"]\n[trainer]\nbuffer_size = 1000000000000\n",
+    );
+
+    let v = |a: &[&str]| a.iter().map(|x| x.to_string()).collect::<Vec<String>>();
+    let link = at("link");
+    let table: Vec<(&str, Vec<String>, Vec<&str>)> = vec![
+        // Symbolic links.
+        (
+            "symlink: export --onnx a link",
+            v(&["export", &small, "--onnx", &link, "--force"]),
+            vec!["link", "symbolic link"],
+        ),
+        (
+            "symlink: distill into a folder whose run.lock links elsewhere",
+            v(&[
+                "distill",
+                "--teacher",
+                &small,
+                "--robots",
+                "bez1",
+                "--out",
+                &s(&locked),
+            ]),
+            vec!["run.lock", "symbolic link"],
+        ),
+        // Named pipes.
+        (
+            "fifo: export --onnx a named pipe",
+            v(&["export", &small, "--onnx", &fifo, "--force"]),
+            vec!["pipe", "named pipe"],
+        ),
+        (
+            "fifo: eval --starts a named pipe without a writer",
+            v(&[
+                "eval", "--robot", "bez1", "--policy", &small, "--starts", &fifo,
+            ]),
+            vec!["pipe", "JSON list"],
+        ),
+        // Device nodes.
+        (
+            "device: morph --out /dev/null",
+            v(&["morph", "--robot", "bez1", "--out", "/dev/null", "--force"]),
+            vec!["/dev/null", "a device"],
+        ),
+        (
+            "device: export --onnx /dev/null",
+            v(&["export", &small, "--onnx", "/dev/null"]),
+            vec!["/dev/null", "a device"],
+        ),
+        // A parent that cannot hold the output.
+        (
+            "parent: morph --out under a plain file",
+            v(&["morph", "--robot", "bez1", "--out", &at("plain/m.xml")]),
+            vec!["plain", "is a file, not a folder"],
+        ),
+        (
+            "parent: import-policy --out under a plain file",
+            v(&[
+                "import-policy",
+                &at("small.onnx"),
+                "--out",
+                &at("plain/ckpt"),
+            ]),
+            vec!["plain"],
+        ),
+        // An output that is the command's own input.
+        (
+            "same path: export --onnx into the checkpoint's weights",
+            v(&[
+                "export",
+                &small,
+                "--onnx",
+                &format!("{small}/weights.safetensors"),
+                "--force",
+            ]),
+            vec!["weights.safetensors", "inside the checkpoint"],
+        ),
+        (
+            "same path: export --out the checkpoint itself (through ..)",
+            v(&[
+                "export",
+                &small,
+                "--out",
+                &format!("{small}/../small"),
+                "--force",
+            ]),
+            vec!["the same path as the checkpoint"],
+        ),
+        (
+            "same path: morph --out the robot's own MJCF",
+            v(&["morph", "--robot", "bez1", "--out", &bez1_xml, "--force"]),
+            vec!["bez1.xml", "the robot's MJCF"],
+        ),
+        (
+            "same path: import-policy --out the ONNX file",
+            v(&[
+                "import-policy",
+                &at("small.onnx"),
+                "--out",
+                &at("small.onnx"),
+                "--force",
+            ]),
+            vec!["small.onnx", "the ONNX file"],
+        ),
+        // An existing checkpoint, robot or model, without --force.
+        (
+            "overwrite: export --out an existing checkpoint",
+            v(&["export", &small, "--out", &existing]),
+            vec!["existing", "--force"],
+        ),
+        (
+            "overwrite: import-policy --out an existing checkpoint",
+            v(&["import-policy", &at("small.onnx"), "--out", &existing]),
+            vec!["existing", "--force"],
+        ),
+        (
+            "overwrite: morph --out an existing file",
+            v(&["morph", "--robot", "bez1", "--out", &at("m_existing.xml")]),
+            vec!["m_existing.xml", "--force"],
+        ),
+        (
+            "overwrite: import --out an existing robot folder",
+            v(&[
+                "import",
+                &bez1_xml,
+                "--name",
+                "copy",
+                "--out",
+                &s(&robot_folder),
+            ]),
+            vec!["robot_folder", "--force"],
+        ),
+        // Injection characters.
+        (
+            "injection: grid --out a name with a newline and $()",
+            v(&[
+                "grid",
+                &grid_toml,
+                "--out",
+                &at("g\n$(touch injected)"),
+                "--backend",
+                "slurm",
+                "--dry-run",
+            ]),
+            vec!["cannot go into a Slurm script"],
+        ),
+        (
+            "injection: import --name with a newline and $()",
+            v(&[
+                "import",
+                &bez1_xml,
+                "--name",
+                "x\n$(touch injected)",
+                "--out",
+                &at("new_robot"),
+            ]),
+            vec!["a non-empty name of letters"],
+        ),
+        // Seals.
+        (
+            "seal: eval a checkpoint whose agent.json lost its seal",
+            v(&[
+                "eval",
+                "--robot",
+                "bez1",
+                "--policy",
+                &peeled,
+                "--episodes",
+                "1",
+            ]),
+            vec!["agent.json", "has no sha256_of_the_rest"],
+        ),
+        (
+            "seal: eval a checkpoint whose agent.json was edited",
+            v(&[
+                "eval",
+                "--robot",
+                "bez1",
+                "--policy",
+                &edited,
+                "--episodes",
+                "1",
+            ]),
+            vec!["agent.json", "was changed after this program wrote it"],
+        ),
+        (
+            "seal: report a result.json without a seal",
+            v(&["report", &s(&unsealed_run), "--out", &at("report")]),
+            vec!["result.json", "has no sha256_of_the_rest"],
+        ),
+        (
+            "seal: grid status of a grid.json without a seal",
+            v(&["grid", "status", &at("grid")]),
+            vec!["grid.json", "has no sha256_of_the_rest"],
+        ),
+        // Huge sizes.
+        (
+            "size: distill dataset_size 1e12",
+            v(&[
+                "distill",
+                "--teacher",
+                &small,
+                "--config",
+                &distill_cfg("d1", "dataset_size = 1000000000000"),
+                "--out",
+                &at("d1"),
+            ]),
+            vec!["dataset_size", "1000000000000", "1..=100000000"],
+        ),
+        (
+            "size: distill critic_warmup_steps 1e12",
+            v(&[
+                "distill",
+                "--teacher",
+                &small,
+                "--config",
+                &distill_cfg("d2", "critic_warmup_steps = 1000000000000"),
+                "--out",
+                &at("d2"),
+            ]),
+            vec!["critic_warmup_steps", "1..=100000000"],
+        ),
+        (
+            "size: distill num_envs 100000",
+            v(&[
+                "distill",
+                "--teacher",
+                &small,
+                "--config",
+                &distill_cfg("d3", "num_envs = 100000"),
+                "--out",
+                &at("d3"),
+            ]),
+            vec!["num_envs", "1..=1024"],
+        ),
+        (
+            "size: distill eval_episodes 1e9",
+            v(&[
+                "distill",
+                "--teacher",
+                &small,
+                "--config",
+                &distill_cfg("d4", "eval_episodes = 1000000000"),
+                "--out",
+                &at("d4"),
+            ]),
+            vec!["eval_episodes", "1..=100000"],
+        ),
+        (
+            "size: train buffer_size 1e12",
+            v(&["train", "--config", &huge_buffer, "--out", &at("t_huge")]),
+            vec!["trainer.buffer_size", "1..=100000000"],
+        ),
+        (
+            "size: a grid of 20000 cells",
+            v(&["grid", &huge_grid, "--out", &at("huge_grid"), "--dry-run"]),
+            vec!["20000 cells", "at most 10000"],
+        ),
+        (
+            "size: eval --envs 100000",
+            v(&[
+                "eval", "--robot", "bez1", "--policy", &small, "--envs", "100000",
+            ]),
+            vec!["--envs", "1..=1024"],
+        ),
+        (
+            "size: eval --starts an endless stream",
+            v(&[
+                "eval",
+                "--robot",
+                "bez1",
+                "--policy",
+                &small,
+                "--starts",
+                "/dev/zero",
+            ]),
+            vec!["/dev/zero", "larger than 512 MiB"],
+        ),
+        // Silent before.
+        (
+            "silent: distill over rounds without checkpoints/latest",
+            v(&[
+                "distill",
+                "--teacher",
+                &small,
+                "--robots",
+                "bez1",
+                "--out",
+                &s(&no_latest),
+            ]),
+            vec!["checkpoints/latest", "is missing", "round_0000"],
+        ),
+        (
+            "silent: morph --set one parameter twice",
+            v(&[
+                "morph",
+                "--robot",
+                "bez1",
+                "--set",
+                "knee.scale_z=1.1",
+                "--set",
+                "knee.scale_z=1.2",
+                "--out",
+                &at("twice.xml"),
+            ]),
+            vec!["knee.scale_z", "set twice"],
+        ),
+        (
+            "silent: an unknown [searchers.cmaes] key",
+            v(&[
+                "codesign",
+                "--robot",
+                "bez1",
+                "--config",
+                &searcher_typo,
+                "--out",
+                &at("c_typo"),
+            ]),
+            vec!["sigma_typo", "searchers.cmaes"],
+        ),
+        (
+            "silent: import-policy an ONNX actor with a NaN weight",
+            v(&["import-policy", &nan_onnx, "--out", &at("nan_ckpt")]),
+            vec!["NaN", "must be finite numbers"],
+        ),
+        (
+            "silent: render bez2's model as a morphology of bez1",
+            v(&[
+                "render",
+                "--robot",
+                "bez1",
+                "--morphology",
+                &at("bez2.xml"),
+                "--out",
+                &at("r.png"),
+            ]),
+            vec!["bez2.xml", "another robot's model"],
+        ),
+    ];
+    let mut failures = Vec::new();
+    for (k, (name, args, needles)) in table.iter().enumerate() {
+        let c = Case {
+            name: name.to_string(),
+            args: args.clone(),
+            needles: needles.iter().map(|n| n.to_string()).collect(),
+            timeout: 60,
+        };
+        let o = run_binary(root, &c.args, c.timeout, &format!("safety{k}"));
+        let verdict = judge(&c, &o);
+        println!(
+            "{:>5.1} s  {:<62} {}",
+            o.seconds,
+            c.name,
+            verdict
+                .as_deref()
+                .unwrap_or(o.stderr.lines().last().unwrap_or(""))
+        );
+        if let Some(v) = verdict {
+            failures.push(format!("{}: {v}\n    stderr: {}", c.name, o.stderr.trim()));
+        }
+    }
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep me");
+    assert!(!root.join("injected").exists(), "an injected command ran");
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink(),
+        "the link is still a link"
+    );
+    assert!(
+        failures.is_empty(),
+        "{} of {} cases failed:\n{}",
+        failures.len(),
+        table.len(),
+        failures.join("\n")
+    );
+}

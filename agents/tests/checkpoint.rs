@@ -246,11 +246,9 @@ fn mismatched_checkpoint_is_reported() {
         serde_json::from_str(&std::fs::read_to_string(small.path().join("agent.json")).unwrap())
             .unwrap();
     meta["files"]["weights.safetensors"] = small_meta["files"]["weights.safetensors"].clone();
-    std::fs::write(
-        dir.path().join("agent.json"),
-        serde_json::to_string(&meta).unwrap(),
-    )
-    .unwrap();
+    // Sealed again, as this program would write it: the shapes are what fail.
+    meta.as_object_mut().unwrap().remove("sha256_of_the_rest");
+    robocraft_env::fsutil::write_json_sealed(dir.path().join("agent.json"), &meta).unwrap();
     let e = err_text(checkpoint::load_agent(dir.path(), None));
     assert!(
         e.contains("actor.fc0.weight") && e.contains("[3, 4]") && e.contains("[3, 8]"),

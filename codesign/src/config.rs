@@ -302,6 +302,22 @@ impl CodesignConfig {
                 );
             }
         }
+        // Stated maxima, checked before anything is built: a slip (1e9 for
+        // 10) is an error naming the field, not hours of evaluations.
+        use robocraft_agents::run::limits::{MAX_ENVS, MAX_EPISODES};
+        for (name, v, max) in [
+            ("envs", self.envs as u64, MAX_ENVS),
+            ("threads", self.threads as u64, MAX_ENVS),
+            ("eval_episodes", self.eval_episodes as u64, MAX_EPISODES),
+            ("final_episodes", self.final_episodes as u64, MAX_EPISODES),
+            ("samples", self.samples as u64, MAX_EPISODES),
+            ("rounds", self.rounds as u64, MAX_EPISODES),
+            ("iterations", self.iterations as u64, MAX_EPISODES),
+        ] {
+            if v > max {
+                return bad(name, &v, &format!("must be in 1..={max}"));
+            }
+        }
         if self.buffer_size > self.rounds * self.samples {
             return bad(
                 "buffer_size",

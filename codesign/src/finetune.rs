@@ -164,8 +164,13 @@ impl FinetuneConfig {
                 &format!("must be in [1, finetune.steps = {}]", self.steps),
             );
         }
-        if self.replay_size == 0 {
-            return bad("replay_size", &0, "must be at least 1");
+        let most = robocraft_agents::run::limits::MAX_TRANSITIONS;
+        if self.replay_size == 0 || self.replay_size as u64 > most {
+            return bad(
+                "replay_size",
+                &self.replay_size,
+                &format!("must be in 1..={most}"),
+            );
         }
         if !(self.updates_per_step.is_finite() && self.updates_per_step > 0.0)
             || self.updates_per_step > 64.0

@@ -342,7 +342,7 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| EnvError::io(dir, e))?;
+    create_folder(dir)?;
     check_replaceable(path)?;
     let file_name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
     let nanos = std::time::SystemTime::now()
@@ -369,6 +369,24 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         EnvError::io(path, e)
+    })
+}
+
+/// Creates the folder `dir` (and its parents); where a part of it is a
+/// file, the error names that file rather than only "File exists".
+pub fn create_folder(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| {
+        let blocker = dir
+            .ancestors()
+            .find(|a| std::fs::metadata(a).is_ok_and(|m| !m.is_dir()));
+        match blocker {
+            Some(file) if !file.as_os_str().is_empty() => EnvError::Other(format!(
+                "{}: cannot be created: {} is a file, not a folder",
+                dir.display(),
+                file.display()
+            )),
+            _ => EnvError::io(dir, e),
+        }
     })
 }
 
@@ -402,7 +420,7 @@ impl RunLock {
     pub fn acquire(dir: impl AsRef<Path>) -> Result<RunLock> {
         use std::io::{Read, Seek};
         let dir = dir.as_ref();
-        std::fs::create_dir_all(dir).map_err(|e| EnvError::io(dir, e))?;
+        create_folder(dir)?;
         let path = dir.join(Self::FILE_NAME);
         // Opened without following a link and without truncating: a lock
         // file planted as a link to another file must not empty that file.

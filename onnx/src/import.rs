@@ -616,7 +616,11 @@ pub fn load_onnx_agent(onnx: &Path, options: &ImportOptions) -> Result<Agent> {
             path: PathBuf::from(onnx),
             error,
         })?;
-    let actor = read_actor(&bytes, onnx)?;
+    // The graph's errors name what is wrong in it; the file is named here.
+    let actor = read_actor(&bytes, onnx).map_err(|e| match e {
+        OnnxError::Graph(m) => OnnxError::Graph(format!("{}: {m}", onnx.display())),
+        e => e,
+    })?;
     let (obs, act) = (robocraft_env::fall_recovery::observation::OBS_DIM, 5);
     if actor.input != obs || actor.output != act {
         return Err(OnnxError::Graph(format!(

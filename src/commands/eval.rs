@@ -85,6 +85,8 @@ fn episode_rows(robot: &str, records: &[EpisodeRecord]) -> String {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    use robocraft_agents::run::limits::{MAX_ENVS, require_in_range};
+    require_in_range(&[("--envs", args.envs as u64, MAX_ENVS)])?;
     if args.starts.is_none() {
         super::rollout::check_episodes(args.episodes)?;
     }

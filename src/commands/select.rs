@@ -49,6 +49,8 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    use robocraft_agents::run::limits::{MAX_ENVS, require_in_range};
+    require_in_range(&[("--envs", args.envs as u64, MAX_ENVS)])?;
     if !(args.target.is_finite() && args.target > 0.0) {
         anyhow::bail!("--target {}: must be a positive number", args.target);
     }

@@ -273,17 +273,6 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
     let ckpt_root = dir.join("checkpoints");
     let latest_path = ckpt_root.join("latest");
     let rounds_there = rounds_in(&ckpt_root);
-    if !config_path.is_file() && !rounds_there.is_empty() {
-        return Err(AgentError::Config {
-            path: config_path,
-            message: format!(
-                "is missing, but {} holds rounds ({}): a distillation resumes only under the \
-                 settings it started with; restore the file, or distil into a new folder",
-                ckpt_root.display(),
-                rounds_there.join(", ")
-            ),
-        });
-    }
     if !latest_path.is_file() && !rounds_there.is_empty() {
         return Err(AgentError::checkpoint(
             &latest_path,
@@ -295,6 +284,17 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
                 rounds_there.last().map_or("round_0000", String::as_str)
             ),
         ));
+    }
+    if !config_path.is_file() && !rounds_there.is_empty() {
+        return Err(AgentError::Config {
+            path: config_path,
+            message: format!(
+                "is missing, but {} holds rounds ({}): a distillation resumes only under the \
+                 settings it started with; restore the file, or distil into a new folder",
+                ckpt_root.display(),
+                rounds_there.join(", ")
+            ),
+        });
     }
     if config_path.is_file() {
         // Only the number of rounds may change (grow) between sessions.

@@ -62,9 +62,14 @@ pub fn load_results(dirs: &[PathBuf]) -> Result<Vec<RunResult>, ReportError> {
                 });
             }
             // Sealed: a report shows a run's results as the run wrote them.
-            robocraft_env::fsutil::read_json_sealed(&path).map_err(|e| ReportError::Run {
-                path,
-                message: e.to_string(),
+            robocraft_env::fsutil::read_json_sealed(&path).map_err(|e| {
+                // The error names the file already; the report's error does too.
+                let text = e.to_string();
+                let prefix = format!("{}: ", path.display());
+                ReportError::Run {
+                    message: text.strip_prefix(&prefix).unwrap_or(&text).to_string(),
+                    path,
+                }
             })
         })
         .collect()

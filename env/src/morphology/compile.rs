@@ -143,12 +143,12 @@ impl DesignSpace {
                     .join(", ")
             };
             return Err(EnvError::Other(format!(
-                "{}: is not a morphology of robot '{}': its groups are [{}], the robot's [{}] (a \
-                 morphology changes sizes and gains, not which bodies and joints there are); give \
-                 the robot this model belongs to",
+                "{}: its link and joint groups are [{}], robot '{}' has [{}]: it is another \
+                 robot's model (a morphology changes sizes and gains, not which bodies and joints \
+                 there are); give the robot it belongs to",
                 path.display(),
-                self.profile().name,
                 names(&theirs),
+                self.profile().name,
                 names(self)
             )));
         }

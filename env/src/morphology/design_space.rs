@@ -219,7 +219,7 @@ impl DesignSpace {
                 return Err(EnvError::InvalidSetting {
                     name: name.into(),
                     value: format!("{first} and {v}"),
-                    allowed: "one value: the parameter is set twice".into(),
+                    allowed: "one value per parameter (it is set twice)".into(),
                 });
             }
             parsed.push((name.to_string(), v));
