@@ -56,8 +56,9 @@ fn text(o: &std::process::Output) -> String {
 
 /// A cell's result without its wall time.
 fn result_of(dir: &Path) -> serde_json::Value {
+    // Read through its seal (checked, then dropped: it covers the wall time).
     let mut v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
+        robocraft_env::fsutil::read_json_sealed(dir.join("result.json")).unwrap();
     v.as_object_mut().unwrap().remove("wall_seconds");
     v
 }

@@ -280,7 +280,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
                 "is missing, but the folder holds rounds ({}): this would restart from round 0 \
                  over them; restore it (its one line names the newest complete round, e.g. {}), \
                  or distil into a new folder",
-                rounds_there.join(", "),
+                list_rounds(&rounds_there),
                 rounds_there.last().map_or("round_0000", String::as_str)
             ),
         ));
@@ -292,7 +292,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
                 "is missing, but {} holds rounds ({}): a distillation resumes only under the \
                  settings it started with; restore the file, or distil into a new folder",
                 ckpt_root.display(),
-                rounds_there.join(", ")
+                list_rounds(&rounds_there)
             ),
         });
     }
@@ -375,12 +375,9 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
                 return Err(AgentError::checkpoint(
                     &latest_path,
                     format!(
-                        "names '{name}', which is not a round of this folder ({}); restore it",
-                        if rounds_there.is_empty() {
-                            "it has none".to_string()
-                        } else {
-                            rounds_there.join(", ")
-                        }
+                        "names '{name}', which is not a complete round of this folder (rounds: \
+                         {}); restore it",
+                        list_rounds(&rounds_there)
                     ),
                 ));
             }
@@ -631,8 +628,6 @@ fn label(
     Ok(labels)
 }
 
-/// Writes round `round`'s checkpoint beside its place, renames it in, then
-/// points `latest` at it and drops the previous round's dataset.
 /// The complete rounds under `root` (`round_<N>`, sorted; a `.partial`
 /// one is not complete).
 fn rounds_in(root: &Path) -> Vec<String> {
@@ -650,6 +645,19 @@ fn rounds_in(root: &Path) -> Vec<String> {
     rounds
 }
 
+/// The rounds for a message: all of a few, else the first and the last.
+fn list_rounds(rounds: &[String]) -> String {
+    match rounds {
+        [] => "none".to_string(),
+        [first, .., last] if rounds.len() > 3 => {
+            format!("{} rounds, {first} … {last}", rounds.len())
+        }
+        _ => rounds.join(", "),
+    }
+}
+
+/// Writes round `round`'s checkpoint beside its place, renames it in, then
+/// points `latest` at it and drops the previous round's dataset.
 fn save_round(
     student: &Agent,
     dataset: &ReplayBuffer,
