@@ -29,8 +29,8 @@ pub mod nn;
 pub mod run;
 
 pub use algorithm::{
-    Agent, AgentConfig, Algorithm, Batch, EntCoefLoss, PolicyHandle, ReplayBuffer, TaskRecord,
-    UpdateMetrics,
+    Agent, AgentConfig, Algorithm, Backend, Batch, DeviceKind, EntCoefLoss, PolicyHandle,
+    ReplayBuffer, TaskRecord, UpdateMetrics,
 };
 pub use error::{AgentError, Result};
 pub use run::{Progress, TrainConfig, Trainer, TrainerConfig, train};

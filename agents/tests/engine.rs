@@ -1,30 +1,17 @@
-//! The hand-written networks and update against candle's automatic
-//! differentiation, the joint forward pass against two separate passes, and
-//! the batch independence of acting.
+//! The fused passes' invariants: the joint forward pass against two
+//! separate passes, the row- and thread-split passes against one pass,
+//! Adam and the update on any thread count, and the batch independence of
+//! acting. (The fused passes against candle's autograd: the unit tests of
+//! `algorithm/candle/nets.rs` and `tests/backends.rs`.)
 
-use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robocraft_agents::algorithm::candle_ref::{CandleAgent, CandleMlp};
 use robocraft_agents::nn::brn::BrnConfig;
 use robocraft_agents::nn::{Adam, AdamConfig, Mlp, MlpCache, MlpSpec, Mode, SplitEvalCache};
-use robocraft_agents::{Agent, AgentConfig, Algorithm, Batch, PolicyHandle, ReplayBuffer};
+use robocraft_agents::{Agent, AgentConfig, Batch, PolicyHandle, ReplayBuffer};
 
 fn random(n: usize, rng: &mut ChaCha8Rng, scale: f32) -> Vec<f32> {
     (0..n).map(|_| rng.random_range(-scale..scale)).collect()
-}
-
-/// `|got − want| ≤ rel · max|want| + abs` element-wise.
-fn assert_close(what: &str, got: &[f32], want: &[f32], rel: f32) {
-    assert_eq!(got.len(), want.len(), "{what}: lengths differ");
-    let scale = want.iter().fold(0f32, |m, v| m.max(v.abs()));
-    let tol = rel * scale + 1e-7;
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!(
-            (g - w).abs() <= tol,
-            "{what}[{i}]: fused {g}, candle {w} (tolerance {tol:e}, scale {scale:e})"
-        );
-    }
 }
 
 fn spec(batch_norm: bool) -> MlpSpec {
@@ -33,73 +20,6 @@ fn spec(batch_norm: bool) -> MlpSpec {
         hidden: vec![24, 16],
         output: 3,
         batch_norm,
-    }
-}
-
-#[test]
-fn mlp_forward_and_backward_match_candle_autograd() {
-    for batch_norm in [false, true] {
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let brn = BrnConfig {
-            warmup_steps: 0,
-            ..BrnConfig::default()
-        };
-        let mut net = Mlp::new(spec(batch_norm), brn, &mut rng);
-        // Move the running statistics away from (0, 1) so that r and d are not trivial.
-        for v in net.stats_mut().iter_mut() {
-            *v = 0.5 + rng.random_range(0.0..1.0f32);
-        }
-        let rows = 19;
-        let x = random(rows * 7, &mut rng, 2.0);
-        let d_out = random(rows * 3, &mut rng, 1.0);
-        let mut reference = CandleMlp::from_mlp(&net, &Device::Cpu).unwrap();
-
-        for mode in [Mode::Train, Mode::Eval] {
-            let mut cache = MlpCache::default();
-            net.forward(&x, rows, mode, &mut cache, 1);
-            let mut grads = vec![0f32; net.num_params()];
-            let mut d_in = vec![0f32; rows * 7];
-            let g = (mode == Mode::Train).then_some(&mut grads[..]);
-            net.backward(&mut cache, &d_out, g, Some(&mut d_in), 1);
-
-            let xt = candle_core::Var::from_tensor(
-                &Tensor::from_slice(&x, (rows, 7), &Device::Cpu).unwrap(),
-            )
-            .unwrap();
-            let y = reference.forward(xt.as_tensor(), mode).unwrap();
-            let dt = Tensor::from_slice(&d_out, (rows, 3), &Device::Cpu).unwrap();
-            let store = (y.clone() * dt)
-                .unwrap()
-                .sum_all()
-                .unwrap()
-                .backward()
-                .unwrap();
-            let y = y.flatten_all().unwrap().to_vec1::<f32>().unwrap();
-            let tag = format!("batch_norm={batch_norm} {mode:?}");
-            assert_close(&format!("{tag} output"), cache.output(), &y, 1e-5);
-            let want_din = store
-                .get(xt.as_tensor())
-                .unwrap()
-                .flatten_all()
-                .unwrap()
-                .to_vec1::<f32>()
-                .unwrap();
-            assert_close(&format!("{tag} input gradient"), &d_in, &want_din, 1e-4);
-            if mode == Mode::Train {
-                assert_close(
-                    &format!("{tag} parameter gradients"),
-                    &grads,
-                    &reference.flat_grads(&store).unwrap(),
-                    1e-4,
-                );
-                assert_close(
-                    &format!("{tag} running statistics"),
-                    net.stats(),
-                    &reference.flat_stats().unwrap(),
-                    1e-5,
-                );
-            }
-        }
     }
 }
 
@@ -274,79 +194,6 @@ fn batch(rng: &mut ChaCha8Rng, rows: usize, o: usize, a: usize) -> Batch {
             .map(|_| if rng.random_bool(0.2) { 1.0 } else { 0.0 })
             .collect(),
     }
-}
-
-fn compare_updates(algorithm: Algorithm) {
-    let (o, a) = (6, 2);
-    let mut cfg = AgentConfig::for_algorithm(algorithm);
-    cfg.actor_hidden = vec![32, 16];
-    cfg.critic_hidden = vec![32, 16];
-    cfg.threads = 1;
-    cfg.brn.warmup_steps = 2;
-    let mut agent = Agent::new(cfg, o, vec![-1.0; a], vec![1.0; a]).unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(2);
-    for step in 0..6 {
-        let b = batch(&mut rng, 48, o, a);
-        let mut reference = CandleAgent::from_agent(&agent, &Device::Cpu).unwrap();
-        let mf = agent.update(&b).unwrap();
-        let mc = reference.update(&b).unwrap();
-        let tag = format!("{algorithm} update {step}");
-        assert!(
-            (mf.critic_loss - mc.critic_loss).abs() <= 1e-4 * mc.critic_loss.abs().max(1.0),
-            "{tag}: critic loss {mf:?} vs {mc:?}"
-        );
-        assert!(
-            (mf.mean_q - mc.mean_q).abs() <= 1e-4 * mc.mean_q.abs().max(1.0),
-            "{tag}: mean Q {mf:?} vs {mc:?}"
-        );
-        assert_eq!(
-            mf.actor_loss.is_some(),
-            mc.actor_loss.is_some(),
-            "{tag}: policy delay"
-        );
-        let (actor_g, critic_g) = agent.last_gradients();
-        let ref_g = reference.last_grads();
-        for (k, g) in critic_g.iter().enumerate() {
-            assert_close(
-                &format!("{tag} critic {k} gradients"),
-                g,
-                &ref_g.critics[k],
-                2e-4,
-            );
-            assert_close(
-                &format!("{tag} critic {k} statistics"),
-                agent.critics()[k].stats(),
-                &reference.critics()[k].flat_stats().unwrap(),
-                1e-5,
-            );
-        }
-        if let (Some(la), Some(lc)) = (mf.actor_loss, mc.actor_loss) {
-            assert!(
-                (la - lc).abs() <= 1e-4 * lc.abs().max(1.0),
-                "{tag}: actor loss {la} vs {lc}"
-            );
-            assert_close(
-                &format!("{tag} actor gradients"),
-                actor_g,
-                ref_g.actor.as_ref().unwrap(),
-                2e-4,
-            );
-            assert!(
-                (agent.ent_coef() - reference.ent_coef()).abs() < 1e-6,
-                "{tag}: α"
-            );
-        }
-    }
-}
-
-#[test]
-fn crossq_update_matches_candle_autograd() {
-    compare_updates(Algorithm::CrossQ);
-}
-
-#[test]
-fn sac_update_matches_candle_autograd() {
-    compare_updates(Algorithm::Sac);
 }
 
 #[test]

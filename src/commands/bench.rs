@@ -104,9 +104,13 @@ pub struct LearnerArgs {
     /// Seconds per measurement.
     #[arg(long, default_value_t = 3.0)]
     pub seconds: f64,
-    /// Skip the (slow) candle reference implementation.
+    /// Skip the candle backend (slower than the fused one on a CPU).
     #[arg(long)]
     pub no_candle: bool,
+    /// The candle backend's device: cpu, cuda or metal (the last two need
+    /// a build with `--features robocraft-agents/cuda` or `/metal`).
+    #[arg(long, default_value = "cpu", value_parser = parse_device)]
+    pub device: robocraft_agents::DeviceKind,
     /// Exit with an error when a target is missed.
     #[arg(long)]
     pub strict: bool,
@@ -140,6 +144,15 @@ const ENV_ROUNDS: usize = 20;
 
 /// 2-thread / 1-thread speed-up of the vector env the project aims for.
 const VECTOR_SPEEDUP_TARGET: f64 = 1.8;
+
+fn parse_device(s: &str) -> Result<robocraft_agents::DeviceKind, String> {
+    match s {
+        "cpu" => Ok(robocraft_agents::DeviceKind::Cpu),
+        "cuda" => Ok(robocraft_agents::DeviceKind::Cuda),
+        "metal" => Ok(robocraft_agents::DeviceKind::Metal),
+        _ => Err(format!("unknown device '{s}': use cpu, cuda or metal")),
+    }
+}
 
 /// Under `strict`, an error naming every missed target.
 fn fail_on_missed(targets: &[Target], strict: bool) -> anyhow::Result<()> {
@@ -178,6 +191,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 threads: a.threads,
                 seconds: a.seconds,
                 candle: !a.no_candle,
+                candle_device: a.device,
                 ..Default::default()
             };
             let bench = robocraft_agents::run::bench::learner_bench(&opts)?;

@@ -33,8 +33,12 @@
 //! On a policy-delay update the actor's training-mode pass, which needs
 //! only the actor and the batch, runs at the start beside that pass, one
 //! whole pass per thread ([`Mlp::forward_eval_beside_train`]).
-//! [`crate::algorithm::candle_ref`] holds the same
-//! update in candle's tensor ops, the reference the tests compare against.
+//!
+//! # Backends
+//! That is the `fused` backend, the default. With `backend = "candle"` the
+//! same update runs in candle's tensor ops with autograd on candle's
+//! `device` ([`crate::algorithm::candle`]), on the same [`AgentState`]:
+//! everything else (acting, imitation, checkpoints) is shared.
 
 use std::sync::{Arc, Mutex};
 
@@ -42,7 +46,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::algorithm::config::{AgentConfig, Algorithm};
+use crate::algorithm::candle::{CandleLearner, UpdateInputs};
+use crate::algorithm::config::{AgentConfig, Algorithm, Backend};
 use crate::algorithm::replay::Batch;
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
@@ -207,6 +212,14 @@ impl AgentState {
     }
 }
 
+/// What computes the updates (see [`Backend`]).
+enum Learner {
+    /// The fused passes, with the agent's [`Workspace`].
+    Fused,
+    /// candle on a device.
+    Candle(Box<CandleLearner>),
+}
+
 /// A SAC or CrossQ agent (see the module docs).
 pub struct Agent {
     config: AgentConfig,
@@ -227,6 +240,7 @@ pub struct Agent {
     actor_frozen: bool,
     actor_stats_frozen: bool,
     anchor: Option<Anchor>,
+    learner: Learner,
 }
 
 /// A training-mode pass of `net` over `rows` rows of `input` that leaves
@@ -383,6 +397,12 @@ impl Agent {
             Algorithm::CrossQ => CriticTargets::None,
         };
         let adam = config.adam();
+        let learner = match config.backend {
+            Backend::Fused => Learner::Fused,
+            Backend::Candle => Learner::Candle(Box::new(CandleLearner::new(
+                config.device.device("agent.device")?,
+            ))),
+        };
         let threads = resolve_threads(config.threads);
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -420,6 +440,7 @@ impl Agent {
             actor_frozen: false,
             actor_stats_frozen: false,
             anchor: None,
+            learner,
         })
     }
 
@@ -628,6 +649,9 @@ impl Agent {
     /// actor's (from the latest update that stepped the actor) and each
     /// critic's, in the layout of the networks' parameters.
     pub fn last_gradients(&self) -> (&[f32], [&[f32]; 2]) {
+        if let Learner::Candle(c) = &self.learner {
+            return c.last_gradients();
+        }
         (
             &self.ws.actor_grads,
             [&self.ws.critic_grads[0], &self.ws.critic_grads[1]],
@@ -734,7 +758,7 @@ impl Agent {
             ));
         }
         let pool = self.pool.clone();
-        let m = pool.install(|| self.update_inner(batch));
+        let m = pool.install(|| self.update_inner(batch))?;
         if !(m.critic_loss.is_finite() && m.actor_loss.is_none_or(f32::is_finite)) {
             return Err(AgentError::Other(format!(
                 "training diverged at update {}: critic loss {}, actor loss {:?} (lower the learning rate, or resume from an earlier checkpoint)",
@@ -744,7 +768,35 @@ impl Agent {
         Ok(m)
     }
 
-    fn update_inner(&mut self, batch: &Batch) -> UpdateMetrics {
+    /// The backend in use.
+    pub fn backend(&self) -> Backend {
+        match self.learner {
+            Learner::Fused => Backend::Fused,
+            Learner::Candle(_) => Backend::Candle,
+        }
+    }
+
+    fn update_inner(&mut self, batch: &Batch) -> Result<UpdateMetrics> {
+        if let Learner::Candle(learner) = &mut self.learner {
+            let actor_due = !self.actor_frozen
+                && self
+                    .state
+                    .n_updates
+                    .is_multiple_of(self.config.policy_delay() as u64);
+            let inputs = UpdateInputs {
+                config: &self.config,
+                act_dim: self.act_dim,
+                actor_due,
+                actor_stats_frozen: self.actor_stats_frozen,
+                anchor: self.anchor.as_mut().map(|a| (&mut a.actor, a.weight)),
+                threads: self.threads,
+            };
+            return learner.update(&mut self.state, batch, inputs);
+        }
+        Ok(self.fused_update(batch))
+    }
+
+    fn fused_update(&mut self, batch: &Batch) -> UpdateMetrics {
         // Small networks finish a pass faster than threads can hand work
         // over: below about a million multiply-adds per critic pass, run on
         // one thread (the results are the same either way).

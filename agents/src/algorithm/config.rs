@@ -11,6 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::algorithm::device::DeviceKind;
 use crate::error::{AgentError, Result};
 use crate::nn::adam::AdamConfig;
 use crate::nn::brn::BrnConfig;
@@ -70,6 +71,44 @@ pub enum EntCoefLoss {
     Log,
 }
 
+/// Which implementation computes an agent's updates. Both update the same
+/// state in the same way (to float rounding), so checkpoints, acting and
+/// finetuning do not depend on it; see `docs/candle_backend.md`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// The hand-written CPU passes of `nn/` (the fastest on a CPU).
+    #[default]
+    Fused,
+    /// candle's tensor operations with autograd, on `device`
+    /// ([`crate::algorithm::candle`]).
+    Candle,
+}
+
+impl std::fmt::Display for Backend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Backend::Fused => "fused",
+            Backend::Candle => "candle",
+        })
+    }
+}
+
+impl std::str::FromStr for Backend {
+    type Err = AgentError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "fused" => Ok(Backend::Fused),
+            "candle" => Ok(Backend::Candle),
+            _ => Err(AgentError::setting(
+                "backend",
+                s,
+                "must be 'fused' or 'candle'",
+            )),
+        }
+    }
+}
+
 /// Every setting of an [`crate::algorithm::agent::Agent`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -110,6 +149,11 @@ pub struct AgentConfig {
     pub threads: usize,
     /// Seed of the weight initialisation and of the update's noise.
     pub seed: u64,
+    /// What computes the updates: `fused` (default, CPU) or `candle`.
+    pub backend: Backend,
+    /// candle's device for `backend = "candle"`: `cpu` (default), `cuda`
+    /// or `metal` (each behind the cargo feature of its name).
+    pub device: DeviceKind,
 }
 
 impl Default for AgentConfig {
@@ -139,6 +183,8 @@ impl AgentConfig {
             brn: BrnConfig::default(),
             threads: 0,
             seed: 0,
+            backend: Backend::Fused,
+            device: DeviceKind::Cpu,
         }
     }
 
@@ -274,6 +320,13 @@ impl AgentConfig {
                 name("target_entropy"),
                 t,
                 "must be a finite number",
+            ));
+        }
+        if self.backend == Backend::Fused && self.device != DeviceKind::Cpu {
+            return Err(AgentError::setting(
+                name("device"),
+                self.device,
+                "the fused backend runs on the CPU only: use device = \"cpu\", or backend = \"candle\" for a GPU",
             ));
         }
         self.adam().validate(&name("adam"))?;

@@ -5,21 +5,23 @@
 //! paper's defaults) in [`AgentConfig`]; [`ReplayBuffer`] stores the
 //! transitions; [`PolicyHandle`] is a snapshot of the actor that acts on
 //! batches in evaluation threads while the agent keeps training; a
-//! [`TaskRecord`] says which task a policy was trained on. [`candle_ref`]
-//! is the same update in candle's tensor ops with autograd: the tests'
-//! reference for the fused kernels' gradients. [`ppo`] is PPO on candle,
-//! the policy-gradient agent.
+//! [`TaskRecord`] says which task a policy was trained on. The update runs
+//! on one of two backends ([`Backend`]): the fused CPU passes of `nn/`, or
+//! candle's tensor ops with autograd on a [`DeviceKind`] (`candle/`, one
+//! function per loss). [`ppo`] is PPO on candle, the policy-gradient agent.
 
 pub(crate) mod agent;
-pub mod candle_ref;
+pub(crate) mod candle;
 pub(crate) mod config;
+pub(crate) mod device;
 pub(crate) mod policy;
 pub mod ppo;
 pub(crate) mod replay;
 pub(crate) mod task;
 
 pub use agent::{Agent, CriticTargets, UpdateMetrics};
-pub use config::{AgentConfig, Algorithm, EntCoefLoss};
+pub use config::{AgentConfig, Algorithm, Backend, EntCoefLoss};
+pub use device::DeviceKind;
 pub use policy::PolicyHandle;
 pub use replay::{Batch, ReplayBuffer};
 pub use task::TaskRecord;

@@ -3,7 +3,8 @@
 //! machine, and the cost of acting, all measured in one run.
 //!
 //! Figures: CrossQ (fused learner) with the requested threads and with one;
-//! SAC (fused); CrossQ in candle's tensor ops ([`crate::algorithm::candle_ref`]); the
+//! SAC (fused); CrossQ on the candle backend ([`crate::algorithm::candle`],
+//! on `candle_device`), the same update from the same weights; the
 //! `gemm` rate on a 512³ product; the floating-point work of one CrossQ
 //! update and hence the rate the matrix products alone would allow; the
 //! time of one batched deterministic forward for 16 envs. Each learner
@@ -39,8 +40,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::algorithm::agent::Agent;
-use crate::algorithm::candle_ref::CandleAgent;
-use crate::algorithm::config::{AgentConfig, Algorithm};
+use crate::algorithm::config::{AgentConfig, Algorithm, Backend};
+use crate::algorithm::device::DeviceKind;
 use crate::algorithm::policy::PolicyHandle;
 use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::error::{AgentError, Result};
@@ -54,8 +55,10 @@ pub struct BenchOptions {
     pub threads: usize,
     /// Seconds per learner per round.
     pub seconds: f64,
-    /// Also time the candle reference (slow).
+    /// Also time the candle backend (slower on a CPU).
     pub candle: bool,
+    /// The candle backend's device.
+    pub candle_device: DeviceKind,
     /// Hidden layers of actor and critics.
     pub hidden: Vec<usize>,
     /// Minibatch size.
@@ -75,6 +78,7 @@ impl Default for BenchOptions {
             threads: 0,
             seconds: 3.0,
             candle: true,
+            candle_device: DeviceKind::Cpu,
             hidden: vec![512, 512, 256],
             batch_size: 256,
             obs_dim: 27,
@@ -415,7 +419,15 @@ pub fn learner_bench(opts: &BenchOptions) -> Result<LearnerBench> {
     let mut crossq_1t = agent(Algorithm::CrossQ, opts, 1)?;
     let mut sac = agent(Algorithm::Sac, opts, threads)?;
     let mut candle = if opts.candle {
-        Some(CandleAgent::from_agent(&crossq, &candle_core::Device::Cpu)?)
+        let mut cfg = crossq.config().clone();
+        cfg.backend = Backend::Candle;
+        cfg.device = opts.candle_device;
+        Some(Agent::new(
+            cfg,
+            opts.obs_dim,
+            vec![-1.0; opts.act_dim],
+            vec![1.0; opts.act_dim],
+        )?)
     } else {
         None
     };
@@ -778,7 +790,8 @@ impl fmt::Display for LearnerBench {
         if let Some(c) = self.candle_crossq_updates_per_s {
             writeln!(
                 f,
-                "  CrossQ (candle ops, autograd): {:7.1} updates/s (fused is {:.1}x faster; CANDLE_NUM_THREADS={})",
+                "  CrossQ (candle backend, {}):   {:7.1} updates/s (fused/candle = {:.2}; CANDLE_NUM_THREADS={})",
+                self.options.candle_device,
                 c,
                 self.crossq_updates_per_s / c,
                 self.candle_num_threads.as_deref().unwrap_or("unset")

@@ -153,7 +153,7 @@ impl PpoAgent {
                 high.len()
             )));
         }
-        let device = config.device.device()?;
+        let device = config.device.device("ppo.device")?;
         let act_dim = low.len();
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let mut head_bias = vec![0f32; 2 * act_dim];

@@ -15,42 +15,7 @@ pub enum Activation {
     Relu,
 }
 
-/// The candle device the networks live on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum DeviceKind {
-    /// The CPU.
-    Cpu,
-    /// The first CUDA GPU (needs a build with `--features cuda`).
-    Cuda,
-    /// The first Metal GPU (needs candle built with Metal support).
-    Metal,
-}
-
-impl DeviceKind {
-    /// The candle device, or an error saying which build feature it needs.
-    pub fn device(self) -> Result<candle_core::Device> {
-        let missing = |what: &str, how: &str, e: candle_core::Error| {
-            AgentError::setting(
-                "ppo.device",
-                what,
-                format!("this device cannot be opened ({e}); {how}, or use device = \"cpu\""),
-            )
-        };
-        match self {
-            DeviceKind::Cpu => Ok(candle_core::Device::Cpu),
-            DeviceKind::Cuda => candle_core::Device::new_cuda(0).map_err(|e| {
-                missing(
-                    "cuda",
-                    "build with `--features cuda` on a machine with a CUDA GPU",
-                    e,
-                )
-            }),
-            DeviceKind::Metal => candle_core::Device::new_metal(0)
-                .map_err(|e| missing("metal", "build candle with its `metal` feature on macOS", e)),
-        }
-    }
-}
+pub use crate::algorithm::device::DeviceKind;
 
 /// Every setting of PPO (see the module docs of [`crate::algorithm::ppo`]).
 ///

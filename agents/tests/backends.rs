@@ -1,0 +1,307 @@
+//! The two backends of the agent's update, `fused` and `candle` (on the
+//! CPU), against each other: from the same initial weights on the same
+//! batches they make the same updates (SAC and CrossQ; batch
+//! renormalisation in its warm-up and after; both entropy-loss forms;
+//! the policy delay; the finetuning anchor and frozen actor statistics);
+//! a checkpoint written under one resumes exactly under the other; and
+//! CrossQ on candle learns the pendulum swing-up.
+//!
+//! Tolerance: after 1 and after 10 updates every network tensor (weights,
+//! running statistics) agrees within `REL` of the tensor's largest
+//! magnitude, α within `REL` of α, the losses within `REL` of their size.
+//! The two compute the same formulas in different orders (candle's
+//! reductions and fused kernels round differently), and Adam's first steps
+//! divide each gradient by its own magnitude, so a last-bit difference in
+//! a near-zero gradient moves a weight by up to the learning rate: the
+//! comparison is on tensors' scale, not element by element.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robocraft_agents::nn::Mlp;
+use robocraft_agents::run::{self as eval, Restore, load_into, save_agent};
+use robocraft_agents::{
+    Agent, AgentConfig, Algorithm, Backend, Batch, EntCoefLoss, PolicyHandle, Trainer,
+    TrainerConfig, UpdateMetrics,
+};
+use robocraft_env::Env;
+use robocraft_env::tasks::Pendulum;
+use robocraft_env::vector::VectorEnv;
+
+/// Relative tolerance of the comparisons (see the module docs).
+const REL: f32 = 1e-4;
+
+const OBS: usize = 6;
+const ACT: usize = 2;
+
+fn random(n: usize, rng: &mut ChaCha8Rng, scale: f32) -> Vec<f32> {
+    (0..n).map(|_| rng.random_range(-scale..scale)).collect()
+}
+
+fn batch(rng: &mut ChaCha8Rng, rows: usize) -> Batch {
+    Batch {
+        rows,
+        obs: random(rows * OBS, rng, 1.0),
+        actions: random(rows * ACT, rng, 1.0),
+        rewards: random(rows, rng, 1.0),
+        next_obs: random(rows * OBS, rng, 1.0),
+        terminated: (0..rows)
+            .map(|_| if rng.random_bool(0.2) { 1.0 } else { 0.0 })
+            .collect(),
+    }
+}
+
+fn config(algorithm: Algorithm) -> AgentConfig {
+    let mut cfg = AgentConfig::for_algorithm(algorithm);
+    cfg.actor_hidden = vec![32, 16];
+    cfg.critic_hidden = vec![32, 16];
+    cfg.threads = 1;
+    // Warm-up (r = 1, d = 0) for the first 4 training passes, then the limits.
+    cfg.brn.warmup_steps = 4;
+    cfg.seed = 11;
+    cfg
+}
+
+fn pair(cfg: &AgentConfig) -> (Agent, Agent) {
+    let make = |backend| {
+        let mut c = cfg.clone();
+        c.backend = backend;
+        Agent::new(c, OBS, vec![-1.0; ACT], vec![1.0; ACT]).unwrap()
+    };
+    (make(Backend::Fused), make(Backend::Candle))
+}
+
+fn nets(agent: &Agent) -> Vec<(String, &Mlp)> {
+    let mut v = vec![("actor".to_string(), agent.actor())];
+    for (k, c) in agent.critics().iter().enumerate() {
+        v.push((format!("critic{k}"), c));
+    }
+    for (k, t) in agent.targets().into_iter().flatten().enumerate() {
+        v.push((format!("target{k}"), t));
+    }
+    v
+}
+
+/// Largest `|got − want|` over the tensor's largest `|want|`.
+fn relative_gap(got: &[f32], want: &[f32]) -> f32 {
+    assert_eq!(got.len(), want.len());
+    let scale = want.iter().fold(1e-6f32, |m, v| m.max(v.abs()));
+    let gap = got
+        .iter()
+        .zip(want)
+        .fold(0f32, |m, (g, w)| m.max((g - w).abs()));
+    gap / scale
+}
+
+/// Every tensor of every network of `candle` within `REL` of `fused`'s;
+/// returns the largest gap seen.
+fn assert_same_state(tag: &str, fused: &Agent, candle: &Agent) -> f32 {
+    let mut worst = 0f32;
+    for ((name, f), (_, c)) in nets(fused).into_iter().zip(nets(candle)) {
+        assert_eq!(f.bn_steps(), c.bn_steps(), "{tag}: {name}'s BRN clock");
+        for (what, fs, cs) in [("weights", f.params(), c.params()), ("stats", f.stats(), c.stats())] {
+            for slot in if what == "weights" { f.param_slots() } else { f.stat_slots() } {
+                let gap = relative_gap(&cs[slot.range()], &fs[slot.range()]);
+                worst = worst.max(gap);
+                assert!(
+                    gap <= REL,
+                    "{tag}: {name}.{} differs by {gap:e} of its scale",
+                    slot.name
+                );
+            }
+        }
+    }
+    let (fa, ca) = (fused.ent_coef(), candle.ent_coef());
+    assert!((fa - ca).abs() <= REL * fa, "{tag}: α {fa} vs {ca}");
+    assert_eq!(fused.n_updates(), candle.n_updates(), "{tag}: update count");
+    worst
+}
+
+fn assert_same_metrics(tag: &str, f: &UpdateMetrics, c: &UpdateMetrics) {
+    let close = |a: f32, b: f32| (a - b).abs() <= REL * a.abs().max(1.0);
+    assert!(close(f.critic_loss, c.critic_loss), "{tag}: critic loss {f:?} vs {c:?}");
+    assert!(close(f.mean_q, c.mean_q), "{tag}: mean Q {f:?} vs {c:?}");
+    assert_eq!(f.actor_loss.is_some(), c.actor_loss.is_some(), "{tag}: policy delay");
+    for (a, b) in [(f.actor_loss, c.actor_loss), (f.entropy, c.entropy), (f.ent_coef_loss, c.ent_coef_loss)] {
+        if let (Some(a), Some(b)) = (a, b) {
+            assert!(close(a, b), "{tag}: {f:?} vs {c:?}");
+        }
+    }
+}
+
+/// Ten updates of both backends on the same batches, compared after the
+/// first and the tenth; returns the largest relative gap.
+fn compare(tag: &str, cfg: &AgentConfig, prepare: impl Fn(&mut Agent)) -> f32 {
+    let (mut fused, mut candle) = pair(cfg);
+    assert_same_state(&format!("{tag}, initial"), &fused, &candle);
+    prepare(&mut fused);
+    prepare(&mut candle);
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut worst = 0f32;
+    for step in 1..=10 {
+        let b = batch(&mut rng, 48);
+        let mf = fused.update(&b).unwrap();
+        let mc = candle.update(&b).unwrap();
+        let tag = format!("{tag}, update {step}");
+        assert_same_metrics(&tag, &mf, &mc);
+        let (fg, [fc0, fc1]) = fused.last_gradients();
+        let (cg, [cc0, cc1]) = candle.last_gradients();
+        for (what, f, c) in [("actor", fg, cg), ("critic0", fc0, cc0), ("critic1", fc1, cc1)] {
+            if !f.is_empty() {
+                let gap = relative_gap(c, f);
+                assert!(gap <= 10.0 * REL, "{tag}: {what} gradients differ by {gap:e}");
+            }
+        }
+        if step == 1 || step == 10 {
+            worst = worst.max(assert_same_state(&tag, &fused, &candle));
+        }
+    }
+    println!("{tag}: largest relative gap {worst:e}");
+    worst
+}
+
+#[test]
+fn crossq_updates_agree_through_the_brn_warm_up_and_after() {
+    let cfg = config(Algorithm::CrossQ);
+    let gap = compare("CrossQ", &cfg, |_| {});
+    // The comparison can fail: another seed's agent is far off.
+    let (other, _) = pair(&AgentConfig {
+        seed: 12,
+        ..cfg.clone()
+    });
+    let (_, candle) = pair(&cfg);
+    assert!(relative_gap(other.actor().params(), candle.actor().params()) > 100.0 * REL);
+    assert!(gap <= REL);
+}
+
+#[test]
+fn sac_updates_agree_with_target_networks() {
+    compare("SAC", &config(Algorithm::Sac), |_| {});
+}
+
+#[test]
+fn updates_agree_with_the_log_entropy_loss_and_a_policy_delay_of_two() {
+    for algorithm in [Algorithm::CrossQ, Algorithm::Sac] {
+        let cfg = AgentConfig {
+            ent_coef_loss: EntCoefLoss::Log,
+            policy_delay: Some(2),
+            ..config(algorithm)
+        };
+        compare(&format!("{algorithm}, log α loss, delay 2"), &cfg, |_| {});
+    }
+}
+
+#[test]
+fn finetuning_updates_agree_with_the_anchor_and_frozen_actor_statistics() {
+    let cfg = AgentConfig {
+        policy_delay: Some(1),
+        ..config(Algorithm::CrossQ)
+    };
+    compare("CrossQ finetuning", &cfg, |agent| {
+        agent.set_learning_rates(3e-4, 1e-3);
+        agent.set_anchor(Some(0.5));
+        agent.set_actor_stats_frozen(true);
+    });
+    compare("CrossQ, frozen actor", &cfg, |agent| agent.set_actor_frozen(true));
+}
+
+/// Saves `from` after 5 updates, loads it into a fresh agent of the other
+/// backend, and checks that both act alike and that 3 more updates of
+/// each stay together.
+fn cross_load(algorithm: Algorithm, writer: Backend) {
+    let cfg = config(algorithm);
+    let (fused, candle) = pair(&cfg);
+    let (mut from, mut into) = match writer {
+        Backend::Fused => (fused, candle),
+        Backend::Candle => (candle, fused),
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    for _ in 0..5 {
+        from.update(&batch(&mut rng, 32)).unwrap();
+    }
+    let dir = tempfile::tempdir().unwrap();
+    save_agent(&from, dir.path()).unwrap();
+    load_into(&mut into, dir.path(), Restore::All).unwrap();
+    assert_ne!(from.backend(), into.backend());
+    let tag = format!("{algorithm} written by {writer}");
+    for ((name, a), (_, b)) in nets(&from).into_iter().zip(nets(&into)) {
+        assert_eq!(a.params(), b.params(), "{tag}: {name} weights");
+        assert_eq!(a.stats(), b.stats(), "{tag}: {name} statistics");
+    }
+    let obs = random(7 * OBS, &mut rng, 1.0);
+    for deterministic in [true, false] {
+        assert_eq!(
+            from.act(&obs, 7, deterministic).unwrap(),
+            into.act(&obs, 7, deterministic).unwrap(),
+            "{tag}: actions (deterministic: {deterministic})"
+        );
+    }
+    for step in 0..3 {
+        let b = batch(&mut rng, 32);
+        let (ma, mb) = (from.update(&b).unwrap(), into.update(&b).unwrap());
+        assert_same_metrics(&format!("{tag}, resumed update {step}"), &ma, &mb);
+    }
+    assert_same_state(&format!("{tag}, resumed"), &from, &into);
+}
+
+#[test]
+fn a_checkpoint_of_either_backend_resumes_exactly_under_the_other() {
+    for algorithm in [Algorithm::CrossQ, Algorithm::Sac] {
+        cross_load(algorithm, Backend::Fused);
+        cross_load(algorithm, Backend::Candle);
+    }
+}
+
+#[test]
+fn asking_for_a_gpu_names_the_setting_and_the_build_feature() {
+    for (device, feature) in [
+        (robocraft_agents::DeviceKind::Cuda, "cuda"),
+        (robocraft_agents::DeviceKind::Metal, "metal"),
+    ] {
+        let mut cfg = config(Algorithm::CrossQ);
+        cfg.device = device;
+        // The fused backend has no GPU path at all.
+        let err = Agent::new(cfg.clone(), OBS, vec![-1.0; ACT], vec![1.0; ACT]).err();
+        let msg = err.expect("fused on a GPU is refused").to_string();
+        assert!(msg.contains("agent.device") && msg.contains("fused"), "{msg}");
+        cfg.backend = Backend::Candle;
+        if cfg!(feature = "cuda") && device == robocraft_agents::DeviceKind::Cuda {
+            continue; // A CUDA build may well open the GPU.
+        }
+        let err = Agent::new(cfg, OBS, vec![-1.0; ACT], vec![1.0; ACT]).err();
+        let msg = err.expect("a build without the feature refuses").to_string();
+        assert!(msg.contains("agent.device") && msg.contains(feature), "{msg}");
+    }
+}
+
+#[test]
+fn crossq_on_candle_learns_the_pendulum_swing_up() {
+    // The budget and margin of `learning.rs`: 6000 env steps, [64, 64]
+    // networks, beating the random policy's mean return by 700 over 10 episodes.
+    let mut cfg = AgentConfig::for_algorithm(Algorithm::CrossQ);
+    cfg.actor_hidden = vec![64, 64];
+    cfg.critic_hidden = vec![64, 64];
+    cfg.threads = 1;
+    cfg.seed = 7;
+    cfg.backend = Backend::Candle;
+    let env = Pendulum::new().unwrap();
+    let space = env.action_space().clone();
+    let agent = Agent::new(cfg, 3, space.low.clone(), space.high.clone()).unwrap();
+    let venv = VectorEnv::new(vec![env], 1).unwrap();
+    let tc = TrainerConfig {
+        learning_starts: 500,
+        seed: 7,
+        ..TrainerConfig::default()
+    };
+    let mut trainer = Trainer::new(agent, venv, tc).unwrap();
+    trainer.run_steps(6000, &mut |_| {}).unwrap();
+    let mut eval_env = Pendulum::new().unwrap();
+    let policy = PolicyHandle::from_agent(trainer.agent(), 0);
+    let trained =
+        eval::mean(&eval::episode_returns(&mut eval_env, &mut policy.clone(), 10, 10_000).unwrap());
+    let random = eval::mean(&eval::random_returns(&mut eval_env, 10, 10_000).unwrap());
+    println!("CrossQ on candle: trained {trained:.1}, random {random:.1}");
+    assert!(
+        trained > random + 700.0 && trained > -400.0,
+        "CrossQ on candle: trained {trained:.1} vs random {random:.1}"
+    );
+}
