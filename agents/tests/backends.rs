@@ -305,3 +305,35 @@ fn crossq_on_candle_learns_the_pendulum_swing_up() {
         "CrossQ on candle: trained {trained:.1} vs random {random:.1}"
     );
 }
+
+/// candle on the first CUDA GPU against candle on the CPU: one update and
+/// ten, from the same weights on the same batches (`scripts/gpu_check.sh`
+/// runs it; only a build with `--features cuda` has it). cuBLAS sums in
+/// another order than gemm, hence the looser 1e-3.
+#[cfg(feature = "cuda")]
+#[test]
+fn candle_on_cuda_updates_as_candle_on_the_cpu() {
+    for algorithm in [Algorithm::CrossQ, Algorithm::Sac] {
+        let mut cfg = config(algorithm);
+        cfg.backend = Backend::Candle;
+        let mut cpu = Agent::new(cfg.clone(), OBS, vec![-1.0; ACT], vec![1.0; ACT]).unwrap();
+        cfg.device = robocraft_agents::DeviceKind::Cuda;
+        let mut gpu = Agent::new(cfg, OBS, vec![-1.0; ACT], vec![1.0; ACT]).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let mut worst = 0f32;
+        for step in 1..=10 {
+            let b = batch(&mut rng, 48);
+            cpu.update(&b).unwrap();
+            gpu.update(&b).unwrap();
+            if step == 1 || step == 10 {
+                for ((name, c), (_, g)) in nets(&cpu).into_iter().zip(nets(&gpu)) {
+                    let gap = relative_gap(g.params(), c.params())
+                        .max(relative_gap(g.stats(), c.stats()));
+                    worst = worst.max(gap);
+                    assert!(gap <= 1e-3, "{algorithm} update {step}: {name} differs by {gap:e}");
+                }
+            }
+        }
+        println!("{algorithm}: CUDA against CPU, largest relative gap {worst:e}");
+    }
+}
