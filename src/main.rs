@@ -72,6 +72,10 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    // candle's CPU threads, where the environment leaves them unset (see
+    // the function's docs for the measurements).
+    // SAFETY: no thread has started yet.
+    unsafe { robocraft_agents::algorithm::default_candle_threads() };
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo(a) => commands::demo::run(a),

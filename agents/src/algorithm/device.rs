@@ -52,3 +52,33 @@ impl DeviceKind {
         }
     }
 }
+
+/// Sets candle's CPU thread settings that the environment leaves unset:
+/// `CANDLE_NUM_THREADS=1` and `RAYON_NUM_THREADS` = the cores this process
+/// may use (rayon's own default, so rayon's pools do not change).
+///
+/// Why, measured on the shared two-core machine (CrossQ on candle at
+/// [512, 512, 256], batch 256, `docs/candle_backend.md`): candle 0.11
+/// asks for its thread count in every matrix product, and with
+/// `RAYON_NUM_THREADS` unset that re-reads `/proc/cpuinfo` each time (a
+/// fifth of the update); and its element-wise ops hand work to a pool of
+/// `CANDLE_NUM_THREADS − 1` threads that spin while they wait, which on
+/// cores other processes also use costs it a factor of eight (1.9 updates/s
+/// against 15.8 with the pool off). Element-wise ops on one thread, matrix
+/// products on every core, is the fastest of the settings measured.
+///
+/// # Safety
+/// It writes environment variables: call it before the process starts
+/// any thread (first thing in `main`), as no other thread may read the
+/// environment meanwhile.
+pub unsafe fn default_candle_threads() {
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        // SAFETY: the caller guarantees that no other thread runs.
+        unsafe { std::env::set_var("CANDLE_NUM_THREADS", "1") };
+    }
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        // SAFETY: as above.
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", cores.to_string()) };
+    }
+}

@@ -21,7 +21,7 @@ pub(crate) mod task;
 
 pub use agent::{Agent, CriticTargets, UpdateMetrics};
 pub use config::{AgentConfig, Algorithm, Backend, EntCoefLoss};
-pub use device::DeviceKind;
+pub use device::{DeviceKind, default_candle_threads};
 pub use policy::PolicyHandle;
 pub use replay::{Batch, ReplayBuffer};
 pub use task::TaskRecord;

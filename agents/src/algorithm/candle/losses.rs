@@ -22,9 +22,8 @@ pub(crate) fn soft_target(
 
 /// The critic loss `Σ_k ½ E[(Q_k(s, a) − y)²]`.
 pub(crate) fn critic_loss(q: &[Tensor; 2], target: &Tensor) -> Result<Tensor> {
-    let half_mse = |q: &Tensor| -> Result<Tensor> {
-        Ok(q.sub(target)?.sqr()?.mean_all()?.affine(0.5, 0.0)?)
-    };
+    let half_mse =
+        |q: &Tensor| -> Result<Tensor> { Ok(q.sub(target)?.sqr()?.mean_all()?.affine(0.5, 0.0)?) };
     Ok((half_mse(&q[0])? + half_mse(&q[1])?)?)
 }
 

@@ -9,6 +9,16 @@
 //! which is what the actor loss needs of the critics and what costs half
 //! the products).
 //!
+//! # Sums over rows
+//! candle's CPU backend sums over the first dimension with an index
+//! division per element, and the backward pass of every broadcast of a
+//! per-feature vector over the rows is such a sum: at [512, 512, 256] they
+//! took 40 % of an update. A trainable network therefore sums over rows
+//! and spreads a vector over rows as products with a vector of ones
+//! ([`Rows`]): gemm on the CPU, cuBLAS on a GPU, in both directions of the
+//! gradient. A frozen network broadcasts (its per-feature vectors need no
+//! gradient, so no backward sum follows).
+//!
 //! A training-mode pass does not write running statistics: it returns
 //! each BRN layer's batch mean and variance ([`BatchStats`]) for the
 //! caller to fold into the host network ([`fold_batch_stats`]) with the
@@ -37,6 +47,53 @@ pub(crate) struct Net {
     epsilon: f64,
     /// `(r_max, d_max)` of a training-mode pass (from the host's BRN clock).
     limits: (f32, f32),
+}
+
+/// Sums over and spreads along the rows of a batch (see the module docs).
+struct Rows {
+    /// rows × 1 ones.
+    column: Tensor,
+    /// 1 × rows ones, over the number of rows (so that a product is a mean).
+    mean_row: Tensor,
+    /// Whether to use the products (trainable) or broadcasts (frozen).
+    products: bool,
+}
+
+impl Rows {
+    fn new(rows: usize, device: &Device, products: bool) -> Result<Self> {
+        Ok(Self {
+            column: Tensor::ones((rows, 1), candle_core::DType::F32, device)?,
+            mean_row: Tensor::full(1.0 / rows as f32, (1, rows), device)?,
+            products,
+        })
+    }
+
+    /// The mean over rows of `x` (rows × n), as 1 × n.
+    fn mean(&self, x: &Tensor) -> Result<Tensor> {
+        if self.products {
+            Ok(self.mean_row.matmul(x)?)
+        } else {
+            Ok(x.mean_keepdim(0)?)
+        }
+    }
+
+    /// `x ⊙ a + c` for per-feature `a`, `c` (1 × n, or absent).
+    fn scale_shift(&self, x: &Tensor, a: Option<&Tensor>, c: &Tensor) -> Result<Tensor> {
+        if self.products {
+            let spread = |v: &Tensor| self.column.matmul(v);
+            let y = match a {
+                Some(a) => x.mul(&spread(a)?)?,
+                None => x.clone(),
+            };
+            Ok(y.add(&spread(c)?)?)
+        } else {
+            let y = match a {
+                Some(a) => x.broadcast_mul(a)?,
+                None => x.clone(),
+            };
+            Ok(y.broadcast_add(c)?)
+        }
+    }
 }
 
 /// The batch mean and (biased) variance of every BRN layer of a
@@ -88,27 +145,33 @@ impl Net {
         &self.stats[i.expect("every BRN layer's statistics are in the network's slots")]
     }
 
+    /// A per-feature parameter or statistic as 1 × n.
+    fn row(&self, t: &Tensor) -> Result<Tensor> {
+        Ok(t.unsqueeze(0)?)
+    }
+
     /// The output for the rows `x`, and in [`Mode::Train`] the batch statistics.
     pub fn forward(&self, x: &Tensor, mode: Mode) -> Result<(Tensor, BatchStats)> {
+        let rows = Rows::new(x.dim(0)?, x.device(), !self.vars.is_empty())?;
         let mut batch = Vec::new();
         let mut h = x.clone();
         if self.batch_norm {
-            h = self.brn("bn_in", &h, mode, &mut batch)?;
+            h = self.brn("bn_in", &h, mode, &rows, &mut batch)?;
         }
         for l in 0..self.hidden {
-            h = self.linear(&format!("fc{l}"), &h)?.relu()?;
+            h = self.linear(&format!("fc{l}"), &h, &rows)?.relu()?;
             if self.batch_norm {
-                h = self.brn(&format!("bn{l}"), &h, mode, &mut batch)?;
+                h = self.brn(&format!("bn{l}"), &h, mode, &rows, &mut batch)?;
             }
         }
-        Ok((self.linear("head", &h)?, batch))
+        Ok((self.linear("head", &h, &rows)?, batch))
     }
 
     /// `y = x·W + b`.
-    fn linear(&self, name: &str, x: &Tensor) -> Result<Tensor> {
+    fn linear(&self, name: &str, x: &Tensor, rows: &Rows) -> Result<Tensor> {
         let w = self.param(&format!("{name}.weight"));
-        let b = self.param(&format!("{name}.bias"));
-        Ok(x.matmul(w)?.broadcast_add(b)?)
+        let b = self.row(self.param(&format!("{name}.bias")))?;
+        rows.scale_shift(&x.matmul(w)?, None, &b)
     }
 
     /// Batch renormalisation (see `nn/brn.rs`). Training mode:
@@ -116,23 +179,33 @@ impl Net {
     /// the gradient; evaluation mode: `y = (x − μ) · γ / σ + β`. Both apply
     /// one per-feature scale and shift, so that the batch-sized work is two
     /// element-wise passes (plus the centring and the variance in training).
-    fn brn(&self, name: &str, x: &Tensor, mode: Mode, batch: &mut BatchStats) -> Result<Tensor> {
+    fn brn(
+        &self,
+        name: &str,
+        x: &Tensor,
+        mode: Mode,
+        rows: &Rows,
+        batch: &mut BatchStats,
+    ) -> Result<Tensor> {
         let eps = self.epsilon;
-        let gamma = self.param(&format!("{name}.scale"));
-        let beta = self.param(&format!("{name}.bias"));
-        let run_mean = self.stat(&format!("{name}.mean"));
-        let run_std = self.stat(&format!("{name}.var")).affine(1.0, eps)?.sqrt()?;
+        let gamma = self.row(self.param(&format!("{name}.scale")))?;
+        let beta = self.row(self.param(&format!("{name}.bias")))?;
+        let run_mean = self.row(self.stat(&format!("{name}.mean")))?;
+        let run_std = self
+            .row(self.stat(&format!("{name}.var")))?
+            .affine(1.0, eps)?
+            .sqrt()?;
         match mode {
             Mode::Eval => {
                 let a = gamma.div(&run_std)?;
                 let c = beta.sub(&run_mean.mul(&a)?)?;
-                Ok(x.broadcast_mul(&a)?.broadcast_add(&c)?)
+                rows.scale_shift(x, Some(&a), &c)
             }
             Mode::Train => {
                 let (r_max, d_max) = self.limits;
-                let mean = x.mean(0)?;
-                let centred = x.broadcast_sub(&mean)?;
-                let var = centred.sqr()?.mean(0)?;
+                let mean = rows.mean(x)?;
+                let centred = rows.scale_shift(x, None, &mean.neg()?)?;
+                let var = rows.mean(&centred.sqr()?)?;
                 let std = var.affine(1.0, eps)?.sqrt()?;
                 let r = std
                     .detach()
@@ -140,13 +213,13 @@ impl Net {
                     .clamp(1.0 / r_max as f64, r_max as f64)?;
                 let d = mean
                     .detach()
-                    .sub(run_mean)?
+                    .sub(&run_mean)?
                     .div(&run_std)?
                     .clamp(-d_max as f64, d_max as f64)?;
                 let a = gamma.mul(&r)?.div(&std)?;
-                let c = gamma.mul(&d)?.add(beta)?;
-                batch.push((mean.detach(), var.detach()));
-                Ok(centred.broadcast_mul(&a)?.broadcast_add(&c)?)
+                let c = gamma.mul(&d)?.add(&beta)?;
+                batch.push((mean.detach().squeeze(0)?, var.detach().squeeze(0)?));
+                rows.scale_shift(&centred, Some(&a), &c)
             }
         }
     }
@@ -269,7 +342,12 @@ mod tests {
                             .unwrap();
                     let (y, stats) = on_device.forward(xt.as_tensor(), mode).unwrap();
                     let dt = Tensor::from_slice(&d_out, (rows, output), &device).unwrap();
-                    let store = (y.clone() * dt).unwrap().sum_all().unwrap().backward().unwrap();
+                    let store = (y.clone() * dt)
+                        .unwrap()
+                        .sum_all()
+                        .unwrap()
+                        .backward()
+                        .unwrap();
                     fold_batch_stats(&mut candle_net, &stats).unwrap();
 
                     let mut fused = net.clone();
