@@ -98,8 +98,15 @@ fn assert_same_state(tag: &str, fused: &Agent, candle: &Agent) -> f32 {
     let mut worst = 0f32;
     for ((name, f), (_, c)) in nets(fused).into_iter().zip(nets(candle)) {
         assert_eq!(f.bn_steps(), c.bn_steps(), "{tag}: {name}'s BRN clock");
-        for (what, fs, cs) in [("weights", f.params(), c.params()), ("stats", f.stats(), c.stats())] {
-            for slot in if what == "weights" { f.param_slots() } else { f.stat_slots() } {
+        for (what, fs, cs) in [
+            ("weights", f.params(), c.params()),
+            ("stats", f.stats(), c.stats()),
+        ] {
+            for slot in if what == "weights" {
+                f.param_slots()
+            } else {
+                f.stat_slots()
+            } {
                 let gap = relative_gap(&cs[slot.range()], &fs[slot.range()]);
                 worst = worst.max(gap);
                 assert!(
@@ -118,10 +125,21 @@ fn assert_same_state(tag: &str, fused: &Agent, candle: &Agent) -> f32 {
 
 fn assert_same_metrics(tag: &str, f: &UpdateMetrics, c: &UpdateMetrics) {
     let close = |a: f32, b: f32| (a - b).abs() <= REL * a.abs().max(1.0);
-    assert!(close(f.critic_loss, c.critic_loss), "{tag}: critic loss {f:?} vs {c:?}");
+    assert!(
+        close(f.critic_loss, c.critic_loss),
+        "{tag}: critic loss {f:?} vs {c:?}"
+    );
     assert!(close(f.mean_q, c.mean_q), "{tag}: mean Q {f:?} vs {c:?}");
-    assert_eq!(f.actor_loss.is_some(), c.actor_loss.is_some(), "{tag}: policy delay");
-    for (a, b) in [(f.actor_loss, c.actor_loss), (f.entropy, c.entropy), (f.ent_coef_loss, c.ent_coef_loss)] {
+    assert_eq!(
+        f.actor_loss.is_some(),
+        c.actor_loss.is_some(),
+        "{tag}: policy delay"
+    );
+    for (a, b) in [
+        (f.actor_loss, c.actor_loss),
+        (f.entropy, c.entropy),
+        (f.ent_coef_loss, c.ent_coef_loss),
+    ] {
         if let (Some(a), Some(b)) = (a, b) {
             assert!(close(a, b), "{tag}: {f:?} vs {c:?}");
         }
@@ -145,10 +163,17 @@ fn compare(tag: &str, cfg: &AgentConfig, prepare: impl Fn(&mut Agent)) -> f32 {
         assert_same_metrics(&tag, &mf, &mc);
         let (fg, [fc0, fc1]) = fused.last_gradients();
         let (cg, [cc0, cc1]) = candle.last_gradients();
-        for (what, f, c) in [("actor", fg, cg), ("critic0", fc0, cc0), ("critic1", fc1, cc1)] {
+        for (what, f, c) in [
+            ("actor", fg, cg),
+            ("critic0", fc0, cc0),
+            ("critic1", fc1, cc1),
+        ] {
             if !f.is_empty() {
                 let gap = relative_gap(c, f);
-                assert!(gap <= 10.0 * REL, "{tag}: {what} gradients differ by {gap:e}");
+                assert!(
+                    gap <= 10.0 * REL,
+                    "{tag}: {what} gradients differ by {gap:e}"
+                );
             }
         }
         if step == 1 || step == 10 {
@@ -201,7 +226,9 @@ fn finetuning_updates_agree_with_the_anchor_and_frozen_actor_statistics() {
         agent.set_anchor(Some(0.5));
         agent.set_actor_stats_frozen(true);
     });
-    compare("CrossQ, frozen actor", &cfg, |agent| agent.set_actor_frozen(true));
+    compare("CrossQ, frozen actor", &cfg, |agent| {
+        agent.set_actor_frozen(true)
+    });
 }
 
 /// Saves `from` after 5 updates, loads it into a fresh agent of the other
@@ -262,14 +289,22 @@ fn asking_for_a_gpu_names_the_setting_and_the_build_feature() {
         // The fused backend has no GPU path at all.
         let err = Agent::new(cfg.clone(), OBS, vec![-1.0; ACT], vec![1.0; ACT]).err();
         let msg = err.expect("fused on a GPU is refused").to_string();
-        assert!(msg.contains("agent.device") && msg.contains("fused"), "{msg}");
+        assert!(
+            msg.contains("agent.device") && msg.contains("fused"),
+            "{msg}"
+        );
         cfg.backend = Backend::Candle;
         if cfg!(feature = "cuda") && device == robocraft_agents::DeviceKind::Cuda {
             continue; // A CUDA build may well open the GPU.
         }
         let err = Agent::new(cfg, OBS, vec![-1.0; ACT], vec![1.0; ACT]).err();
-        let msg = err.expect("a build without the feature refuses").to_string();
-        assert!(msg.contains("agent.device") && msg.contains(feature), "{msg}");
+        let msg = err
+            .expect("a build without the feature refuses")
+            .to_string();
+        assert!(
+            msg.contains("agent.device") && msg.contains(feature),
+            "{msg}"
+        );
     }
 }
 
@@ -330,10 +365,39 @@ fn candle_on_cuda_updates_as_candle_on_the_cpu() {
                     let gap = relative_gap(g.params(), c.params())
                         .max(relative_gap(g.stats(), c.stats()));
                     worst = worst.max(gap);
-                    assert!(gap <= 1e-3, "{algorithm} update {step}: {name} differs by {gap:e}");
+                    assert!(
+                        gap <= 1e-3,
+                        "{algorithm} update {step}: {name} differs by {gap:e}"
+                    );
                 }
             }
         }
         println!("{algorithm}: CUDA against CPU, largest relative gap {worst:e}");
     }
+}
+
+#[test]
+fn a_weights_only_load_runs_on_the_fused_cpu_path_whatever_trained_it() {
+    let mut cfg = config(Algorithm::CrossQ);
+    cfg.backend = Backend::Candle;
+    let agent = Agent::new(cfg, OBS, vec![-1.0; ACT], vec![1.0; ACT]).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    save_agent(&agent, dir.path()).unwrap();
+    // A checkpoint whose settings name a GPU this build cannot open.
+    let json = dir.path().join("agent.json");
+    let text = std::fs::read_to_string(&json).unwrap();
+    assert!(text.contains("\"device\": \"cpu\""), "{text}");
+    std::fs::write(
+        &json,
+        text.replace("\"device\": \"cpu\"", "\"device\": \"metal\""),
+    )
+    .unwrap();
+    let loaded = robocraft_agents::run::load_agent_weights(dir.path()).unwrap();
+    assert_eq!(loaded.backend(), Backend::Fused);
+    assert_eq!(loaded.actor().params(), agent.actor().params());
+    // A full load keeps the checkpoint's settings, so it names the device.
+    let err = robocraft_agents::run::load_agent(dir.path(), None)
+        .err()
+        .unwrap();
+    assert!(err.to_string().contains("metal"), "{err}");
 }

@@ -10,6 +10,7 @@ fn the_update_steps_account_for_its_products_and_its_time() {
         threads: 2,
         seconds: 0.05,
         candle: false,
+        candle_device: robocraft_agents::DeviceKind::Cpu,
         hidden: vec![64, 64],
         batch_size: 32,
         obs_dim: 7,

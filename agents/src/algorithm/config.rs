@@ -81,7 +81,7 @@ pub enum Backend {
     #[default]
     Fused,
     /// candle's tensor operations with autograd, on `device`
-    /// ([`crate::algorithm::candle`]).
+    /// (`agents/src/algorithm/candle/`).
     Candle,
 }
 

@@ -3,7 +3,7 @@
 //! machine, and the cost of acting, all measured in one run.
 //!
 //! Figures: CrossQ (fused learner) with the requested threads and with one;
-//! SAC (fused); CrossQ on the candle backend ([`crate::algorithm::candle`],
+//! SAC (fused); CrossQ on the candle backend (`algorithm/candle/`,
 //! on `candle_device`), the same update from the same weights; the
 //! `gemm` rate on a 512³ product; the floating-point work of one CrossQ
 //! update and hence the rate the matrix products alone would allow; the
@@ -30,7 +30,9 @@
 //!
 //! candle 0.11 runs its element-wise kernels on a thread pool that
 //! spin-waits for its workers; on a busy two-core machine that costs it a
-//! factor of about three, so measure it with `CANDLE_NUM_THREADS=1` too.
+//! factor of about eight, so `robocraft` sets `CANDLE_NUM_THREADS=1` where
+//! the environment leaves it unset
+//! ([`crate::algorithm::default_candle_threads`]; the figure prints it).
 
 use std::fmt;
 use std::time::Instant;

@@ -34,7 +34,8 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::algorithm::agent::Agent;
-use crate::algorithm::config::AgentConfig;
+use crate::algorithm::config::{AgentConfig, Backend};
+use crate::algorithm::device::DeviceKind;
 use crate::algorithm::policy::PolicyHandle;
 use crate::algorithm::replay::ReplayBuffer;
 use crate::algorithm::task::TaskRecord;
@@ -450,6 +451,12 @@ fn restored_agent(dir: &Path, threads: Option<usize>, what: Restore) -> Result<A
     if let Some(t) = threads {
         config.threads = t;
     }
+    if what == Restore::Weights {
+        // A weights-only load acts or is read, never trained: on the fused
+        // CPU path, so that a policy trained on a GPU loads where there is none.
+        config.backend = Backend::Fused;
+        config.device = DeviceKind::Cpu;
+    }
     let mut agent = Agent::new(
         config,
         meta.obs_dim,
@@ -569,7 +576,8 @@ pub fn load_policy(dir: &Path) -> Result<PolicyHandle> {
 }
 
 /// Loads the networks of `dir` into an agent with the checkpoint's settings
-/// (optimisers fresh).
+/// (optimisers fresh), on the fused CPU backend whatever backend and
+/// device trained it.
 pub fn load_agent_weights(dir: &Path) -> Result<Agent> {
     restored_agent(dir, Some(1), Restore::Weights)
 }
