@@ -3,8 +3,9 @@
 //! batches they make the same updates (SAC and CrossQ; batch
 //! renormalisation in its warm-up and after; both entropy-loss forms;
 //! the policy delay; the finetuning anchor and frozen actor statistics);
-//! a checkpoint written under one resumes exactly under the other; and
-//! CrossQ on candle learns the pendulum swing-up.
+//! a checkpoint written under one resumes exactly under the other; a
+//! weights-only load runs on the fused path. (CrossQ on candle learning the
+//! pendulum: `learning.rs`.)
 //!
 //! Tolerance: after 1 and after 10 updates every network tensor (weights,
 //! running statistics) agrees within `REL` of the tensor's largest
@@ -18,14 +19,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robocraft_agents::nn::Mlp;
-use robocraft_agents::run::{self as eval, Restore, load_into, save_agent};
-use robocraft_agents::{
-    Agent, AgentConfig, Algorithm, Backend, Batch, EntCoefLoss, PolicyHandle, Trainer,
-    TrainerConfig, UpdateMetrics,
-};
-use robocraft_env::Env;
-use robocraft_env::tasks::Pendulum;
-use robocraft_env::vector::VectorEnv;
+use robocraft_agents::run::{Restore, load_into, save_agent};
+use robocraft_agents::{Agent, AgentConfig, Algorithm, Backend, Batch, EntCoefLoss, UpdateMetrics};
 
 /// Relative tolerance of the comparisons (see the module docs).
 const REL: f32 = 1e-4;
@@ -306,39 +301,6 @@ fn asking_for_a_gpu_names_the_setting_and_the_build_feature() {
             "{msg}"
         );
     }
-}
-
-#[test]
-fn crossq_on_candle_learns_the_pendulum_swing_up() {
-    // The budget and margin of `learning.rs`: 6000 env steps, [64, 64]
-    // networks, beating the random policy's mean return by 700 over 10 episodes.
-    let mut cfg = AgentConfig::for_algorithm(Algorithm::CrossQ);
-    cfg.actor_hidden = vec![64, 64];
-    cfg.critic_hidden = vec![64, 64];
-    cfg.threads = 1;
-    cfg.seed = 7;
-    cfg.backend = Backend::Candle;
-    let env = Pendulum::new().unwrap();
-    let space = env.action_space().clone();
-    let agent = Agent::new(cfg, 3, space.low.clone(), space.high.clone()).unwrap();
-    let venv = VectorEnv::new(vec![env], 1).unwrap();
-    let tc = TrainerConfig {
-        learning_starts: 500,
-        seed: 7,
-        ..TrainerConfig::default()
-    };
-    let mut trainer = Trainer::new(agent, venv, tc).unwrap();
-    trainer.run_steps(6000, &mut |_| {}).unwrap();
-    let mut eval_env = Pendulum::new().unwrap();
-    let policy = PolicyHandle::from_agent(trainer.agent(), 0);
-    let trained =
-        eval::mean(&eval::episode_returns(&mut eval_env, &mut policy.clone(), 10, 10_000).unwrap());
-    let random = eval::mean(&eval::random_returns(&mut eval_env, 10, 10_000).unwrap());
-    println!("CrossQ on candle: trained {trained:.1}, random {random:.1}");
-    assert!(
-        trained > random + 700.0 && trained > -400.0,
-        "CrossQ on candle: trained {trained:.1} vs random {random:.1}"
-    );
 }
 
 /// candle on the first CUDA GPU against candle on the CPU: one update and

@@ -5,10 +5,13 @@
 //! up: about −150) and is above −400. The same holds with learning
 //! overlapped with simulation (`overlap`) and with two updates per env step.
 //! Overlapped training takes the same steps whether the vector env steps on
-//! the learner's thread pool or on its own workers.
+//! the learner's thread pool or on its own workers. CrossQ on the candle
+//! backend (CPU) learns it on the same budget and margin.
 
 use robocraft_agents::run as eval;
-use robocraft_agents::{Agent, AgentConfig, Algorithm, PolicyHandle, Trainer, TrainerConfig};
+use robocraft_agents::{
+    Agent, AgentConfig, Algorithm, Backend, PolicyHandle, Trainer, TrainerConfig,
+};
 use robocraft_env::Env;
 use robocraft_env::tasks::Pendulum;
 use robocraft_env::vector::VectorEnv;
@@ -21,7 +24,12 @@ fn learn(algorithm: Algorithm) -> (f64, f64) {
 }
 
 fn learn_with(algorithm: Algorithm, base: TrainerConfig) -> (f64, f64) {
+    learn_on(algorithm, Backend::Fused, base)
+}
+
+fn learn_on(algorithm: Algorithm, backend: Backend, base: TrainerConfig) -> (f64, f64) {
     let mut cfg = AgentConfig::for_algorithm(algorithm);
+    cfg.backend = backend;
     cfg.actor_hidden = vec![64, 64];
     cfg.critic_hidden = vec![64, 64];
     cfg.threads = 1;
@@ -43,7 +51,7 @@ fn learn_with(algorithm: Algorithm, base: TrainerConfig) -> (f64, f64) {
     let trained =
         eval::mean(&eval::episode_returns(&mut eval_env, &mut policy.clone(), 10, 10_000).unwrap());
     let random = eval::mean(&eval::random_returns(&mut eval_env, 10, 10_000).unwrap());
-    println!("{algorithm}: trained {trained:.1}, random {random:.1}");
+    println!("{algorithm} ({backend}): trained {trained:.1}, random {random:.1}");
     (trained, random)
 }
 
@@ -62,6 +70,15 @@ fn crossq_learns_the_pendulum_swing_up() {
     assert!(
         trained > random + MARGIN && trained > -400.0,
         "CrossQ: trained {trained:.1} vs random {random:.1}"
+    );
+}
+
+#[test]
+fn crossq_on_the_candle_backend_learns_the_pendulum_swing_up() {
+    let (trained, random) = learn_on(Algorithm::CrossQ, Backend::Candle, TrainerConfig::default());
+    assert!(
+        trained > random + MARGIN && trained > -400.0,
+        "CrossQ on candle: trained {trained:.1} vs random {random:.1}"
     );
 }
 

@@ -319,7 +319,7 @@ fn bad_ppo_settings_are_errors_that_name_the_field() {
             .expect("cuda")
             .to_string();
         assert!(
-            e.contains("ppo.device") && e.contains("--features cuda"),
+            e.contains("ppo.device") && e.contains("--features robocraft-agents/cuda"),
             "{e}"
         );
     }
