@@ -16,10 +16,11 @@ use robocraft_env::fall_recovery::generate_fall;
 use robocraft_env::fall_recovery::{
     FallConfig, FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions,
 };
-use robocraft_env::import::{self, ImportOptions, standing};
+use robocraft_env::import::{self, ImportOptions};
 use robocraft_env::morphology::DesignSpace;
 use robocraft_env::mujoco_rs::prelude::*;
 use robocraft_env::profile::SAGITTAL_JOINTS;
+use robocraft_env::standing;
 use robocraft_env::{CompiledRobot, Env, EnvError, RobotProfile, robots, sim};
 
 /// The bundled robot `name`, compiled once per test binary.
