@@ -301,13 +301,17 @@ fn changed_settings(old: &str, new: &str) -> Vec<(String, String, String)> {
 /// with the standard library's randomly keyed hasher, so that two runs
 /// (even of one config in one folder) never share one.
 fn new_run_id(config_text: &str, dir: &Path) -> String {
-    use std::hash::{BuildHasher, Hash, Hasher};
+    use std::hash::BuildHasher;
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos());
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    (config_text, dir, std::process::id(), nanos).hash(&mut h);
-    format!("{:016x}", h.finish())
+    let id = std::collections::hash_map::RandomState::new().hash_one((
+        config_text,
+        dir,
+        std::process::id(),
+        nanos,
+    ));
+    format!("{id:016x}")
 }
 
 /// Writes a searcher snapshot, sealed and bound to the run `run_id` (none:
