@@ -53,9 +53,15 @@ fn run_policies(run: &Path) -> anyhow::Result<(PathBuf, PathBuf)> {
         .map_err(|e| anyhow::anyhow!("{}: {e}", config_path.display()))?;
     let config: toml::Value =
         toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", config_path.display()))?;
+    // The run's own π0: never silently replaced by the shipped policy.
     let pi0 = match config.get("policy").and_then(|p| p.as_str()) {
         Some(p) if Path::new(p).join("agent.json").is_file() => PathBuf::from(p),
-        _ => robocraft_codesign::shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?,
+        Some(p) => anyhow::bail!(
+            "{}: the run's policy {p} is no longer a checkpoint folder (no agent.json); restore \
+             it to draw the run's get-ups",
+            config_path.display()
+        ),
+        None => robocraft_codesign::shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?,
     };
     let state = read_json(&run.join("state.json"))?;
     let pin = match state["policy"].as_str() {
