@@ -349,11 +349,12 @@ fn a_weights_only_load_runs_on_the_fused_cpu_path_whatever_trained_it() {
     let json = dir.path().join("agent.json");
     let text = std::fs::read_to_string(&json).unwrap();
     assert!(text.contains("\"device\": \"cpu\""), "{text}");
-    std::fs::write(
-        &json,
-        text.replace("\"device\": \"cpu\"", "\"device\": \"metal\""),
-    )
-    .unwrap();
+    // Edited and sealed again, as this program would have written it.
+    let mut edited: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_str(&text.replace("\"device\": \"cpu\"", "\"device\": \"metal\""))
+            .unwrap();
+    edited.remove(robocraft_env::fsutil::SEAL_KEY);
+    robocraft_env::fsutil::write_json_sealed(&json, &edited).unwrap();
     let loaded = robocraft_agents::run::load_agent_weights(dir.path()).unwrap();
     assert_eq!(loaded.backend(), Backend::Fused);
     assert_eq!(loaded.actor().params(), agent.actor().params());

@@ -8,7 +8,10 @@ use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
 /// An example's episodes: the robot and fall count of its command line
 /// (`[ROBOT] [EPISODES]`, sigmaban and 3 by default) and the env on them.
 // train_sac has a command line of its own.
-#[allow(dead_code)]
+#[allow(
+    dead_code,
+    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
+)]
 pub struct Episodes {
     pub robot: String,
     pub count: u64,
@@ -16,7 +19,10 @@ pub struct Episodes {
 }
 
 /// Reads the command line, says what `agent` is about to run, and builds the env.
-#[allow(dead_code)]
+#[allow(
+    dead_code,
+    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
+)]
 pub fn episodes_from_args(agent: &str) -> Result<Episodes, Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let robot = robot_name(args.next().unwrap_or_else(|| "sigmaban".into()));
@@ -60,7 +66,10 @@ pub fn describe_robot(name: &str) -> Result<String, robocraft_env::EnvError> {
 /// Whether the robot got up, the return and the length of an episode.
 // Each example compiles this module on its own; train_sac prints
 // evaluation summaries, not single episodes.
-#[allow(dead_code)]
+#[allow(
+    dead_code,
+    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
+)]
 pub fn outcome(r: &EpisodeRecord) -> String {
     let end = if r.unstable {
         ", ended by unstable physics"

@@ -16,7 +16,10 @@ pub fn exe() -> &'static str {
 /// observations and 5-d actions, saved untrained to `dir/name`; `seed`
 /// picks its initial weights.
 // Each test file compiles this module on its own, and not all of them use it.
-#[allow(dead_code)]
+#[allow(
+    dead_code,
+    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
+)]
 pub fn small_policy(dir: &Path, name: &str, seed: u64) -> PathBuf {
     let mut config = AgentConfig::crossq();
     config.actor_hidden = vec![64, 64];
@@ -42,7 +45,10 @@ pub fn skip_without(robot: &str) -> bool {
 }
 
 /// `out`, after checking that its command succeeded (its stderr otherwise).
-#[allow(dead_code)]
+#[allow(
+    dead_code,
+    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
+)]
 pub fn succeeded(out: std::process::Output) -> std::process::Output {
     assert!(
         out.status.success(),
@@ -52,7 +58,10 @@ pub fn succeeded(out: std::process::Output) -> std::process::Output {
     out
 }
 
-#[allow(dead_code)]
+#[allow(
+    dead_code,
+    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
+)]
 /// Starts the binary with `args` in `cwd`, its output to `<tag>.stdout` and `<tag>.stderr`.
 pub fn spawn(cwd: &Path, args: &[&str], tag: &str) -> Child {
     Command::new(exe())
@@ -65,7 +74,10 @@ pub fn spawn(cwd: &Path, args: &[&str], tag: &str) -> Child {
         .unwrap()
 }
 
-#[allow(dead_code)]
+#[allow(
+    dead_code,
+    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
+)]
 /// Waits for `child` (at most `secs`, then kills it and fails); its exit code.
 pub fn wait(child: &mut Child, secs: u64) -> Option<i32> {
     let t = Instant::now();
@@ -81,7 +93,10 @@ pub fn wait(child: &mut Child, secs: u64) -> Option<i32> {
     }
 }
 
-#[allow(dead_code)]
+#[allow(
+    dead_code,
+    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
+)]
 /// The stderr that [`spawn`] saved under `tag`.
 pub fn stderr(cwd: &Path, tag: &str) -> String {
     std::fs::read_to_string(cwd.join(format!("{tag}.stderr"))).unwrap_or_default()
@@ -89,7 +104,10 @@ pub fn stderr(cwd: &Path, tag: &str) -> String {
 
 /// Every scalar of a run folder but the wall-clock ones, as (tag, step,
 /// value bits), sorted: what TensorBoard plots.
-#[allow(dead_code)]
+#[allow(
+    dead_code,
+    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
+)]
 pub fn scalars(dir: &Path) -> Vec<(String, u64, u32)> {
     let mut v: Vec<_> = robocraft_agents::run::tensorboard::read_dir_scalars(dir)
         .unwrap()

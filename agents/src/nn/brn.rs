@@ -200,7 +200,7 @@ simd_kernel! {
 
 simd_kernel! {
     /// `dx = k (dy − m1 − x̂ m2)`, row by row, with `x̂` from `x`.
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments, reason = "the kernel's operands as slices and sizes, as gemm and BLAS take them: a struct would be built and unpacked on every call of the hot loop")]
     fn renorm_grad_rows(dy: &[f32], x: &[f32], rows: usize, mean: &[f32], inv_std: &[f32], k: &[f32], m1: &[f32], m2: &[f32], dx: &mut [f32]) {
         let n = k.len();
         let (mean, inv_std, m1, m2) = (&mean[..n], &inv_std[..n], &m1[..n], &m2[..n]);
@@ -217,7 +217,7 @@ simd_kernel! {
     /// followed by that ReLU's mask (the gradient is kept where `x > 0`),
     /// with the column sums of the result (the bias gradient of the linear
     /// layer below) in `sums`.
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments, reason = "the kernel's operands as slices and sizes, as gemm and BLAS take them: a struct would be built and unpacked on every call of the hot loop")]
     fn renorm_grad_rows_masked(dy: &[f32], x: &[f32], rows: usize, mean: &[f32], inv_std: &[f32], k: &[f32], m1: &[f32], m2: &[f32], dx: &mut [f32], sums: &mut [f32]) {
         let n = k.len();
         let (mean, inv_std, m1, m2, sums) = (&mean[..n], &inv_std[..n], &m1[..n], &m2[..n], &mut sums[..n]);
@@ -237,7 +237,10 @@ simd_kernel! {
 /// statistics and the `(r_max, d_max)` limits, writes the output `y`, keeps
 /// `μ_B, 1/σ_B, r, d` in `aux`, and updates the running mean and variance. `sums`, when given, are the column sums of `x`
 /// (computed by the caller's previous pass).
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the kernel's operands as slices and sizes, as gemm and BLAS take them: a struct would be built and unpacked on every call of the hot loop"
+)]
 pub fn forward_train(
     x: &[f32],
     rows: usize,
@@ -329,7 +332,10 @@ pub fn forward_eval(
 /// With `relu_bias_grad = Some(db)`, `x` is the output of a ReLU: `dx` is
 /// also taken through it, and its column sums (the bias gradient of the
 /// linear layer below) go to `db`.
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the kernel's operands as slices and sizes, as gemm and BLAS take them: a struct would be built and unpacked on every call of the hot loop"
+)]
 pub fn backward_train(
     dy: &[f32],
     x: &[f32],

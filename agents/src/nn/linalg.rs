@@ -25,7 +25,10 @@ use crate::nn::simd::simd_kernel;
 /// # Panics
 /// If a slice is shorter than its shape requires (a programming error: the
 /// callers size every buffer from the network's layout).
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "gemm's own argument list (m, n, k, the operands with their layouts, the destination, accumulate, threads)"
+)]
 pub fn matmul(
     m: usize,
     n: usize,

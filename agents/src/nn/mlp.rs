@@ -760,7 +760,10 @@ impl StatsRef<'_> {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the kernel's operands as slices and sizes, as gemm and BLAS take them: a struct would be built and unpacked on every call of the hot loop"
+)]
 fn forward_impl(
     spec: &MlpSpec,
     brn_cfg: &BrnConfig,
@@ -879,7 +882,10 @@ struct BrnCtx<'a> {
 /// BRN over `x` (rows × n) for the input or a hidden layer: batch statistics
 /// (which also move the running ones) in train mode, the running ones in eval
 /// mode. `sums` are `x`'s column sums when the ReLU pass computed them.
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the kernel's operands as slices and sizes, as gemm and BLAS take them: a struct would be built and unpacked on every call of the hot loop"
+)]
 fn brn_forward(
     x: &[f32],
     rows: usize,

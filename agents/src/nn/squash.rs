@@ -72,7 +72,10 @@ pub fn deterministic(raw: &[f32], rows: usize, act_dim: usize, actions: &mut [f3
 /// actions (`d_actions`, rows × A) and to each row's log-probability (the
 /// same `d_log_prob` for every row, as in a mean), writes the gradient with
 /// respect to the actor output (rows × 2A).
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the kernel's operands as slices and sizes, as gemm and BLAS take them: a struct would be built and unpacked on every call of the hot loop"
+)]
 pub fn backward(
     raw: &[f32],
     eps: &[f32],

@@ -693,7 +693,10 @@ fn mean_recent<E: robocraft_env::Env + 'static>(t: &Trainer<E>) -> Option<f64> {
     (!r.is_empty()).then(|| r.iter().map(|e| e.ret).sum::<f64>() / r.len() as f64)
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the summary's fields, each computed by a different stage of the run"
+)]
 fn summary_of(
     run_dir: &Path,
     start: Instant,
