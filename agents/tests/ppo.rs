@@ -146,6 +146,48 @@ fn a_saved_and_resumed_trainer_takes_the_updates_of_an_uninterrupted_one() {
     );
 }
 
+/// `ppo.json` is sealed: an edit or a deleted seal is refused, naming the
+/// file; a version 1 file (written unsealed, before the seal) still loads.
+#[test]
+fn a_ppo_checkpoint_is_read_only_as_it_was_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("ckpt");
+    let mut trainer = pendulum_trainer(small_pendulum_config(5), 2);
+    trainer.run_rollout().unwrap();
+    trainer.save(&dir).unwrap();
+    let meta_path = dir.join(eval::PPO_META);
+    let written = std::fs::read_to_string(&meta_path).unwrap();
+    let mut object: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_str(&written).unwrap();
+    assert_eq!(object["version"], 2);
+    eval::load_ppo_agent(&dir, None).unwrap();
+    let refused = |text: String, what: &str| {
+        std::fs::write(&meta_path, text).unwrap();
+        let err = eval::load_ppo_agent(&dir, None)
+            .err()
+            .expect(what)
+            .to_string();
+        assert!(err.contains("ppo.json"), "{what}: {err}");
+    };
+    // An edit under the seal.
+    refused(
+        written.replace("\"n_updates\": ", "\"n_updates\": 1"),
+        "an edited ppo.json",
+    );
+    // The seal peeled off.
+    let seal = object.remove(robocraft_env::fsutil::SEAL_KEY).unwrap();
+    assert!(seal.is_string());
+    refused(
+        serde_json::to_string_pretty(&object).unwrap(),
+        "a peeled seal",
+    );
+    // A version 1 file has no seal and is read as it is.
+    object.insert("version".into(), 1.into());
+    std::fs::write(&meta_path, serde_json::to_string_pretty(&object).unwrap()).unwrap();
+    let old = eval::load_ppo_agent(&dir, None).unwrap();
+    assert_eq!(old.n_updates(), trainer.agent().n_updates());
+}
+
 #[test]
 fn the_ppo_actor_started_from_a_crossq_or_sac_actor_acts_as_it_does() {
     use robocraft_agents::{Agent, AgentConfig, PolicyHandle};

@@ -411,7 +411,7 @@ pub(crate) fn check_header(path: &Path, format: &str, expected: &str, version: u
 }
 
 /// [`check_header`] for a file of which this build reads the versions `reads`.
-fn check_header_of(
+pub(crate) fn check_header_of(
     path: &Path,
     format: &str,
     expected: &str,

@@ -388,11 +388,9 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
     };
     let (mut student, mut dataset, mut state) = match &latest {
         Some(at) => {
-            let state: DistillState = serde_json::from_str(
-                &std::fs::read_to_string(at.join("distill.json"))
-                    .map_err(|e| AgentError::io(at.join("distill.json"), e))?,
-            )
-            .map_err(|e| AgentError::checkpoint(at.join("distill.json"), e.to_string()))?;
+            // Sealed: a round's state is resumed only as this program wrote it.
+            let state: DistillState =
+                robocraft_env::fsutil::read_json_sealed(at.join("distill.json"))?;
             let student = checkpoint::load_agent(at, Some(config.student.threads))?;
             let dataset = checkpoint::load_dataset(at, obs_dim, space.dim())?;
             (student, dataset, state)
@@ -671,8 +669,7 @@ fn save_round(
     let _ = std::fs::remove_dir_all(&tmp);
     checkpoint::save_agent(student, &tmp)?;
     checkpoint::save_dataset(dataset, &tmp)?;
-    let json = serde_json::to_string_pretty(state).map_err(|e| AgentError::Other(e.to_string()))?;
-    robocraft_env::fsutil::write_atomic(tmp.join("distill.json"), json.as_bytes())?;
+    robocraft_env::fsutil::write_json_sealed(tmp.join("distill.json"), state)?;
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::rename(&tmp, &dir).map_err(|e| AgentError::io(&dir, e))?;
     let previous = std::fs::read_to_string(root.join("latest")).ok();

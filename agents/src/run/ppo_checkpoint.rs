@@ -29,9 +29,15 @@ use crate::algorithm::ppo::{DeviceKind, Net, ObsNormalizer, PpoAgent, PpoConfig}
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
 use crate::run::checkpoint::{
-    TensorFile, TensorSet, VERSION, check_header, read_json, read_verified,
+    TensorFile, TensorSet, VERSION, check_header, check_header_of, read_json, read_verified,
 };
 use crate::run::ppo_trainer::{PpoTrainer, PpoTrainerState};
+
+/// The version of `ppo.json` this code writes: 2, sealed (see
+/// `robocraft_env::fsutil`). Version 1, written without a seal before
+/// seals reached PPO checkpoints, is still read; a version 2 file without
+/// its seal is refused.
+pub const PPO_VERSION: u32 = 2;
 
 /// The `format` field of `ppo.json`.
 pub const PPO_FORMAT: &str = "robocraft-ppo";
@@ -112,7 +118,7 @@ pub fn save_ppo_agent(agent: &PpoAgent, dir: &Path) -> Result<()> {
     files.insert(OPTIMIZER.to_string(), optim.write(&dir.join(OPTIMIZER))?);
     let meta = PpoMeta {
         format: PPO_FORMAT.into(),
-        version: VERSION,
+        version: PPO_VERSION,
         config: agent.config().clone(),
         obs_dim: agent.obs_dim(),
         action_low: agent.action_low().to_vec(),
@@ -124,16 +130,26 @@ pub fn save_ppo_agent(agent: &PpoAgent, dir: &Path) -> Result<()> {
         files,
         task: agent.task().cloned(),
     };
-    let json = serde_json::to_string_pretty(&meta).map_err(|e| AgentError::Other(e.to_string()))?;
-    robocraft_env::fsutil::write_atomic(dir.join(PPO_META), json.as_bytes())?;
+    // Sealed: the checkpoint's description (and the hashes of its tensor
+    // files in it) is read only as this program wrote it.
+    robocraft_env::fsutil::write_json_sealed(dir.join(PPO_META), &meta)?;
     Ok(())
 }
 
 /// Reads and checks `ppo.json`.
 pub fn read_ppo_meta(dir: &Path) -> Result<PpoMeta> {
     let path = dir.join(PPO_META);
-    let meta: PpoMeta = read_json(&path)?;
-    check_header(&path, &meta.format, PPO_FORMAT, meta.version)?;
+    // Read for its errors (not found, malformed) first, then for its seal.
+    let _: serde_json::Value = read_json(&path)?;
+    let meta: PpoMeta =
+        robocraft_env::fsutil::read_json_sealed_since(&path, "version", PPO_VERSION.into())?;
+    check_header_of(
+        &path,
+        &meta.format,
+        PPO_FORMAT,
+        meta.version,
+        &[1, PPO_VERSION],
+    )?;
     meta.config
         .validate("config")
         .map_err(|e| AgentError::checkpoint(&path, e.to_string()))?;
