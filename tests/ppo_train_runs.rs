@@ -152,3 +152,78 @@ fn a_bad_ppo_setting_is_an_error_naming_it() {
     let e = stderr(root, "unknown");
     assert!(e.contains("'ppo'"), "{e}");
 }
+
+/// A PPO checkpoint runs where a SAC or CrossQ one does: `eval` loads it
+/// (its observation convention checked from `ppo.json`), and two of its
+/// checkpoints, of other weights, score differently on the same falls.
+#[test]
+fn eval_runs_a_ppo_checkpoint() {
+    if common::skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    std::fs::write(root.join("cfg.toml"), config(800)).unwrap();
+    let mut t = spawn(
+        root,
+        &[
+            "train",
+            "--algorithm",
+            "ppo",
+            "--config",
+            "cfg.toml",
+            "--out",
+            "run",
+        ],
+        "train",
+    );
+    assert_eq!(wait(&mut t, 300), Some(0), "{}", stderr(root, "train"));
+    let mut returns = Vec::new();
+    for (tag, ckpt) in [
+        ("final", "run/final"),
+        ("early", "run/checkpoints/step_0000000400"),
+    ] {
+        let csv = format!("{tag}.csv");
+        let mut e = spawn(
+            root,
+            &[
+                "eval",
+                "--policy",
+                ckpt,
+                "--robot",
+                "bez1",
+                "--episodes",
+                "3",
+                "--seed",
+                "11",
+                "--episodes-csv",
+                &csv,
+            ],
+            tag,
+        );
+        assert_eq!(wait(&mut e, 300), Some(0), "{}", stderr(root, tag));
+        let text = std::fs::read_to_string(root.join(&csv)).unwrap();
+        assert_eq!(text.lines().count(), 4, "a header and 3 episodes: {text}");
+        returns.push(text);
+    }
+    assert_ne!(returns[0], returns[1], "other weights, other episodes");
+    // A convention the checkpoint was not trained with is refused, as for CrossQ.
+    let mut m = spawn(
+        root,
+        &[
+            "eval",
+            "--policy",
+            "run/final",
+            "--robot",
+            "bez1",
+            "--episodes",
+            "1",
+            "--observation",
+            "delayed",
+        ],
+        "mismatch",
+    );
+    assert_ne!(wait(&mut m, 120), Some(0));
+    let e = stderr(root, "mismatch");
+    assert!(e.contains("observation") && e.contains("delayed"), "{e}");
+}

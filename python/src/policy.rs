@@ -38,7 +38,8 @@ fn parse_observation(name: &str) -> PyResult<ObservationConvention> {
 
 #[pymethods]
 impl RustPolicy {
-    /// Loads the actor of a checkpoint folder (holding `agent.json`) or an
+    /// Loads the actor of a checkpoint folder (SAC/CrossQ's `agent.json` or
+    /// PPO's `ppo.json`) or an
     /// `.onnx` file (its output times `action_scale` is the env's action;
     /// it expects observations of `observation`'s convention). `seed`
     /// seeds the stochastic actions' noise.
@@ -46,9 +47,14 @@ impl RustPolicy {
     #[pyo3(signature = (path, seed=0, action_scale=2.0 * std::f32::consts::PI, observation="reference"))]
     fn new(path: PathBuf, seed: u64, action_scale: f32, observation: &str) -> PyResult<Self> {
         if path.is_dir() {
-            let agent = load_agent_weights(&path).map_err(agent_err)?;
+            // A PPO checkpoint samples with its own generator.
+            let handle = if robocraft_agents::run::is_ppo_checkpoint(&path) {
+                robocraft_agents::run::load_policy(&path).map_err(agent_err)?
+            } else {
+                PolicyHandle::from_agent(&load_agent_weights(&path).map_err(agent_err)?, seed)
+            };
             return Ok(Self {
-                handle: PolicyHandle::from_agent(&agent, seed),
+                handle,
                 observation: checkpoint_observation(&path).map_err(agent_err)?,
                 checkpoint: Some(path.clone()),
                 source: path,

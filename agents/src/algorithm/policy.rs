@@ -1,6 +1,7 @@
 //! [`PolicyHandle`]: a snapshot of an agent's actor that acts on batches of
 //! observations and can be cloned into evaluation threads while the agent
-//! keeps training.
+//! keeps training: a SAC/CrossQ actor (the fused network) or a PPO agent
+//! (its observation normaliser and actor, on candle's CPU device).
 //!
 //! It implements the workspace's one policy trait, [`robocraft_env::Policy`]
 //! (deterministic actions, the mode of the policy, unless made
@@ -14,14 +15,26 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::algorithm::agent::Agent;
+use crate::algorithm::ppo::PpoAgent;
 use crate::error::{AgentError, Result};
 use crate::nn::mlp::{Mlp, MlpCache};
 use crate::nn::squash;
 
+/// The actor a [`PolicyHandle`] acts with.
+#[derive(Clone)]
+enum Actor {
+    /// A SAC/CrossQ actor: the fused network with its tanh-squashed head.
+    Fused(Arc<Mlp>),
+    /// A PPO agent, which normalises the observations itself and acts in
+    /// env units; behind a lock, as sampling moves its generator.
+    Ppo(Arc<Mutex<PpoAgent>>),
+}
+
 /// A snapshot of an agent's actor (see the module docs).
 #[derive(Clone)]
 pub struct PolicyHandle {
-    actor: Arc<Mlp>,
+    actor: Actor,
+    obs_dim: usize,
     act_dim: usize,
     low: Arc<[f32]>,
     high: Arc<[f32]>,
@@ -33,11 +46,27 @@ impl PolicyHandle {
     /// A snapshot of `agent`'s actor; its samples come from a generator seeded `seed`.
     pub fn from_agent(agent: &Agent, seed: u64) -> Self {
         Self {
-            actor: Arc::new(agent.actor().clone()),
+            actor: Actor::Fused(Arc::new(agent.actor().clone())),
+            obs_dim: agent.actor().spec().input,
             act_dim: agent.act_dim(),
             low: agent.action_low().into(),
             high: agent.action_high().into(),
             rng: Arc::new(Mutex::new(ChaCha8Rng::seed_from_u64(seed))),
+            deterministic: true,
+        }
+    }
+
+    /// A policy of a PPO agent (`eval`, `select`, `video` and the Python
+    /// package run PPO checkpoints through it). Its samples come from the
+    /// agent's own generator.
+    pub fn from_ppo(agent: PpoAgent) -> Self {
+        Self {
+            obs_dim: agent.obs_dim(),
+            act_dim: agent.action_low().len(),
+            low: agent.action_low().into(),
+            high: agent.action_high().into(),
+            actor: Actor::Ppo(Arc::new(Mutex::new(agent))),
+            rng: Arc::new(Mutex::new(ChaCha8Rng::seed_from_u64(0))),
             deterministic: true,
         }
     }
@@ -51,7 +80,7 @@ impl PolicyHandle {
 
     /// Observation width.
     pub fn obs_dim(&self) -> usize {
-        self.actor.spec().input
+        self.obs_dim
     }
 
     /// Action width.
@@ -64,19 +93,23 @@ impl PolicyHandle {
     /// One batched forward pass serves all rows; a row's action does not
     /// depend on the other rows.
     pub fn actions(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>> {
-        let mut a = self.act_normalized(obs, n, deterministic)?;
+        let actor = match &self.actor {
+            Actor::Fused(actor) => actor,
+            Actor::Ppo(agent) => {
+                self.check_obs(obs, n)?;
+                let mut agent = agent.lock().unwrap_or_else(|e| e.into_inner());
+                return robocraft_env::Policy::act(&mut agent.policy(deterministic), obs, n)
+                    .map_err(|e| AgentError::Other(e.to_string()));
+            }
+        };
+        self.check_obs(obs, n)?;
+        let mut a = self.fused_actions(actor, obs, n, deterministic);
         self.scale(&mut a);
         Ok(a)
     }
 
-    /// The actor network.
-    pub fn actor(&self) -> &Mlp {
-        &self.actor
-    }
-
-    /// Actions in [−1, 1] before scaling to the env's bounds.
-    pub fn act_normalized(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>> {
-        let obs_dim = self.actor.spec().input;
+    fn check_obs(&self, obs: &[f32], n: usize) -> Result<()> {
+        let obs_dim = self.obs_dim;
         if obs.len() != n * obs_dim {
             return Err(AgentError::Shape {
                 what: format!("observations for {n} rows"),
@@ -84,8 +117,13 @@ impl PolicyHandle {
                 got: obs.len(),
             });
         }
+        Ok(())
+    }
+
+    /// Actions in [−1, 1] of the fused actor, before scaling to the env's bounds.
+    fn fused_actions(&self, actor: &Mlp, obs: &[f32], n: usize, deterministic: bool) -> Vec<f32> {
         let mut cache = MlpCache::default();
-        self.actor.forward_eval(obs, n, &mut cache, 1);
+        actor.forward_eval(obs, n, &mut cache, 1);
         let a = self.act_dim;
         let mut actions = vec![0f32; n * a];
         if deterministic {
@@ -100,7 +138,7 @@ impl PolicyHandle {
             let mut lp = vec![0f32; n];
             squash::sample(cache.output(), n, a, &eps, &mut actions, &mut lp);
         }
-        Ok(actions)
+        actions
     }
 
     fn scale(&self, normalized: &mut [f32]) {

@@ -36,7 +36,6 @@ use sha2::{Digest, Sha256};
 use crate::algorithm::agent::Agent;
 use crate::algorithm::config::{AgentConfig, Backend};
 use crate::algorithm::device::DeviceKind;
-use crate::algorithm::policy::PolicyHandle;
 use crate::algorithm::replay::ReplayBuffer;
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
@@ -597,12 +596,6 @@ fn restore(agent: &mut Agent, dir: &Path, meta: &AgentMeta, what: Restore) -> Re
 
 fn agent_slots(net: &Mlp) -> Vec<TensorSlot> {
     net.param_slots().to_vec()
-}
-
-/// Loads only the policy of the checkpoint in `dir` (for evaluation).
-pub fn load_policy(dir: &Path) -> Result<PolicyHandle> {
-    let agent = load_agent_weights(dir)?;
-    Ok(PolicyHandle::from_agent(&agent, 0))
 }
 
 /// Loads the networks of `dir` into an agent with the checkpoint's settings

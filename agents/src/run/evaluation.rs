@@ -18,7 +18,7 @@ use robocraft_env::{CompiledRobot, Env, Policy};
 
 use crate::algorithm::policy::PolicyHandle;
 use crate::error::Result;
-use crate::run::checkpoint;
+use crate::run::policy_checkpoint;
 
 /// Returns of `episodes` episodes of `policy` (for an agent's actor,
 /// [`PolicyHandle`]: its mode, or samples when made
@@ -123,7 +123,7 @@ pub fn evaluate_checkpoint(
     env_config: &FallRecoveryConfig,
     num_envs: usize,
 ) -> Result<EvalSummary> {
-    let policy = checkpoint::load_policy(checkpoint_dir)?;
+    let policy = policy_checkpoint::load_policy(checkpoint_dir)?;
     let mut env_config = env_config.clone();
     // Also checks that the policy's widths are the task's.
     crate::run::task_check::resolve_observation(&mut env_config, checkpoint_dir, false)?;

@@ -29,6 +29,7 @@ pub(crate) mod envs;
 pub(crate) mod episode_log;
 pub(crate) mod evaluation;
 pub mod limits;
+pub(crate) mod policy_checkpoint;
 pub(crate) mod ppo_checkpoint;
 pub(crate) mod ppo_run;
 pub(crate) mod ppo_trainer;
@@ -42,9 +43,8 @@ pub mod value_bound;
 pub use averaging::{average_checkpoints, refresh_actor_statistics};
 pub use checkpoint::{
     AGENT_FORMAT, AGENT_VERSION, AgentMeta, REPLAY_FILE, Restore, TRAINER_FORMAT, TrainerMeta,
-    VERSION, list_tensors, load_agent, load_agent_weights, load_dataset, load_into, load_policy,
-    load_replay, read_agent_meta, save_agent, save_agent_weights, save_dataset,
-    verify_trainer_checkpoint,
+    VERSION, list_tensors, load_agent, load_agent_weights, load_dataset, load_into, load_replay,
+    read_agent_meta, save_agent, save_agent_weights, save_dataset, verify_trainer_checkpoint,
 };
 pub use distill::{DistillConfig, DistillSummary, distill};
 pub use envs::{compile_robots, make_envs};
@@ -53,6 +53,7 @@ pub use evaluation::{
     episode_returns, episodes_on_robot, evaluate_checkpoint, evaluate_on_robot, mean,
     random_returns,
 };
+pub use policy_checkpoint::load_policy;
 pub use ppo_checkpoint::{
     PPO_FORMAT, PPO_META, PPO_TRAINER_FORMAT, PpoMeta, is_ppo_checkpoint, load_ppo_agent,
     read_ppo_meta, save_ppo_agent, verify_ppo_checkpoint,

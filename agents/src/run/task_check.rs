@@ -12,16 +12,17 @@ use std::path::Path;
 use robocraft_env::fall_recovery::{FallRecoveryConfig, ObservationConvention};
 
 use crate::error::{AgentError, Result};
-use crate::run::checkpoint::{AgentMeta, read_agent_meta};
+use crate::run::policy_checkpoint::{TrainedOn, trained_on};
 
-/// The convention the checkpoint in `dir` was trained with (`Delayed` for
-/// checkpoints from before the record existed).
+/// The convention the checkpoint in `dir` (SAC, CrossQ or PPO) was trained
+/// with (`Delayed` for checkpoints from before the record existed).
 pub fn checkpoint_observation(dir: &Path) -> Result<ObservationConvention> {
-    Ok(trained_convention(&read_agent_meta(dir)?))
+    Ok(trained_convention(&trained_on(dir)?))
 }
 
-fn trained_convention(meta: &AgentMeta) -> ObservationConvention {
-    meta.task
+fn trained_convention(trained: &TrainedOn) -> ObservationConvention {
+    trained
+        .task
         .as_ref()
         .map_or(ObservationConvention::Delayed, |t| t.observation)
 }
@@ -30,16 +31,15 @@ fn trained_convention(meta: &AgentMeta) -> ObservationConvention {
 /// on the fall-recovery task: a checkpoint of another observation or
 /// action width (another task's) is an error naming both.
 pub fn fall_recovery_observation(dir: &Path) -> Result<ObservationConvention> {
-    let meta = read_agent_meta(dir)?;
+    let meta = trained_on(dir)?;
     let (obs, act) = (robocraft_env::fall_recovery::observation::OBS_DIM, 5);
-    if meta.obs_dim != obs || meta.action_low.len() != act {
+    if meta.obs_dim != obs || meta.act_dim != act {
         return Err(AgentError::checkpoint(
             dir,
             format!(
                 "the policy takes {}-d observations and gives {}-d actions, but the fall-recovery \
                  task has {obs}-d observations and {act}-d actions: it was trained on another task",
-                meta.obs_dim,
-                meta.action_low.len()
+                meta.obs_dim, meta.act_dim
             ),
         ));
     }
