@@ -226,4 +226,17 @@ fn eval_runs_a_ppo_checkpoint() {
     assert_ne!(wait(&mut m, 120), Some(0));
     let e = stderr(root, "mismatch");
     assert!(e.contains("observation") && e.contains("delayed"), "{e}");
+    // Co-design finetunes SAC/CrossQ policies only, and says so.
+    let mut c = spawn(
+        root,
+        &["codesign", "--policy", "run/final", "--out", "cd"],
+        "codesign",
+    );
+    assert_ne!(wait(&mut c, 120), Some(0));
+    let e = stderr(root, "codesign");
+    assert!(
+        e.contains("PPO checkpoint") && e.contains("run/final"),
+        "{e}"
+    );
+    assert!(!root.join("cd").exists(), "nothing written");
 }

@@ -86,6 +86,14 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
             Some(p) => p,
             None => shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?,
         };
+        if robocraft_agents::run::is_ppo_checkpoint(&pi0) {
+            anyhow::bail!(
+                "policy {}: a PPO checkpoint; co-design finetunes a SAC or CrossQ policy \
+                 (its critics and replay), so start it from one of those (eval, select and \
+                 video take PPO checkpoints)",
+                pi0.display()
+            );
+        }
         args.observation.apply(&mut config.env, &pi0)?;
         (
             CodesignRun::start(config, &dir, &pi0, &AgentLoader::for_run)?,
