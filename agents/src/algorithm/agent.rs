@@ -49,6 +49,7 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::algorithm::candle::{CandleLearner, UpdateInputs};
 use crate::algorithm::config::{AgentConfig, Algorithm, Backend};
 use crate::algorithm::replay::Batch;
+use crate::algorithm::state::{AgentState, CriticTargets, UpdateMetrics};
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
 use crate::nn::adam::Adam;
@@ -59,23 +60,6 @@ use crate::nn::squash;
 
 /// Multiply-adds of one critic pass below which an update runs on one thread.
 const PARALLEL_WORK: usize = 1 << 20;
-
-/// What one update reports.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct UpdateMetrics {
-    /// Critic loss (sum over the two critics of ½ mean squared TD error).
-    pub critic_loss: f32,
-    /// Actor loss, when the actor was updated.
-    pub actor_loss: Option<f32>,
-    /// Entropy-coefficient loss, when α was updated.
-    pub ent_coef_loss: Option<f32>,
-    /// α used by this update.
-    pub ent_coef: f32,
-    /// Mean Q of the batch's state-actions (both critics).
-    pub mean_q: f32,
-    /// Policy entropy estimate `−mean log π` when the actor was updated.
-    pub entropy: Option<f32>,
-}
 
 /// Buffers reused across updates.
 #[derive(Default)]
@@ -148,67 +132,6 @@ impl Workspace {
             &mut self.actions,
             &mut self.log_prob,
         );
-    }
-}
-
-/// What the twin critics bootstrap from.
-#[derive(Clone, Debug)]
-pub enum CriticTargets {
-    /// CrossQ: no target networks; batch renormalisation over the joint
-    /// batch of current and next state–actions takes their place.
-    None,
-    /// SAC: Polyak-averaged copies of both critics,
-    /// `θ' ← (1 − τ) θ' + τ θ` after every update.
-    Polyak(Box<[Mlp; 2]>),
-}
-
-impl CriticTargets {
-    /// The target networks, where there are any.
-    pub fn networks(&self) -> Option<&[Mlp; 2]> {
-        match self {
-            CriticTargets::None => None,
-            CriticTargets::Polyak(t) => Some(t),
-        }
-    }
-
-    fn networks_mut(&mut self) -> Option<&mut [Mlp; 2]> {
-        match self {
-            CriticTargets::None => None,
-            CriticTargets::Polyak(t) => Some(t),
-        }
-    }
-}
-
-/// Everything an agent has learned and resumes from, apart from its
-/// settings and the acting stream: networks, optimisers, α, the update
-/// count and the noise stream of the updates. The one state that
-/// checkpoints write and read (`crate::run::checkpoint`), field by field.
-#[derive(Clone, Debug)]
-pub(crate) struct AgentState {
-    pub actor: Mlp,
-    pub critics: [Mlp; 2],
-    pub targets: CriticTargets,
-    pub actor_opt: Adam,
-    pub critic_opts: [Adam; 2],
-    pub log_alpha: f32,
-    pub alpha_opt: Adam,
-    pub n_updates: u64,
-    pub noise_rng: ChaCha8Rng,
-}
-
-impl AgentState {
-    /// The networks in checkpoint order: actor, critics, then targets.
-    pub fn networks_mut(&mut self) -> Vec<(String, &mut Mlp)> {
-        let mut all: Vec<(String, &mut Mlp)> = vec![("actor".into(), &mut self.actor)];
-        for (k, c) in self.critics.iter_mut().enumerate() {
-            all.push((format!("critic{k}"), c));
-        }
-        if let Some(t) = self.targets.networks_mut() {
-            for (k, c) in t.iter_mut().enumerate() {
-                all.push((format!("target{k}"), c));
-            }
-        }
-        all
     }
 }
 

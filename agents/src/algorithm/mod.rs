@@ -17,11 +17,13 @@ pub(crate) mod device;
 pub(crate) mod policy;
 pub mod ppo;
 pub(crate) mod replay;
+pub(crate) mod state;
 pub(crate) mod task;
 
-pub use agent::{Agent, CriticTargets, UpdateMetrics};
+pub use agent::Agent;
 pub use config::{AgentConfig, Algorithm, Backend, EntCoefLoss};
 pub use device::{DeviceKind, default_candle_threads};
 pub use policy::PolicyHandle;
 pub use replay::{Batch, ReplayBuffer};
+pub use state::{CriticTargets, UpdateMetrics};
 pub use task::TaskRecord;

@@ -24,8 +24,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::algorithm::agent::{Agent, UpdateMetrics};
+use crate::algorithm::agent::Agent;
 use crate::algorithm::replay::{Batch, ReplayBuffer};
+use crate::algorithm::state::UpdateMetrics;
 use crate::error::{AgentError, Result};
 use crate::run::tensorboard::ScalarSink;
 use crate::run::value_bound::soft_value_range;

@@ -82,7 +82,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::registry::{CodesignBudget, SearcherKind, SearcherSpec, config_of, state_of, to_value};
+use super::spec::{CodesignBudget, SearcherKind, SearcherSpec, config_of, state_of, to_value};
 use super::{
     BestSoFar, Result, SearchError, SearchProgress, Searcher, SearcherState, check_dim,
     check_range, clip_to_box, uniform_point, validate_tell,
@@ -903,7 +903,7 @@ impl Searcher for BayesOpt {
     }
 
     fn state(&self) -> Result<SearcherState> {
-        SearcherState::new(SearcherKind::BO, &self.state)
+        SearcherState::new(SearcherKind::of(&SPEC), &self.state)
     }
 }
 

@@ -55,7 +55,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::registry::{
+use super::spec::{
     CodesignBudget, SearcherKind, SearcherSpec, config_of, edit_config, state_of, to_value,
 };
 use super::{
@@ -438,6 +438,6 @@ impl Searcher for CmaEs {
     }
 
     fn state(&self) -> Result<SearcherState> {
-        SearcherState::new(SearcherKind::CMAES, self)
+        SearcherState::new(SearcherKind::of(&SPEC), self)
     }
 }

@@ -40,7 +40,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use super::registry::{
+use super::spec::{
     CodesignBudget, SearcherKind, SearcherSpec, config_of, edit_config, state_of, to_value,
 };
 use super::{
@@ -376,6 +376,6 @@ impl Searcher for EvolutionarySearcher {
     }
 
     fn state(&self) -> Result<SearcherState> {
-        SearcherState::new(SearcherKind::EVO, self)
+        SearcherState::new(SearcherKind::of(&SPEC), self)
     }
 }

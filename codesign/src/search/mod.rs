@@ -30,7 +30,7 @@
 //!
 //! A new searcher is one file: its type implements [`Searcher`] and its
 //! `SPEC` ([`SearcherSpec`]: name, label, how to build, restore and fit it
-//! to a co-design budget) is listed in [`REGISTRY`] (`registry.rs`). Its name
+//! to a co-design budget) is listed in [`REGISTRY`] (`registry.rs`; the types are in `spec.rs`). Its name
 //! then parses as a [`SearcherKind`], its config section
 //! (`[searchers.<name>]`) is read by [`SearcherConfig`], its snapshots by
 //! [`SearcherState`], and the CLI, grid files and reports offer it.
@@ -40,6 +40,7 @@ mod cmaes;
 mod evolutionary;
 mod registry;
 mod rl;
+mod spec;
 pub mod test_functions;
 
 use rand::Rng;
@@ -49,11 +50,12 @@ use serde::{Deserialize, Serialize};
 pub use bayesopt::{BayesOpt, BayesOptConfig, BayesOptState};
 pub use cmaes::{CmaEs, CmaEsConfig};
 pub use evolutionary::{EvolutionaryConfig, EvolutionarySearcher};
-pub use registry::{
-    CodesignBudget, REGISTRY, SearcherConfig, SearcherKind, SearcherSpec, SearcherState, config_of,
-    edit_config, make_searcher, searcher_names, state_of, to_value,
-};
+pub use registry::{REGISTRY, make_searcher, searcher_names};
 pub use rl::{RlConfig, RlSearcher, RlState};
+pub use spec::{
+    CodesignBudget, SearcherConfig, SearcherKind, SearcherSpec, SearcherState, config_of,
+    edit_config, state_of, to_value,
+};
 
 /// Everything that can go wrong when asking or telling a searcher.
 #[derive(Debug, thiserror::Error)]

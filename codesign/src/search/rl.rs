@@ -34,7 +34,7 @@ use rand_distr::{Distribution, StandardNormal};
 use robocraft_agents::nn::{Adam, AdamConfig, Mlp, MlpCache, MlpSpec, Mode, brn::BrnConfig};
 use serde::{Deserialize, Serialize};
 
-use super::registry::{
+use super::spec::{
     CodesignBudget, SearcherKind, SearcherSpec, config_of, edit_config, state_of, to_value,
 };
 use super::{
@@ -435,7 +435,7 @@ impl Searcher for RlSearcher {
 
     fn state(&self) -> Result<SearcherState> {
         SearcherState::new(
-            SearcherKind::RL,
+            SearcherKind::of(&SPEC),
             &RlState {
                 config: self.config.clone(),
                 dim: self.dim,

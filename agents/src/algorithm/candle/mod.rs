@@ -41,9 +41,9 @@ use candle_core::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::algorithm::agent::{AgentState, CriticTargets, UpdateMetrics};
 use crate::algorithm::config::AgentConfig;
 use crate::algorithm::replay::Batch;
+use crate::algorithm::state::{AgentState, CriticTargets, UpdateMetrics};
 use crate::error::Result;
 use crate::nn::mlp::{Mlp, Mode};
 use nets::{Net, fold_batch_stats, sample_squashed};
