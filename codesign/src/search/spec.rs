@@ -110,7 +110,7 @@ impl SearcherKind {
         SearcherKind(spec)
     }
 
-    /// The name that [`FromStr`] accepts.
+    /// The name that [`FromStr`](std::str::FromStr) accepts.
     pub fn as_str(self) -> &'static str {
         self.0.name
     }
