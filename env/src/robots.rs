@@ -9,8 +9,11 @@ use std::path::{Path, PathBuf};
 use crate::error::{EnvError, Result};
 use crate::profile::RobotProfile;
 
-/// The paper's seven robots, in its table order.
-pub const BUNDLED: [&str; 7] = [
+/// The paper's seven robots, in its table order: the ones `import
+/// --bundled` regenerates from the public models and the paper's
+/// pretraining trains on. The robots a user can name are those in
+/// `assets/robots/` ([`bundled`]).
+pub const PAPER_ROBOTS: [&str; 7] = [
     "bez1", "bez2", "bez3", "op3_rot", "sigmaban", "wolfgang", "nugus",
 ];
 
@@ -128,19 +131,41 @@ pub fn resolve(name: &str) -> Result<RobotProfile> {
     Err(unknown(name))
 }
 
+/// The bundled robots: every folder of `assets/robots/` (of
+/// `$ROBOCRAFT_ASSETS`) that holds a `profile.toml`, the paper's seven
+/// first in its order, then the others by name. A robot added there is
+/// listed by `robocraft robots`, `--robot all` and the error for an unknown
+/// name without further edits.
+pub fn bundled() -> Vec<String> {
+    bundled_in(&assets_dir().join("robots"))
+}
+
+/// [`bundled`] for the robot folders under `dir`; a name that is not a
+/// plain folder name (a dot first, a control character) is left out, as
+/// it could not be typed as a robot's name.
+fn bundled_in(dir: &Path) -> Vec<String> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut names: Vec<String> = entries
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().join("profile.toml").is_file())
+        .filter_map(|e| e.file_name().into_string().ok())
+        .filter(|n| !n.starts_with('.') && !n.chars().any(char::is_control))
+        .collect();
+    let rank = |n: &String| {
+        PAPER_ROBOTS
+            .iter()
+            .position(|p| p == n)
+            .unwrap_or(usize::MAX)
+    };
+    names.sort_by(|a, b| rank(a).cmp(&rank(b)).then_with(|| a.cmp(b)));
+    names
+}
+
 /// Names of the robots that resolve here (bundled ones first).
 pub fn available() -> Vec<String> {
-    let mut names: Vec<String> = BUNDLED
-        .iter()
-        .filter(|n| {
-            assets_dir()
-                .join("robots")
-                .join(n)
-                .join("profile.toml")
-                .is_file()
-        })
-        .map(|n| n.to_string())
-        .collect();
+    let mut names = bundled();
     if reference_dir().is_some() {
         names.extend(
             REFERENCE_HEAD_HEIGHTS
@@ -198,6 +223,37 @@ pub fn summary(name: &str) -> Result<RobotSummary> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The bundled list is what `assets/robots/` holds: a new robot's folder
+    /// is listed after the paper's robots, in their order; a folder without
+    /// a profile, a file and a hidden folder are not robots.
+    #[test]
+    fn the_bundled_robots_are_the_folders_with_a_profile() {
+        let dir = tempfile::tempdir().unwrap();
+        for (name, profile) in [
+            ("my_bot", true),
+            ("sigmaban", true),
+            ("bez1", true),
+            ("a_bot", true),
+            ("no_profile", false),
+            (".hidden", true),
+        ] {
+            std::fs::create_dir(dir.path().join(name)).unwrap();
+            if profile {
+                std::fs::write(dir.path().join(name).join("profile.toml"), "").unwrap();
+            }
+        }
+        std::fs::write(dir.path().join("README.md"), "").unwrap();
+        assert_eq!(
+            bundled_in(dir.path()),
+            ["bez1", "sigmaban", "a_bot", "my_bot"]
+        );
+        assert!(bundled_in(&dir.path().join("absent")).is_empty());
+        // The shipped folder holds the paper's seven, in its order.
+        if std::env::var_os("ROBOCRAFT_ASSETS").is_none() {
+            assert_eq!(bundled()[..7], PAPER_ROBOTS.map(String::from));
+        }
+    }
     use std::path::Component;
 
     #[test]
@@ -245,7 +301,7 @@ mod tests {
         );
         if std::env::var_os("ROBOCRAFT_ASSETS").is_none() {
             assert!(!dots(&assets_dir()), "{}", assets_dir().display());
-            for name in BUNDLED {
+            for name in PAPER_ROBOTS {
                 let profile = resolve(name).unwrap();
                 let mjcf = profile.mjcf_path();
                 assert!(!dots(&mjcf), "{name}: {}", mjcf.display());

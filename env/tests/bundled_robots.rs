@@ -89,7 +89,7 @@ fn id(model: &MjModel, kind: MjtObjBase, name: &str) -> usize {
 
 #[test]
 fn every_bundled_robot_compiles_mesh_free_with_its_profile() {
-    for name in robots::BUNDLED {
+    for name in robots::PAPER_ROBOTS {
         let robot = bundled(name);
         assert_eq!(robot.profile.name, name);
         assert_eq!(robot.profile.mjcf, PathBuf::from(format!("{name}.xml")));
@@ -137,7 +137,7 @@ fn bundled_assets_are_what_the_import_writes_now() {
         );
         return;
     };
-    for name in robots::BUNDLED {
+    for name in robots::PAPER_ROBOTS {
         let imported = import::import_reference(&dir, name).unwrap();
         let folder = robots::assets_dir().join("robots").join(name);
         let on_disk = std::fs::read_to_string(folder.join(format!("{name}.xml"))).unwrap();
@@ -157,7 +157,7 @@ fn bundled_assets_are_what_the_import_writes_now() {
 
 #[test]
 fn mass_body_offsets_joint_ranges_and_servo_gains_match_the_reference() {
-    for name in robots::BUNDLED {
+    for name in robots::PAPER_ROBOTS {
         let Some(refm) = reference(name) else { return };
         let ours = bundled(name);
         let m = &ours.model;
@@ -301,7 +301,7 @@ fn mass_body_offsets_joint_ranges_and_servo_gains_match_the_reference() {
 
 #[test]
 fn standing_head_height_is_the_published_figure_and_the_servos_hold_it_for_2_s() {
-    for name in robots::BUNDLED {
+    for name in robots::PAPER_ROBOTS {
         let robot = bundled(name);
         let published = published_head_height(name);
         let data = standing::standing_data(&robot);
@@ -329,7 +329,7 @@ fn standing_head_height_is_the_published_figure_and_the_servos_hold_it_for_2_s()
 #[test]
 fn twenty_seeded_random_falls_settle_with_no_nan() {
     let config = FallConfig::default();
-    for name in robots::BUNDLED {
+    for name in robots::PAPER_ROBOTS {
         let robot = bundled(name);
         let zero = MjData::new(&robot.model);
         let mut worst_speed: f64 = 0.0;
@@ -388,7 +388,7 @@ fn control_step_is_no_slower_than_the_reference_model() {
     };
     let mut total = [0.0; 2];
     let mut much_slower = Vec::new();
-    for name in robots::BUNDLED {
+    for name in robots::PAPER_ROBOTS {
         let Some(_) = reference(name) else { return };
         let ours = bundled(name);
         let mut envs = vec![(

@@ -575,7 +575,7 @@ fn standing_starts_stand_and_only_in_training() {
     // Every bundled robot: a standing start is upright at its standing head
     // height and stays there 1 s with zero actions; named falls (evaluation)
     // never start standing even with the probability at 1.
-    for name in robocraft_env::robots::BUNDLED {
+    for name in robocraft_env::robots::PAPER_ROBOTS {
         let mut c = FallRecoveryConfig {
             randomization: RandomizationConfig::off(),
             ..Default::default()

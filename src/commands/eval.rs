@@ -239,13 +239,10 @@ fn eval_from_starts(
     Ok(())
 }
 
-/// The robots named on the command line, `all` standing for the seven bundled ones.
+/// The robots named on the command line, `all` standing for every bundled one.
 pub fn robot_list(names: &[String]) -> Vec<String> {
     if names.iter().any(|r| r == "all") {
-        robocraft_env::robots::BUNDLED
-            .iter()
-            .map(|s| s.to_string())
-            .collect()
+        robocraft_env::robots::bundled()
     } else {
         names.to_vec()
     }

@@ -64,7 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .out
             .clone()
             .unwrap_or_else(|| robots::assets_dir().join("robots"));
-        for name in robots::BUNDLED {
+        for name in robots::PAPER_ROBOTS {
             let imported = import::import_reference(&reference, name)
                 .with_context(|| format!("importing {name}"))?;
             let profile = imported.write(&out.join(name))?;

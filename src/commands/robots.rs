@@ -13,10 +13,10 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let mut names: Vec<String> = robots::BUNDLED.iter().map(|n| n.to_string()).collect();
+    let mut names = robots::bundled();
     if args.reference && robots::reference_dir().is_some() {
         // Bez2's public copy lacks its torso mesh and does not load.
-        names.extend(robots::BUNDLED.iter().map(|n| format!("uhg:{n}")));
+        names.extend(robots::PAPER_ROBOTS.iter().map(|n| format!("uhg:{n}")));
     }
     println!(
         "{:<14} {:>10} {:>9} {:>4} {:>9}  source",

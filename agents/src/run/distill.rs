@@ -121,7 +121,7 @@ impl Default for DistillConfig {
             teacher_observation: None,
             robot_teachers: Default::default(),
             front_teachers: Default::default(),
-            robots: robocraft_env::robots::BUNDLED
+            robots: robocraft_env::robots::PAPER_ROBOTS
                 .iter()
                 .map(|s| s.to_string())
                 .collect(),

@@ -73,7 +73,7 @@ pub struct PpoTrainConfig {
 impl Default for PpoTrainConfig {
     fn default() -> Self {
         Self {
-            robots: robots::BUNDLED.iter().map(|s| s.to_string()).collect(),
+            robots: robots::PAPER_ROBOTS.iter().map(|s| s.to_string()).collect(),
             total_steps: 1_000_000,
             num_envs: 16,
             env_threads: 0,

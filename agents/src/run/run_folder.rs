@@ -96,7 +96,7 @@ impl TrainConfig {
     /// 6·10⁵ env steps over the seven bundled designs.
     pub fn paper() -> Self {
         Self {
-            robots: robots::BUNDLED.iter().map(|s| s.to_string()).collect(),
+            robots: robots::PAPER_ROBOTS.iter().map(|s| s.to_string()).collect(),
             total_steps: 600_000,
             num_envs: 4,
             env_threads: 0,

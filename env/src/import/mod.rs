@@ -398,7 +398,7 @@ pub fn reference_options(name: &str) -> Result<ImportOptions> {
     else {
         return Err(EnvError::UnknownRobot {
             name: name.into(),
-            known: crate::robots::BUNDLED.join(", "),
+            known: crate::robots::bundled().join(", "),
         });
     };
     let mut notes = vec![format!(
