@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use robocraft_agents::PolicyHandle;
 use robocraft_agents::run::{
-    checkpoint_observation, evaluate_on_robot, load_agent_weights, make_envs, resolve_observation,
+    checkpoint_observation, evaluate_on_robot, make_envs, resolve_observation,
 };
 use robocraft_env::fall_recovery::ObservationConvention;
 
@@ -47,12 +47,10 @@ impl RustPolicy {
     #[pyo3(signature = (path, seed=0, action_scale=2.0 * std::f32::consts::PI, observation="reference"))]
     fn new(path: PathBuf, seed: u64, action_scale: f32, observation: &str) -> PyResult<Self> {
         if path.is_dir() {
-            // A PPO checkpoint samples with its own generator.
-            let handle = if robocraft_agents::run::is_ppo_checkpoint(&path) {
-                robocraft_agents::run::load_policy(&path).map_err(agent_err)?
-            } else {
-                PolicyHandle::from_agent(&load_agent_weights(&path).map_err(agent_err)?, seed)
-            };
+            // Any algorithm's checkpoint, as eval loads it.
+            let handle = robocraft_agents::run::load_policy(&path)
+                .map_err(agent_err)?
+                .with_seed(seed);
             return Ok(Self {
                 handle,
                 observation: checkpoint_observation(&path).map_err(agent_err)?,

@@ -71,6 +71,14 @@ impl PolicyHandle {
         }
     }
 
+    /// The same policy with its samples drawn from a generator seeded
+    /// `seed` (a PPO policy samples from its agent's own generator, which
+    /// its checkpoint restores).
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.rng = Arc::new(Mutex::new(ChaCha8Rng::seed_from_u64(seed)));
+        self
+    }
+
     /// The same snapshot acting with samples of the policy (through
     /// [`robocraft_env::Policy`]) instead of its mode.
     pub fn stochastic(mut self) -> Self {
@@ -93,19 +101,19 @@ impl PolicyHandle {
     /// One batched forward pass serves all rows; a row's action does not
     /// depend on the other rows.
     pub fn actions(&self, obs: &[f32], n: usize, deterministic: bool) -> Result<Vec<f32>> {
-        let actor = match &self.actor {
-            Actor::Fused(actor) => actor,
-            Actor::Ppo(agent) => {
-                self.check_obs(obs, n)?;
-                let mut agent = agent.lock().unwrap_or_else(|e| e.into_inner());
-                return robocraft_env::Policy::act(&mut agent.policy(deterministic), obs, n)
-                    .map_err(|e| AgentError::Other(e.to_string()));
-            }
-        };
         self.check_obs(obs, n)?;
-        let mut a = self.fused_actions(actor, obs, n, deterministic);
-        self.scale(&mut a);
-        Ok(a)
+        match &self.actor {
+            Actor::Fused(actor) => {
+                let mut a = self.fused_actions(actor, obs, n, deterministic);
+                self.scale(&mut a);
+                Ok(a)
+            }
+            Actor::Ppo(agent) => {
+                let mut agent = agent.lock().unwrap_or_else(|e| e.into_inner());
+                robocraft_env::Policy::act(&mut agent.policy(deterministic), obs, n)
+                    .map_err(|e| AgentError::Other(e.to_string()))
+            }
+        }
     }
 
     fn check_obs(&self, obs: &[f32], n: usize) -> Result<()> {
