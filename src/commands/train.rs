@@ -20,6 +20,11 @@ pub struct Args {
     /// Env steps in total (all envs together).
     #[arg(long)]
     pub steps: Option<u64>,
+    /// Stop earlier (with a checkpoint and the final evaluation) once the
+    /// run has spent this many minutes of process CPU time, all sessions
+    /// together; a later `train` with a larger budget carries on.
+    #[arg(long, value_name = "MINUTES")]
+    pub cpu_budget: Option<f64>,
     /// TOML file with any TrainConfig values (agent, trainer, env sections).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -71,6 +76,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(s) = args.steps {
         config.total_steps = s;
     }
+    if args.cpu_budget.is_some() {
+        config.cpu_budget_minutes = args.cpu_budget;
+    }
     if let Some(seed) = args.seed {
         config.agent.seed = seed;
         config.trainer.seed = seed;
@@ -99,10 +107,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     println!(
-        "trained {} env steps ({} updates, {:.0} steps/s this session) into {}",
+        "trained {} env steps ({} updates, {:.0} steps/s this session, {:.3} CPU hours in all) into {}",
         summary.env_steps,
         summary.updates,
         summary.steps_per_second,
+        summary.spent.cpu_hours(),
         summary.run_dir.display()
     );
     println!("final checkpoint: {}", summary.final_checkpoint.display());

@@ -47,6 +47,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(s) = args.steps {
         config.total_steps = s;
     }
+    if args.cpu_budget.is_some() {
+        config.cpu_budget_minutes = args.cpu_budget;
+    }
     if let Some(seed) = args.seed {
         config.ppo.seed = seed;
     }
@@ -69,10 +72,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     println!(
-        "trained PPO for {} env steps ({} gradient steps, {:.0} steps/s this session) into {}",
+        "trained PPO for {} env steps ({} gradient steps, {:.0} steps/s this session, {:.3} CPU hours in all) into {}",
         summary.env_steps,
         summary.updates,
         summary.steps_per_second,
+        summary.spent.cpu_hours(),
         summary.run_dir.display()
     );
     println!("final checkpoint: {}", summary.final_checkpoint.display());

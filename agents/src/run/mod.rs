@@ -19,10 +19,13 @@
 //!   TensorBoard ([`tensorboard`]) with the critics' value range beside
 //!   their mean Q ([`value_bound`]); `robocraft bench learner` ([`mod@bench`]);
 //! - [`limits`]: the largest counts a user may give, and a buffer's memory
-//!   checked against the machine's.
+//!   checked against the machine's;
+//! - CPU-time budgets that stop a run and what it has spent ([`Spent`],
+//!   [`CpuMeter`], `budget.rs`).
 
 pub(crate) mod averaging;
 pub mod bench;
+pub(crate) mod budget;
 pub(crate) mod checkpoint;
 pub(crate) mod distill;
 pub(crate) mod envs;
@@ -41,6 +44,7 @@ pub(crate) mod trainer;
 pub mod value_bound;
 
 pub use averaging::{average_checkpoints, refresh_actor_statistics};
+pub use budget::{CpuMeter, SPENT_FILE, Spent, process_cpu_seconds};
 pub use checkpoint::{
     AGENT_FORMAT, AGENT_VERSION, AgentMeta, REPLAY_FILE, Restore, TRAINER_FORMAT, TrainerMeta,
     VERSION, list_tensors, load_agent, load_agent_weights, load_dataset, load_into, load_replay,

@@ -28,6 +28,7 @@ use robocraft_env::robots;
 use crate::algorithm::ppo::{PpoAgent, PpoConfig};
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
+use crate::run::budget::{CpuMeter, Spent};
 use crate::run::envs::{compile_robots, make_envs};
 use crate::run::episode_log::{EpisodeLog, by_design};
 use crate::run::ppo_checkpoint::{save_ppo_agent, verify_ppo_checkpoint};
@@ -47,6 +48,11 @@ pub struct PpoTrainConfig {
     pub robots: Vec<String>,
     /// Env steps to train for (all envs together; rounded up to whole rollouts).
     pub total_steps: u64,
+    /// Stop earlier, with a checkpoint, at the first rollout boundary after
+    /// the run has spent this many minutes of process CPU time in all of
+    /// its sessions (see [`crate::run::budget`]); a resume may change it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu_budget_minutes: Option<f64>,
     /// Envs stepped in parallel.
     pub num_envs: usize,
     /// Worker threads of the vector env (0: one per core, at most one per env).
@@ -75,6 +81,7 @@ impl Default for PpoTrainConfig {
         Self {
             robots: robots::PAPER_ROBOTS.iter().map(|s| s.to_string()).collect(),
             total_steps: 1_000_000,
+            cpu_budget_minutes: None,
             num_envs: 16,
             env_threads: 0,
             checkpoint_every: 100_000,
@@ -123,6 +130,7 @@ impl PpoTrainConfig {
         if self.eval_episodes > 0 {
             require_in_range(&[("eval_episodes", self.eval_episodes as u64, MAX_EPISODES)])?;
         }
+        crate::run::budget::validate_minutes("cpu_budget_minutes", self.cpu_budget_minutes)?;
         AgentError::require_counts(&[
             ("total_steps", self.total_steps),
             ("checkpoint_every", self.checkpoint_every),
@@ -143,11 +151,13 @@ impl PpoTrainConfig {
     }
 }
 
-/// The settings (but `total_steps`) that differ between two configs.
+/// The settings (but `total_steps` and `cpu_budget_minutes`) that differ
+/// between two configs.
 fn differences(saved: &PpoTrainConfig, new: &PpoTrainConfig) -> Vec<String> {
     let strip = |c: &PpoTrainConfig| {
         let mut c = c.clone();
         c.total_steps = 0;
+        c.cpu_budget_minutes = None;
         toml::Value::try_from(&c).ok()
     };
     let mut out = Vec::new();
@@ -213,7 +223,7 @@ fn check_resume(
         if !d.is_empty() {
             return Err(edited(format!(
                 "this folder holds a run with other settings ({}); resume it with its own config \
-                 (only total_steps may change) or train into a new folder",
+                 (only total_steps and cpu_budget_minutes may change) or train into a new folder",
                 d.join("; ")
             )));
         }
@@ -285,7 +295,16 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
     let (start, start_steps) = (Instant::now(), trainer.env_steps());
     let mut last_line = Instant::now();
     let ckpt_root = run_dir.join("checkpoints");
-    while trainer.env_steps() < config.total_steps {
+    let meter = CpuMeter::start(
+        resume
+            .as_ref()
+            .map(|p| Spent::load(&p.dir))
+            .transpose()?
+            .unwrap_or_default(),
+        config.cpu_budget_minutes,
+    );
+    let mut out_of_budget = meter.exhausted();
+    while trainer.env_steps() < config.total_steps && !out_of_budget {
         let before = trainer.env_steps();
         let target = (before + 1).min(config.total_steps);
         trainer.run_until(target, &mut |p| {
@@ -318,7 +337,9 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
             }
         }
         let crossed = at / config.checkpoint_every > before / config.checkpoint_every;
-        if crossed || at >= config.total_steps {
+        // Read once: the checkpoint and the loop's end must agree.
+        out_of_budget = meter.exhausted();
+        if crossed || at >= config.total_steps || out_of_budget {
             let name = format!("step_{at:010}");
             let dir = ckpt_root.join(&name);
             events.flush_now()?;
@@ -327,10 +348,22 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
                 config.to_toml()?.as_bytes(),
             )?;
             trainer.save(&dir)?;
+            meter.spent().save(&dir)?;
             robocraft_env::fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
         }
     }
     bar.finish_and_clear();
+    let spent = meter.spent();
+    let stopped_by_budget = trainer.env_steps() < config.total_steps;
+    if stopped_by_budget {
+        eprintln!(
+            "stopped at env step {} of {}: the run has spent its CPU budget ({:.1} CPU minutes); \
+             raise cpu_budget_minutes (--cpu-budget) to carry on from here",
+            trainer.env_steps(),
+            config.total_steps,
+            spent.cpu_seconds / 60.0,
+        );
+    }
     let state = trainer.state().clone();
     let updates = trainer.agent().n_updates();
     let final_dir = run_dir.join("final");
@@ -370,6 +403,8 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
         resumed_from,
         wall_seconds: wall,
         steps_per_second: (state.env_steps - start_steps) as f64 / wall.max(1e-9),
+        spent,
+        stopped_by_budget,
         recent_return: (!recent.is_empty())
             .then(|| recent.iter().map(|e| e.ret).sum::<f64>() / recent.len() as f64),
         final_checkpoint: final_dir,

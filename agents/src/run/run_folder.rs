@@ -38,6 +38,7 @@ use crate::algorithm::agent::Agent;
 use crate::algorithm::config::AgentConfig;
 use crate::algorithm::policy::PolicyHandle;
 use crate::error::{AgentError, Result};
+use crate::run::budget::{CpuMeter, Spent};
 use crate::run::checkpoint::{self, Restore};
 use crate::run::envs::{compile_robots, make_envs};
 use crate::run::episode_log::{EpisodeLog, by_design};
@@ -56,6 +57,11 @@ pub struct TrainConfig {
     pub robots: Vec<String>,
     /// Env steps to train for (all envs together).
     pub total_steps: u64,
+    /// Stop earlier, with a checkpoint, once the run has spent this many
+    /// minutes of process CPU time in all of its sessions (none: no limit;
+    /// see [`crate::run::budget`]). Like `total_steps`, a resume may change it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu_budget_minutes: Option<f64>,
     /// Envs stepped in parallel (one batched policy call serves them all).
     pub num_envs: usize,
     /// Worker threads of the vector env (0: one per core, at most one per env).
@@ -98,6 +104,7 @@ impl TrainConfig {
         Self {
             robots: robots::PAPER_ROBOTS.iter().map(|s| s.to_string()).collect(),
             total_steps: 600_000,
+            cpu_budget_minutes: None,
             num_envs: 4,
             env_threads: 0,
             checkpoint_every: 50_000,
@@ -152,6 +159,7 @@ impl TrainConfig {
         require_robots(&self.robots)?;
         use crate::run::limits::{MAX_ENVS, MAX_EPISODES, require_in_range};
         require_in_range(&[("num_envs", self.num_envs as u64, MAX_ENVS)])?;
+        crate::run::budget::validate_minutes("cpu_budget_minutes", self.cpu_budget_minutes)?;
         if self.eval_episodes > 0 {
             require_in_range(&[("eval_episodes", self.eval_episodes as u64, MAX_EPISODES)])?;
         }
@@ -200,6 +208,10 @@ pub struct TrainSummary {
     pub wall_seconds: f64,
     /// Env steps per second of this session.
     pub steps_per_second: f64,
+    /// What the run has spent in all, every session included.
+    pub spent: crate::run::budget::Spent,
+    /// Whether the run stopped on its CPU budget before `total_steps`.
+    pub stopped_by_budget: bool,
     /// Mean return of the last (up to 20) training episodes.
     pub recent_return: Option<f64>,
     /// The final checkpoint.
@@ -392,6 +404,7 @@ fn config_differences(saved: &TrainConfig, new: &TrainConfig) -> Vec<String> {
     let strip = |c: &TrainConfig| {
         let mut c = c.clone();
         c.total_steps = 0;
+        c.cpu_budget_minutes = None;
         c.agent.threads = 0;
         toml::Value::try_from(&c).ok()
     };
@@ -408,8 +421,8 @@ fn config_differences(saved: &TrainConfig, new: &TrainConfig) -> Vec<String> {
     differing
 }
 
-/// Compares a saved run config with the new one: only `total_steps` may
-/// differ. The error names every differing setting with both values.
+/// Compares a saved run config with the new one: only `total_steps` and
+/// `cpu_budget_minutes` may differ. The error names every differing setting with both values.
 fn check_same_run(saved: &TrainConfig, new: &TrainConfig, path: &Path) -> Result<()> {
     let differing = config_differences(saved, new);
     if differing.is_empty() {
@@ -419,7 +432,7 @@ fn check_same_run(saved: &TrainConfig, new: &TrainConfig, path: &Path) -> Result
         path: path.into(),
         message: format!(
             "this folder holds a run with other settings ({}); resume it with its own config \
-             (only total_steps may change) or train into a new folder",
+             (only total_steps and cpu_budget_minutes may change) or train into a new folder",
             differing.join("; ")
         ),
     })
@@ -429,6 +442,10 @@ fn check_same_run(saved: &TrainConfig, new: &TrainConfig, path: &Path) -> Result
 /// `config.toml` against it, so an edited `config.toml` cannot mix
 /// settings into a run.
 pub(crate) const CHECKPOINT_CONFIG: &str = "run_config.toml";
+
+/// With a CPU budget, the loop looks at the meter after at most this many
+/// env steps (a few seconds of training at the paper's settings).
+const BUDGET_CHECK_STEPS: u64 = 512;
 
 /// Trains (or resumes training) into `run_dir` (see the module docs).
 /// `progress` shows an indicatif bar with steps/s and the latest return.
@@ -571,10 +588,23 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     // a plain line every half minute takes its place.
     let plain = progress && bar.is_hidden();
     let mut last_line = Instant::now();
-    while trainer.env_steps() < config.total_steps {
+    let meter = CpuMeter::start(
+        resume_from
+            .as_deref()
+            .map(Spent::load)
+            .transpose()?
+            .unwrap_or_default(),
+        config.cpu_budget_minutes,
+    );
+    let mut out_of_budget = meter.exhausted();
+    while trainer.env_steps() < config.total_steps && !out_of_budget {
         let next_ckpt =
             (trainer.env_steps() / config.checkpoint_every + 1) * config.checkpoint_every;
-        let chunk = next_ckpt.min(config.total_steps) - trainer.env_steps();
+        let mut chunk = next_ckpt.min(config.total_steps) - trainer.env_steps();
+        if config.cpu_budget_minutes.is_some() {
+            // Look at the meter every few vector steps, not only at checkpoints.
+            chunk = chunk.min(BUDGET_CHECK_STEPS);
+        }
         trainer.run_steps(chunk, &mut |p| {
             if last_draw.elapsed().as_secs_f64() > 0.2 || p.env_steps >= p.target {
                 last_draw = Instant::now();
@@ -612,7 +642,9 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
                 trainer.log_scalar(&format!("rollout/{}/success", d.robot), at, rate);
             }
         }
-        if at % config.checkpoint_every == 0 || at >= config.total_steps {
+        // Read once: the checkpoint and the loop's end must agree.
+        out_of_budget = meter.exhausted();
+        if at % config.checkpoint_every == 0 || at >= config.total_steps || out_of_budget {
             let name = format!("step_{at:010}");
             let dir = ckpt_root.join(&name);
             // Every scalar up to this step is on disk before the checkpoint
@@ -623,6 +655,7 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
                 config.to_toml()?.as_bytes(),
             )?;
             trainer.save(&dir, true)?;
+            meter.spent().save(&dir)?;
             robocraft_env::fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
             // Older checkpoints keep their networks but not the (large) resume state.
             if let Some(prev) = previous_full.replace(dir.clone())
@@ -635,7 +668,21 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     }
     bar.finish_and_clear();
 
+    let spent = meter.spent();
+    let stopped_by_budget = trainer.env_steps() < config.total_steps;
+    if stopped_by_budget {
+        eprintln!(
+            "stopped at env step {} of {}: the run has spent its CPU budget ({:.1} of {} CPU minutes); \
+             raise cpu_budget_minutes (--cpu-budget) to carry on from here",
+            trainer.env_steps(),
+            config.total_steps,
+            spent.cpu_seconds / 60.0,
+            config.cpu_budget_minutes.unwrap_or(f64::INFINITY)
+        );
+    }
     let totals = TrainerTotals {
+        spent,
+        stopped_by_budget,
         env_steps: trainer.env_steps(),
         updates: trainer.agent().n_updates(),
         episodes: trainer.state().episodes,
@@ -682,6 +729,8 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
 
 /// Totals taken from the trainer before it is taken apart.
 struct TrainerTotals {
+    spent: Spent,
+    stopped_by_budget: bool,
     env_steps: u64,
     updates: u64,
     episodes: u64,
@@ -715,6 +764,8 @@ fn summary_of(
         resumed_from,
         wall_seconds: wall,
         steps_per_second: (t.env_steps.saturating_sub(start_steps)) as f64 / wall.max(1e-9),
+        spent: t.spent,
+        stopped_by_budget: t.stopped_by_budget,
         recent_return: t.recent,
         final_checkpoint,
         eval,
