@@ -455,6 +455,8 @@ pub fn grid_estimate(folder: &GridFolder, rates: &Rates) -> anyhow::Result<Strin
     ));
     let (mut total_wall, mut total_ch, mut max_wall) = (0.0, 0.0, 0.0f64);
     let (mut node_wall, mut node_ch, mut node_max) = (0.0, 0.0, 0.0f64);
+    // A Slurm array with a node per task gives each cell a whole node.
+    let mut array_max = 0.0f64;
     for cell in folder.cells() {
         let c = folder.config_of(cell)?;
         let e = rates.estimate(&c, threads);
@@ -472,6 +474,7 @@ pub fn grid_estimate(folder: &GridFolder, rates: &Rates) -> anyhow::Result<Strin
         total_wall += e.wall_s();
         total_ch += e.core_hours();
         max_wall = max_wall.max(e.wall_s());
+        array_max = array_max.max(e16.wall_s());
         let en = rates.estimate_on_node(&c, threads);
         node_wall += en.wall_s();
         node_ch += en.core_hours();
@@ -521,13 +524,13 @@ pub fn grid_estimate(folder: &GridFolder, rates: &Rates) -> anyhow::Result<Strin
     s.push_str(&format!(
         "grid: {n} cells; on this machine: {:.1} core-hours, {} ({} cores, {here} at once); \
          on quiet nodes with this machine's per-core speed: {:.1} core-hours, {} on one 16-core node \
-         ({node} tasks of {threads} cores at once), {} as a Slurm array with a node per task (the longest cell)\n",
+         ({node} tasks of {threads} cores at once), {} as a Slurm array with a 16-core node per task (the longest cell on 16 cores)\n",
         total_ch,
         human((total_wall / here as f64).max(max_wall)),
         rates.cores,
         node_ch,
         human((node_wall / node as f64).max(node_max)),
-        human(node_max)
+        human(array_max)
     ));
     Ok(s)
 }
