@@ -6,7 +6,8 @@
 use std::path::PathBuf;
 
 use robocraft_agents::Algorithm;
-use robocraft_agents::{TrainConfig, train};
+use robocraft_agents::TrainConfig;
+use robocraft_agents::run::{TrainOptions, train_with};
 
 /// Arguments of `robocraft train`.
 #[derive(clap::Args)]
@@ -45,6 +46,13 @@ pub struct Args {
     /// many env steps (default 200).
     #[arg(long, value_name = "STEPS")]
     pub log_every: Option<u64>,
+    /// Resume a folder whose newest checkpoint lost its replay buffer
+    /// (deleted, damaged): from that checkpoint's networks, optimisers and
+    /// counters, with an empty buffer that the policy refills for STEPS env
+    /// steps before updates go on. Not an exact resume; with an intact
+    /// buffer it changes nothing.
+    #[arg(long, value_name = "STEPS")]
+    pub refill_buffer: Option<u64>,
     /// Run folder; a folder that holds a run is resumed.
     #[arg(long)]
     pub out: PathBuf,
@@ -98,7 +106,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.observation.allow_observation_mismatch {
         config.allow_observation_mismatch = true;
     }
-    let summary = train(&config, &args.out, true)?;
+    let options = TrainOptions {
+        progress: true,
+        refill_buffer: args.refill_buffer,
+    };
+    let summary = train_with(&config, &args.out, &options)?;
     if let Err(e) = crate::machine::record_session(&summary.run_dir, "train", config.agent.threads)
     {
         eprintln!(

@@ -44,6 +44,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !args.robots.is_empty() {
         config.robots = args.robots.clone();
     }
+    if args.refill_buffer.is_some() {
+        anyhow::bail!(
+            "--refill-buffer: PPO keeps no replay buffer (each rollout is collected afresh); a PPO run resumes exactly from its newest checkpoint without it"
+        );
+    }
     if let Some(s) = args.steps {
         config.total_steps = s;
     }

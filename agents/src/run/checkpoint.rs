@@ -665,6 +665,43 @@ impl<E: Env + 'static> Trainer<E> {
         )?;
         Trainer::from_parts(agent, envs, buffer, meta.config, meta.state)
     }
+
+    /// Resumes the training state in `dir` whose replay buffer is lost or
+    /// damaged: the agent (networks, optimisers, α), the counters and the
+    /// generators as saved, and an empty buffer of the saved capacity that
+    /// the policy refills for `refill_steps` env steps before updates
+    /// resume. Not an exact resume: the updates after it sample a
+    /// different, smaller buffer (docs/agents.md measures what it costs).
+    pub fn resume_refilling(
+        dir: &Path,
+        envs: VectorEnv<E>,
+        threads: Option<usize>,
+        refill_steps: u64,
+    ) -> Result<Self> {
+        let meta = read_trainer_meta(dir)?;
+        let agent = load_agent(dir, threads)?;
+        let (o, a) = (agent.obs_dim(), agent.act_dim());
+        crate::run::limits::check_buffer_memory("buffer_size", meta.buffer_capacity as u64, o, a)?;
+        let buffer = ReplayBuffer::new(meta.buffer_capacity, o, a)?;
+        let mut state = meta.state;
+        state.refill_until = state.env_steps + refill_steps;
+        state.update_budget = 0.0;
+        Trainer::from_parts(agent, envs, buffer, meta.config, state)
+    }
+}
+
+/// [`verify_trainer_checkpoint`] but for the replay buffer, which may be
+/// missing or damaged: the checkpoint a run resumes from with a refilled
+/// buffer ([`Trainer::resume_refilling`]).
+pub fn verify_trainer_checkpoint_but_buffer(dir: &Path) -> Result<u64> {
+    let meta = read_trainer_meta(dir)?;
+    let agent = read_agent_meta(dir)?;
+    for (name, want) in meta.files.iter().chain(&agent.files) {
+        if name != REPLAY {
+            read_verified(&dir.join(name), want)?;
+        }
+    }
+    Ok(meta.state.env_steps)
 }
 
 /// Checks that `dir` is a complete trainer checkpoint a run can resume

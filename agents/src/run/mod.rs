@@ -49,6 +49,7 @@ pub use checkpoint::{
     AGENT_FORMAT, AGENT_VERSION, AgentMeta, REPLAY_FILE, Restore, TRAINER_FORMAT, TrainerMeta,
     VERSION, list_tensors, load_agent, load_agent_weights, load_dataset, load_into, load_replay,
     read_agent_meta, save_agent, save_agent_weights, save_dataset, verify_trainer_checkpoint,
+    verify_trainer_checkpoint_but_buffer,
 };
 pub use distill::{DistillConfig, DistillSummary, distill};
 pub use envs::{compile_robots, make_envs};
@@ -64,7 +65,7 @@ pub use ppo_checkpoint::{
 };
 pub use ppo_run::{PpoTrainConfig, train_ppo};
 pub use ppo_trainer::{PpoTrainer, PpoTrainerState};
-pub use run_folder::{RobotEval, TrainConfig, TrainSummary, train};
+pub use run_folder::{RobotEval, TrainConfig, TrainOptions, TrainSummary, train, train_with};
 pub use selection::{CandidateScore, FallSet, RobotScore, rank};
 pub use task_check::{checkpoint_observation, fall_recovery_observation, resolve_observation};
 pub use trainer::{

@@ -331,8 +331,10 @@ pub(crate) fn find_resume_point(
     }
     Err(AgentError::Other(format!(
         "{} holds {} checkpoint(s) but none with a complete resume state ({}): refusing to start \
-         the run over. Restore the newest checkpoint's trainer.json and replay.safetensors, or \
-         train into a new folder (a checkpoint's networks can seed one with init_from)",
+         the run over. Restore the newest checkpoint's trainer.json and replay.safetensors; \
+         where only the replay buffer is lost, `robocraft train --refill-buffer STEPS` resumes \
+         with a buffer the policy refills (not exactly); or train into a new folder (a \
+         checkpoint's networks can seed one with init_from)",
         root.display(),
         steps.len(),
         rejected.join("; ")
@@ -457,7 +459,44 @@ const BUDGET_CHECK_STEPS: u64 = 512;
 /// starts over; its `config.toml` must still be there, unedited since that
 /// checkpoint, and equal to `config` but for `total_steps`.
 pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<TrainSummary> {
+    train_with(
+        config,
+        run_dir,
+        &TrainOptions {
+            progress,
+            ..TrainOptions::default()
+        },
+    )
+}
+
+/// How [`train_with`] runs, beside the run's settings.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TrainOptions {
+    /// Show an indicatif bar (plain lines when output is redirected).
+    pub progress: bool,
+    /// Where the newest checkpoint's replay buffer is missing or damaged,
+    /// resume from it anyway with an empty buffer that the policy refills
+    /// for this many env steps before updates go on (not an exact resume;
+    /// see [`Trainer::resume_refilling`]). Without it such a folder is an
+    /// error, and with an intact buffer it changes nothing.
+    pub refill_buffer: Option<u64>,
+}
+
+/// [`train`] with [`TrainOptions`].
+pub fn train_with(
+    config: &TrainConfig,
+    run_dir: &Path,
+    options: &TrainOptions,
+) -> Result<TrainSummary> {
+    let progress = options.progress;
     config.validate()?;
+    if options.refill_buffer == Some(0) {
+        return Err(AgentError::setting(
+            "refill_buffer",
+            0,
+            "must be at least 1 env step (the buffer needs a batch before updates)",
+        ));
+    }
     let lock = robocraft_env::fsutil::RunLock::acquire(run_dir)?;
     if let Some(pid) = lock.stale_holder() {
         eprintln!(
@@ -466,7 +505,27 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
         );
     }
     let config_path = run_dir.join("config.toml");
-    let resume = find_resume_point(run_dir, checkpoint::verify_trainer_checkpoint)?;
+    let mut refill = None;
+    let resume = match find_resume_point(run_dir, checkpoint::verify_trainer_checkpoint) {
+        Ok(point) => point,
+        Err(exact) => match options.refill_buffer {
+            Some(steps) => {
+                let point =
+                    find_resume_point(run_dir, checkpoint::verify_trainer_checkpoint_but_buffer)
+                        .map_err(|_| exact)?;
+                if let Some(p) = &point {
+                    eprintln!(
+                        "note: the replay buffer of {} is missing or damaged: resuming without it \
+                         (not exactly); the policy refills it for {steps} env steps before updates go on",
+                        p.dir.display()
+                    );
+                }
+                refill = Some(steps);
+                point
+            }
+            None => return Err(exact),
+        },
+    };
     if let Some(point) = &resume {
         if !config_path.is_file() {
             return Err(AgentError::Config {
@@ -534,7 +593,10 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
     let pool = compile_robots(&config.robots)?;
     let envs = make_envs(&pool, &env_config, config.num_envs, config.env_threads)?;
     let mut trainer = match (&resume_from, &config.continue_from) {
-        (Some(dir), _) => Trainer::resume(dir, envs, Some(config.agent.threads))?,
+        (Some(dir), _) => match refill {
+            Some(steps) => Trainer::resume_refilling(dir, envs, Some(config.agent.threads), steps)?,
+            None => Trainer::resume(dir, envs, Some(config.agent.threads))?,
+        },
         (None, Some(dir)) => {
             let mut trainer = Trainer::resume(dir, envs, Some(config.agent.threads))?;
             trainer.agent_mut().set_lr(config.agent.lr);
@@ -621,7 +683,9 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
                     "{:.0} steps/s  return {ret} (mean of 20: {mean})  updates {}",
                     p.steps_per_second, p.updates
                 );
-                if plain && (last_line.elapsed().as_secs_f64() > 30.0 || p.env_steps >= p.target) {
+                // A line at the run's end, not at every chunk's (a budget makes chunks short).
+                let done = p.env_steps >= config.total_steps;
+                if plain && (last_line.elapsed().as_secs_f64() > 30.0 || done) {
                     last_line = Instant::now();
                     println!(
                         "step {}/{}: {msg} ({:.0} s)",

@@ -238,6 +238,15 @@ pub struct TrainerState {
     /// range; absent in checkpoints from before it was kept).
     #[serde(default)]
     pub reward_range: Option<(f64, f64)>,
+    /// No updates before this env step: a run resumed without its replay
+    /// buffer refills it with the policy's own transitions first (see
+    /// `Trainer::resume_refilling`); 0 otherwise.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub refill_until: u64,
+}
+
+fn is_zero(x: &u64) -> bool {
+    *x == 0
 }
 
 /// Accumulated loss scalars between two log points.
@@ -314,7 +323,8 @@ struct Learner<'a> {
 impl Learner<'_> {
     /// See [`Trainer::learn`].
     fn learn(&mut self, n_envs: usize) -> Result<()> {
-        if self.state.env_steps < self.config.learning_starts || self.buffer.is_empty() {
+        let start = self.config.learning_starts.max(self.state.refill_until);
+        if self.state.env_steps < start || self.buffer.is_empty() {
             return Ok(());
         }
         self.state.update_budget += n_envs as f64 * self.config.updates_per_step;
@@ -380,6 +390,7 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
             recent: VecDeque::new(),
             log_window: MetricSums::default(),
             reward_range: None,
+            refill_until: 0,
         };
         let (o, a) = (agent.borrow().obs_dim(), agent.borrow().act_dim());
         crate::run::limits::check_buffer_memory("buffer_size", config.buffer_size as u64, o, a)?;
