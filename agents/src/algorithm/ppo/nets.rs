@@ -189,6 +189,11 @@ impl Adam {
         let c1 = 1.0 - self.beta1.powi(self.t as i32);
         let c2 = 1.0 - self.beta2.powi(self.t as i32);
         for (k, (p, g)) in net.params.iter().zip(grads).enumerate() {
+            // candle leaves a variable's gradient attached to the graph that
+            // computed it (`x.t() · δ` keeps the activations `x`): moments
+            // built from it would chain every step's forward pass to the
+            // next and keep them all (13 MB a minibatch at [256, 256]).
+            let g = &g.detach();
             let m = ((&self.m[k] * self.beta1)? + (g * (1.0 - self.beta1))?)?;
             let v = ((&self.v[k] * self.beta2)? + (g.sqr()? * (1.0 - self.beta2))?)?;
             let denom = ((&v * (1.0 / c2))?.sqrt()? + self.eps)?;
@@ -204,4 +209,42 @@ impl Adam {
 /// Host values of tensors (row-major, f32).
 pub fn to_host(t: &Tensor) -> Result<Vec<f32>> {
     Ok(t.flatten_all()?.to_dtype(DType::F32)?.to_vec1::<f32>()?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn adam_moments_hold_no_graph_of_the_gradients_they_were_built_from() {
+        let dev = Device::Cpu;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let net = Net::new(3, &[4], 2, Activation::Tanh, 1.0, &[], &dev, &mut rng).unwrap();
+        let mut adam = Adam::new(&net).unwrap();
+        let x = Tensor::from_vec(vec![0.5f32; 6], (2, 3), &dev).unwrap();
+        for _ in 0..2 {
+            let grads = net
+                .forward(&x)
+                .unwrap()
+                .sqr()
+                .unwrap()
+                .mean_all()
+                .unwrap()
+                .backward()
+                .unwrap();
+            let g: Vec<Tensor> = net
+                .params
+                .iter()
+                .map(|p| grads.get(p.var.as_tensor()).unwrap().clone())
+                .collect();
+            // What makes this test able to fail: candle's gradients of
+            // variables keep their graph.
+            assert!(g.iter().any(|t| t.track_op()));
+            adam.step(&net, &g, 1e-3).unwrap();
+        }
+        for t in adam.m.iter().chain(&adam.v) {
+            assert!(!t.track_op(), "an Adam moment keeps a graph alive");
+        }
+    }
 }
