@@ -220,6 +220,45 @@ fn a_killed_run_resumes_to_the_scalars_of_an_uninterrupted_one() {
     assert_same_run(root, "whole", "after_flush");
 }
 
+/// A checkpoint cut short while being saved (a kill, a full disk: its
+/// folder holds a partial temporary file and no trainer state) does not
+/// hide the complete one below it.
+#[test]
+fn a_checkpoint_cut_short_while_saving_is_passed_over() {
+    if common::skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    std::fs::write(root.join("cfg.toml"), config(120)).unwrap();
+    let train = |steps: &str, tag: &str| {
+        let mut p = spawn(
+            root,
+            &[
+                "train", "--config", "cfg.toml", "--steps", steps, "--out", "run",
+            ],
+            tag,
+        );
+        let code = wait(&mut p, 300);
+        (code, stderr(root, tag))
+    };
+    let (code, e) = train("120", "first");
+    assert_eq!(code, Some(0), "{e}");
+    let cut = root.join("run/checkpoints/step_0000000240");
+    std::fs::create_dir(&cut).unwrap();
+    std::fs::write(cut.join(".replay.safetensors.tmp1-2-3"), vec![0u8; 4096]).unwrap();
+    let (code, e) = train("240", "after_cut");
+    assert_eq!(code, Some(0), "{e}");
+    assert!(
+        e.contains("at step 120") && e.contains("newer but incomplete"),
+        "{e}"
+    );
+    assert!(
+        cut.join("trainer.json").is_file(),
+        "the step is saved again, whole"
+    );
+}
+
 #[test]
 fn a_resume_finds_the_newest_complete_checkpoint_without_latest() {
     if common::skip_without("bez1") {

@@ -291,6 +291,7 @@ pub(crate) fn find_resume_point(
         .ok()
         .map(|n| n.trim().to_string());
     let mut rejected = Vec::new();
+    let mut seen_state = false;
     for (step, dir) in &steps {
         match verify(dir) {
             Ok(saved) if saved == *step => {
@@ -321,13 +322,18 @@ pub(crate) fn find_resume_point(
                 "{} records step {saved}, not {step}",
                 dir.display()
             )),
+            // Older ones that never had a state say the same: name a few.
+            Err(_) if rejected.len() >= 3 => {}
             Err(e) => rejected.push(e.to_string()),
         }
         // Older checkpoints keep only their networks: the first one without
-        // a trainer state ends the search (it says why below).
-        if !dir.join("trainer.json").is_file() {
+        // a trainer state below one that had it ends the search (it says why
+        // below). The newest may lack it because it was cut short while
+        // being saved (a kill, a full disk): the search goes on below it.
+        if !dir.join("trainer.json").is_file() && seen_state {
             break;
         }
+        seen_state |= dir.join("trainer.json").is_file();
     }
     Err(AgentError::Other(format!(
         "{} holds {} checkpoint(s) but none with a complete resume state ({}): refusing to start \
