@@ -276,7 +276,9 @@ def run_python(side: str, algo: str, robot: str, seed: int, out: Path) -> dict:
         import torch
         from stable_baselines3 import SAC
 
-        torch.set_num_threads(2)
+        # One thread: on a shared 2-core machine a second torch thread spins
+        # against the other work rather than helping (batch-256 matmuls).
+        torch.set_num_threads(1)
         if algo != "sac":
             raise SystemExit("sb3 side: only --algo sac")
         model = SAC("MlpPolicy", venv, policy_kwargs={"net_arch": list(s["net"])}, **common)
@@ -293,7 +295,8 @@ def run_python(side: str, algo: str, robot: str, seed: int, out: Path) -> dict:
                 variables["batch_stats"] = qf.batch_stats
                 q, _ = qf.apply_fn(variables, obs, act, train=True, mutable=["batch_stats"])
             else:
-                q = qf.apply_fn(variables, obs, act)
+                # sbx's SAC keeps the whole variable dict ({"params": ...}) as its params.
+                q = qf.apply_fn(qf.params, obs, act)
             return float(jnp.mean(q))
         import torch
 
