@@ -65,6 +65,30 @@ enum Command {
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// mimalloc's `purge_delay` option (`mimalloc.h`, `mi_option_e`: the same
+/// index in mimalloc v2 and v3; `libmimalloc-sys` 0.1.49 names no constant
+/// for it).
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// Keeps the pages mimalloc frees mapped, for the process to reuse, instead
+/// of returning them to the OS 10 ms after they fall free (mimalloc's
+/// default; the environment's `MIMALLOC_PURGE_DELAY` still wins, as
+/// mimalloc reads it before `main`).
+///
+/// Why: the candle backend allocates a fresh buffer for every op's output
+/// and gradient, megabytes per update at the paper's sizes, and frees them
+/// at the update's end; with purging, every update page-faulted them back
+/// in, which halved candle-CPU's CrossQ rate in `robocraft bench learner`
+/// (`docs/candle_backend.md` § Speed). The cost: the process keeps its
+/// peak heap until it ends, as glibc's allocator mostly does too.
+fn keep_freed_pages() {
+    if std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
+        // SAFETY: mi_option_set only stores the option's value; mimalloc
+        // reads it on its next purge decision. -1: never purge.
+        unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) };
+    }
+}
+
 fn main() {
     // Output into a closed pipe (`robocraft space --robot bez1 | head -1`)
     // ends the process quietly, as it does other Unix tools, instead of
@@ -74,6 +98,7 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    keep_freed_pages();
     // candle's CPU threads, where the environment leaves them unset (see
     // the function's docs for the measurements).
     // SAFETY: no thread has started yet.
