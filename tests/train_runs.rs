@@ -3,7 +3,9 @@
 //! the other), a SIGKILL mid-run followed by a resume whose TensorBoard
 //! scalars and episode log equal an uninterrupted run's, and a resume that
 //! finds its checkpoint although `checkpoints/latest` is missing or
-//! dangling (and says so).
+//! dangling (and says so). Also `--backend` and `--device`: a candle run
+//! chosen by the flag writes a checkpoint the fused path evaluates, and a
+//! device this build lacks is refused naming its feature.
 
 mod common;
 
@@ -11,7 +13,8 @@ use std::path::Path;
 use std::sync::{Arc, Barrier};
 use std::time::{Duration, Instant};
 
-use common::{scalars, spawn, stderr, wait};
+use common::{exe, scalars, spawn, stderr, succeeded, wait};
+use robocraft_agents::DeviceKind;
 use robocraft_agents::run::tensorboard::read_dir_scalars;
 
 /// A few seconds of training on bez1; `log_every` does not divide
@@ -303,5 +306,100 @@ fn a_redirected_train_prints_plain_progress_lines() {
         out.lines()
             .any(|l| l.starts_with("step 240/240:") && l.contains("steps/s")),
         "no plain progress line for the last step in:\n{out}"
+    );
+}
+
+#[test]
+fn a_candle_run_chosen_by_flag_writes_a_checkpoint_the_fused_path_evaluates() {
+    if common::skip_without("bez1") {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    // The config names no backend: the fused default, which the flag overrides.
+    std::fs::write(root.join("cfg.toml"), config(240)).unwrap();
+    let mut child = spawn(
+        root,
+        &[
+            "train",
+            "--config",
+            "cfg.toml",
+            "--out",
+            "run",
+            "--backend",
+            "candle",
+        ],
+        "candle",
+    );
+    assert_eq!(wait(&mut child, 300), Some(0), "{}", stderr(root, "candle"));
+    let saved = std::fs::read_to_string(root.join("run/config.toml")).unwrap();
+    let saved: toml::Table = saved.parse().unwrap();
+    assert_eq!(
+        saved["agent"]["backend"].as_str(),
+        Some("candle"),
+        "the run's config.toml does not record the flag's backend: {saved}"
+    );
+    let out = std::fs::read_to_string(root.join("candle.stdout")).unwrap();
+    let checkpoint = out
+        .lines()
+        .find_map(|l| l.strip_prefix("final checkpoint: "))
+        .unwrap_or_else(|| panic!("no final checkpoint line in:\n{out}"));
+    // `eval` loads the weights alone and acts on the fused CPU path.
+    let eval = succeeded(
+        std::process::Command::new(exe())
+            .args(["eval", "--robot", "bez1", "--episodes", "2"])
+            .args(["--episode-seconds", "0.5", "--policy", checkpoint])
+            .current_dir(root)
+            .output()
+            .unwrap(),
+    );
+    let text = String::from_utf8_lossy(&eval.stdout);
+    assert!(
+        text.contains("mean return")
+            && text
+                .lines()
+                .any(|l| l.split_whitespace().eq(["episodes", "2"])),
+        "eval of the candle checkpoint printed no summary of its 2 episodes:\n{text}"
+    );
+}
+
+#[test]
+fn a_device_this_build_lacks_is_refused_naming_its_feature_and_build() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (device, kind) in [("cuda", DeviceKind::Cuda), ("metal", DeviceKind::Metal)] {
+        let Some(feature) = kind.missing_feature() else {
+            eprintln!("skipping {device}: this build has it");
+            continue;
+        };
+        let out = std::process::Command::new(exe())
+            .args(["train", "--backend", "candle", "--device", device, "--out"])
+            .arg(tmp.path().join(device))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "--device {device}: {err}");
+        assert!(
+            err.contains("--device")
+                && err.contains(&format!("`{feature}` feature"))
+                && err.contains(&format!(
+                    "cargo build --release -p robocraft --features robocraft-agents/{feature}"
+                )),
+            "--device {device}: the error does not name the flag, the feature and the build: {err}"
+        );
+        assert!(
+            !tmp.path().join(device).exists(),
+            "--device {device}: a refused run left a folder behind"
+        );
+    }
+    // A device name that is none of candle's is refused by the parser.
+    let out = std::process::Command::new(exe())
+        .args(["train", "--device", "gpu", "--out"])
+        .arg(tmp.path().join("gpu"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("'cpu', 'cuda' or 'metal'"),
+        "{err}"
     );
 }

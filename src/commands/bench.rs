@@ -114,7 +114,7 @@ pub struct LearnerArgs {
     pub no_candle: bool,
     /// The candle backend's device: cpu, cuda or metal (the last two need
     /// a build with `--features robocraft-agents/cuda` or `/metal`).
-    #[arg(long, default_value = "cpu", value_parser = parse_device)]
+    #[arg(long, default_value = "cpu")]
     pub device: robocraft_agents::DeviceKind,
     /// Exit with an error when a target is missed.
     #[arg(long)]
@@ -149,15 +149,6 @@ const ENV_ROUNDS: usize = 20;
 
 /// 2-thread / 1-thread speed-up of the vector env the project aims for.
 const VECTOR_SPEEDUP_TARGET: f64 = 1.8;
-
-fn parse_device(s: &str) -> Result<robocraft_agents::DeviceKind, String> {
-    match s {
-        "cpu" => Ok(robocraft_agents::DeviceKind::Cpu),
-        "cuda" => Ok(robocraft_agents::DeviceKind::Cuda),
-        "metal" => Ok(robocraft_agents::DeviceKind::Metal),
-        _ => Err(format!("unknown device '{s}': use cpu, cuda or metal")),
-    }
-}
 
 /// Under `strict`, an error naming every missed target.
 fn fail_on_missed(targets: &[Target], strict: bool) -> anyhow::Result<()> {

@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use robocraft_agents::Algorithm;
+use robocraft_agents::{Algorithm, Backend, DeviceKind};
 use robocraft_agents::{TrainConfig, train};
 
 /// Arguments of `robocraft train`.
@@ -36,6 +36,15 @@ pub struct Args {
     /// Seed of the run.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// What computes the CrossQ/SAC updates: fused (the CPU kernels, the
+    /// fastest on a CPU) or candle (overrides `[agent] backend`; PPO always
+    /// runs on candle).
+    #[arg(long)]
+    pub backend: Option<Backend>,
+    /// candle's device: cpu, cuda or metal (overrides `[agent] device`, or
+    /// `[ppo] device`; cuda and metal need a build with their feature).
+    #[arg(long)]
+    pub device: Option<DeviceKind>,
     /// Log losses, mean Q and its allowed range to TensorBoard every this
     /// many env steps (default 200).
     #[arg(long, value_name = "STEPS")]
@@ -70,6 +79,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some(s) = args.steps {
         config.total_steps = s;
+    }
+    if let Some(backend) = args.backend {
+        config.agent.backend = backend;
+    }
+    if let Some(device) = args.device {
+        device.ensure_built("--device")?;
+        config.agent.device = device;
+    }
+    if config.agent.backend == Backend::Fused && config.agent.device != DeviceKind::Cpu {
+        anyhow::bail!(
+            "device {}: the fused backend runs on the CPU only: add --backend candle (or set \
+             [agent] backend = \"candle\"), or use --device cpu",
+            config.agent.device
+        );
     }
     if let Some(seed) = args.seed {
         config.agent.seed = seed;

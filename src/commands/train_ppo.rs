@@ -30,6 +30,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
              into its folder again, or start one from an actor with --init-from"
         );
     }
+    if args.backend == Some(robocraft_agents::Backend::Fused) {
+        anyhow::bail!(
+            "--backend fused is for crossq and sac: PPO runs on candle only (drop --backend, and \
+             pick its device with --device)"
+        );
+    }
     if args.log_every.is_some() {
         anyhow::bail!(
             "--log-every is for crossq and sac: PPO logs its losses once per rollout (set \
@@ -49,6 +55,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some(seed) = args.seed {
         config.ppo.seed = seed;
+    }
+    if let Some(device) = args.device {
+        device.ensure_built("--device")?;
+        config.ppo.device = device;
     }
     if args.init_from.is_some() {
         config.init_from = args.init_from.clone();

@@ -28,23 +28,64 @@ impl std::fmt::Display for DeviceKind {
     }
 }
 
+impl std::str::FromStr for DeviceKind {
+    type Err = AgentError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "cpu" => Ok(DeviceKind::Cpu),
+            "cuda" => Ok(DeviceKind::Cuda),
+            "metal" => Ok(DeviceKind::Metal),
+            _ => Err(AgentError::setting(
+                "device",
+                s,
+                "must be 'cpu', 'cuda' or 'metal'",
+            )),
+        }
+    }
+}
+
 impl DeviceKind {
+    /// The cargo feature of `robocraft-agents` a build needs for this
+    /// device, when that build lacks it (`None`: this build has it).
+    pub fn missing_feature(self) -> Option<&'static str> {
+        match self {
+            DeviceKind::Cpu => None,
+            DeviceKind::Cuda => (!cfg!(feature = "cuda")).then_some("cuda"),
+            DeviceKind::Metal => (!cfg!(feature = "metal")).then_some("metal"),
+        }
+    }
+
+    /// Whether this build can open the device; the error names the setting
+    /// `field`, the missing cargo feature and the command that builds with it.
+    pub fn ensure_built(self, field: &str) -> Result<()> {
+        match self.missing_feature() {
+            None => Ok(()),
+            Some(feature) => Err(AgentError::setting(
+                field,
+                self,
+                format!(
+                    "this build has no {self} support (the `{feature}` feature of \
+                     robocraft-agents): build with `cargo build --release -p robocraft \
+                     --features robocraft-agents/{feature}`{}, or use device cpu",
+                    if self == DeviceKind::Metal {
+                        " on macOS"
+                    } else {
+                        ""
+                    }
+                ),
+            )),
+        }
+    }
+
     /// The candle device, or an error naming the setting `field` and saying
     /// which build feature or hardware it needs.
     pub fn device(self, field: &str) -> Result<candle_core::Device> {
+        self.ensure_built(field)?;
         let fail = |why: String| {
             AgentError::setting(field, self, format!("{why}, or use device = \"cpu\""))
         };
         match self {
             DeviceKind::Cpu => Ok(candle_core::Device::Cpu),
-            DeviceKind::Cuda if !cfg!(feature = "cuda") => Err(fail(
-                "this build has no CUDA support: build with `--features robocraft-agents/cuda`"
-                    .into(),
-            )),
-            DeviceKind::Metal if !cfg!(feature = "metal") => Err(fail(
-                "this build has no Metal support: build with `--features robocraft-agents/metal` on macOS"
-                    .into(),
-            )),
             DeviceKind::Cuda => candle_core::Device::new_cuda(0)
                 .map_err(|e| fail(format!("the first CUDA GPU cannot be opened ({e})"))),
             DeviceKind::Metal => candle_core::Device::new_metal(0)
