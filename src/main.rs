@@ -1,6 +1,7 @@
 //! The `robocraft` command line: co-design, training, evaluation, robots and
 //! benchmarks. Each subcommand lives in its own file under `commands/`.
 
+mod bench;
 mod commands;
 mod machine;
 mod progress;

@@ -88,7 +88,7 @@ impl AgentError {
     }
 
     /// The first of the named counts that is 0, as an invalid setting.
-    pub(crate) fn require_counts(counts: &[(&str, u64)]) -> Result<()> {
+    pub fn require_counts(counts: &[(&str, u64)]) -> Result<()> {
         match counts.iter().find(|(_, v)| *v == 0) {
             Some((name, v)) => Err(Self::setting(*name, v, "must be at least 1")),
             None => Ok(()),

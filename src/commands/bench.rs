@@ -2,7 +2,7 @@
 //! is a ratio of two figures measured in the same run.
 //!
 //! - `learner`: CrossQ / SAC gradient steps per second at the paper's sizes
-//!   against the matmul limit, and the acting cost (see `robocraft_agents::run::bench`);
+//!   against the matmul limit, and the acting cost (see `crate::bench`);
 //! - `env`: µs per control step against the raw cost of the same 25
 //!   `mj_step`s on the same model and state, resets per second from the fall
 //!   cache, vector-env throughput with 1 and 2 threads, and the same work
@@ -16,11 +16,9 @@
 use std::sync::Arc;
 use std::time::Instant;
 
+use crate::bench::figures::{Target, fastest_fifth_mean, median, median_and_range, write_targets};
 use anyhow::Context;
 use rand::SeedableRng;
-use robocraft_agents::run::bench::{
-    Target, fastest_fifth_mean, median, median_and_range, write_targets,
-};
 use robocraft_env::fall_recovery::{
     FallCache, FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions,
 };
@@ -169,7 +167,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         What::Env(a) => bench_env(a),
         What::EnvWorker(a) => env_worker(a),
         What::Train(a) => {
-            let opts = robocraft_agents::run::bench::TrainBenchOptions {
+            let opts = crate::bench::train::TrainBenchOptions {
                 robot: a.robot,
                 envs: a.envs,
                 steps: a.steps,
@@ -178,19 +176,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 updates_per_step: a.utd,
                 ..Default::default()
             };
-            let bench = robocraft_agents::run::bench::train_bench(&opts)?;
+            let bench = crate::bench::train::train_bench(&opts)?;
             print!("{bench}");
             fail_on_missed(&bench.targets(), a.strict)
         }
         What::Learner(a) => {
-            let opts = robocraft_agents::run::bench::BenchOptions {
+            let opts = crate::bench::learner::BenchOptions {
                 threads: a.threads,
                 seconds: a.seconds,
                 candle: !a.no_candle,
                 candle_device: a.device,
                 ..Default::default()
             };
-            let bench = robocraft_agents::run::bench::learner_bench(&opts)?;
+            let bench = crate::bench::learner::learner_bench(&opts)?;
             print!("{bench}");
             fail_on_missed(&bench.targets(), a.strict)
         }

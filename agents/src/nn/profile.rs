@@ -3,13 +3,16 @@
 //! fast `gemm` runs the same shape alone; and how long each step of the
 //! update ([`Phase`]) takes, with the products' work done inside it.
 //!
-//! [`linalg::matmul`](crate::nn::linalg::matmul) asks [`start`] for a clock
-//! reading and hands it back to [`finish`], and the agent runs each step of
-//! an update through [`phase`]; all three are a relaxed atomic load while
+//! The library's matrix multiply asks `start` for a clock reading and hands
+//! it back to `finish`, and the agent runs each step of an update through
+//! `phase`; all three are a relaxed atomic load while
 //! profiling is off, so ordinary training pays nothing measurable. While
 //! [`recording`] runs, every product in the process is counted, whichever
 //! thread makes it, and credited to the step that is running (the bench
 //! runs alone, and the steps of an update follow one another).
+//!
+//! Public for the benchmark in the `robocraft` CLI: [`recording`] and what
+//! it counts, and [`Shape::multiply`] to time a shape alone.
 
 use std::collections::BTreeMap;
 use std::sync::Mutex;
@@ -20,12 +23,18 @@ use crate::nn::layout::Op;
 
 /// One kind of product: `c[m×n] (+)= op(a)[m×k] · op(b)[k×n]` on `threads`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub(crate) struct Shape {
+pub struct Shape {
+    /// Rows of `c` and of `op(a)`.
     pub m: usize,
+    /// Columns of `c` and of `op(b)`.
     pub n: usize,
+    /// The inner dimension.
     pub k: usize,
+    /// Whether `a` is used as stored (`N`) or transposed (`T`).
     pub a_op: Op,
+    /// The same for `b`.
     pub b_op: Op,
+    /// Whether the product is added to `c` (`+=`) rather than written.
     pub accumulate: bool,
     /// The threads the caller let `gemm` use (1 where two products run side
     /// by side, one per core).
@@ -33,16 +42,52 @@ pub(crate) struct Shape {
 }
 
 impl Shape {
+    /// `c[n×n] = a[n×n] · b[n×n]` on `threads` (the benchmark's probe).
+    pub fn square(n: usize, threads: usize) -> Shape {
+        Shape {
+            m: n,
+            n,
+            k: n,
+            a_op: Op::N,
+            b_op: Op::N,
+            accumulate: false,
+            threads,
+        }
+    }
+
     /// Floating-point operations of one product.
     pub fn flop(&self) -> f64 {
         2.0 * (self.m * self.n * self.k) as f64
+    }
+
+    /// One product of this shape with the kernel the learner uses, `a`
+    /// (`m·k` values), `b` (`k·n`) into `c` (`m·n`), each laid out as the
+    /// shape's ops say: to time the shape alone.
+    ///
+    /// # Panics
+    /// When a slice is shorter than its matrix.
+    pub fn multiply(&self, a: &[f32], b: &[f32], c: &mut [f32]) {
+        crate::nn::linalg::matmul(
+            self.m,
+            self.n,
+            self.k,
+            a,
+            self.a_op,
+            b,
+            self.b_op,
+            c,
+            self.accumulate,
+            self.threads,
+        )
     }
 }
 
 /// Calls of one shape and the wall time they took.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub(crate) struct Tally {
+pub struct Tally {
+    /// Products made.
     pub calls: u64,
+    /// Their wall time in all (s).
     pub seconds: f64,
 }
 
@@ -51,7 +96,7 @@ pub(crate) struct Tally {
 /// rest of its time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 #[repr(u8)]
-pub(crate) enum Phase {
+pub enum Phase {
     /// The actor's evaluation-mode pass on the next observations.
     NextActions,
     /// That pass beside the actor's training-mode pass on the observations,
@@ -114,15 +159,18 @@ impl Phase {
 /// Runs of one step, their wall time, and the work of the products made
 /// while it ran.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub(crate) struct PhaseTally {
+pub struct PhaseTally {
+    /// Runs of the step.
     pub calls: u64,
+    /// Their wall time in all (s).
     pub seconds: f64,
+    /// The floating-point work of the products made while they ran.
     pub flop: f64,
 }
 
 /// What [`recording`] counted.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub(crate) struct Recording {
+pub struct Recording {
     /// Every product, by shape.
     pub products: BTreeMap<Shape, Tally>,
     /// Every step of the updates, in [`Phase`] order.
@@ -200,7 +248,7 @@ pub(crate) fn finish(started: Option<Instant>, shape: Shape) {
 
 /// Runs `f` with profiling on; its result, the products it made and the
 /// steps it ran.
-pub(crate) fn recording<R>(f: impl FnOnce() -> R) -> (R, Recording) {
+pub fn recording<R>(f: impl FnOnce() -> R) -> (R, Recording) {
     *tallies() = Recording::default();
     ON.store(true, Ordering::Relaxed);
     let r = f();

@@ -1,6 +1,6 @@
 //! Run tooling around the algorithm: the training loop, training runs on
-//! disk, evaluation, checkpoints, distillation, logging and the learner
-//! benchmark.
+//! disk, evaluation, checkpoints, distillation and logging (the
+//! benchmarks are the `robocraft` CLI's, `src/bench/`).
 //!
 //! - [`Trainer`]: env steps and updates on a vector env (`trainer.rs`);
 //!   [`PpoTrainer`], PPO's rollouts and updates (`ppo_trainer.rs`), and
@@ -17,12 +17,11 @@
 //!   `task_check.rs`); weight averaging ([`average_checkpoints`]);
 //! - DAgger distillation ([`distill`]); `episodes.csv` (`episode_log.rs`);
 //!   TensorBoard ([`tensorboard`]) with the critics' value range beside
-//!   their mean Q ([`value_bound`]); `robocraft bench learner` ([`mod@bench`]);
+//!   their mean Q ([`value_bound`]);
 //! - [`limits`]: the largest counts a user may give, and a buffer's memory
 //!   checked against the machine's.
 
 pub(crate) mod averaging;
-pub mod bench;
 pub(crate) mod checkpoint;
 pub(crate) mod distill;
 pub(crate) mod envs;

@@ -516,7 +516,7 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
 
     /// The agent, mutably, and the replay buffer at once (to time updates
     /// on the run's own data).
-    pub(crate) fn agent_and_buffer(&mut self) -> (&mut Agent, &ReplayBuffer) {
+    pub fn agent_and_buffer(&mut self) -> (&mut Agent, &ReplayBuffer) {
         (self.agent.borrow_mut(), &self.buffer)
     }
 

@@ -17,7 +17,7 @@
 //! only ever add time, so both figures then estimate the quiet machine.
 //! The whole-round ratio is printed beside it.
 //!
-//! Then a profile of the CrossQ update (`nn::profile`), from the fastest
+//! Then a profile of the CrossQ update ([`robocraft_agents::nn::profile`]), from the fastest
 //! fifth of twenty policy-delay cycles of updates: each product shape's
 //! calls, wall time and rate inside the update against the same product
 //! timed alone, the share of the cores' time spent in products, the limit
@@ -32,23 +32,24 @@
 //! spin-waits for its workers; on a busy two-core machine that costs it a
 //! factor of about eight, so `robocraft` sets `CANDLE_NUM_THREADS=1` where
 //! the environment leaves it unset
-//! ([`crate::algorithm::default_candle_threads`]; the figure prints it).
+//! ([`robocraft_agents::algorithm::default_candle_threads`]; the figure prints it).
 
 use std::fmt;
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use robocraft_agents::nn::profile::{self, Shape};
+use robocraft_agents::nn::resolve_threads;
+use robocraft_agents::{
+    Agent, AgentConfig, AgentError, Algorithm, Backend, Batch, DeviceKind, PolicyHandle,
+    ReplayBuffer, Result,
+};
 use serde::{Deserialize, Serialize};
 
-use crate::algorithm::agent::Agent;
-use crate::algorithm::config::{AgentConfig, Algorithm, Backend};
-use crate::algorithm::device::DeviceKind;
-use crate::algorithm::policy::PolicyHandle;
-use crate::algorithm::replay::{Batch, ReplayBuffer};
-use crate::error::{AgentError, Result};
-use crate::nn::linalg::{Op, matmul, resolve_threads};
-use crate::nn::profile::{self, Shape};
+use super::figures::{
+    Target, fastest_fifth_mean, median, median_and_range, time_updates, write_targets,
+};
 
 /// What to measure.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -222,159 +223,13 @@ impl LearnerBench {
     }
 }
 
-/// A stated target of a benchmark and whether a measured figure met it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Target {
-    /// What is measured, e.g. "CrossQ updates / matmul limit".
-    pub what: String,
-    /// The measured figure.
-    pub value: f64,
-    /// The bound the figure must reach.
-    pub bound: f64,
-    /// Whether the figure must be at least (`true`) or at most the bound.
-    pub at_least: bool,
-}
-
-impl Target {
-    /// `value ≥ bound` is the target.
-    pub fn at_least(what: impl Into<String>, value: f64, bound: f64) -> Self {
-        Self {
-            what: what.into(),
-            value,
-            bound,
-            at_least: true,
-        }
-    }
-
-    /// `value ≤ bound` is the target.
-    pub fn at_most(what: impl Into<String>, value: f64, bound: f64) -> Self {
-        Self {
-            what: what.into(),
-            value,
-            bound,
-            at_least: false,
-        }
-    }
-
-    /// Whether the figure met the target.
-    pub fn met(&self) -> bool {
-        if self.at_least {
-            self.value >= self.bound
-        } else {
-            self.value <= self.bound
-        }
-    }
-}
-
-impl fmt::Display for Target {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "  {} {:<40} {:>9.3}  (target {} {})",
-            if self.met() { "PASS" } else { "FAIL" },
-            self.what,
-            self.value,
-            if self.at_least { "≥" } else { "≤" },
-            self.bound
-        )
-    }
-}
-
-/// The targets' lines and a summary line ("targets: 2 of 3 met").
-pub fn write_targets(f: &mut impl fmt::Write, targets: &[Target]) -> fmt::Result {
-    for t in targets {
-        writeln!(f, "{t}")?;
-    }
-    writeln!(
-        f,
-        "  targets: {} of {} met",
-        targets.iter().filter(|t| t.met()).count(),
-        targets.len()
-    )
-}
-
-/// The middle value (the upper one of an even count).
-pub fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
-}
-
-/// The median, lowest and highest of `v` (NaN for none).
-pub fn median_and_range(v: &[f64]) -> (f64, f64, f64) {
-    if v.is_empty() {
-        return (f64::NAN, f64::NAN, f64::NAN);
-    }
-    let mut sorted = v.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    (
-        sorted[sorted.len() / 2],
-        sorted[0],
-        sorted[sorted.len() - 1],
-    )
-}
-
-/// The mean of the fastest fifth of `times` (at least one of them; NaN for
-/// none): the time of a repeated piece of work with the moments other
-/// tenants slowed it left out.
-pub fn fastest_fifth_mean(mut times: Vec<f64>) -> f64 {
-    times.sort_by(f64::total_cmp);
-    let fastest = &times[..times.len().div_ceil(5)];
-    fastest.iter().sum::<f64>() / fastest.len() as f64
-}
-
 fn gemm_rate(threads: usize) -> f64 {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .expect("a thread pool");
-    let square = Shape {
-        m: 512,
-        n: 512,
-        k: 512,
-        a_op: Op::N,
-        b_op: Op::N,
-        accumulate: false,
-        threads,
-    };
+    let square = Shape::square(512, threads);
     pool.install(|| product_rate(&square, 20e-3, PROBE_ROUNDS))
-}
-
-/// Updates per second of one round of [`time_updates`].
-#[derive(Clone, Copy, Debug)]
-struct UpdateRate {
-    /// Over the whole round.
-    mean: f64,
-    /// Over its fastest fifth of policy-delay cycles: the round's rate with
-    /// the moments other tenants slowed it left out, as the matmul probe
-    /// keeps its fastest fifth of rounds ([`product_rate`]).
-    fast: f64,
-}
-
-/// Runs updates for about `seconds` in whole policy-delay cycles (3
-/// updates, so that every round has the same mix of critic and actor
-/// steps), each cycle timed.
-fn time_updates(
-    update: &mut dyn FnMut(&Batch) -> Result<()>,
-    buf: &ReplayBuffer,
-    batch: usize,
-    seconds: f64,
-    rng: &mut ChaCha8Rng,
-) -> Result<UpdateRate> {
-    const CYCLE: usize = 3;
-    let mut b = Batch::default();
-    let t = Instant::now();
-    let mut cycles = Vec::new();
-    while cycles.len() < 2 || t.elapsed().as_secs_f64() < seconds {
-        let c = Instant::now();
-        for _ in 0..CYCLE {
-            buf.sample(batch, rng, &mut b);
-            update(&b)?;
-        }
-        cycles.push(c.elapsed().as_secs_f64());
-    }
-    let mean = (CYCLE * cycles.len()) as f64 / t.elapsed().as_secs_f64();
-    let fast = CYCLE as f64 / fastest_fifth_mean(cycles);
-    Ok(UpdateRate { mean, fast })
 }
 
 fn agent(algorithm: Algorithm, opts: &BenchOptions, threads: usize) -> Result<Agent> {
@@ -650,20 +505,7 @@ fn product_rate(shape: &Shape, round_s: f64, rounds: usize) -> f64 {
     let a = vec![0.5f32; m * k];
     let b = vec![0.25f32; k * n];
     let mut c = vec![0f32; m * n];
-    let mut run = || {
-        matmul(
-            m,
-            n,
-            k,
-            &a,
-            shape.a_op,
-            &b,
-            shape.b_op,
-            &mut c,
-            shape.accumulate,
-            shape.threads,
-        )
-    };
+    let mut run = || shape.multiply(&a, &b, &mut c);
     for _ in 0..3 {
         run();
     }
@@ -846,304 +688,9 @@ impl fmt::Display for LearnerBench {
     }
 }
 
-/// What `robocraft bench train` measures: a short seeded training.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrainBenchOptions {
-    /// Robot to train on (a bundled name, `uhg:<name>` or a profile path).
-    pub robot: String,
-    /// Envs of the vector env.
-    pub envs: usize,
-    /// Env steps after learning starts, per mode.
-    pub steps: u64,
-    /// Env steps of random actions before learning starts.
-    pub learning_starts: u64,
-    /// Hidden layers of actor and critics.
-    pub hidden: Vec<usize>,
-    /// Learner threads (0: every core).
-    pub threads: usize,
-    /// Gradient updates per env step (the trainer's `updates_per_step`;
-    /// the stated target is for 1).
-    pub updates_per_step: f64,
-}
-
-impl Default for TrainBenchOptions {
-    /// The paper's networks, one env and one update per env step (the
-    /// issue's end-to-end measurement), bez1.
-    fn default() -> Self {
-        Self {
-            robot: "bez1".into(),
-            envs: 1,
-            steps: 400,
-            learning_starts: 256,
-            hidden: vec![512, 512, 256],
-            threads: 0,
-            updates_per_step: 1.0,
-        }
-    }
-}
-
-/// The figures of `robocraft bench train`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrainBench {
-    /// The options measured.
-    pub options: TrainBenchOptions,
-    /// Updates per second of the learner alone on the run's own buffer
-    /// (this and the rates below: the median of the rounds).
-    pub learner_updates_per_s: f64,
-    /// End-to-end env steps per second, learning after each step.
-    pub sequential_steps_per_s: f64,
-    /// Updates per second in the same window.
-    pub sequential_updates_per_s: f64,
-    /// End-to-end env steps per second with learning overlapped (`overlap`).
-    pub overlapped_steps_per_s: f64,
-    /// Updates per second in the same window.
-    pub overlapped_updates_per_s: f64,
-    /// Each round's overlapped updates/s over the learner alone's in the
-    /// same round.
-    pub overlapped_shares: Vec<f64>,
-    /// The same for the sequential mode.
-    pub sequential_shares: Vec<f64>,
-}
-
-/// End-to-end training must reach this share of the learner-only rate.
-pub const END_TO_END_TARGET: f64 = 0.9;
-
-impl TrainBench {
-    /// The stated targets and the figures measured for them: the issue
-    /// states the end-to-end share at 1 update per env step, where the
-    /// learner dominates a training step; with fewer updates per step the
-    /// simulation takes a growing share and the learner-only rate is no
-    /// longer the bound, so no target is stated there.
-    pub fn targets(&self) -> Vec<Target> {
-        if self.options.updates_per_step < 1.0 {
-            return Vec::new();
-        }
-        vec![Target::at_least(
-            "overlapped training / learner-only updates (median round)",
-            median(self.overlapped_shares.clone()),
-            END_TO_END_TARGET,
-        )]
-    }
-}
-
-impl fmt::Display for TrainBench {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let o = &self.options;
-        writeln!(
-            f,
-            "training benchmark: CrossQ {:?} on {}, {} env(s), {} update(s) per env step, {} steps per mode after {} random ones",
-            o.hidden, o.robot, o.envs, o.updates_per_step, o.steps, o.learning_starts
-        )?;
-        writeln!(
-            f,
-            "  learner alone:           {:7.1} updates/s",
-            self.learner_updates_per_s
-        )?;
-        for (what, steps, updates, shares) in [
-            (
-                "sequential",
-                self.sequential_steps_per_s,
-                self.sequential_updates_per_s,
-                &self.sequential_shares,
-            ),
-            (
-                "overlapped",
-                self.overlapped_steps_per_s,
-                self.overlapped_updates_per_s,
-                &self.overlapped_shares,
-            ),
-        ] {
-            let (mid, lo, hi) = median_and_range(shares);
-            writeln!(
-                f,
-                "  {what}, end to end:  {steps:7.1} env steps/s, {updates:7.1} updates/s ({:.0} % of the learner alone in the same round: median of {}, {:.0}-{:.0} %)",
-                100.0 * mid,
-                shares.len(),
-                100.0 * lo,
-                100.0 * hi
-            )?;
-        }
-        let targets = self.targets();
-        if targets.is_empty() {
-            return writeln!(
-                f,
-                "  no target below 1 update per env step (the end-to-end target is stated for 1)"
-            );
-        }
-        write_targets(f, &targets)
-    }
-}
-
-/// Measures `robocraft bench train`: the same seeded training twice, with
-/// learning after each env step and overlapped with it, and the learner
-/// alone on the first run's buffer, timed after learning starts in
-/// five alternating rounds; each round's ratios count.
-pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
-    AgentError::require_counts(&[
-        ("bench.envs", opts.envs as u64),
-        ("bench.steps", opts.steps),
-    ])?;
-    let utd = opts.updates_per_step;
-    if !(utd.is_finite() && utd > 0.0) {
-        return Err(AgentError::setting(
-            "bench.updates_per_step",
-            utd,
-            "must be a positive finite number",
-        ));
-    }
-    use crate::run::envs::{compile_robots, make_envs};
-    use crate::run::trainer::{Trainer, TrainerConfig};
-    let pool = compile_robots(std::slice::from_ref(&opts.robot))?;
-    let env_config = robocraft_env::fall_recovery::FallRecoveryConfig::default();
-    let start = |overlap: bool| -> Result<Trainer<_>> {
-        let mut cfg = AgentConfig::crossq();
-        cfg.actor_hidden = opts.hidden.clone();
-        cfg.critic_hidden = opts.hidden.clone();
-        cfg.threads = opts.threads;
-        let envs = make_envs(&pool, &env_config, opts.envs, 0)?;
-        let (low, high) = (
-            envs.action_space().low.clone(),
-            envs.action_space().high.clone(),
-        );
-        let agent = Agent::new(cfg, envs.observation_space().dim(), low, high)?;
-        let tc = TrainerConfig {
-            learning_starts: opts.learning_starts,
-            buffer_size: 100_000,
-            overlap,
-            updates_per_step: utd,
-            ..TrainerConfig::default()
-        };
-        let mut trainer = Trainer::new(agent, envs, tc)?;
-        trainer.run_steps(opts.learning_starts, &mut |_| {})?;
-        Ok(trainer)
-    };
-    // (env steps/s, updates/s, seconds) of `steps` more env steps.
-    let timed = |trainer: &mut Trainer<_>, steps: u64| -> Result<(f64, f64, f64)> {
-        let (steps0, updates0) = (trainer.env_steps(), trainer.agent().n_updates());
-        let t = Instant::now();
-        trainer.run_steps(steps, &mut |_| {})?;
-        let secs = t.elapsed().as_secs_f64();
-        Ok((
-            (trainer.env_steps() - steps0) as f64 / secs,
-            (trainer.agent().n_updates() - updates0) as f64 / secs,
-            secs,
-        ))
-    };
-    let mut sequential = start(false)?;
-    let mut overlapped = start(true)?;
-    let round_steps = opts.steps.div_ceil(TRAIN_ROUNDS as u64);
-    let mut rounds = Vec::with_capacity(TRAIN_ROUNDS);
-    // The learner alone runs for as long as the last sequential round took
-    // (the first round times the sequential mode first).
-    let mut last_seconds = 0.0;
-    for r in 0..TRAIN_ROUNDS {
-        // A round of each mode and of the learner alone, in an order that
-        // turns round every round (ABC, CBA), so that a drifting load
-        // weighs on all three alike.
-        let mut round = TrainRound::default();
-        let mut order = [0, 1, 2];
-        if r % 2 == 1 {
-            order.reverse();
-        }
-        for what in order {
-            match what {
-                0 => {
-                    let (steps, updates, secs) = timed(&mut sequential, round_steps)?;
-                    round.sequential = (steps, updates);
-                    last_seconds = secs;
-                }
-                1 => {
-                    round.overlapped =
-                        timed(&mut overlapped, round_steps).map(|(s, u, _)| (s, u))?
-                }
-                _ => {
-                    // The learner alone on the sequential run's buffer.
-                    let (agent, buffer) = sequential.agent_and_buffer();
-                    let batch_size = agent.config().batch_size;
-                    round.learner = time_updates(
-                        &mut |b| agent.update(b).map(|_| ()),
-                        buffer,
-                        batch_size,
-                        last_seconds,
-                        &mut ChaCha8Rng::seed_from_u64(5 + r as u64),
-                    )?
-                    .mean;
-                }
-            }
-        }
-        rounds.push(round);
-    }
-    let med = |f: &dyn Fn(&TrainRound) -> f64| median(rounds.iter().map(f).collect());
-    Ok(TrainBench {
-        options: opts.clone(),
-        learner_updates_per_s: med(&|r| r.learner),
-        sequential_steps_per_s: med(&|r| r.sequential.0),
-        sequential_updates_per_s: med(&|r| r.sequential.1),
-        overlapped_steps_per_s: med(&|r| r.overlapped.0),
-        overlapped_updates_per_s: med(&|r| r.overlapped.1),
-        overlapped_shares: rounds.iter().map(|r| r.overlapped.1 / r.learner).collect(),
-        sequential_shares: rounds.iter().map(|r| r.sequential.1 / r.learner).collect(),
-    })
-}
-
-/// Alternating rounds of each mode in `bench train`.
-const TRAIN_ROUNDS: usize = 5;
-
-/// One round of `bench train`: (env steps/s, updates/s) of each mode and
-/// the learner alone's updates/s.
-#[derive(Clone, Copy, Default)]
-struct TrainRound {
-    sequential: (f64, f64),
-    overlapped: (f64, f64),
-    learner: f64,
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_fast_rate_leaves_out_the_slowed_cycles() {
-        // Every other policy-delay cycle is slowed tenfold, as by another
-        // tenant: the whole-round rate halves and more, the fastest fifth
-        // keeps the quick cycles' rate.
-        let buf = ReplayBuffer::uniform_noise(100, (2, 1), 0.01, 0).unwrap();
-        let mut calls = 0u64;
-        let mut update = |_: &Batch| -> Result<()> {
-            let slow = (calls / 3) % 2 == 1;
-            calls += 1;
-            std::thread::sleep(std::time::Duration::from_millis(if slow { 20 } else { 2 }));
-            Ok(())
-        };
-        let rate =
-            time_updates(&mut update, &buf, 4, 0.3, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
-        assert!(rate.mean < 100.0, "whole round: {} updates/s", rate.mean);
-        assert!(
-            rate.fast > 3.0 * rate.mean && rate.fast < 510.0,
-            "fastest fifth: {} updates/s (whole round {})",
-            rate.fast,
-            rate.mean
-        );
-    }
-
-    #[test]
-    fn the_fastest_fifth_is_the_mean_of_the_shortest_times() {
-        // Ten rounds, in no order: the two shortest (1.0 and 2.0) count.
-        let times = vec![9.0, 2.0, 7.0, 30.0, 1.0, 5.0, 8.0, 6.0, 4.0, 3.0];
-        assert_eq!(fastest_fifth_mean(times), 1.5);
-        // Fewer than five rounds: the shortest alone.
-        assert_eq!(fastest_fifth_mean(vec![3.0, 2.5, 4.0]), 2.5);
-        // Eleven rounds: a fifth rounds up, to three.
-        let times = (1..=11).rev().map(f64::from).collect();
-        assert_eq!(fastest_fifth_mean(times), 2.0);
-    }
-
-    #[test]
-    fn median_and_range_of_unsorted_figures() {
-        assert_eq!(median_and_range(&[0.9, 0.7, 1.2, 0.8]), (0.9, 0.7, 1.2));
-        assert_eq!(median_and_range(&[2.0]), (2.0, 2.0, 2.0));
-        assert!(median_and_range(&[]).0.is_nan());
-    }
 
     #[test]
     fn out_of_range_options_are_refused_by_name() {
@@ -1176,78 +723,56 @@ mod tests {
             let err = err.to_string();
             assert!(err.contains(name), "{err}");
         }
-        let Err(err) = train_bench(&TrainBenchOptions {
-            steps: 0,
-            ..Default::default()
-        }) else {
-            panic!("zero steps were accepted")
-        };
-        let err = err.to_string();
-        assert!(
-            err.contains("bench.steps") && err.contains("at least 1"),
-            "{err}"
-        );
-        for utd in [0.0, -1.0, f64::NAN] {
-            let Err(err) = train_bench(&TrainBenchOptions {
-                updates_per_step: utd,
-                ..Default::default()
-            }) else {
-                panic!("{utd} updates per env step were accepted")
-            };
-            let err = err.to_string();
-            assert!(err.contains("bench.updates_per_step"), "{utd}: {err}");
-        }
         assert!(BenchOptions::default().validate().is_ok());
     }
 
+    // The profile of an update, on small networks: the steps it times must
+    // account for every matrix product the update makes, and for nearly all
+    // of its wall time.
     #[test]
-    fn targets_say_pass_or_fail_by_their_direction() {
-        assert!(Target::at_least("share", 0.9, 0.85).met());
-        assert!(!Target::at_least("share", 0.8, 0.85).met());
-        assert!(Target::at_most("ratio", 1.0, 1.05).met());
-        assert!(!Target::at_most("ratio", 1.1, 1.05).met());
-        let mut text = String::new();
-        write_targets(
-            &mut text,
-            &[
-                Target::at_least("share", 0.8, 0.85),
-                Target::at_most("ratio", 1.0, 1.05),
-            ],
-        )
-        .unwrap();
-        assert!(text.contains("FAIL share"), "{text}");
-        assert!(text.contains("PASS ratio"), "{text}");
-        assert!(text.contains("targets: 1 of 2 met"), "{text}");
-    }
-
-    #[test]
-    fn the_end_to_end_target_is_judged_at_one_update_per_env_step_only() {
-        let at = |updates_per_step: f64| TrainBench {
-            options: TrainBenchOptions {
-                updates_per_step,
-                ..TrainBenchOptions::default()
-            },
-            learner_updates_per_s: 40.0,
-            sequential_steps_per_s: 36.0,
-            sequential_updates_per_s: 36.0,
-            overlapped_steps_per_s: 37.0,
-            overlapped_updates_per_s: 37.0,
-            overlapped_shares: vec![0.95, 0.80, 0.91, 0.85, 0.93],
-            sequential_shares: vec![0.9; 5],
+    fn the_update_steps_account_for_its_products_and_its_time() {
+        let opts = BenchOptions {
+            threads: 2,
+            seconds: 0.05,
+            candle: false,
+            candle_device: DeviceKind::Cpu,
+            hidden: vec![64, 64],
+            batch_size: 32,
+            obs_dim: 7,
+            act_dim: 2,
+            act_rows: 4,
         };
-        let targets = at(1.0).targets();
-        assert_eq!(targets.len(), 1);
-        // The median of the rounds' shares, not their mean (0.888).
-        assert_eq!(targets[0].value, 0.91);
-        assert!(targets[0].met());
-        assert!(at(2.0).targets()[0].met());
-        let below = at(0.5);
-        assert!(below.targets().is_empty());
-        let text = below.to_string();
-        assert!(text.contains("0.5 update(s) per env step"), "{text}");
-        assert!(
-            text.contains("no target below 1 update per env step"),
-            "{text}"
+        let bench = learner_bench(&opts).unwrap();
+        let steps: Vec<&str> = bench.phases.iter().map(|p| p.phase.as_str()).collect();
+        assert_eq!(
+            steps,
+            [
+                "next actions (actor, eval)",
+                "critics forward (train)",
+                "critics backward + Adam",
+                "actor forward (train)",
+                "critics forward (eval)",
+                "critics backward to actions",
+                "actor backward + Adam",
+            ],
+            "every step of a CrossQ update, in the order it runs"
         );
+        // Every product runs inside a step: the steps' work is the products'.
+        let in_steps: f64 = bench.phases.iter().map(|p| p.gflop_per_update).sum();
+        let products = bench.profiled_gflop_per_update();
+        assert!(
+            (in_steps - products).abs() <= 1e-9 * products.max(1e-12) + 1e-15,
+            "steps {in_steps} GFLOP, products {products} GFLOP per update"
+        );
+        assert!(products > 0.0);
+        // The steps run one after another inside the update.
+        let steps_ms: f64 = bench.phases.iter().map(|p| p.ms_per_update).sum();
+        let update_ms = bench.profiled_update_s * 1e3;
+        assert!(
+            steps_ms <= update_ms && steps_ms >= 0.5 * update_ms,
+            "steps {steps_ms} ms of a {update_ms} ms update"
+        );
+        assert!(bench.phases.iter().all(|p| p.ms_per_update > 0.0));
+        assert!(bench.to_string().contains("critics backward + Adam"));
     }
 }
