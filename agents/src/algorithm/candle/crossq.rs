@@ -21,7 +21,8 @@ pub(crate) fn critic_values(
         let (q, stats) = c.forward(&joint, Mode::Train)?;
         Ok((q.narrow(0, 0, b)?, q.narrow(0, b, b)?.detach(), stats))
     };
-    let (q0, n0, s0) = pass(&critics[0])?;
-    let (q1, n1, s1) = pass(&critics[1])?;
+    // One critic per thread, as the fused path runs them.
+    let (first, second) = rayon::join(|| pass(&critics[0]), || pass(&critics[1]));
+    let ((q0, n0, s0), (q1, n1, s1)) = (first?, second?);
     Ok(([q0, q1], [n0, n1], [s0, s1]))
 }

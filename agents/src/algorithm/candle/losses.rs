@@ -20,11 +20,13 @@ pub(crate) fn soft_target(
     Ok(y.detach())
 }
 
-/// The critic loss `Σ_k ½ E[(Q_k(s, a) − y)²]`.
-pub(crate) fn critic_loss(q: &[Tensor; 2], target: &Tensor) -> Result<Tensor> {
+/// The critic loss `Σ_k ½ E[(Q_k(s, a) − y)²]`, one term per critic: each
+/// term depends on its own critic's parameters alone (`y` is a constant),
+/// so the two critics' backward passes are independent.
+pub(crate) fn critic_loss(q: &[Tensor; 2], target: &Tensor) -> Result<[Tensor; 2]> {
     let half_mse =
         |q: &Tensor| -> Result<Tensor> { Ok(q.sub(target)?.sqr()?.mean_all()?.affine(0.5, 0.0)?) };
-    Ok((half_mse(&q[0])? + half_mse(&q[1])?)?)
+    Ok([half_mse(&q[0])?, half_mse(&q[1])?])
 }
 
 /// The actor loss `E[α log π(a|s) − min_k Q_k(s, a)]`, `a ~ π(·|s)`

@@ -16,7 +16,9 @@
 //! 2. samples the next actions from the actor in evaluation mode;
 //! 3. computes the critic values ([`crossq::critic_values`] or
 //!    [`sac::critic_values`]), the soft target and the critic loss
-//!    ([`losses`]), and takes the critics' gradients by backpropagation;
+//!    ([`losses`]), and takes each critic's gradients by backpropagation
+//!    of its own term of the loss (the two on two threads, as the fused
+//!    path runs its critics; so do CrossQ's two forward passes);
 //! 4. steps the critics with the state's Adam (on the host: the same
 //!    optimiser as the fused path's, so that both backends' updates agree
 //!    and the moments need no copying back), folds the batch statistics
@@ -154,9 +156,13 @@ impl CandleLearner {
             (gamma, alpha as f64),
         )?;
         let critic_loss = losses::critic_loss(&q, &target)?;
-        let grads = critic_loss.backward()?;
+        let gradients = |k: usize, out: &mut Vec<f32>| -> Result<()> {
+            critics[k].flat_grads(&critic_loss[k].backward()?, out)
+        };
+        let [g0, g1] = &mut self.critic_grads;
+        let (first, second) = rayon::join(|| gradients(0, g0), || gradients(1, g1));
+        (first?, second?);
         for k in 0..2 {
-            critics[k].flat_grads(&grads, &mut self.critic_grads[k])?;
             let c = &mut state.critics[k];
             tick_brn_clock(c);
             fold_batch_stats(c, &batch_stats[k])?;
@@ -168,7 +174,7 @@ impl CandleLearner {
             }
         }
         let mut metrics = UpdateMetrics {
-            critic_loss: scalar(&critic_loss)?,
+            critic_loss: scalar(&critic_loss[0])? + scalar(&critic_loss[1])?,
             ent_coef: alpha,
             mean_q: (scalar(&q[0].mean_all()?)? + scalar(&q[1].mean_all()?)?) / 2.0,
             ..Default::default()
