@@ -215,6 +215,29 @@ simd_kernel! {
     }
 }
 
+impl profile::Shape {
+    /// One product of this shape with the kernel the learner uses, `a`
+    /// (`m·k` values), `b` (`k·n`) into `c` (`m·n`), each laid out as the
+    /// shape's ops say: to time the shape alone (`robocraft bench learner`).
+    ///
+    /// # Panics
+    /// When a slice is shorter than its matrix.
+    pub fn multiply(&self, a: &[f32], b: &[f32], c: &mut [f32]) {
+        matmul(
+            self.m,
+            self.n,
+            self.k,
+            a,
+            self.a_op,
+            b,
+            self.b_op,
+            c,
+            self.accumulate,
+            self.threads,
+        )
+    }
+}
+
 /// The number of rayon threads to use: `requested`, or rayon's default
 /// (`RAYON_NUM_THREADS`, else the available cores) when it is 0.
 pub fn resolve_threads(requested: usize) -> usize {

@@ -12,7 +12,8 @@
 //! runs alone, and the steps of an update follow one another).
 //!
 //! Public for the benchmark in the `robocraft` CLI: [`recording`] and what
-//! it counts, and [`Shape::multiply`] to time a shape alone.
+//! it counts, and [`Shape::multiply`] (in `linalg.rs`, beside the kernel)
+//! to time a shape alone.
 
 use std::collections::BTreeMap;
 use std::sync::Mutex;
@@ -58,27 +59,6 @@ impl Shape {
     /// Floating-point operations of one product.
     pub fn flop(&self) -> f64 {
         2.0 * (self.m * self.n * self.k) as f64
-    }
-
-    /// One product of this shape with the kernel the learner uses, `a`
-    /// (`m·k` values), `b` (`k·n`) into `c` (`m·n`), each laid out as the
-    /// shape's ops say: to time the shape alone.
-    ///
-    /// # Panics
-    /// When a slice is shorter than its matrix.
-    pub fn multiply(&self, a: &[f32], b: &[f32], c: &mut [f32]) {
-        crate::nn::linalg::matmul(
-            self.m,
-            self.n,
-            self.k,
-            a,
-            self.a_op,
-            b,
-            self.b_op,
-            c,
-            self.accumulate,
-            self.threads,
-        )
     }
 }
 

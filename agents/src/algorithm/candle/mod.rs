@@ -161,12 +161,13 @@ impl CandleLearner {
         };
         let [g0, g1] = &mut self.critic_grads;
         let (first, second) = rayon::join(|| gradients(0, g0), || gradients(1, g1));
-        (first?, second?);
-        for k in 0..2 {
-            let c = &mut state.critics[k];
+        first?;
+        second?;
+        let steps = state.critics.iter_mut().zip(&mut state.critic_opts);
+        for ((c, opt), (stats, grads)) in steps.zip(batch_stats.iter().zip(&self.critic_grads)) {
             tick_brn_clock(c);
-            fold_batch_stats(c, &batch_stats[k])?;
-            state.critic_opts[k].step_on(c.params_mut(), &self.critic_grads[k], inputs.threads);
+            fold_batch_stats(c, stats)?;
+            opt.step_on(c.params_mut(), grads, inputs.threads);
         }
         if let CriticTargets::Polyak(t) = &mut state.targets {
             for (t, c) in t.iter_mut().zip(&state.critics) {
