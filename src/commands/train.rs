@@ -5,9 +5,9 @@
 
 use std::path::PathBuf;
 
-use robocraft_agents::Algorithm;
 use robocraft_agents::TrainConfig;
 use robocraft_agents::run::{TrainOptions, train_with};
+use robocraft_agents::{Algorithm, Backend, DeviceKind};
 
 /// Arguments of `robocraft train`.
 #[derive(clap::Args)]
@@ -42,6 +42,15 @@ pub struct Args {
     /// Seed of the run.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// What computes the CrossQ/SAC updates: fused (the CPU kernels, the
+    /// fastest on a CPU) or candle (overrides `[agent] backend`; PPO always
+    /// runs on candle).
+    #[arg(long)]
+    pub backend: Option<Backend>,
+    /// candle's device: cpu, cuda or metal (overrides `[agent] device`, or
+    /// `[ppo] device`; cuda and metal need a build with their feature).
+    #[arg(long)]
+    pub device: Option<DeviceKind>,
     /// Log losses, mean Q and its allowed range to TensorBoard every this
     /// many env steps (default 200).
     #[arg(long, value_name = "STEPS")]
@@ -86,6 +95,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if args.cpu_budget.is_some() {
         config.cpu_budget_minutes = args.cpu_budget;
+    }
+    if let Some(backend) = args.backend {
+        config.agent.backend = backend;
+    }
+    if let Some(device) = args.device {
+        device.ensure_built("--device")?;
+        config.agent.device = device;
+    }
+    if config.agent.backend == Backend::Fused && config.agent.device != DeviceKind::Cpu {
+        anyhow::bail!(
+            "device {}: the fused backend runs on the CPU only: add --backend candle (or set \
+             [agent] backend = \"candle\"), or use --device cpu",
+            config.agent.device
+        );
     }
     if let Some(seed) = args.seed {
         config.agent.seed = seed;
