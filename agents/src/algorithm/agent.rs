@@ -1,95 +1,33 @@
 //! The SAC / CrossQ agent: actor, twin critics, optimisers, entropy
-//! coefficient, and one gradient update.
+//! coefficient; acting, imitation, finetuning settings, and one gradient
+//! update on either backend.
 //!
 //! # The update
-//! Both algorithms minimise, for each critic `k`,
-//! `½ E[(Q_k(s, a) − y)²]` with the soft target
-//! `y = r + γ (1 − terminated) (min_k Q'_k(s', a') − α log π(a'|s'))`,
-//! `a' ~ π(·|s')`, and the actor loss `E[α log π(a|s) − min_k Q_k(s, a)]`
-//! with `a ~ π(·|s)` reparameterised ([`crate::nn::squash`]). The entropy
-//! coefficient `α = exp(log α)` follows sbx: its loss is
-//! `α · (H − H_target)` with `H = −E[log π]`, minimised by Adam on `log α`.
-//!
-//! * **SAC**: `Q'` are target critics, moved towards the critics by Polyak
-//!   averaging (τ) after every update; the actor and α update every
-//!   `policy_delay` (1) updates.
-//! * **CrossQ**: no target networks; batch renormalisation in every
-//!   network; `(s, a)` and `(s', a')` go through each critic in **one**
-//!   training-mode forward pass over the concatenated batch (2B rows), so
-//!   that the normalisation statistics cover both distributions; `Q'` is
-//!   that pass's second half with the gradient stopped. The next actions
-//!   come from the actor in evaluation mode; in the actor loss the critics
-//!   are in evaluation mode. Adam β1 = 0.5, actor and α every 3 updates.
-//!
-//! # Speed
-//! The forward and backward passes are written out ([`crate::nn::mlp`]) on
-//! `gemm`, with every buffer kept across updates. The two critics are
-//! independent networks applied to the same input: they run as one batched
-//! computation, one critic per rayon thread (each thread running its
-//! matrix products single-threaded), which on two cores beats splitting
-//! each product across the cores. The actor's evaluation-mode pass on the
-//! next observations is split the same way, by rows: one block of the batch
-//! per thread ([`Mlp::forward_eval_split`]), bit-identical to one pass.
-//! On a policy-delay update the actor's training-mode pass, which needs
-//! only the actor and the batch, runs at the start beside that pass, one
-//! whole pass per thread ([`Mlp::forward_eval_beside_train`]).
-//!
-//! # Backends
-//! That is the `fused` backend, the default. With `backend = "candle"` the
-//! same update runs in candle's tensor ops with autograd on candle's
-//! `device` ([`crate::algorithm::candle`]), on the same [`AgentState`]:
-//! everything else (acting, imitation, checkpoints) is shared.
+//! [`Agent::update`] checks the batch and hands it to the backend
+//! ([`Backend`]) with what the update needs ([`UpdateInputs`]): the
+//! `fused` one (the default, hand-written CPU passes,
+//! [`crate::algorithm::fused`], where the losses are written out with their
+//! equations) or `candle` (candle's tensor ops with autograd on candle's
+//! `device`, [`crate::algorithm::candle`]). Both update the one
+//! [`AgentState`]: everything else (acting, imitation, checkpoints) is
+//! shared.
 
 use std::sync::{Arc, Mutex};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 
-use crate::algorithm::candle::{CandleLearner, UpdateInputs};
+use crate::algorithm::candle::{self, CandleLearner};
 use crate::algorithm::config::{AgentConfig, Algorithm, Backend};
+use crate::algorithm::fused::{self, buffers::Workspace, passes};
 use crate::algorithm::replay::Batch;
-use crate::algorithm::state::{AgentState, CriticTargets, UpdateMetrics};
+use crate::algorithm::state::{AgentState, CriticTargets, UpdateInputs, UpdateMetrics};
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
 use crate::nn::adam::Adam;
 use crate::nn::linalg::resolve_threads;
-use crate::nn::mlp::{Mlp, MlpCache, MlpSpec, Mode, SplitEvalCache};
-use crate::nn::profile::{self, Phase};
+use crate::nn::mlp::{Mlp, MlpCache, MlpSpec, Mode};
 use crate::nn::squash;
-
-/// Multiply-adds of one critic pass below which an update runs on one thread.
-const PARALLEL_WORK: usize = 1 << 20;
-
-/// Buffers reused across updates.
-#[derive(Default)]
-struct Workspace {
-    /// Scratch for [`forward_train_keeping_stats`] (the actor's statistics
-    /// when frozen, the anchor's always).
-    actor_stats: Vec<f32>,
-    actor_next: SplitEvalCache,
-    actor_train: MlpCache,
-    /// Whether `actor_train` already holds this update's training-mode
-    /// pass of the actor (run beside the next actions' pass).
-    actor_train_ready: bool,
-    critic: [MlpCache; 2],
-    critic_eval: [MlpCache; 2],
-    target: [MlpCache; 2],
-    actor_grads: Vec<f32>,
-    critic_grads: [Vec<f32>; 2],
-    x: Vec<f32>,
-    x_next: Vec<f32>,
-    eps: Vec<f32>,
-    actions: Vec<f32>,
-    log_prob: Vec<f32>,
-    target_q: Vec<f32>,
-    d_q: [Vec<f32>; 2],
-    d_x: [Vec<f32>; 2],
-    d_actions: Vec<f32>,
-    d_raw: Vec<f32>,
-    /// The anchor actor's outputs on the actor step's batch.
-    anchor: MlpCache,
-}
 
 /// The policy a finetuning must stay near: its actor as it was when
 /// [`Agent::set_anchor`] was called, and the weight of the penalty.
@@ -98,46 +36,9 @@ struct Anchor {
     weight: f32,
 }
 
-/// Where the critic targets' next-state values come from.
-#[derive(Clone, Copy)]
-enum NextQ {
-    /// CrossQ: rows `b..2b` of the critics' own joint pass over (s, a) and (s', a').
-    JointPass,
-    /// SAC: the Polyak target critics' pass over (s', a').
-    TargetNets,
-}
-
-/// Which of the workspace's actor passes actions are sampled from.
-#[derive(Clone, Copy)]
-enum ActorPass {
-    /// The eval-mode pass on the next observations (for the critic targets).
-    Next,
-    /// The train-mode pass on the batch (for the actor loss).
-    Train,
-}
-
-impl Workspace {
-    /// Samples `b` actions (and their log-probabilities) into `actions`,
-    /// `log_prob` from the actor outputs of `pass`, keeping the noise in `eps`.
-    fn sample_actions(&mut self, rng: &mut ChaCha8Rng, pass: ActorPass, dims: (usize, usize)) {
-        let out = match pass {
-            ActorPass::Next => self.actor_next.output(),
-            ActorPass::Train => self.actor_train.output(),
-        };
-        sample_actions(
-            rng,
-            out,
-            dims,
-            &mut self.eps,
-            &mut self.actions,
-            &mut self.log_prob,
-        );
-    }
-}
-
 /// What computes the updates (see [`Backend`]).
 enum Learner {
-    /// The fused passes, with the agent's [`Workspace`].
+    /// The fused passes ([`fused::update`]), in the agent's [`Workspace`].
     Fused,
     /// candle on a device.
     Candle(Box<CandleLearner>),
@@ -153,9 +54,8 @@ pub struct Agent {
     state: AgentState,
     act_rng: Mutex<ChaCha8Rng>,
     threads: usize,
-    /// Threads of the update in progress (1 for small networks).
-    active_threads: usize,
     pool: Arc<rayon::ThreadPool>,
+    /// The fused update's buffers (imitation's too, on either backend).
     ws: Workspace,
     /// The task it was trained on, once a training run has said so.
     task: Option<TaskRecord>,
@@ -164,37 +64,6 @@ pub struct Agent {
     actor_stats_frozen: bool,
     anchor: Option<Anchor>,
     learner: Learner,
-}
-
-/// A training-mode pass of `net` over `rows` rows of `input` that leaves
-/// its running statistics as they were (`scratch` holds them meanwhile).
-/// The backward pass reads the batch statistics from `cache`, not these.
-fn forward_train_keeping_stats(
-    net: &mut Mlp,
-    (input, rows): (&[f32], usize),
-    cache: &mut MlpCache,
-    scratch: &mut Vec<f32>,
-    threads: usize,
-) {
-    scratch.clear();
-    scratch.extend_from_slice(net.stats());
-    net.forward(input, rows, Mode::Train, cache, threads);
-    net.stats_mut().copy_from_slice(scratch);
-}
-
-/// Runs `f` on both halves of a pair, in parallel when `threads > 1`.
-fn par_pair<T: Send, R: Send>(
-    threads: usize,
-    pair: [T; 2],
-    f: impl Fn(usize, T) -> R + Sync,
-) -> [R; 2] {
-    let [a, b] = pair;
-    if threads > 1 {
-        let (ra, rb) = rayon::join(|| f(0, a), || f(1, b));
-        [ra, rb]
-    } else {
-        [f(0, a), f(1, b)]
-    }
 }
 
 /// The first of `(what, length, expected length)` whose length is off, as an error.
@@ -206,63 +75,6 @@ fn check_lengths(items: &[(&str, usize, usize)]) -> Result<()> {
             got,
         }),
         None => Ok(()),
-    }
-}
-
-fn fill_normal(rng: &mut ChaCha8Rng, out: &mut Vec<f32>, n: usize) {
-    out.resize(n, 0.0);
-    for v in out.iter_mut() {
-        *v = StandardNormal.sample(rng);
-    }
-}
-
-/// `b` reparameterised samples of the squashed Gaussians whose means and
-/// log σ the actor gave (`out`), with fresh noise from `rng` kept in `eps`
-/// for the backward pass; the log-probabilities go to `log_prob`.
-fn sample_actions(
-    rng: &mut ChaCha8Rng,
-    out: &[f32],
-    (b, a): (usize, usize),
-    eps: &mut Vec<f32>,
-    actions: &mut Vec<f32>,
-    log_prob: &mut Vec<f32>,
-) {
-    fill_normal(rng, eps, b * a);
-    actions.resize(b * a, 0.0);
-    log_prob.resize(b, 0.0);
-    squash::sample(out, b, a, eps, actions, log_prob);
-}
-
-/// The soft Bellman targets r + γ(1 − d)(min(Q₁', Q₂') − α log π(a'|s'))
-/// of a batch, from the two critics' values of the next state-action pairs.
-fn soft_targets(
-    out: &mut [f32],
-    (q0, q1): (&[f32], &[f32]),
-    batch: &Batch,
-    (gamma, alpha): (f32, f32),
-    log_prob: &[f32],
-) {
-    for i in 0..batch.rows {
-        let next = q0[i].min(q1[i]) - alpha * log_prob[i];
-        out[i] = batch.rewards[i] + gamma * (1.0 - batch.terminated[i]) * next;
-    }
-}
-
-/// Writes rows `[obs | actions]` into `x` starting at row `at`.
-fn concat_rows(
-    x: &mut [f32],
-    at: usize,
-    obs: &[f32],
-    actions: &[f32],
-    rows: usize,
-    o: usize,
-    a: usize,
-) {
-    let w = o + a;
-    for r in 0..rows {
-        let dst = &mut x[(at + r) * w..(at + r + 1) * w];
-        dst[..o].copy_from_slice(&obs[r * o..(r + 1) * o]);
-        dst[o..].copy_from_slice(&actions[r * a..(r + 1) * a]);
     }
 }
 
@@ -356,7 +168,6 @@ impl Agent {
             action_high,
             config,
             threads,
-            active_threads: threads,
             pool: Arc::new(pool),
             ws: Workspace::default(),
             task: None,
@@ -441,7 +252,12 @@ impl Agent {
                     ws.d_raw[r * 2 * a + j] = 2.0 * err * (1.0 - t * t) / b as f32;
                 }
             }
-            self.actor_backward_step(threads);
+            passes::actor_backward_step(
+                (&mut self.state.actor, &mut self.state.actor_opt),
+                &mut ws.actor_train,
+                (&ws.d_raw, &mut ws.actor_grads),
+                threads,
+            );
             loss / b as f32
         });
         if !loss.is_finite() {
@@ -639,7 +455,8 @@ impl Agent {
         } else {
             let (mut eps, mut lp) = (Vec::new(), Vec::new());
             let out = cache.output();
-            sample_actions(rng, out, (n, self.act_dim), &mut eps, &mut actions, &mut lp);
+            let sampled = (&mut actions, &mut lp);
+            fused::sample_actions(rng, out, (n, self.act_dim), &mut eps, sampled);
         }
         Ok(actions)
     }
@@ -700,384 +517,35 @@ impl Agent {
     }
 
     fn update_inner(&mut self, batch: &Batch) -> Result<UpdateMetrics> {
-        if let Learner::Candle(learner) = &mut self.learner {
-            let actor_due = !self.actor_frozen
-                && self
-                    .state
-                    .n_updates
-                    .is_multiple_of(self.config.policy_delay() as u64);
-            let inputs = UpdateInputs {
-                config: &self.config,
-                act_dim: self.act_dim,
-                actor_due,
-                actor_stats_frozen: self.actor_stats_frozen,
-                anchor: self.anchor.as_mut().map(|a| (&mut a.actor, a.weight)),
-                threads: self.threads,
-            };
-            return learner.update(&mut self.state, batch, inputs);
-        }
-        Ok(self.fused_update(batch))
-    }
-
-    fn fused_update(&mut self, batch: &Batch) -> UpdateMetrics {
-        // Small networks finish a pass faster than threads can hand work
-        // over: below about a million multiply-adds per critic pass, run on
-        // one thread (the results are the same either way).
-        let work = batch.rows * self.state.critics[0].macs_per_row();
-        self.active_threads = if work < PARALLEL_WORK {
-            1
-        } else {
-            self.threads
-        };
         let actor_due = !self.actor_frozen
             && self
                 .state
                 .n_updates
                 .is_multiple_of(self.config.policy_delay() as u64);
-        // The actor's training pass depends only on the actor and the
-        // batch, not on the critics' step: with two threads it runs at the
-        // start, beside the next actions' pass.
-        self.next_actions(batch, actor_due && self.active_threads > 1);
-        // The targets are taken out for the step, so that it can borrow
-        // them beside the critics it trains, and put back Polyak-updated.
-        let mut metrics = match std::mem::replace(&mut self.state.targets, CriticTargets::None) {
-            CriticTargets::None => self.critic_step_crossq(batch),
-            CriticTargets::Polyak(mut targets) => {
-                let m = self.critic_step_sac(&targets, batch);
-                for (t, c) in targets.iter_mut().zip(&self.state.critics) {
-                    t.soft_update_from(c, self.config.tau);
-                }
-                self.state.targets = CriticTargets::Polyak(targets);
-                m
-            }
-        };
-        if actor_due {
-            let (actor_loss, entropy, alpha_loss) = self.actor_step(&batch.obs, batch.rows);
-            metrics.actor_loss = Some(actor_loss);
-            metrics.entropy = Some(entropy);
-            metrics.ent_coef_loss = alpha_loss;
-        }
-        self.state.n_updates += 1;
-        metrics
-    }
-
-    /// Next actions and their log-probabilities from the actor in eval mode
-    /// (into `ws.actions`, `ws.log_prob`); with `with_train_pass`, the
-    /// actor's training-mode pass on the batch's observations too, beside
-    /// it (into `ws.actor_train`, for the actor step).
-    fn next_actions(&mut self, batch: &Batch, with_train_pass: bool) {
-        let (b, a) = (batch.rows, self.act_dim);
-        let ws = &mut self.ws;
-        let actor = &mut self.state.actor;
-        if with_train_pass {
-            profile::phase(Phase::ActorPasses, || {
-                actor.forward_eval_beside_train(
-                    (&batch.next_obs, b, &mut ws.actor_next),
-                    (&batch.obs, b, &mut ws.actor_train),
-                    self.actor_stats_frozen,
-                    &mut ws.actor_stats,
-                )
-            });
-            ws.actor_train_ready = true;
-        } else {
-            profile::phase(Phase::NextActions, || {
-                actor.forward_eval_split(
-                    &batch.next_obs,
-                    b,
-                    &mut ws.actor_next,
-                    self.active_threads,
-                )
-            });
-        }
-        ws.sample_actions(&mut self.state.noise_rng, ActorPass::Next, (b, a));
-    }
-
-    /// Gradient of the critic loss for current rows `0..b` of each critic's
-    /// output against `ws.target_q`; returns (loss, mean Q).
-    fn critic_loss_grads(&mut self, b: usize, total_rows: usize) -> (f32, f32) {
-        let ws = &mut self.ws;
-        let mut loss = 0.0f32;
-        let mut sum_q = 0.0f32;
-        for k in 0..2 {
-            let q = ws.critic[k].output();
-            let d = &mut ws.d_q[k];
-            d.clear();
-            d.resize(total_rows, 0.0);
-            let mut l = 0.0f32;
-            for i in 0..b {
-                let e = q[i] - ws.target_q[i];
-                l += e * e;
-                d[i] = e / b as f32;
-                sum_q += q[i];
-            }
-            loss += 0.5 * l / b as f32;
-        }
-        (loss, sum_q / (2 * b) as f32)
-    }
-
-    /// Backward and Adam step of both critics from `ws.d_q`.
-    fn critic_backward_step(&mut self) {
-        let threads = self.active_threads;
-        let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
-        let ws = &mut self.ws;
-        let [c0, c1] = &mut self.state.critics;
-        let [o0, o1] = &mut self.state.critic_opts;
-        let [k0, k1] = &mut ws.critic;
-        let [g0, g1] = &mut ws.critic_grads;
-        let [d0, d1] = &ws.d_q;
-        profile::phase(Phase::CriticBackward, || {
-            par_pair(
-                threads,
-                [(c0, o0, k0, g0, d0), (c1, o1, k1, g1, d1)],
-                |_, (c, opt, cache, g, d)| {
-                    g.resize(c.num_params(), 0.0);
-                    c.backward(cache, d, Some(g), None, inner);
-                    opt.step(c.params_mut(), g);
-                },
-            )
-        });
-    }
-
-    fn critic_step_crossq(&mut self, batch: &Batch) -> UpdateMetrics {
-        let b = batch.rows;
-        let (o, a) = (self.obs_dim, self.act_dim);
-        let alpha = self.ent_coef();
-        // One joint batch: rows 0..b are (s, a), rows b..2b are (s', a').
-        let ws = &mut self.ws;
-        ws.x.resize(2 * b * (o + a), 0.0);
-        concat_rows(&mut ws.x, 0, &batch.obs, &batch.actions, b, o, a);
-        concat_rows(&mut ws.x, b, &batch.next_obs, &ws.actions, b, o, a);
-        let threads = self.active_threads;
-        let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
-        {
-            let [c0, c1] = &mut self.state.critics;
-            let [k0, k1] = &mut ws.critic;
-            let x = &ws.x;
-            profile::phase(Phase::CriticForward, || {
-                par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| {
-                    c.forward(x, 2 * b, Mode::Train, cache, inner);
-                })
-            });
-        }
-        self.finish_critic_step(batch, NextQ::JointPass, alpha)
-    }
-
-    fn critic_step_sac(&mut self, targets: &[Mlp; 2], batch: &Batch) -> UpdateMetrics {
-        let b = batch.rows;
-        let (o, a) = (self.obs_dim, self.act_dim);
-        let alpha = self.ent_coef();
-        let threads = self.active_threads;
-        let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
-        let ws = &mut self.ws;
-        ws.x_next.resize(b * (o + a), 0.0);
-        concat_rows(&mut ws.x_next, 0, &batch.next_obs, &ws.actions, b, o, a);
-        ws.x.resize(b * (o + a), 0.0);
-        concat_rows(&mut ws.x, 0, &batch.obs, &batch.actions, b, o, a);
-        {
-            let [t0, t1] = targets;
-            let [tk0, tk1] = &mut ws.target;
-            let [c0, c1] = &mut self.state.critics;
-            let [k0, k1] = &mut ws.critic;
-            let (x, x_next) = (&ws.x, &ws.x_next);
-            profile::phase(Phase::CriticForward, || {
-                par_pair(
-                    threads,
-                    [(t0, tk0, c0, k0), (t1, tk1, c1, k1)],
-                    |_, (t, tcache, c, cache)| {
-                        t.forward_eval(x_next, b, tcache, inner);
-                        c.forward(x, b, Mode::Train, cache, inner);
-                    },
-                )
-            });
-        }
-        self.finish_critic_step(batch, NextQ::TargetNets, alpha)
-    }
-
-    /// The soft Bellman targets from `next`'s values, the critic loss
-    /// against them on the batch rows of the critics' pass, its gradient
-    /// step, and the step's metrics.
-    fn finish_critic_step(&mut self, batch: &Batch, next: NextQ, alpha: f32) -> UpdateMetrics {
-        let b = batch.rows;
-        let ws = &mut self.ws;
-        ws.target_q.resize(b, 0.0);
-        let (next_q, total_rows) = match next {
-            NextQ::JointPass => (
-                (&ws.critic[0].output()[b..], &ws.critic[1].output()[b..]),
-                2 * b,
-            ),
-            NextQ::TargetNets => ((ws.target[0].output(), ws.target[1].output()), b),
-        };
-        let gamma = self.config.gamma;
-        soft_targets(
-            &mut ws.target_q,
-            next_q,
-            batch,
-            (gamma, alpha),
-            &ws.log_prob,
-        );
-        let (critic_loss, mean_q) = self.critic_loss_grads(b, total_rows);
-        self.critic_backward_step();
-        UpdateMetrics {
-            critic_loss,
-            ent_coef: alpha,
-            mean_q,
-            ..Default::default()
-        }
-    }
-
-    /// Backpropagates `ws.d_raw` (the gradient of the loss with respect to
-    /// the actor's raw outputs) through the actor's last training-mode pass
-    /// and takes an Adam step.
-    fn actor_backward_step(&mut self, threads: usize) {
-        let ws = &mut self.ws;
-        let state = &mut self.state;
-        profile::phase(Phase::ActorBackward, || {
-            ws.actor_grads.resize(state.actor.num_params(), 0.0);
-            state.actor.backward(
-                &mut ws.actor_train,
-                &ws.d_raw,
-                Some(&mut ws.actor_grads),
-                None,
-                threads,
-            );
-            state
-                .actor_opt
-                .step_on(state.actor.params_mut(), &ws.actor_grads, threads);
-        });
-    }
-
-    /// Actor update (and α's); returns (actor loss, entropy, α loss).
-    fn actor_step(&mut self, obs: &[f32], b: usize) -> (f32, f32, Option<f32>) {
-        let (o, a) = (self.obs_dim, self.act_dim);
-        let alpha = self.ent_coef();
-        let threads = self.active_threads;
-        let inner = if threads > 1 { (threads / 2).max(1) } else { 1 };
-        let ws = &mut self.ws;
-        let state = &mut self.state;
-        profile::phase(Phase::ActorForward, || {
-            if std::mem::take(&mut ws.actor_train_ready) {
-                // Already run beside the next actions.
-            } else if self.actor_stats_frozen {
-                forward_train_keeping_stats(
-                    &mut state.actor,
-                    (obs, b),
-                    &mut ws.actor_train,
-                    &mut ws.actor_stats,
-                    threads,
-                );
-            } else {
-                state
-                    .actor
-                    .forward(obs, b, Mode::Train, &mut ws.actor_train, threads);
-            }
-            ws.sample_actions(&mut state.noise_rng, ActorPass::Train, (b, a));
-        });
-        ws.x.resize(b * (o + a), 0.0);
-        concat_rows(&mut ws.x, 0, obs, &ws.actions, b, o, a);
-        {
-            let [c0, c1] = &self.state.critics;
-            let [k0, k1] = &mut ws.critic_eval;
-            let x = &ws.x;
-            profile::phase(Phase::CriticEvalForward, || {
-                par_pair(threads, [(c0, k0), (c1, k1)], |_, (c, cache)| {
-                    c.forward_eval(x, b, cache, inner)
-                })
-            });
-        }
-        // loss = mean(α log π − min_k Q_k); the min's gradient goes to the smaller critic.
-        let mut loss = 0.0f32;
-        let mut sum_lp = 0.0f32;
-        for k in 0..2 {
-            ws.d_q[k].clear();
-            ws.d_q[k].resize(b, 0.0);
-        }
-        {
-            let (q0, q1) = (ws.critic_eval[0].output(), ws.critic_eval[1].output());
-            for i in 0..b {
-                let (qmin, k) = if q0[i] <= q1[i] {
-                    (q0[i], 0)
-                } else {
-                    (q1[i], 1)
+        let anchor = self.anchor.as_mut().map(|a| (&mut a.actor, a.weight));
+        match &mut self.learner {
+            Learner::Fused => {
+                let inputs = UpdateInputs {
+                    config: &self.config,
+                    act_dim: self.act_dim,
+                    actor_due,
+                    actor_stats_frozen: self.actor_stats_frozen,
+                    anchor,
+                    threads: self.threads,
                 };
-                loss += alpha * ws.log_prob[i] - qmin;
-                sum_lp += ws.log_prob[i];
-                ws.d_q[k][i] = -1.0 / b as f32;
+                Ok(fused::update(&mut self.state, &mut self.ws, batch, inputs))
+            }
+            Learner::Candle(learner) => {
+                let inputs = candle::UpdateInputs {
+                    config: &self.config,
+                    act_dim: self.act_dim,
+                    actor_due,
+                    actor_stats_frozen: self.actor_stats_frozen,
+                    anchor,
+                    threads: self.threads,
+                };
+                learner.update(&mut self.state, batch, inputs)
             }
         }
-        let entropy = -sum_lp / b as f32;
-        {
-            let [c0, c1] = &self.state.critics;
-            let [k0, k1] = &mut ws.critic_eval;
-            let [dx0, dx1] = &mut ws.d_x;
-            let [d0, d1] = &ws.d_q;
-            profile::phase(Phase::CriticEvalBackward, || {
-                par_pair(
-                    threads,
-                    [(c0, k0, dx0, d0), (c1, k1, dx1, d1)],
-                    |_, (c, cache, dx, d)| {
-                        dx.resize(b * (o + a), 0.0);
-                        c.backward(cache, d, None, Some(dx), inner);
-                    },
-                )
-            });
-        }
-        ws.d_actions.resize(b * a, 0.0);
-        for i in 0..b {
-            for j in 0..a {
-                let at = i * (o + a) + o + j;
-                ws.d_actions[i * a + j] = ws.d_x[0][at] + ws.d_x[1][at];
-            }
-        }
-        ws.d_raw.resize(b * 2 * a, 0.0);
-        squash::backward(
-            ws.actor_train.output(),
-            &ws.eps,
-            b,
-            a,
-            &ws.d_actions,
-            alpha / b as f32,
-            &mut ws.d_raw,
-        );
-        let loss = loss + self.anchor_gradient(obs, b, threads);
-        self.actor_backward_step(threads);
-
-        let alpha_loss = self.config.learn_ent_coef.then(|| {
-            let (loss, grad) = self.config.ent_coef_loss_and_grad(alpha, entropy, a);
-            self.state
-                .alpha_opt
-                .step(std::slice::from_mut(&mut self.state.log_alpha), &[grad]);
-            loss
-        });
-        (loss / b as f32, entropy, alpha_loss)
-    }
-
-    /// Adds the anchor's penalty gradient to the actor-output gradient of
-    /// the batch `obs` (the train-mode pass in the workspace) and returns
-    /// the penalty summed over the batch (0 without an anchor).
-    fn anchor_gradient(&mut self, obs: &[f32], b: usize, threads: usize) -> f32 {
-        let Some(anchor) = &mut self.anchor else {
-            return 0.0;
-        };
-        let a = self.act_dim;
-        let ws = &mut self.ws;
-        // The anchor's training-mode pass on the same batch, so that the
-        // penalty compares like with like and is 0 before the first step.
-        forward_train_keeping_stats(
-            &mut anchor.actor,
-            (obs, b),
-            &mut ws.anchor,
-            &mut ws.actor_stats,
-            threads,
-        );
-        let (now, then) = (ws.actor_train.output(), ws.anchor.output());
-        let mut penalty = 0.0f32;
-        for i in 0..b {
-            for j in i * 2 * a..i * 2 * a + a {
-                let d = now[j] - then[j];
-                penalty += anchor.weight * d * d;
-                ws.d_raw[j] += 2.0 * anchor.weight * d / b as f32;
-            }
-        }
-        penalty
     }
 }

@@ -1,19 +1,21 @@
 //! SAC and CrossQ (paper Section IV-A and its setup).
 //!
 //! [`Agent`] holds the actor, the twin critics and the entropy coefficient
-//! and does one update top to bottom in `agent.rs`, with its settings (the
+//! and hands each update to its backend, with its settings (the
 //! paper's defaults) in [`AgentConfig`]; [`ReplayBuffer`] stores the
 //! transitions; [`PolicyHandle`] is a snapshot of the actor that acts on
 //! batches in evaluation threads while the agent keeps training; a
 //! [`TaskRecord`] says which task a policy was trained on. The update runs
-//! on one of two backends ([`Backend`]): the fused CPU passes of `nn/`, or
-//! candle's tensor ops with autograd on a [`DeviceKind`] (`candle/`, one
-//! function per loss). [`ppo`] is PPO on candle, the policy-gradient agent.
+//! on one of two backends ([`Backend`]), each one function per loss and
+//! named alike: the fused CPU passes of `nn/` (`fused/`, the update top to
+//! bottom with its equations), or candle's tensor ops with autograd on a
+//! [`DeviceKind`] (`candle/`). [`ppo`] is PPO on candle, the policy-gradient agent.
 
 pub(crate) mod agent;
 pub(crate) mod candle;
 pub(crate) mod config;
 pub(crate) mod device;
+pub(crate) mod fused;
 pub(crate) mod policy;
 pub mod ppo;
 pub(crate) mod replay;

@@ -1,12 +1,13 @@
 //! What a SAC/CrossQ agent has learned, apart from the code that updates
 //! it: the networks, optimisers, α and counters ([`AgentState`]), the
 //! critics' targets ([`CriticTargets`]) and what an update reports
-//! ([`UpdateMetrics`]). Both backends (the fused update in `agent.rs` and
+//! ([`UpdateMetrics`]). Both backends (the fused update in `fused/` and
 //! candle's in `candle/`) update this one state, and checkpoints write and
 //! read it, so neither backend imports the other's code.
 
 use rand_chacha::ChaCha8Rng;
 
+use crate::algorithm::config::AgentConfig;
 use crate::nn::adam::Adam;
 use crate::nn::mlp::Mlp;
 
@@ -25,6 +26,21 @@ pub struct UpdateMetrics {
     pub mean_q: f32,
     /// Policy entropy estimate `−mean log π` when the actor was updated.
     pub entropy: Option<f32>,
+}
+
+/// What an update needs besides the state and the batch (the fused
+/// backend's; candle's `UpdateInputs` has the same fields).
+pub(crate) struct UpdateInputs<'a> {
+    pub config: &'a AgentConfig,
+    pub act_dim: usize,
+    /// Whether this update steps the actor (and α).
+    pub actor_due: bool,
+    /// Leave the actor's running statistics as they are.
+    pub actor_stats_frozen: bool,
+    /// The finetuning anchor's actor and penalty weight.
+    pub anchor: Option<(&'a mut Mlp, f32)>,
+    /// The learner's threads.
+    pub threads: usize,
 }
 
 /// What the twin critics bootstrap from.
