@@ -203,6 +203,8 @@ fn actor_step(
         (b, o + a),
         threads,
     );
+    // dL/dã: the action columns of both critics' input gradients (each
+    // row's came through its smaller critic; the other's is 0).
     ws.d_actions.resize(b * a, 0.0);
     for i in 0..b {
         for j in 0..a {
