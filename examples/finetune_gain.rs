@@ -56,7 +56,7 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         return Err("--falls must be at least 2 (a standard error needs two)".into());
     }
     let robot = common::robot_name(robot);
-    let mut config = CodesignConfig::preset(Preset::Medium, &robot, SearcherKind::EVO);
+    let mut config = CodesignConfig::preset(Preset::MEDIUM, &robot, SearcherKind::EVO);
     if let Some(path) = &config_file {
         config = config.with_overrides(path)?;
     }

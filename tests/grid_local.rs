@@ -243,7 +243,7 @@ fn bad_grid_files_are_clear_errors() {
         (
             "robots = [\"bez1\"]\nsearchers = [\"evo\", \"gradient\"]\n",
             "unknown searcher",
-            &["searchers[1]", "gradient", "evo, bo, cmaes, rl"],
+            &["searchers = [", "'gradient'", "evo, bo, cmaes, rl"],
         ),
         (
             "robots = []\nsearchers = [\"evo\"]\n",
@@ -263,12 +263,16 @@ fn bad_grid_files_are_clear_errors() {
         (
             "robots = [\"bez1\"]\nsearchers = [\"evo\"]\niterations = 3\n",
             "unknown key",
-            &["iterations = 3", "unknown key", "[override]"],
+            &["iterations = 3", "unknown field `iterations`", "[override]"],
         ),
         (
             "robots = [\"bez1\"]\nsearchers = [\"evo\"]\npreset = \"huge\"\n",
             "unknown preset",
-            &["preset", "huge", "quick, medium, paper"],
+            &[
+                "preset = \"huge\"",
+                "unknown preset",
+                "quick, medium, paper",
+            ],
         ),
         (
             "robots = [\"bez1\"]\nsearchers = [\"evo\"]\n[slurm]\nmem = \"lots\"\n",
@@ -278,7 +282,7 @@ fn bad_grid_files_are_clear_errors() {
         (
             "robots = [\"bez1\"]\nsearchers = [\"evo\"]\n[slurm]\ngpus = 1\n",
             "unknown slurm key",
-            &["slurm.gpus", "cpus, mem, time"],
+            &["gpus = 1", "unknown field `gpus`", "`cpus`, `mem`, `time`"],
         ),
         (
             "robots = [\"bez1\"]\nsearchers = [\"evo\"]\nfinetune = [true, true]\n",

@@ -1,12 +1,14 @@
 //! Setting a policy's exploration noise: `Agent::set_log_std` makes every
 //! log σ output the given constant and leaves the means, hence the
 //! deterministic policy, exactly as they were; `Agent::set_ent_coef` sets α;
-//! `Agent::set_anchor` holds the means near where they were.
+//! `Agent::set_anchor` holds the means near where they were;
+//! `Agent::finetuning` applies a finetuning's settings as one value, as
+//! the setters one by one do, and puts the training modes back.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use robocraft_agents::nn::MlpCache;
-use robocraft_agents::{Agent, AgentConfig, Algorithm, Batch, ReplayBuffer};
+use robocraft_agents::{Agent, AgentConfig, Algorithm, Batch, FinetuneSettings, ReplayBuffer};
 
 fn small_agent(o: usize, a: usize) -> Agent {
     let mut config = AgentConfig::for_algorithm(Algorithm::CrossQ);
@@ -99,4 +101,90 @@ fn an_anchor_holds_the_means_where_they_were() {
         strong < 0.25 * free && strong < weak,
         "drift of the means: free {free}, weight 0.1 {weak}, weight 100 {strong}"
     );
+}
+
+/// The actor's and critics' parameters, all of them, in order.
+fn parameters(agent: &Agent) -> Vec<f32> {
+    let mut p = agent.actor().params().to_vec();
+    for c in agent.critics() {
+        p.extend_from_slice(c.params());
+    }
+    p
+}
+
+#[test]
+fn finetuning_settings_are_the_setters_in_one_value_and_their_modes_are_put_back() {
+    let (o, a) = (6, 2);
+    let buf = ReplayBuffer::uniform_noise(500, (o, a), 0.1, 1).unwrap();
+    let settings = FinetuneSettings {
+        actor_lr: 1e-4,
+        critic_lr: 2e-3,
+        log_std: Some(-2.0),
+        ent_coef: Some(0.01),
+        freeze_actor_stats: true,
+        anchor: Some(3.0),
+        actor_frozen: true,
+    };
+    let run = |agent: &mut Agent, updates: usize, seed: u64| {
+        let (mut rng, mut batch) = (ChaCha8Rng::seed_from_u64(seed), Batch::default());
+        for _ in 0..updates {
+            buf.sample(32, &mut rng, &mut batch);
+            agent.update(&batch).unwrap();
+        }
+    };
+    // One by one, as the co-design learner did: a critic warm-up, the
+    // actor thawed, then the modes reset by hand.
+    let mut by_hand = small_agent(o, a);
+    by_hand.set_learning_rates(1e-4, 2e-3);
+    by_hand.set_actor_stats_frozen(true);
+    by_hand.set_log_std(-2.0);
+    by_hand.set_ent_coef(0.01);
+    by_hand.set_anchor(Some(3.0));
+    by_hand.set_actor_frozen(true);
+    run(&mut by_hand, 20, 1);
+    by_hand.set_actor_frozen(false);
+    run(&mut by_hand, 40, 2);
+    by_hand.set_actor_frozen(false);
+    by_hand.set_actor_stats_frozen(false);
+    by_hand.set_anchor(None);
+    // As one value.
+    let mut one = small_agent(o, a);
+    let start = parameters(&one);
+    {
+        let mut lent = one.finetuning(&settings);
+        assert!(lent.actor_frozen() && lent.actor_stats_frozen());
+        run(&mut lent, 20, 1);
+        lent.set_actor_frozen(false);
+        run(&mut lent, 40, 2);
+    }
+    assert!(
+        !one.actor_frozen() && !one.actor_stats_frozen(),
+        "modes put back"
+    );
+    assert_ne!(parameters(&one), start, "the finetuning trained");
+    assert_eq!(
+        parameters(&one),
+        parameters(&by_hand),
+        "the same finetuning"
+    );
+    assert_eq!(one.ent_coef(), by_hand.ent_coef());
+    // After it, both learn alike: the same learning rates kept, the same
+    // modes and no anchor.
+    run(&mut by_hand, 10, 3);
+    run(&mut one, 10, 3);
+    assert_eq!(
+        parameters(&one),
+        parameters(&by_hand),
+        "the same agent afterwards"
+    );
+
+    // Modes set before a finetuning are what it puts back.
+    one.set_actor_frozen(true);
+    drop(one.finetuning(&FinetuneSettings {
+        actor_frozen: false,
+        freeze_actor_stats: false,
+        anchor: None,
+        ..settings
+    }));
+    assert!(one.actor_frozen() && !one.actor_stats_frozen());
 }

@@ -1,12 +1,14 @@
-//! Settings of a co-design run, with the paper's preset and a small `quick`
-//! one. A config file (TOML) overrides any subset of the preset's values.
+//! Settings of a co-design run. They start from a preset (`preset.rs`,
+//! the paper's values with its differences); a config file (TOML)
+//! overrides any subset of them.
 
 use std::path::{Path, PathBuf};
 
 use robocraft_env::fall_recovery::FallRecoveryConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::finetune::{Accept, FinetuneConfig};
+use crate::finetune::FinetuneConfig;
+use crate::preset::Preset;
 use crate::search::{CodesignBudget, SearcherConfig, SearcherKind};
 
 /// Errors of configuration.
@@ -30,30 +32,6 @@ pub enum ConfigError {
         /// What is wrong.
         message: String,
     },
-}
-
-/// The presets.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Preset {
-    /// The paper's settings: N_i = 100, N_r = 3, N_s = 10, K = 5, 10 episodes, 1e5 finetuning steps.
-    Paper,
-    /// Under 5 minutes on two cores after the build: the demo and the tests.
-    Quick,
-    /// The smallest run worth reading: bez1 with evo took 26 min on two
-    /// quiet cores (`docs/grid.md`).
-    Medium,
-}
-
-impl Preset {
-    /// The name on the command line and in results.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Preset::Paper => "paper",
-            Preset::Quick => "quick",
-            Preset::Medium => "medium",
-        }
-    }
 }
 
 /// Every setting of a co-design run (names as in Algorithm 1).
@@ -112,77 +90,14 @@ pub struct CodesignConfig {
     pub searchers: SearcherConfig,
 }
 
-/// The small presets' `select_z`: the guard's `guard_z`, so that ψN and
-/// πN are held to the same standard of evidence. It needs many selection
-/// falls (96 in `quick`, 160 in `medium`): the paired gains' standard error
-/// is 3-7 points on 40 falls, as large as the gains the search finds
-/// (`docs/notebook/finetuning.md` § The selection with a margin).
-const SELECT_Z: f64 = 1.5;
-
-/// The small presets' finetuning exploration, log σ = −2 (σ ≈ 0.14 before
-/// the tanh), and entropy coefficient, α = 0.01 against a reward of order
-/// 0.3 a step: the shipped policy's own σ and α were never trained, and
-/// finetuning from them lost 10 points on bez1 where these settings gained
-/// (`docs/notebook/finetuning.md` § Exploration the finetuning starts from).
-const EXPLORE_LOG_STD: f64 = -2.0;
-const ENT_COEF: f64 = 0.01;
-
-/// The small presets' anchor β (`[finetune]` `anchor`): `medium`'s 3000
-/// actor updates an iteration moved a policy that already gets up from
-/// 97 % of falls (sigmaban) far enough to lose 14 points, and β = 3 turned
-/// that into a result within the noise. Over the six medium runs it gave
-/// ΔJ > 0 on all six and +20 % on three, and over the five demo seeds a
-/// mean gain of +19.9 % against +8.5 % without (`docs/notebook/finetuning.md`
-/// § An anchor to π_i).
-const ANCHOR: f64 = 3.0;
-
-/// The finetuning of the small presets (`quick`, `medium`): `steps` env
-/// steps an iteration with a replay of the same size, the critics warmed
-/// up for `critic_warmup` updates after `learning_starts` steps, and a
-/// guard of `guard_episodes` falls; the rest is what the experiment in
-/// `docs/notebook/finetuning.md` chose for both (a slow actor, frozen actor
-/// statistics, π_i kept unless the finetuned policy scores higher, a set σ
-/// and α to explore from, an anchor to π_i).
-fn small_preset_finetune(
-    steps: u64,
-    critic_warmup: u64,
-    learning_starts: u64,
-    guard_episodes: usize,
-) -> FinetuneConfig {
-    FinetuneConfig {
-        steps,
-        actor_lr: 1e-5,
-        critic_lr: 1e-3,
-        critic_warmup,
-        learning_starts,
-        replay_size: steps as usize,
-        updates_per_step: 1.0,
-        freeze_actor_stats: true,
-        base_share: 0.25,
-        accept: Accept::IfBetter,
-        guard_episodes,
-        guard_z: 1.5,
-        explore_log_std: Some(EXPLORE_LOG_STD),
-        ent_coef: Some(ENT_COEF),
-        anchor: Some(ANCHOR),
-        ..FinetuneConfig::paper()
-    }
-}
-
 impl CodesignConfig {
-    /// The preset's values for `robot` and `searcher`.
-    ///
-    /// The small presets scale the searchers' budgets to their samples
-    /// per iteration, N_r × N_s, so that each searcher searches within the
-    /// run: the evolutionary population is one iteration's samples, the RL
-    /// searcher's warm-up no more than that, CMA-ES's λ = N_s. The paper
-    /// preset keeps the paper's values. The finetuning defaults of `quick`
-    /// and `medium` were chosen by the experiment in `docs/notebook/finetuning.md`.
-    pub fn preset(preset: Preset, robot: &str, searcher: SearcherKind) -> Self {
-        let base = Self {
+    /// The paper's values for `robot` and `searcher`: what every preset
+    /// lays its differences over (`preset.rs`).
+    pub(crate) fn paper(robot: &str, searcher: SearcherKind) -> Self {
+        Self {
             robot: robot.into(),
             searcher,
-            preset,
+            preset: Preset::PAPER,
             iterations: 100,
             rounds: 3,
             samples: 10,
@@ -199,45 +114,11 @@ impl CodesignConfig {
             policy: None,
             env: FallRecoveryConfig::default(),
             searchers: SearcherConfig::default(),
-        };
-        let mut c = match preset {
-            Preset::Paper => return base,
-            Preset::Quick => Self {
-                iterations: 3,
-                rounds: 2,
-                samples: 4,
-                buffer_size: 2,
-                eval_episodes: 8,
-                final_episodes: 50,
-                include_initial: true,
-                select_episodes: 96,
-                select_z: SELECT_Z,
-                finetune: small_preset_finetune(500, 250, 100, 10),
-                envs: 4,
-                ..base
-            },
-            Preset::Medium => Self {
-                iterations: 10,
-                rounds: 3,
-                samples: 6,
-                buffer_size: 3,
-                eval_episodes: 8,
-                final_episodes: 100,
-                include_initial: true,
-                select_episodes: 160,
-                select_z: SELECT_Z,
-                finetune: small_preset_finetune(4000, 1000, 500, 12),
-                envs: 6,
-                ..base
-            },
-        };
-        c.env.episode_seconds = 5.0;
-        c.scale_searchers();
-        c
+        }
     }
 
     /// Fits the searchers' budgets to N_r × N_s samples per iteration (see [`Self::preset`]).
-    fn scale_searchers(&mut self) {
+    pub(crate) fn scale_searchers(&mut self) {
         let budget = CodesignBudget {
             per_iteration: self.rounds * self.samples,
             per_round: self.samples,

@@ -17,6 +17,7 @@
 
 use std::sync::Arc;
 
+use robocraft_agents::FinetuneSettings;
 use robocraft_agents::run::tensorboard::ScalarSink;
 use robocraft_env::CompiledRobot;
 use serde::{Deserialize, Serialize};
@@ -130,6 +131,20 @@ impl FinetuneConfig {
             ent_coef: None,
             anchor: None,
             log_every: None,
+        }
+    }
+
+    /// How the agent learns during the finetuning, as the agent takes it;
+    /// `critic_warmup`: whether it starts with the actor frozen.
+    pub fn agent_settings(&self, critic_warmup: bool) -> FinetuneSettings {
+        FinetuneSettings {
+            actor_lr: self.actor_lr as f32,
+            critic_lr: self.critic_lr as f32,
+            log_std: self.explore_log_std.map(|v| v as f32),
+            ent_coef: self.ent_coef.map(|v| v as f32),
+            freeze_actor_stats: self.freeze_actor_stats,
+            anchor: self.anchor.map(|w| w as f32),
+            actor_frozen: critic_warmup,
         }
     }
 

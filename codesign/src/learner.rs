@@ -95,18 +95,10 @@ impl Controller for AgentController {
                 .unwrap_or(TrainerConfig::default().log_every),
             ..TrainerConfig::default()
         };
-        let agent = &mut self.agent;
-        agent.set_learning_rates(settings.actor_lr as f32, settings.critic_lr as f32);
-        agent.set_actor_stats_frozen(settings.freeze_actor_stats);
-        if let Some(log_std) = settings.explore_log_std {
-            agent.set_log_std(log_std as f32);
-        }
-        if let Some(alpha) = settings.ent_coef {
-            agent.set_ent_coef(alpha as f32);
-        }
-        agent.set_anchor(settings.anchor.map(|w| w as f32));
         let warmup = settings.critic_warmup.min(steps);
-        agent.set_actor_frozen(warmup > 0);
+        // The critics learn alone for the warm-up; the trainer owns the
+        // lent agent, and dropping it puts the agent's training modes back.
+        let agent = self.agent.finetuning(&settings.agent_settings(warmup > 0));
         let mut trainer = Trainer::new(agent, venv, config)?;
         trainer.set_logger(logger);
         let mut outcome = trainer.run_steps(warmup, &mut |_| {});
@@ -116,9 +108,6 @@ impl Controller for AgentController {
         }
         let episodes = trainer.take_episodes();
         drop(trainer);
-        self.agent.set_actor_frozen(false);
-        self.agent.set_actor_stats_frozen(false);
-        self.agent.set_anchor(None);
         self.agent
             .set_task(Some(robocraft_agents::TaskRecord::of(&self.env)));
         outcome?;

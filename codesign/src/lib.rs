@@ -5,7 +5,8 @@
 //! | file | what it is | its face |
 //! |---|---|---|
 //! | `codesign_loop.rs` | Algorithm 1 as a resumable run folder | [`CodesignRun`], [`RunPaths`] |
-//! | `config.rs` | every setting, the `quick`, `medium` and `paper` presets | [`CodesignConfig`], [`Preset`] |
+//! | `config.rs` | every setting of a run, its checks and its config file | [`CodesignConfig`] |
+//! | `preset.rs` | the presets by name (`quick`, `medium`, `paper`): the paper's values and each one's differences | [`Preset`], [`PRESETS`] |
 //! | `finetune.rs` | the per-iteration policy update and its acceptance rule | [`FinetuneConfig`], [`Accept`] |
 //! | `falls.rs` | which falls each score is measured on (search, guard, held-out) | [`FallSet`] |
 //! | `paired.rs` | paired tests on the same falls: the guard's and the selection's rule | (internal) |
@@ -21,18 +22,20 @@ mod falls;
 mod finetune;
 mod learner;
 mod paired;
+mod preset;
 mod priority_buffer;
 pub mod report;
 mod result;
 pub mod search;
 
 pub use codesign_loop::{CodesignRun, Event, Result, RunError, RunPaths};
-pub use config::{CodesignConfig, ConfigError, Preset, parse_run_config};
+pub use config::{CodesignConfig, ConfigError, parse_run_config};
 pub use controller::{Controller, ControllerError, ControllerLoader, FinetuneStats};
 pub use decomposition::{Decomposition, FourEvaluations, rq3_ratio};
 pub use falls::FallSet;
 pub use finetune::{Accept, FinetuneConfig, FinetuneLog, FinetuneRecord};
 pub use learner::{AgentController, AgentLoader, shipped_policy};
 pub use paired::PairedGain;
+pub use preset::{PRESETS, Preset, PresetSpec};
 pub use priority_buffer::{PriorityBuffer, Scored};
 pub use result::{HeldOutReturns, IterationSummary, ParameterValue, RunFalls, RunResult};

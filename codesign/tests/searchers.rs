@@ -437,7 +437,7 @@ fn searchers_are_made_by_name() {
     }
     let err = "ga".parse::<SearcherKind>().unwrap_err().to_string();
     assert!(
-        err.contains("'ga'") && err.contains("evo|bo|cmaes|rl"),
+        err.contains("'ga'") && err.contains("(allowed: evo, bo, cmaes, rl)"),
         "{err}"
     );
     let err = make_searcher(SearcherKind::EVO, 0, 0, &SearcherConfig::default())
@@ -525,7 +525,7 @@ fn test_functions_have_their_known_optima() {
 fn every_searcher_updates_its_model_within_the_small_presets() {
     use robocraft_codesign::{CodesignConfig, Preset};
     let dim = 12;
-    for preset in [Preset::Quick, Preset::Medium] {
+    for preset in [Preset::QUICK, Preset::MEDIUM] {
         for kind in SearcherKind::all() {
             let c = CodesignConfig::preset(preset, "bez1", kind);
             let mut s = make_searcher(kind, dim, 7, &c.searchers).unwrap();
@@ -557,6 +557,6 @@ fn every_searcher_updates_its_model_within_the_small_presets() {
         }
     }
     // The paper preset keeps the paper's values.
-    let paper = CodesignConfig::preset(Preset::Paper, "bez1", SearcherKind::EVO);
+    let paper = CodesignConfig::preset(Preset::PAPER, "bez1", SearcherKind::EVO);
     assert_eq!(paper.searchers, SearcherConfig::default());
 }

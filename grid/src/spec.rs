@@ -1,7 +1,7 @@
 //! `GRID.toml`: which co-design runs make up a grid, and how each is run.
 //!
 //! ```toml
-//! preset = "quick"                  # quick | medium | paper
+//! preset = "quick"                  # any registered preset: quick | medium | paper
 //! robots = ["bez1", "sigmaban", "examples/robots/my_robot/profile.toml"]
 //! searchers = ["evo", "cmaes", "bo", "rl"]      # any registered searcher
 //! finetune = [true, false]          # false: the RQ3 runs (`codesign --no-finetune`)
@@ -40,18 +40,33 @@ use serde::{Deserialize, Serialize};
 /// far above the paper's 56, far below a typo in a list of seeds.
 pub const MAX_CELLS: usize = 10_000;
 
-/// A grid file that is wrong: the file, the key, its value and what is allowed.
+/// A grid file that is wrong, named with the file.
 #[derive(Debug, thiserror::Error)]
-#[error("{}: {key} = {value}: {allowed}", file.display())]
-pub struct GridError {
-    /// The grid file.
-    pub file: PathBuf,
-    /// The key (`robots[2]`, `slurm.cpus`, ...).
-    pub key: String,
-    /// Its value as written (or `(missing)`).
-    pub value: String,
-    /// What is allowed there.
-    pub allowed: String,
+pub enum GridError {
+    /// Not TOML, or a key, type or name serde refuses: toml's message
+    /// (line, column, the line itself and what is expected there) with
+    /// what to do about it.
+    #[error("{}: {message}{hint}", file.display())]
+    Parse {
+        /// The grid file.
+        file: PathBuf,
+        /// toml's and serde's message.
+        message: String,
+        /// What to do about it (may be empty).
+        hint: String,
+    },
+    /// A value that parses but is not allowed: the key, its value and what is allowed.
+    #[error("{}: {key} = {value}: {allowed}", file.display())]
+    Invalid {
+        /// The grid file.
+        file: PathBuf,
+        /// The key (`robots[2]`, `slurm.cpus`, ...).
+        key: String,
+        /// Its value as written (or `(missing)`).
+        value: String,
+        /// What is allowed there.
+        allowed: String,
+    },
 }
 
 /// Resources of each Slurm array task (`[slurm]`).
@@ -119,31 +134,92 @@ pub struct Cell {
     pub seed: u64,
 }
 
-const KEYS: [&str; 9] = [
-    "preset",
-    "robots",
-    "searchers",
-    "finetune",
-    "seeds",
-    "threads",
-    "policy",
-    "override",
-    "slurm",
-];
-const SLURM_KEYS: [&str; 7] = [
-    "cpus",
-    "mem",
-    "time",
-    "partition",
-    "account",
-    "requeue",
-    "extra",
-];
+/// The grid file as written, before its checks: serde refuses an unknown
+/// key ([`deny_unknown_fields`](serde)), a wrong type, and a preset or
+/// searcher name that is not registered (their registries parse them).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GridFile {
+    #[serde(default)]
+    preset: Preset,
+    robots: Option<Vec<String>>,
+    searchers: Option<Vec<SearcherKind>>,
+    #[serde(default = "finetune_default", deserialize_with = "bool_or_list")]
+    finetune: Vec<bool>,
+    #[serde(default = "seeds_default")]
+    seeds: Vec<u64>,
+    threads: Option<i64>,
+    policy: Option<String>,
+    #[serde(default, rename = "override")]
+    overrides: toml::Table,
+    #[serde(default)]
+    slurm: SlurmFile,
+}
+
+/// `[slurm]` as written.
+#[derive(Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SlurmFile {
+    cpus: Option<i64>,
+    mem: Option<String>,
+    time: Option<String>,
+    partition: Option<String>,
+    account: Option<String>,
+    requeue: Option<bool>,
+    extra: Option<Vec<String>>,
+}
+
+fn finetune_default() -> Vec<bool> {
+    vec![true]
+}
+
+fn seeds_default() -> Vec<u64> {
+    vec![0]
+}
+
+/// `finetune = true` as `[true]`, or a list of booleans as it is.
+fn bool_or_list<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<bool>, D::Error> {
+    struct BoolOrList;
+    impl<'de> serde::de::Visitor<'de> for BoolOrList {
+        type Value = Vec<bool>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("true, false or a list of them: [true], [false] or [true, false]")
+        }
+        fn visit_bool<E>(self, b: bool) -> Result<Vec<bool>, E> {
+            Ok(vec![b])
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(
+            self,
+            mut seq: A,
+        ) -> Result<Vec<bool>, A::Error> {
+            let mut list = Vec::new();
+            while let Some(b) = seq.next_element()? {
+                list.push(b);
+            }
+            Ok(list)
+        }
+    }
+    d.deserialize_any(BoolOrList)
+}
+
+/// The hint added to serde's message: where a key it does not know may belong.
+fn parse_hint(message: &str) -> &'static str {
+    if !message.contains("unknown field") {
+        ""
+    } else if message.contains("`cpus`") {
+        " ([slurm] holds the sbatch resources; any other option goes in its `extra` list)"
+    } else {
+        " (a grid file lists what varies over its cells; settings of the runs go in [override])"
+    }
+}
+
+/// Cores per cell and per Slurm task: at least one, at most 4096.
+const CORES: std::ops::RangeInclusive<i64> = 1..=4096;
 
 impl GridSpec {
     /// Reads and checks a grid file.
     pub fn load(path: &Path) -> Result<Self, GridError> {
-        let text = robocraft_env::fsutil::read_settings(path).map_err(|e| GridError {
+        let text = robocraft_env::fsutil::read_settings(path).map_err(|e| GridError::Invalid {
             file: path.to_owned(),
             key: "(file)".into(),
             value: path.display().to_string(),
@@ -155,84 +231,23 @@ impl GridSpec {
     /// Parses and checks the text of a grid file; `path` names it in errors
     /// and is the folder relative paths start from.
     pub fn parse(text: &str, path: &Path) -> Result<Self, GridError> {
-        let err = |key: &str, value: String, allowed: String| GridError {
+        let file: GridFile = toml::from_str(text).map_err(|e| {
+            let message = e.to_string();
+            GridError::Parse {
+                file: path.to_owned(),
+                hint: parse_hint(&message).into(),
+                message: message.trim_end().to_string(),
+            }
+        })?;
+        let err = |key: &str, value: String, allowed: String| GridError::Invalid {
             file: path.to_owned(),
             key: key.into(),
             value,
             allowed,
         };
-        let table: toml::Table = toml::from_str(text)
-            .map_err(|e| err("(syntax)", "-".into(), format!("not valid TOML: {e}")))?;
-        for k in table.keys() {
-            if !KEYS.contains(&k.as_str()) {
-                return Err(err(
-                    k,
-                    table[k].to_string(),
-                    format!(
-                        "unknown key; a grid file has {} (settings of the runs go in [override])",
-                        KEYS.join(", ")
-                    ),
-                ));
-            }
-        }
         let base = path.parent().unwrap_or(Path::new(""));
 
-        let preset = match table.get("preset") {
-            None => Preset::Quick,
-            Some(toml::Value::String(s)) => match s.as_str() {
-                "quick" => Preset::Quick,
-                "medium" => Preset::Medium,
-                "paper" => Preset::Paper,
-                _ => {
-                    return Err(err(
-                        "preset",
-                        format!("{s:?}"),
-                        "allowed: quick, medium, paper".into(),
-                    ));
-                }
-            },
-            Some(v) => {
-                return Err(err(
-                    "preset",
-                    v.to_string(),
-                    "a string: quick, medium or paper".into(),
-                ));
-            }
-        };
-
-        let strings = |key: &str, required: bool| -> Result<Vec<String>, GridError> {
-            let list = match table.get(key) {
-                None if required => {
-                    return Err(err(
-                        key,
-                        "(missing)".into(),
-                        "a non-empty list of strings is required".into(),
-                    ));
-                }
-                None => return Ok(Vec::new()),
-                Some(toml::Value::Array(a)) => a,
-                Some(v) => {
-                    return Err(err(key, v.to_string(), "a list of strings".into()));
-                }
-            };
-            if list.is_empty() {
-                return Err(err(
-                    key,
-                    "[]".into(),
-                    "an empty list makes an empty grid; name at least one".into(),
-                ));
-            }
-            list.iter()
-                .enumerate()
-                .map(|(i, v)| {
-                    v.as_str().map(String::from).ok_or_else(|| {
-                        err(&format!("{key}[{i}]"), v.to_string(), "a string".into())
-                    })
-                })
-                .collect()
-        };
-
-        let robots = strings("robots", true)?;
+        let robots = non_empty(file.robots, "robots", "robots", &err)?;
         let mut robot_args = Vec::new();
         for (i, r) in robots.iter().enumerate() {
             let arg = resolve_robot(r, base);
@@ -247,120 +262,51 @@ impl GridSpec {
         }
         check_unique(&robots, "robots", &err)?;
 
-        let searcher_names = strings("searchers", true)?;
-        let mut searchers = Vec::new();
-        for (i, s) in searcher_names.iter().enumerate() {
-            let kind: SearcherKind = s.parse().map_err(|_| {
-                err(
-                    &format!("searchers[{i}]"),
-                    format!("{s:?}"),
-                    format!(
-                        "unknown searcher; allowed: {}",
-                        search::searcher_names(", ")
-                    ),
-                )
-            })?;
-            searchers.push(kind);
-        }
+        let searchers = non_empty(
+            file.searchers,
+            "searchers",
+            &format!("registered searchers ({})", search::searcher_names(", ")),
+            &err,
+        )?;
         let names: Vec<String> = searchers.iter().map(|s| s.as_str().to_string()).collect();
         check_unique(&names, "searchers", &err)?;
 
-        let finetune = match table.get("finetune") {
-            None => vec![true],
-            Some(toml::Value::Boolean(b)) => vec![*b],
-            Some(toml::Value::Array(a)) if a.is_empty() => {
-                return Err(err(
-                    "finetune",
-                    "[]".into(),
-                    "an empty list makes an empty grid; use [true], [false] or [true, false]"
-                        .into(),
-                ));
-            }
-            Some(toml::Value::Array(a)) => a
-                .iter()
-                .enumerate()
-                .map(|(i, v)| {
-                    v.as_bool().ok_or_else(|| {
-                        err(
-                            &format!("finetune[{i}]"),
-                            v.to_string(),
-                            "true or false".into(),
-                        )
-                    })
-                })
-                .collect::<Result<Vec<_>, _>>()?,
-            Some(v) => {
-                return Err(err(
-                    "finetune",
-                    v.to_string(),
-                    "a list of booleans: [true], [false] or [true, false]".into(),
-                ));
-            }
-        };
+        let finetune = file.finetune;
+        if finetune.is_empty() {
+            return Err(err(
+                "finetune",
+                "[]".into(),
+                "an empty list makes an empty grid; use [true], [false] or [true, false]".into(),
+            ));
+        }
         let ft_names: Vec<String> = finetune.iter().map(|b| b.to_string()).collect();
         check_unique(&ft_names, "finetune", &err)?;
 
-        let seeds = match table.get("seeds") {
-            None => vec![0],
-            Some(toml::Value::Array(a)) if a.is_empty() => {
-                return Err(err(
-                    "seeds",
-                    "[]".into(),
-                    "an empty list makes an empty grid; name at least one seed".into(),
-                ));
-            }
-            Some(toml::Value::Array(a)) => a
-                .iter()
-                .enumerate()
-                .map(|(i, v)| match v.as_integer() {
-                    Some(n) if n >= 0 => Ok(n as u64),
-                    _ => Err(err(
-                        &format!("seeds[{i}]"),
-                        v.to_string(),
-                        "a non-negative integer".into(),
-                    )),
-                })
-                .collect::<Result<Vec<_>, _>>()?,
-            Some(v) => {
-                return Err(err(
-                    "seeds",
-                    v.to_string(),
-                    "a list of non-negative integers".into(),
-                ));
-            }
-        };
+        let seeds = file.seeds;
+        if seeds.is_empty() {
+            return Err(err(
+                "seeds",
+                "[]".into(),
+                "an empty list makes an empty grid; name at least one seed".into(),
+            ));
+        }
         let seed_names: Vec<String> = seeds.iter().map(|s| s.to_string()).collect();
         check_unique(&seed_names, "seeds", &err)?;
 
-        let positive = |key: &str, v: &toml::Value| -> Result<usize, GridError> {
-            match v.as_integer() {
-                Some(n) if (1..=4096).contains(&n) => Ok(n as usize),
-                _ => Err(err(key, v.to_string(), "an integer from 1 to 4096".into())),
+        let cores = |key: &str, v: Option<i64>| -> Result<Option<usize>, GridError> {
+            match v {
+                None => Ok(None),
+                Some(n) if CORES.contains(&n) => Ok(Some(n as usize)),
+                Some(n) => Err(err(
+                    key,
+                    n.to_string(),
+                    format!("an integer from {} to {}", CORES.start(), CORES.end()),
+                )),
             }
         };
-
-        let slurm_table = match table.get("slurm") {
-            None => toml::Table::new(),
-            Some(toml::Value::Table(t)) => t.clone(),
-            Some(v) => return Err(err("slurm", v.to_string(), "a table ([slurm])".into())),
-        };
-        for k in slurm_table.keys() {
-            if !SLURM_KEYS.contains(&k.as_str()) {
-                return Err(err(
-                    &format!("slurm.{k}"),
-                    slurm_table[k].to_string(),
-                    format!("unknown key; [slurm] has {}", SLURM_KEYS.join(", ")),
-                ));
-            }
-        }
-        let threads = match table.get("threads") {
-            Some(v) => Some(positive("threads", v)?),
-            None => None,
-        };
-        let cpus = match slurm_table.get("cpus") {
-            Some(v) => Some(positive("slurm.cpus", v)?),
-            None => None,
-        };
+        let slurm = file.slurm;
+        let threads = cores("threads", file.threads)?;
+        let cpus = cores("slurm.cpus", slurm.cpus)?;
         let threads = threads.or(cpus).unwrap_or(1);
         let cpus = cpus.unwrap_or(threads);
         if cpus < threads {
@@ -371,59 +317,55 @@ impl GridSpec {
             ));
         }
         let text_key =
-            |key: &str, check: fn(&str) -> bool, allowed: &str| match slurm_table.get(key) {
-                None => Ok(None),
-                Some(toml::Value::String(s)) if check(s) => Ok(Some(s.clone())),
-                Some(v) => Err(err(&format!("slurm.{key}"), v.to_string(), allowed.into())),
+            |key: &str, v: Option<String>, check: fn(&str) -> bool, allowed: &str| match v {
+                Some(s) if !check(&s) => Err(err(
+                    &format!("slurm.{key}"),
+                    format!("{s:?}"),
+                    allowed.into(),
+                )),
+                v => Ok(v),
             };
         let mem = text_key(
             "mem",
+            slurm.mem,
             valid_mem,
             "a string like \"4G\", \"8000M\" (sbatch --mem)",
         )?
         .unwrap_or_else(|| "4G".into());
         let time = text_key(
             "time",
+            slurm.time,
             valid_time,
             "a string like \"24:00:00\", \"2-00:00:00\" or \"90\" (sbatch --time)",
         )?
         .unwrap_or_else(|| "24:00:00".into());
-        let partition = text_key("partition", valid_word, "a partition name (no spaces)")?;
-        let account = text_key("account", valid_word, "an account name (no spaces)")?;
-        let requeue = match slurm_table.get("requeue") {
-            None => true,
-            Some(toml::Value::Boolean(b)) => *b,
-            Some(v) => {
-                return Err(err("slurm.requeue", v.to_string(), "true or false".into()));
-            }
-        };
-        let extra = match slurm_table.get("extra") {
-            None => Vec::new(),
-            Some(toml::Value::Array(a)) => a
-                .iter()
-                .enumerate()
-                .map(|(i, v)| match v.as_str() {
-                    Some(s) if s.starts_with('-') && !s.contains('\n') => Ok(s.to_string()),
-                    _ => Err(err(
-                        &format!("slurm.extra[{i}]"),
-                        v.to_string(),
-                        "an sbatch option on one line, starting with '-'".into(),
-                    )),
-                })
-                .collect::<Result<Vec<_>, _>>()?,
-            Some(v) => {
+        let partition = text_key(
+            "partition",
+            slurm.partition,
+            valid_word,
+            "a partition name (no spaces)",
+        )?;
+        let account = text_key(
+            "account",
+            slurm.account,
+            valid_word,
+            "an account name (no spaces)",
+        )?;
+        let extra = slurm.extra.unwrap_or_default();
+        for (i, s) in extra.iter().enumerate() {
+            if !s.starts_with('-') || s.contains('\n') {
                 return Err(err(
-                    "slurm.extra",
-                    v.to_string(),
-                    "a list of strings".into(),
+                    &format!("slurm.extra[{i}]"),
+                    format!("{s:?}"),
+                    "an sbatch option on one line, starting with '-'".into(),
                 ));
             }
-        };
+        }
 
-        let policy = match table.get("policy") {
+        let policy = match file.policy {
             None => None,
-            Some(toml::Value::String(s)) => {
-                let p = resolve_path(s, base);
+            Some(s) => {
+                let p = resolve_path(&s, base);
                 if !p.exists() {
                     return Err(err(
                         "policy",
@@ -433,25 +375,8 @@ impl GridSpec {
                 }
                 Some(absolute(&p))
             }
-            Some(v) => {
-                return Err(err(
-                    "policy",
-                    v.to_string(),
-                    "a checkpoint folder path".into(),
-                ));
-            }
         };
-        let overrides = match table.get("override") {
-            None => toml::Table::new(),
-            Some(toml::Value::Table(t)) => t.clone(),
-            Some(v) => {
-                return Err(err(
-                    "override",
-                    v.to_string(),
-                    "a table ([override]) of codesign settings".into(),
-                ));
-            }
-        };
+        let overrides = file.overrides;
         for (k, allowed) in [
             ("robot", "set by the grid's robots"),
             ("searcher", "set by the grid's searchers"),
@@ -495,7 +420,7 @@ impl GridSpec {
 
         Ok(Self {
             file: path.to_owned(),
-            preset,
+            preset: file.preset,
             robots,
             robot_args,
             searchers,
@@ -510,7 +435,7 @@ impl GridSpec {
                 time,
                 partition,
                 account,
-                requeue,
+                requeue: slurm.requeue.unwrap_or(true),
                 extra,
             },
         })
@@ -581,6 +506,29 @@ fn fnv1a(s: &str) -> u64 {
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
     h
+}
+
+/// A required list that names at least one value: missing or empty, it
+/// would make an empty grid.
+fn non_empty<T>(
+    list: Option<Vec<T>>,
+    key: &str,
+    what: &str,
+    err: &dyn Fn(&str, String, String) -> GridError,
+) -> Result<Vec<T>, GridError> {
+    match list {
+        None => Err(err(
+            key,
+            "(missing)".into(),
+            format!("a non-empty list of {what} is required"),
+        )),
+        Some(l) if l.is_empty() => Err(err(
+            key,
+            "[]".into(),
+            format!("an empty list makes an empty grid; name at least one of the {what}"),
+        )),
+        Some(l) => Ok(l),
+    }
 }
 
 fn check_unique(

@@ -129,7 +129,7 @@ fn the_slurm_script_has_the_resources_and_one_task_per_cell() {
 
 #[test]
 fn cost_model_counts_and_scaling() {
-    let paper = CodesignConfig::preset(Preset::Paper, "bez1", SearcherKind::EVO);
+    let paper = CodesignConfig::preset(Preset::PAPER, "bez1", SearcherKind::EVO);
     let c = Counts::of(&paper);
     // 100 × 3 × 10 samples + 99 × 5 re-scored, 10 falls each, + 4 × 200 finals.
     assert_eq!(c.episodes, ((3000 + 495) * 10 + 800) as f64);
@@ -276,5 +276,97 @@ fn collation_copies_the_papers_layout_and_marks_missing_cells() {
         std::fs::read_to_string(out.join("fig4.csv"))
             .unwrap()
             .contains("bez1,evo,7.5000,12.5000,0.3750,0.6250")
+    );
+}
+
+/// Every refusal of a grid file names the file, the key (serde's line and
+/// column, or the key's path), the bad value and what is allowed there.
+#[test]
+fn a_bad_grid_file_names_the_key_the_value_and_what_is_allowed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cases: &[(&str, &[&str])] = &[
+        // An unknown field, at the top and in [slurm].
+        (
+            "seeds_ = [1]\n",
+            &[
+                "seeds_ = [1]",
+                "unknown field `seeds_`",
+                "`seeds`",
+                "[override]",
+            ],
+        ),
+        (
+            "[slurm]\ngpus = 1\n",
+            &["gpus = 1", "unknown field `gpus`", "`cpus`, `mem`", "extra"],
+        ),
+        // Enumerated values read from their registries.
+        (
+            "preset = \"huge\"\n",
+            &[
+                "preset = \"huge\"",
+                "unknown preset",
+                "quick, medium, paper",
+            ],
+        ),
+        (
+            "searchers = [\"evo\", \"gradient\"]\n",
+            &[
+                "\"gradient\"",
+                "unknown searcher 'gradient'",
+                "evo, bo, cmaes, rl",
+            ],
+        ),
+        // Wrong types.
+        (
+            "finetune = \"yes\"\n",
+            &["finetune = \"yes\"", "[true], [false] or [true, false]"],
+        ),
+        ("seeds = [-1]\n", &["seeds = [-1]", "-1", "u64"]),
+        (
+            "[slurm]\nrequeue = \"yes\"\n",
+            &["requeue = \"yes\"", "bool"],
+        ),
+        // Values that parse but are not allowed.
+        ("threads = 0\n", &["threads = 0", "from 1 to 4096"]),
+        ("[slurm]\nmem = \"lots\"\n", &["slurm.mem = \"lots\"", "4G"]),
+        ("seeds = [3, 3]\n", &["seeds[1] = \"3\"", "twice"]),
+        ("[override]\nseed = 3\n", &["override.seed = 3", "seeds"]),
+    ];
+    for (i, (body, needles)) in cases.iter().enumerate() {
+        // The robot and searcher the case does not set; tables go last.
+        let searchers = if body.starts_with("searchers") {
+            ""
+        } else {
+            "searchers = [\"evo\"]\n"
+        };
+        let text = if body.starts_with('[') {
+            format!("robots = [\"bez1\"]\n{searchers}{body}")
+        } else {
+            format!("{body}robots = [\"bez1\"]\n{searchers}")
+        };
+        let file = tmp.path().join(format!("bad{i}.toml"));
+        std::fs::write(&file, &text).unwrap();
+        let err = GridSpec::load(&file).unwrap_err().to_string();
+        assert!(
+            err.contains(&format!("bad{i}.toml")),
+            "{text}: names no file: {err}"
+        );
+        for n in *needles {
+            assert!(err.contains(n), "{text}: {n:?} not in {err}");
+        }
+    }
+    // A file without the required lists, and with empty ones.
+    let file = tmp.path().join("missing.toml");
+    std::fs::write(&file, "robots = [\"bez1\"]\n").unwrap();
+    let err = GridSpec::load(&file).unwrap_err().to_string();
+    assert!(
+        err.contains("searchers = (missing)") && err.contains("evo, bo, cmaes, rl"),
+        "{err}"
+    );
+    std::fs::write(&file, "robots = []\nsearchers = [\"evo\"]\n").unwrap();
+    let err = GridSpec::load(&file).unwrap_err().to_string();
+    assert!(
+        err.contains("robots = []") && err.contains("empty grid"),
+        "{err}"
     );
 }

@@ -21,8 +21,8 @@ pub struct Args {
     /// Morphology searcher (any registered searcher).
     #[arg(long, default_value = "evo", conflicts_with = "resume", value_parser = super::searcher_names())]
     pub searcher: String,
-    /// Settings preset.
-    #[arg(long, value_enum, default_value_t = Preset::Quick, conflicts_with = "resume")]
+    /// Settings preset (any registered preset).
+    #[arg(long, default_value = Preset::QUICK.as_str(), conflicts_with = "resume", value_parser = super::preset_parser())]
     pub preset: Preset,
     /// Pretrained policy π0 (a checkpoint folder); default: the shipped one.
     #[arg(long, conflicts_with = "resume")]
@@ -283,7 +283,7 @@ mod tests {
             ("/abs/path/tall.toml", "runs/tall-evo-quick"),
         ] {
             assert_eq!(
-                default_run_dir(robot, "evo", Preset::Quick),
+                default_run_dir(robot, "evo", Preset::QUICK),
                 PathBuf::from(dir),
                 "{robot}"
             );

@@ -40,7 +40,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     super::codesign::run(super::codesign::Args {
         robot: args.robot,
         searcher: args.searcher,
-        preset: Preset::Quick,
+        preset: Preset::QUICK,
         policy: args.policy,
         config: None,
         seed: None,

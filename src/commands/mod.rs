@@ -25,6 +25,31 @@ pub mod train;
 pub mod train_ppo;
 pub mod video;
 
+/// The `--preset` values: every preset in the registry, each with its
+/// one-line description for `--help`, parsed into a [`Preset`](robocraft_codesign::Preset).
+pub fn preset_parser() -> impl clap::builder::TypedValueParser<Value = robocraft_codesign::Preset> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(
+        robocraft_codesign::PRESETS
+            .iter()
+            .map(|p| clap::builder::PossibleValue::new(p.name).help(p.about)),
+    )
+    .try_map(|name| name.parse::<robocraft_codesign::Preset>())
+}
+
+/// The `--algorithm` values: every training algorithm in the registry,
+/// each with its one-line description for `--help`.
+pub fn algorithm_parser()
+-> impl clap::builder::TypedValueParser<Value = &'static robocraft_agents::AlgorithmSpec> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(
+        robocraft_agents::ALGORITHMS
+            .iter()
+            .map(|a| clap::builder::PossibleValue::new(a.name).help(a.about)),
+    )
+    .try_map(|name| robocraft_agents::algorithm_spec(&name))
+}
+
 /// The `--searcher` values: every searcher in the registry, each with its
 /// one-line description for `--help`.
 pub fn searcher_names() -> clap::builder::PossibleValuesParser {

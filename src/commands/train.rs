@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use robocraft_agents::Algorithm;
+use robocraft_agents::{AlgorithmSpec, Trains};
 use robocraft_agents::{TrainConfig, train};
 
 /// Arguments of `robocraft train`.
@@ -14,9 +14,9 @@ pub struct Args {
     /// Robots, comma separated (each episode runs on one); default: the seven bundled ones.
     #[arg(long, value_delimiter = ',')]
     pub robots: Vec<String>,
-    /// Algorithm: crossq, sac or ppo (default: crossq, or ppo for a config with a `[ppo]` section).
-    #[arg(long)]
-    pub algorithm: Option<String>,
+    /// Algorithm (any registered one; default: crossq, or ppo for a config with a `[ppo]` section).
+    #[arg(long, value_parser = super::algorithm_parser())]
+    pub algorithm: Option<&'static AlgorithmSpec>,
     /// Env steps in total (all envs together).
     #[arg(long)]
     pub steps: Option<u64>,
@@ -59,11 +59,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !args.robots.is_empty() {
         config.robots = args.robots.clone();
     }
-    if let Some(a) = &args.algorithm {
-        let algorithm = match a.as_str() {
-            "crossq" => Algorithm::CrossQ,
-            "sac" => Algorithm::Sac,
-            other => anyhow::bail!("unknown algorithm '{other}': use 'crossq', 'sac' or 'ppo'"),
+    if let Some(spec) = args.algorithm {
+        let Trains::OffPolicy(algorithm) = spec.trains else {
+            anyhow::bail!(
+                "--algorithm {}: not trained by the off-policy trainer (`train_ppo`'s)",
+                spec.name
+            );
         };
         let keep = config.agent.clone();
         config.agent = robocraft_agents::AgentConfig { algorithm, ..keep };

@@ -9,8 +9,8 @@ use super::train::Args;
 /// Whether `args` ask for PPO: `--algorithm ppo`, or no `--algorithm` and
 /// a config file with a `[ppo]` section.
 pub fn wanted(args: &Args) -> anyhow::Result<bool> {
-    if let Some(a) = &args.algorithm {
-        return Ok(a == "ppo");
+    if let Some(spec) = args.algorithm {
+        return Ok(spec.trains == robocraft_agents::Trains::Ppo);
     }
     let Some(path) = &args.config else {
         return Ok(false);

@@ -58,6 +58,9 @@ use crate::nn::mlp::{Mlp, MlpCache, MlpSpec, Mode, SplitEvalCache};
 use crate::nn::profile::{self, Phase};
 use crate::nn::squash;
 
+mod finetuning;
+pub use finetuning::{FinetuneSettings, Finetuning};
+
 /// Multiply-adds of one critic pass below which an update runs on one thread.
 const PARALLEL_WORK: usize = 1 << 20;
 

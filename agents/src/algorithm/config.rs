@@ -16,40 +16,16 @@ use crate::error::{AgentError, Result};
 use crate::nn::adam::AdamConfig;
 use crate::nn::brn::BrnConfig;
 
-/// Which off-policy algorithm an agent runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+/// Which off-policy algorithm an agent runs. Its names (what configs and
+/// the CLI say, and how it reads and writes itself) are in the algorithm
+/// registry, `names.rs`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Algorithm {
     /// Soft Actor-Critic (Haarnoja et al., 2018) with target critics.
     Sac,
     /// CrossQ (Bhatt et al., 2024): SAC with batch renormalisation, no target
     /// networks and a joint forward pass of current and next state-actions.
-    #[serde(rename = "crossq")]
     CrossQ,
-}
-
-impl std::fmt::Display for Algorithm {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Algorithm::Sac => "sac",
-            Algorithm::CrossQ => "crossq",
-        })
-    }
-}
-
-impl std::str::FromStr for Algorithm {
-    type Err = AgentError;
-    fn from_str(s: &str) -> Result<Self> {
-        match s.to_ascii_lowercase().as_str() {
-            "sac" => Ok(Algorithm::Sac),
-            "crossq" => Ok(Algorithm::CrossQ),
-            _ => Err(AgentError::setting(
-                "algorithm",
-                s,
-                "must be 'sac' or 'crossq'",
-            )),
-        }
-    }
 }
 
 /// How the entropy coefficient's loss is written. Both descend towards the

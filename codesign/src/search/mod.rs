@@ -99,11 +99,11 @@ pub enum SearchError {
         value: f64,
     },
     /// A searcher name that is not in the registry.
-    #[error("unknown searcher '{name}': allowed values are {allowed}")]
+    #[error("unknown searcher '{name}' (allowed: {allowed})")]
     UnknownKind {
         /// The name asked for.
         name: String,
-        /// The allowed names, separated by `|`.
+        /// The registered names, separated by commas.
         allowed: String,
     },
     /// A configuration value out of its valid range.

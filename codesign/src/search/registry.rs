@@ -38,7 +38,7 @@ pub fn searcher_names(sep: &str) -> String {
 fn unknown(name: &str) -> SearchError {
     SearchError::UnknownKind {
         name: name.to_string(),
-        allowed: searcher_names("|"),
+        allowed: searcher_names(", "),
     }
 }
 
