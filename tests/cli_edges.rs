@@ -3,7 +3,9 @@
 //! run folder is refused instead of starting a run into `./runs/`; a
 //! grid whose Slurm tasks were cancelled before they started says
 //! `cancelled`, not `pending`; `bench --help` lists only what `robocraft
-//! bench` runs; `video --out x.mp4` without ffmpeg fails before it simulates.
+//! bench` runs; `video --out x.mp4` without ffmpeg fails before it simulates;
+//! `--help` lists every registered searcher, preset and algorithm with its
+//! line, and a name no registry holds is a usage error listing them.
 
 mod common;
 
@@ -218,4 +220,65 @@ fn mp4_without_ffmpeg_fails_before_rendering() {
     // Loading the robot and the policy takes well under a second; a
     // simulated and drawn episode takes tens of seconds.
     assert!(seconds < 5.0, "refused only after {seconds:.1} s");
+}
+
+/// `robocraft <args>`: exit code, stdout and stderr.
+fn robocraft(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = Command::new(common::exe()).args(args).output().unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn help_and_usage_errors_read_the_registries() {
+    let registries: [(&str, &str, Vec<(&str, &str)>); 3] = [
+        (
+            "codesign",
+            "--searcher",
+            robocraft_codesign::search::REGISTRY
+                .iter()
+                .map(|s| (s.name, s.about))
+                .collect(),
+        ),
+        (
+            "codesign",
+            "--preset",
+            robocraft_codesign::PRESETS
+                .iter()
+                .map(|p| (p.name, p.about))
+                .collect(),
+        ),
+        (
+            "train",
+            "--algorithm",
+            robocraft_agents::ALGORITHMS
+                .iter()
+                .map(|a| (a.name, a.about))
+                .collect(),
+        ),
+    ];
+    for (command, flag, entries) in registries {
+        let (code, help, _) = robocraft(&[command, "--help"]);
+        assert_eq!(code, Some(0));
+        // clap wraps long lines: compare with the whitespace collapsed.
+        let flat = help.split_whitespace().collect::<Vec<_>>().join(" ");
+        for (name, about) in &entries {
+            let line = format!("- {name}: {about}");
+            let line = line.split_whitespace().collect::<Vec<_>>().join(" ");
+            assert!(
+                flat.contains(&line),
+                "{command} --help lacks {line:?}:\n{help}"
+            );
+        }
+        let (code, _, err) = robocraft(&[command, flag, "nonesuch", "--out", "x"]);
+        let names: Vec<&str> = entries.iter().map(|(n, _)| *n).collect();
+        assert_eq!(code, Some(2), "{command} {flag} nonesuch: {err}");
+        assert!(
+            err.contains("'nonesuch'") && err.contains(&names.join(", ")),
+            "{command} {flag} nonesuch: {err}"
+        );
+    }
 }

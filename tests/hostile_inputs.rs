@@ -1157,18 +1157,16 @@ fn hostile_inputs_give_clear_errors() {
         ]),
         &["starts_unknown.json", "unknown field `seed`"],
     );
+    // `--algorithm a2c` is clap's usage error (exit 2, tests/cli_edges.rs);
+    // a config file's is the registry's.
+    let alg = write(
+        &root.join("alg.toml"),
+        &TINY.replace("[agent]\n", "[agent]\nalgorithm = \"a2c\"\n"),
+    );
     add(
         "train unknown algorithm",
-        v(&[
-            "train",
-            "--config",
-            &tiny,
-            "--algorithm",
-            "a2c",
-            "--out",
-            &out("alg"),
-        ]),
-        &["unknown algorithm 'a2c'", "'ppo'"],
+        v(&["train", "--config", &alg, "--out", &out("alg")]),
+        &["alg.toml", "algorithm", "a2c", "crossq, sac, ppo"],
     );
     add(
         "rollout unknown policy",

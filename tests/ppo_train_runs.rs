@@ -148,9 +148,10 @@ fn a_bad_ppo_setting_is_an_error_naming_it() {
         &["train", "--algorithm", "pop", "--out", "run2"],
         "unknown",
     );
-    assert_eq!(wait(&mut p, 60), Some(1));
+    // A name the algorithm registry does not hold: clap's usage error.
+    assert_eq!(wait(&mut p, 60), Some(2));
     let e = stderr(root, "unknown");
-    assert!(e.contains("'ppo'"), "{e}");
+    assert!(e.contains("'pop'") && e.contains("crossq, sac, ppo"), "{e}");
 }
 
 /// A PPO checkpoint runs where a SAC or CrossQ one does: `eval` loads it
