@@ -232,9 +232,12 @@ fn robocraft(args: &[&str]) -> (Option<i32>, String, String) {
     )
 }
 
+/// A registry entry's name and its line for `--help`.
+type NameAndLine = (&'static str, &'static str);
+
 #[test]
 fn help_and_usage_errors_read_the_registries() {
-    let registries: [(&str, &str, Vec<(&str, &str)>); 3] = [
+    let registries: [(&str, &str, Vec<NameAndLine>); 3] = [
         (
             "codesign",
             "--searcher",
