@@ -29,6 +29,12 @@
 //! taken relative to the grid file's folder when they exist there, else
 //! to the working folder, and stored absolute, so a Slurm task started
 //! anywhere finds them.
+//!
+//! serde reads the file into `GridFile` (unknown keys, wrong types and
+//! names the preset and searcher registries do not hold are its errors,
+//! with toml's line and column); [`GridSpec::parse`] then checks what
+//! serde cannot (robots that resolve, no duplicates, ranges, Slurm syntax,
+//! `[override]` keys the grid sets itself) and names the key and value.
 
 use std::path::{Path, PathBuf};
 
