@@ -29,6 +29,9 @@ use crate::nn::linalg::resolve_threads;
 use crate::nn::mlp::{Mlp, MlpCache, MlpSpec, Mode};
 use crate::nn::squash;
 
+mod finetuning;
+pub use finetuning::{FinetuneSettings, Finetuning};
+
 /// The policy a finetuning must stay near: its actor as it was when
 /// [`Agent::set_anchor`] was called, and the weight of the penalty.
 struct Anchor {
