@@ -17,7 +17,7 @@ use std::sync::{Arc, Mutex};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::algorithm::candle::{self, CandleLearner};
+use crate::algorithm::candle::CandleLearner;
 use crate::algorithm::config::{AgentConfig, Algorithm, Backend};
 use crate::algorithm::fused::{self, buffers::Workspace, passes};
 use crate::algorithm::replay::Batch;
@@ -526,29 +526,17 @@ impl Agent {
                 .n_updates
                 .is_multiple_of(self.config.policy_delay() as u64);
         let anchor = self.anchor.as_mut().map(|a| (&mut a.actor, a.weight));
+        let inputs = UpdateInputs {
+            config: &self.config,
+            act_dim: self.act_dim,
+            actor_due,
+            actor_stats_frozen: self.actor_stats_frozen,
+            anchor,
+            threads: self.threads,
+        };
         match &mut self.learner {
-            Learner::Fused => {
-                let inputs = UpdateInputs {
-                    config: &self.config,
-                    act_dim: self.act_dim,
-                    actor_due,
-                    actor_stats_frozen: self.actor_stats_frozen,
-                    anchor,
-                    threads: self.threads,
-                };
-                Ok(fused::update(&mut self.state, &mut self.ws, batch, inputs))
-            }
-            Learner::Candle(learner) => {
-                let inputs = candle::UpdateInputs {
-                    config: &self.config,
-                    act_dim: self.act_dim,
-                    actor_due,
-                    actor_stats_frozen: self.actor_stats_frozen,
-                    anchor,
-                    threads: self.threads,
-                };
-                learner.update(&mut self.state, batch, inputs)
-            }
+            Learner::Fused => Ok(fused::update(&mut self.state, &mut self.ws, batch, inputs)),
+            Learner::Candle(learner) => learner.update(&mut self.state, batch, inputs),
         }
     }
 }

@@ -28,8 +28,7 @@ pub struct UpdateMetrics {
     pub entropy: Option<f32>,
 }
 
-/// What an update needs besides the state and the batch (the fused
-/// backend's; candle's `UpdateInputs` has the same fields).
+/// What an update needs besides the state and the batch, on either backend.
 pub(crate) struct UpdateInputs<'a> {
     pub config: &'a AgentConfig,
     pub act_dim: usize,
@@ -39,7 +38,7 @@ pub(crate) struct UpdateInputs<'a> {
     pub actor_stats_frozen: bool,
     /// The finetuning anchor's actor and penalty weight.
     pub anchor: Option<(&'a mut Mlp, f32)>,
-    /// The learner's threads.
+    /// The learner's threads (candle's: those of the host's Adam steps).
     pub threads: usize,
 }
 

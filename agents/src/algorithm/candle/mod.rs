@@ -43,26 +43,11 @@ use candle_core::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::algorithm::config::AgentConfig;
 use crate::algorithm::replay::Batch;
-use crate::algorithm::state::{AgentState, CriticTargets, UpdateMetrics};
+use crate::algorithm::state::{AgentState, CriticTargets, UpdateInputs, UpdateMetrics};
 use crate::error::Result;
 use crate::nn::mlp::{Mlp, Mode};
 use nets::{Net, fold_batch_stats, sample_squashed};
-
-/// What an update needs besides the state and the batch.
-pub(crate) struct UpdateInputs<'a> {
-    pub config: &'a AgentConfig,
-    pub act_dim: usize,
-    /// Whether this update steps the actor (and α).
-    pub actor_due: bool,
-    /// Leave the actor's running statistics as they are.
-    pub actor_stats_frozen: bool,
-    /// The finetuning anchor's actor and penalty weight.
-    pub anchor: Option<(&'a mut Mlp, f32)>,
-    /// Threads of the host's Adam steps.
-    pub threads: usize,
-}
 
 /// The candle backend of an agent: its device and the latest gradients.
 pub(crate) struct CandleLearner {
