@@ -16,14 +16,12 @@
 //! `docs/notebook/finetuning.md` § Exploration the finetuning starts from.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use robocraft_agents::run::{episode_returns, mean};
 use robocraft_codesign::{
     AgentLoader, CodesignConfig, ControllerLoader, PairedGain, Preset, search::SearcherKind,
     shipped_policy,
 };
-use robocraft_env::CompiledRobot;
 use robocraft_env::fall_recovery::FallRecoveryEnv;
 
 mod common;
@@ -83,7 +81,7 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         None => shipped_policy()?,
     };
     let mut controller = loader.load(Path::new(&policy))?;
-    let base = CompiledRobot::from_profile(Arc::new(robocraft_env::robots::resolve(&robot)?))?;
+    let base = robocraft_env::robots::compile(&robot)?;
     let mut env = FallRecoveryEnv::new(vec![base.clone()], config.env.clone())?;
     println!(
         "finetuning {} on {} (ψ0): {} steps, actor lr {}, explore_log_std {:?}, ent_coef {:?}, anchor {:?}; scored on {falls} held-out falls",

@@ -12,9 +12,10 @@
 //! run takes minutes on two cores; `robocraft train` runs the paper's setup.
 
 use robocraft_agents::run::evaluate_on_robot;
-use robocraft_agents::run::{compile_robots, make_envs};
 use robocraft_agents::{Agent, AgentConfig, Algorithm, PolicyHandle, Trainer, TrainerConfig};
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
+use robocraft_env::robots;
+use robocraft_env::vector::VectorEnv;
 
 mod common;
 
@@ -35,9 +36,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         episode_seconds: 5.0,
         ..FallRecoveryConfig::default()
     };
-    let pool = compile_robots(std::slice::from_ref(&robot))?;
-    let envs = make_envs(&pool, &env_config, 4, 0)?;
-    let mut eval_envs = make_envs(&pool, &env_config, 4, 0)?;
+    let pool = robots::compile_pool(std::slice::from_ref(&robot))?;
+    let envs = VectorEnv::fall_recovery(&pool, &env_config, 4, 0)?;
+    let mut eval_envs = VectorEnv::fall_recovery(&pool, &env_config, 4, 0)?;
     let mut config = AgentConfig::for_algorithm(algorithm);
     config.actor_hidden = vec![256, 256];
     config.critic_hidden = vec![256, 256];

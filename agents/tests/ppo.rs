@@ -403,8 +403,8 @@ fn ppo_beats_a_random_policy_on_fall_recovery() {
         episode_seconds: 5.0,
         ..Default::default()
     };
-    let pool = eval::compile_robots(&["bez1".to_string()]).unwrap();
-    let envs = eval::make_envs(&pool, &env_config, 8, 0).unwrap();
+    let pool = robocraft_env::robots::compile_pool(&["bez1"]).unwrap();
+    let envs = VectorEnv::fall_recovery(&pool, &env_config, 8, 0).unwrap();
     let space = envs.action_space().clone();
     let config = PpoConfig {
         n_steps: 128,

@@ -381,7 +381,7 @@ impl CodesignRun {
         make_loader(&config)
             .load(pi0)
             .map_err(RunError::Controller)?;
-        let base = CompiledRobot::from_profile(Arc::new(robots::resolve(&config.robot)?))?;
+        let base = robots::compile(&config.robot)?;
         let searcher = make_searcher(
             config.searcher,
             DesignSpace::for_robot(&base)?.dim(),
@@ -517,21 +517,19 @@ impl CodesignRun {
     }
 
     fn build(config: &CodesignConfig, paths: &RunPaths) -> Result<Parts> {
-        let profile = Arc::new(robots::resolve(&config.robot)?);
-        let base = CompiledRobot::from_profile(profile)?;
+        let base = robots::compile(&config.robot)?;
         let space = Arc::new(DesignSpace::for_robot(&base)?);
         let cache = MorphologyCache::new(space.clone())
             .with_store(MorphologyStore::open(paths.morphologies())?)
             .with_capacity(256);
-        let envs = (0..config.envs)
-            .map(|_| FallRecoveryEnv::new(vec![base.clone()], config.env.clone()))
-            .collect::<robocraft_env::Result<Vec<_>>>()?;
-        let cache_falls = envs[0].fall_cache().clone();
-        let envs = envs
-            .into_iter()
-            .map(|e| e.with_fall_cache(cache_falls.clone()))
-            .collect();
-        let venv = VectorEnv::new(envs, config.threads)?;
+        // `threads` is at least 1 (checked with the config), so the
+        // vector env runs on exactly that many.
+        let venv = VectorEnv::fall_recovery(
+            std::slice::from_ref(&base),
+            &config.env,
+            config.envs,
+            config.threads,
+        )?;
         Ok(Parts {
             space,
             cache,

@@ -181,7 +181,7 @@ fn main() {
     println!("design space: apply + compile per point (target <= 20 ms on a bundled robot)");
     let mut spaces = Vec::new();
     for name in &names {
-        let robot = CompiledRobot::from_profile(Arc::new(robots::resolve(name).unwrap())).unwrap();
+        let robot = robots::compile(name).unwrap();
         let space = bench_apply_compile(name, &robot);
         spaces.push((name, robot, space));
     }

@@ -2,12 +2,16 @@
 //! public reference models in `../shared/robots/uhg/` (`uhg:<name>`), or a
 //! user's own profile TOML (a path).
 //!
-//! [`resolve`] turns any of these into a [`RobotProfile`]; the env compiles it.
+//! [`resolve`] turns any of these into a [`RobotProfile`]; [`compile`]
+//! (and [`compile_pool`] for several) resolves and compiles in one call,
+//! the way every command, trainer and binding gets a robot by name.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use crate::error::{EnvError, Result};
 use crate::profile::RobotProfile;
+use crate::robot::CompiledRobot;
 
 /// The paper's seven robots, in its table order: the ones `import
 /// --bundled` regenerates from the public models and the paper's
@@ -131,6 +135,16 @@ pub fn resolve(name: &str) -> Result<RobotProfile> {
     Err(unknown(name))
 }
 
+/// The robot `name` resolves to ([`resolve`]), compiled.
+pub fn compile(name: &str) -> Result<Arc<CompiledRobot>> {
+    CompiledRobot::from_profile(Arc::new(resolve(name)?))
+}
+
+/// The robots `names` resolve to, compiled, in order: an env's pool.
+pub fn compile_pool<S: AsRef<str>>(names: &[S]) -> Result<Vec<Arc<CompiledRobot>>> {
+    names.iter().map(|n| compile(n.as_ref())).collect()
+}
+
 /// The bundled robots: every folder of `assets/robots/` (of
 /// `$ROBOCRAFT_ASSETS`) that holds a `profile.toml`, the paper's seven
 /// first in its order, then the others by name. A robot added there is
@@ -207,8 +221,8 @@ pub struct RobotSummary {
 
 /// Compiles the robot `name` resolves to and reads its figures.
 pub fn summary(name: &str) -> Result<RobotSummary> {
-    let profile = std::sync::Arc::new(resolve(name)?);
-    let robot = crate::CompiledRobot::from_profile(profile.clone())?;
+    let robot = compile(name)?;
+    let profile = &robot.profile;
     let nv = robot.model.ffi().nv as usize;
     Ok(RobotSummary {
         name: name.to_string(),

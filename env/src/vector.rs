@@ -37,6 +37,20 @@ use crate::core::{Env, Info};
 use crate::error::{EnvError, Result};
 use crate::space::BoxSpace;
 
+/// The number of worker threads to use: `requested`, or, when it is 0,
+/// `RAYON_NUM_THREADS` if set to a positive number, else the available
+/// cores.
+pub fn resolve_threads(requested: usize) -> usize {
+    if requested > 0 {
+        return requested;
+    }
+    std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|s| s.parse::<usize>().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
 /// What one vector step returns.
 #[derive(Clone, Debug, Default)]
 pub struct VectorStep {

@@ -30,9 +30,7 @@ fn bundled(name: &str) -> Arc<CompiledRobot> {
     if let Some(r) = cache.lock().unwrap().get(name) {
         return r.clone();
     }
-    let profile = robots::resolve(name).unwrap_or_else(|e| panic!("bundled robot {name}: {e}"));
-    let robot = CompiledRobot::from_profile(Arc::new(profile))
-        .unwrap_or_else(|e| panic!("bundled robot {name}: {e}"));
+    let robot = robots::compile(name).unwrap_or_else(|e| panic!("bundled robot {name}: {e}"));
     cache.lock().unwrap().insert(name.into(), robot.clone());
     robot
 }

@@ -44,8 +44,7 @@ fn robot(name: &str) -> Loaded {
     if let Some(r) = cache.lock().unwrap().get(name) {
         return r.clone();
     }
-    let profile = Arc::new(robots::resolve(name).unwrap());
-    let robot = CompiledRobot::from_profile(profile).unwrap();
+    let robot = robots::compile(name).unwrap();
     let space = Arc::new(DesignSpace::for_robot(&robot).unwrap());
     cache
         .lock()

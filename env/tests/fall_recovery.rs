@@ -338,6 +338,44 @@ fn actions_are_clipped_to_the_step_limit_and_the_ctrlrange() {
     assert_eq!(t[2], ranges[2][0]);
 }
 
+/// The fall-recovery vector env gives all its envs one fall cache (a fall
+/// one env settles is there for the others), and 0 threads means one per
+/// core, at most one per env; an empty pool is an error, not a panic.
+#[test]
+fn the_fall_recovery_vector_env_shares_one_fall_cache() {
+    use std::sync::Mutex;
+    let c = config(false);
+    let n = 3;
+    let mut venv = VectorEnv::fall_recovery(&[robot()], &c, n, 0).unwrap();
+    assert_eq!(venv.num_envs(), n);
+    assert_eq!(
+        venv.num_threads(),
+        robocraft_env::vector::resolve_threads(0).min(n)
+    );
+    let caches = Arc::new(Mutex::new(vec![0usize; n]));
+    let seen = caches.clone();
+    venv.for_each_env(move |i, e| {
+        seen.lock().unwrap()[i] = Arc::as_ptr(e.fall_cache()) as usize;
+        Ok(())
+    })
+    .unwrap();
+    let caches = caches.lock().unwrap().clone();
+    assert!(caches.iter().all(|&p| p == caches[0]), "{caches:?}");
+    // A second vector env has a cache of its own.
+    let mut other = VectorEnv::fall_recovery(&[robot()], &c, 1, 1).unwrap();
+    let theirs = Arc::new(Mutex::new(0usize));
+    let t = theirs.clone();
+    other
+        .for_each_env(move |_, e| {
+            *t.lock().unwrap() = Arc::as_ptr(e.fall_cache()) as usize;
+            Ok(())
+        })
+        .unwrap();
+    assert_ne!(*theirs.lock().unwrap(), caches[0]);
+    let e = VectorEnv::fall_recovery(&[], &c, 2, 1).err().unwrap();
+    assert!(e.to_string().contains("at least one robot"), "{e}");
+}
+
 #[test]
 fn vector_env_matches_sequential_envs() {
     let mut c = config(true);
@@ -345,7 +383,7 @@ fn vector_env_matches_sequential_envs() {
     let make = || FallRecoveryEnv::new(vec![robot()], c.clone()).unwrap();
     let n = 3;
     let mut seq: Vec<FallRecoveryEnv> = (0..n).map(|_| make()).collect();
-    let mut venv = VectorEnv::new((0..n).map(|_| make()).collect(), 2).unwrap();
+    let mut venv = VectorEnv::fall_recovery(&[robot()], &c, n, 2).unwrap();
     let (vobs, _) = venv.reset(Some(100)).unwrap();
     let mut sobs: Vec<f32> = Vec::new();
     for (i, e) in seq.iter_mut().enumerate() {
@@ -527,13 +565,7 @@ fn batched_evaluation_equals_sequential_evaluation() {
     };
     let mut env = FallRecoveryEnv::new(vec![r.clone()], c.clone()).unwrap();
     let seq = evaluate(&mut env, Some(r.clone()), 5, 77, policy_one).unwrap();
-    let mut venv = VectorEnv::new(
-        (0..3)
-            .map(|_| FallRecoveryEnv::new(vec![r.clone()], c.clone()).unwrap())
-            .collect(),
-        2,
-    )
-    .unwrap();
+    let mut venv = VectorEnv::fall_recovery(std::slice::from_ref(&r), &c, 3, 2).unwrap();
     let mut batched = |obs: &[f32], n: usize| -> Vec<f32> {
         (0..n)
             .flat_map(|k| policy_one(&obs[k * OBS_DIM..(k + 1) * OBS_DIM]))
@@ -549,11 +581,7 @@ fn batched_evaluation_equals_sequential_evaluation() {
 fn an_episode_does_not_depend_on_the_episodes_before_it() {
     // A pool of two designs: envs keep model copies of both across resets,
     // which must not change what a seeded episode does.
-    let pool = vec![
-        robot(),
-        CompiledRobot::from_profile(Arc::new(robocraft_env::robots::resolve("bez3").unwrap()))
-            .unwrap(),
-    ];
+    let pool = vec![robot(), robocraft_env::robots::compile("bez3").unwrap()];
     let mut c = config(true);
     c.episode_seconds = 0.5;
     let mut fresh = FallRecoveryEnv::new(pool.clone(), c.clone()).unwrap();
@@ -847,13 +875,7 @@ fn a_policy_with_the_wrong_number_of_actions_is_an_error() {
     c.episode_seconds = 0.5;
     let r = robot();
     for extra in [-1i64, 1] {
-        let mut venv = VectorEnv::new(
-            (0..2)
-                .map(|_| FallRecoveryEnv::new(vec![r.clone()], c.clone()).unwrap())
-                .collect(),
-            1,
-        )
-        .unwrap();
+        let mut venv = VectorEnv::fall_recovery(std::slice::from_ref(&r), &c, 2, 1).unwrap();
         let mut wrong = |_: &[f32], n: usize| vec![0.0f32; (n as i64 * 5 + extra) as usize];
         let e = evaluate_batched(&mut venv, &mut wrong, r.clone(), 2, 1, c.episode_seconds)
             .unwrap_err()

@@ -45,6 +45,7 @@ use robocraft_codesign::Accept;
 use robocraft_codesign::CodesignConfig;
 use robocraft_env::Env;
 use robocraft_env::fall_recovery::{FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
+use robocraft_env::vector::VectorEnv;
 use serde::{Deserialize, Serialize};
 
 use crate::folder::GridFolder;
@@ -546,20 +547,13 @@ fn unfinished_share(folder: &GridFolder) -> f64 {
 /// Control steps per second of a vector env of 4 envs of `robot` on `threads` threads (random actions, about 0.7 s).
 fn measure_vector(robot: &str, config: &FallRecoveryConfig, threads: usize) -> anyhow::Result<f64> {
     let n = 4;
-    let first = FallRecoveryEnv::from_names(&[robot], config.clone())?;
-    let cache = first.fall_cache().clone();
-    let mut envs = vec![first];
-    for _ in 1..n {
-        envs.push(
-            FallRecoveryEnv::from_names(&[robot], config.clone())?.with_fall_cache(cache.clone()),
-        );
-    }
-    let mut venv = robocraft_env::vector::VectorEnv::new(envs, threads)?;
+    let pool = robocraft_env::robots::compile_pool(&[robot])?;
+    let mut venv = VectorEnv::fall_recovery(&pool, config, n, threads)?;
     venv.reset(Some(0))?;
     let mut rng: u64 = 0x2545_F491_4F6C_DD1D;
     let limit = 2.0 * std::f32::consts::PI;
     let mut actions = vec![0f32; 5 * n];
-    let mut step = |venv: &mut robocraft_env::vector::VectorEnv<FallRecoveryEnv>| {
+    let mut step = |venv: &mut VectorEnv<FallRecoveryEnv>| {
         for a in actions.iter_mut() {
             rng ^= rng << 13;
             rng ^= rng >> 7;

@@ -77,9 +77,12 @@ pub fn compile_robot(name: &str) -> PyResult<Arc<CompiledRobot>> {
     if let Some(r) = lock(bases()).get(name) {
         return Ok(r.clone());
     }
-    let profile = Arc::new(robots::resolve(name).map_err(env_err)?);
-    let robot = CompiledRobot::from_profile(profile.clone()).map_err(env_err)?;
-    remember(&robot, profile.mjcf_path(), profile.standing_head_height);
+    let robot = robots::compile(name).map_err(env_err)?;
+    remember(
+        &robot,
+        robot.profile.mjcf_path(),
+        robot.profile.standing_head_height,
+    );
     lock(bases()).insert(name.to_string(), robot.clone());
     Ok(robot)
 }

@@ -10,12 +10,11 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArray
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use robocraft_agents::PolicyHandle;
-use robocraft_agents::run::{
-    checkpoint_observation, evaluate_on_robot, make_envs, resolve_observation,
-};
+use robocraft_agents::run::{checkpoint_observation, evaluate_on_robot, resolve_observation};
 use robocraft_env::fall_recovery::ObservationConvention;
+use robocraft_env::vector::VectorEnv;
 
-use crate::errors::{agent_err, onnx_err, value_err};
+use crate::errors::{agent_err, env_err, onnx_err, value_err};
 use crate::options::{compile_robot, extract_morph, parse_config, resolve_morph};
 
 /// A policy behind `robocraft.Policy`.
@@ -231,7 +230,7 @@ pub fn evaluate<'py>(
         num_envs
     }
     .clamp(1, episodes);
-    let mut envs = make_envs(&[base], &config, n, 0).map_err(agent_err)?;
+    let mut envs = VectorEnv::fall_recovery(&[base], &config, n, 0).map_err(env_err)?;
     let handle = policy.handle.clone();
     let summaries = py
         .allow_threads(|| {

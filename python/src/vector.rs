@@ -18,7 +18,7 @@ use robocraft_env::fall_recovery::FallRecoveryEnv;
 use robocraft_env::vector::{AutoReset, VectorEnv};
 
 use crate::env::{FLAG_KEYS, INDEX_KEYS, bounds, reset_options};
-use crate::errors::{agent_err, env_err, value_err};
+use crate::errors::{env_err, value_err};
 use crate::options::{extract_fall, extract_morph, parse_config, robot_pool};
 
 /// Gymnasium's dict of arrays for `infos` (one per env, `None` where an env
@@ -113,8 +113,8 @@ impl RustVectorEnv {
         let mode = parse_mode(autoreset_mode)?;
         let config = parse_config(config_json, config_path.as_deref())?;
         let pool = robot_pool(&robots, extract_morph(morphology)?.as_ref(), &store)?;
-        let mut venv = robocraft_agents::run::make_envs(&pool, &config, num_envs, threads)
-            .map_err(agent_err)?;
+        let mut venv =
+            VectorEnv::fall_recovery(&pool, &config, num_envs, threads).map_err(env_err)?;
         venv.set_auto_reset_mode(mode);
         let dim = venv.observation_space().dim();
         Ok(Self {

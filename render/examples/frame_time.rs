@@ -2,19 +2,18 @@
 //! a bundled robot in a fall pose, drawn N times at video and at still
 //! quality (`cargo run --release -p robocraft-render --example frame_time -- [robot] [N]`).
 
-use std::sync::Arc;
 use std::time::Instant;
 
 use robocraft_env::fall_recovery::{FallCache, FallRecoveryConfig};
-use robocraft_env::{CompiledRobot, robots};
+use robocraft_env::robots;
 use robocraft_render::{Quality, Scene, SceneOptions, View};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let name = args.next().unwrap_or_else(|| "bez1".into());
     let n: usize = args.next().map(|s| s.parse()).transpose()?.unwrap_or(50);
-    let profile = Arc::new(robots::resolve(&name)?);
-    let robot = CompiledRobot::from_profile(profile.clone())?;
+    let robot = robots::compile(&name)?;
+    let profile = robot.profile.clone();
     let fall = FallCache::new().get(&robot, &FallRecoveryConfig::default().falls, 0, 0)?;
     for quality in [Quality::Video, Quality::Still] {
         let mut options = SceneOptions::new(profile.standing_head_height);

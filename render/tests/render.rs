@@ -54,8 +54,8 @@ fn standing(
 #[test]
 fn standing_robot_covers_a_plausible_area_and_its_height_matches_the_camera_scale() {
     for name in ["bez1", "sigmaban"] {
-        let profile = Arc::new(robots::resolve(name).unwrap());
-        let robot = CompiledRobot::from_profile(profile.clone()).unwrap();
+        let robot = robots::compile(name).unwrap();
+        let profile = robot.profile.clone();
         let h_ref = profile.standing_head_height;
         let (scene, img) = standing(&robot, &profile.mjcf_path(), Style::Plain, h_ref);
         keep(&img, &format!("{name}_standing_plain.png"));
@@ -139,8 +139,8 @@ fn thigh_scaled_by_1_2_renders_taller_than_by_0_8() {
 
 #[test]
 fn video_has_a_frame_per_control_step_decodes_and_starts_with_the_still() {
-    let profile = Arc::new(robots::resolve("bez1").unwrap());
-    let robot = CompiledRobot::from_profile(profile.clone()).unwrap();
+    let robot = robots::compile("bez1").unwrap();
+    let profile = robot.profile.clone();
     let mut config = FallRecoveryConfig::default();
     config.randomization.enabled = false;
     let mut env = FallRecoveryEnv::new(vec![robot.clone()], config.clone()).unwrap();

@@ -26,7 +26,7 @@ use robocraft_env::fall_recovery::{
 };
 use robocraft_env::mujoco_rs::prelude::*;
 use robocraft_env::vector::VectorEnv;
-use robocraft_env::{Env, robots};
+use robocraft_env::{CompiledRobot, Env, robots};
 
 /// Arguments of `robocraft bench`.
 #[derive(clap::Args)]
@@ -213,16 +213,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// worker while the other waits).
 const BENCH_FALLS: u64 = 32;
 
-fn make(robot: &str) -> anyhow::Result<FallRecoveryEnv> {
+/// The benchmark's robot: `robot` as named, else the reference model of
+/// that name (`uhg:<robot>`).
+fn bench_robot(robot: &str) -> anyhow::Result<Arc<CompiledRobot>> {
     let name = if robots::resolve(robot).is_ok() {
         robot.to_string()
     } else {
         format!("uhg:{robot}")
     };
+    robots::compile(&name).with_context(|| format!("loading robot '{robot}'"))
+}
+
+/// The benchmark's env settings: the defaults on a pool of [`BENCH_FALLS`].
+fn bench_config() -> FallRecoveryConfig {
     let mut config = FallRecoveryConfig::default();
     config.falls.pool_size = BENCH_FALLS;
-    FallRecoveryEnv::from_names(&[name.as_str()], config)
-        .with_context(|| format!("loading robot '{robot}'"))
+    config
+}
+
+fn make(robot: &str) -> anyhow::Result<FallRecoveryEnv> {
+    Ok(FallRecoveryEnv::new(
+        vec![bench_robot(robot)?],
+        bench_config(),
+    )?)
 }
 
 /// A fall cache of `robot` with every fall of the bench pool settled.
@@ -250,9 +263,13 @@ fn make_envs(
     n: usize,
     falls: &Arc<FallCache>,
 ) -> anyhow::Result<Vec<FallRecoveryEnv>> {
-    (0..n)
-        .map(|_| Ok(make(robot)?.with_fall_cache(falls.clone())))
-        .collect()
+    let pool = [bench_robot(robot)?];
+    Ok(FallRecoveryEnv::sharing_falls(
+        &pool,
+        &bench_config(),
+        n,
+        falls,
+    )?)
 }
 
 /// Steps `envs` in turn on this thread, random actions, resetting an env

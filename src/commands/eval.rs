@@ -9,9 +9,10 @@ use std::path::PathBuf;
 
 use robocraft_agents::run::episodes_on_robot;
 use robocraft_agents::run::load_policy;
-use robocraft_agents::run::{compile_robots, make_envs};
 use robocraft_env::fall_recovery::EpisodeRecord;
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
+use robocraft_env::robots::compile_pool;
+use robocraft_env::vector::VectorEnv;
 
 use super::rollout::SimplePolicy;
 
@@ -110,9 +111,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     let mut csv = String::from(EPISODES_CSV_HEADER);
     for name in &robots {
-        let compiled = compile_robots(std::slice::from_ref(name))?;
+        let compiled = compile_pool(std::slice::from_ref(name))?;
         let robot = compiled[0].clone();
-        let mut envs = make_envs(
+        let mut envs = VectorEnv::fall_recovery(
             &compiled,
             &config,
             args.envs.clamp(1, args.episodes.max(1)),
@@ -196,8 +197,7 @@ fn eval_from_starts(
     if states.is_empty() {
         anyhow::bail!("{}: the list of start states is empty", starts.display());
     }
-    let compiled = compile_robots(std::slice::from_ref(name))?;
-    let mut env = FallRecoveryEnv::new(compiled, config.clone())?;
+    let mut env = FallRecoveryEnv::from_names(std::slice::from_ref(name), config.clone())?;
     let mut records = Vec::with_capacity(states.len());
     for (i, state) in states.into_iter().enumerate() {
         let options = FallResetOptions {

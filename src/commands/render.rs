@@ -67,16 +67,15 @@ pub struct Design {
 impl Design {
     /// The robot `name` as bundled, or its morphology in `mjcf`.
     pub fn load(name: &str, mjcf: Option<&Path>) -> anyhow::Result<Self> {
-        let base = Arc::new(robots::resolve(name)?);
         let Some(path) = mjcf else {
-            let robot = CompiledRobot::from_profile(base.clone())
-                .with_context(|| format!("loading robot '{name}'"))?;
+            let robot = robots::compile(name).with_context(|| format!("loading robot '{name}'"))?;
             return Ok(Self {
+                mjcf: robot.profile.mjcf_path(),
+                base: robot.profile.clone(),
                 robot,
-                mjcf: base.mjcf_path(),
-                base,
             });
         };
+        let base = Arc::new(robots::resolve(name)?);
         if !path.is_file() {
             anyhow::bail!("--morphology {}: no such file", path.display());
         }

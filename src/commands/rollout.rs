@@ -94,9 +94,7 @@ pub fn make_env(
     episode_seconds: Option<f64>,
     randomize: bool,
 ) -> anyhow::Result<(FallRecoveryEnv, Arc<CompiledRobot>)> {
-    let profile = robots::resolve(robot)?;
-    let compiled = CompiledRobot::from_profile(Arc::new(profile))
-        .with_context(|| format!("loading robot '{robot}'"))?;
+    let compiled = robots::compile(robot).with_context(|| format!("loading robot '{robot}'"))?;
     let mut config = FallRecoveryConfig::default();
     if let Some(s) = episode_seconds {
         config.episode_seconds = s;

@@ -11,8 +11,8 @@ use std::path::PathBuf;
 use robocraft_agents::run::evaluate_on_robot;
 use robocraft_agents::run::load_policy;
 use robocraft_agents::run::{CandidateScore, FallSet, RobotScore, rank};
-use robocraft_agents::run::{compile_robots, make_envs};
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
+use robocraft_env::vector::VectorEnv;
 
 use super::rollout::SimplePolicy;
 
@@ -77,16 +77,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for dir in &args.candidates {
         args.observation.apply(&mut config, dir)?;
     }
-    let compiled = robots
-        .iter()
-        .map(|name| compile_robots(std::slice::from_ref(name)))
-        .collect::<Result<Vec<_>, _>>()?;
+    let compiled = robocraft_env::robots::compile_pool(&robots)?;
     let most = args.sets.iter().map(|s| s.episodes).max().unwrap_or(1);
     // results[candidate][robot] = one (policy, random) pair per set.
     let mut results: Vec<Vec<Vec<(EvalSummary, EvalSummary)>>> = vec![Vec::new(); policies.len()];
-    for (name, compiled) in robots.iter().zip(&compiled) {
-        let robot = compiled[0].clone();
-        let mut envs = make_envs(compiled, &config, args.envs.clamp(1, most), 0)?;
+    for (name, robot) in robots.iter().zip(&compiled) {
+        let mut envs = VectorEnv::fall_recovery(
+            std::slice::from_ref(robot),
+            &config,
+            args.envs.clamp(1, most),
+            0,
+        )?;
         for (dir, policy) in args.candidates.iter().zip(&policies) {
             let (obs, act) = (envs.observation_space().dim(), envs.action_space().dim());
             if (policy.obs_dim(), policy.act_dim()) != (obs, act) {

@@ -216,22 +216,9 @@ simd_kernel! {
 }
 
 /// The number of rayon threads to use: `requested`, or rayon's default
-/// (`RAYON_NUM_THREADS`, else the available cores) when it is 0.
-pub fn resolve_threads(requested: usize) -> usize {
-    if requested > 0 {
-        requested
-    } else {
-        std::env::var("RAYON_NUM_THREADS")
-            .ok()
-            .and_then(|s| s.parse::<usize>().ok())
-            .filter(|&n| n > 0)
-            .unwrap_or_else(|| {
-                std::thread::available_parallelism()
-                    .map(|n| n.get())
-                    .unwrap_or(1)
-            })
-    }
-}
+/// (`RAYON_NUM_THREADS`, else the available cores) when it is 0; the
+/// vector env counts its worker threads the same way.
+pub use robocraft_env::vector::resolve_threads;
 
 #[cfg(test)]
 mod tests {

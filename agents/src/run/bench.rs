@@ -991,16 +991,16 @@ pub fn train_bench(opts: &TrainBenchOptions) -> Result<TrainBench> {
             "must be a positive finite number",
         ));
     }
-    use crate::run::envs::{compile_robots, make_envs};
     use crate::run::trainer::{Trainer, TrainerConfig};
-    let pool = compile_robots(std::slice::from_ref(&opts.robot))?;
+    use robocraft_env::vector::VectorEnv;
+    let pool = robocraft_env::robots::compile_pool(std::slice::from_ref(&opts.robot))?;
     let env_config = robocraft_env::fall_recovery::FallRecoveryConfig::default();
     let start = |overlap: bool| -> Result<Trainer<_>> {
         let mut cfg = AgentConfig::crossq();
         cfg.actor_hidden = opts.hidden.clone();
         cfg.critic_hidden = opts.hidden.clone();
         cfg.threads = opts.threads;
-        let envs = make_envs(&pool, &env_config, opts.envs, 0)?;
+        let envs = VectorEnv::fall_recovery(&pool, &env_config, opts.envs, 0)?;
         let (low, high) = (
             envs.action_space().low.clone(),
             envs.action_space().high.clone(),

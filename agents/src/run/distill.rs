@@ -45,17 +45,17 @@ use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
 use crate::run::checkpoint;
-use crate::run::envs::{compile_robots, make_envs};
 use crate::run::limits;
 use crate::run::policy_checkpoint::load_policy;
 use crate::run::run_folder::RobotEval;
 use crate::run::task_check::fall_recovery_observation;
 use crate::run::tensorboard::EventWriter;
 use crate::run::trainer::{Trainer, TrainerConfig};
-use robocraft_env::Env;
 use robocraft_env::fall_recovery::{
     FallCache, FallRecoveryConfig, FallRecoveryEnv, ObservationConvention,
 };
+use robocraft_env::vector::VectorEnv;
+use robocraft_env::{Env, robots};
 
 /// Every setting of a distillation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -349,14 +349,9 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
     let student_conv = config.env.observation_convention();
     let mut env_config = config.env.clone();
     env_config.observation = Some(student_conv);
-    let pool = compile_robots(&config.robots)?;
-    let cache = FallCache::new();
-    let mut envs = (0..config.num_envs)
-        .map(|_| {
-            Ok(FallRecoveryEnv::new(pool.clone(), env_config.clone())?
-                .with_fall_cache(cache.clone()))
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let pool = robots::compile_pool(&config.robots)?;
+    let mut envs =
+        FallRecoveryEnv::sharing_falls(&pool, &env_config, config.num_envs, &FallCache::new())?;
     let space = envs[0].action_space().clone();
     let obs_dim = envs[0].observation_space().dim();
     // Both buffers checked against the machine before the first round, not
@@ -548,7 +543,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
 
     // Critic warm-up with the actor frozen, on the student's own episodes.
     if config.critic_warmup_steps > 0 {
-        let venv = make_envs(&pool, &env_config, n_envs, 0)?;
+        let venv = VectorEnv::fall_recovery(&pool, &env_config, n_envs, 0)?;
         let trainer_config = TrainerConfig {
             buffer_size: (config.critic_warmup_steps as usize).max(1024),
             learning_starts: (config.critic_warmup_steps / 4).max(1),
@@ -567,7 +562,8 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
     let mut eval = Vec::new();
     if config.eval_episodes > 0 {
         let policy = PolicyHandle::from_agent(&student, 0);
-        let mut venv = make_envs(&pool, &env_config, n_envs.min(config.eval_episodes), 0)?;
+        let mut venv =
+            VectorEnv::fall_recovery(&pool, &env_config, n_envs.min(config.eval_episodes), 0)?;
         let mut seen = std::collections::HashSet::new();
         for (name, robot) in names.iter().zip(&pool) {
             if !seen.insert(name) {

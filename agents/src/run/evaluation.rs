@@ -81,7 +81,7 @@ pub fn mean(x: &[f64]) -> f64 {
 /// J(π, ψ) of a deterministic policy on `robot` over `episodes` seeded
 /// falls, run on the envs of `envs` (their settings apply; auto-reset is
 /// switched off). `env_config` is the config the envs were made with
-/// ([`crate::run::make_envs`]); the summary records its episode length.
+/// ([`VectorEnv::fall_recovery`]); the summary records its episode length.
 pub fn evaluate_on_robot(
     policy: &PolicyHandle,
     robot: Arc<CompiledRobot>,
@@ -127,9 +127,9 @@ pub fn evaluate_checkpoint(
     let mut env_config = env_config.clone();
     // Also checks that the policy's widths are the task's.
     crate::run::task_check::resolve_observation(&mut env_config, checkpoint_dir, false)?;
-    let compiled = crate::run::envs::compile_robots(&[robot.to_string()])?;
+    let compiled = robocraft_env::robots::compile_pool(&[robot])?;
     let n = num_envs.clamp(1, episodes.max(1));
-    let mut envs = crate::run::envs::make_envs(&compiled, &env_config, n, 0)?;
+    let mut envs = VectorEnv::fall_recovery(&compiled, &env_config, n, 0)?;
     evaluate_on_robot(
         &policy,
         compiled[0].clone(),

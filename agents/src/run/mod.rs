@@ -7,8 +7,9 @@
 //!   [`train_ppo`], its run folder (`ppo_run.rs`, checkpoints in
 //!   `ppo_checkpoint.rs`);
 //! - [`train`]: a resumable training run in a folder, from a [`TrainConfig`]
-//!   (`run_folder.rs`), on robots compiled by [`compile_robots`] and envs
-//!   made by [`make_envs`] (`envs.rs`);
+//!   (`run_folder.rs`), on robots compiled by
+//!   [`robocraft_env::robots::compile_pool`] and envs made by
+//!   [`VectorEnv::fall_recovery`](robocraft_env::vector::VectorEnv::fall_recovery);
 //! - evaluation: [`evaluate_on_robot`] (J(π, ψ) over seeded falls),
 //!   [`episode_returns`] on any env (`evaluation.rs`); choosing a
 //!   checkpoint on held-out falls: [`rank`] (`selection.rs`);
@@ -25,7 +26,6 @@ pub(crate) mod averaging;
 pub mod bench;
 pub(crate) mod checkpoint;
 pub(crate) mod distill;
-pub(crate) mod envs;
 pub(crate) mod episode_log;
 pub(crate) mod evaluation;
 pub mod limits;
@@ -47,7 +47,6 @@ pub use checkpoint::{
     read_agent_meta, save_agent, save_agent_weights, save_dataset, verify_trainer_checkpoint,
 };
 pub use distill::{DistillConfig, DistillSummary, distill};
-pub use envs::{compile_robots, make_envs};
 pub use episode_log::{DesignRollouts, EpisodeLog, HEADER as EPISODES_CSV_HEADER, by_design};
 pub use evaluation::{
     episode_returns, episodes_on_robot, evaluate_checkpoint, evaluate_on_robot, mean,

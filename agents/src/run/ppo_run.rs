@@ -24,11 +24,11 @@ use serde::{Deserialize, Serialize};
 
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig, episodes_batched};
 use robocraft_env::robots;
+use robocraft_env::vector::VectorEnv;
 
 use crate::algorithm::ppo::{PpoAgent, PpoConfig};
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
-use crate::run::envs::{compile_robots, make_envs};
 use crate::run::episode_log::{EpisodeLog, by_design};
 use crate::run::ppo_checkpoint::{save_ppo_agent, verify_ppo_checkpoint};
 use crate::run::ppo_trainer::PpoTrainer;
@@ -250,8 +250,8 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
             config.allow_observation_mismatch,
         )?;
     }
-    let pool = compile_robots(&config.robots)?;
-    let envs = make_envs(&pool, &env_config, config.num_envs, config.env_threads)?;
+    let pool = robots::compile_pool(&config.robots)?;
+    let envs = VectorEnv::fall_recovery(&pool, &env_config, config.num_envs, config.env_threads)?;
     let mut trainer = match &resume {
         Some(point) => PpoTrainer::resume(&point.dir, envs, None)?,
         None => {

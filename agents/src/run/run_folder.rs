@@ -39,13 +39,13 @@ use crate::algorithm::config::AgentConfig;
 use crate::algorithm::policy::PolicyHandle;
 use crate::error::{AgentError, Result};
 use crate::run::checkpoint::{self, Restore};
-use crate::run::envs::{compile_robots, make_envs};
 use crate::run::episode_log::{EpisodeLog, by_design};
 use crate::run::evaluation::evaluate_on_robot;
 use crate::run::tensorboard::{self, EventWriter, SharedWriter};
 use crate::run::trainer::{Trainer, TrainerConfig};
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
 use robocraft_env::robots;
+use robocraft_env::vector::VectorEnv;
 
 /// Every setting of a training run; the defaults are the paper's.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -514,8 +514,8 @@ pub fn train(config: &TrainConfig, run_dir: &Path, progress: bool) -> Result<Tra
             config.allow_observation_mismatch,
         )?;
     }
-    let pool = compile_robots(&config.robots)?;
-    let envs = make_envs(&pool, &env_config, config.num_envs, config.env_threads)?;
+    let pool = robots::compile_pool(&config.robots)?;
+    let envs = VectorEnv::fall_recovery(&pool, &env_config, config.num_envs, config.env_threads)?;
     let mut trainer = match (&resume_from, &config.continue_from) {
         (Some(dir), _) => Trainer::resume(dir, envs, Some(config.agent.threads))?,
         (None, Some(dir)) => {

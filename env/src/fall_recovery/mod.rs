@@ -53,6 +53,7 @@ use crate::error::{EnvError, Result};
 use crate::robot::CompiledRobot;
 use crate::sim::trunk_rpy;
 use crate::space::BoxSpace;
+use crate::vector::{VectorEnv, resolve_threads};
 use observation::{History, Sample};
 
 /// Which fall an episode starts from: index `index` of the pool seeded `seed`.
@@ -177,11 +178,20 @@ impl FallRecoveryEnv {
 
     /// An env over robots given by name (see [`crate::robots::resolve`]).
     pub fn from_names<S: AsRef<str>>(names: &[S], config: FallRecoveryConfig) -> Result<Self> {
-        let pool = names
-            .iter()
-            .map(|n| CompiledRobot::from_profile(Arc::new(crate::robots::resolve(n.as_ref())?)))
-            .collect::<Result<Vec<_>>>()?;
-        Self::new(pool, config)
+        Self::new(crate::robots::compile_pool(names)?, config)
+    }
+
+    /// `n` envs over `pool`, all drawing their falls from `falls`, so that
+    /// a fall one of them settles serves the others.
+    pub fn sharing_falls(
+        pool: &[Arc<CompiledRobot>],
+        config: &FallRecoveryConfig,
+        n: usize,
+        falls: &Arc<FallCache>,
+    ) -> Result<Vec<Self>> {
+        (0..n)
+            .map(|_| Ok(Self::new(pool.to_vec(), config.clone())?.with_fall_cache(falls.clone())))
+            .collect()
     }
 
     /// Shares a fall cache (the vector env gives all its envs one).
@@ -583,5 +593,26 @@ impl Env for FallRecoveryEnv {
             truncated,
             info,
         })
+    }
+}
+
+impl VectorEnv<FallRecoveryEnv> {
+    /// A vector env of `n` fall-recovery envs over `pool` sharing one new
+    /// fall cache, stepped on `threads` worker threads (0: as many as
+    /// [`resolve_threads`] gives, at most one per env). Training,
+    /// distillation, evaluation and the bindings all build theirs here.
+    pub fn fall_recovery(
+        pool: &[Arc<CompiledRobot>],
+        config: &FallRecoveryConfig,
+        n: usize,
+        threads: usize,
+    ) -> Result<Self> {
+        let envs = FallRecoveryEnv::sharing_falls(pool, config, n, &FallCache::new())?;
+        let threads = if threads == 0 {
+            resolve_threads(0).min(n)
+        } else {
+            threads
+        };
+        VectorEnv::new(envs, threads)
     }
 }

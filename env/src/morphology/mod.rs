@@ -32,12 +32,11 @@
 //! can share one cache:
 //!
 //! ```no_run
-//! # use std::sync::Arc;
-//! # use robocraft_env::{Env, CompiledRobot, robots};
+//! # use robocraft_env::{Env, robots};
 //! # use robocraft_env::fall_recovery::{FallRecoveryEnv, FallRecoveryConfig, FallResetOptions};
 //! # use robocraft_env::morphology::MorphologyCache;
 //! # fn main() -> robocraft_env::Result<()> {
-//! let robot = CompiledRobot::from_profile(Arc::new(robots::resolve("uhg:sigmaban")?))?;
+//! let robot = robots::compile("uhg:sigmaban")?;
 //! let cache = MorphologyCache::for_robot(robot.clone())?;
 //! let point = cache.space().point_from(&[("knee.scale_z", 1.1)])?;
 //! let mut env = FallRecoveryEnv::new(vec![robot], FallRecoveryConfig::default())?;
