@@ -77,6 +77,14 @@ pub struct MachineFile {
     pub sessions: Vec<MachineRecord>,
 }
 
+/// [`record_session`], a failure only warned about: the record is
+/// informative and must not stop a run.
+pub fn record_session_or_warn(dir: &Path, command: &str, threads: usize) {
+    if let Err(e) = record_session(dir, command, threads) {
+        eprintln!("robocraft: no machine record in {}: {e:#}", dir.display());
+    }
+}
+
 /// Adds this session's record to `dir/machine.json` (written atomically).
 /// A file that cannot be read as one is replaced, with a warning: the
 /// record is informative and must not stop a run.

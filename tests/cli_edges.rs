@@ -194,10 +194,9 @@ fn bench_help_lists_only_its_own_benchmarks() {
 /// install, before the episode is simulated and drawn (minutes at 640 × 480).
 #[test]
 fn mp4_without_ffmpeg_fails_before_rendering() {
-    if common::skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let empty = tmp.path().join("bin");
     std::fs::create_dir(&empty).unwrap();
     let started = std::time::Instant::now();

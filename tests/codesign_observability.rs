@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 mod common;
 
-use common::{exe, skip_without, small_policy};
+use common::{exe, small_policy};
 use robocraft_codesign::report::fixed;
 
 /// Heartbeat interval of the test run (s).
@@ -39,10 +39,9 @@ fn tiny_config(dir: &Path) -> std::path::PathBuf {
 
 #[test]
 fn a_piped_run_never_goes_silent_and_its_tensorboard_report_and_machine_record_show_the_result() {
-    if skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let pi0 = small_policy(tmp.path(), "pi0", 2);
     let cfg = tiny_config(tmp.path());
     let run = tmp.path().join("run");

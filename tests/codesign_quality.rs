@@ -228,10 +228,9 @@ fn the_quick_run_keeps_psi0_unless_a_member_beats_it_on_the_selection_falls() {
 
 #[test]
 fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
-    if skip_without(ROBOT) {
+    let Some(tmp) = common::tempdir_for(ROBOT) else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let cfg = tmp.path().join("destructive.toml");
     // Adam at learning rate 0.1 on the actor, from the first update, with
     // the anchor off: the finetuned policy saturates its actions and cannot

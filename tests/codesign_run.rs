@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 mod common;
 
-use common::{exe, skip_without, small_policy};
+use common::{exe, result_of, small_policy};
 
 const ROBOT: &str = "bez1";
 
@@ -49,15 +49,6 @@ fn run_to_end(args: &[&str]) -> std::process::Output {
     out
 }
 
-/// The result without its wall time.
-fn result_of(dir: &Path) -> serde_json::Value {
-    // Read through its seal (checked, then dropped: it covers the wall time).
-    let mut v: serde_json::Value =
-        robocraft_env::fsutil::read_json_sealed(dir.join("result.json")).unwrap();
-    v.as_object_mut().unwrap().remove("wall_seconds");
-    v
-}
-
 /// `codesign --resume dir` run to its end: its exit code and stderr.
 fn resume(dir: &Path) -> (Option<i32>, String) {
     let out = codesign(&["--resume", dir.to_str().unwrap()])
@@ -73,10 +64,9 @@ fn state_of(dir: &Path) -> Option<serde_json::Value> {
 
 #[test]
 fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
-    if skip_without(ROBOT) {
+    let Some(tmp) = common::tempdir_for(ROBOT) else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let pi0 = small_policy(tmp.path(), "pi0", 0);
     let cfg = tiny_config(tmp.path());
     let common = [
@@ -434,10 +424,9 @@ fn bad_configs_are_clear_errors() {
 /// writes the same.
 #[test]
 fn a_profile_path_robot_gets_its_report_and_redirected_output_shows_progress() {
-    if skip_without(ROBOT) {
+    let Some(tmp) = common::tempdir_for(ROBOT) else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let pi0 = small_policy(tmp.path(), "pi0", 1);
     let cfg = tmp.path().join("tinier.toml");
     std::fs::write(
@@ -503,10 +492,9 @@ fn a_profile_path_robot_gets_its_report_and_redirected_output_shows_progress() {
 /// the folder holds one run (its config and result agree).
 #[test]
 fn two_runs_on_one_folder_give_one_run_and_one_clear_error() {
-    if skip_without(ROBOT) {
+    let Some(tmp) = common::tempdir_for(ROBOT) else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let pi0 = small_policy(tmp.path(), "pi0", 2);
     let cfg = tmp.path().join("race.toml");
     std::fs::write(

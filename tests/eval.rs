@@ -83,10 +83,9 @@ fn episodes_csv_rows_add_up_to_the_summary() {
 
 #[test]
 fn a_convention_mismatch_is_refused_naming_both() {
-    if skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     // An untrained checkpoint has no record: it counts as delayed.
     let policy = common::small_policy(tmp.path(), "p", 1);
     let run = |extra: &[&str]| {

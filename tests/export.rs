@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 use std::process::{Command, Output};
 
-use common::{exe, skip_without, small_policy, succeeded};
+use common::{exe, small_policy, succeeded};
 
 fn export(from: &Path, to: &Path) -> Output {
     Command::new(exe())
@@ -38,10 +38,9 @@ fn eval_text(policy: &Path) -> String {
 
 #[test]
 fn exported_policy_acts_as_its_checkpoint() {
-    if skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let full = small_policy(tmp.path(), "full", 2);
     let light = tmp.path().join("light");
     succeeded(export(&full, &light));

@@ -96,10 +96,9 @@ seeds = [0]
 
 #[test]
 fn hostile_files_are_refused_and_left_alone() {
-    if common::skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let root = tmp.path();
     let s = |p: &Path| p.display().to_string();
     let victim = root.join("victim.txt");

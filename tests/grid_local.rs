@@ -4,79 +4,37 @@
 //! resumes every unfinished cell and ends with the same results; `grid
 //! status` and `report GRID_DIR` on the way; bad grid files as clear errors.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn exe() -> &'static str {
-    env!("CARGO_BIN_EXE_robocraft")
-}
+mod common;
 
-/// Each cell is a few seconds: 1 iteration of 2 morphologies, 1 fall per
-/// evaluation, 1 s episodes, 40 finetuning steps.
-const TINY: &str = r#"
+use common::{cells, exe, result_of, text};
+
+/// One robot × two searchers × finetuning on and off.
+fn tiny() -> String {
+    common::tiny_grid(
+        r#"
 preset = "quick"
 robots = ["bez1"]
 searchers = ["evo", "cmaes"]
 finetune = [true, false]
 seeds = [0]
 threads = 1
-
-[override]
-iterations = 1
-rounds = 1
-samples = 2
-buffer_size = 1
-eval_episodes = 1
-final_episodes = 2
-select_episodes = 0
-include_initial = false
-envs = 1
-[override.env]
-episode_seconds = 1.0
-[override.finetune]
-steps = 40
-critic_warmup = 10
-learning_starts = 20
-replay_size = 64
-guard_episodes = 1
-"#;
-
-fn grid(args: &[&str]) -> std::process::Output {
-    Command::new(exe()).arg("grid").args(args).output().unwrap()
-}
-
-fn text(o: &std::process::Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
+"#,
     )
 }
 
-/// A cell's result without its wall time.
-fn result_of(dir: &Path) -> serde_json::Value {
-    // Read through its seal (checked, then dropped: it covers the wall time).
-    let mut v: serde_json::Value =
-        robocraft_env::fsutil::read_json_sealed(dir.join("result.json")).unwrap();
-    v.as_object_mut().unwrap().remove("wall_seconds");
-    v
-}
-
-fn cells(dir: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir.join("cells"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    v.sort();
-    v
+fn grid(args: &[&str]) -> std::process::Output {
+    Command::new(exe()).arg("grid").args(args).output().unwrap()
 }
 
 #[test]
 fn tiny_grid_runs_survives_a_kill_resumes_and_collates() {
     let tmp = tempfile::tempdir().unwrap();
     let file = tmp.path().join("tiny.toml");
-    std::fs::write(&file, TINY).unwrap();
+    std::fs::write(&file, tiny()).unwrap();
     let a = tmp.path().join("a");
     let b = tmp.path().join("b");
 

@@ -8,71 +8,32 @@
 //! then one array task is cancelled (scancel) mid-run, the grid is
 //! submitted again, and the cancelled cell ends with the same result.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn exe() -> &'static str {
-    env!("CARGO_BIN_EXE_robocraft")
-}
+mod common;
 
-const TINY: &str = r#"
+use common::{cells, exe, result_of, text};
+
+/// Two robots × two searchers, finetuned, on the test cluster's partition.
+fn tiny() -> String {
+    let head = r#"
 preset = "quick"
 robots = ["bez1", "sigmaban"]
 searchers = ["evo", "cmaes"]
 finetune = [true]
 seeds = [0]
 threads = 1
-
-[override]
-iterations = 1
-rounds = 1
-samples = 2
-buffer_size = 1
-eval_episodes = 1
-final_episodes = 2
-select_episodes = 0
-include_initial = false
-envs = 1
-[override.env]
-episode_seconds = 1.0
-[override.finetune]
-steps = 40
-critic_warmup = 10
-learning_starts = 20
-replay_size = 64
-guard_episodes = 1
-
+"#;
+    let slurm = r#"
 [slurm]
 cpus = 1
 mem = "1G"
 time = "00:10:00"
 partition = "debug"
 "#;
-
-fn text(o: &std::process::Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn result_of(dir: &Path) -> serde_json::Value {
-    // Read through its seal (checked, then dropped: it covers the wall time).
-    let mut v: serde_json::Value =
-        robocraft_env::fsutil::read_json_sealed(dir.join("result.json")).unwrap();
-    v.as_object_mut().unwrap().remove("wall_seconds");
-    v
-}
-
-fn cells(dir: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir.join("cells"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    v.sort();
-    v
+    format!("{}{slurm}", common::tiny_grid(head))
 }
 
 /// Brings the cluster up; `false` (with a message) where it cannot be, a
@@ -174,7 +135,7 @@ fn slurm_grid_matches_local_and_survives_scancel() {
     }
     let tmp = tempfile::tempdir().unwrap();
     let file = tmp.path().join("tiny.toml");
-    std::fs::write(&file, TINY).unwrap();
+    std::fs::write(&file, tiny()).unwrap();
 
     // The reference: the local backend on the same grid.
     let local = tmp.path().join("local");

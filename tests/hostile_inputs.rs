@@ -179,29 +179,6 @@ fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
-/// A training config of a few seconds on bez1.
-const TINY: &str = "robots = [\"bez1\"]
-total_steps = 120
-num_envs = 2
-env_threads = 1
-checkpoint_every = 60
-eval_episodes = 0
-[agent]
-actor_hidden = [16, 16]
-critic_hidden = [16, 16]
-batch_size = 16
-threads = 1
-[trainer]
-learning_starts = 40
-buffer_size = 1000
-log_every = 30
-[env]
-episode_seconds = 0.5
-[env.falls]
-pool_size = 2
-settle_seconds = 0.5
-";
-
 fn write(path: &Path, text: &str) -> String {
     std::fs::write(path, text).unwrap();
     path.display().to_string()
@@ -209,10 +186,9 @@ fn write(path: &Path, text: &str) -> String {
 
 #[test]
 fn hostile_inputs_give_clear_errors() {
-    if common::skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let root = tmp.path();
     let s = |p: &Path| p.display().to_string();
 
@@ -243,7 +219,14 @@ fn hostile_inputs_give_clear_errors() {
     };
 
     // A small finished training run, and the config it was made with.
-    let tiny = write(&root.join("tiny.toml"), TINY);
+    let tiny = common::TinyTrain {
+        total_steps: 120,
+        checkpoint_every: 60,
+        buffer_size: 1000,
+        log_every: 30,
+        pool_size: 2,
+    };
+    let tiny = write(&root.join("tiny.toml"), &tiny.toml());
     let run = root.join("run");
     let o = run_ok(root, &["train", "--config", &tiny, "--out", &s(&run)]);
     assert!(
@@ -1459,10 +1442,9 @@ fn run_ok(cwd: &Path, args: &[&str]) -> String {
 /// The file the links point to is checked untouched at the end.
 #[test]
 fn file_safety_classes_give_clear_errors() {
-    if common::skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let root = tmp.path();
     let s = |p: &Path| p.display().to_string();
     let at = |name: &str| s(&root.join(name));

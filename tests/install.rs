@@ -8,17 +8,9 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-fn exe() -> &'static str {
-    env!("CARGO_BIN_EXE_robocraft")
-}
+mod common;
 
-fn text(o: &Output) -> String {
-    format!(
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use common::{exe, text};
 
 /// `program args` in `cwd` with an empty environment (`vars` added).
 fn run_clean(program: &Path, args: &[&str], cwd: &Path, vars: &[(&str, &Path)]) -> Output {

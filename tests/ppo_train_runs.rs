@@ -8,7 +8,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{scalars, spawn, stderr, wait};
+use common::{run_to_end, scalars, spawn, stderr, wait};
 
 /// A few seconds of PPO on bez1: rollouts of 2 × 100 steps, a checkpoint
 /// every 400 steps (every second rollout).
@@ -39,10 +39,9 @@ settle_seconds = 0.5
 
 #[test]
 fn a_killed_ppo_run_resumes_to_the_parameters_of_an_uninterrupted_one() {
-    if common::skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let root = tmp.path();
     std::fs::write(root.join("cfg.toml"), config(4000)).unwrap();
     let args = |out: &'static str| {
@@ -56,8 +55,7 @@ fn a_killed_ppo_run_resumes_to_the_parameters_of_an_uninterrupted_one() {
             out,
         ]
     };
-    let mut a = spawn(root, &args("whole"), "whole");
-    assert_eq!(wait(&mut a, 300), Some(0), "{}", stderr(root, "whole"));
+    run_to_end(root, &args("whole"), "whole", 300);
 
     let mut b = spawn(root, &args("killed"), "killed1");
     let latest = root.join("killed/checkpoints/latest");
@@ -77,9 +75,7 @@ fn a_killed_ppo_run_resumes_to_the_parameters_of_an_uninterrupted_one() {
         !root.join("killed/final").exists(),
         "the kill came after the end of the run"
     );
-    let mut c = spawn(root, &args("killed"), "killed2");
-    assert_eq!(wait(&mut c, 300), Some(0), "{}", stderr(root, "killed2"));
-    let e = stderr(root, "killed2");
+    let e = run_to_end(root, &args("killed"), "killed2", 300);
     assert!(e.contains("resuming from") && e.contains("at step"), "{e}");
 
     for file in ["weights.safetensors", "optimizer.safetensors"] {
@@ -113,12 +109,12 @@ fn a_killed_ppo_run_resumes_to_the_parameters_of_an_uninterrupted_one() {
         config(800).replace("seed = 3", "seed = 4"),
     )
     .unwrap();
-    let mut d = spawn(
+    run_to_end(
         root,
         &["train", "--config", "cfg2.toml", "--out", "other"],
         "other",
+        300,
     );
-    assert_eq!(wait(&mut d, 300), Some(0), "{}", stderr(root, "other"));
     let other = std::fs::read(root.join("other/final/weights.safetensors")).unwrap();
     let step800 =
         std::fs::read(root.join("whole/checkpoints/step_0000000800/weights.safetensors")).unwrap();
@@ -158,13 +154,12 @@ fn a_bad_ppo_setting_is_an_error_naming_it() {
 /// checkpoints, of other weights, score differently on the same falls.
 #[test]
 fn eval_runs_a_ppo_checkpoint() {
-    if common::skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let root = tmp.path();
     std::fs::write(root.join("cfg.toml"), config(800)).unwrap();
-    let mut t = spawn(
+    run_to_end(
         root,
         &[
             "train",
@@ -176,15 +171,15 @@ fn eval_runs_a_ppo_checkpoint() {
             "run",
         ],
         "train",
+        300,
     );
-    assert_eq!(wait(&mut t, 300), Some(0), "{}", stderr(root, "train"));
     let mut returns = Vec::new();
     for (tag, ckpt) in [
         ("final", "run/final"),
         ("early", "run/checkpoints/step_0000000400"),
     ] {
         let csv = format!("{tag}.csv");
-        let mut e = spawn(
+        run_to_end(
             root,
             &[
                 "eval",
@@ -200,8 +195,8 @@ fn eval_runs_a_ppo_checkpoint() {
                 &csv,
             ],
             tag,
+            300,
         );
-        assert_eq!(wait(&mut e, 300), Some(0), "{}", stderr(root, tag));
         let text = std::fs::read_to_string(root.join(&csv)).unwrap();
         assert_eq!(text.lines().count(), 4, "a header and 3 episodes: {text}");
         returns.push(text);

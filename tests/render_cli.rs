@@ -6,7 +6,7 @@ mod common;
 
 use std::process::Command;
 
-use common::{exe, skip_without};
+use common::exe;
 
 fn run(args: &[&str]) -> std::process::Output {
     Command::new(exe()).args(args).output().unwrap()
@@ -18,10 +18,9 @@ fn stderr(out: &std::process::Output) -> String {
 
 #[test]
 fn render_writes_both_views_and_a_comparison() {
-    if skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let still = tmp.path().join("bez1.png");
     let out = run(&[
         "render",
@@ -79,10 +78,9 @@ fn render_writes_both_views_and_a_comparison() {
 
 #[test]
 fn video_writes_a_gif_of_one_frame_per_control_step_and_a_filmstrip() {
-    if skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let gif = tmp.path().join("getup.gif");
     let strip = tmp.path().join("strip.png");
     let out = run(&[
@@ -113,10 +111,9 @@ fn video_writes_a_gif_of_one_frame_per_control_step_and_a_filmstrip() {
 
 #[test]
 fn bad_render_and_video_input_is_a_clear_error() {
-    if skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let png = tmp.path().join("x.png");
     let png = png.to_str().unwrap();
     let gif = tmp.path().join("x.gif");
@@ -227,10 +224,9 @@ fn bad_render_and_video_input_is_a_clear_error() {
 
 #[test]
 fn video_writes_an_mp4_where_ffmpeg_is_installed() {
-    if skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let mp4 = tmp.path().join("getup.mp4");
     let out = run(&[
         "video",

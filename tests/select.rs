@@ -8,7 +8,7 @@ mod common;
 
 use std::process::Command;
 
-use common::{exe, skip_without, small_policy};
+use common::{exe, small_policy};
 
 const ROBOT: &str = "bez1";
 const SECONDS: &str = "1.5";
@@ -78,10 +78,9 @@ fn rows(table: &str) -> Vec<(String, usize, usize, f64, f64)> {
 
 #[test]
 fn select_pools_the_sets_like_eval_and_ranks_by_the_rule() {
-    if skip_without(ROBOT) {
+    let Some(tmp) = common::tempdir_for(ROBOT) else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let a = small_policy(tmp.path(), "a", 1);
     let b = small_policy(tmp.path(), "b", 2);
     let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());

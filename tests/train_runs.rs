@@ -11,35 +11,20 @@ use std::path::Path;
 use std::sync::{Arc, Barrier};
 use std::time::{Duration, Instant};
 
-use common::{scalars, spawn, stderr, wait};
+use common::{run_to_end, scalars, spawn, stderr, wait};
 use robocraft_agents::run::tensorboard::read_dir_scalars;
 
 /// A few seconds of training on bez1; `log_every` does not divide
 /// `checkpoint_every`, so a checkpoint falls inside a loss-averaging window.
 fn config(total_steps: u64) -> String {
-    format!(
-        "robots = [\"bez1\"]
-total_steps = {total_steps}
-num_envs = 2
-env_threads = 1
-checkpoint_every = 120
-eval_episodes = 0
-[agent]
-actor_hidden = [16, 16]
-critic_hidden = [16, 16]
-batch_size = 16
-threads = 1
-[trainer]
-learning_starts = 40
-buffer_size = 2000
-log_every = 50
-[env]
-episode_seconds = 0.5
-[env.falls]
-pool_size = 4
-settle_seconds = 0.5
-"
-    )
+    common::TinyTrain {
+        total_steps,
+        checkpoint_every: 120,
+        buffer_size: 2000,
+        log_every: 50,
+        pool_size: 4,
+    }
+    .toml()
 }
 
 fn event_files(dir: &Path) -> usize {
@@ -57,10 +42,9 @@ fn event_files(dir: &Path) -> usize {
 
 #[test]
 fn two_trains_started_together_on_one_folder_give_one_run_and_one_clear_error() {
-    if common::skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let root = tmp.path().to_path_buf();
     std::fs::write(root.join("cfg.toml"), config(600)).unwrap();
     let barrier = Arc::new(Barrier::new(2));
@@ -167,14 +151,7 @@ fn kill_and_resume(root: &Path, out: &str, after_flush: bool) {
         .filter(|r| r.step > 120)
         .count();
     println!("{out}: killed with {past} scalars past the checkpoint on disk");
-    let mut c = spawn(root, &args, &format!("{out}2"));
-    assert_eq!(
-        wait(&mut c, 300),
-        Some(0),
-        "{}",
-        stderr(root, &format!("{out}2"))
-    );
-    let e = stderr(root, &format!("{out}2"));
+    let e = run_to_end(root, &args, &format!("{out}2"), 300);
     assert!(e.contains("resuming from") && e.contains("at step"), "{e}");
     assert_eq!(event_files(&dir), 2);
 }
@@ -200,18 +177,17 @@ fn assert_same_run(root: &Path, a: &str, b: &str) {
 
 #[test]
 fn a_killed_run_resumes_to_the_scalars_of_an_uninterrupted_one() {
-    if common::skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let root = tmp.path();
     std::fs::write(root.join("cfg.toml"), config(480)).unwrap();
-    let mut a = spawn(
+    run_to_end(
         root,
         &["train", "--config", "cfg.toml", "--out", "whole"],
         "whole",
+        300,
     );
-    assert_eq!(wait(&mut a, 300), Some(0), "{}", stderr(root, "whole"));
     // Killed at once: the checkpoint's own scalars must already be on disk.
     kill_and_resume(root, "at_checkpoint", false);
     assert_same_run(root, "whole", "at_checkpoint");
@@ -222,23 +198,20 @@ fn a_killed_run_resumes_to_the_scalars_of_an_uninterrupted_one() {
 
 #[test]
 fn a_resume_finds_the_newest_complete_checkpoint_without_latest() {
-    if common::skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let root = tmp.path();
     std::fs::write(root.join("cfg.toml"), config(120)).unwrap();
     let train = |steps: &str, tag: &str| {
-        let mut p = spawn(
+        run_to_end(
             root,
             &[
                 "train", "--config", "cfg.toml", "--steps", steps, "--out", "run",
             ],
             tag,
-        );
-        let code = wait(&mut p, 300);
-        assert_eq!(code, Some(0), "{}", stderr(root, tag));
-        stderr(root, tag)
+            300,
+        )
     };
     train("120", "first");
     std::fs::remove_file(root.join("run/checkpoints/latest")).unwrap();
@@ -285,19 +258,18 @@ fn a_resume_finds_the_newest_complete_checkpoint_without_latest() {
 
 #[test]
 fn a_redirected_train_prints_plain_progress_lines() {
-    if common::skip_without("bez1") {
+    let Some(tmp) = common::tempdir_for("bez1") else {
         return;
-    }
-    let tmp = tempfile::tempdir().unwrap();
+    };
     let root = tmp.path();
     std::fs::write(root.join("cfg.toml"), config(240)).unwrap();
     // stdout and stderr go to files: no terminal, so the bar is hidden.
-    let mut child = spawn(
+    run_to_end(
         root,
         &["train", "--config", "cfg.toml", "--out", "run"],
         "plain",
+        300,
     );
-    assert_eq!(wait(&mut child, 300), Some(0), "{}", stderr(root, "plain"));
     let out = std::fs::read_to_string(root.join("plain.stdout")).unwrap();
     assert!(
         out.lines()

@@ -38,11 +38,11 @@ pub fn info_dict<'py>(py: Python<'py>, info: &Info) -> PyResult<Bound<'py, PyDic
     Ok(d)
 }
 
+/// A box space's `(low, high)` as two `float32` arrays.
+pub type Bounds<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>);
+
 /// Box bounds as two `float32` arrays.
-pub fn bounds<'py>(
-    py: Python<'py>,
-    space: &robocraft_env::BoxSpace,
-) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+pub fn bounds<'py>(py: Python<'py>, space: &robocraft_env::BoxSpace) -> Bounds<'py> {
     (
         PyArray1::from_slice(py, &space.low),
         PyArray1::from_slice(py, &space.high),
@@ -112,18 +112,12 @@ impl RustEnv {
     }
 
     /// `(low, high)` of the observation space.
-    fn observation_bounds<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+    fn observation_bounds<'py>(&self, py: Python<'py>) -> Bounds<'py> {
         bounds(py, self.env.observation_space())
     }
 
     /// `(low, high)` of the action space.
-    fn action_bounds<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+    fn action_bounds<'py>(&self, py: Python<'py>) -> Bounds<'py> {
         bounds(py, self.env.action_space())
     }
 

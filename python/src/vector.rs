@@ -17,7 +17,7 @@ use robocraft_env::Info;
 use robocraft_env::fall_recovery::FallRecoveryEnv;
 use robocraft_env::vector::{AutoReset, VectorEnv};
 
-use crate::env::{FLAG_KEYS, INDEX_KEYS, bounds, reset_options};
+use crate::env::{Bounds, FLAG_KEYS, INDEX_KEYS, bounds, reset_options};
 use crate::errors::{env_err, value_err};
 use crate::options::{extract_fall, extract_morph, parse_config, robot_pool};
 
@@ -149,18 +149,12 @@ impl RustVectorEnv {
     }
 
     /// `(low, high)` of one env's observation space.
-    fn observation_bounds<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+    fn observation_bounds<'py>(&self, py: Python<'py>) -> Bounds<'py> {
         bounds(py, self.venv.observation_space())
     }
 
     /// `(low, high)` of one env's action space.
-    fn action_bounds<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+    fn action_bounds<'py>(&self, py: Python<'py>) -> Bounds<'py> {
         bounds(py, self.venv.action_space())
     }
 

@@ -105,9 +105,7 @@ pub fn run_with_progress(args: Args) -> anyhow::Result<(RunResult, PathBuf)> {
     } else {
         "codesign"
     };
-    if let Err(e) = crate::machine::record_session(&dir, command, run.config().threads) {
-        eprintln!("robocraft: no machine record in {}: {e:#}", dir.display());
-    }
+    crate::machine::record_session_or_warn(&dir, command, run.config().threads);
     let total = run.config().total_evaluations();
     let mut progress = Progress::new(total);
     if progress.is_lines() {

@@ -1,5 +1,5 @@
 //! The observation-convention flags shared by the commands that run a
-//! checkpoint (`eval`, `select`, `codesign`): by default a checkpoint runs
+//! checkpoint (`eval`, `select`, `codesign`) or train (`train`): by default a checkpoint runs
 //! under the convention it was trained with (see `robocraft_agents::run::resolve_observation`).
 
 use std::path::Path;
@@ -30,5 +30,16 @@ impl ObservationArgs {
         }
         resolve_observation(env, dir, self.allow_observation_mismatch)?;
         Ok(())
+    }
+
+    /// Sets a training run's convention and its permission to start from a
+    /// checkpoint of another one; a flag not given leaves the config's.
+    pub fn apply_to_run(&self, env: &mut FallRecoveryConfig, allow_mismatch: &mut bool) {
+        if self.observation.is_some() {
+            env.observation = self.observation;
+        }
+        if self.allow_observation_mismatch {
+            *allow_mismatch = true;
+        }
     }
 }

@@ -84,20 +84,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.continue_from.is_some() {
         config.continue_from = args.continue_from.clone();
     }
-    if args.observation.observation.is_some() {
-        config.env.observation = args.observation.observation;
-    }
-    if args.observation.allow_observation_mismatch {
-        config.allow_observation_mismatch = true;
-    }
+    args.observation
+        .apply_to_run(&mut config.env, &mut config.allow_observation_mismatch);
     let summary = train(&config, &args.out, true)?;
-    if let Err(e) = crate::machine::record_session(&summary.run_dir, "train", config.agent.threads)
-    {
-        eprintln!(
-            "robocraft: no machine record in {}: {e:#}",
-            summary.run_dir.display()
-        );
-    }
+    crate::machine::record_session_or_warn(&summary.run_dir, "train", config.agent.threads);
     println!(
         "trained {} env steps ({} updates, {:.0} steps/s this session) into {}",
         summary.env_steps,

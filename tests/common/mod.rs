@@ -1,4 +1,12 @@
-//! Helpers shared by the command-line tests.
+//! Helpers shared by the command-line tests: the binary, its runs and
+//! their output, small policies and training configs, and reading what a
+//! run wrote.
+
+// Each test file compiles this module on its own, and none uses all of it.
+#![allow(
+    dead_code,
+    reason = "each test file compiles this module on its own, and not every one uses every item"
+)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -15,11 +23,6 @@ pub fn exe() -> &'static str {
 /// A small CrossQ agent ([64, 64]) for the bundled robots' 27-d
 /// observations and 5-d actions, saved untrained to `dir/name`; `seed`
 /// picks its initial weights.
-// Each test file compiles this module on its own, and not all of them use it.
-#[allow(
-    dead_code,
-    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
-)]
 pub fn small_policy(dir: &Path, name: &str, seed: u64) -> PathBuf {
     let mut config = AgentConfig::crossq();
     config.actor_hidden = vec![64, 64];
@@ -44,11 +47,13 @@ pub fn skip_without(robot: &str) -> bool {
     false
 }
 
+/// A temporary folder for a test on the bundled robot `robot`; `None`,
+/// with a message, when the robot cannot be found (the test then skips).
+pub fn tempdir_for(robot: &str) -> Option<tempfile::TempDir> {
+    (!skip_without(robot)).then(|| tempfile::tempdir().unwrap())
+}
+
 /// `out`, after checking that its command succeeded (its stderr otherwise).
-#[allow(
-    dead_code,
-    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
-)]
 pub fn succeeded(out: std::process::Output) -> std::process::Output {
     assert!(
         out.status.success(),
@@ -58,10 +63,6 @@ pub fn succeeded(out: std::process::Output) -> std::process::Output {
     out
 }
 
-#[allow(
-    dead_code,
-    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
-)]
 /// Starts the binary with `args` in `cwd`, its output to `<tag>.stdout` and `<tag>.stderr`.
 pub fn spawn(cwd: &Path, args: &[&str], tag: &str) -> Child {
     Command::new(exe())
@@ -74,10 +75,6 @@ pub fn spawn(cwd: &Path, args: &[&str], tag: &str) -> Child {
         .unwrap()
 }
 
-#[allow(
-    dead_code,
-    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
-)]
 /// Waits for `child` (at most `secs`, then kills it and fails); its exit code.
 pub fn wait(child: &mut Child, secs: u64) -> Option<i32> {
     let t = Instant::now();
@@ -93,10 +90,15 @@ pub fn wait(child: &mut Child, secs: u64) -> Option<i32> {
     }
 }
 
-#[allow(
-    dead_code,
-    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
-)]
+/// Runs the binary with `args` in `cwd` to its end (at most `secs`) as
+/// [`spawn`] does, checks that it succeeded (its stderr otherwise) and
+/// gives its stderr.
+pub fn run_to_end(cwd: &Path, args: &[&str], tag: &str, secs: u64) -> String {
+    let mut child = spawn(cwd, args, tag);
+    assert_eq!(wait(&mut child, secs), Some(0), "{}", stderr(cwd, tag));
+    stderr(cwd, tag)
+}
+
 /// The stderr that [`spawn`] saved under `tag`.
 pub fn stderr(cwd: &Path, tag: &str) -> String {
     std::fs::read_to_string(cwd.join(format!("{tag}.stderr"))).unwrap_or_default()
@@ -104,10 +106,6 @@ pub fn stderr(cwd: &Path, tag: &str) -> String {
 
 /// Every scalar of a run folder but the wall-clock ones, as (tag, step,
 /// value bits), sorted: what TensorBoard plots.
-#[allow(
-    dead_code,
-    reason = "each example (test file) compiles this module on its own, and not every one uses every item"
-)]
 pub fn scalars(dir: &Path) -> Vec<(String, u64, u32)> {
     let mut v: Vec<_> = robocraft_agents::run::tensorboard::read_dir_scalars(dir)
         .unwrap()
@@ -117,4 +115,111 @@ pub fn scalars(dir: &Path) -> Vec<(String, u64, u32)> {
         .collect();
     v.sort();
     v
+}
+
+/// A command's stdout followed by its stderr.
+pub fn text(o: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// A co-design run's (or grid cell's) `result.json` without its wall time,
+/// read through its seal (checked, then dropped: it covers the wall time).
+pub fn result_of(dir: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value =
+        robocraft_env::fsutil::read_json_sealed(dir.join("result.json")).unwrap();
+    v.as_object_mut().unwrap().remove("wall_seconds");
+    v
+}
+
+/// The cell folders of a grid folder, sorted.
+pub fn cells(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir.join("cells"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    v.sort();
+    v
+}
+
+/// A SAC/CrossQ training config of a few seconds on bez1 (2 envs, [16, 16]
+/// networks, 0.5 s episodes); the counts a test varies are its fields.
+pub struct TinyTrain {
+    /// Env steps in total.
+    pub total_steps: u64,
+    /// Env steps between checkpoints.
+    pub checkpoint_every: u64,
+    /// Replay buffer size.
+    pub buffer_size: u64,
+    /// Env steps between TensorBoard logs.
+    pub log_every: u64,
+    /// Falls in the pool.
+    pub pool_size: u64,
+}
+
+impl TinyTrain {
+    /// The config as TOML.
+    pub fn toml(&self) -> String {
+        let TinyTrain {
+            total_steps,
+            checkpoint_every,
+            buffer_size,
+            log_every,
+            pool_size,
+        } = self;
+        format!(
+            "robots = [\"bez1\"]
+total_steps = {total_steps}
+num_envs = 2
+env_threads = 1
+checkpoint_every = {checkpoint_every}
+eval_episodes = 0
+[agent]
+actor_hidden = [16, 16]
+critic_hidden = [16, 16]
+batch_size = 16
+threads = 1
+[trainer]
+learning_starts = 40
+buffer_size = {buffer_size}
+log_every = {log_every}
+[env]
+episode_seconds = 0.5
+[env.falls]
+pool_size = {pool_size}
+settle_seconds = 0.5
+"
+        )
+    }
+}
+
+/// A grid file of `head` (its robots, searchers, seeds) with cells of a few
+/// seconds each: 1 iteration of 2 morphologies, 1 fall per evaluation, 1 s
+/// episodes, 40 finetuning steps.
+pub fn tiny_grid(head: &str) -> String {
+    format!(
+        r#"{head}
+[override]
+iterations = 1
+rounds = 1
+samples = 2
+buffer_size = 1
+eval_episodes = 1
+final_episodes = 2
+select_episodes = 0
+include_initial = false
+envs = 1
+[override.env]
+episode_seconds = 1.0
+[override.finetune]
+steps = 40
+critic_warmup = 10
+learning_starts = 20
+replay_size = 64
+guard_episodes = 1
+"#
+    )
 }

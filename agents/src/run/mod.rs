@@ -34,6 +34,7 @@ pub(crate) mod ppo_checkpoint;
 pub(crate) mod ppo_run;
 pub(crate) mod ppo_trainer;
 pub(crate) mod run_folder;
+pub(crate) mod running_episodes;
 pub(crate) mod selection;
 pub(crate) mod task_check;
 pub mod tensorboard;

@@ -22,13 +22,14 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use robocraft_env::Env;
 use robocraft_env::vector::VectorEnv;
-use robocraft_env::{Env, Info};
 
 use crate::algorithm::ppo::{PpoAgent, PpoMetrics, RewardScaler, Rollout};
 use crate::error::{AgentError, Result};
+use crate::run::running_episodes::RunningEpisodes;
 use crate::run::tensorboard::ScalarSink;
-use crate::run::trainer::{EpisodeStat, Progress, record_finished_episode};
+use crate::run::trainer::{EpisodeStat, Progress};
 
 /// The loop's counters and generators (saved in `trainer.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -56,10 +57,8 @@ pub struct PpoTrainer<E: Env + 'static> {
     envs: VectorEnv<E>,
     state: PpoTrainerState,
     obs: Vec<f32>,
-    ep_returns: Vec<f64>,
-    ep_lengths: Vec<usize>,
+    running: RunningEpisodes,
     logger: Option<Box<dyn ScalarSink>>,
-    finished: Vec<EpisodeStat>,
     last_metrics: Option<PpoMetrics>,
 }
 
@@ -106,10 +105,8 @@ impl<E: Env + 'static> PpoTrainer<E> {
             envs,
             state,
             obs,
-            ep_returns: vec![0.0; n],
-            ep_lengths: vec![0; n],
+            running: RunningEpisodes::new(n),
             logger: None,
-            finished: Vec::new(),
             last_metrics: None,
         })
     }
@@ -163,7 +160,7 @@ impl<E: Env + 'static> PpoTrainer<E> {
 
     /// The episodes finished since the last call.
     pub fn take_episodes(&mut self) -> Vec<EpisodeStat> {
-        std::mem::take(&mut self.finished)
+        self.running.take()
     }
 
     /// Takes the loop apart: the agent and the envs.
@@ -171,31 +168,10 @@ impl<E: Env + 'static> PpoTrainer<E> {
         (self.agent, self.envs)
     }
 
-    fn finish_episode(&mut self, i: usize, last: Option<&Info>) {
-        let stat = EpisodeStat::from_last_info(
-            self.state.env_steps,
-            self.ep_returns[i],
-            self.ep_lengths[i],
-            last,
-        );
-        self.ep_returns[i] = 0.0;
-        self.ep_lengths[i] = 0;
-        if stat.cut {
-            return;
-        }
-        self.state.episodes += 1;
-        record_finished_episode(stat, self.logger.as_mut(), &mut self.state.recent);
-        self.finished.push(stat);
-    }
-
     /// Ends the running episodes (recorded as cut) and restarts every env
     /// from a fresh seed drawn from the loop's generator.
     pub fn restart_episodes(&mut self) -> Result<()> {
-        for i in 0..self.envs.num_envs() {
-            if self.ep_lengths[i] > 0 {
-                self.finish_episode(i, None);
-            }
-        }
+        self.running.cut_all();
         self.state.reset_seed = self.state.rng.random();
         self.state.rewards.restart();
         let (obs, _) = self.envs.reset(Some(self.state.reset_seed))?;
@@ -234,8 +210,7 @@ impl<E: Env + 'static> PpoTrainer<E> {
                 .scale(&step.rewards, &dones, cfg.gamma as f64);
             self.state.env_steps += n as u64;
             for (i, &done) in dones.iter().enumerate() {
-                self.ep_returns[i] += step.rewards[i];
-                self.ep_lengths[i] += 1;
+                self.running.step(i, step.rewards[i]);
                 if step.truncated[i] && !step.terminated[i] {
                     let last = step.infos[i]
                         .final_observation
@@ -249,7 +224,14 @@ impl<E: Env + 'static> PpoTrainer<E> {
                         .as_deref()
                         .unwrap_or(&step.infos[i])
                         .clone();
-                    self.finish_episode(i, Some(&last));
+                    let state = &mut self.state;
+                    self.running.finish(
+                        i,
+                        &last,
+                        state.env_steps,
+                        (&mut state.episodes, &mut state.recent),
+                        self.logger.as_mut(),
+                    );
                 }
             }
             r.obs.extend_from_slice(&z);

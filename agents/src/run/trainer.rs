@@ -28,6 +28,7 @@ use crate::algorithm::agent::Agent;
 use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::algorithm::state::UpdateMetrics;
 use crate::error::{AgentError, Result};
+use crate::run::running_episodes::RunningEpisodes;
 use crate::run::tensorboard::ScalarSink;
 use crate::run::value_bound::soft_value_range;
 use robocraft_env::vector::{VectorEnv, VectorStep};
@@ -165,31 +166,6 @@ impl EpisodeStat {
             robot_index: get("robot_index").map(|v| v as usize),
             standing_start: get("standing_start").is_some_and(|v| v > 0.5),
         }
-    }
-}
-
-/// Logs a finished (not cut) episode's return, length and success, and
-/// keeps it among the `recent` 20 that the progress display averages: what
-/// every training loop does with an episode that ends.
-pub(crate) fn record_finished_episode(
-    stat: EpisodeStat,
-    logger: Option<&mut Box<dyn ScalarSink>>,
-    recent: &mut VecDeque<EpisodeStat>,
-) {
-    if let Some(l) = logger {
-        l.scalar("rollout/ep_return", stat.env_step, stat.ret);
-        l.scalar("rollout/ep_length", stat.env_step, stat.length as f64);
-        if let (Some(success), false) = (stat.success, stat.standing_start) {
-            l.scalar(
-                "rollout/success",
-                stat.env_step,
-                f64::from(u8::from(success)),
-            );
-        }
-    }
-    recent.push_back(stat);
-    while recent.len() > 20 {
-        recent.pop_front();
     }
 }
 
@@ -346,12 +322,10 @@ pub struct Trainer<E: Env + 'static, A: BorrowMut<Agent> = Agent> {
     config: TrainerConfig,
     state: TrainerState,
     obs: Vec<f32>,
-    ep_returns: Vec<f64>,
-    ep_lengths: Vec<usize>,
+    running: RunningEpisodes,
     batch: Batch,
     last_metrics: Option<UpdateMetrics>,
     logger: Option<Box<dyn ScalarSink>>,
-    episode_log: Vec<EpisodeStat>,
     /// Where warnings go (standard error when unset).
     warn: Option<WarningHook>,
     /// Whether the critics' mean Q was outside its range at the last log point.
@@ -422,12 +396,10 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
             config,
             state,
             obs,
-            ep_returns: vec![0.0; n],
-            ep_lengths: vec![0; n],
+            running: RunningEpisodes::new(n),
             batch: Batch::default(),
             last_metrics: None,
             logger: None,
-            episode_log: Vec::new(),
             warn: None,
             q_outside: false,
         })
@@ -554,7 +526,7 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
 
     /// Episodes finished since the last call (and forgets them).
     pub fn take_episodes(&mut self) -> Vec<EpisodeStat> {
-        std::mem::take(&mut self.episode_log)
+        self.running.take()
     }
 
     /// Gives the parts back (agent, envs, buffer).
@@ -562,33 +534,10 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
         (self.agent, self.envs, self.buffer)
     }
 
-    /// Records env `i`'s episode; `last` is the info of its last step
-    /// (none when it is cut).
-    fn finish_episode(&mut self, i: usize, last: Option<&Info>) {
-        let stat = EpisodeStat::from_last_info(
-            self.state.env_steps,
-            self.ep_returns[i],
-            self.ep_lengths[i],
-            last,
-        );
-        self.ep_returns[i] = 0.0;
-        self.ep_lengths[i] = 0;
-        if stat.cut {
-            return;
-        }
-        self.state.episodes += 1;
-        record_finished_episode(stat, self.logger.as_mut(), &mut self.state.recent);
-        self.episode_log.push(stat);
-    }
-
     /// Ends the running episodes (they are recorded as cut) and restarts
     /// every env from a fresh seed drawn from the trainer's generator.
     pub fn restart_episodes(&mut self) -> Result<()> {
-        for i in 0..self.envs.num_envs() {
-            if self.ep_lengths[i] > 0 {
-                self.finish_episode(i, None);
-            }
-        }
+        self.running.cut_all();
         self.state.reset_seed = self.state.rng.random();
         let (obs, _) = self.envs.reset(Some(self.state.reset_seed))?;
         self.obs = obs;
@@ -687,14 +636,20 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
                 let r = step.rewards[i] as f32 as f64;
                 let (lo, hi) = self.state.reward_range.unwrap_or((r, r));
                 self.state.reward_range = Some((lo.min(r), hi.max(r)));
-                self.ep_returns[i] += step.rewards[i];
-                self.ep_lengths[i] += 1;
+                self.running.step(i, step.rewards[i]);
             }
             self.state.env_steps += n_envs as u64;
             for i in 0..n_envs {
                 if step.terminated[i] || step.truncated[i] {
                     let info = &step.infos[i];
-                    self.finish_episode(i, Some(info.final_info.as_deref().unwrap_or(info)));
+                    let state = &mut self.state;
+                    self.running.finish(
+                        i,
+                        info.final_info.as_deref().unwrap_or(info),
+                        state.env_steps,
+                        (&mut state.episodes, &mut state.recent),
+                        self.logger.as_mut(),
+                    );
                 }
             }
             self.obs = step.obs;
