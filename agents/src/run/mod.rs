@@ -7,8 +7,9 @@
 //!   [`train_ppo`], its run folder (`ppo_run.rs`, checkpoints in
 //!   `ppo_checkpoint.rs`);
 //! - [`train`]: a resumable training run in a folder, from a [`TrainConfig`]
-//!   (`run_folder.rs`), on robots compiled by [`compile_robots`] and envs
-//!   made by [`make_envs`] (`envs.rs`);
+//!   (`run_folder.rs`), on robots compiled by
+//!   [`robocraft_env::robots::compile_pool`] and envs made by
+//!   [`VectorEnv::fall_recovery`](robocraft_env::vector::VectorEnv::fall_recovery);
 //! - evaluation: [`evaluate_on_robot`] (J(π, ψ) over seeded falls),
 //!   [`episode_returns`] on any env (`evaluation.rs`); choosing a
 //!   checkpoint on held-out falls: [`rank`] (`selection.rs`);
@@ -27,7 +28,6 @@ pub(crate) mod averaging;
 pub(crate) mod budget;
 pub(crate) mod checkpoint;
 pub(crate) mod distill;
-pub(crate) mod envs;
 pub(crate) mod episode_log;
 pub(crate) mod evaluation;
 pub mod limits;
@@ -36,6 +36,7 @@ pub(crate) mod ppo_checkpoint;
 pub(crate) mod ppo_run;
 pub(crate) mod ppo_trainer;
 pub(crate) mod run_folder;
+pub(crate) mod running_episodes;
 pub(crate) mod selection;
 pub(crate) mod task_check;
 pub mod tensorboard;
@@ -51,7 +52,6 @@ pub use checkpoint::{
     verify_trainer_checkpoint_but_buffer,
 };
 pub use distill::{DistillConfig, DistillSummary, distill};
-pub use envs::{compile_robots, make_envs};
 pub use episode_log::{DesignRollouts, EpisodeLog, HEADER as EPISODES_CSV_HEADER, by_design};
 pub use evaluation::{
     episode_returns, episodes_on_robot, evaluate_checkpoint, evaluate_on_robot, mean,

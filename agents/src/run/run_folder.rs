@@ -40,13 +40,13 @@ use crate::algorithm::policy::PolicyHandle;
 use crate::error::{AgentError, Result};
 use crate::run::budget::{CpuMeter, Spent};
 use crate::run::checkpoint::{self, Restore};
-use crate::run::envs::{compile_robots, make_envs};
 use crate::run::episode_log::{EpisodeLog, by_design};
 use crate::run::evaluation::evaluate_on_robot;
 use crate::run::tensorboard::{self, EventWriter, SharedWriter};
 use crate::run::trainer::{Trainer, TrainerConfig};
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
 use robocraft_env::robots;
+use robocraft_env::vector::VectorEnv;
 
 /// Every setting of a training run; the defaults are the paper's.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -596,8 +596,8 @@ pub fn train_with(
             config.allow_observation_mismatch,
         )?;
     }
-    let pool = compile_robots(&config.robots)?;
-    let envs = make_envs(&pool, &env_config, config.num_envs, config.env_threads)?;
+    let pool = robots::compile_pool(&config.robots)?;
+    let envs = VectorEnv::fall_recovery(&pool, &env_config, config.num_envs, config.env_threads)?;
     let mut trainer = match (&resume_from, &config.continue_from) {
         (Some(dir), _) => match refill {
             Some(steps) => Trainer::resume_refilling(dir, envs, Some(config.agent.threads), steps)?,
