@@ -92,7 +92,7 @@ pub fn record_session(dir: &Path, command: &str, threads: usize) -> anyhow::Resu
     let path = dir.join(MACHINE_FILE);
     let mut file = MachineFile::default();
     if path.exists() {
-        match robocraft_env::fsutil::read_text_limited(&path, READ_LIMIT)
+        match robocraft_fsutil::read_text_limited(&path, READ_LIMIT)
             .map_err(|e| e.to_string())
             .and_then(|t| serde_json::from_str::<MachineFile>(&t).map_err(|e| e.to_string()))
         {
@@ -105,7 +105,7 @@ pub fn record_session(dir: &Path, command: &str, threads: usize) -> anyhow::Resu
     }
     file.sessions.push(MachineRecord::detect(command, threads));
     let text = serde_json::to_string_pretty(&file)?;
-    robocraft_env::fsutil::write_atomic(&path, text.as_bytes())?;
+    robocraft_fsutil::write_atomic(&path, text.as_bytes())?;
     Ok(())
 }
 
@@ -154,7 +154,7 @@ fn gemm_kernels(features: &BTreeMap<String, bool>) -> &'static str {
 
 /// The first `model name` of `/proc/cpuinfo`.
 fn cpu_model() -> String {
-    robocraft_env::fsutil::read_text_limited("/proc/cpuinfo", READ_LIMIT)
+    robocraft_fsutil::read_text_limited("/proc/cpuinfo", READ_LIMIT)
         .ok()
         .and_then(|t| {
             t.lines()

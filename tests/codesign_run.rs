@@ -319,7 +319,7 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
     let mut v: serde_json::Value = serde_json::from_str(&original).unwrap();
     v.as_object_mut().unwrap().remove("sha256_of_the_rest");
     v["config_text"] = serde_json::Value::Null;
-    robocraft_env::fsutil::write_json_sealed(&state_path, &v).unwrap();
+    robocraft_fsutil::write_json_sealed(&state_path, &v).unwrap();
     let (code, e) = resume(&c);
     assert_eq!(code, Some(1), "{e}");
     assert!(e.contains("records no config_text"), "{e}");

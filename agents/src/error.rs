@@ -67,6 +67,14 @@ pub enum AgentError {
     Other(String),
 }
 
+/// A file utility's error arrives as the env error that wraps it, as
+/// everything the env crate reports does.
+impl From<robocraft_fsutil::FsError> for AgentError {
+    fn from(e: robocraft_fsutil::FsError) -> Self {
+        Self::Env(e.into())
+    }
+}
+
 /// Result type of the agents crate.
 pub type Result<T, E = AgentError> = std::result::Result<T, E>;
 

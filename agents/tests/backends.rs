@@ -353,8 +353,8 @@ fn a_weights_only_load_runs_on_the_fused_cpu_path_whatever_trained_it() {
     let mut edited: serde_json::Map<String, serde_json::Value> =
         serde_json::from_str(&text.replace("\"device\": \"cpu\"", "\"device\": \"metal\""))
             .unwrap();
-    edited.remove(robocraft_env::fsutil::SEAL_KEY);
-    robocraft_env::fsutil::write_json_sealed(&json, &edited).unwrap();
+    edited.remove(robocraft_fsutil::SEAL_KEY);
+    robocraft_fsutil::write_json_sealed(&json, &edited).unwrap();
     let loaded = robocraft_agents::run::load_agent_weights(dir.path()).unwrap();
     assert_eq!(loaded.backend(), Backend::Fused);
     assert_eq!(loaded.actor().params(), agent.actor().params());

@@ -248,7 +248,7 @@ fn mismatched_checkpoint_is_reported() {
     meta["files"]["weights.safetensors"] = small_meta["files"]["weights.safetensors"].clone();
     // Sealed again, as this program would write it: the shapes are what fail.
     meta.as_object_mut().unwrap().remove("sha256_of_the_rest");
-    robocraft_env::fsutil::write_json_sealed(dir.path().join("agent.json"), &meta).unwrap();
+    robocraft_fsutil::write_json_sealed(dir.path().join("agent.json"), &meta).unwrap();
     let e = err_text(checkpoint::load_agent(dir.path(), None));
     assert!(
         e.contains("actor.fc0.weight") && e.contains("[3, 4]") && e.contains("[3, 8]"),

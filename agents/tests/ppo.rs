@@ -175,7 +175,7 @@ fn a_ppo_checkpoint_is_read_only_as_it_was_written() {
         "an edited ppo.json",
     );
     // The seal peeled off.
-    let seal = object.remove(robocraft_env::fsutil::SEAL_KEY).unwrap();
+    let seal = object.remove(robocraft_fsutil::SEAL_KEY).unwrap();
     assert!(seal.is_string());
     refused(
         serde_json::to_string_pretty(&object).unwrap(),

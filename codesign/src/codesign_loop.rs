@@ -37,10 +37,10 @@ use std::time::Instant;
 
 use robocraft_env::fall_recovery::episodes_batched;
 use robocraft_env::fall_recovery::{EpisodeRecord, EvalSummary, FallRecoveryEnv, evaluate_batched};
-use robocraft_env::fsutil::{read_json_sealed, write_json_sealed};
 use robocraft_env::morphology::{DesignSpace, MorphologyCache, MorphologyStore};
 use robocraft_env::vector::VectorEnv;
 use robocraft_env::{CompiledRobot, robots};
+use robocraft_fsutil::{read_json_sealed, write_json_sealed};
 use serde::{Deserialize, Serialize};
 
 use crate::config::CodesignConfig;
@@ -78,6 +78,14 @@ pub enum RunError {
         /// What is wrong.
         message: String,
     },
+}
+
+/// A file utility's error arrives as the env error that wraps it, as
+/// everything the env crate reports does.
+impl From<robocraft_fsutil::FsError> for RunError {
+    fn from(e: robocraft_fsutil::FsError) -> Self {
+        Self::Env(e.into())
+    }
 }
 
 /// Result type of runs.
@@ -261,7 +269,7 @@ pub struct CodesignRun {
     /// shared with the finetuning trainer; `Err` once it could not be opened.
     tensorboard: Option<std::result::Result<SharedWriter, ()>>,
     /// The run folder's one-writer lock, held while this value lives.
-    _lock: robocraft_env::fsutil::RunLock,
+    _lock: robocraft_fsutil::RunLock,
 }
 
 fn folder_err(path: &Path, e: impl std::fmt::Display) -> RunError {
@@ -334,7 +342,7 @@ fn new_run_id(config_text: &str, dir: &Path) -> String {
 /// a run of an earlier version, whose snapshots are unbound).
 fn write_snapshot(path: &Path, snapshot: &SearcherState, run_id: Option<&str>) -> Result<()> {
     match run_id {
-        Some(id) => robocraft_env::fsutil::write_json_sealed_for(path, snapshot, id)?,
+        Some(id) => robocraft_fsutil::write_json_sealed_for(path, snapshot, id)?,
         None => write_json_sealed(path, snapshot)?,
     }
     Ok(())
@@ -342,7 +350,7 @@ fn write_snapshot(path: &Path, snapshot: &SearcherState, run_id: Option<&str>) -
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     let text = serde_json::to_string_pretty(value).map_err(|e| folder_err(path, e))?;
-    robocraft_env::fsutil::write_atomic(path, text.as_bytes())?;
+    robocraft_fsutil::write_atomic(path, text.as_bytes())?;
     Ok(())
 }
 
@@ -368,7 +376,7 @@ impl CodesignRun {
         };
         // Taken before the check: of two runs started on one folder, one runs
         // and the other is told who holds it.
-        let lock = robocraft_env::fsutil::RunLock::acquire(dir)?;
+        let lock = robocraft_fsutil::RunLock::acquire(dir)?;
         if paths.state().exists() {
             return Err(folder_err(
                 dir,
@@ -390,7 +398,7 @@ impl CodesignRun {
         )?;
         std::fs::create_dir_all(dir).map_err(|e| folder_err(dir, e))?;
         let text = toml::to_string_pretty(&config).map_err(|e| folder_err(&paths.config(), e))?;
-        robocraft_env::fsutil::write_atomic(paths.config(), text.as_bytes())?;
+        robocraft_fsutil::write_atomic(paths.config(), text.as_bytes())?;
         let state = LoopState {
             iteration: 0,
             stage: Stage::Sample,
@@ -438,7 +446,7 @@ impl CodesignRun {
                 "is not a co-design run folder (no state.json)",
             ));
         }
-        let lock = robocraft_env::fsutil::RunLock::acquire(dir)?;
+        let lock = robocraft_fsutil::RunLock::acquire(dir)?;
         Self::open(paths, lock, make_loader)
     }
 
@@ -446,7 +454,7 @@ impl CodesignRun {
     /// settings are still those it started with.
     fn open(
         paths: RunPaths,
-        lock: robocraft_env::fsutil::RunLock,
+        lock: robocraft_fsutil::RunLock,
         make_loader: &dyn Fn(&CodesignConfig) -> Box<dyn ControllerLoader>,
     ) -> Result<Self> {
         let text =
@@ -489,7 +497,7 @@ impl CodesignRun {
         }
         let path = paths.searcher(state.searcher_version);
         let snapshot: SearcherState = match &state.run_id {
-            Some(id) => robocraft_env::fsutil::read_json_sealed_for(&path, id)?,
+            Some(id) => robocraft_fsutil::read_json_sealed_for(&path, id)?,
             None => read_json_sealed(&path)?,
         };
         let searcher = snapshot.restore()?;
@@ -1159,7 +1167,7 @@ impl CodesignRun {
             .map(|s| s.read(&best.hash))
             .transpose()?;
         if let Some(xml) = xml {
-            robocraft_env::fsutil::write_atomic(self.paths.best_mjcf(), xml.as_bytes())?;
+            robocraft_fsutil::write_atomic(self.paths.best_mjcf(), xml.as_bytes())?;
         }
         let result = RunResult {
             robot: self.config.robot.clone(),

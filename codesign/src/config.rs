@@ -134,8 +134,7 @@ impl CodesignConfig {
             path: path.to_owned(),
             message,
         };
-        let text =
-            robocraft_env::fsutil::read_settings(path).map_err(|e| file_err(e.to_string()))?;
+        let text = robocraft_fsutil::read_settings(path).map_err(|e| file_err(e.to_string()))?;
         let mut over: toml::Table = toml::from_str(&text).map_err(|e| file_err(e.to_string()))?;
         migrate(&mut over);
         let mut base = toml::Table::try_from(&self).map_err(|e| file_err(e.to_string()))?;

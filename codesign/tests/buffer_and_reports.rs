@@ -196,7 +196,7 @@ fn report_writes_tables_and_plots() {
         let d = dir.path().join(format!("run{i}"));
         std::fs::create_dir_all(&d).unwrap();
         // Sealed, as a run writes it (a report refuses one without a seal).
-        robocraft_env::fsutil::write_json_sealed(d.join("result.json"), r).unwrap();
+        robocraft_fsutil::write_json_sealed(d.join("result.json"), r).unwrap();
         run_dirs.push(d);
     }
     let results = load_results(&run_dirs).unwrap();

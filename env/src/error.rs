@@ -116,6 +116,10 @@ pub enum EnvError {
         /// What happened.
         message: String,
     },
+    /// A file utility's failure or refusal ([`robocraft_fsutil`]): an
+    /// atomic write, a sealed file, a run folder's lock.
+    #[error(transparent)]
+    Fs(#[from] robocraft_fsutil::FsError),
     /// File system errors, with the path involved. (The OS error is part of
     /// the message, not a `source`, so that a chain printed with `{:#}`
     /// does not show it twice.)

@@ -17,7 +17,6 @@
 mod core;
 pub mod error;
 pub mod fall_recovery;
-pub mod fsutil;
 pub mod import;
 pub mod morphology;
 pub mod profile;

@@ -234,7 +234,7 @@ impl RobotProfile {
     /// Reads a profile TOML; `mjcf` is resolved against the file's folder.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = crate::fsutil::read_settings(path).map_err(|e| EnvError::io(path, e))?;
+        let text = robocraft_fsutil::read_settings(path).map_err(|e| EnvError::io(path, e))?;
         let mut profile: RobotProfile = toml::from_str(&text).map_err(|e| EnvError::Profile {
             path: path.to_owned(),
             message: crate::error::toml_message(&text, &e),
@@ -252,7 +252,7 @@ impl RobotProfile {
             path: path.to_owned(),
             message: e.to_string(),
         })?;
-        crate::fsutil::write_atomic(path, text.as_bytes())
+        Ok(robocraft_fsutil::write_atomic(path, text.as_bytes())?)
     }
 
     /// The MJCF file's full path.

@@ -324,7 +324,7 @@ pub fn write(folder: &GridFolder, out: &Path) -> anyhow::Result<Collation> {
     let mut files = Vec::new();
     let put = |name: &str, text: &str, files: &mut Vec<PathBuf>| -> anyhow::Result<()> {
         let p = out.join(name);
-        robocraft_env::fsutil::write_atomic(&p, text.as_bytes())
+        robocraft_fsutil::write_atomic(&p, text.as_bytes())
             .with_context(|| format!("writing {}", p.display()))?;
         files.push(p);
         Ok(())

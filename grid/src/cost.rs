@@ -216,11 +216,8 @@ impl Rates {
         let cell = folder.cells().first().context("the grid has no cells")?;
         let env = folder.config_of(cell)?.env;
         let rates = Self::measure(exe, robots, &env)?;
-        robocraft_env::fsutil::write_atomic(
-            &path,
-            serde_json::to_string_pretty(&rates)?.as_bytes(),
-        )
-        .with_context(|| format!("writing {}", path.display()))?;
+        robocraft_fsutil::write_atomic(&path, serde_json::to_string_pretty(&rates)?.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
         Ok(rates)
     }
 

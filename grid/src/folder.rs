@@ -119,7 +119,7 @@ impl GridFolder {
             cells,
         };
         // Sealed: status, report and the scheduler read the cells as written.
-        robocraft_env::fsutil::write_json_sealed(root.join("grid.json"), &record)?;
+        robocraft_fsutil::write_json_sealed(root.join("grid.json"), &record)?;
         Ok(Self { root, record })
     }
 
@@ -133,7 +133,7 @@ impl GridFolder {
                 root.display()
             );
         }
-        let record: GridRecord = robocraft_env::fsutil::read_json_sealed(&path)?;
+        let record: GridRecord = robocraft_fsutil::read_json_sealed(&path)?;
         let root = std::fs::canonicalize(root).unwrap_or_else(|_| root.to_owned());
         Ok(Self { root, record })
     }
@@ -254,6 +254,6 @@ pub fn cell_config(
 }
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {
-    robocraft_env::fsutil::write_atomic(path, text.as_bytes())
+    robocraft_fsutil::write_atomic(path, text.as_bytes())
         .with_context(|| format!("writing {}", path.display()))
 }

@@ -191,7 +191,7 @@ fn spawn(
             args.join(" ")
         ),
     );
-    let log = robocraft_env::fsutil::open_for_writing(&log_path, true)?;
+    let log = robocraft_fsutil::open_for_writing(&log_path, true)?;
     let err = log.try_clone()?;
     let mut cmd = Command::new(&opts.exe);
     cmd.args(&args)
@@ -215,7 +215,7 @@ fn spawn(
 
 fn append(path: &std::path::Path, text: &str) {
     use std::io::Write;
-    if let Ok(mut f) = robocraft_env::fsutil::open_for_writing(path, true) {
+    if let Ok(mut f) = robocraft_fsutil::open_for_writing(path, true) {
         let _ = f.write_all(text.as_bytes());
     }
 }

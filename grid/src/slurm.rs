@@ -495,7 +495,7 @@ pub fn known_tasks(folder: &GridFolder) -> (BTreeMap<String, SlurmTask>, Option<
 }
 
 fn write(path: &Path, text: &str) -> anyhow::Result<()> {
-    robocraft_env::fsutil::write_atomic(path, text.as_bytes())
+    robocraft_fsutil::write_atomic(path, text.as_bytes())
         .with_context(|| format!("writing {}", path.display()))
 }
 

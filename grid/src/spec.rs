@@ -225,7 +225,7 @@ const CORES: std::ops::RangeInclusive<i64> = 1..=4096;
 impl GridSpec {
     /// Reads and checks a grid file.
     pub fn load(path: &Path) -> Result<Self, GridError> {
-        let text = robocraft_env::fsutil::read_settings(path).map_err(|e| GridError::Invalid {
+        let text = robocraft_fsutil::read_settings(path).map_err(|e| GridError::Invalid {
             file: path.to_owned(),
             key: "(file)".into(),
             value: path.display().to_string(),

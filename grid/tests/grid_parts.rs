@@ -203,7 +203,7 @@ fn collation_copies_the_papers_layout_and_marks_missing_cells() {
         std::fs::create_dir_all(&d).unwrap();
         // Sealed, as a run writes it (the collation refuses one without a seal).
         let value: serde_json::Value = serde_json::from_str(&json).unwrap();
-        robocraft_env::fsutil::write_json_sealed(d.join("result.json"), &value).unwrap();
+        robocraft_fsutil::write_json_sealed(d.join("result.json"), &value).unwrap();
     };
     // bez1: base 20; evo 40 (finetuned; control 5, morphology 15), bo 30; evo without finetuning 30.
     put(

@@ -19,7 +19,7 @@ pub fn export_checkpoint(dir: &Path, out: &Path) -> Result<()> {
     } else {
         export_actor(&load_agent_weights(dir)?)?
     };
-    robocraft_env::fsutil::write_atomic(out, &bytes)
+    robocraft_fsutil::write_atomic(out, &bytes)
         .map_err(|e| OnnxError::Graph(format!("writing {}: {e}", out.display())))?;
     Ok(())
 }

@@ -611,11 +611,12 @@ pub fn import_policy(onnx: &Path, out: &Path, options: &ImportOptions) -> Result
 /// it expects, without writing a checkpoint: a fall-recovery actor (27-d
 /// observations, 5-d actions) or an error naming its widths.
 pub fn load_onnx_agent(onnx: &Path, options: &ImportOptions) -> Result<Agent> {
-    let bytes = robocraft_env::fsutil::read_limited(onnx, robocraft_env::fsutil::MAX_DATA_BYTES)
-        .map_err(|error| OnnxError::Io {
+    let bytes = robocraft_fsutil::read_limited(onnx, robocraft_fsutil::MAX_DATA_BYTES).map_err(
+        |error| OnnxError::Io {
             path: PathBuf::from(onnx),
             error,
-        })?;
+        },
+    )?;
     // The graph's errors name what is wrong in it; the file is named here.
     let actor = read_actor(&bytes, onnx).map_err(|e| match e {
         OnnxError::Graph(m) => OnnxError::Graph(format!("{}: {m}", onnx.display())),

@@ -8,6 +8,7 @@ use pyo3::PyErr;
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
 use robocraft_agents::AgentError;
 use robocraft_env::EnvError;
+use robocraft_fsutil::FsError;
 
 /// An env error as the Python exception a Gymnasium user expects.
 pub fn env_err(e: EnvError) -> PyErr {
@@ -25,7 +26,11 @@ pub fn env_err(e: EnvError) -> PyErr {
         // Mostly a malformed argument: a design point of another length,
         // a start state of another model, an env index out of range.
         | EnvError::Other(_) => PyValueError::new_err(message),
-        EnvError::Io { .. } => PyOSError::new_err(message),
+        EnvError::Io { .. } | EnvError::Fs(FsError::Io { .. }) => PyOSError::new_err(message),
+        // A file refused (corrupt, changed, a link or a special file) or a
+        // run folder in use: bad input, as before the file utilities had
+        // their own crate.
+        EnvError::Fs(_) => PyValueError::new_err(message),
         _ => PyRuntimeError::new_err(message),
     }
 }

@@ -138,7 +138,7 @@ pub fn write_gif(frames: &[RgbImage], delay_cs: u16, path: &Path) -> Result<()> 
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(io)?;
     }
-    let file = robocraft_env::fsutil::open_for_writing(path, false)?;
+    let file = robocraft_fsutil::open_for_writing(path, false)?;
     let enc_err = |e: gif::EncodingError| RenderError::Encode {
         path: path.to_owned(),
         message: e.to_string(),

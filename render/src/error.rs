@@ -72,6 +72,14 @@ pub enum RenderError {
     Env(#[from] robocraft_env::EnvError),
 }
 
+/// A file utility's error arrives as the env error that wraps it, as
+/// everything the env crate reports does.
+impl From<robocraft_fsutil::FsError> for RenderError {
+    fn from(e: robocraft_fsutil::FsError) -> Self {
+        Self::Env(e.into())
+    }
+}
+
 impl RenderError {
     /// An I/O error on `path`.
     pub fn io(path: &Path, e: std::io::Error) -> Self {

@@ -156,7 +156,7 @@ impl RgbImage {
         if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent).map_err(io)?;
         }
-        let file = robocraft_env::fsutil::open_for_writing(path, false)?;
+        let file = robocraft_fsutil::open_for_writing(path, false)?;
         let mut encoder = png::Encoder::new(BufWriter::new(file), self.width, self.height);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);

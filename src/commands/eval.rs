@@ -125,7 +125,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if let Some(path) = &args.episodes_csv {
             // Rewritten after each robot, so a long run keeps its finished robots.
             csv.push_str(&episode_rows(name, &records));
-            robocraft_env::fsutil::write_atomic(path, csv.as_bytes())?;
+            robocraft_fsutil::write_atomic(path, csv.as_bytes())?;
         }
         super::rollout::print_summary(
             &format!("policy {} on {name}", policy_dir.display()),
@@ -161,7 +161,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .clone()
             .unwrap_or_else(|| PathBuf::from("assets/policy"));
         let md = markdown_table(&rows, &args, &shown, &config);
-        robocraft_env::fsutil::write_atomic(path, md.as_bytes())?;
+        robocraft_fsutil::write_atomic(path, md.as_bytes())?;
         println!("table: {}", path.display());
     }
     if let Some(path) = &args.episodes_csv {
@@ -185,9 +185,8 @@ fn eval_from_starts(
     let [name] = robots else {
         anyhow::bail!("--starts runs on one robot; {} were given", robots.len());
     };
-    let text =
-        robocraft_env::fsutil::read_text_limited(starts, robocraft_env::fsutil::MAX_DATA_BYTES)
-            .with_context(|| format!("reading {}", starts.display()))?;
+    let text = robocraft_fsutil::read_text_limited(starts, robocraft_fsutil::MAX_DATA_BYTES)
+        .with_context(|| format!("reading {}", starts.display()))?;
     let states: Vec<SettledState> = serde_json::from_str(&text).with_context(|| {
         format!(
             "{}: expected a JSON list of {{\"qpos\", \"qvel\", \"ctrl\"}} states",
@@ -233,7 +232,7 @@ fn eval_from_starts(
     if let Some(path) = &args.episodes_csv {
         let mut csv = String::from(EPISODES_CSV_HEADER);
         csv.push_str(&episode_rows(name, &records));
-        robocraft_env::fsutil::write_atomic(path, csv.as_bytes())?;
+        robocraft_fsutil::write_atomic(path, csv.as_bytes())?;
         println!("episodes: {}", path.display());
     }
     Ok(())

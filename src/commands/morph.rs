@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use robocraft_env::morphology::{DesignSpace, MorphologyStore};
-use robocraft_env::{fsutil, robots};
+use robocraft_env::robots;
+use robocraft_fsutil as fsutil;
 
 use super::overwrite::{refuse_existing, refuse_own_input};
 

@@ -1,11 +1,11 @@
 //! The refusals a command makes before it writes: an output that is one of
 //! its own inputs (always), and an existing checkpoint, robot or model in
 //! the output's place (unless `--force`). The atomic writes of
-//! `robocraft_env::fsutil` keep a file whole; these keep the right file.
+//! `robocraft_fsutil` keep a file whole; these keep the right file.
 
 use std::path::Path;
 
-use robocraft_env::fsutil;
+use robocraft_fsutil as fsutil;
 
 /// Refuses `output` (given as `flag`) when it is, or lies inside, the input
 /// `input` (given as `input_flag`): writing it would destroy what the

@@ -48,7 +48,7 @@ fn slug(s: &str) -> String {
 
 /// A run's sealed `state.json` or `result.json`, its seal checked.
 fn read_json(path: &Path) -> anyhow::Result<serde_json::Value> {
-    robocraft_env::fsutil::read_json_sealed(path).map_err(|e| anyhow::anyhow!("{e}"))
+    robocraft_fsutil::read_json_sealed(path).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 /// π0 and πN of a co-design run folder: the run's `policy` setting, and
@@ -265,7 +265,7 @@ pub fn add_codesign_media(runs: &[PathBuf], out: &Path, markdown: &Path) -> anyh
     let mut text = std::fs::read_to_string(markdown)
         .map_err(|e| anyhow::anyhow!("{}: {e}", markdown.display()))?;
     text.push_str(&md);
-    robocraft_env::fsutil::write_atomic(markdown, text.as_bytes())?;
+    robocraft_fsutil::write_atomic(markdown, text.as_bytes())?;
     Ok(())
 }
 
@@ -366,6 +366,6 @@ pub fn add_training_media(run: &Path, out: &Path) -> anyhow::Result<PathBuf> {
         }
     }
     let path = out.join("training.md");
-    robocraft_env::fsutil::write_atomic(&path, md.as_bytes())?;
+    robocraft_fsutil::write_atomic(&path, md.as_bytes())?;
     Ok(path)
 }

@@ -152,7 +152,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let table = ranking_table(&ranked, &robots, &args);
     println!("\n{table}");
     if let Some(path) = &args.markdown {
-        robocraft_env::fsutil::write_atomic(path, table.as_bytes())?;
+        robocraft_fsutil::write_atomic(path, table.as_bytes())?;
         println!("table: {}", path.display());
     }
     Ok(())

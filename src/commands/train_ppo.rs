@@ -15,7 +15,7 @@ pub fn wanted(args: &Args) -> anyhow::Result<bool> {
     let Some(path) = &args.config else {
         return Ok(false);
     };
-    let text = robocraft_env::fsutil::read_settings(path)
+    let text = robocraft_fsutil::read_settings(path)
         .map_err(|e| anyhow::anyhow!("config {}: cannot read the file: {e}", path.display()))?;
     Ok(text
         .parse::<toml::Table>()

@@ -130,7 +130,7 @@ pub fn text(o: &std::process::Output) -> String {
 /// read through its seal (checked, then dropped: it covers the wall time).
 pub fn result_of(dir: &Path) -> serde_json::Value {
     let mut v: serde_json::Value =
-        robocraft_env::fsutil::read_json_sealed(dir.join("result.json")).unwrap();
+        robocraft_fsutil::read_json_sealed(dir.join("result.json")).unwrap();
     v.as_object_mut().unwrap().remove("wall_seconds");
     v
 }

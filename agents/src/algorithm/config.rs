@@ -313,7 +313,7 @@ impl AgentConfig {
 /// Reads a settings file as TOML; an error names the file and the parser's
 /// reason (a misspelt field, a bad value).
 pub(crate) fn load_toml<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Result<T> {
-    let text = robocraft_env::fsutil::read_settings(path).map_err(|e| AgentError::Config {
+    let text = robocraft_fsutil::read_settings(path).map_err(|e| AgentError::Config {
         path: path.into(),
         message: format!("cannot read the file: {e}"),
     })?;

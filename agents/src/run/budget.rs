@@ -43,7 +43,7 @@ impl Spent {
         if !path.exists() {
             return Ok(Spent::default());
         }
-        let spent: Spent = robocraft_env::fsutil::read_json_sealed(&path)?;
+        let spent: Spent = robocraft_fsutil::read_json_sealed(&path)?;
         let fine = |x: f64| x.is_finite() && x >= 0.0;
         if !(fine(spent.cpu_seconds) && fine(spent.wall_seconds)) {
             return Err(AgentError::Config {
@@ -59,7 +59,7 @@ impl Spent {
 
     /// Writes the record into a checkpoint folder (atomically, sealed).
     pub fn save(&self, checkpoint: &Path) -> Result<()> {
-        Ok(robocraft_env::fsutil::write_json_sealed(
+        Ok(robocraft_fsutil::write_json_sealed(
             checkpoint.join(SPENT_FILE),
             self,
         )?)

@@ -51,7 +51,7 @@ pub const TRAINER_FORMAT: &str = "robocraft-trainer";
 /// The version this code writes and reads (of every file but `agent.json`).
 pub const VERSION: u32 = 1;
 /// The version of `agent.json` this code writes: 2, sealed (see
-/// `robocraft_env::fsutil`). Version 1, written without a seal (the shipped
+/// `robocraft_fsutil`). Version 1, written without a seal (the shipped
 /// policies), is still read; a version 2 file without its seal is refused.
 pub const AGENT_VERSION: u32 = 2;
 
@@ -133,7 +133,7 @@ fn f32_bytes(v: &[f32]) -> Vec<u8> {
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
-    robocraft_env::fsutil::write_atomic(path, bytes).map_err(AgentError::from)
+    robocraft_fsutil::write_atomic(path, bytes).map_err(AgentError::from)
 }
 
 /// A set of named f32 tensors to serialise.
@@ -400,7 +400,7 @@ fn write_agent(agent: &Agent, dir: &Path, with_optimizer: bool) -> Result<()> {
     };
     // Sealed: a checkpoint's description (and the hashes of its tensor files
     // in it) is read only as this program wrote it.
-    robocraft_env::fsutil::write_json_sealed(dir.join("agent.json"), &meta)?;
+    robocraft_fsutil::write_json_sealed(dir.join("agent.json"), &meta)?;
     Ok(())
 }
 
@@ -442,7 +442,7 @@ pub fn read_agent_meta(dir: &Path) -> Result<AgentMeta> {
     // Read for its errors (not found, malformed) first, then for its seal.
     let _: serde_json::Value = read_json(&path)?;
     let meta: AgentMeta =
-        robocraft_env::fsutil::read_json_sealed_since(&path, "version", AGENT_VERSION.into())?;
+        robocraft_fsutil::read_json_sealed_since(&path, "version", AGENT_VERSION.into())?;
     check_header_of(
         &path,
         &meta.format,
@@ -644,7 +644,7 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
             files,
         };
         // Sealed: a resumed run continues from counters this program wrote.
-        robocraft_env::fsutil::write_json_sealed(dir.join("trainer.json"), &meta)?;
+        robocraft_fsutil::write_json_sealed(dir.join("trainer.json"), &meta)?;
         Ok(())
     }
 }
@@ -723,7 +723,7 @@ fn read_trainer_meta(dir: &Path) -> Result<TrainerMeta> {
     let path = dir.join("trainer.json");
     // Read for its errors (not found, malformed) first, then for its seal.
     let _: serde_json::Value = read_json(&path)?;
-    let meta: TrainerMeta = robocraft_env::fsutil::read_json_sealed(&path)?;
+    let meta: TrainerMeta = robocraft_fsutil::read_json_sealed(&path)?;
     check_header(&path, &meta.format, TRAINER_FORMAT, meta.version)?;
     if !meta.files.contains_key(REPLAY) {
         return Err(AgentError::checkpoint(

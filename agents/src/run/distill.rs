@@ -267,7 +267,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
     std::fs::create_dir_all(dir).map_err(|e| AgentError::io(dir, e))?;
     // One writer per folder: two distillations in one folder would write
     // each other's rounds.
-    let _lock = robocraft_env::fsutil::RunLock::acquire(dir)?;
+    let _lock = robocraft_fsutil::RunLock::acquire(dir)?;
     let config_path = dir.join("config.toml");
     let text = toml::to_string_pretty(config)
         .map_err(|e| AgentError::Other(format!("writing the config as TOML: {e}")))?;
@@ -313,7 +313,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
             });
         }
     }
-    robocraft_env::fsutil::write_atomic(&config_path, text.as_bytes())?;
+    robocraft_fsutil::write_atomic(&config_path, text.as_bytes())?;
 
     // Teacher 0 is the default one; a robot with a teacher of its own uses that.
     let mut teachers: Vec<(PolicyHandle, ObservationConvention)> = Vec::new();
@@ -385,8 +385,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
     let (mut student, mut dataset, mut state) = match &latest {
         Some(at) => {
             // Sealed: a round's state is resumed only as this program wrote it.
-            let state: DistillState =
-                robocraft_env::fsutil::read_json_sealed(at.join("distill.json"))?;
+            let state: DistillState = robocraft_fsutil::read_json_sealed(at.join("distill.json"))?;
             let student = checkpoint::load_agent(at, Some(config.student.threads))?;
             let dataset = checkpoint::load_dataset(at, obs_dim, space.dim())?;
             (student, dataset, state)
@@ -591,7 +590,7 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
     };
     let json =
         serde_json::to_string_pretty(&summary).map_err(|e| AgentError::Other(e.to_string()))?;
-    robocraft_env::fsutil::write_atomic(dir.join("eval.json"), json.as_bytes())?;
+    robocraft_fsutil::write_atomic(dir.join("eval.json"), json.as_bytes())?;
     Ok(summary)
 }
 
@@ -666,11 +665,11 @@ fn save_round(
     let _ = std::fs::remove_dir_all(&tmp);
     checkpoint::save_agent(student, &tmp)?;
     checkpoint::save_dataset(dataset, &tmp)?;
-    robocraft_env::fsutil::write_json_sealed(tmp.join("distill.json"), state)?;
+    robocraft_fsutil::write_json_sealed(tmp.join("distill.json"), state)?;
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::rename(&tmp, &dir).map_err(|e| AgentError::io(&dir, e))?;
     let previous = std::fs::read_to_string(root.join("latest")).ok();
-    robocraft_env::fsutil::write_atomic(root.join("latest"), name.as_bytes())?;
+    robocraft_fsutil::write_atomic(root.join("latest"), name.as_bytes())?;
     if let Some(prev) = previous
         && prev.trim() != name
     {

@@ -50,8 +50,8 @@ impl EpisodeLog {
                 format!("{l}{}\n", ",".repeat(pad))
             })
             .collect();
-        robocraft_env::fsutil::write_atomic(path, format!("{HEADER}\n{kept}").as_bytes())?;
-        let file = robocraft_env::fsutil::open_for_writing(path, true)?;
+        robocraft_fsutil::write_atomic(path, format!("{HEADER}\n{kept}").as_bytes())?;
+        let file = robocraft_fsutil::open_for_writing(path, true)?;
         Ok(Self {
             path: path.to_owned(),
             file,

@@ -34,7 +34,7 @@ use crate::run::checkpoint::{
 use crate::run::ppo_trainer::{PpoTrainer, PpoTrainerState};
 
 /// The version of `ppo.json` this code writes: 2, sealed (see
-/// `robocraft_env::fsutil`). Version 1, written without a seal before
+/// `robocraft_fsutil`). Version 1, written without a seal before
 /// seals reached PPO checkpoints, is still read; a version 2 file without
 /// its seal is refused.
 pub const PPO_VERSION: u32 = 2;
@@ -132,7 +132,7 @@ pub fn save_ppo_agent(agent: &PpoAgent, dir: &Path) -> Result<()> {
     };
     // Sealed: the checkpoint's description (and the hashes of its tensor
     // files in it) is read only as this program wrote it.
-    robocraft_env::fsutil::write_json_sealed(dir.join(PPO_META), &meta)?;
+    robocraft_fsutil::write_json_sealed(dir.join(PPO_META), &meta)?;
     Ok(())
 }
 
@@ -142,7 +142,7 @@ pub fn read_ppo_meta(dir: &Path) -> Result<PpoMeta> {
     // Read for its errors (not found, malformed) first, then for its seal.
     let _: serde_json::Value = read_json(&path)?;
     let meta: PpoMeta =
-        robocraft_env::fsutil::read_json_sealed_since(&path, "version", PPO_VERSION.into())?;
+        robocraft_fsutil::read_json_sealed_since(&path, "version", PPO_VERSION.into())?;
     check_header_of(
         &path,
         &meta.format,
@@ -221,7 +221,7 @@ impl<E: Env + 'static> PpoTrainer<E> {
             num_envs: self.envs_mut().num_envs(),
             state: self.state().clone(),
         };
-        robocraft_env::fsutil::write_json_sealed(dir.join("trainer.json"), &meta)?;
+        robocraft_fsutil::write_json_sealed(dir.join("trainer.json"), &meta)?;
         Ok(())
     }
 
@@ -247,7 +247,7 @@ impl<E: Env + 'static> PpoTrainer<E> {
 fn read_trainer_meta(dir: &Path) -> Result<PpoTrainerMeta> {
     let path = dir.join("trainer.json");
     let _: serde_json::Value = read_json(&path)?;
-    let meta: PpoTrainerMeta = robocraft_env::fsutil::read_json_sealed(&path)?;
+    let meta: PpoTrainerMeta = robocraft_fsutil::read_json_sealed(&path)?;
     check_header(&path, &meta.format, PPO_TRAINER_FORMAT, meta.version)?;
     Ok(meta)
 }

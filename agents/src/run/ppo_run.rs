@@ -235,7 +235,7 @@ fn check_resume(
 /// `progress` shows a progress bar (plain lines when output is redirected).
 pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Result<TrainSummary> {
     config.validate()?;
-    let lock = robocraft_env::fsutil::RunLock::acquire(run_dir)?;
+    let lock = robocraft_fsutil::RunLock::acquire(run_dir)?;
     if let Some(pid) = lock.stale_holder() {
         eprintln!(
             "note: {} was left by process {pid}, which ended without releasing it; taking it over",
@@ -248,7 +248,7 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
         run_dir,
         resume.as_ref().map(|p| (p.dir.as_path(), p.step)),
     )?;
-    robocraft_env::fsutil::write_atomic(run_dir.join("config.toml"), config.to_toml()?.as_bytes())?;
+    robocraft_fsutil::write_atomic(run_dir.join("config.toml"), config.to_toml()?.as_bytes())?;
     if let Some(point) = &resume {
         eprintln!("{}", point.note);
     }
@@ -343,13 +343,13 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
             let name = format!("step_{at:010}");
             let dir = ckpt_root.join(&name);
             events.flush_now()?;
-            robocraft_env::fsutil::write_atomic(
+            robocraft_fsutil::write_atomic(
                 dir.join(CHECKPOINT_CONFIG),
                 config.to_toml()?.as_bytes(),
             )?;
             trainer.save(&dir)?;
             meter.spent().save(&dir)?;
-            robocraft_env::fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
+            robocraft_fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
         }
     }
     bar.finish_and_clear();
@@ -391,7 +391,7 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
         }
         let json =
             serde_json::to_string_pretty(&eval).map_err(|e| AgentError::Other(e.to_string()))?;
-        robocraft_env::fsutil::write_atomic(run_dir.join("eval.json"), json.as_bytes())?;
+        robocraft_fsutil::write_atomic(run_dir.join("eval.json"), json.as_bytes())?;
     }
     let wall = start.elapsed().as_secs_f64();
     let recent = &state.recent;

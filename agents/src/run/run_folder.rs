@@ -459,7 +459,7 @@ const BUDGET_CHECK_STEPS: u64 = 512;
 /// `progress` shows an indicatif bar with steps/s and the latest return.
 ///
 /// The folder has one writer: a second `train` (or anything else taking
-/// the folder's [`robocraft_env::fsutil::RunLock`]) on it fails at once,
+/// the folder's [`robocraft_fsutil::RunLock`]) on it fails at once,
 /// naming the holder's pid. A folder with checkpoints resumes from the
 /// newest complete one (see the run's stderr line saying which), never
 /// starts over; its `config.toml` must still be there, unedited since that
@@ -503,7 +503,7 @@ pub fn train_with(
             "must be at least 1 env step (the buffer needs a batch before updates)",
         ));
     }
-    let lock = robocraft_env::fsutil::RunLock::acquire(run_dir)?;
+    let lock = robocraft_fsutil::RunLock::acquire(run_dir)?;
     if let Some(pid) = lock.stale_holder() {
         eprintln!(
             "note: {} was left by process {pid}, which ended without releasing it (a crash or a kill); taking it over",
@@ -580,7 +580,7 @@ pub fn train_with(
         let saved = TrainConfig::load(&config_path)?;
         check_same_run(&saved, config, &config_path)?;
     }
-    robocraft_env::fsutil::write_atomic(&config_path, config.to_toml()?.as_bytes())?;
+    robocraft_fsutil::write_atomic(&config_path, config.to_toml()?.as_bytes())?;
     let resume_from = resume.as_ref().map(|p| p.dir.clone());
     if let Some(point) = &resume {
         eprintln!("{}", point.note);
@@ -720,13 +720,13 @@ pub fn train_with(
             // Every scalar up to this step is on disk before the checkpoint
             // that a resume starts after exists.
             events.flush_now()?;
-            robocraft_env::fsutil::write_atomic(
+            robocraft_fsutil::write_atomic(
                 dir.join(CHECKPOINT_CONFIG),
                 config.to_toml()?.as_bytes(),
             )?;
             trainer.save(&dir, true)?;
             meter.spent().save(&dir)?;
-            robocraft_env::fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
+            robocraft_fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
             // Older checkpoints keep their networks but not the (large) resume state.
             if let Some(prev) = previous_full.replace(dir.clone())
                 && prev != dir
@@ -784,7 +784,7 @@ pub fn train_with(
         }
         let json =
             serde_json::to_string_pretty(&eval).map_err(|e| AgentError::Other(e.to_string()))?;
-        robocraft_env::fsutil::write_atomic(run_dir.join("eval.json"), json.as_bytes())?;
+        robocraft_fsutil::write_atomic(run_dir.join("eval.json"), json.as_bytes())?;
     }
     Ok(summary_of(
         run_dir,

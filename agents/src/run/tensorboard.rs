@@ -315,7 +315,7 @@ pub fn truncate_after(dir: &Path, step: u64) -> Result<usize> {
             dropped += 1;
         }
         if kept.len() != bytes.len() {
-            robocraft_env::fsutil::write_atomic(&path, &kept)?;
+            robocraft_fsutil::write_atomic(&path, &kept)?;
         }
     }
     Ok(dropped)

@@ -70,7 +70,7 @@ pub fn load_results(dirs: &[PathBuf]) -> Result<Vec<RunResult>, ReportError> {
                 });
             }
             // Sealed: a report shows a run's results as the run wrote them.
-            robocraft_env::fsutil::read_json_sealed(&path).map_err(|e| {
+            robocraft_fsutil::read_json_sealed(&path).map_err(|e| {
                 // The error names the file already; the report's error does too.
                 let text = e.to_string();
                 let prefix = format!("{}: ", path.display());
@@ -109,7 +109,7 @@ pub struct ReportFiles {
 }
 
 pub(crate) fn write_file(path: &Path, text: &str) -> Result<(), ReportError> {
-    robocraft_env::fsutil::write_atomic(path, text.as_bytes()).map_err(|e| ReportError::Write {
+    robocraft_fsutil::write_atomic(path, text.as_bytes()).map_err(|e| ReportError::Write {
         path: path.to_owned(),
         message: e.to_string(),
     })

@@ -107,7 +107,7 @@ impl Imported {
     /// Writes `<dir>/<name>.xml` and `<dir>/profile.toml`; returns the profile's path.
     pub fn write(&self, dir: &Path) -> Result<PathBuf> {
         std::fs::create_dir_all(dir).map_err(|e| EnvError::io(dir, e))?;
-        crate::fsutil::write_atomic(dir.join(&self.profile.mjcf), self.xml.as_bytes())?;
+        robocraft_fsutil::write_atomic(dir.join(&self.profile.mjcf), self.xml.as_bytes())?;
         let path = dir.join("profile.toml");
         self.profile.save(&path)?;
         Ok(path)

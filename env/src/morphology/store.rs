@@ -18,7 +18,8 @@ use std::sync::{Arc, Mutex};
 use crate::error::{EnvError, Result};
 use crate::profile::RobotProfile;
 use crate::robot::CompiledRobot;
-use crate::{fsutil, sim};
+use crate::sim;
+use robocraft_fsutil as fsutil;
 
 /// A design point turned into a model: the compiled robot and the canonical
 /// MJCF it was hashed from (`robot.hash` = SHA-256 of `xml`).

@@ -15,15 +15,74 @@
 //! policies). A file that belongs to one run (a searcher snapshot) names
 //! that run inside its sealed part ([`write_json_sealed_for`]), so another
 //! run's file, sealed as it may be, is refused.
+//!
+//! Every failure is an [`FsError`] that names the path and the problem.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use sha2::{Digest, Sha256};
 
-use crate::error::{EnvError, Result};
+/// What went wrong with a file or folder: always its path and the problem.
+#[derive(Debug, thiserror::Error)]
+pub enum FsError {
+    /// The file system refused an operation on `path`. (The OS error is
+    /// part of the message, not a `source`, so that a chain printed with
+    /// `{:#}` does not show it twice.)
+    #[error("{path}: {error}")]
+    Io {
+        /// The path being read or written.
+        path: PathBuf,
+        /// The underlying error.
+        error: std::io::Error,
+    },
+    /// `path` is not what this program can read or write there: corrupt,
+    /// changed after it was written, another run's, a link or a special
+    /// file where a regular one must be, a file where a folder must be.
+    #[error("{path}: {problem}")]
+    Refused {
+        /// The file or folder refused.
+        path: PathBuf,
+        /// Why, and what to do about it.
+        problem: String,
+    },
+    /// The run folder `dir` is locked by another process ([`RunLock`]).
+    #[error(
+        "run folder {dir} is in use by {holder} (lock file {lock}): one run folder has one \
+         writer; wait for that run to end or stop it, or use another folder"
+    )]
+    InUse {
+        /// The run folder.
+        dir: PathBuf,
+        /// Its lock file.
+        lock: PathBuf,
+        /// Who holds it: `process <pid>`, or that its pid is not written yet.
+        holder: String,
+    },
+}
+
+impl FsError {
+    /// An I/O error on `path`.
+    pub fn io(path: impl Into<PathBuf>, error: std::io::Error) -> Self {
+        FsError::Io {
+            path: path.into(),
+            error,
+        }
+    }
+
+    /// A refusal of `path`, with the problem.
+    pub fn refused(path: impl Into<PathBuf>, problem: impl Into<String>) -> Self {
+        FsError::Refused {
+            path: path.into(),
+            problem: problem.into(),
+        }
+    }
+}
+
+/// Result type of the file utilities.
+pub type Result<T, E = FsError> = std::result::Result<T, E>;
 
 /// The key under which [`write_json_sealed`] keeps the checksum.
 pub const SEAL_KEY: &str = "sha256_of_the_rest";
@@ -60,7 +119,7 @@ pub fn write_json_sealed_for<T: Serialize>(
 }
 
 fn write_sealed<T: Serialize>(path: &Path, value: &T, owner: Option<&str>) -> Result<()> {
-    let bad = |e: String| EnvError::Other(format!("{}: {e}", path.display()));
+    let bad = |e: String| FsError::refused(path, e);
     let mut object = match serde_json::to_value(value).map_err(|e| bad(e.to_string()))? {
         serde_json::Value::Object(o) => o,
         _ => return Err(bad("only a JSON object can be sealed".into())),
@@ -123,7 +182,7 @@ fn from_object<T: DeserializeOwned>(
     object: serde_json::Map<String, serde_json::Value>,
 ) -> Result<T> {
     serde_json::from_value(serde_json::Value::Object(object))
-        .map_err(|e| EnvError::Other(format!("{}: corrupt: {e}", path.display())))
+        .map_err(|e| FsError::refused(path, format!("corrupt: {e}")))
 }
 
 /// The object of a sealed file, its seal checked (and removed), and its
@@ -133,8 +192,8 @@ fn read_sealed(
     unsealed: Option<Unsealed<'_>>,
     owner: Option<&str>,
 ) -> Result<serde_json::Map<String, serde_json::Value>> {
-    let bad = |e: String| EnvError::Other(format!("{}: {e}", path.display()));
-    let bytes = read_limited(path, MAX_DATA_BYTES).map_err(|e| EnvError::io(path, e))?;
+    let bad = |e: String| FsError::refused(path, e);
+    let bytes = read_limited(path, MAX_DATA_BYTES).map_err(|e| FsError::io(path, e))?;
     let value: serde_json::Value =
         serde_json::from_slice(&bytes).map_err(|e| bad(format!("corrupt: {e}")))?;
     let serde_json::Value::Object(mut object) = value else {
@@ -282,14 +341,16 @@ fn kind_of(meta: &std::fs::Metadata) -> &'static str {
 pub fn check_replaceable(path: &Path) -> Result<()> {
     match std::fs::symlink_metadata(path) {
         Ok(meta) if meta.file_type().is_file() => Ok(()),
-        Ok(meta) => Err(EnvError::Other(format!(
-            "{}: is {}, not a regular file; refusing to write over it (give the path of a new or \
-             regular file)",
-            path.display(),
-            kind_of(&meta)
-        ))),
+        Ok(meta) => Err(FsError::refused(
+            path,
+            format!(
+                "is {}, not a regular file; refusing to write over it (give the path of a new or \
+                 regular file)",
+                kind_of(&meta)
+            ),
+        )),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
-        Err(e) => Err(EnvError::io(path, e)),
+        Err(e) => Err(FsError::io(path, e)),
     }
 }
 
@@ -312,16 +373,18 @@ pub fn open_for_writing(path: impl AsRef<Path>, append: bool) -> Result<std::fs:
     } else {
         options.write(true).truncate(true);
     }
-    let file = options.open(path).map_err(|e| EnvError::io(path, e))?;
+    let file = options.open(path).map_err(|e| FsError::io(path, e))?;
     // Checked again on what was opened: something may have been put there
     // between the check and the open.
-    let meta = file.metadata().map_err(|e| EnvError::io(path, e))?;
+    let meta = file.metadata().map_err(|e| FsError::io(path, e))?;
     if !meta.file_type().is_file() {
-        return Err(EnvError::Other(format!(
-            "{}: is {}, not a regular file; refusing to write into it",
-            path.display(),
-            kind_of(&meta)
-        )));
+        return Err(FsError::refused(
+            path,
+            format!(
+                "is {}, not a regular file; refusing to write into it",
+                kind_of(&meta)
+            ),
+        ));
     }
     Ok(file)
 }
@@ -364,11 +427,11 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
     })();
     if let Err(e) = written {
         let _ = std::fs::remove_file(&tmp);
-        return Err(EnvError::io(&tmp, e));
+        return Err(FsError::io(&tmp, e));
     }
     std::fs::rename(&tmp, path).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        EnvError::io(path, e)
+        FsError::io(path, e)
     })
 }
 
@@ -380,12 +443,14 @@ pub fn create_folder(dir: &Path) -> Result<()> {
             .ancestors()
             .find(|a| std::fs::metadata(a).is_ok_and(|m| !m.is_dir()));
         match blocker {
-            Some(file) if !file.as_os_str().is_empty() => EnvError::Other(format!(
-                "{}: cannot be created: {} is a file, not a folder",
-                dir.display(),
-                file.display()
-            )),
-            _ => EnvError::io(dir, e),
+            Some(file) if !file.as_os_str().is_empty() => FsError::refused(
+                dir,
+                format!(
+                    "cannot be created: {} is a file, not a folder",
+                    file.display()
+                ),
+            ),
+            _ => FsError::io(dir, e),
         }
     })
 }
@@ -402,12 +467,12 @@ pub fn create_folder(dir: &Path) -> Result<()> {
 /// stays: deleting it would let a third process lock a new file while a
 /// second still holds the old one.
 ///
-/// A second writer gets an [`EnvError::Other`] that names the folder and
+/// A second writer gets an [`FsError::InUse`] that names the folder and
 /// the holder's pid.
 #[derive(Debug)]
 pub struct RunLock {
     file: std::fs::File,
-    path: std::path::PathBuf,
+    path: PathBuf,
     stale: Option<u32>,
 }
 
@@ -434,27 +499,35 @@ impl RunLock {
                 .truncate(false)
                 .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
                 .open(&path)
-                .map_err(|e| EnvError::io(&path, e))?
+                .map_err(|e| FsError::io(&path, e))?
         };
-        let meta = file.metadata().map_err(|e| EnvError::io(&path, e))?;
+        let meta = file.metadata().map_err(|e| FsError::io(&path, e))?;
         if !meta.file_type().is_file() {
-            return Err(EnvError::Other(format!(
-                "{}: is {}, not a regular file; a run folder's lock must be one (remove it)",
-                path.display(),
-                kind_of(&meta)
-            )));
+            return Err(FsError::refused(
+                &path,
+                format!(
+                    "is {}, not a regular file; a run folder's lock must be one (remove it)",
+                    kind_of(&meta)
+                ),
+            ));
         }
         match file.try_lock() {
             Ok(()) => {}
             Err(std::fs::TryLockError::WouldBlock) => {
-                return Err(EnvError::Other(held_message(dir, &path)));
+                return Err(FsError::InUse {
+                    dir: dir.to_owned(),
+                    holder: holder_of(&path),
+                    lock: path,
+                });
             }
             Err(std::fs::TryLockError::Error(e)) => {
-                return Err(EnvError::Other(format!(
-                    "{}: cannot lock the run folder ({e}); a run folder needs a file system with \
-                     file locks (flock)",
-                    path.display()
-                )));
+                return Err(FsError::refused(
+                    &path,
+                    format!(
+                        "cannot lock the run folder ({e}); a run folder needs a file system \
+                         with file locks (flock)"
+                    ),
+                ));
             }
         }
         // Ours now: a pid left in the file is a holder that died without releasing it.
@@ -465,7 +538,7 @@ impl RunLock {
             .parse::<u32>()
             .ok()
             .filter(|&pid| pid != std::process::id());
-        let io = |e| EnvError::io(&path, e);
+        let io = |e| FsError::io(&path, e);
         file.set_len(0).map_err(io)?;
         file.rewind().map_err(io)?;
         writeln!(file, "{}", std::process::id()).map_err(io)?;
@@ -492,9 +565,9 @@ impl Drop for RunLock {
     }
 }
 
-/// The error text for a folder another process holds: its pid, read from
-/// the lock file (retried briefly: the holder writes it just after locking).
-fn held_message(dir: &Path, path: &Path) -> String {
+/// Who holds the lock file `path`: its pid, read from the file (retried
+/// briefly: the holder writes it just after locking).
+fn holder_of(path: &Path) -> String {
     let mut pid = None;
     for _ in 0..20 {
         pid = std::fs::read_to_string(path)
@@ -505,16 +578,10 @@ fn held_message(dir: &Path, path: &Path) -> String {
         }
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
-    let holder = match pid {
+    match pid {
         Some(pid) => format!("process {pid}"),
         None => "another process (its pid is not written yet)".into(),
-    };
-    format!(
-        "run folder {} is in use by {holder} (lock file {}): one run folder has one writer; wait \
-         for that run to end or stop it, or use another folder",
-        dir.display(),
-        path.display()
-    )
+    }
 }
 
 /// `path` made absolute with its links resolved, for comparing paths: the

@@ -1,7 +1,7 @@
 //! `fsutil::RunLock`: one holder per run folder, the holder's pid in the
 //! error, release on drop, a stale lock file (a dead holder) taken over.
 
-use robocraft_env::fsutil::RunLock;
+use robocraft_fsutil::RunLock;
 
 #[test]
 fn a_second_lock_on_a_folder_is_refused_naming_the_holder() {

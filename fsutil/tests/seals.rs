@@ -3,7 +3,7 @@
 //! from before the seal is read without one. And `writes_over`, the test of
 //! an output against a command's inputs.
 
-use robocraft_env::fsutil::{
+use robocraft_fsutil::{
     SEAL_KEY, read_json_sealed, read_json_sealed_for, read_json_sealed_since, write_json_sealed,
     write_json_sealed_for, writes_over,
 };
@@ -15,7 +15,7 @@ fn rewrite(path: &std::path::Path, edit: impl Fn(&mut serde_json::Map<String, Va
     std::fs::write(path, v.to_string()).unwrap();
 }
 
-fn err<T: std::fmt::Debug>(r: robocraft_env::Result<T>) -> String {
+fn err<T: std::fmt::Debug>(r: robocraft_fsutil::Result<T>) -> String {
     r.unwrap_err().to_string()
 }
 
