@@ -14,7 +14,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::{AgentError, Result};
-use crate::run::trainer::EpisodeStat;
+use crate::run::running_episodes::EpisodeStat;
 
 /// The first line of `episodes.csv`.
 pub const HEADER: &str = "env_step,return,length,robot,start,success,head_ratio";

@@ -65,8 +65,7 @@ pub use ppo_checkpoint::{
 pub use ppo_run::{PpoTrainConfig, train_ppo};
 pub use ppo_trainer::{PpoTrainer, PpoTrainerState};
 pub use run_folder::{RobotEval, TrainConfig, TrainOptions, TrainSummary, train, train_with};
+pub use running_episodes::EpisodeStat;
 pub use selection::{CandidateScore, FallSet, RobotScore, rank};
 pub use task_check::{checkpoint_observation, fall_recovery_observation, resolve_observation};
-pub use trainer::{
-    EpisodeStat, MetricSums, Progress, Trainer, TrainerConfig, TrainerState, WarningHook,
-};
+pub use trainer::{MetricSums, Progress, Trainer, TrainerConfig, TrainerState, WarningHook};

@@ -27,9 +27,10 @@ use robocraft_env::vector::VectorEnv;
 
 use crate::algorithm::ppo::{PpoAgent, PpoMetrics, RewardScaler, Rollout};
 use crate::error::{AgentError, Result};
+use crate::run::running_episodes::EpisodeStat;
 use crate::run::running_episodes::RunningEpisodes;
 use crate::run::tensorboard::ScalarSink;
-use crate::run::trainer::{EpisodeStat, Progress};
+use crate::run::trainer::Progress;
 
 /// The loop's counters and generators (saved in `trainer.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

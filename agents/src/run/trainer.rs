@@ -28,11 +28,11 @@ use crate::algorithm::agent::Agent;
 use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::algorithm::state::UpdateMetrics;
 use crate::error::{AgentError, Result};
-use crate::run::running_episodes::RunningEpisodes;
+use crate::run::running_episodes::{EpisodeStat, RunningEpisodes};
 use crate::run::tensorboard::ScalarSink;
 use crate::run::value_bound::soft_value_range;
 use robocraft_env::vector::{VectorEnv, VectorStep};
-use robocraft_env::{Env, Info};
+use robocraft_env::Env;
 
 /// Settings of the training loop.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -117,55 +117,6 @@ impl TrainerConfig {
             ));
         }
         Ok(())
-    }
-}
-
-/// A finished episode.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeStat {
-    /// Env steps (all envs) when it ended.
-    pub env_step: u64,
-    /// Return.
-    pub ret: f64,
-    /// Length in steps.
-    pub length: usize,
-    /// Whether it ended by a checkpoint or a pool change rather than by the env.
-    pub cut: bool,
-    /// Get-up success, where the env's last info reports it (`success`).
-    #[serde(default)]
-    pub success: Option<bool>,
-    /// Final over standing head height, where reported (`head_ratio`).
-    #[serde(default)]
-    pub head_ratio: Option<f64>,
-    /// Position of the design in the env's pool, where reported (`robot_index`).
-    #[serde(default)]
-    pub robot_index: Option<usize>,
-    /// Whether it started standing rather than fallen (`standing_start`).
-    #[serde(default)]
-    pub standing_start: bool,
-}
-
-impl EpisodeStat {
-    /// The record of an episode that ended at `env_step` with return `ret`
-    /// after `length` steps; `last` is the info of its last step (none when
-    /// it was cut).
-    pub(crate) fn from_last_info(
-        env_step: u64,
-        ret: f64,
-        length: usize,
-        last: Option<&Info>,
-    ) -> Self {
-        let get = |key: &str| last.and_then(|info| info.get(key));
-        Self {
-            env_step,
-            ret,
-            length,
-            cut: last.is_none(),
-            success: get("success").map(|v| v > 0.5),
-            head_ratio: get("head_ratio"),
-            robot_index: get("robot_index").map(|v| v as usize),
-            standing_start: get("standing_start").is_some_and(|v| v > 0.5),
-        }
     }
 }
 
