@@ -50,7 +50,7 @@ pub struct PpoTrainConfig {
     pub total_steps: u64,
     /// Stop earlier, with a checkpoint, at the first rollout boundary after
     /// the run has spent this many minutes of process CPU time in all of
-    /// its sessions (see [`crate::run::budget`]); a resume may change it.
+    /// its sessions (see [`crate::run::CpuMeter`]); a resume may change it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu_budget_minutes: Option<f64>,
     /// Envs stepped in parallel.

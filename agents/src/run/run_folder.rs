@@ -59,7 +59,7 @@ pub struct TrainConfig {
     pub total_steps: u64,
     /// Stop earlier, with a checkpoint, once the run has spent this many
     /// minutes of process CPU time in all of its sessions (none: no limit;
-    /// see [`crate::run::budget`]). Like `total_steps`, a resume may change it.
+    /// see [`crate::run::CpuMeter`]). Like `total_steps`, a resume may change it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu_budget_minutes: Option<f64>,
     /// Envs stepped in parallel (one batched policy call serves them all).
