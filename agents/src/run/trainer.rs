@@ -31,8 +31,8 @@ use crate::error::{AgentError, Result};
 use crate::run::running_episodes::{EpisodeStat, RunningEpisodes};
 use crate::run::tensorboard::ScalarSink;
 use crate::run::value_bound::soft_value_range;
-use robocraft_env::vector::{VectorEnv, VectorStep};
 use robocraft_env::Env;
+use robocraft_env::vector::{VectorEnv, VectorStep};
 
 /// Settings of the training loop.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
