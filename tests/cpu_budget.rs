@@ -8,7 +8,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::exe;
+use common::{exe, text};
 use robocraft_agents::run::{SPENT_FILE, Spent};
 
 const CROSSQ: &str = "robots = [\"bez1\"]
@@ -59,12 +59,7 @@ fn train(dir: &Path, minutes: &str, extra: &[&str]) -> (bool, String) {
         .current_dir(dir)
         .output()
         .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (out.status.success(), text)
+    (out.status.success(), text(&out))
 }
 
 /// The newest checkpoint's step and what the run had spent at it.

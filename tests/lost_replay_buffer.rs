@@ -10,49 +10,26 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::exe;
+use common::{exe, text};
 
-/// bez1, 2 envs, updates from step 40 on, one update per env step, a
-/// checkpoint every 120 steps.
-fn config(total_steps: u64) -> String {
-    format!(
-        "robots = [\"bez1\"]
-total_steps = {total_steps}
-num_envs = 2
-env_threads = 1
-checkpoint_every = 120
-eval_episodes = 0
-[agent]
-actor_hidden = [16, 16]
-critic_hidden = [16, 16]
-batch_size = 16
-threads = 1
-[trainer]
-learning_starts = 40
-buffer_size = 2000
-[env]
-episode_seconds = 0.5
-[env.falls]
-pool_size = 4
-settle_seconds = 0.5
-"
-    )
-}
-
+/// Trains bez1 on 2 envs to `total` env steps (updates from step 40 on,
+/// one per env step, a checkpoint every 120 steps): success and output.
 fn train(dir: &Path, total: u64, extra: &[&str]) -> (bool, String) {
-    std::fs::write(dir.join("cfg.toml"), config(total)).unwrap();
+    let config = common::TinyTrain {
+        total_steps: total,
+        checkpoint_every: 120,
+        buffer_size: 2000,
+        log_every: 200,
+        pool_size: 4,
+    };
+    std::fs::write(dir.join("cfg.toml"), config.toml()).unwrap();
     let out = Command::new(exe())
         .args(["train", "--config", "cfg.toml", "--out", "run"])
         .args(extra)
         .current_dir(dir)
         .output()
         .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (out.status.success(), text)
+    (out.status.success(), text(&out))
 }
 
 /// The update count the command printed ("trained N env steps (U updates").

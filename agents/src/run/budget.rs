@@ -104,6 +104,23 @@ impl CpuMeter {
         }
     }
 
+    /// Starts metering a session that resumes from `checkpoint` (counting
+    /// what it recorded as spent) or starts a run afresh (`None`).
+    pub fn resuming(checkpoint: Option<&Path>, limit_minutes: Option<f64>) -> Result<CpuMeter> {
+        let before = checkpoint.map(Spent::load).transpose()?.unwrap_or_default();
+        Ok(CpuMeter::start(before, limit_minutes))
+    }
+
+    /// Says on stderr that the budget stopped the run at `env_steps` of `total_steps`.
+    pub(crate) fn note_stop(&self, env_steps: u64, total_steps: u64) {
+        eprintln!(
+            "stopped at env step {env_steps} of {total_steps}: the run has spent its CPU budget \
+             ({:.1} of {} CPU minutes); raise cpu_budget_minutes (--cpu-budget) to carry on from here",
+            self.spent().cpu_seconds / 60.0,
+            self.limit_seconds.map_or(f64::INFINITY, |s| s / 60.0)
+        );
+    }
+
     /// Spent so far, this session included.
     pub fn spent(&self) -> Spent {
         Spent {

@@ -694,14 +694,7 @@ impl<E: Env + 'static> Trainer<E> {
 /// missing or damaged: the checkpoint a run resumes from with a refilled
 /// buffer ([`Trainer::resume_refilling`]).
 pub fn verify_trainer_checkpoint_but_buffer(dir: &Path) -> Result<u64> {
-    let meta = read_trainer_meta(dir)?;
-    let agent = read_agent_meta(dir)?;
-    for (name, want) in meta.files.iter().chain(&agent.files) {
-        if name != REPLAY {
-            read_verified(&dir.join(name), want)?;
-        }
-    }
-    Ok(meta.state.env_steps)
+    verify_checkpoint_files(dir, false)
 }
 
 /// Checks that `dir` is a complete trainer checkpoint a run can resume
@@ -710,10 +703,18 @@ pub fn verify_trainer_checkpoint_but_buffer(dir: &Path) -> Result<u64> {
 /// lists is present with the SHA-256 it recorded. Returns the env step the
 /// checkpoint was saved at; the error names the first file that fails.
 pub fn verify_trainer_checkpoint(dir: &Path) -> Result<u64> {
+    verify_checkpoint_files(dir, true)
+}
+
+/// Both verifications: every file `trainer.json` and `agent.json` list,
+/// the replay buffer too where `with_buffer`; the checkpoint's env step.
+fn verify_checkpoint_files(dir: &Path, with_buffer: bool) -> Result<u64> {
     let meta = read_trainer_meta(dir)?;
     let agent = read_agent_meta(dir)?;
     for (name, want) in meta.files.iter().chain(&agent.files) {
-        read_verified(&dir.join(name), want)?;
+        if with_buffer || name != REPLAY {
+            read_verified(&dir.join(name), want)?;
+        }
     }
     Ok(meta.state.env_steps)
 }

@@ -29,7 +29,7 @@ use robocraft_env::vector::VectorEnv;
 use crate::algorithm::ppo::{PpoAgent, PpoConfig};
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
-use crate::run::budget::{CpuMeter, Spent};
+use crate::run::budget::CpuMeter;
 use crate::run::episode_log::{EpisodeLog, by_design};
 use crate::run::ppo_checkpoint::{save_ppo_agent, verify_ppo_checkpoint};
 use crate::run::ppo_trainer::PpoTrainer;
@@ -295,14 +295,10 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
     let (start, start_steps) = (Instant::now(), trainer.env_steps());
     let mut last_line = Instant::now();
     let ckpt_root = run_dir.join("checkpoints");
-    let meter = CpuMeter::start(
-        resume
-            .as_ref()
-            .map(|p| Spent::load(&p.dir))
-            .transpose()?
-            .unwrap_or_default(),
+    let meter = CpuMeter::resuming(
+        resume.as_ref().map(|p| p.dir.as_path()),
         config.cpu_budget_minutes,
-    );
+    )?;
     let mut out_of_budget = meter.exhausted();
     while trainer.env_steps() < config.total_steps && !out_of_budget {
         let before = trainer.env_steps();
@@ -356,13 +352,7 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
     let spent = meter.spent();
     let stopped_by_budget = trainer.env_steps() < config.total_steps;
     if stopped_by_budget {
-        eprintln!(
-            "stopped at env step {} of {}: the run has spent its CPU budget ({:.1} CPU minutes); \
-             raise cpu_budget_minutes (--cpu-budget) to carry on from here",
-            trainer.env_steps(),
-            config.total_steps,
-            spent.cpu_seconds / 60.0,
-        );
+        meter.note_stop(trainer.env_steps(), config.total_steps);
     }
     let state = trainer.state().clone();
     let updates = trainer.agent().n_updates();

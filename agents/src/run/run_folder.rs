@@ -656,14 +656,7 @@ pub fn train_with(
     // a plain line every half minute takes its place.
     let plain = progress && bar.is_hidden();
     let mut last_line = Instant::now();
-    let meter = CpuMeter::start(
-        resume_from
-            .as_deref()
-            .map(Spent::load)
-            .transpose()?
-            .unwrap_or_default(),
-        config.cpu_budget_minutes,
-    );
+    let meter = CpuMeter::resuming(resume_from.as_deref(), config.cpu_budget_minutes)?;
     let mut out_of_budget = meter.exhausted();
     while trainer.env_steps() < config.total_steps && !out_of_budget {
         let next_ckpt =
@@ -741,14 +734,7 @@ pub fn train_with(
     let spent = meter.spent();
     let stopped_by_budget = trainer.env_steps() < config.total_steps;
     if stopped_by_budget {
-        eprintln!(
-            "stopped at env step {} of {}: the run has spent its CPU budget ({:.1} of {} CPU minutes); \
-             raise cpu_budget_minutes (--cpu-budget) to carry on from here",
-            trainer.env_steps(),
-            config.total_steps,
-            spent.cpu_seconds / 60.0,
-            config.cpu_budget_minutes.unwrap_or(f64::INFINITY)
-        );
+        meter.note_stop(trainer.env_steps(), config.total_steps);
     }
     let totals = TrainerTotals {
         spent,
