@@ -34,6 +34,8 @@ enum Command {
     Eval(commands::eval::Args),
     /// Distil any actor into our agent's architecture (DAgger).
     Distill(commands::distill::Args),
+    /// Refit a policy's critics to its own episodes, its actor frozen (before finetuning it).
+    RefitCritics(commands::refit_critics::Args),
     /// Rank candidate checkpoints on held-out fall sets (choosing the one to ship).
     Select(commands::select::Args),
     /// Average several checkpoints' networks into one (weight averaging).
@@ -119,6 +121,7 @@ fn main() {
         },
         Command::Eval(a) => commands::eval::run(a),
         Command::Distill(a) => commands::distill::run(a),
+        Command::RefitCritics(a) => commands::refit_critics::run(a),
         Command::Select(a) => commands::select::run(a),
         Command::Average(a) => commands::average::run(a),
         Command::Export(a) => commands::export::run(a),

@@ -14,6 +14,7 @@ pub mod import_policy;
 pub mod morph;
 pub mod observation;
 pub(crate) mod overwrite;
+pub mod refit_critics;
 pub mod render;
 pub mod report;
 pub mod report_media;

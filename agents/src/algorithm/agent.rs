@@ -296,6 +296,11 @@ impl Agent {
         self.state.actor_opt.config.lr = actor_lr;
     }
 
+    /// The actor's Adam learning rate.
+    pub fn actor_lr(&self) -> f32 {
+        self.state.actor_opt.config.lr
+    }
+
     /// Observation width.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim

@@ -45,12 +45,12 @@ use crate::algorithm::replay::{Batch, ReplayBuffer};
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
 use crate::run::checkpoint;
+use crate::run::critic_refit::{CriticRefit, refit_critics};
 use crate::run::limits;
 use crate::run::policy_checkpoint::load_policy;
 use crate::run::run_folder::RobotEval;
 use crate::run::task_check::fall_recovery_observation;
 use crate::run::tensorboard::EventWriter;
-use crate::run::trainer::{Trainer, TrainerConfig};
 use robocraft_env::fall_recovery::{
     FallCache, FallRecoveryConfig, FallRecoveryEnv, ObservationConvention,
 };
@@ -542,18 +542,13 @@ pub fn distill(config: &DistillConfig, dir: &Path, progress: bool) -> Result<Dis
 
     // Critic warm-up with the actor frozen, on the student's own episodes.
     if config.critic_warmup_steps > 0 {
-        let venv = VectorEnv::fall_recovery(&pool, &env_config, n_envs, 0)?;
-        let trainer_config = TrainerConfig {
-            buffer_size: (config.critic_warmup_steps as usize).max(1024),
-            learning_starts: (config.critic_warmup_steps / 4).max(1),
-            random_warmup: false,
+        let refit = CriticRefit {
+            envs: n_envs,
             seed: config.seed,
-            ..TrainerConfig::default()
+            report_every: config.critic_warmup_steps,
+            ..CriticRefit::new(config.critic_warmup_steps)
         };
-        student.set_actor_frozen(true);
-        Trainer::new(&mut student, venv, trainer_config)?
-            .run_steps(config.critic_warmup_steps, &mut |_| {})?;
-        student.set_actor_frozen(false);
+        refit_critics(&mut student, &pool, &env_config, &refit)?;
     }
     let final_dir = dir.join("final");
     checkpoint::save_agent(&student, &final_dir)?;

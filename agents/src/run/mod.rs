@@ -16,7 +16,8 @@
 //! - checkpoints with exact resume (`checkpoint.rs`) and the check of a
 //!   checkpoint against the task it is run on ([`resolve_observation`],
 //!   `task_check.rs`); weight averaging ([`average_checkpoints`]);
-//! - DAgger distillation ([`distill`]); `episodes.csv` (`episode_log.rs`);
+//! - DAgger distillation ([`distill`]); critics refitted to a frozen
+//!   actor before a finetuning ([`refit_critics`], `critic_refit.rs`); `episodes.csv` (`episode_log.rs`);
 //!   TensorBoard ([`tensorboard`]) with the critics' value range beside
 //!   their mean Q ([`value_bound`]);
 //! - [`limits`]: the largest counts a user may give, and a buffer's memory
@@ -27,6 +28,7 @@
 pub(crate) mod averaging;
 pub(crate) mod budget;
 pub(crate) mod checkpoint;
+pub(crate) mod critic_refit;
 pub(crate) mod distill;
 pub(crate) mod episode_log;
 pub(crate) mod evaluation;
@@ -51,6 +53,7 @@ pub use checkpoint::{
     read_agent_meta, save_agent, save_agent_weights, save_dataset, verify_trainer_checkpoint,
     verify_trainer_checkpoint_but_buffer,
 };
+pub use critic_refit::{CriticRefit, RefitPoint, RefitSummary, refit_critics};
 pub use distill::{DistillConfig, DistillSummary, distill};
 pub use episode_log::{DesignRollouts, EpisodeLog, HEADER as EPISODES_CSV_HEADER, by_design};
 pub use evaluation::{
