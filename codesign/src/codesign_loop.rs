@@ -60,7 +60,7 @@ use robocraft_agents::run::tensorboard::{EventWriter, ScalarSink, SharedWriter};
 pub enum RunError {
     /// Bad configuration.
     #[error(transparent)]
-    Config(#[from] crate::config::ConfigError),
+    Config(#[from] crate::config_error::ConfigError),
     /// The env or the design space failed.
     #[error(transparent)]
     Env(#[from] robocraft_env::EnvError),

@@ -1,38 +1,16 @@
-//! Settings of a co-design run. They start from a preset (`preset.rs`,
-//! the paper's values with its differences); a config file (TOML)
-//! overrides any subset of them.
+//! Settings of a co-design run. They start from a preset: the paper's
+//! values here, with the differences that `preset.rs` lists for the preset
+//! laid over them; a config file (TOML) overrides any subset of them.
 
 use std::path::{Path, PathBuf};
 
 use robocraft_env::fall_recovery::FallRecoveryConfig;
 use serde::{Deserialize, Serialize};
 
+use crate::config_error::ConfigError;
 use crate::finetune::FinetuneConfig;
-use crate::preset::Preset;
+use crate::preset::{Preset, SmallPreset};
 use crate::search::{CodesignBudget, SearcherConfig, SearcherKind};
-
-/// Errors of configuration.
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    /// A value outside its allowed range.
-    #[error("co-design setting '{name}' = {value} is invalid: {allowed}")]
-    Invalid {
-        /// The setting.
-        name: String,
-        /// Its value.
-        value: String,
-        /// What is allowed.
-        allowed: String,
-    },
-    /// A config file that does not parse.
-    #[error("{path}: {message}")]
-    File {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        message: String,
-    },
-}
 
 /// Every setting of a co-design run (names as in Algorithm 1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -91,9 +69,26 @@ pub struct CodesignConfig {
 }
 
 impl CodesignConfig {
+    /// The preset's values for `robot` and `searcher`: the paper's, with
+    /// the preset's differences laid over them (see [`crate::PRESETS`]).
+    ///
+    /// The small presets scale the searchers' budgets to their samples
+    /// per iteration, N_r × N_s, so that each searcher searches within the
+    /// run: the evolutionary population is one iteration's samples, the RL
+    /// searcher's warm-up no more than that, CMA-ES's λ = N_s. The paper
+    /// preset keeps the paper's values.
+    pub fn preset(preset: Preset, robot: &str, searcher: SearcherKind) -> Self {
+        let mut c = Self::paper(robot, searcher);
+        c.preset = preset;
+        if let Some(small) = &preset.spec().small {
+            c.lay_small_preset(small);
+        }
+        c
+    }
+
     /// The paper's values for `robot` and `searcher`: what every preset
-    /// lays its differences over (`preset.rs`).
-    pub(crate) fn paper(robot: &str, searcher: SearcherKind) -> Self {
+    /// lays its differences over.
+    fn paper(robot: &str, searcher: SearcherKind) -> Self {
         Self {
             robot: robot.into(),
             searcher,
@@ -117,8 +112,29 @@ impl CodesignConfig {
         }
     }
 
+    /// Lays a small preset over the paper's values: its sizes, and what
+    /// both small presets share ([`SmallPreset`]). The finetuning runs
+    /// `finetune_steps` env steps an iteration ([`SmallPreset::finetune`]),
+    /// and the searchers' budgets are fitted to the run's N_r × N_s samples
+    /// an iteration, so that each searcher searches within it.
+    fn lay_small_preset(&mut self, p: &SmallPreset) {
+        self.iterations = p.iterations;
+        self.rounds = p.rounds;
+        self.samples = p.samples;
+        self.buffer_size = p.buffer_size;
+        self.eval_episodes = p.eval_episodes;
+        self.final_episodes = p.final_episodes;
+        self.include_initial = true;
+        self.select_episodes = p.select_episodes;
+        self.select_z = SmallPreset::SELECT_Z;
+        self.envs = p.envs;
+        self.finetune = p.finetune();
+        self.env.episode_seconds = SmallPreset::EPISODE_SECONDS;
+        self.scale_searchers();
+    }
+
     /// Fits the searchers' budgets to N_r × N_s samples per iteration (see [`Self::preset`]).
-    pub(crate) fn scale_searchers(&mut self) {
+    fn scale_searchers(&mut self) {
         let budget = CodesignBudget {
             per_iteration: self.rounds * self.samples,
             per_round: self.samples,

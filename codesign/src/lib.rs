@@ -5,8 +5,9 @@
 //! | file | what it is | its face |
 //! |---|---|---|
 //! | `codesign_loop.rs` | Algorithm 1 as a resumable run folder | [`CodesignRun`], [`RunPaths`] |
-//! | `config.rs` | every setting of a run, its checks and its config file | [`CodesignConfig`] |
-//! | `preset.rs` | the presets by name (`quick`, `medium`, `paper`): the paper's values and each one's differences | [`Preset`], [`PRESETS`] |
+//! | `config.rs` | every setting of a run, its checks and its config file; lays a preset over the paper's values | [`CodesignConfig`] |
+//! | `config_error.rs` | the error of a setting or a config file | [`ConfigError`] |
+//! | `preset.rs` | the presets by name (`quick`, `medium`, `paper`): each one's differences from the paper's values, as data | [`Preset`], [`PRESETS`] |
 //! | `finetune.rs` | the per-iteration policy update and its acceptance rule | [`FinetuneConfig`], [`Accept`] |
 //! | `falls.rs` | which falls each score is measured on (search, guard, held-out) | [`FallSet`] |
 //! | `paired.rs` | paired tests on the same falls: the guard's and the selection's rule | (internal) |
@@ -16,6 +17,7 @@
 //! | `decomposition.rs`, `result.rs`, [`report`] | RQ1-RQ3 figures of finished runs | [`Decomposition`], [`RunResult`] |
 mod codesign_loop;
 mod config;
+mod config_error;
 mod controller;
 mod decomposition;
 mod falls;
@@ -29,7 +31,8 @@ mod result;
 pub mod search;
 
 pub use codesign_loop::{CodesignRun, Event, Result, RunError, RunPaths};
-pub use config::{CodesignConfig, ConfigError, parse_run_config};
+pub use config::{CodesignConfig, parse_run_config};
+pub use config_error::ConfigError;
 pub use controller::{Controller, ControllerError, ControllerLoader, FinetuneStats};
 pub use decomposition::{Decomposition, FourEvaluations, rq3_ratio};
 pub use falls::FallSet;

@@ -1,21 +1,21 @@
 //! The presets by name: the one list ([`PRESETS`]) that the CLI's
 //! `--preset` help, grid files, run configs and their error messages read.
 //!
-//! A preset is the paper's settings with its differences laid over them
-//! ([`PresetSpec::differences`]). The two small presets differ from each
-//! other only in their sizes ([`SmallPreset`]); what they share (the
-//! finetuning chosen by the experiment in `docs/notebook/finetuning.md`,
-//! the selection margin, the 5 s episodes, the searchers' budgets fitted
-//! to the run) is written once, in [`SmallPreset::apply`]. A new preset is
-//! one entry of [`PRESETS`].
+//! A preset is the paper's settings with its differences laid over them;
+//! this file holds the differences as data, and
+//! [`crate::CodesignConfig::preset`] lays them over the paper's values. The
+//! two small presets differ from each other only in their sizes
+//! ([`SmallPreset`]); what they share (the finetuning chosen by the
+//! experiment in `docs/notebook/finetuning.md`, the selection margin, the
+//! 5 s episodes) is written once, in [`SmallPreset`]'s constants and
+//! [`SmallPreset::finetune`]. A new preset is one entry of [`PRESETS`].
 
 use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use crate::config::{CodesignConfig, ConfigError};
+use crate::config_error::ConfigError;
 use crate::finetune::{Accept, FinetuneConfig};
-use crate::search::SearcherKind;
 
 /// One preset as the registry knows it.
 pub struct PresetSpec {
@@ -23,8 +23,9 @@ pub struct PresetSpec {
     pub name: &'static str,
     /// One line on what it is for, for `--help`.
     pub about: &'static str,
-    /// Lays the preset's differences over the paper's values.
-    pub differences: fn(&mut CodesignConfig),
+    /// Its differences from the paper's values: a small preset's sizes
+    /// (`None`: the paper's settings themselves).
+    pub(crate) small: Option<SmallPreset>,
 }
 
 /// Every preset, smallest first.
@@ -32,17 +33,17 @@ pub const PRESETS: &[PresetSpec] = &[
     PresetSpec {
         name: "quick",
         about: "under 5 minutes on two cores after the build: the demo and the tests",
-        differences: |c| QUICK_SIZES.apply(c),
+        small: Some(QUICK_SIZES),
     },
     PresetSpec {
         name: "medium",
         about: "the smallest run worth reading (bez1 with evo: 26 min on two quiet cores)",
-        differences: |c| MEDIUM_SIZES.apply(c),
+        small: Some(MEDIUM_SIZES),
     },
     PresetSpec {
         name: "paper",
         about: "the paper's settings: N_i = 100, N_r = 3, N_s = 10, K = 5, 1e5 finetuning steps",
-        differences: |_| {},
+        small: None,
     },
 ];
 
@@ -134,13 +135,6 @@ impl<'de> Deserialize<'de> for Preset {
     }
 }
 
-/// The small presets' `select_z`: the guard's `guard_z`, so that ψN and
-/// πN are held to the same standard of evidence. It needs many selection
-/// falls (96 in `quick`, 160 in `medium`): the paired gains' standard error
-/// is 3-7 points on 40 falls, as large as the gains the search finds
-/// (`docs/notebook/finetuning.md` § The selection with a margin).
-const SELECT_Z: f64 = 1.5;
-
 /// The small presets' finetuning exploration, log σ = −2 (σ ≈ 0.14 before
 /// the tanh), and entropy coefficient, α = 0.01 against a reward of order
 /// 0.3 a step: the shipped policy's own σ and α were never trained, and
@@ -161,20 +155,20 @@ const ANCHOR: f64 = 3.0;
 /// What sets one small preset apart from the other: its sizes (Algorithm
 /// 1's N_i, N_r, N_s, K and the falls of each evaluation) and its
 /// finetuning's length.
-struct SmallPreset {
-    iterations: usize,
-    rounds: usize,
-    samples: usize,
-    buffer_size: usize,
-    eval_episodes: usize,
-    final_episodes: usize,
-    select_episodes: usize,
-    envs: usize,
+pub(crate) struct SmallPreset {
+    pub(crate) iterations: usize,
+    pub(crate) rounds: usize,
+    pub(crate) samples: usize,
+    pub(crate) buffer_size: usize,
+    pub(crate) eval_episodes: usize,
+    pub(crate) final_episodes: usize,
+    pub(crate) select_episodes: usize,
+    pub(crate) envs: usize,
     /// Finetuning env steps an iteration, and the replay's size.
-    finetune_steps: u64,
-    critic_warmup: u64,
-    learning_starts: u64,
-    guard_episodes: usize,
+    pub(crate) finetune_steps: u64,
+    pub(crate) critic_warmup: u64,
+    pub(crate) learning_starts: u64,
+    pub(crate) guard_episodes: usize,
 }
 
 const QUICK_SIZES: SmallPreset = SmallPreset {
@@ -208,28 +202,25 @@ const MEDIUM_SIZES: SmallPreset = SmallPreset {
 };
 
 impl SmallPreset {
-    /// Lays a small preset over the paper's values: its sizes, and what
-    /// both small presets share. The finetuning runs `finetune_steps` env
-    /// steps an iteration with a replay of the same size, the critics
-    /// warmed up for `critic_warmup` updates after `learning_starts` steps,
-    /// and a guard of `guard_episodes` falls; the rest is what the
-    /// experiment in `docs/notebook/finetuning.md` chose for both (a slow
+    /// The small presets' `select_z`: the guard's `guard_z`, so that ψN and
+    /// πN are held to the same standard of evidence. It needs many selection
+    /// falls (96 in `quick`, 160 in `medium`): the paired gains' standard error
+    /// is 3-7 points on 40 falls, as large as the gains the search finds
+    /// (`docs/notebook/finetuning.md` § The selection with a margin).
+    pub(crate) const SELECT_Z: f64 = 1.5;
+
+    /// The small presets' episode length (s).
+    pub(crate) const EPISODE_SECONDS: f64 = 5.0;
+
+    /// A small preset's finetuning: `finetune_steps` env steps an
+    /// iteration with a replay of the same size, the critics warmed up for
+    /// `critic_warmup` updates after `learning_starts` steps, and a guard
+    /// of `guard_episodes` falls; the rest is what the experiment in
+    /// `docs/notebook/finetuning.md` chose for both small presets (a slow
     /// actor, frozen actor statistics, π_i kept unless the finetuned policy
-    /// scores higher, a set σ and α to explore from, an anchor to π_i). The
-    /// searchers' budgets are fitted to the run's N_r × N_s samples an
-    /// iteration, so that each searcher searches within it.
-    fn apply(&self, c: &mut CodesignConfig) {
-        c.iterations = self.iterations;
-        c.rounds = self.rounds;
-        c.samples = self.samples;
-        c.buffer_size = self.buffer_size;
-        c.eval_episodes = self.eval_episodes;
-        c.final_episodes = self.final_episodes;
-        c.include_initial = true;
-        c.select_episodes = self.select_episodes;
-        c.select_z = SELECT_Z;
-        c.envs = self.envs;
-        c.finetune = FinetuneConfig {
+    /// scores higher, a set σ and α to explore from, an anchor to π_i).
+    pub(crate) fn finetune(&self) -> FinetuneConfig {
+        FinetuneConfig {
             steps: self.finetune_steps,
             actor_lr: 1e-5,
             critic_lr: 1e-3,
@@ -246,25 +237,6 @@ impl SmallPreset {
             ent_coef: Some(ENT_COEF),
             anchor: Some(ANCHOR),
             ..FinetuneConfig::paper()
-        };
-        c.env.episode_seconds = 5.0;
-        c.scale_searchers();
-    }
-}
-
-impl CodesignConfig {
-    /// The preset's values for `robot` and `searcher`: the paper's, with
-    /// the preset's differences laid over them (see [`PRESETS`]).
-    ///
-    /// The small presets scale the searchers' budgets to their samples
-    /// per iteration, N_r × N_s, so that each searcher searches within the
-    /// run: the evolutionary population is one iteration's samples, the RL
-    /// searcher's warm-up no more than that, CMA-ES's λ = N_s. The paper
-    /// preset keeps the paper's values.
-    pub fn preset(preset: Preset, robot: &str, searcher: SearcherKind) -> Self {
-        let mut c = Self::paper(robot, searcher);
-        c.preset = preset;
-        (preset.0.differences)(&mut c);
-        c
+        }
     }
 }
