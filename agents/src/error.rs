@@ -103,6 +103,31 @@ impl AgentError {
         }
     }
 
+    /// The name of setting `field` in the config file, whose section sits
+    /// at `prefix` (`agent.lr`; `lr` for an empty prefix).
+    pub(crate) fn setting_name(prefix: &str, field: &str) -> String {
+        if prefix.is_empty() {
+            field.to_string()
+        } else {
+            format!("{prefix}.{field}")
+        }
+    }
+
+    /// Each `(name, widths)` must list at least one hidden layer width,
+    /// each in 1..=65536.
+    pub(crate) fn require_layer_widths(layers: &[(String, &[usize])]) -> Result<()> {
+        for (name, widths) in layers {
+            if widths.is_empty() || widths.iter().any(|&w| w == 0 || w > 65_536) {
+                return Err(AgentError::setting(
+                    name.as_str(),
+                    format!("{widths:?}"),
+                    "must list at least one layer width, each in 1..=65536",
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// An invalid setting.
     pub fn setting(
         name: impl Into<String>,

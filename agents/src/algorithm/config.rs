@@ -235,25 +235,11 @@ impl AgentConfig {
     /// Checks every value, naming the first bad one (`prefix` is where the
     /// settings sit in the config file, e.g. `agent`).
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        let name = |f: &str| {
-            if prefix.is_empty() {
-                f.to_string()
-            } else {
-                format!("{prefix}.{f}")
-            }
-        };
-        for (field, widths) in [
-            ("actor_hidden", &self.actor_hidden),
-            ("critic_hidden", &self.critic_hidden),
-        ] {
-            if widths.is_empty() || widths.iter().any(|&w| w == 0 || w > 65_536) {
-                return Err(AgentError::setting(
-                    name(field),
-                    format!("{widths:?}"),
-                    "must list at least one layer width, each in 1..=65536",
-                ));
-            }
-        }
+        let name = |f: &str| AgentError::setting_name(prefix, f);
+        AgentError::require_layer_widths(&[
+            (name("actor_hidden"), &self.actor_hidden),
+            (name("critic_hidden"), &self.critic_hidden),
+        ])?;
         if !(0.0..=1.0).contains(&self.gamma) {
             return Err(AgentError::setting(
                 name("gamma"),

@@ -75,6 +75,26 @@ impl EpisodeLog {
         }
         Ok(())
     }
+
+    /// Appends a stretch of training's finished episodes ([`Self::append`])
+    /// and hands `scalar` each design's fall-start mean return and get-up
+    /// rate at env step `at`, as `rollout/<robot>/ep_return` and
+    /// `rollout/<robot>/success` (see [`by_design`]).
+    pub fn record(
+        &mut self,
+        episodes: &[EpisodeStat],
+        at: u64,
+        mut scalar: impl FnMut(&str, u64, f64),
+    ) -> Result<()> {
+        self.append(episodes)?;
+        for d in by_design(episodes, &self.names) {
+            scalar(&format!("rollout/{}/ep_return", d.robot), at, d.mean_return);
+            if let Some(rate) = d.success_rate {
+                scalar(&format!("rollout/{}/success", d.robot), at, rate);
+            }
+        }
+        Ok(())
+    }
 }
 
 /// The design an episode ran on, where the env reported its pool position.

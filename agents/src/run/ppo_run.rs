@@ -24,18 +24,17 @@ use serde::{Deserialize, Serialize};
 
 use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig, episodes_batched};
 use robocraft_env::robots;
-use robocraft_env::vector::VectorEnv;
 
 use crate::algorithm::ppo::{PpoAgent, PpoConfig};
 use crate::algorithm::task::TaskRecord;
 use crate::error::{AgentError, Result};
 use crate::run::budget::CpuMeter;
-use crate::run::episode_log::{EpisodeLog, by_design};
+use crate::run::episode_log::EpisodeLog;
 use crate::run::ppo_checkpoint::{save_ppo_agent, verify_ppo_checkpoint};
 use crate::run::ppo_trainer::PpoTrainer;
 use crate::run::run_folder::{
-    CHECKPOINT_CONFIG, RobotEval, TrainSummary, differing_settings, find_resume_point,
-    require_robots, steps_bar,
+    CHECKPOINT_CONFIG, RobotEval, TrainSummary, differing_settings, find_resume_point, open_envs,
+    print_step_line, require_robots, steps_bar, write_checkpoint,
 };
 use crate::run::tensorboard::{self, EventWriter, SharedWriter};
 
@@ -252,16 +251,13 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
     if let Some(point) = &resume {
         eprintln!("{}", point.note);
     }
-    let mut env_config = config.env.clone();
-    if let Some(start) = &config.init_from {
-        crate::run::task_check::resolve_observation(
-            &mut env_config,
-            start,
-            config.allow_observation_mismatch,
-        )?;
-    }
-    let pool = robots::compile_pool(&config.robots)?;
-    let envs = VectorEnv::fall_recovery(&pool, &env_config, config.num_envs, config.env_threads)?;
+    let (env_config, pool, envs) = open_envs(
+        &config.env,
+        config.init_from.as_deref(),
+        config.allow_observation_mismatch,
+        &config.robots,
+        (config.num_envs, config.env_threads),
+    )?;
     let mut trainer = match &resume {
         Some(point) => PpoTrainer::resume(&point.dir, envs, None)?,
         None => {
@@ -314,38 +310,22 @@ pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Res
                 && (last_line.elapsed().as_secs_f64() > 30.0 || p.env_steps >= config.total_steps)
             {
                 last_line = Instant::now();
-                println!(
-                    "step {}/{}: {msg} ({:.0} s)",
-                    p.env_steps,
-                    config.total_steps,
-                    start.elapsed().as_secs_f64()
-                );
+                print_step_line(p.env_steps, config.total_steps, &msg, start);
             }
             bar.set_message(msg);
         })?;
         let episodes = trainer.take_episodes();
-        episode_log.append(&episodes)?;
         let at = trainer.env_steps();
-        for d in by_design(&episodes, &config.robots) {
-            trainer.log_scalar(&format!("rollout/{}/ep_return", d.robot), at, d.mean_return);
-            if let Some(rate) = d.success_rate {
-                trainer.log_scalar(&format!("rollout/{}/success", d.robot), at, rate);
-            }
-        }
+        episode_log.record(&episodes, at, |tag, step, v| {
+            trainer.log_scalar(tag, step, v)
+        })?;
         let crossed = at / config.checkpoint_every > before / config.checkpoint_every;
         // Read once: the checkpoint and the loop's end must agree.
         out_of_budget = meter.exhausted();
         if crossed || at >= config.total_steps || out_of_budget {
-            let name = format!("step_{at:010}");
-            let dir = ckpt_root.join(&name);
-            events.flush_now()?;
-            robocraft_fsutil::write_atomic(
-                dir.join(CHECKPOINT_CONFIG),
-                config.to_toml()?.as_bytes(),
-            )?;
-            trainer.save(&dir)?;
-            meter.spent().save(&dir)?;
-            robocraft_fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
+            write_checkpoint(&ckpt_root, at, &events, &config.to_toml()?, &meter, |dir| {
+                trainer.save(dir)
+            })?;
         }
     }
     bar.finish_and_clear();

@@ -30,6 +30,7 @@
 //! rate and carry on exactly where the previous stage stopped.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
@@ -40,11 +41,12 @@ use crate::algorithm::policy::PolicyHandle;
 use crate::error::{AgentError, Result};
 use crate::run::budget::{CpuMeter, Spent};
 use crate::run::checkpoint::{self, Restore};
-use crate::run::episode_log::{EpisodeLog, by_design};
+use crate::run::episode_log::EpisodeLog;
 use crate::run::evaluation::evaluate_on_robot;
 use crate::run::tensorboard::{self, EventWriter, SharedWriter};
 use crate::run::trainer::{Trainer, TrainerConfig};
-use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig};
+use robocraft_env::CompiledRobot;
+use robocraft_env::fall_recovery::{EvalSummary, FallRecoveryConfig, FallRecoveryEnv};
 use robocraft_env::robots;
 use robocraft_env::vector::VectorEnv;
 
@@ -246,6 +248,63 @@ pub(crate) fn steps_bar(total: u64, done: u64, progress: bool) -> Result<indicat
     );
     bar.set_position(done);
     Ok(bar)
+}
+
+/// The line that takes the hidden progress bar's place (output redirected
+/// to a log, CI, a cluster job): where the run stands, and for how long it
+/// has run this session.
+pub(crate) fn print_step_line(env_steps: u64, total_steps: u64, msg: &str, start: Instant) {
+    println!(
+        "step {env_steps}/{total_steps}: {msg} ({:.0} s)",
+        start.elapsed().as_secs_f64()
+    );
+}
+
+/// The task a run trains on and its vector env: `env`, observing as the
+/// checkpoint the run starts from (`start`) was trained to unless
+/// `allow_mismatch` lets the config say otherwise, over the compiled
+/// `robots` (`(num_envs, env_threads)`: envs and worker threads).
+pub(crate) fn open_envs(
+    env: &FallRecoveryConfig,
+    start: Option<&Path>,
+    allow_mismatch: bool,
+    robots: &[String],
+    (num_envs, env_threads): (usize, usize),
+) -> Result<(
+    FallRecoveryConfig,
+    Vec<Arc<CompiledRobot>>,
+    VectorEnv<FallRecoveryEnv>,
+)> {
+    let mut env_config = env.clone();
+    if let Some(start) = start {
+        crate::run::task_check::resolve_observation(&mut env_config, start, allow_mismatch)?;
+    }
+    let pool = robots::compile_pool(robots)?;
+    let envs = VectorEnv::fall_recovery(&pool, &env_config, num_envs, env_threads)?;
+    Ok((env_config, pool, envs))
+}
+
+/// Writes checkpoint `step_<at>` under `ckpt_root` and names it in
+/// `latest`: the events first, so that every scalar up to this step is on
+/// disk before the checkpoint a resume starts after exists; then the run's
+/// config (`config_toml`), the trainer's files (`save`) and the CPU time
+/// spent so far. Returns the checkpoint's folder.
+pub(crate) fn write_checkpoint(
+    ckpt_root: &Path,
+    at: u64,
+    events: &SharedWriter,
+    config_toml: &str,
+    meter: &CpuMeter,
+    save: impl FnOnce(&Path) -> Result<()>,
+) -> Result<PathBuf> {
+    let name = format!("step_{at:010}");
+    let dir = ckpt_root.join(&name);
+    events.flush_now()?;
+    robocraft_fsutil::write_atomic(dir.join(CHECKPOINT_CONFIG), config_toml.as_bytes())?;
+    save(&dir)?;
+    meter.spent().save(&dir)?;
+    robocraft_fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
+    Ok(dir)
 }
 
 /// The checkpoint a run folder resumes from, and how it was chosen.
@@ -588,16 +647,17 @@ pub fn train_with(
 
     // A run from a checkpoint observes as the checkpoint was trained to,
     // unless the config says otherwise (and may).
-    let mut env_config = config.env.clone();
-    if let Some(start) = config.init_from.as_ref().or(config.continue_from.as_ref()) {
-        crate::run::task_check::resolve_observation(
-            &mut env_config,
-            start,
-            config.allow_observation_mismatch,
-        )?;
-    }
-    let pool = robots::compile_pool(&config.robots)?;
-    let envs = VectorEnv::fall_recovery(&pool, &env_config, config.num_envs, config.env_threads)?;
+    let (env_config, pool, envs) = open_envs(
+        &config.env,
+        config
+            .init_from
+            .as_ref()
+            .or(config.continue_from.as_ref())
+            .map(PathBuf::as_path),
+        config.allow_observation_mismatch,
+        &config.robots,
+        (config.num_envs, config.env_threads),
+    )?;
     let mut trainer = match (&resume_from, &config.continue_from) {
         (Some(dir), _) => match refill {
             Some(steps) => Trainer::resume_refilling(dir, envs, Some(config.agent.threads), steps)?,
@@ -686,40 +746,23 @@ pub fn train_with(
                 let done = p.env_steps >= config.total_steps;
                 if plain && (last_line.elapsed().as_secs_f64() > 30.0 || done) {
                     last_line = Instant::now();
-                    println!(
-                        "step {}/{}: {msg} ({:.0} s)",
-                        p.env_steps,
-                        config.total_steps,
-                        start.elapsed().as_secs_f64()
-                    );
+                    print_step_line(p.env_steps, config.total_steps, &msg, start);
                 }
                 bar.set_message(msg);
             }
         })?;
         let episodes = trainer.take_episodes();
-        episode_log.append(&episodes)?;
         let at = trainer.env_steps();
-        for d in by_design(&episodes, &config.robots) {
-            trainer.log_scalar(&format!("rollout/{}/ep_return", d.robot), at, d.mean_return);
-            if let Some(rate) = d.success_rate {
-                trainer.log_scalar(&format!("rollout/{}/success", d.robot), at, rate);
-            }
-        }
+        episode_log.record(&episodes, at, |tag, step, v| {
+            trainer.log_scalar(tag, step, v)
+        })?;
         // Read once: the checkpoint and the loop's end must agree.
         out_of_budget = meter.exhausted();
         if at % config.checkpoint_every == 0 || at >= config.total_steps || out_of_budget {
-            let name = format!("step_{at:010}");
-            let dir = ckpt_root.join(&name);
-            // Every scalar up to this step is on disk before the checkpoint
-            // that a resume starts after exists.
-            events.flush_now()?;
-            robocraft_fsutil::write_atomic(
-                dir.join(CHECKPOINT_CONFIG),
-                config.to_toml()?.as_bytes(),
-            )?;
-            trainer.save(&dir, true)?;
-            meter.spent().save(&dir)?;
-            robocraft_fsutil::write_atomic(ckpt_root.join("latest"), name.as_bytes())?;
+            let dir =
+                write_checkpoint(&ckpt_root, at, &events, &config.to_toml()?, &meter, |dir| {
+                    trainer.save(dir, true)
+                })?;
             // Older checkpoints keep their networks but not the (large) resume state.
             if let Some(prev) = previous_full.replace(dir.clone())
                 && prev != dir

@@ -90,13 +90,7 @@ impl Default for TrainerConfig {
 impl TrainerConfig {
     /// Checks the values (`prefix` is their place in the config file).
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        let name = |f: &str| {
-            if prefix.is_empty() {
-                f.to_string()
-            } else {
-                format!("{prefix}.{f}")
-            }
-        };
+        let name = |f: &str| AgentError::setting_name(prefix, f);
         crate::run::limits::require_in_range(&[(
             &name("buffer_size"),
             self.buffer_size as u64,

@@ -109,13 +109,7 @@ impl PpoConfig {
     /// Checks every value, naming the first bad one with its allowed range
     /// (`prefix`: where the settings sit in the config file, e.g. `ppo`).
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        let name = |f: &str| {
-            if prefix.is_empty() {
-                f.to_string()
-            } else {
-                format!("{prefix}.{f}")
-            }
-        };
+        let name = |f: &str| AgentError::setting_name(prefix, f);
         for (field, v, max) in [
             ("n_steps", self.n_steps, 1 << 20),
             ("batch_size", self.batch_size, 1 << 20),
@@ -169,18 +163,10 @@ impl PpoConfig {
                 "must be in [-20, 2] (the clip of log σ)",
             ));
         }
-        for (field, widths) in [
-            ("actor_hidden", &self.actor_hidden),
-            ("value_hidden", &self.value_hidden),
-        ] {
-            if widths.is_empty() || widths.iter().any(|&w| w == 0 || w > 65_536) {
-                return Err(AgentError::setting(
-                    name(field),
-                    format!("{widths:?}"),
-                    "must list at least one layer width, each in 1..=65536",
-                ));
-            }
-        }
+        AgentError::require_layer_widths(&[
+            (name("actor_hidden"), &self.actor_hidden),
+            (name("value_hidden"), &self.value_hidden),
+        ])?;
         Ok(())
     }
 
