@@ -5,6 +5,7 @@ pub mod average;
 pub mod bench;
 pub mod codesign;
 pub mod demo;
+pub mod design_args;
 pub mod distill;
 pub mod eval;
 pub mod export;

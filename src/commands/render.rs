@@ -18,18 +18,14 @@ use robocraft_env::standing::standing_data;
 use robocraft_env::{CompiledRobot, RobotProfile, robots};
 use robocraft_render::{Quality, Scene, SceneOptions, View};
 
+use super::design_args::{DesignArgs, SizeArgs};
+
 /// Arguments of `robocraft render`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The robot: a bundled name, `uhg:<name>` for a reference model, or a profile TOML.
-    #[arg(long)]
-    pub robot: String,
-    /// Draw this morphology of the robot (an MJCF written by `robocraft morph` or a run).
-    #[arg(long, conflicts_with = "run")]
-    pub morphology: Option<PathBuf>,
-    /// Draw the best design of this co-design run folder (its `best.xml`).
-    #[arg(long)]
-    pub run: Option<PathBuf>,
+    /// The design to draw.
+    #[command(flatten)]
+    pub design: DesignArgs,
     /// The pose: `standing`, or `fall:SEED:N` (the fall episode N of
     /// `robocraft eval --seed SEED` starts from).
     #[arg(long, default_value = "standing")]
@@ -42,12 +38,9 @@ pub struct Args {
     /// range highlighted and named under the picture.
     #[arg(long)]
     pub compare: bool,
-    /// Width of each view (pixels).
-    #[arg(long, default_value_t = 640)]
-    pub width: u32,
-    /// Height of each view (pixels).
-    #[arg(long, default_value_t = 480)]
-    pub height: u32,
+    /// The size of each view.
+    #[command(flatten)]
+    pub size: SizeArgs,
     /// The PNG file to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -337,19 +330,6 @@ pub fn run_changes(run: &Path) -> anyhow::Result<DesignChanges> {
     Ok(DesignChanges::of(&result.parameters, Some(&space)))
 }
 
-/// The best design's MJCF of a co-design run folder.
-pub fn run_best(run: &Path) -> anyhow::Result<PathBuf> {
-    let best = run.join("best.xml");
-    if !best.is_file() {
-        anyhow::bail!(
-            "--run {}: no best.xml (not a co-design run folder, or the run has not finished: `robocraft codesign --resume {}`)",
-            run.display(),
-            run.display()
-        );
-    }
-    Ok(best)
-}
-
 fn check_out(out: &Path) -> anyhow::Result<()> {
     let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("");
     if !ext.eq_ignore_ascii_case("png") {
@@ -365,11 +345,7 @@ fn check_out(out: &Path) -> anyhow::Result<()> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     check_out(&args.out)?;
     let views = parse_views(&args.view)?;
-    let mjcf = match (&args.morphology, &args.run) {
-        (Some(m), _) => Some(m.clone()),
-        (None, Some(r)) => Some(run_best(r)?),
-        (None, None) => None,
-    };
+    let mjcf = args.design.mjcf()?;
     let started = std::time::Instant::now();
     let img = if args.compare {
         let Some(mjcf) = &mjcf else {
@@ -377,21 +353,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 "--compare draws the initial design next to another: give --morphology FILE or --run DIR"
             );
         };
-        let initial = Design::load(&args.robot, None)?;
-        let other = Design::load(&args.robot, Some(mjcf))?;
-        let changes = args.run.as_deref().map(run_changes).transpose()?;
+        let initial = Design::load(&args.design.robot, None)?;
+        let other = Design::load(&args.design.robot, Some(mjcf))?;
+        let changes = args.design.run.as_deref().map(run_changes).transpose()?;
         compare_picture(
             &initial,
             &other,
             &args.pose,
             &views,
-            (args.width, args.height),
+            (args.size.width, args.size.height),
             changes.as_ref(),
         )?
         .0
     } else {
-        let design = Design::load(&args.robot, mjcf.as_deref())?;
-        let mut scene = design.scene(args.width, args.height, Vec::new(), Quality::Still, None)?;
+        let design = Design::load(&args.design.robot, mjcf.as_deref())?;
+        let mut scene = design.scene(
+            args.size.width,
+            args.size.height,
+            Vec::new(),
+            Quality::Still,
+            None,
+        )?;
         scene.set_qpos(&pose_qpos(&design.robot, &args.pose)?)?;
         robocraft_render::stills(&mut scene, &views)?
     };

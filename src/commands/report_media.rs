@@ -113,7 +113,7 @@ fn one_run(index: usize, run: &Path, out: &Path) -> anyhow::Result<String> {
     let searcher = result.searcher.clone();
     let name = format!("run{}_{}_{}", index + 1, slug(&robot), slug(&searcher));
     let initial = Design::load(&robot, None)?;
-    let best = Design::load(&robot, Some(&super::render::run_best(run)?))?;
+    let best = Design::load(&robot, Some(&super::design_args::run_best(run)?))?;
     let changes = run_changes(run)?;
     let (compare, caption) = compare_picture(
         &initial,

@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use robocraft_agents::TrainConfig;
-use robocraft_agents::run::{TrainOptions, train_with};
+use robocraft_agents::run::{TrainOptions, TrainSummary, train_with};
 use robocraft_agents::{AlgorithmSpec, Backend, DeviceKind, Trains};
 
 /// Arguments of `robocraft train`.
@@ -132,8 +132,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let summary = train_with(&config, &args.out, &options)?;
     crate::machine::record_session_or_warn(&summary.run_dir, "train", config.agent.threads);
+    print_trained(&summary, "trained", "updates");
+    Ok(())
+}
+
+/// What a training session did (`trained`: how the line starts, `updates`:
+/// what the algorithm calls its gradient steps), where the final
+/// checkpoint is, and the final evaluation on each robot.
+pub(super) fn print_trained(summary: &TrainSummary, trained: &str, updates: &str) {
     println!(
-        "trained {} env steps ({} updates, {:.0} steps/s this session, {:.3} CPU hours in all) into {}",
+        "{trained} {} env steps ({} {updates}, {:.0} steps/s this session, {:.3} CPU hours in all) into {}",
         summary.env_steps,
         summary.updates,
         summary.steps_per_second,
@@ -144,5 +152,4 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for r in &summary.eval {
         super::rollout::print_summary(&format!("evaluation on {}", r.robot), &r.summary);
     }
-    Ok(())
 }

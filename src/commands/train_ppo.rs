@@ -4,7 +4,7 @@
 
 use robocraft_agents::run::{PpoTrainConfig, train_ppo};
 
-use super::train::Args;
+use super::train::{Args, print_trained};
 
 /// Whether `args` ask for PPO: `--algorithm ppo`, or no `--algorithm` and
 /// a config file with a `[ppo]` section.
@@ -75,17 +75,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .apply_to_run(&mut config.env, &mut config.allow_observation_mismatch);
     let summary = train_ppo(&config, &args.out, true)?;
     crate::machine::record_session_or_warn(&summary.run_dir, "train (ppo)", config.env_threads);
-    println!(
-        "trained PPO for {} env steps ({} gradient steps, {:.0} steps/s this session, {:.3} CPU hours in all) into {}",
-        summary.env_steps,
-        summary.updates,
-        summary.steps_per_second,
-        summary.spent.cpu_hours(),
-        summary.run_dir.display()
-    );
-    println!("final checkpoint: {}", summary.final_checkpoint.display());
-    for r in &summary.eval {
-        super::rollout::print_summary(&format!("evaluation on {}", r.robot), &r.summary);
-    }
+    print_trained(&summary, "trained PPO for", "gradient steps");
     Ok(())
 }

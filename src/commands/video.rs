@@ -15,23 +15,18 @@ use robocraft_render::video::{
 };
 use robocraft_render::{Quality, View};
 
-use super::render::{Design, parse_fall, run_best};
+use super::design_args::{DesignArgs, SizeArgs};
+use super::render::{Design, parse_fall};
 
 /// Arguments of `robocraft video`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The robot: a bundled name, `uhg:<name>` for a reference model, or a profile TOML.
-    #[arg(long)]
-    pub robot: String,
+    /// The design the policy runs on.
+    #[command(flatten)]
+    pub design: DesignArgs,
     /// Checkpoint folder (default: the shipped pretrained policy).
     #[arg(long)]
     pub policy: Option<PathBuf>,
-    /// Run the policy on this morphology of the robot (an MJCF file).
-    #[arg(long, conflicts_with = "run")]
-    pub morphology: Option<PathBuf>,
-    /// Run the policy on the best design of this co-design run (its `best.xml`).
-    #[arg(long)]
-    pub run: Option<PathBuf>,
     /// The fall, `SEED:N`: the one episode N of `robocraft eval --seed SEED` starts from.
     #[arg(long, default_value = "0:0")]
     pub fall: String,
@@ -50,12 +45,9 @@ pub struct Args {
     /// Turn domain randomisation off (by default the episode is the one `eval` runs).
     #[arg(long)]
     pub no_randomization: bool,
-    /// Frame width (pixels).
-    #[arg(long, default_value_t = 640)]
-    pub width: u32,
-    /// Frame height (pixels).
-    #[arg(long, default_value_t = 480)]
-    pub height: u32,
+    /// The frame size.
+    #[command(flatten)]
+    pub size: SizeArgs,
     /// Also write a filmstrip (8 frames in a row) to this PNG file.
     #[arg(long)]
     pub filmstrip: Option<PathBuf>,
@@ -228,19 +220,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let view = View::parse(&args.view)
         .ok_or_else(|| anyhow::anyhow!("--view '{}': expected side or three-quarter", args.view))?;
-    let mjcf = match (&args.morphology, &args.run) {
-        (Some(m), _) => Some(m.clone()),
-        (None, Some(r)) => Some(run_best(r)?),
-        (None, None) => None,
-    };
-    let design = Design::load(&args.robot, mjcf.as_deref())?;
+    let design = Design::load(&args.design.robot, args.design.mjcf()?.as_deref())?;
     let job = VideoJob {
         design: &design,
         policy_dir: &policy_dir,
         fall: &args.fall,
         seconds: args.seconds,
         randomize: !args.no_randomization,
-        size: (args.width, args.height),
+        size: (args.size.width, args.size.height),
         video: VideoOptions {
             view,
             fps: args.fps,
