@@ -230,24 +230,12 @@ fn listed_link_groups(
     let mut owner: HashMap<usize, String> = HashMap::new();
     let mut groups = Vec::new();
     for (i, g) in profile.link_groups.iter().enumerate() {
-        if g.name.is_empty() || g.name.contains(['.', '=', ' ']) {
-            return Err(profile_error(
-                profile,
-                format!(
-                    "field 'link_groups[{i}].name' = '{}' must be a non-empty name without '.', '=' or spaces",
-                    g.name
-                ),
-            ));
-        }
-        if g.bodies.is_empty() {
-            return Err(profile_error(
-                profile,
-                format!(
-                    "field 'link_groups[{i}].bodies' of group '{}' is empty",
-                    g.name
-                ),
-            ));
-        }
+        check_listed_group(
+            profile,
+            ("link_groups", i, "bodies"),
+            &g.name,
+            g.bodies.len(),
+        )?;
         let mut bodies = Vec::new();
         for (k, b) in g.bodies.iter().enumerate() {
             let id = model.name_to_id(MjtObjBase::mjOBJ_BODY, b).ok_or_else(|| {
@@ -279,6 +267,33 @@ fn listed_link_groups(
         groups.push((g.name.clone(), bodies));
     }
     Ok(with_folded(model, names, groups))
+}
+
+/// Checks group `i` of a profile's list (`(list, i, members)`: e.g.
+/// `link_groups[i]`, whose members are `bodies`): a name that the design
+/// space's parameter names can carry (non-empty, no '.', '=' or spaces)
+/// and at least one member.
+fn check_listed_group(
+    profile: &RobotProfile,
+    (list, i, members): (&str, usize, &str),
+    name: &str,
+    count: usize,
+) -> Result<()> {
+    if name.is_empty() || name.contains(['.', '=', ' ']) {
+        return Err(profile_error(
+            profile,
+            format!(
+                "field '{list}[{i}].name' = '{name}' must be a non-empty name without '.', '=' or spaces"
+            ),
+        ));
+    }
+    if count == 0 {
+        return Err(profile_error(
+            profile,
+            format!("field '{list}[{i}].{members}' of group '{name}' is empty"),
+        ));
+    }
+    Ok(())
 }
 
 /// Adds to each group the bodies without joints that fold into it.
@@ -344,24 +359,12 @@ fn listed_joint_groups(
     let mut seen: HashMap<&str, &str> = HashMap::new();
     let mut out = Vec::new();
     for (i, g) in profile.joint_groups.iter().enumerate() {
-        if g.name.is_empty() || g.name.contains(['.', '=', ' ']) {
-            return Err(profile_error(
-                profile,
-                format!(
-                    "field 'joint_groups[{i}].name' = '{}' must be a non-empty name without '.', '=' or spaces",
-                    g.name
-                ),
-            ));
-        }
-        if g.joints.is_empty() {
-            return Err(profile_error(
-                profile,
-                format!(
-                    "field 'joint_groups[{i}].joints' of group '{}' is empty",
-                    g.name
-                ),
-            ));
-        }
+        check_listed_group(
+            profile,
+            ("joint_groups", i, "joints"),
+            &g.name,
+            g.joints.len(),
+        )?;
         for (k, j) in g.joints.iter().enumerate() {
             if model.name_to_id(MjtObjBase::mjOBJ_JOINT, j).is_none() {
                 return Err(EnvError::MissingElement {
