@@ -16,34 +16,20 @@
 //! a near-zero gradient moves a weight by up to the learning rate: the
 //! comparison is on tensors' scale, not element by element.
 
-use rand::{Rng, SeedableRng};
+mod common;
+
+use common::{random, random_batch};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use robocraft_agents::nn::Mlp;
 use robocraft_agents::run::{Restore, load_into, save_agent};
-use robocraft_agents::{Agent, AgentConfig, Algorithm, Backend, Batch, EntCoefLoss, UpdateMetrics};
+use robocraft_agents::{Agent, AgentConfig, Algorithm, Backend, EntCoefLoss, UpdateMetrics};
 
 /// Relative tolerance of the comparisons (see the module docs).
 const REL: f32 = 1e-4;
 
 const OBS: usize = 6;
 const ACT: usize = 2;
-
-fn random(n: usize, rng: &mut ChaCha8Rng, scale: f32) -> Vec<f32> {
-    (0..n).map(|_| rng.random_range(-scale..scale)).collect()
-}
-
-fn batch(rng: &mut ChaCha8Rng, rows: usize) -> Batch {
-    Batch {
-        rows,
-        obs: random(rows * OBS, rng, 1.0),
-        actions: random(rows * ACT, rng, 1.0),
-        rewards: random(rows, rng, 1.0),
-        next_obs: random(rows * OBS, rng, 1.0),
-        terminated: (0..rows)
-            .map(|_| if rng.random_bool(0.2) { 1.0 } else { 0.0 })
-            .collect(),
-    }
-}
 
 fn config(algorithm: Algorithm) -> AgentConfig {
     let mut cfg = AgentConfig::for_algorithm(algorithm);
@@ -151,7 +137,7 @@ fn compare(tag: &str, cfg: &AgentConfig, prepare: impl Fn(&mut Agent)) -> f32 {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let mut worst = 0f32;
     for step in 1..=10 {
-        let b = batch(&mut rng, 48);
+        let b = random_batch(&mut rng, 48, OBS, ACT);
         let mf = fused.update(&b).unwrap();
         let mc = candle.update(&b).unwrap();
         let tag = format!("{tag}, update {step}");
@@ -238,7 +224,7 @@ fn cross_load(algorithm: Algorithm, writer: Backend) {
     };
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     for _ in 0..5 {
-        from.update(&batch(&mut rng, 32)).unwrap();
+        from.update(&random_batch(&mut rng, 32, OBS, ACT)).unwrap();
     }
     let dir = tempfile::tempdir().unwrap();
     save_agent(&from, dir.path()).unwrap();
@@ -258,7 +244,7 @@ fn cross_load(algorithm: Algorithm, writer: Backend) {
         );
     }
     for step in 0..3 {
-        let b = batch(&mut rng, 32);
+        let b = random_batch(&mut rng, 32, OBS, ACT);
         let (ma, mb) = (from.update(&b).unwrap(), into.update(&b).unwrap());
         assert_same_metrics(&format!("{tag}, resumed update {step}"), &ma, &mb);
     }
@@ -319,7 +305,7 @@ fn candle_on_cuda_updates_as_candle_on_the_cpu() {
         let mut rng = ChaCha8Rng::seed_from_u64(2);
         let mut worst = 0f32;
         for step in 1..=10 {
-            let b = batch(&mut rng, 48);
+            let b = random_batch(&mut rng, 48, OBS, ACT);
             cpu.update(&b).unwrap();
             gpu.update(&b).unwrap();
             if step == 1 || step == 10 {

@@ -4,15 +4,14 @@
 //! acting. (The fused passes against candle's autograd: the unit tests of
 //! `algorithm/candle/nets.rs` and `tests/backends.rs`.)
 
-use rand::{Rng, SeedableRng};
+mod common;
+
+use common::{random, random_batch};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use robocraft_agents::nn::brn::BrnConfig;
 use robocraft_agents::nn::{Adam, AdamConfig, Mlp, MlpCache, MlpSpec, Mode, SplitEvalCache};
-use robocraft_agents::{Agent, AgentConfig, Batch, PolicyHandle, ReplayBuffer};
-
-fn random(n: usize, rng: &mut ChaCha8Rng, scale: f32) -> Vec<f32> {
-    (0..n).map(|_| rng.random_range(-scale..scale)).collect()
-}
+use robocraft_agents::{Agent, AgentConfig, PolicyHandle, ReplayBuffer};
 
 fn spec(batch_norm: bool) -> MlpSpec {
     MlpSpec {
@@ -183,19 +182,6 @@ fn adam_steps_the_same_on_any_thread_count() {
     }
 }
 
-fn batch(rng: &mut ChaCha8Rng, rows: usize, o: usize, a: usize) -> Batch {
-    Batch {
-        rows,
-        obs: random(rows * o, rng, 1.0),
-        actions: random(rows * a, rng, 1.0),
-        rewards: random(rows, rng, 1.0),
-        next_obs: random(rows * o, rng, 1.0),
-        terminated: (0..rows)
-            .map(|_| if rng.random_bool(0.2) { 1.0 } else { 0.0 })
-            .collect(),
-    }
-}
-
 #[test]
 fn updates_do_not_depend_on_the_thread_count() {
     let run = |threads: usize| {
@@ -208,7 +194,7 @@ fn updates_do_not_depend_on_the_thread_count() {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let mut out = Vec::new();
         for _ in 0..4 {
-            out.push(agent.update(&batch(&mut rng, 64, 9, 3)).unwrap());
+            out.push(agent.update(&random_batch(&mut rng, 64, 9, 3)).unwrap());
         }
         (
             out,
