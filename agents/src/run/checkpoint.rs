@@ -224,18 +224,11 @@ impl TensorFile {
         shape: &[usize],
         out: &mut [f32],
     ) -> Result<()> {
-        let t = st.tensor(name).map_err(|_| {
-            AgentError::checkpoint(
-                &self.path,
-                format!("tensor '{name}' is missing: the checkpoint was made for other networks (sizes or algorithm)"),
-            )
-        })?;
-        if t.dtype() != Dtype::F32 {
-            return Err(AgentError::checkpoint(
-                &self.path,
-                format!("tensor '{name}' is {:?}, expected F32", t.dtype()),
-            ));
-        }
+        let t = self.f32_tensor(
+            st,
+            name,
+            ": the checkpoint was made for other networks (sizes or algorithm)",
+        )?;
         if t.shape() != shape {
             return Err(AgentError::checkpoint(
                 &self.path,
@@ -245,8 +238,8 @@ impl TensorFile {
                 ),
             ));
         }
-        for (o, c) in out.iter_mut().zip(t.data().chunks_exact(4)) {
-            *o = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        for (o, v) in out.iter_mut().zip(f32_values(&t)) {
+            *o = v;
         }
         // A network with a NaN or infinite weight (a diverged run) would only
         // fail later, as an env's "action component 0 is NaN" that names no
@@ -278,8 +271,23 @@ impl TensorFile {
     }
 
     fn read_vec(&self, st: &SafeTensors, name: &str) -> Result<(Vec<usize>, Vec<f32>)> {
+        let t = self.f32_tensor(st, name, "")?;
+        Ok((t.shape().to_vec(), f32_values(&t).collect()))
+    }
+
+    /// Tensor `name` of the file, which must be there (else an error whose
+    /// message ends in `why_missing`) and hold F32 values.
+    fn f32_tensor<'a>(
+        &self,
+        st: &'a SafeTensors,
+        name: &str,
+        why_missing: &str,
+    ) -> Result<TensorView<'a>> {
         let t = st.tensor(name).map_err(|_| {
-            AgentError::checkpoint(&self.path, format!("tensor '{name}' is missing"))
+            AgentError::checkpoint(
+                &self.path,
+                format!("tensor '{name}' is missing{why_missing}"),
+            )
         })?;
         if t.dtype() != Dtype::F32 {
             return Err(AgentError::checkpoint(
@@ -287,13 +295,15 @@ impl TensorFile {
                 format!("tensor '{name}' is {:?}, expected F32", t.dtype()),
             ));
         }
-        let v = t
-            .data()
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
-        Ok((t.shape().to_vec(), v))
+        Ok(t)
     }
+}
+
+/// The values of an F32 tensor (little-endian in the file).
+fn f32_values<'a>(t: &'a TensorView<'_>) -> impl Iterator<Item = f32> + 'a {
+    t.data()
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
 }
 
 pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
