@@ -308,3 +308,9 @@ pub(crate) fn load_toml<T: serde::de::DeserializeOwned>(path: &std::path::Path) 
         message: robocraft_env::error::toml_message(&text, &e),
     })
 }
+
+/// A run's settings as the TOML text of its `config.toml`.
+pub(crate) fn toml_text<T: Serialize>(settings: &T) -> Result<String> {
+    toml::to_string_pretty(settings)
+        .map_err(|e| AgentError::Other(format!("writing the config as TOML: {e}")))
+}

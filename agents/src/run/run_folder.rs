@@ -152,8 +152,7 @@ impl TrainConfig {
 
     /// The config as TOML.
     pub fn to_toml(&self) -> Result<String> {
-        toml::to_string_pretty(self)
-            .map_err(|e| AgentError::Other(format!("writing the config as TOML: {e}")))
+        crate::algorithm::config::toml_text(self)
     }
 
     /// Checks every value, naming the first bad one.
