@@ -753,6 +753,25 @@ impl CodesignRun {
         })
     }
 
+    /// [`Self::score`], counted as one of the run's `total` morphology
+    /// evaluations and told to `on_event`.
+    fn score_counted(
+        &mut self,
+        unit: &[f64],
+        falls: FallSet,
+        total: usize,
+        on_event: &mut dyn FnMut(Event),
+    ) -> Result<Scored> {
+        let s = self.score(unit, falls)?;
+        self.state.evaluations_done += 1;
+        on_event(Event::Evaluated {
+            done: self.state.evaluations_done,
+            total,
+            score: s.score,
+        });
+        Ok(s)
+    }
+
     /// Runs (or continues) the loop to the end and writes `result.json`.
     pub fn run(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<RunResult> {
         let total = self.config.total_evaluations();
@@ -762,13 +781,8 @@ impl CodesignRun {
                 Stage::Sample => {
                     if i == 0 && self.config.include_initial && !self.state.initial_done {
                         let centre = self.parts.space.to_unit(&self.parts.space.initial())?;
-                        let s = self.score(&centre, self.search_falls(0))?;
-                        self.state.evaluations_done += 1;
-                        on_event(Event::Evaluated {
-                            done: self.state.evaluations_done,
-                            total,
-                            score: s.score,
-                        });
+                        let s =
+                            self.score_counted(&centre, self.search_falls(0), total, on_event)?;
                         self.searcher.tell(&[centre], &[s.score])?;
                         self.state.samples.push(s);
                         self.state.initial_done = true;
@@ -781,13 +795,8 @@ impl CodesignRun {
                         }
                         while self.state.round_scores.len() < self.state.candidates.len() {
                             let unit = self.state.candidates[self.state.round_scores.len()].clone();
-                            let s = self.score(&unit, self.search_falls(i))?;
-                            self.state.evaluations_done += 1;
-                            on_event(Event::Evaluated {
-                                done: self.state.evaluations_done,
-                                total,
-                                score: s.score,
-                            });
+                            let s =
+                                self.score_counted(&unit, self.search_falls(i), total, on_event)?;
                             self.state.round_scores.push(s);
                             self.save_state()?;
                         }
@@ -808,13 +817,12 @@ impl CodesignRun {
                     if i > 0 {
                         while self.state.rescored.len() < members.len() {
                             let m = &members[self.state.rescored.len()];
-                            let s = self.score(&m.point, self.search_falls(i))?;
-                            self.state.evaluations_done += 1;
-                            on_event(Event::Evaluated {
-                                done: self.state.evaluations_done,
+                            let s = self.score_counted(
+                                &m.point,
+                                self.search_falls(i),
                                 total,
-                                score: s.score,
-                            });
+                                on_event,
+                            )?;
                             self.state.rescored.push(s);
                             self.save_state()?;
                         }

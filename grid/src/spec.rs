@@ -278,26 +278,14 @@ impl GridSpec {
         check_unique(&names, "searchers", &err)?;
 
         let finetune = file.finetune;
-        if finetune.is_empty() {
-            return Err(err(
-                "finetune",
-                "[]".into(),
-                "an empty list makes an empty grid; use [true], [false] or [true, false]".into(),
-            ));
-        }
-        let ft_names: Vec<String> = finetune.iter().map(|b| b.to_string()).collect();
-        check_unique(&ft_names, "finetune", &err)?;
-
+        check_defaulted_list(
+            &finetune,
+            "finetune",
+            "use [true], [false] or [true, false]",
+            &err,
+        )?;
         let seeds = file.seeds;
-        if seeds.is_empty() {
-            return Err(err(
-                "seeds",
-                "[]".into(),
-                "an empty list makes an empty grid; name at least one seed".into(),
-            ));
-        }
-        let seed_names: Vec<String> = seeds.iter().map(|s| s.to_string()).collect();
-        check_unique(&seed_names, "seeds", &err)?;
+        check_defaulted_list(&seeds, "seeds", "name at least one seed", &err)?;
 
         let cores = |key: &str, v: Option<i64>| -> Result<Option<usize>, GridError> {
             match v {
@@ -535,6 +523,26 @@ fn non_empty<T>(
         )),
         Some(l) => Ok(l),
     }
+}
+
+/// Checks a list that has a default when left out (`finetune`, `seeds`):
+/// written empty it makes an empty grid (`instead` says what to write),
+/// and no value may stand twice.
+fn check_defaulted_list<T: ToString>(
+    list: &[T],
+    key: &str,
+    instead: &str,
+    err: &dyn Fn(&str, String, String) -> GridError,
+) -> Result<(), GridError> {
+    if list.is_empty() {
+        return Err(err(
+            key,
+            "[]".into(),
+            format!("an empty list makes an empty grid; {instead}"),
+        ));
+    }
+    let names: Vec<String> = list.iter().map(T::to_string).collect();
+    check_unique(&names, key, err)
 }
 
 fn check_unique(

@@ -166,16 +166,22 @@ impl DesignSpace {
         vec![1.0; self.dim()]
     }
 
-    /// Checks a point: its length, and every value finite and within its bounds.
-    pub fn validate(&self, point: &[f64]) -> Result<()> {
-        if point.len() != self.dim() {
+    /// Errors unless `len`, the length of `what` (a design point, plain or
+    /// normalised), is one value per parameter.
+    fn check_width(&self, what: &str, len: usize) -> Result<()> {
+        if len != self.dim() {
             return Err(EnvError::Other(format!(
-                "a design point of robot '{}' has {} values (one per parameter, see `robocraft space`), got {}",
+                "{what} of robot '{}' has {} values (one per parameter, see `robocraft space`), got {len}",
                 self.profile.name,
                 self.dim(),
-                point.len()
             )));
         }
+        Ok(())
+    }
+
+    /// Checks a point: its length, and every value finite and within its bounds.
+    pub fn validate(&self, point: &[f64]) -> Result<()> {
+        self.check_width("a design point", point.len())?;
         for (p, &v) in self.parameters.iter().zip(point) {
             check_value(p, v)?;
         }
@@ -259,14 +265,7 @@ impl DesignSpace {
 
     /// The point of a normalised vector `u ∈ [0, 1]^d`.
     pub fn from_unit(&self, u: &[f64]) -> Result<Vec<f64>> {
-        if u.len() != self.dim() {
-            return Err(EnvError::Other(format!(
-                "a normalised design point of robot '{}' has {} values, got {}",
-                self.profile.name,
-                self.dim(),
-                u.len()
-            )));
-        }
+        self.check_width("a normalised design point", u.len())?;
         self.parameters
             .iter()
             .zip(u)
