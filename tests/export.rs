@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 use std::process::{Command, Output};
 
-use common::{exe, small_policy, succeeded};
+use common::{eval_figures, exe, small_policy, succeeded};
 
 fn export(from: &Path, to: &Path) -> Output {
     Command::new(exe())
@@ -16,24 +16,6 @@ fn export(from: &Path, to: &Path) -> Output {
         .arg(to)
         .output()
         .unwrap()
-}
-
-fn eval_text(policy: &Path) -> String {
-    let out = succeeded(
-        Command::new(exe())
-            .args(["eval", "--robot", "bez1", "--episodes", "4", "--seed", "5"])
-            .args(["--episode-seconds", "1", "--policy"])
-            .arg(policy)
-            .output()
-            .unwrap(),
-    );
-    // The first line names the policy's folder; the figures follow.
-    String::from_utf8(out.stdout)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .collect::<Vec<_>>()
-        .join("\n")
 }
 
 #[test]
@@ -46,7 +28,7 @@ fn exported_policy_acts_as_its_checkpoint() {
     succeeded(export(&full, &light));
     assert!(light.join("weights.safetensors").exists());
     assert!(!light.join("optimizer.safetensors").exists());
-    assert_eq!(eval_text(&full), eval_text(&light));
+    assert_eq!(eval_figures(&full), eval_figures(&light));
 
     let same = export(&full, &full);
     let e = String::from_utf8_lossy(&same.stderr);

@@ -8,7 +8,7 @@ mod common;
 use std::path::Path;
 use std::process::{Command, Output};
 
-use common::{exe, small_policy, succeeded, text};
+use common::{eval_figures, exe, small_policy, succeeded, text};
 
 fn refit(args: &[&str], checkpoint: &Path, out: &Path) -> Output {
     Command::new(exe())
@@ -19,25 +19,6 @@ fn refit(args: &[&str], checkpoint: &Path, out: &Path) -> Output {
         .args(args)
         .output()
         .unwrap()
-}
-
-/// The deterministic policy's figures on a few seeded falls (the first
-/// line, which names the folder, left out).
-fn eval_text(policy: &Path) -> String {
-    let out = succeeded(
-        Command::new(exe())
-            .args(["eval", "--robot", "bez1", "--episodes", "6", "--seed", "5"])
-            .args(["--episode-seconds", "2", "--policy"])
-            .arg(policy)
-            .output()
-            .unwrap(),
-    );
-    String::from_utf8(out.stdout)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .collect::<Vec<_>>()
-        .join("\n")
 }
 
 #[test]
@@ -78,7 +59,7 @@ fn shipped_critics_move_towards_the_soft_values_and_the_actor_acts_as_before() {
     );
 
     // The actor is untouched: the same deterministic figures.
-    assert_eq!(eval_text(&shipped), eval_text(&out));
+    assert_eq!(eval_figures(&shipped), eval_figures(&out));
 }
 
 #[test]

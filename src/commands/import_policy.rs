@@ -10,7 +10,7 @@ use std::time::Instant;
 use robocraft_env::fall_recovery::ObservationConvention;
 use robocraft_onnx::{ImportOptions, import_policy};
 
-use super::overwrite::{refuse_existing, refuse_own_input};
+use super::overwrite::refuse_checkpoint_out;
 
 /// Arguments of `robocraft import-policy`.
 #[derive(clap::Args)]
@@ -39,13 +39,7 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    refuse_own_input("--out", &args.out, "the ONNX file", &args.onnx)?;
-    refuse_existing(
-        "--out",
-        &args.out,
-        "a checkpoint (or other files)",
-        args.force,
-    )?;
+    refuse_checkpoint_out(&args.out, "the ONNX file", &args.onnx, args.force)?;
     let started = Instant::now();
     let options = ImportOptions {
         action_scale: args.action_scale,

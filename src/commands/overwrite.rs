@@ -61,3 +61,16 @@ pub(crate) fn refuse_existing(
     }
     Ok(())
 }
+
+/// Both refusals for a command that writes a checkpoint to `--out` from
+/// `input` (what `input_what` names): not over its own input, and not
+/// over files already there unless `force`.
+pub(crate) fn refuse_checkpoint_out(
+    out: &Path,
+    input_what: &str,
+    input: &Path,
+    force: bool,
+) -> anyhow::Result<()> {
+    refuse_own_input("--out", out, input_what, input)?;
+    refuse_existing("--out", out, "a checkpoint (or other files)", force)
+}

@@ -11,7 +11,7 @@ use robocraft_agents::run::{
 };
 use robocraft_codesign::{CodesignConfig, Preset, search::SearcherKind};
 
-use super::overwrite::{refuse_existing, refuse_own_input};
+use super::overwrite::refuse_checkpoint_out;
 
 /// Arguments of `robocraft refit-critics`.
 #[derive(clap::Args)]
@@ -55,13 +55,7 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    refuse_own_input("--out", &args.out, "the checkpoint", &args.checkpoint)?;
-    refuse_existing(
-        "--out",
-        &args.out,
-        "a checkpoint (or other files)",
-        args.force,
-    )?;
+    refuse_checkpoint_out(&args.out, "the checkpoint", &args.checkpoint, args.force)?;
     let robots = if args.robots.is_empty() {
         robocraft_env::robots::bundled()
     } else {

@@ -223,3 +223,23 @@ guard_episodes = 1
 "#
     )
 }
+
+/// `robocraft eval`'s figures for `policy` on four seeded bez1 falls of
+/// 1 s (the first line, which names the folder, left out): equal for two
+/// policies exactly when their deterministic actions are.
+pub fn eval_figures(policy: &Path) -> String {
+    let out = succeeded(
+        Command::new(exe())
+            .args(["eval", "--robot", "bez1", "--episodes", "4", "--seed", "5"])
+            .args(["--episode-seconds", "1", "--policy"])
+            .arg(policy)
+            .output()
+            .unwrap(),
+    );
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .collect::<Vec<_>>()
+        .join("\n")
+}
