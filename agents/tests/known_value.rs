@@ -203,9 +203,9 @@ fn critics_out_of_their_range_are_warned_about() {
     second.run_steps(300, &mut |_| {}).unwrap();
     let warnings = warnings.lock().unwrap();
     assert!(
-        warnings
-            .first()
-            .is_some_and(|w| w.contains("left") && w.contains("γ 0.9")),
+        warnings.first().is_some_and(|w| w.contains("left")
+            && w.contains("γ 0.9")
+            && w.contains("overestimate")),
         "warnings: {warnings:?}"
     );
 }

@@ -402,8 +402,16 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
         if outside != self.q_outside {
             self.q_outside = outside;
             let message = if outside {
+                // Below the range is what critics fitted under another α or σ
+                // look like (a finetuning of a distilled or imported policy);
+                // above it, the early overshoot of a run from scratch.
+                let why = if q < range.low {
+                    "the critics underestimate. Critics fitted under another α or exploration noise than this run's (a checkpoint finetuned with a set log σ and α, a distilled or imported policy) start like this; `robocraft refit-critics` refits them to the policy first (docs/notebook/finetuning.md)"
+                } else {
+                    "the critics overestimate. Early in a run, while α falls from its initial value, CrossQ overshoots like this for a few thousand steps (sbx's CrossQ too, see docs/learning_parity.md); if it lasts, lower the learning rate or resume from an earlier checkpoint"
+                };
                 format!(
-                    "at env step {step} the critics' mean Q {q:.2} left [{:.2}, {:.2}], the soft values that rewards in [{:.3}, {:.3}], γ {gamma:.4} and α {alpha:.3} allow: the critics over- or underestimate. Early in a run, while α falls from its initial value, CrossQ overshoots like this for a few thousand steps (sbx's CrossQ too, see docs/learning_parity.md); if it lasts, lower the learning rate or resume from an earlier checkpoint",
+                    "at env step {step} the critics' mean Q {q:.2} left [{:.2}, {:.2}], the soft values that rewards in [{:.3}, {:.3}], γ {gamma:.4} and α {alpha:.3} allow: {why}",
                     range.low, range.high, rewards.0, rewards.1
                 )
             } else {
