@@ -406,7 +406,7 @@ impl<E: Env + 'static, A: BorrowMut<Agent>> Trainer<E, A> {
                 // look like (a finetuning of a distilled or imported policy);
                 // above it, the early overshoot of a run from scratch.
                 let why = if q < range.low {
-                    "the critics underestimate. Critics fitted under another α or exploration noise than this run's (a checkpoint finetuned with a set log σ and α, a distilled or imported policy) start like this; `robocraft refit-critics` refits them to the policy first (docs/notebook/finetuning.md)"
+                    "the critics underestimate. Critics fitted under another α or exploration noise than this run's (a checkpoint finetuned with a set log σ and α, a distilled or imported policy) start like this; `robocraft refit-critics` refits them to the policy (on a 500-step finetuning that did not raise the gain: docs/notebook/finetuning.md)"
                 } else {
                     "the critics overestimate. Early in a run, while α falls from its initial value, CrossQ overshoots like this for a few thousand steps (sbx's CrossQ too, see docs/learning_parity.md); if it lasts, lower the learning rate or resume from an earlier checkpoint"
                 };
