@@ -15,7 +15,8 @@
 //! same loop with the checkpoint's own σ and α
 //! ([`crate::run::distill`]).
 
-use std::sync::Arc;
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
 
 use robocraft_env::CompiledRobot;
 use robocraft_env::fall_recovery::FallRecoveryConfig;
@@ -24,6 +25,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::algorithm::Agent;
 use crate::error::{AgentError, Result};
+use crate::run::tensorboard::ScalarSink;
 use crate::run::trainer::{Trainer, TrainerConfig};
 
 /// How [`refit_critics`] refits.
@@ -69,7 +71,7 @@ impl CriticRefit {
 pub struct RefitPoint {
     /// Env steps done when the report was taken.
     pub env_steps: u64,
-    /// The twin critics' TD loss, the mean of the window's updates.
+    /// The twin critics' TD loss, the mean over the window's updates.
     pub critic_loss: f64,
     /// The critics' mean Q over the window's batches.
     pub mean_q: f64,
@@ -147,46 +149,59 @@ fn refit_frozen(
     config: TrainerConfig,
     refit: &CriticRefit,
 ) -> Result<RefitSummary> {
+    let config = TrainerConfig {
+        log_every: refit.report_every,
+        ..config
+    };
     let mut trainer = Trainer::new(agent, venv, config)?;
-    let mut summary = RefitSummary::default();
-    let mut done = 0;
-    while done < refit.steps {
-        let n = refit.report_every.min(refit.steps - done);
-        let updates_before = trainer.agent().n_updates();
-        let mut window = (0.0, 0.0, 0u64);
-        // One report window: the trainer's metrics after each chunk of
-        // env steps, averaged, since it keeps only the last update's.
-        let chunk = refit.envs as u64;
-        let mut left = n;
-        while left > 0 {
-            let k = chunk.min(left);
-            trainer.run_steps(k, &mut |_| {})?;
-            left -= k;
-            if trainer.agent().n_updates() > updates_before
-                && let Some(m) = trainer.last_metrics()
-            {
-                window.0 += f64::from(m.critic_loss);
-                window.1 += f64::from(m.mean_q);
-                window.2 += 1;
-            }
-        }
-        done += n;
-        if window.2 > 0 {
-            summary.curve.push(RefitPoint {
-                env_steps: trainer.env_steps(),
-                critic_loss: window.0 / window.2 as f64,
-                mean_q: window.1 / window.2 as f64,
-            });
-        }
-    }
-    summary.env_steps = trainer.env_steps();
+    // The trainer's own window means over every update, as it logs them to
+    // TensorBoard, are the curve.
+    let curve = CurveSink::default();
+    trainer.set_logger(Some(Box::new(curve.clone())));
+    // Its value-range warning would point back to this command.
+    trainer.set_warning_hook(Some(Box::new(|_: &str| {})));
+    trainer.run_steps(refit.steps, &mut |_| {})?;
     let finished: Vec<f64> = trainer
         .take_episodes()
         .iter()
         .filter(|e| !e.cut)
         .map(|e| e.ret)
         .collect();
-    summary.mean_return =
-        (!finished.is_empty()).then(|| finished.iter().sum::<f64>() / finished.len() as f64);
-    Ok(summary)
+    Ok(RefitSummary {
+        env_steps: trainer.env_steps(),
+        curve: curve.points(),
+        mean_return: (!finished.is_empty()).then(|| crate::run::mean(&finished)),
+    })
+}
+
+/// Collects the trainer's logged `train/critic_loss` and `train/mean_q`,
+/// one pair per log window.
+#[derive(Clone, Default)]
+struct CurveSink(Arc<Mutex<BTreeMap<u64, (f64, f64)>>>);
+
+impl CurveSink {
+    fn points(&self) -> Vec<RefitPoint> {
+        let windows = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        windows
+            .iter()
+            .map(|(&env_steps, &(critic_loss, mean_q))| RefitPoint {
+                env_steps,
+                critic_loss,
+                mean_q,
+            })
+            .collect()
+    }
+}
+
+impl ScalarSink for CurveSink {
+    fn scalar(&mut self, tag: &str, step: u64, value: f64) {
+        let mut windows = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        match tag {
+            "train/critic_loss" => windows.entry(step).or_default().0 = value,
+            "train/mean_q" => windows.entry(step).or_default().1 = value,
+            _ => {}
+        }
+    }
+
+    fn flush(&mut self) {}
 }
