@@ -6,8 +6,11 @@
 //! the seconds of one control step under random actions (25 physics
 //! steps and the env's own work) and of one reset onto a fresh fall (generating it: the drop and
 //! 2 s of settling); for the learner, `robocraft bench learner --no-candle`
-//! (CrossQ [512, 512, 256], batch 256) on 1 thread and on every core, and
-//! the cost of acting for 16 envs.
+//! at the networks and minibatch of the grid's π0 (its `agent.json`: the
+//! shipped policy's [512, 512, 256] and 256 unless the grid names another
+//! policy) on 1 thread and on every core, and the cost of acting for 16 envs.
+//! An update's cost grows with the square of the widths, so a [256, 256] π0
+//! finetunes at about a fifth of the paper networks' cost per update.
 //!
 //! **Counts** ([`Counts::of`]) of one co-design run with settings `c`:
 //!
@@ -43,12 +46,16 @@ use std::time::Instant;
 use anyhow::Context;
 use robocraft_codesign::Accept;
 use robocraft_codesign::CodesignConfig;
+use robocraft_codesign::shipped_policy;
 use robocraft_env::Env;
 use robocraft_env::fall_recovery::{FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
 use robocraft_env::vector::VectorEnv;
 use serde::{Deserialize, Serialize};
 
 use crate::folder::GridFolder;
+
+/// The largest `rates.json` read back (a real one is about 1 kB).
+const RATES_FILE_LIMIT: u64 = 1 << 20;
 
 /// Efficiency of each further vector-env thread.
 pub const ENV_THREAD_EFFICIENCY: f64 = 0.85;
@@ -58,6 +65,47 @@ pub const ENV_THREAD_EFFICIENCY: f64 = 0.85;
 pub const QUIET_LEARNER_P: f64 = 0.95;
 /// Threads past which the learner is taken not to speed up.
 pub const LEARNER_MAX_THREADS: usize = 8;
+
+/// The networks and minibatch whose update the learner rates time.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LearnerShape {
+    /// Hidden layer widths (the critics', which cost most: two critics on
+    /// a joint batch of 2 × `batch_size` rows).
+    pub hidden: Vec<usize>,
+    /// Minibatch size.
+    pub batch_size: usize,
+}
+
+impl Default for LearnerShape {
+    /// The paper's networks and the shipped π0's: [512, 512, 256], batch 256.
+    fn default() -> Self {
+        Self {
+            hidden: vec![512, 512, 256],
+            batch_size: 256,
+        }
+    }
+}
+
+impl LearnerShape {
+    /// The shape of the agent checkpointed in `policy` (its `agent.json`).
+    pub fn of_policy(policy: &Path) -> anyhow::Result<Self> {
+        let meta = robocraft_agents::run::read_agent_meta(policy)
+            .with_context(|| format!("cost model: reading the policy {}", policy.display()))?;
+        Ok(Self {
+            hidden: meta.config.critic_hidden,
+            batch_size: meta.config.batch_size,
+        })
+    }
+
+    /// The shape of the π0 a grid finetunes: `policy`, or the shipped
+    /// policy where the grid names none.
+    pub fn of_grid_policy(policy: Option<&Path>) -> anyhow::Result<Self> {
+        match policy {
+            Some(p) => Self::of_policy(p),
+            None => Self::of_policy(&shipped_policy().map_err(|e| anyhow::anyhow!("{e}"))?),
+        }
+    }
+}
 
 /// One robot's env rates (one thread).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -92,6 +140,10 @@ pub struct Rates {
     pub env_speedup: f64,
     /// When measured (s since the epoch).
     pub measured: u64,
+    /// The networks and minibatch the learner rates are for (rates files
+    /// written before this field were measured at the default).
+    #[serde(default)]
+    pub learner: LearnerShape,
 }
 
 /// The counts of one co-design run.
@@ -165,11 +217,13 @@ impl CellEstimate {
 
 impl Rates {
     /// Measures the rates: `robots`' env on one thread (about 1.5 s each,
-    /// in this process) and the learner through `exe bench learner` (about 10 s).
+    /// in this process) and the learner at `learner`'s networks through
+    /// `exe bench learner` (about 10 s).
     pub fn measure(
         exe: &Path,
         robots: &[String],
         env: &FallRecoveryConfig,
+        learner: &LearnerShape,
     ) -> anyhow::Result<Self> {
         let cores = crate::local::cores();
         let config = env;
@@ -177,7 +231,7 @@ impl Rates {
             .iter()
             .map(|r| measure_env(r, config))
             .collect::<anyhow::Result<Vec<_>>>()?;
-        let (update_1_s, update_n_s, act_s) = measure_learner(exe, cores)?;
+        let (update_1_s, update_n_s, act_s) = measure_learner(exe, cores, learner)?;
         let env_speedup = match robots.first() {
             Some(r) if cores > 1 => {
                 let one = measure_vector(r, config, 1)?;
@@ -197,25 +251,29 @@ impl Rates {
             measured: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| d.as_secs()),
+            learner: learner.clone(),
         })
     }
 
-    /// The grid folder's `rates.json` when it covers the grid's robots
-    /// (and `rebench` is false), else measured now and written there.
+    /// The grid folder's `rates.json` when it covers the grid's robots and
+    /// its π0's networks (and `rebench` is false), else measured now and
+    /// written there.
     pub fn for_grid(folder: &GridFolder, exe: &Path, rebench: bool) -> anyhow::Result<Self> {
         let path = folder.root.join("rates.json");
         let robots = &folder.record.spec.robot_args;
+        let cell = folder.cells().first().context("the grid has no cells")?;
+        let config = folder.config_of(cell)?;
+        let learner = LearnerShape::of_grid_policy(folder.record.spec.policy.as_deref())?;
         if !rebench
-            && let Some(r) = std::fs::read_to_string(&path)
+            && let Some(r) = robocraft_fsutil::read_text_limited(&path, RATES_FILE_LIMIT)
                 .ok()
                 .and_then(|t| serde_json::from_str::<Rates>(&t).ok())
             && robots.iter().all(|x| r.env.iter().any(|e| &e.robot == x))
+            && r.learner == learner
         {
             return Ok(r);
         }
-        let cell = folder.cells().first().context("the grid has no cells")?;
-        let env = folder.config_of(cell)?.env;
-        let rates = Self::measure(exe, robots, &env)?;
+        let rates = Self::measure(exe, robots, &config.env, &learner)?;
         robocraft_fsutil::write_atomic(&path, serde_json::to_string_pretty(&rates)?.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
         Ok(rates)
@@ -260,6 +318,19 @@ impl Rates {
     /// [`ENV_THREAD_EFFICIENCY`], the learner by [`Self::update_s`].
     pub fn estimate_on_node(&self, c: &CodesignConfig, cores: usize) -> CellEstimate {
         self.estimate_on(c, cores, false)
+    }
+
+    /// [`Self::estimate_on_node`] with a learner that gains nothing from
+    /// threads (every update at its one-thread cost): the bound that holds
+    /// whatever the learner's parallel fraction on a node turns out to be.
+    pub fn estimate_on_node_serial_learner(
+        &self,
+        c: &CodesignConfig,
+        cores: usize,
+    ) -> CellEstimate {
+        let mut e = self.estimate_on(c, cores, false);
+        e.learner_s = e.counts.updates * self.update_1_s;
+        e
     }
 
     fn estimate_on(&self, c: &CodesignConfig, cores: usize, here: bool) -> CellEstimate {
@@ -308,7 +379,9 @@ impl Rates {
             ));
         }
         s.push_str(&format!(
-            "  learner: CrossQ update {:.1} ms on 1 thread, {:.1} ms on {}; acting {:.0} µs per env step\n",
+            "  learner: CrossQ update ({:?}, batch {}) {:.1} ms on 1 thread, {:.1} ms on {}; acting {:.0} µs per env step\n",
+            self.learner.hidden,
+            self.learner.batch_size,
             self.update_1_s * 1e3,
             self.update_n_s * 1e3,
             self.update_n_threads,
@@ -381,8 +454,13 @@ fn measure_env(robot: &str, config: &FallRecoveryConfig) -> anyhow::Result<EnvRa
 }
 
 /// (update on 1 thread, update on `cores`, acting per env step), from
-/// `robocraft bench learner --no-candle`.
-fn measure_learner(exe: &Path, cores: usize) -> anyhow::Result<(f64, f64, f64)> {
+/// `robocraft bench learner --no-candle` at `shape`'s networks.
+fn measure_learner(
+    exe: &Path,
+    cores: usize,
+    shape: &LearnerShape,
+) -> anyhow::Result<(f64, f64, f64)> {
+    let hidden: Vec<String> = shape.hidden.iter().map(usize::to_string).collect();
     let out = Command::new(exe)
         .args([
             "bench",
@@ -393,6 +471,10 @@ fn measure_learner(exe: &Path, cores: usize) -> anyhow::Result<(f64, f64, f64)> 
             "--threads",
         ])
         .arg(cores.to_string())
+        .arg("--hidden")
+        .arg(hidden.join(","))
+        .arg("--batch-size")
+        .arg(shape.batch_size.to_string())
         .output()
         .with_context(|| format!("cost model: running {} bench learner", exe.display()))?;
     if !out.status.success() {
@@ -459,15 +541,17 @@ pub fn grid_estimate(folder: &GridFolder, rates: &Rates) -> anyhow::Result<Strin
         let c = folder.config_of(cell)?;
         let e = rates.estimate(&c, threads);
         let e16 = rates.estimate_on_node(&c, 16);
+        let serial = rates.estimate_on_node_serial_learner(&c, 16);
         s.push_str(&format!(
-            "  {:<32} {:>9.0} episodes {:>11.0} env steps {:>9.0} updates  {:>14}  {:>8.2} core-h  (on 16 cores: {})\n",
+            "  {:<32} {:>9.0} episodes {:>11.0} env steps {:>9.0} updates  {:>14}  {:>8.2} core-h  (on 16 cores: {}; {} with a one-thread learner)\n",
             cell.name,
             e.counts.episodes,
             e.counts.env_steps,
             e.counts.updates,
             human(e.wall_s()),
             e.core_hours(),
-            human(e16.wall_s())
+            human(e16.wall_s()),
+            human(serial.wall_s())
         ));
         total_wall += e.wall_s();
         total_ch += e.core_hours();

@@ -7,7 +7,7 @@ use std::path::Path;
 use robocraft_codesign::search::SearcherKind;
 use robocraft_codesign::{CodesignConfig, Preset};
 use robocraft_grid::collate::{self, Collated, shares};
-use robocraft_grid::cost::{Counts, EnvRates, Rates, parse_learner_bench};
+use robocraft_grid::cost::{Counts, EnvRates, LearnerShape, Rates, parse_learner_bench};
 use robocraft_grid::{GridFolder, GridSpec, slurm};
 
 const GRID: &str = r#"
@@ -153,12 +153,18 @@ fn cost_model_counts_and_scaling() {
         cores: 2,
         env_speedup: 1.0,
         measured: 0,
+        learner: LearnerShape::default(),
     };
     let e2 = rates.estimate(&paper, 2);
     let e16 = rates.estimate_on_node(&paper, 16);
     // Here, with the second core measured busy (1.0×), 2 threads are no faster on the env side.
     assert!(e2.env_s > rates.estimate_on_node(&paper, 2).env_s * 1.5);
     assert!(e16.wall_s() < e2.wall_s() / 3.0, "{e2:?} {e16:?}");
+    // The bound without learner parallelism: the same env side, every update at its one-thread cost.
+    let serial = rates.estimate_on_node_serial_learner(&paper, 16);
+    assert_eq!(serial.env_s, e16.env_s);
+    assert!((serial.learner_s - c.updates * 0.070).abs() < 1e-6);
+    assert!(serial.wall_s() > e16.wall_s() * 2.0, "{serial:?} {e16:?}");
     assert!(
         e16.core_hours() > e2.core_hours(),
         "more cores, less efficient"

@@ -110,6 +110,13 @@ pub struct LearnerArgs {
     /// Skip the candle backend (slower than the fused one on a CPU).
     #[arg(long)]
     pub no_candle: bool,
+    /// Hidden layers of the actor and the critics, comma-separated (the
+    /// paper's by default; the cost model passes its π0's).
+    #[arg(long, value_delimiter = ',', default_values_t = [512, 512, 256])]
+    pub hidden: Vec<usize>,
+    /// Minibatch size.
+    #[arg(long, default_value_t = 256)]
+    pub batch_size: usize,
     /// The candle backend's device: cpu, cuda or metal (the last two need
     /// a build with `--features robocraft-agents/cuda` or `/metal`).
     #[arg(long, default_value = "cpu")]
@@ -186,6 +193,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 seconds: a.seconds,
                 candle: !a.no_candle,
                 candle_device: a.device,
+                hidden: a.hidden,
+                batch_size: a.batch_size,
                 ..Default::default()
             };
             let bench = crate::bench::learner::learner_bench(&opts)?;
