@@ -33,8 +33,8 @@ use crate::run::episode_log::EpisodeLog;
 use crate::run::ppo_checkpoint::{save_ppo_agent, verify_ppo_checkpoint};
 use crate::run::ppo_trainer::PpoTrainer;
 use crate::run::run_folder::{
-    CHECKPOINT_CONFIG, RobotEval, TrainSummary, differing_settings, find_resume_point, open_envs,
-    print_step_line, require_robots, steps_bar, write_checkpoint,
+    RobotEval, RunConfig, TrainSummary, check_and_write_config, find_resume_point, lock_run_folder,
+    open_envs, print_step_line, require_robots, steps_bar, write_checkpoint,
 };
 use crate::run::tensorboard::{self, EventWriter, SharedWriter};
 
@@ -149,104 +149,32 @@ impl PpoTrainConfig {
     }
 }
 
-/// The settings (but `total_steps` and `cpu_budget_minutes`) that differ
-/// between two configs.
-fn differences(saved: &PpoTrainConfig, new: &PpoTrainConfig) -> Vec<String> {
-    let strip = |c: &PpoTrainConfig| {
-        let mut c = c.clone();
-        c.total_steps = 0;
-        c.cpu_budget_minutes = None;
-        toml::Value::try_from(&c).ok()
-    };
-    let mut out = Vec::new();
-    let (a, b) = (strip(saved), strip(new));
-    if a != b {
-        if let (Some(a), Some(b)) = (&a, &b) {
-            differing_settings(a, b, "", &mut out);
-        }
-        if out.is_empty() {
-            out.push("the config".into());
-        }
+impl RunConfig for PpoTrainConfig {
+    fn load(path: &Path) -> Result<Self> {
+        PpoTrainConfig::load(path)
     }
-    out
-}
 
-/// The resume checks of a run folder (see `run_folder.rs`): `config.toml`
-/// present, unedited since the checkpoint, equal to `config` but for
-/// `total_steps`, which may not go below the checkpoint's step.
-fn check_resume(
-    config: &PpoTrainConfig,
-    run_dir: &Path,
-    point: Option<(&Path, u64)>,
-) -> Result<()> {
-    let config_path = run_dir.join("config.toml");
-    let edited = |what: String| AgentError::Config {
-        path: config_path.clone(),
-        message: what,
-    };
-    if let Some((dir, step)) = point {
-        if !config_path.is_file() {
-            return Err(edited(format!(
-                "the run's config.toml was deleted; restore it (a copy is in {}) or train into a new folder",
-                dir.join(CHECKPOINT_CONFIG).display()
-            )));
-        }
-        let recorded = dir.join(CHECKPOINT_CONFIG);
-        if recorded.is_file() {
-            let d = differences(
-                &PpoTrainConfig::load(&recorded)?,
-                &PpoTrainConfig::load(&config_path)?,
-            );
-            if !d.is_empty() {
-                return Err(edited(format!(
-                    "the file was edited after checkpoint {} was saved ({}): restore the run's \
-                     settings or train into a new folder",
-                    dir.display(),
-                    d.join("; ")
-                )));
-            }
-        }
-        if step > config.total_steps {
-            return Err(AgentError::setting(
-                "total_steps",
-                config.total_steps,
-                format!(
-                    "the run is already at step {step}: a resume may keep or raise total_steps"
-                ),
-            ));
-        }
+    fn to_toml(&self) -> Result<String> {
+        PpoTrainConfig::to_toml(self)
     }
-    if config_path.is_file() {
-        let d = differences(&PpoTrainConfig::load(&config_path)?, config);
-        if !d.is_empty() {
-            return Err(edited(format!(
-                "this folder holds a run with other settings ({}); resume it with its own config \
-                 (only total_steps and cpu_budget_minutes may change) or train into a new folder",
-                d.join("; ")
-            )));
-        }
+
+    fn total_steps(&self) -> u64 {
+        self.total_steps
     }
-    Ok(())
+
+    fn clear_resumable(&mut self) {
+        self.total_steps = 0;
+        self.cpu_budget_minutes = None;
+    }
 }
 
 /// Trains PPO (or resumes it) into `run_dir` (see the module docs);
 /// `progress` shows a progress bar (plain lines when output is redirected).
 pub fn train_ppo(config: &PpoTrainConfig, run_dir: &Path, progress: bool) -> Result<TrainSummary> {
     config.validate()?;
-    let lock = robocraft_fsutil::RunLock::acquire(run_dir)?;
-    if let Some(pid) = lock.stale_holder() {
-        eprintln!(
-            "note: {} was left by process {pid}, which ended without releasing it; taking it over",
-            lock.path().display()
-        );
-    }
+    let _lock = lock_run_folder(run_dir)?;
     let resume = find_resume_point(run_dir, verify_ppo_checkpoint)?;
-    check_resume(
-        config,
-        run_dir,
-        resume.as_ref().map(|p| (p.dir.as_path(), p.step)),
-    )?;
-    robocraft_fsutil::write_atomic(run_dir.join("config.toml"), config.to_toml()?.as_bytes())?;
+    check_and_write_config(config, run_dir, resume.as_ref())?;
     if let Some(point) = &resume {
         eprintln!("{}", point.note);
     }

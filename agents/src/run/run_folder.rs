@@ -464,14 +464,47 @@ pub(crate) fn differing_settings(
     }
 }
 
-/// The settings (but `total_steps` and `agent.threads`, which may change)
-/// that differ between two configs; empty when they are the same run.
-fn config_differences(saved: &TrainConfig, new: &TrainConfig) -> Vec<String> {
-    let strip = |c: &TrainConfig| {
+/// What the run-folder set-up (resume checks, `config.toml`) needs of a
+/// run's config: [`TrainConfig`] and PPO's.
+pub(crate) trait RunConfig: Clone + Serialize + Sized {
+    /// Reads the config from a TOML file.
+    fn load(path: &Path) -> Result<Self>;
+    /// The config as TOML.
+    fn to_toml(&self) -> Result<String>;
+    /// Env steps the run trains for.
+    fn total_steps(&self) -> u64;
+    /// Blanks the settings a resume may change (`total_steps`,
+    /// `cpu_budget_minutes`, and whatever else the run type allows), so
+    /// that what is left must be equal for a folder to resume.
+    fn clear_resumable(&mut self);
+}
+
+impl RunConfig for TrainConfig {
+    fn load(path: &Path) -> Result<Self> {
+        TrainConfig::load(path)
+    }
+
+    fn to_toml(&self) -> Result<String> {
+        TrainConfig::to_toml(self)
+    }
+
+    fn total_steps(&self) -> u64 {
+        self.total_steps
+    }
+
+    fn clear_resumable(&mut self) {
+        self.total_steps = 0;
+        self.cpu_budget_minutes = None;
+        self.agent.threads = 0;
+    }
+}
+
+/// The settings (but those [`RunConfig::clear_resumable`] blanks) that
+/// differ between two configs; empty when they are the same run.
+fn config_differences<C: RunConfig>(saved: &C, new: &C) -> Vec<String> {
+    let strip = |c: &C| {
         let mut c = c.clone();
-        c.total_steps = 0;
-        c.cpu_budget_minutes = None;
-        c.agent.threads = 0;
+        c.clear_resumable();
         toml::Value::try_from(&c).ok()
     };
     let (a, b) = (strip(saved), strip(new));
@@ -487,21 +520,91 @@ fn config_differences(saved: &TrainConfig, new: &TrainConfig) -> Vec<String> {
     differing
 }
 
-/// Compares a saved run config with the new one: only `total_steps` and
-/// `cpu_budget_minutes` may differ. The error names every differing setting with both values.
-fn check_same_run(saved: &TrainConfig, new: &TrainConfig, path: &Path) -> Result<()> {
-    let differing = config_differences(saved, new);
-    if differing.is_empty() {
-        return Ok(());
+/// Takes `run_dir`'s lock (a folder has one writer), saying so on stderr
+/// where a process that ended without releasing it left it behind.
+pub(crate) fn lock_run_folder(run_dir: &Path) -> Result<robocraft_fsutil::RunLock> {
+    let lock = robocraft_fsutil::RunLock::acquire(run_dir)?;
+    if let Some(pid) = lock.stale_holder() {
+        eprintln!(
+            "note: {} was left by process {pid}, which ended without releasing it (a crash or a kill); taking it over",
+            lock.path().display()
+        );
     }
-    Err(AgentError::Config {
-        path: path.into(),
-        message: format!(
-            "this folder holds a run with other settings ({}); resume it with its own config \
-             (only total_steps and cpu_budget_minutes may change) or train into a new folder",
-            differing.join("; ")
-        ),
-    })
+    Ok(lock)
+}
+
+/// The checks a run folder makes before it (re)writes `config.toml` from
+/// `config`, then the write. Resuming from `resume`, the folder's
+/// `config.toml` must still be there, unedited since that checkpoint (its
+/// copy [`CHECKPOINT_CONFIG`]), and the checkpoint's step must not be past
+/// `total_steps`; a `config.toml` already there must equal `config` but
+/// for the settings a resume may change. The error names every differing
+/// setting with both values.
+pub(crate) fn check_and_write_config<C: RunConfig>(
+    config: &C,
+    run_dir: &Path,
+    resume: Option<&ResumePoint>,
+) -> Result<()> {
+    let config_path = run_dir.join("config.toml");
+    if let Some(point) = resume {
+        if !config_path.is_file() {
+            return Err(AgentError::Config {
+                path: config_path.clone(),
+                message: format!(
+                    "the run's config.toml was deleted, so its checkpoint {} cannot be checked \
+                     against the settings it was trained with; restore it (a copy is in {}) or \
+                     train into a new folder",
+                    point.dir.display(),
+                    point.dir.join(CHECKPOINT_CONFIG).display()
+                ),
+            });
+        }
+        let recorded = point.dir.join(CHECKPOINT_CONFIG);
+        if recorded.is_file() {
+            let at_checkpoint = C::load(&recorded)?;
+            let on_disk = C::load(&config_path)?;
+            let edited = config_differences(&at_checkpoint, &on_disk);
+            if !edited.is_empty() {
+                return Err(AgentError::Config {
+                    path: config_path.clone(),
+                    message: format!(
+                        "the file was edited after checkpoint {} was saved ({}; 'in the run' is \
+                         the checkpoint's copy {}): restore the run's settings or train into a \
+                         new folder",
+                        point.dir.display(),
+                        edited.join("; "),
+                        recorded.display()
+                    ),
+                });
+            }
+        }
+        if point.step > config.total_steps() {
+            return Err(AgentError::setting(
+                "total_steps",
+                config.total_steps(),
+                format!(
+                    "the run in {} is already at step {}: a resume may keep or raise total_steps, not lower it",
+                    run_dir.display(),
+                    point.step
+                ),
+            ));
+        }
+    }
+    if config_path.is_file() {
+        let differing = config_differences(&C::load(&config_path)?, config);
+        if !differing.is_empty() {
+            return Err(AgentError::Config {
+                path: config_path,
+                message: format!(
+                    "this folder holds a run with other settings ({}); resume it with its own config \
+                     (only total_steps and cpu_budget_minutes may change) or train into a new folder",
+                    differing.join("; ")
+                ),
+            });
+        }
+    }
+    robocraft_fsutil::write_atomic(&config_path, config.to_toml()?.as_bytes())?;
+    Ok(())
 }
 
 /// The copy of the run's config each checkpoint keeps: a resume checks
@@ -561,14 +664,7 @@ pub fn train_with(
             "must be at least 1 env step (the buffer needs a batch before updates)",
         ));
     }
-    let lock = robocraft_fsutil::RunLock::acquire(run_dir)?;
-    if let Some(pid) = lock.stale_holder() {
-        eprintln!(
-            "note: {} was left by process {pid}, which ended without releasing it (a crash or a kill); taking it over",
-            lock.path().display()
-        );
-    }
-    let config_path = run_dir.join("config.toml");
+    let _lock = lock_run_folder(run_dir)?;
     let mut refill = None;
     let resume = match find_resume_point(run_dir, checkpoint::verify_trainer_checkpoint) {
         Ok(point) => point,
@@ -590,55 +686,7 @@ pub fn train_with(
             None => return Err(exact),
         },
     };
-    if let Some(point) = &resume {
-        if !config_path.is_file() {
-            return Err(AgentError::Config {
-                path: config_path.clone(),
-                message: format!(
-                    "the run's config.toml was deleted, so its checkpoint {} cannot be checked \
-                     against the settings it was trained with; restore it (a copy is in {}) or \
-                     train into a new folder",
-                    point.dir.display(),
-                    point.dir.join(CHECKPOINT_CONFIG).display()
-                ),
-            });
-        }
-        let recorded = point.dir.join(CHECKPOINT_CONFIG);
-        if recorded.is_file() {
-            let at_checkpoint = TrainConfig::load(&recorded)?;
-            let on_disk = TrainConfig::load(&config_path)?;
-            let edited = config_differences(&at_checkpoint, &on_disk);
-            if !edited.is_empty() {
-                return Err(AgentError::Config {
-                    path: config_path.clone(),
-                    message: format!(
-                        "the file was edited after checkpoint {} was saved ({}; 'in the run' is \
-                         the checkpoint's copy {}): restore the run's settings or train into a \
-                         new folder",
-                        point.dir.display(),
-                        edited.join("; "),
-                        recorded.display()
-                    ),
-                });
-            }
-        }
-        if point.step > config.total_steps {
-            return Err(AgentError::setting(
-                "total_steps",
-                config.total_steps,
-                format!(
-                    "the run in {} is already at step {}: a resume may keep or raise total_steps, not lower it",
-                    run_dir.display(),
-                    point.step
-                ),
-            ));
-        }
-    }
-    if config_path.is_file() {
-        let saved = TrainConfig::load(&config_path)?;
-        check_same_run(&saved, config, &config_path)?;
-    }
-    robocraft_fsutil::write_atomic(&config_path, config.to_toml()?.as_bytes())?;
+    check_and_write_config(config, run_dir, resume.as_ref())?;
     let resume_from = resume.as_ref().map(|p| p.dir.clone());
     if let Some(point) = &resume {
         eprintln!("{}", point.note);
