@@ -26,12 +26,15 @@ const ROBOT: &str = "bez1";
 /// a run that only matched the base would fail.
 const MARGIN: f64 = 0.5;
 
-fn codesign(args: &[&str], out: &Path) -> serde_json::Value {
+/// A seeded `quick` co-design run of the evolutionary searcher on
+/// [`ROBOT`] into `out`, with `extra` arguments; its `result.json`.
+fn quick_evo_codesign(extra: &[&str], out: &Path) -> serde_json::Value {
     let out_s = out.to_str().unwrap();
     succeeded(
         Command::new(exe())
             .arg("codesign")
-            .args(args)
+            .args(["--robot", ROBOT, "--searcher", "evo", "--preset", "quick"])
+            .args(extra)
             .args(["--out", out_s])
             .output()
             .unwrap(),
@@ -47,17 +50,7 @@ fn quick_run() -> Option<&'static (PathBuf, serde_json::Value)> {
             return None;
         }
         let dir = tempfile::tempdir().unwrap().keep().join("quick");
-        let args = [
-            "--robot",
-            ROBOT,
-            "--searcher",
-            "evo",
-            "--preset",
-            "quick",
-            "--seed",
-            "0",
-        ];
-        let result = codesign(&args, &dir);
+        let result = quick_evo_codesign(&["--seed", "0"], &dir);
         Some((dir, result))
     })
     .as_ref()
@@ -242,17 +235,8 @@ fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
          accept = \"if_better\"\nguard_episodes = 4\nanchor = 0.0\n",
     )
     .unwrap();
-    let r = codesign(
-        &[
-            "--robot",
-            ROBOT,
-            "--searcher",
-            "evo",
-            "--preset",
-            "quick",
-            "--config",
-            cfg.to_str().unwrap(),
-        ],
+    let r = quick_evo_codesign(
+        &["--config", cfg.to_str().unwrap()],
         &tmp.path().join("run"),
     );
     let records: Vec<&serde_json::Value> = r["curve"]

@@ -11,13 +11,28 @@ use std::process::Command;
 use common::{exe, text};
 use robocraft_agents::run::{SPENT_FILE, Spent};
 
-const CROSSQ: &str = "robots = [\"bez1\"]
+/// A run of `algorithm` (its config section, `[agent]` and `[trainer]`
+/// or `[ppo]`) on bez1, the same for both algorithms but for that section:
+/// 10⁷ env steps and checkpoints, which no budget here reaches.
+fn config(algorithm: &str) -> String {
+    format!(
+        "robots = [\"bez1\"]
 total_steps = 10000000
 num_envs = 2
 env_threads = 1
 checkpoint_every = 1000000
 eval_episodes = 1
-[agent]
+{algorithm}[env]
+episode_seconds = 1.0
+[env.falls]
+pool_size = 4
+settle_seconds = 0.5
+"
+    )
+}
+
+/// CrossQ's section of [`config`].
+const CROSSQ: &str = "[agent]
 actor_hidden = [32, 32]
 critic_hidden = [32, 32]
 batch_size = 32
@@ -25,30 +40,15 @@ threads = 1
 [trainer]
 learning_starts = 100
 buffer_size = 20000
-[env]
-episode_seconds = 1.0
-[env.falls]
-pool_size = 4
-settle_seconds = 0.5
 ";
 
-const PPO: &str = "robots = [\"bez1\"]
-total_steps = 10000000
-num_envs = 2
-env_threads = 1
-checkpoint_every = 1000000
-eval_episodes = 1
-[ppo]
+/// PPO's section of [`config`].
+const PPO: &str = "[ppo]
 n_steps = 100
 batch_size = 50
 n_epochs = 2
 actor_hidden = [32, 32]
 value_hidden = [32, 32]
-[env]
-episode_seconds = 1.0
-[env.falls]
-pool_size = 4
-settle_seconds = 0.5
 ";
 
 fn train(dir: &Path, minutes: &str, extra: &[&str]) -> (bool, String) {
@@ -129,7 +129,7 @@ fn a_crossq_run_stops_on_its_cpu_budget_and_carries_on() {
     if common::skip_without("bez1") {
         return;
     }
-    stops_on_its_budget_and_carries_on(CROSSQ, &[]);
+    stops_on_its_budget_and_carries_on(&config(CROSSQ), &[]);
 }
 
 #[test]
@@ -137,13 +137,13 @@ fn a_ppo_run_stops_on_its_cpu_budget_and_carries_on() {
     if common::skip_without("bez1") {
         return;
     }
-    stops_on_its_budget_and_carries_on(PPO, &["--algorithm", "ppo"]);
+    stops_on_its_budget_and_carries_on(&config(PPO), &["--algorithm", "ppo"]);
 }
 
 #[test]
 fn a_budget_out_of_range_is_refused_by_name() {
     let tmp = tempfile::tempdir().unwrap();
-    std::fs::write(tmp.path().join("cfg.toml"), CROSSQ).unwrap();
+    std::fs::write(tmp.path().join("cfg.toml"), config(CROSSQ)).unwrap();
     for bad in ["0", "-2", "inf", "NaN"] {
         let (ok, text) = train(tmp.path(), bad, &[]);
         assert!(!ok, "{bad}: {text}");

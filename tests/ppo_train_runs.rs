@@ -8,7 +8,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{run_to_end, scalars, spawn, stderr, wait};
+use common::{ppo_train_args, run_to_end, run_to_exit, scalars, spawn, stderr};
 
 /// A few seconds of PPO on bez1: rollouts of 2 × 100 steps, a checkpoint
 /// every 400 steps (every second rollout).
@@ -44,20 +44,9 @@ fn a_killed_ppo_run_resumes_to_the_parameters_of_an_uninterrupted_one() {
     };
     let root = tmp.path();
     std::fs::write(root.join("cfg.toml"), config(4000)).unwrap();
-    let args = |out: &'static str| {
-        [
-            "train",
-            "--algorithm",
-            "ppo",
-            "--config",
-            "cfg.toml",
-            "--out",
-            out,
-        ]
-    };
-    run_to_end(root, &args("whole"), "whole", 300);
+    run_to_end(root, &ppo_train_args("whole"), "whole", 300);
 
-    let mut b = spawn(root, &args("killed"), "killed1");
+    let mut b = spawn(root, &ppo_train_args("killed"), "killed1");
     let latest = root.join("killed/checkpoints/latest");
     let t = Instant::now();
     while !std::fs::read_to_string(&latest).is_ok_and(|s| s.trim() == "step_0000000400") {
@@ -75,7 +64,7 @@ fn a_killed_ppo_run_resumes_to_the_parameters_of_an_uninterrupted_one() {
         !root.join("killed/final").exists(),
         "the kill came after the end of the run"
     );
-    let e = run_to_end(root, &args("killed"), "killed2", 300);
+    let e = run_to_end(root, &ppo_train_args("killed"), "killed2", 300);
     assert!(e.contains("resuming from") && e.contains("at step"), "{e}");
 
     for file in ["weights.safetensors", "optimizer.safetensors"] {
@@ -130,23 +119,23 @@ fn a_bad_ppo_setting_is_an_error_naming_it() {
         config(400).replace("n_epochs = 4", "n_epochs = 0"),
     )
     .unwrap();
-    let mut p = spawn(
+    let (code, e) = run_to_exit(
         root,
         &["train", "--config", "bad.toml", "--out", "run"],
         "bad",
+        60,
     );
-    assert_eq!(wait(&mut p, 60), Some(1));
-    let e = stderr(root, "bad");
+    assert_eq!(code, Some(1), "{e}");
     assert!(e.contains("ppo.n_epochs") && e.contains("1..="), "{e}");
     assert!(!e.contains("panicked"), "{e}");
-    let mut p = spawn(
+    let (code, e) = run_to_exit(
         root,
         &["train", "--algorithm", "pop", "--out", "run2"],
         "unknown",
+        60,
     );
     // A name the algorithm registry does not hold: clap's usage error.
-    assert_eq!(wait(&mut p, 60), Some(2));
-    let e = stderr(root, "unknown");
+    assert_eq!(code, Some(2), "{e}");
     assert!(e.contains("'pop'") && e.contains("crossq, sac, ppo"), "{e}");
 }
 
@@ -160,20 +149,7 @@ fn eval_runs_a_ppo_checkpoint() {
     };
     let root = tmp.path();
     std::fs::write(root.join("cfg.toml"), config(800)).unwrap();
-    run_to_end(
-        root,
-        &[
-            "train",
-            "--algorithm",
-            "ppo",
-            "--config",
-            "cfg.toml",
-            "--out",
-            "run",
-        ],
-        "train",
-        300,
-    );
+    run_to_end(root, &ppo_train_args("run"), "train", 300);
     let mut returns = Vec::new();
     for (tag, ckpt) in [
         ("final", "run/final"),
@@ -204,7 +180,7 @@ fn eval_runs_a_ppo_checkpoint() {
     }
     assert_ne!(returns[0], returns[1], "other weights, other episodes");
     // A convention the checkpoint was not trained with is refused, as for CrossQ.
-    let mut m = spawn(
+    let (code, e) = run_to_exit(
         root,
         &[
             "eval",
@@ -218,18 +194,18 @@ fn eval_runs_a_ppo_checkpoint() {
             "delayed",
         ],
         "mismatch",
+        120,
     );
-    assert_ne!(wait(&mut m, 120), Some(0));
-    let e = stderr(root, "mismatch");
+    assert_ne!(code, Some(0), "{e}");
     assert!(e.contains("observation") && e.contains("delayed"), "{e}");
     // Co-design finetunes SAC/CrossQ policies only, and says so.
-    let mut c = spawn(
+    let (code, e) = run_to_exit(
         root,
         &["codesign", "--policy", "run/final", "--out", "cd"],
         "codesign",
+        120,
     );
-    assert_ne!(wait(&mut c, 120), Some(0));
-    let e = stderr(root, "codesign");
+    assert_ne!(code, Some(0), "{e}");
     assert!(
         e.contains("PPO checkpoint") && e.contains("run/final"),
         "{e}"

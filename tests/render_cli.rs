@@ -16,13 +16,38 @@ fn stderr(out: &std::process::Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
+/// Runs `robocraft` with `args` and checks that it succeeded (its stderr otherwise).
+fn run_ok(args: &[&str]) {
+    common::succeeded(run(args));
+}
+
+/// The arguments of a 320 × 240 video of bez1 getting up from fall 0:0 for
+/// 0.5 s into `out`.
+fn getup_video(out: &str) -> Vec<&str> {
+    vec![
+        "video",
+        "--robot",
+        "bez1",
+        "--fall",
+        "0:0",
+        "--seconds",
+        "0.5",
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--out",
+        out,
+    ]
+}
+
 #[test]
 fn render_writes_both_views_and_a_comparison() {
     let Some(tmp) = common::tempdir_for("bez1") else {
         return;
     };
     let still = tmp.path().join("bez1.png");
-    let out = run(&[
+    run_ok(&[
         "render",
         "--robot",
         "bez1",
@@ -31,13 +56,12 @@ fn render_writes_both_views_and_a_comparison() {
         "--out",
         still.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", stderr(&out));
     let img = robocraft_render::RgbImage::load_png(&still).unwrap();
     // Two 640 x 480 views side by side, 4 pixels apart.
     assert_eq!((img.width, img.height), (1284, 480));
 
     let morph = tmp.path().join("tall.xml");
-    let out = run(&[
+    run_ok(&[
         "morph",
         "--robot",
         "bez1",
@@ -46,9 +70,8 @@ fn render_writes_both_views_and_a_comparison() {
         "--out",
         morph.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", stderr(&out));
     let cmp = tmp.path().join("cmp.png");
-    let out = run(&[
+    run_ok(&[
         "render",
         "--robot",
         "bez1",
@@ -64,7 +87,6 @@ fn render_writes_both_views_and_a_comparison() {
         "--out",
         cmp.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", stderr(&out));
     let img = robocraft_render::RgbImage::load_png(&cmp).unwrap();
     // Initial, optimised, and the initial's outline over the optimised.
     assert_eq!(img.width, 3 * 320 + 2 * 4);
@@ -83,24 +105,9 @@ fn video_writes_a_gif_of_one_frame_per_control_step_and_a_filmstrip() {
     };
     let gif = tmp.path().join("getup.gif");
     let strip = tmp.path().join("strip.png");
-    let out = run(&[
-        "video",
-        "--robot",
-        "bez1",
-        "--fall",
-        "0:0",
-        "--seconds",
-        "0.5",
-        "--width",
-        "320",
-        "--height",
-        "240",
-        "--out",
-        gif.to_str().unwrap(),
-        "--filmstrip",
-        strip.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", stderr(&out));
+    let mut args = getup_video(gif.to_str().unwrap());
+    args.extend(["--filmstrip", strip.to_str().unwrap()]);
+    run_ok(&args);
     let decoded = robocraft_render::encode::decode_gif(&gif).unwrap();
     // 0.5 s at 20 Hz: 10 control steps, 10 frames of 5/100 s.
     assert_eq!(decoded.frames.len(), 10);
@@ -118,96 +125,32 @@ fn bad_render_and_video_input_is_a_clear_error() {
     let png = png.to_str().unwrap();
     let gif = tmp.path().join("x.gif");
     let gif = gif.to_str().unwrap();
+    // `render` and `video` of bez1 with `extra` arguments, into x.png and x.gif.
+    let render =
+        |extra: &[&'static str]| [&["render", "--robot", "bez1"], extra, &["--out", png]].concat();
+    let video =
+        |extra: &[&'static str]| [&["video", "--robot", "bez1"], extra, &["--out", gif]].concat();
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (
-            vec!["render", "--robot", "bez1", "--pose", "lying", "--out", png],
-            "--pose 'lying'",
-        ),
-        (
-            vec![
-                "render", "--robot", "bez1", "--pose", "fall:x:1", "--out", png,
-            ],
-            "expected SEED:N",
-        ),
-        (
-            vec!["render", "--robot", "bez1", "--view", "top", "--out", png],
-            "--view 'top'",
-        ),
+        (render(&["--pose", "lying"]), "--pose 'lying'"),
+        (render(&["--pose", "fall:x:1"]), "expected SEED:N"),
+        (render(&["--view", "top"]), "--view 'top'"),
         (vec!["render", "--robot", "bez1", "--out", gif], "PNG"),
-        (
-            vec!["render", "--robot", "bez1", "--compare", "--out", png],
-            "--compare",
-        ),
-        (
-            vec![
-                "render",
-                "--robot",
-                "bez1",
-                "--morphology",
-                "/no/such.xml",
-                "--out",
-                png,
-            ],
-            "/no/such.xml",
-        ),
-        (
-            vec![
-                "render",
-                "--robot",
-                "bez1",
-                "--run",
-                "/no/such/run",
-                "--out",
-                png,
-            ],
-            "best.xml",
-        ),
-        (
-            vec!["render", "--robot", "bez1", "--width", "5", "--out", png],
-            "width = 5",
-        ),
+        (render(&["--compare"]), "--compare"),
+        (render(&["--morphology", "/no/such.xml"]), "/no/such.xml"),
+        (render(&["--run", "/no/such/run"]), "best.xml"),
+        (render(&["--width", "5"]), "width = 5"),
         (
             vec!["render", "--robot", "no_such_robot", "--out", png],
             "no_such_robot",
         ),
-        (
-            vec!["video", "--robot", "bez1", "--fall", "3", "--out", gif],
-            "--fall '3'",
-        ),
+        (video(&["--fall", "3"]), "--fall '3'"),
         (
             vec!["video", "--robot", "bez1", "--out", png],
             ".gif or an .mp4",
         ),
-        (
-            vec![
-                "video",
-                "--robot",
-                "bez1",
-                "--fps",
-                "0",
-                "--seconds",
-                "0.2",
-                "--out",
-                gif,
-            ],
-            "--fps = 0",
-        ),
-        (
-            vec!["video", "--robot", "bez1", "--view", "top", "--out", gif],
-            "--view 'top'",
-        ),
-        (
-            vec![
-                "video",
-                "--robot",
-                "bez1",
-                "--policy",
-                "/no/such/policy",
-                "--out",
-                gif,
-            ],
-            "/no/such/policy",
-        ),
+        (video(&["--fps", "0", "--seconds", "0.2"]), "--fps = 0"),
+        (video(&["--view", "top"]), "--view 'top'"),
+        (video(&["--policy", "/no/such/policy"]), "/no/such/policy"),
     ];
     for (args, needle) in cases {
         let out = run(&args);
@@ -228,21 +171,7 @@ fn video_writes_an_mp4_where_ffmpeg_is_installed() {
         return;
     };
     let mp4 = tmp.path().join("getup.mp4");
-    let out = run(&[
-        "video",
-        "--robot",
-        "bez1",
-        "--fall",
-        "0:0",
-        "--seconds",
-        "0.5",
-        "--width",
-        "320",
-        "--height",
-        "240",
-        "--out",
-        mp4.to_str().unwrap(),
-    ]);
+    let out = run(&getup_video(mp4.to_str().unwrap()));
     if !robocraft_render::encode::ffmpeg_available() {
         // Without ffmpeg: a clear error that says what to do.
         assert!(!out.status.success());

@@ -152,19 +152,17 @@ fn eval_mode_uses_running_statistics() {
     let scale = [1.5f32, 0.5, -2.0];
     let bias = [0.1f32, -0.2, 0.3];
     let (m, v) = ([0.3f32, 10.5, 0.0], [2.0f32, 3.0, 0.001]);
-    let mut y = vec![0.0; ROWS * N];
-    brn::forward_eval(
-        &x,
-        ROWS,
-        &BrnParams {
+    // The layer in eval mode with these parameters and statistics, on `rows` rows of `x`.
+    let eval = |x: &[f32], rows: usize| {
+        let mut y = vec![0.0; rows * N];
+        let params = BrnParams {
             scale: &scale,
             bias: &bias,
-        },
-        &m,
-        &v,
-        cfg.epsilon,
-        &mut y,
-    );
+        };
+        brn::forward_eval(x, rows, &params, &m, &v, cfg.epsilon, &mut y);
+        y
+    };
+    let y = eval(&x, ROWS);
     let eps = cfg.epsilon as f64;
     let want: Vec<f64> = (0..ROWS * N)
         .map(|i| {
@@ -175,19 +173,7 @@ fn eval_mode_uses_running_statistics() {
         .collect();
     assert_close("eval output", &y, &want, 1e-5);
     // Eval mode is per row: one row alone gives the same values.
-    let mut y0 = vec![0.0; N];
-    brn::forward_eval(
-        &x[..N],
-        1,
-        &BrnParams {
-            scale: &scale,
-            bias: &bias,
-        },
-        &m,
-        &v,
-        cfg.epsilon,
-        &mut y0,
-    );
+    let y0 = eval(&x[..N], 1);
     assert_eq!(&y0[..], &y[..N]);
 }
 

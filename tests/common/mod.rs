@@ -94,9 +94,31 @@ pub fn wait(child: &mut Child, secs: u64) -> Option<i32> {
 /// [`spawn`] does, checks that it succeeded (its stderr otherwise) and
 /// gives its stderr.
 pub fn run_to_end(cwd: &Path, args: &[&str], tag: &str, secs: u64) -> String {
+    let (code, err) = run_to_exit(cwd, args, tag, secs);
+    assert_eq!(code, Some(0), "{err}");
+    err
+}
+
+/// Runs the binary with `args` in `cwd` to its end (at most `secs`) as
+/// [`spawn`] does, whatever its outcome: its exit code and its stderr.
+pub fn run_to_exit(cwd: &Path, args: &[&str], tag: &str, secs: u64) -> (Option<i32>, String) {
     let mut child = spawn(cwd, args, tag);
-    assert_eq!(wait(&mut child, secs), Some(0), "{}", stderr(cwd, tag));
-    stderr(cwd, tag)
+    let code = wait(&mut child, secs);
+    (code, stderr(cwd, tag))
+}
+
+/// The arguments of `robocraft train --algorithm ppo` on the folder's
+/// `cfg.toml`, into `out`.
+pub fn ppo_train_args(out: &str) -> [&str; 7] {
+    [
+        "train",
+        "--algorithm",
+        "ppo",
+        "--config",
+        "cfg.toml",
+        "--out",
+        out,
+    ]
 }
 
 /// The stderr that [`spawn`] saved under `tag`.
