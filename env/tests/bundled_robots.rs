@@ -153,6 +153,10 @@ fn bundled_assets_are_what_the_import_writes_now() {
     }
 }
 
+/// A per-element field of a MuJoCo model (`MjModel::dof_damping`, …),
+/// so that fields of one type can be compared in one loop.
+type Field<T> = fn(&MjModel) -> &[T];
+
 #[test]
 fn mass_body_offsets_joint_ranges_and_servo_gains_match_the_reference() {
     for name in robots::PAPER_ROBOTS {
@@ -211,21 +215,14 @@ fn mass_body_offsets_joint_ranges_and_servo_gains_match_the_reference() {
             );
             assert_eq!(refm.jnt_axis()[j], m.jnt_axis()[k], "{name}: {joint} axis");
             let (dr, dk) = (refm.jnt_dofadr()[j] as usize, m.jnt_dofadr()[k] as usize);
-            assert_eq!(
-                refm.dof_damping()[dr],
-                m.dof_damping()[dk],
-                "{name}: {joint} damping"
-            );
-            assert_eq!(
-                refm.dof_armature()[dr],
-                m.dof_armature()[dk],
-                "{name}: {joint} armature"
-            );
-            assert_eq!(
-                refm.dof_frictionloss()[dr],
-                m.dof_frictionloss()[dk],
-                "{name}: {joint} frictionloss"
-            );
+            let dof_fields: [(&str, Field<_>); 3] = [
+                ("damping", MjModel::dof_damping),
+                ("armature", MjModel::dof_armature),
+                ("frictionloss", MjModel::dof_frictionloss),
+            ];
+            for (what, field) in dof_fields {
+                assert_eq!(field(&refm)[dr], field(m)[dk], "{name}: {joint} {what}");
+            }
         }
 
         // Servos: gains, biases, ranges, the joint they drive, exactly.
@@ -237,36 +234,28 @@ fn mass_body_offsets_joint_ranges_and_servo_gains_match_the_reference() {
         );
         for (a, act) in actuators.iter().enumerate() {
             let k = id(m, MjtObjBase::mjOBJ_ACTUATOR, act);
-            assert_eq!(
-                refm.actuator_gainprm()[a],
-                m.actuator_gainprm()[k],
-                "{name}: {act} gain"
-            );
-            assert_eq!(
-                refm.actuator_biasprm()[a],
-                m.actuator_biasprm()[k],
-                "{name}: {act} bias"
-            );
-            assert_eq!(
-                refm.actuator_ctrlrange()[a],
-                m.actuator_ctrlrange()[k],
-                "{name}: {act} ctrlrange"
-            );
-            assert_eq!(
-                refm.actuator_forcerange()[a],
-                m.actuator_forcerange()[k],
-                "{name}: {act} forcerange"
-            );
-            assert_eq!(
-                refm.actuator_ctrllimited()[a],
-                m.actuator_ctrllimited()[k],
-                "{name}: {act} ctrllimited"
-            );
-            assert_eq!(
-                refm.actuator_forcelimited()[a],
-                m.actuator_forcelimited()[k],
-                "{name}: {act} forcelimited"
-            );
+            // Each field checked on its own, so that a failure names it.
+            let parameters: [(&str, Field<_>); 2] = [
+                ("gain", MjModel::actuator_gainprm),
+                ("bias", MjModel::actuator_biasprm),
+            ];
+            for (what, field) in parameters {
+                assert_eq!(field(&refm)[a], field(m)[k], "{name}: {act} {what}");
+            }
+            let ranges: [(&str, Field<_>); 2] = [
+                ("ctrlrange", MjModel::actuator_ctrlrange),
+                ("forcerange", MjModel::actuator_forcerange),
+            ];
+            for (what, field) in ranges {
+                assert_eq!(field(&refm)[a], field(m)[k], "{name}: {act} {what}");
+            }
+            let limited: [(&str, Field<_>); 2] = [
+                ("ctrllimited", MjModel::actuator_ctrllimited),
+                ("forcelimited", MjModel::actuator_forcelimited),
+            ];
+            for (what, field) in limited {
+                assert_eq!(field(&refm)[a], field(m)[k], "{name}: {act} {what}");
+            }
             let target = |model: &MjModel, i: usize| {
                 model
                     .id_to_name(
@@ -550,6 +539,17 @@ fn tiny(dir: &Path, meshes: &str, free: &str, geom: &str) -> PathBuf {
     path
 }
 
+/// The error of compiling the MJCF file at `path` with a conventional
+/// profile (no shoulder roll: the tiny model has none), as text.
+fn conventional_compile_error(path: &Path) -> String {
+    let mut p = RobotProfile::conventional("tiny", path, 0.3);
+    p.actuators.shoulder_roll.clear();
+    p.actuators.shoulder_roll_targets.clear();
+    CompiledRobot::from_profile(Arc::new(p))
+        .unwrap_err()
+        .to_string()
+}
+
 fn options(name: &str) -> ImportOptions {
     ImportOptions {
         name: name.into(),
@@ -576,12 +576,7 @@ fn a_missing_mesh_file_is_a_clear_error_unless_the_fallback_is_asked_for() {
         "{e}"
     );
     // The env itself surfaces MuJoCo's message, naming the file.
-    let mut p = RobotProfile::conventional("tiny", &path, 0.3);
-    p.actuators.shoulder_roll.clear();
-    p.actuators.shoulder_roll_targets.clear();
-    let e = CompiledRobot::from_profile(Arc::new(p))
-        .unwrap_err()
-        .to_string();
+    let e = conventional_compile_error(&path);
     assert!(e.contains("chest.stl"), "{e}");
     // Asked for, the fallback needs the body's inertial: here the mass came from the mesh.
     let fallback = ImportOptions {
@@ -605,12 +600,7 @@ fn a_model_with_no_free_joint_is_a_clear_error() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("no free joint") && e.contains("tiny.xml"), "{e}");
-    let mut p = RobotProfile::conventional("tiny", &path, 0.3);
-    p.actuators.shoulder_roll.clear();
-    p.actuators.shoulder_roll_targets.clear();
-    let e = CompiledRobot::from_profile(Arc::new(p))
-        .unwrap_err()
-        .to_string();
+    let e = conventional_compile_error(&path);
     assert!(
         e.contains("no free joint") && e.contains("free_joint") && e.contains("tiny.xml"),
         "{e}"
