@@ -114,6 +114,51 @@ fn judge(c: &Case, o: &Outcome) -> Option<String> {
     None
 }
 
+/// Runs every case in `root` (its output files tagged `<tag><k>`), printing
+/// a line a case (its time, its name padded to `name_width`, and its
+/// verdict or its last stderr line) and then the total time; what failed,
+/// a text a failing case that names it.
+fn run_cases(root: &Path, cases: &[Case], tag: &str, name_width: usize) -> Vec<String> {
+    let mut failures = Vec::new();
+    let started = Instant::now();
+    for (k, c) in cases.iter().enumerate() {
+        let o = run_binary(root, &c.args, c.timeout, &format!("{tag}{k}"));
+        let verdict = judge(c, &o);
+        let last = o.stderr.lines().last().unwrap_or("");
+        println!(
+            "{:>5.1} s  {:<name_width$} {}",
+            o.seconds,
+            c.name,
+            verdict.as_deref().unwrap_or(last)
+        );
+        if let Some(v) = verdict {
+            failures.push(format!(
+                "{}: {v}\n    args: {:?}\n    stderr: {}",
+                c.name,
+                c.args,
+                o.stderr.trim()
+            ));
+        }
+    }
+    println!(
+        "{} cases in {:.0} s",
+        cases.len(),
+        started.elapsed().as_secs_f64()
+    );
+    failures
+}
+
+/// Fails with every failure of [`run_cases`] where there is one.
+fn assert_none_failed(failures: &[String], cases: usize) {
+    assert!(
+        failures.is_empty(),
+        "{} of {} cases failed:\n{}",
+        failures.len(),
+        cases,
+        failures.join("\n")
+    );
+}
+
 // ---------------------------------------------------------------- fixtures
 
 fn bez1() -> (String, String) {
@@ -154,13 +199,19 @@ fn robot(
     p.display().to_string()
 }
 
-/// An untrained agent of other widths (a pendulum's 3-d observation, 1-d action).
-fn pendulum_policy(dir: &Path) -> String {
+/// An untrained CrossQ agent of [16, 16] networks for `obs_dim`-d
+/// observations and actions within `low..high`.
+fn agent_16(obs_dim: usize, low: Vec<f32>, high: Vec<f32>) -> Agent {
     let mut config = AgentConfig::crossq();
     config.actor_hidden = vec![16, 16];
     config.critic_hidden = vec![16, 16];
     config.threads = 1;
-    let agent = Agent::new(config, 3, vec![-2.0], vec![2.0]).unwrap();
+    Agent::new(config, obs_dim, low, high).unwrap()
+}
+
+/// An untrained agent of other widths (a pendulum's 3-d observation, 1-d action).
+fn pendulum_policy(dir: &Path) -> String {
+    let agent = agent_16(3, vec![-2.0], vec![2.0]);
     let p = dir.join("pendulum");
     save_agent(&agent, &p).unwrap();
     p.display().to_string()
@@ -206,12 +257,8 @@ fn hostile_inputs_give_clear_errors() {
 
     // A checkpoint whose actor holds a NaN weight (its hashes are right).
     let nan_policy = {
-        let mut config = AgentConfig::crossq();
-        config.actor_hidden = vec![16, 16];
-        config.critic_hidden = vec![16, 16];
-        config.threads = 1;
         let v = 2.0 * std::f32::consts::PI;
-        let mut agent = Agent::new(config, 27, vec![-v; 5], vec![v; 5]).unwrap();
+        let mut agent = agent_16(27, vec![-v; 5], vec![v; 5]);
         agent.actor_mut().params_mut()[3] = f32::NAN;
         let p = root.join("nan_policy");
         save_agent(&agent, &p).unwrap();
@@ -271,14 +318,15 @@ fn hostile_inputs_give_clear_errors() {
         std::fs::remove_file(d.join("checkpoints/latest")).unwrap();
     });
 
-    // Robots with bad MJCF physics.
+    // Robots with bad MJCF physics or profiles, most of them one edit away from bez1.
+    let mjcf_edit = |name: &str, from: &str, to: &str| robot(root, name, &[(from, to)], &[]);
+    let profile_edit = |name: &str, from: &str, to: &str| robot(root, name, &[], &[(from, to)]);
     let opt = "<option noslip_iterations=\"1\"/>";
     let with_opt = |name: &str, attrs: &str| {
-        robot(
-            root,
+        mjcf_edit(
             name,
-            &[(opt, &format!("<option {attrs} noslip_iterations=\"1\"/>"))],
-            &[],
+            opt,
+            &format!("<option {attrs} noslip_iterations=\"1\"/>"),
         )
     };
     let ts0 = with_opt("ts0", "timestep=\"0\"");
@@ -288,88 +336,46 @@ fn hostile_inputs_give_clear_errors() {
     let ts_over_control = with_opt("ts_over_control", "timestep=\"0.08\"");
     let gravity_nan = with_opt("gravity_nan", "gravity=\"0 0 nan\"");
     let bicep = "<body name=\"left_bicep\" pos=\"-0.0157 0.0725 0\">";
-    let pos_nan = robot(
-        root,
+    let pos_nan = mjcf_edit(
         "pos_nan",
-        &[(bicep, "<body name=\"left_bicep\" pos=\"-0.0157 nan 0\">")],
-        &[],
+        bicep,
+        "<body name=\"left_bicep\" pos=\"-0.0157 nan 0\">",
     );
-    let pos_inf = robot(
-        root,
+    let pos_inf = mjcf_edit(
         "pos_inf",
-        &[(bicep, "<body name=\"left_bicep\" pos=\"inf 0.0725 0\">")],
-        &[],
+        bicep,
+        "<body name=\"left_bicep\" pos=\"inf 0.0725 0\">",
     );
     let gain = "gainprm=\"12.5\" biasprm=\"0 -12.5\"";
-    let gain_nan = robot(
-        root,
-        "gain_nan",
-        &[(gain, "gainprm=\"nan\" biasprm=\"0 -12.5\"")],
-        &[],
-    );
-    let bias_inf = robot(
-        root,
-        "bias_inf",
-        &[(gain, "gainprm=\"12.5\" biasprm=\"0 -inf\"")],
-        &[],
-    );
+    let gain_nan = mjcf_edit("gain_nan", gain, "gainprm=\"nan\" biasprm=\"0 -12.5\"");
+    let bias_inf = mjcf_edit("bias_inf", gain, "gainprm=\"12.5\" biasprm=\"0 -inf\"");
     // Finite values, but a joint spring far too stiff for a 2 ms step: every fall diverges.
-    let stiff = robot(
-        root,
+    let stiff = mjcf_edit(
         "stiff",
-        &[("damping=\"0.3\"", "damping=\"0.3\" stiffness=\"1e12\"")],
-        &[],
+        "damping=\"0.3\"",
+        "damping=\"0.3\" stiffness=\"1e12\"",
     );
-    let mass_nan = robot(root, "mass_nan", &[("mass=\"1.529\"", "mass=\"nan\"")], &[]);
-    let damping_nan = robot(
-        root,
-        "damping_nan",
-        &[("damping=\"0.3\"", "damping=\"nan\"")],
-        &[],
-    );
-    let damping_neg = robot(
-        root,
-        "damping_neg",
-        &[("damping=\"0.3\"", "damping=\"-0.3\"")],
-        &[],
-    );
-    let range_inv = robot(
-        root,
+    let mass_nan = mjcf_edit("mass_nan", "mass=\"1.529\"", "mass=\"nan\"");
+    let damping_nan = mjcf_edit("damping_nan", "damping=\"0.3\"", "damping=\"nan\"");
+    let damping_neg = mjcf_edit("damping_neg", "damping=\"0.3\"", "damping=\"-0.3\"");
+    let range_inv = mjcf_edit(
         "range_inv",
-        &[(
-            "range=\"-1.309 0.524\" axis=\"0 0 -1\"",
-            "range=\"0.524 -1.309\" axis=\"0 0 -1\"",
-        )],
-        &[],
+        "range=\"-1.309 0.524\" axis=\"0 0 -1\"",
+        "range=\"0.524 -1.309\" axis=\"0 0 -1\"",
     );
-    let ctrl_inv = robot(
-        root,
+    let ctrl_inv = mjcf_edit(
         "ctrl_inv",
-        &[(
-            "joint=\"left_knee\" ctrlrange=\"0 2.793\"",
-            "joint=\"left_knee\" ctrlrange=\"2.793 0\"",
-        )],
-        &[],
+        "joint=\"left_knee\" ctrlrange=\"0 2.793\"",
+        "joint=\"left_knee\" ctrlrange=\"2.793 0\"",
     );
-    let force_inv = robot(
-        root,
+    let force_inv = mjcf_edit(
         "force_inv",
-        &[("forcerange=\"-2.5 2.5\"", "forcerange=\"2.5 -2.5\"")],
-        &[],
+        "forcerange=\"-2.5 2.5\"",
+        "forcerange=\"2.5 -2.5\"",
     );
-    let no_free = robot(
-        root,
-        "no_free",
-        &[("<joint name=\"root\" type=\"free\"/>", "")],
-        &[],
-    );
-    let truncated = robot(root, "truncated", &[("</mujoco>", "")], &[]);
-    let missing_mjcf = robot(
-        root,
-        "missing_mjcf",
-        &[],
-        &[("mjcf = \"bez1.xml\"", "mjcf = \"nope.xml\"")],
-    );
+    let no_free = mjcf_edit("no_free", "<joint name=\"root\" type=\"free\"/>", "");
+    let truncated = mjcf_edit("truncated", "</mujoco>", "");
+    let missing_mjcf = profile_edit("missing_mjcf", "mjcf = \"bez1.xml\"", "mjcf = \"nope.xml\"");
 
     // Robots with bad profiles.
     let gyro1 = robot(
@@ -381,65 +387,26 @@ fn hostile_inputs_give_clear_errors() {
         )],
         &[("gyro = \"gyro\"", "gyro = \"knee_angle\"")],
     );
-    let gyro_accel = robot(
-        root,
-        "gyro_accel",
-        &[],
-        &[("gyro = \"gyro\"", "gyro = \"accelerometer\"")],
-    );
-    let gyro_missing = robot(
-        root,
-        "gyro_missing",
-        &[],
-        &[("gyro = \"gyro\"", "gyro = \"imu\"")],
-    );
-    let dup = robot(
-        root,
-        "dup",
-        &[],
-        &[("    \"right_knee\",", "    \"left_knee\",")],
-    );
-    let dup_left = robot(
-        root,
-        "dup_left",
-        &[],
-        &[("    \"left_elbow\",", "    \"left_knee\",")],
-    );
-    let right_is_left = robot(
-        root,
+    let gyro_accel = profile_edit("gyro_accel", "gyro = \"gyro\"", "gyro = \"accelerometer\"");
+    let gyro_missing = profile_edit("gyro_missing", "gyro = \"gyro\"", "gyro = \"imu\"");
+    let dup = profile_edit("dup", "    \"right_knee\",", "    \"left_knee\",");
+    let dup_left = profile_edit("dup_left", "    \"left_elbow\",", "    \"left_knee\",");
+    let right_is_left = profile_edit(
         "right_is_left",
-        &[],
-        &[(
-            "right = [\n    \"right_elbow\",\n    \"right_shoulder_pitch\",\n    \"right_hip_pitch\",\n    \"right_knee\",\n    \"right_ankle_pitch\",\n]",
-            "right = [\n    \"left_elbow\",\n    \"left_shoulder_pitch\",\n    \"left_hip_pitch\",\n    \"left_knee\",\n    \"left_ankle_pitch\",\n]",
-        )],
+        "right = [\n    \"right_elbow\",\n    \"right_shoulder_pitch\",\n    \"right_hip_pitch\",\n    \"right_knee\",\n    \"right_ankle_pitch\",\n]",
+        "right = [\n    \"left_elbow\",\n    \"left_shoulder_pitch\",\n    \"left_hip_pitch\",\n    \"left_knee\",\n    \"left_ankle_pitch\",\n]",
     );
-    let misspelt_roll = robot(
-        root,
+    let misspelt_roll = profile_edit(
         "misspelt_roll",
-        &[],
-        &[("\"left_shoulder_roll\",", "\"left_sholder_roll\",")],
+        "\"left_shoulder_roll\",",
+        "\"left_sholder_roll\",",
     );
-    let target_nan = robot(
-        root,
-        "target_nan",
-        &[],
-        &[("    -0.08726646259971647,", "    nan,")],
-    );
-    let target_huge = robot(
-        root,
-        "target_huge",
-        &[],
-        &[("    -0.08726646259971647,", "    1e9,")],
-    );
-    let target_extra = robot(
-        root,
+    let target_nan = profile_edit("target_nan", "    -0.08726646259971647,", "    nan,");
+    let target_huge = profile_edit("target_huge", "    -0.08726646259971647,", "    1e9,");
+    let target_extra = profile_edit(
         "target_extra",
-        &[],
-        &[(
-            "    0.08726646259971647,\n]",
-            "    0.08726646259971647,\n    0.1,\n]",
-        )],
+        "    0.08726646259971647,\n]",
+        "    0.08726646259971647,\n    0.1,\n]",
     );
     let roll_extra = robot(
         root,
@@ -456,110 +423,60 @@ fn hostile_inputs_give_clear_errors() {
             ),
         ],
     );
-    let left_extra = robot(
-        root,
+    let left_extra = profile_edit(
         "left_extra",
-        &[],
-        &[(
-            "    \"left_ankle_pitch\",\n]",
-            "    \"left_ankle_pitch\",\n    \"left_hip_yaw\",\n]",
-        )],
+        "    \"left_ankle_pitch\",\n]",
+        "    \"left_ankle_pitch\",\n    \"left_hip_yaw\",\n]",
     );
-    let left_short = robot(
-        root,
-        "left_short",
-        &[],
-        &[("    \"left_ankle_pitch\",\n]", "]")],
-    );
-    let empty_name = robot(
-        root,
-        "empty_name",
-        &[],
-        &[("name = \"empty_name\"", "name = \"\"")],
-    );
-    let empty_actuator = robot(
-        root,
-        "empty_actuator",
-        &[],
-        &[("    \"left_knee\",", "    \"\",")],
-    );
-    let missing_actuator = robot(
-        root,
+    let left_short = profile_edit("left_short", "    \"left_ankle_pitch\",\n]", "]");
+    let empty_name = profile_edit("empty_name", "name = \"empty_name\"", "name = \"\"");
+    let empty_actuator = profile_edit("empty_actuator", "    \"left_knee\",", "    \"\",");
+    let missing_actuator = profile_edit(
         "missing_actuator",
-        &[],
-        &[("    \"left_knee\",", "    \"left_kneee\",")],
+        "    \"left_knee\",",
+        "    \"left_kneee\",",
     );
-    let not_joint_actuator = robot(
-        root,
-        "missing_site",
-        &[],
-        &[("camera = \"camera\"", "camera = \"eye\"")],
-    );
-    let unknown_field = robot(
-        root,
+    let not_joint_actuator =
+        profile_edit("missing_site", "camera = \"camera\"", "camera = \"eye\"");
+    let unknown_field = profile_edit(
         "unknown_field",
-        &[],
-        &[(
-            "free_joint = \"root\"",
-            "free_joint = \"root\"\ncolour = \"red\"",
-        )],
+        "free_joint = \"root\"",
+        "free_joint = \"root\"\ncolour = \"red\"",
     );
-    let misspelt_field = robot(
-        root,
+    let misspelt_field = profile_edit(
         "misspelt_field",
-        &[],
-        &[(
-            "standing_head_height = 0.48084",
-            "standing_head_heigth = 0.48084",
-        )],
+        "standing_head_height = 0.48084",
+        "standing_head_heigth = 0.48084",
     );
-    let wrong_type = robot(
-        root,
+    let wrong_type = profile_edit(
         "wrong_type",
-        &[],
-        &[(
-            "standing_head_height = 0.48084",
-            "standing_head_height = \"tall\"",
-        )],
+        "standing_head_height = 0.48084",
+        "standing_head_height = \"tall\"",
     );
-    let height_nan = robot(
-        root,
+    let height_nan = profile_edit(
         "height_nan",
-        &[],
-        &[(
-            "standing_head_height = 0.48084",
-            "standing_head_height = nan",
-        )],
+        "standing_head_height = 0.48084",
+        "standing_head_height = nan",
     );
-    let toml_syntax = robot(
-        root,
+    let toml_syntax = profile_edit(
         "toml_syntax",
-        &[],
-        &[("free_joint = \"root\"", "free_joint = = \"root\"")],
+        "free_joint = \"root\"",
+        "free_joint = = \"root\"",
     );
-    let bounds_inv = robot(
-        root,
+    let bounds_inv = profile_edit(
         "bounds_inv",
-        &[],
-        &[(
-            "size = [\n    0.8,\n    1.2,\n]",
-            "size = [\n    1.2,\n    0.8,\n]",
-        )],
+        "size = [\n    0.8,\n    1.2,\n]",
+        "size = [\n    1.2,\n    0.8,\n]",
     );
-    let bounds_long = robot(
-        root,
+    let bounds_long = profile_edit(
         "bounds_long",
-        &[],
-        &[(
-            "mass = [\n    0.8,\n    1.2,\n]",
-            "mass = [\n    0.8,\n    1.2,\n    1.5,\n]",
-        )],
+        "mass = [\n    0.8,\n    1.2,\n]",
+        "mass = [\n    0.8,\n    1.2,\n    1.5,\n]",
     );
-    let free_not_free = robot(
-        root,
+    let free_not_free = profile_edit(
         "free_not_free",
-        &[],
-        &[("free_joint = \"root\"", "free_joint = \"left_knee\"")],
+        "free_joint = \"root\"",
+        "free_joint = \"left_knee\"",
     );
 
     // Training configs.
@@ -614,6 +531,22 @@ fn hostile_inputs_give_clear_errors() {
         })
     };
     let v = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    // The invocations many cases share.
+    let rollout_bez1 = |extra: &[&str]| v(&[&["rollout", "--robot", "bez1"], extra].concat());
+    let eval_bez1 = |policy: &str, extra: &[&str]| {
+        v(&[&["eval", "--policy", policy, "--robot", "bez1"], extra].concat())
+    };
+    let codesign_with = |robot: &str, policy: &str, o: &str| {
+        v(&[
+            "codesign",
+            "--robot",
+            robot,
+            "--policy",
+            policy,
+            "--out",
+            &out(o),
+        ])
+    };
 
     // MJCF physics.
     add(
@@ -726,28 +659,12 @@ fn hostile_inputs_give_clear_errors() {
     );
     add(
         "codesign on a timestep-0 model",
-        v(&[
-            "codesign",
-            "--robot",
-            &ts0,
-            "--policy",
-            &small,
-            "--out",
-            &out("c_ts0"),
-        ]),
+        codesign_with(&ts0, &small, "c_ts0"),
         &["<option timestep> = 0 s"],
     );
     add(
         "codesign on a NaN model",
-        v(&[
-            "codesign",
-            "--robot",
-            &pos_nan,
-            "--policy",
-            &small,
-            "--out",
-            &out("c_nan"),
-        ]),
+        codesign_with(&pos_nan, &small, "c_nan"),
         &["body 'left_bicep' has pos"],
     );
 
@@ -880,28 +797,12 @@ fn hostile_inputs_give_clear_errors() {
     );
     add(
         "codesign with a bad profile",
-        v(&[
-            "codesign",
-            "--robot",
-            &dup,
-            "--policy",
-            &small,
-            "--out",
-            &out("c_dup"),
-        ]),
+        codesign_with(&dup, &small, "c_dup"),
         &["actuators.right[3]"],
     );
     add(
         "codesign with a 1-d gyro",
-        v(&[
-            "codesign",
-            "--robot",
-            &gyro1,
-            "--policy",
-            &small,
-            "--out",
-            &out("c_gyro"),
-        ]),
+        codesign_with(&gyro1, &small, "c_gyro"),
         &["sensors.gyro"],
     );
 
@@ -1006,25 +907,17 @@ fn hostile_inputs_give_clear_errors() {
     // CLI budgets and flags.
     add(
         "eval zero episodes",
-        v(&[
-            "eval",
-            "--policy",
-            &small,
-            "--robot",
-            "bez1",
-            "--episodes",
-            "0",
-        ]),
+        eval_bez1(&small, &["--episodes", "0"]),
         &["--episodes 0"],
     );
     add(
         "rollout zero episodes",
-        v(&["rollout", "--robot", "bez1", "--episodes", "0"]),
+        rollout_bez1(&["--episodes", "0"]),
         &["--episodes 0"],
     );
     add(
         "rollout a billion episodes",
-        v(&["rollout", "--robot", "bez1", "--episodes", "1000000000"]),
+        rollout_bez1(&["--episodes", "1000000000"]),
         &["1..=100000"],
     );
     add(
@@ -1042,28 +935,12 @@ fn hostile_inputs_give_clear_errors() {
     );
     add(
         "rollout episode 1e300 s",
-        v(&[
-            "rollout",
-            "--robot",
-            "bez1",
-            "--episodes",
-            "1",
-            "--episode-seconds",
-            "1e300",
-        ]),
+        rollout_bez1(&["--episodes", "1", "--episode-seconds", "1e300"]),
         &["episode_seconds"],
     );
     add(
         "rollout episode 0 s",
-        v(&[
-            "rollout",
-            "--robot",
-            "bez1",
-            "--episodes",
-            "1",
-            "--episode-seconds",
-            "0",
-        ]),
+        rollout_bez1(&["--episodes", "1", "--episode-seconds", "0"]),
         &["episode_seconds"],
     );
     add(
@@ -1098,30 +975,12 @@ fn hostile_inputs_give_clear_errors() {
     );
     add(
         "rollout episode NaN s",
-        v(&[
-            "rollout",
-            "--robot",
-            "bez1",
-            "--episodes",
-            "1",
-            "--episode-seconds",
-            "NaN",
-        ]),
+        rollout_bez1(&["--episodes", "1", "--episode-seconds", "NaN"]),
         &["episode_seconds"],
     );
     add(
         "eval episode 1e9 s",
-        v(&[
-            "eval",
-            "--policy",
-            &small,
-            "--robot",
-            "bez1",
-            "--episodes",
-            "1",
-            "--episode-seconds",
-            "1e9",
-        ]),
+        eval_bez1(&small, &["--episodes", "1", "--episode-seconds", "1e9"]),
         &["episode_seconds"],
     );
     let starts_unknown = write(
@@ -1130,15 +989,7 @@ fn hostile_inputs_give_clear_errors() {
     );
     add(
         "eval --starts with an unknown key",
-        v(&[
-            "eval",
-            "--policy",
-            &small,
-            "--robot",
-            "bez1",
-            "--starts",
-            &starts_unknown,
-        ]),
+        eval_bez1(&small, &["--starts", &starts_unknown]),
         &["starts_unknown.json", "unknown field `seed`"],
     );
     // `--algorithm a2c` is clap's usage error (exit 2, tests/cli_edges.rs);
@@ -1154,56 +1005,24 @@ fn hostile_inputs_give_clear_errors() {
     );
     add(
         "rollout unknown policy",
-        v(&[
-            "rollout",
-            "--robot",
-            "bez1",
-            "--policy",
-            "clever",
-            "--episodes",
-            "1",
-        ]),
+        rollout_bez1(&["--policy", "clever", "--episodes", "1"]),
         &["clever"],
     );
 
     // Checkpoints.
     add(
         "eval a pendulum checkpoint",
-        v(&[
-            "eval",
-            "--policy",
-            &pendulum,
-            "--robot",
-            "bez1",
-            "--episodes",
-            "1",
-        ]),
+        eval_bez1(&pendulum, &["--episodes", "1"]),
         &["27"],
     );
     add(
         "eval a missing checkpoint",
-        v(&[
-            "eval",
-            "--policy",
-            &s(&root.join("absent")),
-            "--robot",
-            "bez1",
-            "--episodes",
-            "1",
-        ]),
+        eval_bez1(&s(&root.join("absent")), &["--episodes", "1"]),
         &["absent"],
     );
     add(
         "eval a corrupted checkpoint",
-        v(&[
-            "eval",
-            "--policy",
-            &corrupt,
-            "--robot",
-            "bez1",
-            "--episodes",
-            "1",
-        ]),
+        eval_bez1(&corrupt, &["--episodes", "1"]),
         &["corrupt"],
     );
     add(
@@ -1236,42 +1055,18 @@ fn hostile_inputs_give_clear_errors() {
     );
     add(
         "codesign with a pendulum policy",
-        v(&[
-            "codesign",
-            "--robot",
-            "bez1",
-            "--policy",
-            &pendulum,
-            "--out",
-            &out("c_pend"),
-        ]),
+        codesign_with("bez1", &pendulum, "c_pend"),
         &["27"],
     );
     add(
         "codesign with a corrupted policy",
-        v(&[
-            "codesign",
-            "--robot",
-            "bez1",
-            "--policy",
-            &corrupt,
-            "--out",
-            &out("c_corrupt"),
-        ]),
+        codesign_with("bez1", &corrupt, "c_corrupt"),
         &["corrupt"],
     );
 
     add(
         "eval a checkpoint with a NaN weight",
-        v(&[
-            "eval",
-            "--policy",
-            &nan_policy,
-            "--robot",
-            "bez1",
-            "--episodes",
-            "1",
-        ]),
+        eval_bez1(&nan_policy, &["--episodes", "1"]),
         &["nan_policy", "holds NaN at index 3"],
     );
     add(
@@ -1292,15 +1087,7 @@ fn hostile_inputs_give_clear_errors() {
     );
     add(
         "codesign with a NaN policy",
-        v(&[
-            "codesign",
-            "--robot",
-            "bez1",
-            "--policy",
-            &nan_policy,
-            "--out",
-            &out("c_nanp"),
-        ]),
+        codesign_with("bez1", &nan_policy, "c_nanp"),
         &["nan_policy", "holds NaN"],
     );
 
@@ -1389,39 +1176,8 @@ fn hostile_inputs_give_clear_errors() {
     );
 
     assert!(cases.len() >= 60, "the corpus has {} cases", cases.len());
-    let mut failures = Vec::new();
-    let started = Instant::now();
-    for (k, c) in cases.iter().enumerate() {
-        let o = run_binary(root, &c.args, c.timeout, &format!("case{k}"));
-        let verdict = judge(c, &o);
-        let first = o.stderr.lines().last().unwrap_or("").to_string();
-        println!(
-            "{:>5.1} s  {:<48} {}",
-            o.seconds,
-            c.name,
-            verdict.as_deref().unwrap_or(&first)
-        );
-        if let Some(v) = verdict {
-            failures.push(format!(
-                "{}: {v}\n    args: {:?}\n    stderr: {}",
-                c.name,
-                c.args,
-                o.stderr.trim()
-            ));
-        }
-    }
-    println!(
-        "{} cases in {:.0} s",
-        cases.len(),
-        started.elapsed().as_secs_f64()
-    );
-    assert!(
-        failures.is_empty(),
-        "{} of {} cases failed:\n{}",
-        failures.len(),
-        cases.len(),
-        failures.join("\n")
-    );
+    let failures = run_cases(root, &cases, "case", 48);
+    assert_none_failed(&failures, cases.len());
 }
 
 /// Runs a command that must succeed; its stderr.
@@ -1540,6 +1296,33 @@ fn file_safety_classes_give_clear_errors() {
     );
 
     let v = |a: &[&str]| a.iter().map(|x| x.to_string()).collect::<Vec<String>>();
+    // The invocations many cases share.
+    let eval_bez1 = |policy: &str, extra: &[&str]| {
+        v(&[&["eval", "--robot", "bez1", "--policy", policy], extra].concat())
+    };
+    let distill_into = |out: &str| {
+        v(&[
+            "distill",
+            "--teacher",
+            &small,
+            "--robots",
+            "bez1",
+            "--out",
+            out,
+        ])
+    };
+    // A distillation whose config `<name>.toml` holds bez1 and `line`, into `name`.
+    let distill_with = |name: &str, line: &str| {
+        v(&[
+            "distill",
+            "--teacher",
+            &small,
+            "--config",
+            &distill_cfg(name, line),
+            "--out",
+            &at(name),
+        ])
+    };
     let link = at("link");
     let table: Vec<(&str, Vec<String>, Vec<&str>)> = vec![
         // Symbolic links.
@@ -1550,15 +1333,7 @@ fn file_safety_classes_give_clear_errors() {
         ),
         (
             "symlink: distill into a folder whose run.lock links elsewhere",
-            v(&[
-                "distill",
-                "--teacher",
-                &small,
-                "--robots",
-                "bez1",
-                "--out",
-                &s(&locked),
-            ]),
+            distill_into(&s(&locked)),
             vec!["run.lock", "symbolic link"],
         ),
         // Named pipes.
@@ -1569,9 +1344,7 @@ fn file_safety_classes_give_clear_errors() {
         ),
         (
             "fifo: eval --starts a named pipe without a writer",
-            v(&[
-                "eval", "--robot", "bez1", "--policy", &small, "--starts", &fifo,
-            ]),
+            eval_bez1(&small, &["--starts", &fifo]),
             vec!["pipe", "JSON list"],
         ),
         // Device nodes.
@@ -1697,28 +1470,12 @@ fn file_safety_classes_give_clear_errors() {
         // Seals.
         (
             "seal: eval a checkpoint whose agent.json lost its seal",
-            v(&[
-                "eval",
-                "--robot",
-                "bez1",
-                "--policy",
-                &peeled,
-                "--episodes",
-                "1",
-            ]),
+            eval_bez1(&peeled, &["--episodes", "1"]),
             vec!["agent.json", "has no sha256_of_the_rest"],
         ),
         (
             "seal: eval a checkpoint whose agent.json was edited",
-            v(&[
-                "eval",
-                "--robot",
-                "bez1",
-                "--policy",
-                &edited,
-                "--episodes",
-                "1",
-            ]),
+            eval_bez1(&edited, &["--episodes", "1"]),
             vec!["agent.json", "was changed after this program wrote it"],
         ),
         (
@@ -1734,54 +1491,22 @@ fn file_safety_classes_give_clear_errors() {
         // Huge sizes.
         (
             "size: distill dataset_size 1e12",
-            v(&[
-                "distill",
-                "--teacher",
-                &small,
-                "--config",
-                &distill_cfg("d1", "dataset_size = 1000000000000"),
-                "--out",
-                &at("d1"),
-            ]),
+            distill_with("d1", "dataset_size = 1000000000000"),
             vec!["dataset_size", "1000000000000", "1..=100000000"],
         ),
         (
             "size: distill critic_warmup_steps 1e12",
-            v(&[
-                "distill",
-                "--teacher",
-                &small,
-                "--config",
-                &distill_cfg("d2", "critic_warmup_steps = 1000000000000"),
-                "--out",
-                &at("d2"),
-            ]),
+            distill_with("d2", "critic_warmup_steps = 1000000000000"),
             vec!["critic_warmup_steps", "1..=100000000"],
         ),
         (
             "size: distill num_envs 100000",
-            v(&[
-                "distill",
-                "--teacher",
-                &small,
-                "--config",
-                &distill_cfg("d3", "num_envs = 100000"),
-                "--out",
-                &at("d3"),
-            ]),
+            distill_with("d3", "num_envs = 100000"),
             vec!["num_envs", "1..=1024"],
         ),
         (
             "size: distill eval_episodes 1e9",
-            v(&[
-                "distill",
-                "--teacher",
-                &small,
-                "--config",
-                &distill_cfg("d4", "eval_episodes = 1000000000"),
-                "--out",
-                &at("d4"),
-            ]),
+            distill_with("d4", "eval_episodes = 1000000000"),
             vec!["eval_episodes", "1..=100000"],
         ),
         (
@@ -1796,36 +1521,18 @@ fn file_safety_classes_give_clear_errors() {
         ),
         (
             "size: eval --envs 100000",
-            v(&[
-                "eval", "--robot", "bez1", "--policy", &small, "--envs", "100000",
-            ]),
+            eval_bez1(&small, &["--envs", "100000"]),
             vec!["--envs", "1..=1024"],
         ),
         (
             "size: eval --starts an endless stream",
-            v(&[
-                "eval",
-                "--robot",
-                "bez1",
-                "--policy",
-                &small,
-                "--starts",
-                "/dev/zero",
-            ]),
+            eval_bez1(&small, &["--starts", "/dev/zero"]),
             vec!["/dev/zero", "larger than 512 MiB"],
         ),
         // Silent before.
         (
             "silent: distill over rounds without checkpoints/latest",
-            v(&[
-                "distill",
-                "--teacher",
-                &small,
-                "--robots",
-                "bez1",
-                "--out",
-                &s(&no_latest),
-            ]),
+            distill_into(&s(&no_latest)),
             vec!["checkpoints/latest", "is missing", "round_0000"],
         ),
         (
@@ -1875,28 +1582,16 @@ fn file_safety_classes_give_clear_errors() {
             vec!["bez2.xml", "another robot's model"],
         ),
     ];
-    let mut failures = Vec::new();
-    for (k, (name, args, needles)) in table.iter().enumerate() {
-        let c = Case {
+    let cases: Vec<Case> = table
+        .into_iter()
+        .map(|(name, args, needles)| Case {
             name: name.to_string(),
-            args: args.clone(),
+            args,
             needles: needles.iter().map(|n| n.to_string()).collect(),
             timeout: 60,
-        };
-        let o = run_binary(root, &c.args, c.timeout, &format!("safety{k}"));
-        let verdict = judge(&c, &o);
-        println!(
-            "{:>5.1} s  {:<62} {}",
-            o.seconds,
-            c.name,
-            verdict
-                .as_deref()
-                .unwrap_or(o.stderr.lines().last().unwrap_or(""))
-        );
-        if let Some(v) = verdict {
-            failures.push(format!("{}: {v}\n    stderr: {}", c.name, o.stderr.trim()));
-        }
-    }
+        })
+        .collect();
+    let failures = run_cases(root, &cases, "safety", 62);
     assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep me");
     assert!(!root.join("injected").exists(), "an injected command ran");
     assert!(
@@ -1906,11 +1601,5 @@ fn file_safety_classes_give_clear_errors() {
             .is_symlink(),
         "the link is still a link"
     );
-    assert!(
-        failures.is_empty(),
-        "{} of {} cases failed:\n{}",
-        failures.len(),
-        table.len(),
-        failures.join("\n")
-    );
+    assert_none_failed(&failures, cases.len());
 }
