@@ -101,7 +101,7 @@ fn refill_buffer_is_refused_for_ppo() {
     let tmp = tempfile::tempdir().unwrap();
     std::fs::write(tmp.path().join("cfg.toml"), "[ppo]\nn_steps = 64\n").unwrap();
     let out = Command::new(exe())
-        .args(common::ppo_train_args("run"))
+        .args(common::ppo_train_args("cfg.toml", "run"))
         .args(["--refill-buffer", "100"])
         .current_dir(tmp.path())
         .output()

@@ -44,9 +44,9 @@ fn a_killed_ppo_run_resumes_to_the_parameters_of_an_uninterrupted_one() {
     };
     let root = tmp.path();
     std::fs::write(root.join("cfg.toml"), config(4000)).unwrap();
-    run_to_end(root, &ppo_train_args("whole"), "whole", 300);
+    run_to_end(root, &ppo_train_args("cfg.toml", "whole"), "whole", 300);
 
-    let mut b = spawn(root, &ppo_train_args("killed"), "killed1");
+    let mut b = spawn(root, &ppo_train_args("cfg.toml", "killed"), "killed1");
     let latest = root.join("killed/checkpoints/latest");
     let t = Instant::now();
     while !std::fs::read_to_string(&latest).is_ok_and(|s| s.trim() == "step_0000000400") {
@@ -64,7 +64,7 @@ fn a_killed_ppo_run_resumes_to_the_parameters_of_an_uninterrupted_one() {
         !root.join("killed/final").exists(),
         "the kill came after the end of the run"
     );
-    let e = run_to_end(root, &ppo_train_args("killed"), "killed2", 300);
+    let e = run_to_end(root, &ppo_train_args("cfg.toml", "killed"), "killed2", 300);
     assert!(e.contains("resuming from") && e.contains("at step"), "{e}");
 
     for file in ["weights.safetensors", "optimizer.safetensors"] {
@@ -139,6 +139,47 @@ fn a_bad_ppo_setting_is_an_error_naming_it() {
     assert!(e.contains("'pop'") && e.contains("crossq, sac, ppo"), "{e}");
 }
 
+/// A PPO run folder makes the resume checks a CrossQ one does (the code is
+/// shared): fewer steps than the run has done, other settings, a
+/// `config.toml` edited since the checkpoint and a deleted one are each
+/// refused with an error that says which, and nothing is trained.
+#[test]
+fn a_ppo_run_folder_refuses_a_resume_that_would_mix_settings() {
+    let Some(tmp) = common::tempdir_for("bez1") else {
+        return;
+    };
+    let root = tmp.path();
+    std::fs::write(root.join("cfg.toml"), config(400)).unwrap();
+    run_to_end(root, &ppo_train_args("cfg.toml", "run"), "train", 300);
+    let other = config(400).replace("seed = 3", "seed = 4");
+    std::fs::write(root.join("short.toml"), config(200)).unwrap();
+    std::fs::write(root.join("other.toml"), &other).unwrap();
+    let refused = |cfg: &str, tag: &str| {
+        let (code, e) = run_to_exit(root, &ppo_train_args(cfg, "run"), tag, 60);
+        assert_eq!(code, Some(1), "{tag}: {e}");
+        e
+    };
+    let e = refused("short.toml", "short");
+    assert!(e.contains("already at step 400"), "{e}");
+    let e = refused("other.toml", "other");
+    assert!(
+        e.contains("other settings") && e.contains("ppo.seed: 3 in the run, 4 now"),
+        "{e}"
+    );
+    // The folder's own config.toml edited to the other settings.
+    std::fs::write(root.join("run/config.toml"), &other).unwrap();
+    let e = refused("other.toml", "edited");
+    assert!(
+        e.contains("edited after checkpoint") && e.contains("ppo.seed"),
+        "{e}"
+    );
+    std::fs::remove_file(root.join("run/config.toml")).unwrap();
+    let e = refused("cfg.toml", "deleted");
+    assert!(e.contains("config.toml was deleted"), "{e}");
+    let latest = std::fs::read_to_string(root.join("run/checkpoints/latest")).unwrap();
+    assert_eq!(latest.trim(), "step_0000000400", "nothing was trained");
+}
+
 /// A PPO checkpoint runs where a SAC or CrossQ one does: `eval` loads it
 /// (its observation convention checked from `ppo.json`), and two of its
 /// checkpoints, of other weights, score differently on the same falls.
@@ -149,7 +190,7 @@ fn eval_runs_a_ppo_checkpoint() {
     };
     let root = tmp.path();
     std::fs::write(root.join("cfg.toml"), config(800)).unwrap();
-    run_to_end(root, &ppo_train_args("run"), "train", 300);
+    run_to_end(root, &ppo_train_args("cfg.toml", "run"), "train", 300);
     let mut returns = Vec::new();
     for (tag, ckpt) in [
         ("final", "run/final"),

@@ -107,15 +107,15 @@ pub fn run_to_exit(cwd: &Path, args: &[&str], tag: &str, secs: u64) -> (Option<i
     (code, stderr(cwd, tag))
 }
 
-/// The arguments of `robocraft train --algorithm ppo` on the folder's
-/// `cfg.toml`, into `out`.
-pub fn ppo_train_args(out: &str) -> [&str; 7] {
+/// The arguments of `robocraft train --algorithm ppo` with the config
+/// file `config`, into `out`.
+pub fn ppo_train_args<'a>(config: &'a str, out: &'a str) -> [&'a str; 7] {
     [
         "train",
         "--algorithm",
         "ppo",
         "--config",
-        "cfg.toml",
+        config,
         "--out",
         out,
     ]
