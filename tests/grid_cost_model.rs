@@ -23,10 +23,15 @@ fn dry_run(grid: &Path, out: &Path) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
-fn learner_of(rates: &Path) -> serde_json::Value {
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(rates).unwrap()).unwrap();
-    r["learner"].clone()
+fn read_rates(rates: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(rates).unwrap()).unwrap()
+}
+
+/// Sets `rates.json`'s `key` to `value` (a stand-in for rates kept from another run).
+fn set_rate(rates: &Path, key: &str, value: serde_json::Value) {
+    let mut r = read_rates(rates);
+    r[key] = value;
+    std::fs::write(rates, serde_json::to_string(&r).unwrap()).unwrap();
 }
 
 #[test]
@@ -51,23 +56,23 @@ fn the_cost_model_times_the_learner_at_the_grid_policys_networks() {
         "the learner line does not name the policy's networks:\n{text}"
     );
     let rates = out.join("rates.json");
-    let learner = learner_of(&rates);
+    let learner = read_rates(&rates)["learner"].clone();
     assert_eq!(learner["hidden"], serde_json::json!([64, 64]), "{learner}");
     assert_eq!(learner["batch_size"], 64, "{learner}");
 
     // Rates kept for other networks (here the paper's) are not reused.
-    let mut r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&rates).unwrap()).unwrap();
-    r["learner"] = serde_json::json!({"hidden": [512, 512, 256], "batch_size": 256});
-    r["update_1_s"] = serde_json::json!(123.0);
-    std::fs::write(&rates, serde_json::to_string(&r).unwrap()).unwrap();
+    set_rate(
+        &rates,
+        "learner",
+        serde_json::json!({"hidden": [512, 512, 256], "batch_size": 256}),
+    );
+    set_rate(&rates, "update_1_s", serde_json::json!(123.0));
     let again = dry_run(&grid, &out);
     assert!(
         again.contains("CrossQ update ([64, 64], batch 64)"),
         "{again}"
     );
-    let r2: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&rates).unwrap()).unwrap();
+    let r2 = read_rates(&rates);
     assert_eq!(r2["learner"]["hidden"], serde_json::json!([64, 64]));
     assert_ne!(
         r2["update_1_s"],
@@ -76,9 +81,7 @@ fn the_cost_model_times_the_learner_at_the_grid_policys_networks() {
     );
 
     // Rates for the same networks are reused as they are.
-    let mut r3 = r2.clone();
-    r3["update_1_s"] = serde_json::json!(0.5);
-    std::fs::write(&rates, serde_json::to_string(&r3).unwrap()).unwrap();
+    set_rate(&rates, "update_1_s", serde_json::json!(0.5));
     let reused = dry_run(&grid, &out);
     assert!(
         reused.contains("CrossQ update ([64, 64], batch 64) 500.0 ms on 1 thread"),
