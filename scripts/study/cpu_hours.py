@@ -8,6 +8,8 @@ section makes it a PPO run), one robot, one seed and one budget:
 
     cpu_hours.py run --config docs/learning_per_cpu_hour/configs/crossq_utd1_4envs.toml \\
         --robot sigmaban --seed 0 --minutes 20 ROOT
+    cpu_hours.py run --config docs/learning_per_cpu_hour/configs/crossq_utd1_4envs_paperwidth.toml \\
+        --robot bez1 --seed 0 --minutes 15 --init-from assets/policy ROOT     # finetuning π0
     cpu_hours.py report ROOT [--out DIR]
 
 `run` trains into `ROOT/<config>-<robot>-s<seed>/train` with
@@ -98,11 +100,16 @@ def evaluate(binary: str, ckpt: Path, robot: str, falls: int, seed: int, csv_pat
 def cmd_run(a) -> None:
     config = Path(a.config)
     name = f"{config.stem}-{a.robot}-s{a.seed}"
+    if a.init_from:
+        name += f"-from-{Path(a.init_from).name}"
     cell = Path(a.root) / name
     cell.mkdir(parents=True, exist_ok=True)
     train_dir = cell / "train"
     cmd = [a.robocraft, "train", "--config", str(config), "--robots", a.robot, "--seed", str(a.seed),
            f"--cpu-budget={a.minutes}", "--out", str(train_dir)]
+    # A finetuning cell starts from the policy's networks once; later calls resume the folder.
+    if a.init_from and not any(checkpoints(train_dir)):
+        cmd += ["--init-from", a.init_from]
     start = time.time()
     with (cell / "train.log").open("a") as log:
         subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT)
@@ -172,6 +179,7 @@ def main() -> None:
     r.add_argument("--points", type=int, default=6, help="checkpoints to evaluate")
     r.add_argument("--falls", type=int, default=30, help="held-out falls per point")
     r.add_argument("--eval-seed", type=int, default=7)
+    r.add_argument("--init-from", help="finetune: start from this checkpoint's networks (the cell's name says so)")
     r.add_argument("--robocraft", default=str(ROOT_DIR / "target/release/robocraft"))
     r.add_argument("root")
     q = sub.add_parser("report", help="tabulate and plot every cell under ROOT")
