@@ -107,8 +107,8 @@ def cmd_run(a) -> None:
     train_dir = cell / "train"
     cmd = [a.robocraft, "train", "--config", str(config), "--robots", a.robot, "--seed", str(a.seed),
            f"--cpu-budget={a.minutes}", "--out", str(train_dir)]
-    # A finetuning cell starts from the policy's networks once; later calls resume the folder.
-    if a.init_from and not any(checkpoints(train_dir)):
+    # The run folder records the policy a finetuning cell started from; a resume must name it again.
+    if a.init_from:
         cmd += ["--init-from", a.init_from]
     start = time.time()
     with (cell / "train.log").open("a") as log:
@@ -125,7 +125,7 @@ def cmd_run(a) -> None:
               f"success {100 * e['success']:.0f} % of {e['episodes']}", flush=True)
     result = {"config": config.name, "config_text": config.read_text(), "robot": a.robot,
               "seed": a.seed, "minutes": a.minutes, "eval_seed": a.eval_seed, "falls": a.falls,
-              "curve": curve}
+              "init_from": a.init_from, "curve": curve}
     tmp = cell / "result.json.tmp"
     tmp.write_text(json.dumps(result, indent=1))
     os.replace(tmp, cell / "result.json")
@@ -142,8 +142,11 @@ def cmd_report(a) -> None:
             continue
         last = r["curve"][-1]
         best = max(r["curve"], key=lambda p: p["return"])
+        setting = Path(r["config"]).stem
+        if r.get("init_from"):
+            setting += f" from {r['init_from']}"
         lines.append(
-            f"| {Path(r['config']).stem} | {r['robot']} | {r['seed']} | {r['minutes']:g} | {last['step']} | "
+            f"| {setting} | {r['robot']} | {r['seed']} | {r['minutes']:g} | {last['step']} | "
             f"{last['return']:.1f} | {100 * last['success']:.0f} % | {best['return']:.1f} "
             f"({60 * best['cpu_hours']:.0f}) | {last['episodes']} |")
     (out / "study.md").write_text("\n".join(lines) + "\n")
@@ -158,7 +161,7 @@ def cmd_report(a) -> None:
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
     for r in results:
         xs = [p["cpu_hours"] for p in r["curve"]]
-        label = f"{Path(r['config']).stem} {r['robot']} s{r['seed']}"
+        label = f"{Path(r['config']).stem} {r['robot']} s{r['seed']}" + (" from π0" if r.get("init_from") else "")
         ax1.plot(xs, [p["return"] for p in r["curve"]], marker="o", label=label)
         ax2.plot(xs, [100 * p["success"] for p in r["curve"]], marker="o", label=label)
     ax1.set(xlabel="CPU-hours", ylabel="mean return (held-out falls)")
@@ -179,7 +182,7 @@ def main() -> None:
     r.add_argument("--points", type=int, default=6, help="checkpoints to evaluate")
     r.add_argument("--falls", type=int, default=30, help="held-out falls per point")
     r.add_argument("--eval-seed", type=int, default=7)
-    r.add_argument("--init-from", help="finetune: start from this checkpoint's networks (the cell's name says so)")
+    r.add_argument("--init-from", help="finetune: start from this checkpoint's networks (the cell's name says so; repeat it to resume)")
     r.add_argument("--robocraft", default=str(ROOT_DIR / "target/release/robocraft"))
     r.add_argument("root")
     q = sub.add_parser("report", help="tabulate and plot every cell under ROOT")
