@@ -159,14 +159,16 @@ def cmd_report(a) -> None:
         print("no matplotlib: no plot", file=sys.stderr)
         return
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    for ax in (ax1, ax2):
+        ax.set_prop_cycle(color=plt.cm.tab20.colors)  # a colour per cell, for up to 20 cells
     for r in results:
         xs = [p["cpu_hours"] for p in r["curve"]]
-        label = f"{Path(r['config']).stem} {r['robot']} s{r['seed']}" + (" from π0" if r.get("init_from") else "")
+        label = f"{Path(r['config']).stem} {r['robot']} s{r['seed']}" + (f" from {r['init_from']}" if r.get("init_from") else "")
         ax1.plot(xs, [p["return"] for p in r["curve"]], marker="o", label=label)
         ax2.plot(xs, [100 * p["success"] for p in r["curve"]], marker="o", label=label)
     ax1.set(xlabel="CPU-hours", ylabel="mean return (held-out falls)")
-    ax2.set(xlabel="CPU-hours", ylabel="success (%)")
-    ax1.legend(fontsize=7)
+    ax2.set(xlabel="CPU-hours", ylabel="success (%)", ylim=(-5, 105))
+    ax2.legend(fontsize=7, loc="upper right")  # success curves sit low; the legend hides least there
     fig.tight_layout()
     fig.savefig(out / "study.png", dpi=110)
 
