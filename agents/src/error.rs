@@ -115,7 +115,7 @@ impl AgentError {
 
     /// Each `(name, widths)` must list at least one hidden layer width,
     /// each in 1..=65536.
-    pub(crate) fn require_layer_widths(layers: &[(String, &[usize])]) -> Result<()> {
+    pub fn require_layer_widths(layers: &[(String, &[usize])]) -> Result<()> {
         for (name, widths) in layers {
             if widths.is_empty() || widths.iter().any(|&w| w == 0 || w > 65_536) {
                 return Err(AgentError::setting(

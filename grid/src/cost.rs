@@ -9,8 +9,8 @@
 //! at the networks and minibatch of the grid's π0 (its `agent.json`: the
 //! shipped policy's [512, 512, 256] and 256 unless the grid names another
 //! policy) on 1 thread and on every core, and the cost of acting for 16 envs.
-//! An update's cost grows with the square of the widths, so a [256, 256] π0
-//! finetunes at about a fifth of the paper networks' cost per update.
+//! A [256, 256] π0's update costs about a quarter of the paper networks'
+//! (3.9 against 15.9 ms on one thread, docs/grid.md).
 //!
 //! **Counts** ([`Counts::of`]) of one co-design run with settings `c`:
 //!

@@ -256,13 +256,7 @@ impl BenchOptions {
                 "must be a positive, finite number of seconds",
             ));
         }
-        if self.hidden.is_empty() || self.hidden.iter().any(|&w| w == 0 || w > 65_536) {
-            return Err(AgentError::setting(
-                "bench.hidden",
-                format!("{:?}", self.hidden),
-                "must list one or more layer widths, each 1 to 65536",
-            ));
-        }
+        AgentError::require_layer_widths(&[("bench.hidden".into(), &self.hidden)])?;
         AgentError::require_counts(&[
             ("bench.batch_size", self.batch_size as u64),
             ("bench.obs_dim", self.obs_dim as u64),
