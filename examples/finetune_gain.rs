@@ -100,8 +100,13 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     // z = 1: the margin is one standard error of the mean paired gain.
     let gain = PairedGain::of(&before, &after, 1.0);
     println!(
-        "training episodes' mean return {:.2}; J before {:.2}, after {:.2}: paired gain {:+.2} ± {:.2} (finetuning {:.0} s)",
-        stats.mean_return,
+        "training episodes' mean return {}; J before {:.2}, after {:.2}: paired gain {:+.2} ± {:.2} (finetuning {:.0} s)",
+        // NaN where no training episode finished (a short finetuning).
+        if stats.mean_return.is_finite() {
+            format!("{:.2}", stats.mean_return)
+        } else {
+            "- (no episode finished)".to_string()
+        },
         mean(&before),
         mean(&after),
         gain.mean,
