@@ -101,12 +101,9 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let gain = PairedGain::of(&before, &after, 1.0);
     println!(
         "training episodes' mean return {}; J before {:.2}, after {:.2}: paired gain {:+.2} ± {:.2} (finetuning {:.0} s)",
-        // NaN where no training episode finished (a short finetuning).
-        if stats.mean_return.is_finite() {
-            format!("{:.2}", stats.mean_return)
-        } else {
-            "- (no episode finished)".to_string()
-        },
+        stats
+            .mean_return
+            .map_or("- (no episode finished)".into(), |r| format!("{r:.2}")),
         mean(&before),
         mean(&after),
         gain.mean,

@@ -895,7 +895,7 @@ impl CodesignRun {
         self.controller.save(&dir).map_err(RunError::Controller)?;
         self.state.finetuned = Some(FinetuneRecord {
             steps: stats.steps,
-            train_return: stats.mean_return.is_finite().then_some(stats.mean_return),
+            train_return: stats.mean_return,
             accept: settings.accept,
             guard_before: None,
             guard_after: None,

@@ -21,8 +21,9 @@ pub type ControllerError = Box<dyn std::error::Error + Send + Sync>;
 pub struct FinetuneStats {
     /// Environment steps taken.
     pub steps: u64,
-    /// Mean return of the episodes finished while finetuning (NaN if none).
-    pub mean_return: f64,
+    /// Mean return of the episodes finished while finetuning (`None` if
+    /// none finished: a finetuning shorter than an episode).
+    pub mean_return: Option<f64>,
 }
 
 /// A policy the loop can evaluate, finetune and checkpoint.

@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use robocraft_agents::Agent;
 use robocraft_agents::run::tensorboard::ScalarSink;
-use robocraft_agents::run::{load_agent, save_agent};
+use robocraft_agents::run::{load_agent, mean, save_agent};
 use robocraft_agents::{Trainer, TrainerConfig};
 use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
 use robocraft_env::vector::VectorEnv;
@@ -114,11 +114,7 @@ impl Controller for AgentController {
         let finished: Vec<f64> = episodes.iter().filter(|e| !e.cut).map(|e| e.ret).collect();
         Ok(FinetuneStats {
             steps,
-            mean_return: if finished.is_empty() {
-                f64::NAN
-            } else {
-                finished.iter().sum::<f64>() / finished.len() as f64
-            },
+            mean_return: (!finished.is_empty()).then(|| mean(&finished)),
         })
     }
 
