@@ -1,8 +1,13 @@
 //! What a co-design run is for: a better robot, measured honestly.
 //!
-//! One seeded `quick` run on bundled bez1 from the shipped policy (the
-//! demo's settings, 4-5 minutes) is shared by the tests below: it must end
-//! with ΔJ above a stated margin on held-out falls, its held-out falls must
+//! One seeded `quick` run on bundled bez1 (the demo's settings, 2 minutes)
+//! is shared by the tests below. It starts from the distilled π0
+//! (`assets/policy_distilled`), the shipped policy until the π0 trained
+//! from scratch replaced it: from that stronger π0 a quick run keeps π0 and
+//! ψ0 on most seeds (ΔJ = 0, the guard and the selection doing their work;
+//! docs/learning_per_cpu_hour.md § The from-scratch π0 as the default), so
+//! what a run is for, a gain, is tested where three iterations can find
+//! one. It must end with ΔJ above a stated margin on held-out falls, its held-out falls must
 //! be disjoint from every fall the search, the guard, the selection of ψN
 //! and the finetuning saw, its searcher must have searched, and its ψN must
 //! follow the selection's rule. A second run finetunes with a destructive
@@ -22,7 +27,7 @@ use common::{exe, skip_without, succeeded};
 const ROBOT: &str = "bez1";
 
 /// ΔJ must exceed this on the held-out falls (returns of 5 s episodes are
-/// 0-100; the shipped policy scores 29.08 on this run's 50 held-out falls):
+/// 0-100; the distilled π0 scores 29.08 on this run's 50 held-out falls):
 /// a run that only matched the base would fail.
 const MARGIN: f64 = 0.5;
 
@@ -50,7 +55,9 @@ fn quick_run() -> Option<&'static (PathBuf, serde_json::Value)> {
             return None;
         }
         let dir = tempfile::tempdir().unwrap().keep().join("quick");
-        let result = quick_evo_codesign(&["--seed", "0"], &dir);
+        let distilled = robocraft_env::robots::assets_dir().join("policy_distilled");
+        let distilled = distilled.to_str().unwrap();
+        let result = quick_evo_codesign(&["--seed", "0", "--policy", distilled], &dir);
         Some((dir, result))
     })
     .as_ref()

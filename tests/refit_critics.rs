@@ -1,5 +1,6 @@
-//! `robocraft refit-critics`: the shipped policy's critics, fitted under
-//! α = 1 and a σ that was never trained, are refitted to the exploration
+//! `robocraft refit-critics`: the distilled π0's critics
+//! (`assets/policy_distilled`, the shipped policy before the one trained from
+//! scratch), fitted under α = 1 and a σ that was never trained, are refitted to the exploration
 //! the co-design presets finetune with; its actor acts as before, and bad
 //! input is a clear error that writes nothing.
 
@@ -22,16 +23,16 @@ fn refit(args: &[&str], checkpoint: &Path, out: &Path) -> Output {
 }
 
 #[test]
-fn shipped_critics_move_towards_the_soft_values_and_the_actor_acts_as_before() {
+fn distilled_critics_move_towards_the_soft_values_and_the_actor_acts_as_before() {
     let Some(tmp) = common::tempdir_for("bez1") else {
         return;
     };
-    let shipped = robocraft_codesign::shipped_policy().unwrap();
+    let distilled = robocraft_env::robots::assets_dir().join("policy_distilled");
     let out = tmp.path().join("refit");
     let args = [
         "--robots", "bez1", "--steps", "2000", "--envs", "4", "--seed", "3",
     ];
-    let run = succeeded(refit(&args, &shipped, &out));
+    let run = succeeded(refit(&args, &distilled, &out));
     let said = text(&run);
     assert!(
         said.contains("log σ -2") && said.contains("α 0.01"),
@@ -46,11 +47,11 @@ fn shipped_critics_move_towards_the_soft_values_and_the_actor_acts_as_before() {
     let (first, last) = (&curve[0], &curve[curve.len() - 1]);
     // bez1's rewards are below 1.2 a step: with γ = 0.99 and α = 0.01 no
     // soft value is above 1.2 / 0.01 = 120, and none is far below 0. The
-    // shipped critics start far below it (they value α = 1's entropy
+    // distilled π0's critics start far below it (they value α = 1's entropy
     // bonus, about −500 here); the refit must carry them towards it.
     assert!(
         at(first, "mean_q") < -200.0,
-        "the shipped critics' first mean Q: {summary}"
+        "the distilled critics' first mean Q: {summary}"
     );
     assert!(
         at(last, "mean_q") > at(first, "mean_q") + 150.0
@@ -59,7 +60,7 @@ fn shipped_critics_move_towards_the_soft_values_and_the_actor_acts_as_before() {
     );
 
     // The actor is untouched: the same deterministic figures.
-    assert_eq!(eval_figures(&shipped), eval_figures(&out));
+    assert_eq!(eval_figures(&distilled), eval_figures(&out));
 }
 
 #[test]

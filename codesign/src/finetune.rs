@@ -84,11 +84,11 @@ pub struct FinetuneConfig {
     pub guard_z: f64,
     /// The exploration noise each finetuning starts from: when set, the
     /// actor's log σ is made this constant for every observation
-    /// (`Agent::set_log_std`), its means untouched. The shipped policy is a
-    /// distilled student whose σ was never trained (log σ spread over ±4,
-    /// around 0): its stochastic episodes return a third of what its
-    /// deterministic ones do, so the critics would learn the values of a
-    /// policy the loop never evaluates. `None` keeps the checkpoint's σ.
+    /// (`Agent::set_log_std`), its means untouched. A distilled
+    /// student's σ was never trained (`assets/policy_distilled`: log σ
+    /// spread over ±4, around 0): its stochastic episodes return a third of
+    /// what its deterministic ones do, so the critics would learn the values
+    /// of a policy the loop never evaluates. `None` keeps the checkpoint's σ.
     #[serde(default)]
     pub explore_log_std: Option<f64>,
     /// The entropy coefficient α each finetuning starts from (it is then

@@ -137,9 +137,10 @@ impl<'de> Deserialize<'de> for Preset {
 
 /// The small presets' finetuning exploration, log σ = −2 (σ ≈ 0.14 before
 /// the tanh), and entropy coefficient, α = 0.01 against a reward of order
-/// 0.3 a step: the shipped policy's own σ and α were never trained, and
+/// 0.3 a step: the distilled π0's own σ and α were never trained, and
 /// finetuning from them lost 10 points on bez1 where these settings gained
 /// (`docs/notebook/finetuning.md` § Exploration the finetuning starts from).
+/// The π0 trained from scratch that replaced it learnt α = 0.009 itself.
 const EXPLORE_LOG_STD: f64 = -2.0;
 const ENT_COEF: f64 = 0.01;
 

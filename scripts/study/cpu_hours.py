@@ -9,7 +9,7 @@ section makes it a PPO run), one robot, one seed and one budget:
     cpu_hours.py run --config docs/learning_per_cpu_hour/configs/crossq_utd1_4envs.toml \\
         --robot sigmaban --seed 0 --minutes 20 ROOT
     cpu_hours.py run --config docs/learning_per_cpu_hour/configs/crossq_utd1_4envs_paperwidth.toml \\
-        --robot bez1 --seed 0 --minutes 15 --init-from assets/policy ROOT     # finetuning π0
+        --robot bez1 --seed 0 --minutes 15 --init-from assets/policy_distilled ROOT     # finetuning π0
     cpu_hours.py report ROOT [--out DIR]
 
 `run` trains into `ROOT/<config>-<robot>-s<seed>/train` with

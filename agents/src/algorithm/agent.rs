@@ -356,7 +356,7 @@ impl Agent {
     /// log-std outputs become `log_std` for every observation (the head's
     /// log-std weights zeroed, their biases set), its means untouched. A
     /// distilled student learned its means only, so its σ is whatever its
-    /// initialisation left (log σ spread over ±4 on the shipped policy),
+    /// initialisation left (log σ spread over ±4 on `assets/policy_distilled`),
     /// and its stochastic actions lose most of what the deterministic ones
     /// can do; finetuning starts from a known noise instead.
     pub fn set_log_std(&mut self, log_std: f32) {
