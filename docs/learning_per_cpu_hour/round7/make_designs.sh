@@ -4,7 +4,7 @@
 # OUT/m2/profile.toml. Each of the 64 scale factors of `robocraft space --robot bez1`
 # is in m1.set / m2.set (drawn once, uniform in [0.85, 1.15]); the profile is
 # bez1's with the morphology's MJCF and standing head height.
-#   docs/learning_per_cpu_hour/round7/make_designs.sh ../designs
+#   cargo build --release && docs/learning_per_cpu_hour/round7/make_designs.sh ../designs
 #   cargo run --release --example finetune_gain -- ../designs/m2/profile.toml --config F --falls 100
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
