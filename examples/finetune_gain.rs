@@ -84,11 +84,12 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let base = robocraft_env::robots::compile(&robot)?;
     let mut env = FallRecoveryEnv::new(vec![base.clone()], config.env.clone())?;
     println!(
-        "finetuning {} on {} (ψ0): {} steps, actor lr {}, explore_log_std {:?}, ent_coef {:?}, anchor {:?}; scored on {falls} held-out falls",
+        "finetuning {} on {} (ψ0): {} steps, actor lr {} (ramped over {} steps), explore_log_std {:?}, ent_coef {:?}, anchor {:?}; scored on {falls} held-out falls",
         policy.display(),
         common::describe_robot(&robot)?,
         settings.steps,
         settings.actor_lr,
+        settings.actor_lr_ramp,
         settings.explore_log_std,
         settings.ent_coef,
         settings.anchor,
@@ -97,13 +98,23 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let started = std::time::Instant::now();
     let stats = controller.finetune(vec![base], &settings, seed, None)?;
     let after = episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED)?;
+    for (at, g) in &stats.checkpoint_gains {
+        println!(
+            "checkpoint at {at} env steps: {:+.2} ± {:.2} over the start on its own falls",
+            g.mean, g.margin
+        );
+    }
     // z = 1: the margin is one standard error of the mean paired gain.
     let gain = PairedGain::of(&before, &after, 1.0);
     println!(
-        "training episodes' mean return {}; J before {:.2}, after {:.2}: paired gain {:+.2} ± {:.2} (finetuning {:.0} s)",
+        "training episodes' mean return {}{}; J before {:.2}, after {:.2}: paired gain {:+.2} ± {:.2} (finetuning {:.0} s)",
         stats
             .mean_return
             .map_or("- (no episode finished)".into(), |r| format!("{r:.2}")),
+        stats.kept_at.map_or(String::new(), |at| format!(
+            "; kept the checkpoint at {at} env steps of {} ({} falls each)",
+            settings.steps, settings.keep_best_falls
+        )),
         mean(&before),
         mean(&after),
         gain.mean,

@@ -283,3 +283,55 @@ fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
     assert_eq!(f(&r["select_z"]), 1.0);
     assert_selection_follows_its_rule(&r);
 }
+
+#[test]
+fn keep_best_gives_back_the_policy_a_wrecking_finetuning_started_from() {
+    let Some(tmp) = common::tempdir_for(ROBOT) else {
+        return;
+    };
+    let cfg = tmp.path().join("keep_best.toml");
+    // The destructive finetuning above, its checkpoints scored every 100
+    // env steps on 4 falls: each one saturates its actions, so the best
+    // is the policy it started from, and the guard then sees π_i twice.
+    std::fs::write(
+        &cfg,
+        "iterations = 2\neval_episodes = 4\nfinal_episodes = 4\nselect_episodes = 8\n\
+         [finetune]\nsteps = 300\nactor_lr = 0.1\ncritic_warmup = 0\nlearning_starts = 20\n\
+         accept = \"if_better\"\nguard_episodes = 4\nanchor = 0.0\n\
+         keep_best_every = 100\nkeep_best_falls = 4\n",
+    )
+    .unwrap();
+    let r = quick_evo_codesign(
+        &["--config", cfg.to_str().unwrap()],
+        &tmp.path().join("run"),
+    );
+    let records: Vec<&serde_json::Value> = r["curve"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| &c["finetune"])
+        .collect();
+    let mut started_from = 0;
+    for ft in &records {
+        let at = ft["kept_checkpoint"]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{ft}"));
+        assert!(at <= 300 && (at == 0 || at % 100 == 0), "{ft}");
+        if at == 0 {
+            started_from += 1;
+            // π_i came back: kept without a guard scoring it against itself.
+            assert_eq!(ft["accepted"], false, "{ft}");
+            assert!(ft["guard_after"].is_null(), "{ft}");
+        }
+    }
+    assert!(
+        started_from >= 1,
+        "every wrecking finetuning kept a later checkpoint: {records:?}"
+    );
+    // With every finetuning giving π_i back, πN is π0 itself.
+    if started_from == records.len() {
+        let e = &r["evaluations"];
+        assert_eq!(e["pin_psin"], e["pi0_psin"]);
+        assert_eq!(f(&r["decomposition"]["control"]), 0.0);
+    }
+}

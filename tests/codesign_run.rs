@@ -383,6 +383,10 @@ fn bad_configs_are_clear_errors() {
         ),
         ("[finetune]\nent_coef = 0.0\n", "finetune.ent_coef"),
         ("[finetune]\nanchor = -1.0\n", "finetune.anchor"),
+        (
+            "[finetune]\nsteps = 100\ncritic_warmup = 50\nlearning_starts = 10\nreplay_size = 100\nactor_lr_ramp = 60\n",
+            "finetune.actor_lr_ramp",
+        ),
         ("[finetune]\nstepz = 10\n", "stepz"),
         ("[finetune]\naccept = \"sometimes\"\n", "sometimes"),
         // Searcher sections come from the registry: an unknown one, or an

@@ -29,9 +29,9 @@ pub mod nn;
 pub mod run;
 
 pub use algorithm::{
-    ALGORITHMS, Agent, AgentConfig, Algorithm, AlgorithmSpec, Backend, Batch, DeviceKind,
-    EntCoefLoss, FinetuneSettings, Finetuning, PolicyHandle, ReplayBuffer, TaskRecord, Trains,
-    UpdateMetrics, algorithm_names, algorithm_spec,
+    ALGORITHMS, Agent, AgentConfig, AgentSnapshot, Algorithm, AlgorithmSpec, Backend, Batch,
+    DeviceKind, EntCoefLoss, FinetuneSettings, Finetuning, PolicyHandle, ReplayBuffer, TaskRecord,
+    Trains, UpdateMetrics, algorithm_names, algorithm_spec,
 };
 pub use error::{AgentError, Result};
 pub use run::{Progress, TrainConfig, Trainer, TrainerConfig, train};

@@ -318,3 +318,40 @@ fn weights_only_checkpoint_finetunes_like_a_weights_restore() {
     let e = err_text(checkpoint::load_agent(full.path(), None));
     assert!(e.contains("optimizer.safetensors"), "{e}");
 }
+
+#[test]
+fn a_restored_snapshot_updates_on_as_the_agent_it_was_taken_of() {
+    let (o, a) = (6, 2);
+    let buf = ReplayBuffer::uniform_noise(500, (o, a), 0.1, 1).unwrap();
+    for algorithm in [Algorithm::CrossQ, Algorithm::Sac] {
+        let config = small_config(algorithm, vec![16, 16]);
+        let mut agent = Agent::new(config.clone(), o, vec![-1.0; a], vec![2.0; a]).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        updates(&mut agent, &buf, &mut rng, 5);
+        let (snapshot, at) = (agent.snapshot(), fingerprint(&agent));
+        let mut rng_after = rng.clone();
+        let reference = updates(&mut agent, &buf, &mut rng, 4);
+        assert!(
+            fingerprint(&agent) != at,
+            "{algorithm:?}: the updates changed nothing"
+        );
+        agent.restore_snapshot(&snapshot).unwrap();
+        assert!(fingerprint(&agent) == at, "{algorithm:?}");
+        // Optimisers and the update noise came back too: the same updates again.
+        assert_eq!(
+            updates(&mut agent, &buf, &mut rng_after, 4),
+            reference,
+            "{algorithm:?}"
+        );
+
+        let mut other = Agent::new(
+            small_config(algorithm, vec![8]),
+            o,
+            vec![-1.0; a],
+            vec![2.0; a],
+        )
+        .unwrap();
+        let e = err_text(other.restore_snapshot(&snapshot));
+        assert!(e.contains("other networks"), "{e}");
+    }
+}

@@ -901,8 +901,25 @@ impl CodesignRun {
             guard_after: None,
             guard_margin: None,
             guard_falls: None,
+            kept_checkpoint: stats.kept_at,
             accepted: true,
         });
+        if stats.kept_at == Some(0) {
+            // `keep_best_every` gave back the policy it started from: π_i
+            // stays without a guard (which would score it against itself),
+            // reloaded from its checkpoint as a resumed run would.
+            on_event(Event::Stage(format!(
+                "finetuning iteration {i}: no checkpoint beat π_{i} on its own falls; π_{i} kept"
+            )));
+            if let Some(r) = self.state.finetuned.as_mut() {
+                r.accepted = false;
+            }
+            self.controller = self
+                .loader
+                .load(&self.current_policy_path()?)
+                .map_err(RunError::Controller)?;
+            return self.keep(i, false);
+        }
         if settings.accept == Accept::IfBetter {
             // π' is on disk; the guard reloads both policies from there, as a resumed run does.
             self.controller = self

@@ -12,6 +12,7 @@ use robocraft_agents::run::tensorboard::ScalarSink;
 use robocraft_env::{CompiledRobot, Policy};
 
 use crate::finetune::FinetuneConfig;
+use crate::paired::PairedGain;
 
 /// Errors of the control side, as text (they come from another crate).
 pub type ControllerError = Box<dyn std::error::Error + Send + Sync>;
@@ -24,6 +25,13 @@ pub struct FinetuneStats {
     /// Mean return of the episodes finished while finetuning (`None` if
     /// none finished: a finetuning shorter than an episode).
     pub mean_return: Option<f64>,
+    /// With `keep_best_every`: the env step of the checkpoint given back
+    /// (0: the policy the finetuning started from).
+    pub kept_at: Option<u64>,
+    /// With `keep_best_every`: each scored checkpoint's env step and its
+    /// paired gain over the starting policy on the judge's falls (its
+    /// margin one standard error).
+    pub checkpoint_gains: Vec<(u64, PairedGain)>,
 }
 
 /// A policy the loop can evaluate, finetune and checkpoint.

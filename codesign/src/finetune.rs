@@ -14,6 +14,15 @@
 //! finetuning of a policy that already gets up from nearly every fall
 //! moves it only where the critics' gradient is strong (measured in
 //! `docs/notebook/finetuning.md` § An anchor to π_i).
+//!
+//! Two more settings let an unanchored finetuning at a training run's
+//! learning rate move π_i without wrecking it (measured in
+//! `docs/learning_per_cpu_hour.md` § Round 8): `actor_lr_ramp` raises the
+//! actor's learning rate from near zero over its first updates, as Adam
+//! starts cold from a checkpoint without optimiser moments; and
+//! `keep_best_every` scores the finetuning's checkpoints on falls of
+//! their own and gives back the best, π_i included, so a finetuning
+//! that collapses late returns what it had before.
 
 use std::sync::Arc;
 
@@ -23,6 +32,10 @@ use robocraft_env::CompiledRobot;
 use serde::{Deserialize, Serialize};
 
 use crate::falls::FallSet;
+
+/// The learning-rate ramp's steps (`actor_lr_ramp`): the rate is
+/// `actor_lr · k / PIECES` over the k-th piece of the ramp.
+pub const ACTOR_LR_RAMP_PIECES: u64 = 16;
 
 /// When a finetuned policy π_{i+1} replaces π_i.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -103,6 +116,26 @@ pub struct FinetuneConfig {
     /// (the paper preset); 3 in `quick` and `medium`.
     #[serde(default)]
     pub anchor: Option<f64>,
+    /// Env steps after the critic warm-up over which the actor's learning
+    /// rate rises linearly to `actor_lr`, in [`ACTOR_LR_RAMP_PIECES`] equal
+    /// steps (0: `actor_lr` from the first actor update). A checkpoint
+    /// without optimiser moments (the shipped policy has none) starts Adam
+    /// cold: its first updates move every weight by about the full learning
+    /// rate in the sign of one minibatch's gradient.
+    #[serde(default)]
+    pub actor_lr_ramp: u64,
+    /// Keep the best of the finetuning's checkpoints, not the last: every
+    /// this many env steps after the critic warm-up, and at the end, the
+    /// actor is scored on `keep_best_falls` falls of each design it trains
+    /// on (falls of its own), and the finetuning gives back the
+    /// best-scoring one, the policy it started from included (0: off,
+    /// the last is kept). A long unanchored finetuning can gain on one seed
+    /// and collapse on the next (`docs/learning_per_cpu_hour.md` § Round 7).
+    #[serde(default)]
+    pub keep_best_every: u64,
+    /// Falls per design each checkpoint is scored on (`keep_best_every`).
+    #[serde(default)]
+    pub keep_best_falls: usize,
     /// The finetuning trainer logs its losses and returns to the run's
     /// TensorBoard every this many env steps (`None`: the trainer's
     /// default, `TrainerConfig::log_every`, 200).
@@ -130,6 +163,9 @@ impl FinetuneConfig {
             explore_log_std: None,
             ent_coef: None,
             anchor: None,
+            actor_lr_ramp: 0,
+            keep_best_every: 0,
+            keep_best_falls: 0,
             log_every: None,
         }
     }
@@ -146,6 +182,39 @@ impl FinetuneConfig {
             anchor: self.anchor.map(|w| w as f32),
             actor_frozen: critic_warmup,
         }
+    }
+
+    /// The pieces of the actor's learning-rate ramp (`actor_lr_ramp`), as
+    /// `(end, lr)`: train at `lr` until the finetuning's env step `end`,
+    /// counted from its start (the critic warm-up included). Empty
+    /// without a ramp; the last piece ends the ramp at `actor_lr`.
+    pub fn actor_lr_ramp_pieces(&self) -> Vec<(u64, f64)> {
+        if self.actor_lr_ramp == 0 {
+            return Vec::new();
+        }
+        let start = self.critic_warmup.min(self.steps);
+        (1..=ACTOR_LR_RAMP_PIECES)
+            .map(|k| {
+                let end = start + self.actor_lr_ramp * k / ACTOR_LR_RAMP_PIECES;
+                (end, self.actor_lr * k as f64 / ACTOR_LR_RAMP_PIECES as f64)
+            })
+            .collect()
+    }
+
+    /// The env steps, counted from the finetuning's start, at which its
+    /// checkpoints are scored (`keep_best_every`): every `keep_best_every`
+    /// after the critic warm-up, and the end. Empty when off.
+    pub fn keep_best_checkpoints(&self) -> Vec<u64> {
+        if self.keep_best_every == 0 {
+            return Vec::new();
+        }
+        let start = self.critic_warmup.min(self.steps);
+        let mut at: Vec<u64> = (1..)
+            .map(|k| start + k * self.keep_best_every)
+            .take_while(|&t| t < self.steps)
+            .collect();
+        at.push(self.steps);
+        at
     }
 
     /// Checks every value; `Err((name, value, allowed))` names the first bad one.
@@ -242,6 +311,33 @@ impl FinetuneConfig {
                 "anchor",
                 &v,
                 "must be a weight in [0, 1e6] (0 or left out: no penalty)",
+            );
+        }
+        if self.actor_lr_ramp > self.steps - self.critic_warmup {
+            return bad(
+                "actor_lr_ramp",
+                &self.actor_lr_ramp,
+                &format!(
+                    "must not exceed finetune.steps - finetune.critic_warmup = {}",
+                    self.steps - self.critic_warmup
+                ),
+            );
+        }
+        if self.keep_best_every > self.steps {
+            return bad(
+                "keep_best_every",
+                &self.keep_best_every,
+                &format!(
+                    "must not exceed finetune.steps = {} (0: keep the last checkpoint)",
+                    self.steps
+                ),
+            );
+        }
+        if self.keep_best_every > 0 && !(1..=10_000).contains(&self.keep_best_falls) {
+            return bad(
+                "keep_best_falls",
+                &self.keep_best_falls,
+                "must be in 1..=10000 falls per design when finetune.keep_best_every is set",
             );
         }
         if self.log_every == Some(0) {
@@ -354,6 +450,10 @@ pub struct FinetuneRecord {
     pub guard_margin: Option<f64>,
     /// The guard falls (per morphology).
     pub guard_falls: Option<FallSet>,
+    /// With `keep_best_every`: the env step of the checkpoint the
+    /// finetuning gave back (0: the policy it started from).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kept_checkpoint: Option<u64>,
     /// Whether π_{i+1} replaced π_i.
     pub accepted: bool,
 }
@@ -361,6 +461,52 @@ pub struct FinetuneRecord {
 #[cfg(test)]
 mod tests {
     use super::share_counts;
+
+    #[test]
+    fn the_actor_lr_ramp_rises_to_the_rate_and_ends_where_set() {
+        let mut c = super::FinetuneConfig {
+            steps: 4000,
+            critic_warmup: 1000,
+            actor_lr: 3e-4,
+            actor_lr_ramp: 0,
+            ..super::FinetuneConfig::paper()
+        };
+        assert!(c.actor_lr_ramp_pieces().is_empty());
+        for ramp in [1, 15, 16, 2000, 3000] {
+            c.actor_lr_ramp = ramp;
+            assert!(c.check().is_ok(), "ramp {ramp}");
+            let pieces = c.actor_lr_ramp_pieces();
+            assert_eq!(pieces.len() as u64, super::ACTOR_LR_RAMP_PIECES);
+            for w in pieces.windows(2) {
+                assert!(w[0].0 <= w[1].0 && w[0].1 < w[1].1, "ramp {ramp}: {w:?}");
+            }
+            assert!(pieces[0].0 >= 1000 && pieces[0].1 > 0.0);
+            assert_eq!(*pieces.last().unwrap(), (1000 + ramp, 3e-4));
+        }
+        c.actor_lr_ramp = 3001;
+        assert_eq!(c.check().unwrap_err().0, "finetune.actor_lr_ramp");
+    }
+
+    #[test]
+    fn the_checkpoints_kept_from_are_every_so_many_steps_and_the_end() {
+        let mut c = super::FinetuneConfig {
+            steps: 4000,
+            critic_warmup: 1000,
+            ..super::FinetuneConfig::paper()
+        };
+        assert!(c.keep_best_checkpoints().is_empty());
+        c.keep_best_every = 1000;
+        assert_eq!(c.check().unwrap_err().0, "finetune.keep_best_falls");
+        c.keep_best_falls = 10;
+        assert!(c.check().is_ok());
+        assert_eq!(c.keep_best_checkpoints(), vec![2000, 3000, 4000]);
+        c.keep_best_every = 1200;
+        assert_eq!(c.keep_best_checkpoints(), vec![2200, 3400, 4000]);
+        c.keep_best_every = 4000;
+        assert_eq!(c.keep_best_checkpoints(), vec![4000]);
+        c.keep_best_every = 4001;
+        assert_eq!(c.check().unwrap_err().0, "finetune.keep_best_every");
+    }
 
     #[test]
     fn share_counts_meet_the_share() {

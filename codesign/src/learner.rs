@@ -11,9 +11,11 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use robocraft_agents::Agent;
+use std::borrow::BorrowMut;
+
 use robocraft_agents::run::tensorboard::ScalarSink;
-use robocraft_agents::run::{load_agent, mean, save_agent};
+use robocraft_agents::run::{episode_returns, load_agent, mean, save_agent};
+use robocraft_agents::{Agent, AgentSnapshot, PolicyHandle};
 use robocraft_agents::{Trainer, TrainerConfig};
 use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
 use robocraft_env::vector::VectorEnv;
@@ -21,6 +23,7 @@ use robocraft_env::{CompiledRobot, Policy};
 
 use crate::controller::{Controller, ControllerError, ControllerLoader, FinetuneStats};
 use crate::finetune::FinetuneConfig;
+use crate::paired::PairedGain;
 
 /// The shipped pretrained multi-design policy (`assets/policy/`), if present.
 pub fn shipped_policy() -> Result<PathBuf, ControllerError> {
@@ -96,6 +99,11 @@ impl Controller for AgentController {
             ..TrainerConfig::default()
         };
         let warmup = settings.critic_warmup.min(steps);
+        // π_i as it came, before the finetuning's σ and α are set: what a
+        // finetuning whose every checkpoint scores lower gives back.
+        let mut judge = (settings.keep_best_every > 0)
+            .then(|| CheckpointJudge::new(&pool, &self.env, settings, seed, &self.agent))
+            .transpose()?;
         // The critics learn alone for the warm-up; the trainer owns the
         // lent agent, and dropping it puts the agent's training modes back.
         let agent = self.agent.finetuning(&settings.agent_settings(warmup > 0));
@@ -104,10 +112,21 @@ impl Controller for AgentController {
         let mut outcome = trainer.run_steps(warmup, &mut |_| {});
         if outcome.is_ok() && steps > warmup {
             trainer.agent_mut().set_actor_frozen(false);
-            outcome = trainer.run_steps(steps - warmup, &mut |_| {});
+            outcome = if settings.actor_lr_ramp == 0 && judge.is_none() {
+                trainer.run_steps(steps - warmup, &mut |_| {})
+            } else {
+                run_actor_phase(&mut trainer, settings, judge.as_mut())
+            };
         }
         let episodes = trainer.take_episodes();
         drop(trainer);
+        let (kept_at, checkpoint_gains) = match (judge, &outcome) {
+            (Some(j), Ok(())) => {
+                self.agent.restore_snapshot(&j.best)?;
+                (Some(j.best_at), j.gains)
+            }
+            _ => (None, Vec::new()),
+        };
         self.agent
             .set_task(Some(robocraft_agents::TaskRecord::of(&self.env)));
         outcome?;
@@ -115,6 +134,8 @@ impl Controller for AgentController {
         Ok(FinetuneStats {
             steps,
             mean_return: (!finished.is_empty()).then(|| mean(&finished)),
+            kept_at,
+            checkpoint_gains,
         })
     }
 
@@ -130,6 +151,139 @@ impl Controller for AgentController {
         Ok(())
     }
 }
+
+/// The finetuning's actor phase, after the critic warm-up: its learning
+/// rate ramped up to `actor_lr` over `actor_lr_ramp` env steps, and, with
+/// a `judge`, its checkpoints scored every `keep_best_every` env steps and
+/// at the end. Segment ends are counted from the finetuning's start, so
+/// the vector env's rounding does not add up over the segments.
+fn run_actor_phase<A: BorrowMut<Agent>>(
+    trainer: &mut Trainer<FallRecoveryEnv, A>,
+    settings: &FinetuneConfig,
+    mut judge: Option<&mut CheckpointJudge>,
+) -> robocraft_agents::Result<()> {
+    let ramp = settings.actor_lr_ramp_pieces();
+    let lr_at = |t: u64| {
+        ramp.iter()
+            .find(|(end, _)| *end > t)
+            .map_or(settings.actor_lr, |p| p.1)
+    };
+    let checkpoints = settings.keep_best_checkpoints();
+    let mut ends: Vec<u64> = ramp
+        .iter()
+        .map(|p| p.0)
+        .chain(checkpoints.iter().copied())
+        .collect();
+    ends.push(settings.steps);
+    ends.sort_unstable();
+    ends.dedup();
+    for end in ends {
+        let now = trainer.env_steps();
+        if end > now {
+            let lr = lr_at(now) as f32;
+            trainer
+                .agent_mut()
+                .set_learning_rates(lr, settings.critic_lr as f32);
+            trainer.run_steps(end - now, &mut |_| {})?;
+        }
+        if let Some(j) = judge.as_deref_mut()
+            && checkpoints.binary_search(&end).is_ok()
+        {
+            let step = trainer.env_steps();
+            j.judge(trainer.agent(), step)?;
+        }
+    }
+    Ok(())
+}
+
+/// Keeps the best of a finetuning's checkpoints (`keep_best_every`): each
+/// is scored, deterministically, on `keep_best_falls` falls of every
+/// distinct design of the pool, falls of its own that neither the
+/// finetuning, the guard nor the held-out scores draw, the same falls at
+/// every checkpoint so that they compare paired with the policy the
+/// finetuning started from. The best mean wins, the start winning ties
+/// (the selection's rule with z = 0, [`crate::paired::select`]): the
+/// margin is the guard's, on falls of its own, after the finetuning. A
+/// margin here as well asks for the evidence twice: at 1.5 standard
+/// errors on 24 falls the judge turned down a checkpoint that gained
+/// +11.6 on 100 held-out falls (`docs/learning_per_cpu_hour.md` § Round 8).
+struct CheckpointJudge {
+    envs: Vec<FallRecoveryEnv>,
+    falls: usize,
+    seed: u64,
+    start: Vec<f64>,
+    best: AgentSnapshot,
+    best_gain: f64,
+    best_at: u64,
+    gains: Vec<(u64, PairedGain)>,
+}
+
+impl CheckpointJudge {
+    /// The judge of one finetuning, with `start` (π_i) scored as the reference.
+    fn new(
+        pool: &[Arc<CompiledRobot>],
+        env: &FallRecoveryConfig,
+        settings: &FinetuneConfig,
+        seed: u64,
+        start: &Agent,
+    ) -> robocraft_env::Result<Self> {
+        let mut designs: Vec<Arc<CompiledRobot>> = Vec::new();
+        for robot in pool {
+            if !designs.iter().any(|d| d.hash == robot.hash) {
+                designs.push(robot.clone());
+            }
+        }
+        let envs = designs
+            .into_iter()
+            .map(|d| FallRecoveryEnv::new(vec![d], env.clone()))
+            .collect::<robocraft_env::Result<Vec<_>>>()?;
+        let mut judge = Self {
+            envs,
+            falls: settings.keep_best_falls,
+            seed: seed ^ KEEP_BEST_FALLS_STREAM,
+            start: Vec::new(),
+            best: start.snapshot(),
+            best_gain: 0.0,
+            best_at: 0,
+            gains: Vec::new(),
+        };
+        judge.start = judge.returns(start)?;
+        Ok(judge)
+    }
+
+    /// The deterministic returns of `agent` on every design's falls, in order.
+    fn returns(&mut self, agent: &Agent) -> robocraft_env::Result<Vec<f64>> {
+        let mut policy = PolicyHandle::from_agent(agent, self.seed);
+        let mut all = Vec::with_capacity(self.falls * self.envs.len());
+        for env in &mut self.envs {
+            let returns = episode_returns(env, &mut policy, self.falls, self.seed)
+                .map_err(|e| robocraft_env::EnvError::Policy(e.to_string()))?;
+            all.extend(returns);
+        }
+        Ok(all)
+    }
+
+    /// Scores the checkpoint at env step `step`; keeps it if it is the best so far.
+    fn judge(&mut self, agent: &Agent, step: u64) -> robocraft_agents::Result<()> {
+        let returns = self
+            .returns(agent)
+            .map_err(|e| robocraft_agents::AgentError::Other(e.to_string()))?;
+        // z = 1: the margin recorded is one standard error, for the reader.
+        let gain = PairedGain::of(&self.start, &returns, 1.0);
+        self.gains.push((step, gain));
+        // The start's own gain is 0: a checkpoint must beat it, then the best so far.
+        if gain.mean > self.best_gain {
+            self.best = agent.snapshot();
+            self.best_gain = gain.mean;
+            self.best_at = step;
+        }
+        Ok(())
+    }
+}
+
+/// Mixed into the finetuning's seed for the falls its checkpoints are
+/// scored on (`"keep_bes"`), so they are not the finetuning's own.
+const KEEP_BEST_FALLS_STREAM: u64 = 0x6b65_6570_5f62_6573;
 
 /// Loads [`AgentController`]s from agent checkpoints.
 #[derive(Clone, Debug)]

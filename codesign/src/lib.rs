@@ -36,7 +36,7 @@ pub use config_error::ConfigError;
 pub use controller::{Controller, ControllerError, ControllerLoader, FinetuneStats};
 pub use decomposition::{Decomposition, FourEvaluations, rq3_ratio};
 pub use falls::FallSet;
-pub use finetune::{Accept, FinetuneConfig, FinetuneLog, FinetuneRecord};
+pub use finetune::{ACTOR_LR_RAMP_PIECES, Accept, FinetuneConfig, FinetuneLog, FinetuneRecord};
 pub use learner::{AgentController, AgentLoader, shipped_policy};
 pub use paired::PairedGain;
 pub use preset::{PRESETS, Preset, PresetSpec};

@@ -47,6 +47,10 @@ enum Learner {
     Candle(Box<CandleLearner>),
 }
 
+/// What an agent has learned, copied by [`Agent::snapshot`].
+#[derive(Clone, Debug)]
+pub struct AgentSnapshot(AgentState);
+
 /// A SAC or CrossQ agent (see the module docs).
 pub struct Agent {
     config: AgentConfig,
@@ -413,6 +417,32 @@ impl Agent {
     /// The thread pool the updates run on.
     pub(crate) fn pool(&self) -> &Arc<rayon::ThreadPool> {
         &self.pool
+    }
+
+    /// A copy of everything it has learned (networks, optimisers, α, the
+    /// update count and the updates' noise stream), for
+    /// [`Agent::restore_snapshot`]: keeping the best of a finetuning's
+    /// checkpoints without a round trip to disk.
+    pub fn snapshot(&self) -> AgentSnapshot {
+        AgentSnapshot(self.state.clone())
+    }
+
+    /// Puts back what [`Agent::snapshot`] copied, as loading that
+    /// checkpoint would (settings, training modes and the acting stream
+    /// stay the agent's own).
+    pub fn restore_snapshot(&mut self, snapshot: &AgentSnapshot) -> Result<()> {
+        let same = |a: &Mlp, b: &Mlp| a.spec() == b.spec();
+        let s = &snapshot.0;
+        if !(same(&s.actor, &self.state.actor)
+            && same(&s.critics[0], &self.state.critics[0])
+            && same(&s.critics[1], &self.state.critics[1]))
+        {
+            return Err(AgentError::Other(
+                "restore_snapshot: the snapshot is of an agent with other networks".into(),
+            ));
+        }
+        self.state = s.clone();
+        Ok(())
     }
 
     /// What it has learned, for checkpoint saving.

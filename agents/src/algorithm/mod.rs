@@ -26,7 +26,7 @@ pub(crate) mod replay;
 pub(crate) mod state;
 pub(crate) mod task;
 
-pub use agent::{Agent, FinetuneSettings, Finetuning};
+pub use agent::{Agent, AgentSnapshot, FinetuneSettings, Finetuning};
 pub use config::{AgentConfig, Algorithm, Backend, EntCoefLoss};
 pub use device::{DeviceKind, default_candle_threads};
 pub use names::{ALGORITHMS, AlgorithmSpec, Trains, algorithm_names, algorithm_spec};

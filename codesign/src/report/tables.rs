@@ -292,7 +292,13 @@ pub fn iterations(r: &RunResult) -> Table {
             opt(f.and_then(|f| f.guard_after)),
             match f {
                 None => "-".into(),
-                Some(f) if f.accepted => "finetuned".into(),
+                Some(f) if f.accepted => match f.kept_checkpoint {
+                    Some(at) => format!("finetuned (checkpoint at {at} steps)"),
+                    None => "finetuned".into(),
+                },
+                Some(f) if f.kept_checkpoint == Some(0) => {
+                    "previous (no checkpoint beat it)".into()
+                }
                 Some(_) => "previous".into(),
             },
         ]);
