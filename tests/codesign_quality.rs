@@ -226,32 +226,42 @@ fn the_quick_run_keeps_psi0_unless_a_member_beats_it_on_the_selection_falls() {
     assert_selection_follows_its_rule(r);
 }
 
+/// A seeded quick run on [`ROBOT`] in `tmp` whose finetunings wreck the
+/// policy: Adam at learning rate 0.1 on the actor, from the first update,
+/// with the anchor off, so the finetuned policy saturates its actions and
+/// cannot get up. `top` and `finetune` are more lines for the config's top
+/// level and its `[finetune]`. Its `result.json`.
+fn wrecking_finetune_run(tmp: &Path, top: &str, finetune: &str) -> serde_json::Value {
+    let cfg = tmp.join("wrecking.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "iterations = 2\neval_episodes = 4\nfinal_episodes = 4\nselect_episodes = 8\n\
+             {top}[finetune]\nsteps = 300\nactor_lr = 0.1\ncritic_warmup = 0\nlearning_starts = 20\n\
+             accept = \"if_better\"\nguard_episodes = 4\nanchor = 0.0\n{finetune}"
+        ),
+    )
+    .unwrap();
+    quick_evo_codesign(&["--config", cfg.to_str().unwrap()], &tmp.join("run"))
+}
+
+/// Each iteration's finetuning record in a run's `result.json`, in order.
+fn finetune_records(r: &serde_json::Value) -> Vec<&serde_json::Value> {
+    r["curve"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| &c["finetune"])
+        .collect()
+}
+
 #[test]
 fn if_better_never_keeps_a_finetuning_that_lowers_the_guard_score() {
     let Some(tmp) = common::tempdir_for(ROBOT) else {
         return;
     };
-    let cfg = tmp.path().join("destructive.toml");
-    // Adam at learning rate 0.1 on the actor, from the first update, with
-    // the anchor off: the finetuned policy saturates its actions and cannot
-    // get up.
-    std::fs::write(
-        &cfg,
-        "iterations = 2\neval_episodes = 4\nfinal_episodes = 4\nselect_episodes = 8\n\
-         select_z = 1.0\n[finetune]\nsteps = 300\nactor_lr = 0.1\ncritic_warmup = 0\nlearning_starts = 20\n\
-         accept = \"if_better\"\nguard_episodes = 4\nanchor = 0.0\n",
-    )
-    .unwrap();
-    let r = quick_evo_codesign(
-        &["--config", cfg.to_str().unwrap()],
-        &tmp.path().join("run"),
-    );
-    let records: Vec<&serde_json::Value> = r["curve"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| &c["finetune"])
-        .collect();
+    let r = wrecking_finetune_run(tmp.path(), "select_z = 1.0\n", "");
+    let records = finetune_records(&r);
     let mut lowered = 0;
     for ft in &records {
         let gain = f(&ft["guard_after"]) - f(&ft["guard_before"]);
@@ -289,28 +299,15 @@ fn keep_best_gives_back_the_policy_a_wrecking_finetuning_started_from() {
     let Some(tmp) = common::tempdir_for(ROBOT) else {
         return;
     };
-    let cfg = tmp.path().join("keep_best.toml");
-    // The destructive finetuning above, its checkpoints scored every 100
-    // env steps on 4 falls: each one saturates its actions, so the best
-    // is the policy it started from, and the guard then sees π_i twice.
-    std::fs::write(
-        &cfg,
-        "iterations = 2\neval_episodes = 4\nfinal_episodes = 4\nselect_episodes = 8\n\
-         [finetune]\nsteps = 300\nactor_lr = 0.1\ncritic_warmup = 0\nlearning_starts = 20\n\
-         accept = \"if_better\"\nguard_episodes = 4\nanchor = 0.0\n\
-         keep_best_every = 100\nkeep_best_falls = 4\n",
-    )
-    .unwrap();
-    let r = quick_evo_codesign(
-        &["--config", cfg.to_str().unwrap()],
-        &tmp.path().join("run"),
+    // The wrecking finetuning's checkpoints scored every 100 env steps on 4 falls: each one
+    // saturates its actions, so the best is the policy it started from,
+    // which the loop then keeps without a guard.
+    let r = wrecking_finetune_run(
+        tmp.path(),
+        "",
+        "keep_best_every = 100\nkeep_best_falls = 4\n",
     );
-    let records: Vec<&serde_json::Value> = r["curve"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| &c["finetune"])
-        .collect();
+    let records = finetune_records(&r);
     let mut started_from = 0;
     for ft in &records {
         let at = ft["kept_checkpoint"]

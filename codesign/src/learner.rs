@@ -113,6 +113,7 @@ impl Controller for AgentController {
         if outcome.is_ok() && steps > warmup {
             trainer.agent_mut().set_actor_frozen(false);
             outcome = if settings.actor_lr_ramp == 0 && judge.is_none() {
+                // One segment, counted as earlier versions counted it, step for step.
                 trainer.run_steps(steps - warmup, &mut |_| {})
             } else {
                 run_actor_phase(&mut trainer, settings, judge.as_mut())
@@ -226,7 +227,7 @@ impl CheckpointJudge {
         settings: &FinetuneConfig,
         seed: u64,
         start: &Agent,
-    ) -> robocraft_env::Result<Self> {
+    ) -> Result<Self, ControllerError> {
         let mut designs: Vec<Arc<CompiledRobot>> = Vec::new();
         for robot in pool {
             if !designs.iter().any(|d| d.hash == robot.hash) {
@@ -252,22 +253,18 @@ impl CheckpointJudge {
     }
 
     /// The deterministic returns of `agent` on every design's falls, in order.
-    fn returns(&mut self, agent: &Agent) -> robocraft_env::Result<Vec<f64>> {
+    fn returns(&mut self, agent: &Agent) -> robocraft_agents::Result<Vec<f64>> {
         let mut policy = PolicyHandle::from_agent(agent, self.seed);
         let mut all = Vec::with_capacity(self.falls * self.envs.len());
         for env in &mut self.envs {
-            let returns = episode_returns(env, &mut policy, self.falls, self.seed)
-                .map_err(|e| robocraft_env::EnvError::Policy(e.to_string()))?;
-            all.extend(returns);
+            all.extend(episode_returns(env, &mut policy, self.falls, self.seed)?);
         }
         Ok(all)
     }
 
     /// Scores the checkpoint at env step `step`; keeps it if it is the best so far.
     fn judge(&mut self, agent: &Agent, step: u64) -> robocraft_agents::Result<()> {
-        let returns = self
-            .returns(agent)
-            .map_err(|e| robocraft_agents::AgentError::Other(e.to_string()))?;
+        let returns = self.returns(agent)?;
         // z = 1: the margin recorded is one standard error, for the reader.
         let gain = PairedGain::of(&self.start, &returns, 1.0);
         self.gains.push((step, gain));
