@@ -24,7 +24,8 @@ fn tiny_config(dir: &Path) -> PathBuf {
         "iterations = 2\nrounds = 2\nsamples = 3\nbuffer_size = 2\neval_episodes = 2\nfinal_episodes = 3\n\
          select_episodes = 24\nenvs = 2\nthreads = 2\n[env]\nepisode_seconds = 1.5\n\
          [finetune]\nsteps = 300\ncritic_warmup = 100\nlearning_starts = 50\nreplay_size = 300\n\
-         accept = \"if_better\"\nguard_episodes = 2\n",
+         accept = \"if_better\"\nguard_episodes = 2\n\
+         [final_finetune]\nsteps = 400\nguard_episodes = 8\n",
     )
     .unwrap();
     p
@@ -152,6 +153,28 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
         "K members"
     );
     let ra = result_of(&a);
+    // `[final_finetune]`: πN trained on ψN alone, then guarded on ψN over
+    // falls of its own (the guard falls of iteration N, not of 0 or 1).
+    let last = &ra["final_finetune"];
+    assert_eq!(last["steps"], 400, "{last}");
+    assert_eq!(last["guard_falls"]["episodes"], 8, "{last}");
+    let guard_seeds: Vec<&serde_json::Value> = ra["falls"]["guard"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| &g["seed"])
+        .collect();
+    assert!(
+        !guard_seeds.contains(&&last["guard_falls"]["seed"]),
+        "{last}"
+    );
+    let gain = last["guard_after"].as_f64().unwrap() - last["guard_before"].as_f64().unwrap();
+    if last["accepted"] == true {
+        assert!(gain >= last["guard_margin"].as_f64().unwrap(), "{last}");
+    }
+    assert!(a.join("policy/final/agent.json").exists());
+    let report = std::fs::read_to_string(a.join("report/report.md")).unwrap();
+    assert!(report.contains("final (πN on ψN)"), "{report}");
     let e = &ra["evaluations"];
     let d = &ra["decomposition"];
     let sum = d["control"].as_f64().unwrap() + d["morphology"].as_f64().unwrap();
@@ -202,7 +225,7 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
     let c = tmp.path().join("c");
     let args: Vec<String> = with(&c);
     type KillPoint = fn(&serde_json::Value) -> bool;
-    let kill_when: [(&str, KillPoint); 5] = [
+    let kill_when: [(&str, KillPoint); 7] = [
         ("mid-evaluation", |s| {
             s["evaluations_done"].as_u64().unwrap_or(0) >= 2 && s["stage"] == "Sample"
         }),
@@ -216,7 +239,18 @@ fn quick_codesign_end_to_end_reproducible_and_resumable_after_sigkill() {
                     .as_array()
                     .is_some_and(|r| !r.is_empty())
         }),
-        ("final evaluations", |s| s["stage"] == "Final"),
+        ("mid-final-finetune", |s| {
+            s["stage"] == "Final"
+                && s["selection_returns"]
+                    .as_array()
+                    .is_some_and(|r| r.len() == 3)
+                && s["final_finetuned"].is_null()
+        }),
+        ("mid-final-guard", |s| {
+            !s["final_finetuned"].is_null()
+                && s["guard_before"].as_array().is_some_and(|g| !g.is_empty())
+        }),
+        ("final evaluations", |s| s["final_finetune_done"] == true),
     ];
     let mut first = true;
     for (what, cond) in kill_when.iter() {
@@ -388,6 +422,13 @@ fn bad_configs_are_clear_errors() {
             "finetune.actor_lr_ramp",
         ),
         ("[finetune]\nstepz = 10\n", "stepz"),
+        // `[final_finetune]` takes `[finetune]`'s keys and names its own.
+        ("[final_finetune]\nsteps = 0\n", "final_finetune.steps"),
+        (
+            "[final_finetune]\nactor_lr = 2.0\n",
+            "final_finetune.actor_lr",
+        ),
+        ("[final_finetune]\nstepz = 10\n", "stepz"),
         ("[finetune]\naccept = \"sometimes\"\n", "sometimes"),
         // Searcher sections come from the registry: an unknown one, or an
         // unknown field or bad value in a known one, is named.

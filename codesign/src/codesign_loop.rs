@@ -123,6 +123,10 @@ impl RunPaths {
     pub fn policy(&self, i: usize) -> PathBuf {
         self.root.join("policy").join(format!("iter_{i:04}"))
     }
+    /// The final finetuning's policy (`[final_finetune]`).
+    pub fn final_policy(&self) -> PathBuf {
+        self.root.join("policy").join("final")
+    }
     /// TensorBoard event files.
     pub fn tensorboard(&self) -> PathBuf {
         self.root.join("tensorboard")
@@ -195,7 +199,14 @@ struct LoopState {
     /// The finished finetuning of the current iteration, until the guard decides.
     #[serde(default)]
     finetuned: Option<FinetuneRecord>,
-    /// Guard returns of π_i, then of π': per buffer member, per guard fall.
+    /// The final finetuning of πN on ψN (`[final_finetune]`), once trained;
+    /// `accepted` is final once `final_finetune_done`.
+    #[serde(default)]
+    final_finetuned: Option<FinetuneRecord>,
+    #[serde(default)]
+    final_finetune_done: bool,
+    /// Guard returns of π_i, then of π': per buffer member, per guard fall
+    /// (the final finetuning's guard: of ψN alone).
     #[serde(default)]
     guard_before: Vec<Vec<f64>>,
     #[serde(default)]
@@ -413,6 +424,8 @@ impl CodesignRun {
             searcher_version: 0,
             policy: None,
             finetuned: None,
+            final_finetuned: None,
+            final_finetune_done: false,
             guard_before: Vec::new(),
             guard_after: Vec::new(),
             curve: Vec::new(),
@@ -1095,6 +1108,154 @@ impl CodesignRun {
         Ok((chosen, gains))
     }
 
+    /// `[final_finetune]`: finetunes πN on ψN alone (and ψ0's share) into
+    /// `policy/final`, then keeps it as the πN of the final evaluations
+    /// when its checkpoint is not πN itself and, with `accept =
+    /// "if_better"`, it beats πN on ψN over the guard falls of iteration N.
+    /// A run killed during the finetuning trains it again on resume, as an
+    /// iteration's finetuning does; one killed during its guard carries on.
+    fn final_finetune(
+        &mut self,
+        psi_n: &Arc<CompiledRobot>,
+        on_event: &mut dyn FnMut(Event),
+    ) -> Result<()> {
+        let Some(settings) = self.config.final_finetune.clone().filter(|f| f.enabled) else {
+            return Ok(());
+        };
+        if self.state.final_finetune_done {
+            return Ok(());
+        }
+        let n = self.config.iterations;
+        let candidate = self.paths.final_policy();
+        if self.state.final_finetuned.is_none() {
+            on_event(Event::Stage(format!(
+                "final finetuning: πN on ψN for {} env steps",
+                settings.steps
+            )));
+            let pool = finetune_pool(
+                vec![psi_n.clone()],
+                self.parts.base.clone(),
+                settings.base_share,
+            );
+            let seed = self
+                .config
+                .seed
+                .wrapping_mul(1_000_003)
+                .wrapping_add(n as u64);
+            let (in_loop_steps, envs) = (self.config.finetune.steps, self.config.envs);
+            let logger = self.tensorboard().map(|tb| {
+                Box::new(FinetuneLog::new(tb, n, in_loop_steps, envs)) as Box<dyn ScalarSink>
+            });
+            // From πN's checkpoint, not the policy in memory after the
+            // selection's episodes: a resumed run trains the same one.
+            self.controller = self
+                .loader
+                .load(&self.current_policy_path()?)
+                .map_err(RunError::Controller)?;
+            let stats = self
+                .controller
+                .finetune(pool, &settings, seed, logger)
+                .map_err(RunError::Controller)?;
+            self.controller
+                .save(&candidate)
+                .map_err(RunError::Controller)?;
+            // The guard scores πN as the current controller, as a resumed run would.
+            self.controller = self
+                .loader
+                .load(&self.current_policy_path()?)
+                .map_err(RunError::Controller)?;
+            self.state.final_finetuned = Some(FinetuneRecord {
+                steps: stats.steps,
+                train_return: stats.mean_return,
+                accept: settings.accept,
+                guard_before: None,
+                guard_after: None,
+                guard_margin: None,
+                guard_falls: None,
+                kept_checkpoint: stats.kept_at,
+                accepted: false,
+            });
+            self.state.guard_before.clear();
+            self.state.guard_after.clear();
+            self.save_state()?;
+        }
+        let started_from_n = self
+            .state
+            .final_finetuned
+            .as_ref()
+            .is_some_and(|r| r.kept_checkpoint == Some(0));
+        let accepted = if started_from_n {
+            on_event(Event::Stage(
+                "final finetuning: no checkpoint beat πN on its own falls; πN kept".into(),
+            ));
+            false
+        } else if settings.accept == Accept::IfBetter {
+            let falls = FallSet {
+                seed: set_seed(self.config.seed, Stream::Guard, n),
+                episodes: settings.guard_episodes,
+            };
+            on_event(Event::Stage(format!(
+                "guard of the final finetuning: πN against it on ψN over {} falls",
+                falls.episodes
+            )));
+            if self.state.guard_before.is_empty() {
+                let returns = self.episode_returns(None, psi_n.clone(), falls)?;
+                self.state.guard_before.push(returns);
+                self.save_state()?;
+            }
+            if self.state.guard_after.is_empty() {
+                let mut pi_new = self.loader.load(&candidate).map_err(RunError::Controller)?;
+                let returns = self.episode_returns(Some(&mut *pi_new), psi_n.clone(), falls)?;
+                self.state.guard_after.push(returns);
+                self.save_state()?;
+            }
+            let (before, after) = (
+                self.state.guard_before.concat(),
+                self.state.guard_after.concat(),
+            );
+            let (accepted, margin) =
+                crate::paired::guard_decision(&before, &after, settings.guard_z);
+            let (before, after) = (mean(&before), mean(&after));
+            if let Some(r) = self.state.final_finetuned.as_mut() {
+                r.guard_before = Some(before);
+                r.guard_after = Some(after);
+                r.guard_margin = Some(margin);
+                r.guard_falls = Some(falls);
+            }
+            on_event(Event::Stage(format!(
+                "guard of the final finetuning: πN {before:.2}, finetuned {after:.2} (needs +{margin:.2}): {}",
+                if accepted {
+                    "finetuned kept"
+                } else {
+                    "πN kept"
+                }
+            )));
+            accepted
+        } else {
+            true
+        };
+        if accepted {
+            self.controller = self.loader.load(&candidate).map_err(RunError::Controller)?;
+            self.state.policy = Some(
+                candidate
+                    .strip_prefix(&self.paths.root)
+                    .unwrap_or(&candidate)
+                    .to_owned(),
+            );
+        }
+        let record = self.state.final_finetuned.as_mut().map(|r| {
+            r.accepted = accepted;
+            r.clone()
+        });
+        if let Some(r) = &record {
+            self.log_finetune(n, r);
+        }
+        self.state.guard_before.clear();
+        self.state.guard_after.clear();
+        self.state.final_finetune_done = true;
+        self.save_state()
+    }
+
     fn final_evaluations(&mut self, on_event: &mut dyn FnMut(Event)) -> Result<()> {
         on_event(Event::Stage(format!(
             "final evaluations over {} falls",
@@ -1102,6 +1263,7 @@ impl CodesignRun {
         )));
         let (best, gains) = self.select_final_morphology(on_event)?;
         let psi_n = self.robot_at(&best.point)?;
+        self.final_finetune(&psi_n, on_event)?;
         let psi_0 = self.parts.base.clone();
         let pi0_path = self
             .config
@@ -1223,6 +1385,7 @@ impl CodesignRun {
             falls: Some(self.run_falls()),
             search_progress: self.searcher.progress(),
             held_out_returns,
+            final_finetune: self.state.final_finetuned.clone(),
             wall_seconds: self.state.elapsed_seconds + self.started.elapsed().as_secs_f64(),
         };
         // Sealed: reports and grids read it as this program wrote it.

@@ -54,6 +54,18 @@ pub struct CodesignConfig {
     pub select_z: f64,
     /// The per-iteration finetuning (`[finetune]`; `enabled = false` is the RQ3 ablation).
     pub finetune: FinetuneConfig,
+    /// One last finetuning of πN on ψN alone, after the selection and before
+    /// the final evaluations (`[final_finetune]`; `None`: none, as in the
+    /// paper). Its keys are `[finetune]`'s, and a config file's
+    /// `[final_finetune]` takes the ones it leaves out from `[finetune]`.
+    /// The per-iteration finetunings train on the whole buffer for a few
+    /// thousand env steps each; this one gives the chosen design the long
+    /// run that round 8 of `docs/learning_per_cpu_hour.md` measured
+    /// gaining where π0 does poorly. Its guard (with `accept = "if_better"`)
+    /// scores πN and the finetuned policy on ψN over the guard falls of
+    /// iteration N, which no other stage uses.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_finetune: Option<FinetuneConfig>,
     /// Seed of the whole run.
     pub seed: u64,
     /// Parallel envs for evaluation and finetuning.
@@ -103,6 +115,7 @@ impl CodesignConfig {
             select_episodes: 0,
             select_z: 0.0,
             finetune: FinetuneConfig::paper(),
+            final_finetune: None,
             seed: 0,
             envs: 10,
             threads: 2,
@@ -155,6 +168,7 @@ impl CodesignConfig {
         migrate(&mut over);
         let mut base = toml::Table::try_from(&self).map_err(|e| file_err(e.to_string()))?;
         merge(&mut base, over);
+        inherit_final_finetune(&mut base);
         let config: Self = base
             .try_into()
             .map_err(|e: toml::de::Error| file_err(e.to_string()))?;
@@ -236,6 +250,13 @@ impl CodesignConfig {
                 allowed,
             });
         }
+        if let Some(Err((name, value, allowed))) = self.final_finetune.as_ref().map(|f| f.check()) {
+            return Err(ConfigError::Invalid {
+                name: format!("final_{name}"),
+                value,
+                allowed,
+            });
+        }
         self.searchers
             .validate()
             .map_err(|e| ConfigError::Invalid {
@@ -299,6 +320,19 @@ fn migrate(table: &mut toml::Table) {
     if let toml::Value::Table(t) = section {
         for (k, v) in moved {
             t.entry(k).or_insert(v);
+        }
+    }
+}
+
+/// Fills the keys a `[final_finetune]` table leaves out from `[finetune]`,
+/// so that a config file names only what differs (`steps = 16000`).
+fn inherit_final_finetune(table: &mut toml::Table) {
+    let Some(toml::Value::Table(finetune)) = table.get("finetune").cloned() else {
+        return;
+    };
+    if let Some(toml::Value::Table(last)) = table.get_mut("final_finetune") {
+        for (k, v) in finetune {
+            last.entry(k).or_insert(v);
         }
     }
 }

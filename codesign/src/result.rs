@@ -127,6 +127,10 @@ pub struct RunResult {
     /// pick their falls from them ([`crate::report::showcase_falls`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub held_out_returns: Option<HeldOutReturns>,
+    /// The final finetuning of πN on ψN (`[final_finetune]`), before the
+    /// final evaluations: `accepted` when its policy is the πN they score.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_finetune: Option<FinetuneRecord>,
     /// Wall time of the run (s).
     pub wall_seconds: f64,
 }

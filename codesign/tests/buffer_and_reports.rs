@@ -177,6 +177,7 @@ fn result(robot: &str, searcher: &str, finetune: bool, final_score: f64) -> RunR
         falls: None,
         search_progress: None,
         held_out_returns: None,
+        final_finetune: None,
         wall_seconds: 1.0,
     }
 }

@@ -61,6 +61,9 @@ pub fn config_from(args: &Args) -> anyhow::Result<CodesignConfig> {
     }
     if args.no_finetune {
         config.finetune.enabled = false;
+        if let Some(f) = config.final_finetune.as_mut() {
+            f.enabled = false;
+        }
     }
     config.validate()?;
     Ok(config)

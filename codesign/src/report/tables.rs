@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 
 use crate::decomposition::rq3_ratio;
+use crate::finetune::FinetuneRecord;
 use crate::result::RunResult;
 
 /// A small table of strings.
@@ -290,18 +291,33 @@ pub fn iterations(r: &RunResult) -> Table {
             opt(f.and_then(|f| f.train_return)),
             opt(f.and_then(|f| f.guard_before)),
             opt(f.and_then(|f| f.guard_after)),
-            match f {
-                None => "-".into(),
-                Some(f) if f.accepted => match f.kept_checkpoint {
-                    Some(at) => format!("finetuned (checkpoint at {at} steps)"),
-                    None => "finetuned".into(),
-                },
-                Some(f) if f.kept_checkpoint == Some(0) => {
-                    "previous (no checkpoint beat it)".into()
-                }
-                Some(_) => "previous".into(),
-            },
+            f.map_or("-".into(), kept_label),
+        ]);
+    }
+    if let Some(f) = &r.final_finetune {
+        t.rows.push(vec![
+            "final (πN on ψN)".into(),
+            "-".into(),
+            "-".into(),
+            opt(f.train_return),
+            opt(f.guard_before),
+            opt(f.guard_after),
+            kept_label(f),
         ]);
     }
     t
+}
+
+/// Which policy a finetuning left: its own (and which checkpoint) or the previous one.
+fn kept_label(f: &FinetuneRecord) -> String {
+    if f.accepted {
+        match f.kept_checkpoint {
+            Some(at) => format!("finetuned (checkpoint at {at} steps)"),
+            None => "finetuned".into(),
+        }
+    } else if f.kept_checkpoint == Some(0) {
+        "previous (no checkpoint beat it)".into()
+    } else {
+        "previous".into()
+    }
 }
