@@ -18,10 +18,15 @@
 //! episodes = total_evaluations · eval_episodes                  (search and buffer re-scoring)
 //!          + N_i · 2 (K + 1) · guard_episodes                    (accept = "if_better", finetuning on)
 //!          + (K + 1) · select_episodes + 4 · final_episodes      (selection of ψN, the four finals)
+//!          + N_i · checkpoints · keep_best_falls · (K + [base_share > 0])   (keep_best_every > 0)
 //! env steps = episodes · max_steps + N_i · finetune.steps        (every episode taken at full length)
 //! resets    = episodes + N_i · finetune.steps / max_steps
 //! updates   = N_i · (finetune.steps − learning_starts) · updates_per_step   (finetuning on)
 //! ```
+//!
+//! A `[final_finetune]` adds one more finetuning with its own settings,
+//! counted the same way on one design (ψN, and ψ0 with a `base_share`)
+//! and guarded on ψN alone (2 · guard_episodes).
 //!
 //! **Time** on `t` cores per cell (the cell's `threads` and the learner's share):
 //!
@@ -46,6 +51,7 @@ use std::time::Instant;
 use anyhow::Context;
 use robocraft_codesign::Accept;
 use robocraft_codesign::CodesignConfig;
+use robocraft_codesign::FinetuneConfig;
 use robocraft_codesign::shipped_policy;
 use robocraft_env::Env;
 use robocraft_env::fall_recovery::{FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
@@ -162,32 +168,55 @@ pub struct Counts {
 impl Counts {
     /// The counts of a run with settings `c` (see the module docs).
     pub fn of(c: &CodesignConfig) -> Self {
-        let k1 = (c.buffer_size + 1) as f64;
+        let k = c.buffer_size as f64;
         let n_i = c.iterations as f64;
         let max_steps = c.env.max_steps().max(1) as f64;
-        let ft = &c.finetune;
-        let guard = if ft.enabled && ft.accept == Accept::IfBetter {
-            n_i * 2.0 * k1 * ft.guard_episodes as f64
-        } else {
-            0.0
-        };
-        let episodes = (c.total_evaluations() * c.eval_episodes) as f64
-            + guard
-            + k1 * c.select_episodes as f64
+        let searched = (c.total_evaluations() * c.eval_episodes) as f64
+            + (k + 1.0) * c.select_episodes as f64
             + 4.0 * c.final_episodes as f64;
-        let (ft_steps, updates) = if ft.enabled {
-            let steps = n_i * ft.steps as f64;
-            let learn = n_i * (ft.steps.saturating_sub(ft.learning_starts)) as f64;
-            (steps, learn * ft.updates_per_step)
-        } else {
-            (0.0, 0.0)
+        let mut total = Self {
+            episodes: searched,
+            env_steps: 0.0,
+            resets: 0.0,
+            updates: 0.0,
         };
-        Self {
-            episodes,
-            env_steps: episodes * max_steps + ft_steps,
-            resets: episodes + ft_steps / max_steps,
-            updates,
+        // Each iteration's finetuning trains on the buffer (and ψ0's share)
+        // and is guarded on the buffer and ψ0; the final one on ψN.
+        total.add_finetunings(&c.finetune, n_i, k, k + 1.0, max_steps);
+        if let Some(last) = &c.final_finetune {
+            total.add_finetunings(last, 1.0, 1.0, 1.0, max_steps);
         }
+        total.env_steps += total.episodes * max_steps;
+        total.resets += total.episodes;
+        total
+    }
+
+    /// Adds `times` finetunings with settings `ft` on `designs` designs
+    /// (ψ0's share aside), guarded on `guarded` designs: their env steps
+    /// and updates, and their checkpoint-scoring and guard episodes
+    /// (episodes of `max_steps` control steps).
+    fn add_finetunings(
+        &mut self,
+        ft: &FinetuneConfig,
+        times: f64,
+        designs: f64,
+        guarded: f64,
+        max_steps: f64,
+    ) {
+        if !ft.enabled {
+            return;
+        }
+        let judged = designs + if ft.base_share > 0.0 { 1.0 } else { 0.0 };
+        self.episodes +=
+            times * (ft.keep_best_checkpoints().len() * ft.keep_best_falls) as f64 * judged;
+        if ft.accept == Accept::IfBetter {
+            self.episodes += times * 2.0 * guarded * ft.guard_episodes as f64;
+        }
+        let steps = times * ft.steps as f64;
+        self.env_steps += steps;
+        self.resets += steps / max_steps;
+        self.updates +=
+            times * ft.steps.saturating_sub(ft.learning_starts) as f64 * ft.updates_per_step;
     }
 }
 

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use robocraft_codesign::search::SearcherKind;
-use robocraft_codesign::{CodesignConfig, Preset};
+use robocraft_codesign::{Accept, CodesignConfig, FinetuneConfig, Preset};
 use robocraft_grid::collate::{self, Collated, shares};
 use robocraft_grid::cost::{Counts, EnvRates, LearnerShape, Rates, parse_learner_bench};
 use robocraft_grid::{GridFolder, GridSpec, slurm};
@@ -140,6 +140,25 @@ fn cost_model_counts_and_scaling() {
     let mut noft = paper.clone();
     noft.finetune.enabled = false;
     assert_eq!(Counts::of(&noft).updates, 0.0);
+    // A final finetuning on ψN, its checkpoints scored on their own falls
+    // (3 of them: every 4000 env steps after the warm-up, and the end) and
+    // guarded on ψN alone, adds its steps, updates and episodes.
+    let mut last = paper.clone();
+    last.final_finetune = Some(FinetuneConfig {
+        steps: 10_000,
+        learning_starts: 1000,
+        critic_warmup: 1000,
+        keep_best_every: 4000,
+        keep_best_falls: 20,
+        accept: Accept::IfBetter,
+        guard_episodes: 50,
+        ..FinetuneConfig::paper()
+    });
+    let with = Counts::of(&last);
+    assert_eq!(with.updates - c.updates, 9000.0);
+    assert_eq!(with.episodes - c.episodes, 3.0 * 20.0 + 2.0 * 50.0);
+    let max_steps = paper.env.max_steps() as f64;
+    assert_eq!(with.env_steps - c.env_steps, 10_000.0 + 160.0 * max_steps);
     let rates = Rates {
         env: vec![EnvRates {
             robot: "bez1".into(),
