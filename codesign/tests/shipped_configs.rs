@@ -36,4 +36,26 @@ fn every_shipped_codesign_config_lays_over_the_quick_preset() {
     assert_eq!(over.finetune.guard_z, base.finetune.guard_z);
     assert_eq!(over.finetune.anchor, base.finetune.anchor);
     assert_eq!(over.final_episodes, base.final_episodes);
+
+    // The final finetuning: its own keys, and `[finetune]`'s for the rest.
+    let medium = CodesignConfig::preset(Preset::MEDIUM, "bez1", SearcherKind::EVO);
+    let path = dir.join("medium_final_finetune.toml");
+    let over = medium.clone().with_overrides(&path).unwrap();
+    assert_eq!(over.finetune, medium.finetune);
+    let last = over.final_finetune.expect("a [final_finetune]");
+    assert_eq!(
+        (last.steps, last.actor_lr, last.anchor),
+        (16000, 3e-4, Some(0.0))
+    );
+    assert_eq!((last.actor_lr_ramp, last.keep_best_every), (4000, 2000));
+    assert_eq!(last.guard_episodes, 96);
+    for (a, b) in [
+        (last.explore_log_std, medium.finetune.explore_log_std),
+        (last.ent_coef, medium.finetune.ent_coef),
+    ] {
+        assert_eq!(a, b);
+    }
+    assert_eq!(last.guard_z, medium.finetune.guard_z);
+    assert_eq!(last.accept, medium.finetune.accept);
+    assert_eq!(last.critic_warmup, medium.finetune.critic_warmup);
 }
