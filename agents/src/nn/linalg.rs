@@ -250,6 +250,9 @@ mod tests {
 
     #[test]
     fn recording_counts_each_shape_and_step_and_nothing_outside_it() {
+        let _alone = crate::nn::profile::PRODUCTS_IN_TESTS
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
         let (a, b) = (vec![1f32; 6 * 4], vec![1f32; 4 * 3]);
         let mut c = vec![0f32; 6 * 3];
         matmul(6, 3, 4, &a, Op::N, &b, Op::N, &mut c, false, 1);

@@ -182,6 +182,12 @@ static TALLIES: Mutex<Recording> = Mutex::new(Recording {
     phases: BTreeMap::new(),
 });
 
+/// Taken by the crate's tests that run products: a recording counts the
+/// products of every thread of the process, so a test running products
+/// beside the recording test would add to its counts.
+#[cfg(test)]
+pub(crate) static PRODUCTS_IN_TESTS: Mutex<()> = Mutex::new(());
+
 fn tallies() -> std::sync::MutexGuard<'static, Recording> {
     TALLIES.lock().unwrap_or_else(|e| e.into_inner())
 }

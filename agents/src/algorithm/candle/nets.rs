@@ -312,6 +312,9 @@ mod tests {
 
     #[test]
     fn forward_and_backward_match_the_fused_passes() {
+        let _alone = crate::nn::profile::PRODUCTS_IN_TESTS
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
         let (rows, input, output) = (19, 7, 3);
         for batch_norm in [false, true] {
             for warmup_steps in [0, 10] {
