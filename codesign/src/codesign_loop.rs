@@ -44,7 +44,7 @@ use robocraft_fsutil::{read_json_sealed, write_json_sealed};
 use serde::{Deserialize, Serialize};
 
 use crate::config::CodesignConfig;
-use crate::controller::{Controller, ControllerError, ControllerLoader};
+use crate::controller::{Controller, ControllerError, ControllerLoader, FinetuneStats};
 use crate::decomposition::FourEvaluations;
 use crate::falls::{FallSet, Stream, set_seed};
 use crate::finetune::{Accept, FinetuneLog, FinetuneRecord, finetune_pool};
@@ -155,6 +155,42 @@ enum Stage {
     Guard,
     Final,
     Done,
+}
+
+/// What a guard found: whether the finetuned policy is kept, both
+/// policies' mean scores, the gain it asked for, and the falls.
+struct GuardVerdict {
+    accepted: bool,
+    before: f64,
+    after: f64,
+    margin: f64,
+    falls: FallSet,
+}
+
+impl GuardVerdict {
+    /// Writes the verdict into a finetuning's record.
+    fn record_in(&self, r: &mut FinetuneRecord) {
+        r.guard_before = Some(self.before);
+        r.guard_after = Some(self.after);
+        r.guard_margin = Some(self.margin);
+        r.guard_falls = Some(self.falls);
+        r.accepted = self.accepted;
+    }
+}
+
+/// A finetuning's record before any guard has scored it.
+fn unguarded_record(stats: &FinetuneStats, accept: Accept, accepted: bool) -> FinetuneRecord {
+    FinetuneRecord {
+        steps: stats.steps,
+        train_return: stats.mean_return,
+        accept,
+        guard_before: None,
+        guard_after: None,
+        guard_margin: None,
+        guard_falls: None,
+        kept_checkpoint: stats.kept_at,
+        accepted,
+    }
 }
 
 /// The final evaluations, in the order they are run.
@@ -891,11 +927,7 @@ impl CodesignRun {
         let members = self.buffer_robots()?;
         let settings = self.config.finetune.clone();
         let pool = finetune_pool(members, self.parts.base.clone(), settings.base_share);
-        let seed = self
-            .config
-            .seed
-            .wrapping_mul(1_000_003)
-            .wrapping_add(i as u64);
+        let seed = self.finetune_seed(i);
         let logger = self.tensorboard().map(|tb| {
             Box::new(FinetuneLog::new(tb, i, settings.steps, self.config.envs))
                 as Box<dyn ScalarSink>
@@ -906,17 +938,7 @@ impl CodesignRun {
             .map_err(RunError::Controller)?;
         let dir = self.paths.policy(i + 1);
         self.controller.save(&dir).map_err(RunError::Controller)?;
-        self.state.finetuned = Some(FinetuneRecord {
-            steps: stats.steps,
-            train_return: stats.mean_return,
-            accept: settings.accept,
-            guard_before: None,
-            guard_after: None,
-            guard_margin: None,
-            guard_falls: None,
-            kept_checkpoint: stats.kept_at,
-            accepted: true,
-        });
+        self.state.finetuned = Some(unguarded_record(&stats, settings.accept, true));
         if stats.kept_at == Some(0) {
             // `keep_best_every` gave back the policy it started from: π_i
             // stays without a guard (which would score it against itself),
@@ -927,18 +949,12 @@ impl CodesignRun {
             if let Some(r) = self.state.finetuned.as_mut() {
                 r.accepted = false;
             }
-            self.controller = self
-                .loader
-                .load(&self.current_policy_path()?)
-                .map_err(RunError::Controller)?;
+            self.reload_current_policy()?;
             return self.keep(i, false);
         }
         if settings.accept == Accept::IfBetter {
             // π' is on disk; the guard reloads both policies from there, as a resumed run does.
-            self.controller = self
-                .loader
-                .load(&self.current_policy_path()?)
-                .map_err(RunError::Controller)?;
+            self.reload_current_policy()?;
             self.state.stage = Stage::Guard;
             return self.save_state();
         }
@@ -967,21 +983,40 @@ impl CodesignRun {
         }
     }
 
-    /// `accept = "if_better"`: scores π_i, then π', on every buffer member
-    /// and ψ0 over iteration `i`'s guard falls, and keeps π' when its mean
-    /// paired gain reaches `guard_z` standard errors.
-    fn guard(&mut self, i: usize, on_event: &mut dyn FnMut(Event)) -> Result<()> {
-        let falls = self.guard_falls(i);
-        on_event(Event::Stage(format!(
-            "guard of iteration {i}: π_{i} against the finetuned policy on {} falls per morphology",
-            falls.episodes
-        )));
-        // The buffer's morphologies and ψ0: a policy that gains on the new
-        // designs by forgetting the initial one is not kept.
-        let mut robots = self.buffer_robots()?;
-        robots.push(self.parts.base.clone());
-        let candidate = self.paths.policy(i + 1);
-        let mut pi_new = self.loader.load(&candidate).map_err(RunError::Controller)?;
+    /// Makes π_i's checkpoint the controller again, as a resumed run loads it.
+    fn reload_current_policy(&mut self) -> Result<()> {
+        self.controller = self
+            .loader
+            .load(&self.current_policy_path()?)
+            .map_err(RunError::Controller)?;
+        Ok(())
+    }
+
+    /// Makes the checkpoint at `dir`, inside the run folder, the current policy.
+    fn set_current_policy(&mut self, dir: &Path) {
+        self.state.policy = Some(dir.strip_prefix(&self.paths.root).unwrap_or(dir).to_owned());
+    }
+
+    /// The seed of iteration `i`'s finetuning (`i = N`: the final one's).
+    fn finetune_seed(&self, i: usize) -> u64 {
+        self.config
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(i as u64)
+    }
+
+    /// A guard's comparison: the current policy, then the one at
+    /// `candidate`, on each of `robots` over `falls`, carrying on from the
+    /// returns the state already holds; the paired decision at `z`, and
+    /// the candidate as loaded.
+    fn guard_compare(
+        &mut self,
+        robots: &[Arc<CompiledRobot>],
+        candidate: &Path,
+        falls: FallSet,
+        z: f64,
+    ) -> Result<(GuardVerdict, Box<dyn Controller>)> {
+        let mut pi_new = self.loader.load(candidate).map_err(RunError::Controller)?;
         while self.state.guard_before.len() < robots.len() {
             let robot = robots[self.state.guard_before.len()].clone();
             let returns = self.episode_returns(None, robot, falls)?;
@@ -996,16 +1031,43 @@ impl CodesignRun {
         }
         let before: Vec<f64> = self.state.guard_before.concat();
         let after: Vec<f64> = self.state.guard_after.concat();
-        let (accepted, margin) =
-            crate::paired::guard_decision(&before, &after, self.config.finetune.guard_z);
-        let (before, after) = (mean(&before), mean(&after));
+        let (accepted, margin) = crate::paired::guard_decision(&before, &after, z);
+        let verdict = GuardVerdict {
+            accepted,
+            before: mean(&before),
+            after: mean(&after),
+            margin,
+            falls,
+        };
+        Ok((verdict, pi_new))
+    }
+
+    /// `accept = "if_better"`: scores π_i, then π', on every buffer member
+    /// and ψ0 over iteration `i`'s guard falls, and keeps π' when its mean
+    /// paired gain reaches `guard_z` standard errors.
+    fn guard(&mut self, i: usize, on_event: &mut dyn FnMut(Event)) -> Result<()> {
+        let falls = self.guard_falls(i);
+        on_event(Event::Stage(format!(
+            "guard of iteration {i}: π_{i} against the finetuned policy on {} falls per morphology",
+            falls.episodes
+        )));
+        // The buffer's morphologies and ψ0: a policy that gains on the new
+        // designs by forgetting the initial one is not kept.
+        let mut robots = self.buffer_robots()?;
+        robots.push(self.parts.base.clone());
+        let candidate = self.paths.policy(i + 1);
+        let (verdict, pi_new) =
+            self.guard_compare(&robots, &candidate, falls, self.config.finetune.guard_z)?;
         if let Some(r) = self.state.finetuned.as_mut() {
-            r.guard_before = Some(before);
-            r.guard_after = Some(after);
-            r.guard_margin = Some(margin);
-            r.guard_falls = Some(falls);
-            r.accepted = accepted;
+            verdict.record_in(r);
         }
+        let GuardVerdict {
+            accepted,
+            before,
+            after,
+            margin,
+            ..
+        } = verdict;
         on_event(Event::Stage(format!(
             "guard of iteration {i}: π_{i} {before:.2}, finetuned {after:.2} (needs +{margin:.2}): {}",
             if accepted {
@@ -1029,11 +1091,7 @@ impl CodesignRun {
                 // Continue from the checkpoint just written, exactly as a resumed run would.
                 self.controller = self.loader.load(&dir).map_err(RunError::Controller)?;
             }
-            self.state.policy = Some(
-                dir.strip_prefix(&self.paths.root)
-                    .unwrap_or(&dir)
-                    .to_owned(),
-            );
+            self.set_current_policy(&dir);
         }
         let record = self.state.finetuned.take();
         if let Some(r) = &record {
@@ -1137,21 +1195,14 @@ impl CodesignRun {
                 self.parts.base.clone(),
                 settings.base_share,
             );
-            let seed = self
-                .config
-                .seed
-                .wrapping_mul(1_000_003)
-                .wrapping_add(n as u64);
+            let seed = self.finetune_seed(n);
             let (in_loop_steps, envs) = (self.config.finetune.steps, self.config.envs);
             let logger = self.tensorboard().map(|tb| {
                 Box::new(FinetuneLog::new(tb, n, in_loop_steps, envs)) as Box<dyn ScalarSink>
             });
             // From πN's checkpoint, not the policy in memory after the
             // selection's episodes: a resumed run trains the same one.
-            self.controller = self
-                .loader
-                .load(&self.current_policy_path()?)
-                .map_err(RunError::Controller)?;
+            self.reload_current_policy()?;
             let stats = self
                 .controller
                 .finetune(pool, &settings, seed, logger)
@@ -1160,21 +1211,8 @@ impl CodesignRun {
                 .save(&candidate)
                 .map_err(RunError::Controller)?;
             // The guard scores πN as the current controller, as a resumed run would.
-            self.controller = self
-                .loader
-                .load(&self.current_policy_path()?)
-                .map_err(RunError::Controller)?;
-            self.state.final_finetuned = Some(FinetuneRecord {
-                steps: stats.steps,
-                train_return: stats.mean_return,
-                accept: settings.accept,
-                guard_before: None,
-                guard_after: None,
-                guard_margin: None,
-                guard_falls: None,
-                kept_checkpoint: stats.kept_at,
-                accepted: false,
-            });
+            self.reload_current_policy()?;
+            self.state.final_finetuned = Some(unguarded_record(&stats, settings.accept, false));
             self.state.guard_before.clear();
             self.state.guard_after.clear();
             self.save_state()?;
@@ -1198,50 +1236,30 @@ impl CodesignRun {
                 "guard of the final finetuning: πN against it on ψN over {} falls",
                 falls.episodes
             )));
-            if self.state.guard_before.is_empty() {
-                let returns = self.episode_returns(None, psi_n.clone(), falls)?;
-                self.state.guard_before.push(returns);
-                self.save_state()?;
-            }
-            if self.state.guard_after.is_empty() {
-                let mut pi_new = self.loader.load(&candidate).map_err(RunError::Controller)?;
-                let returns = self.episode_returns(Some(&mut *pi_new), psi_n.clone(), falls)?;
-                self.state.guard_after.push(returns);
-                self.save_state()?;
-            }
-            let (before, after) = (
-                self.state.guard_before.concat(),
-                self.state.guard_after.concat(),
-            );
-            let (accepted, margin) =
-                crate::paired::guard_decision(&before, &after, settings.guard_z);
-            let (before, after) = (mean(&before), mean(&after));
+            let (verdict, _) =
+                self.guard_compare(&[psi_n.clone()], &candidate, falls, settings.guard_z)?;
             if let Some(r) = self.state.final_finetuned.as_mut() {
-                r.guard_before = Some(before);
-                r.guard_after = Some(after);
-                r.guard_margin = Some(margin);
-                r.guard_falls = Some(falls);
+                verdict.record_in(r);
             }
             on_event(Event::Stage(format!(
-                "guard of the final finetuning: πN {before:.2}, finetuned {after:.2} (needs +{margin:.2}): {}",
-                if accepted {
+                "guard of the final finetuning: πN {:.2}, finetuned {:.2} (needs +{:.2}): {}",
+                verdict.before,
+                verdict.after,
+                verdict.margin,
+                if verdict.accepted {
                     "finetuned kept"
                 } else {
                     "πN kept"
                 }
             )));
-            accepted
+            verdict.accepted
         } else {
             true
         };
         if accepted {
+            // Loaded afresh, as a run resumed from here loads it.
             self.controller = self.loader.load(&candidate).map_err(RunError::Controller)?;
-            self.state.policy = Some(
-                candidate
-                    .strip_prefix(&self.paths.root)
-                    .unwrap_or(&candidate)
-                    .to_owned(),
-            );
+            self.set_current_policy(&candidate);
         }
         let record = self.state.final_finetuned.as_mut().map(|r| {
             r.accepted = accepted;
