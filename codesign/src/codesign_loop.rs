@@ -1236,8 +1236,12 @@ impl CodesignRun {
                 "guard of the final finetuning: πN against it on ψN over {} falls",
                 falls.episodes
             )));
-            let (verdict, _) =
-                self.guard_compare(&[psi_n.clone()], &candidate, falls, settings.guard_z)?;
+            let (verdict, _) = self.guard_compare(
+                std::slice::from_ref(psi_n),
+                &candidate,
+                falls,
+                settings.guard_z,
+            )?;
             if let Some(r) = self.state.final_finetuned.as_mut() {
                 verdict.record_in(r);
             }
