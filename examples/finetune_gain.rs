@@ -17,6 +17,7 @@
 
 use std::path::{Path, PathBuf};
 
+use robocraft_agents::run::tensorboard::ScalarSink;
 use robocraft_agents::run::{episode_returns, mean};
 use robocraft_codesign::{
     AgentLoader, CodesignConfig, ControllerLoader, PairedGain, Preset, search::SearcherKind,
@@ -25,6 +26,19 @@ use robocraft_codesign::{
 use robocraft_env::fall_recovery::FallRecoveryEnv;
 
 mod common;
+
+/// Prints an ARS finetuning's per-iteration scores as they come (the
+/// learner's own scalars are left to TensorBoard).
+struct PrintSearchProgress;
+
+impl ScalarSink for PrintSearchProgress {
+    fn scalar(&mut self, tag: &str, step: u64, value: f64) {
+        if let Some(name) = tag.strip_prefix("finetune/ars_") {
+            println!("  ars at {step} env steps: {name} {value:.3}");
+        }
+    }
+    fn flush(&mut self) {}
+}
 
 /// Falls of the held-out score are reset with seeds from here on, far from
 /// the finetuning's own fall stream.
@@ -96,7 +110,8 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     );
     let before = episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED)?;
     let started = std::time::Instant::now();
-    let stats = controller.finetune(vec![base], &settings, seed, None)?;
+    let progress: Box<dyn ScalarSink> = Box::new(PrintSearchProgress);
+    let stats = controller.finetune(vec![base], &settings, seed, Some(progress))?;
     let after = episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED)?;
     for (at, g) in &stats.checkpoint_gains {
         println!(

@@ -141,6 +141,143 @@ pub struct FinetuneConfig {
     /// default, `TrainerConfig::log_every`, 200).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub log_every: Option<u64>,
+    /// How the policy is finetuned: the checkpoint's own learner (SAC or
+    /// CrossQ, with the settings above) or augmented random search on the
+    /// actor's mean head ([`crate::ars`], with `[finetune.ars]`). Either
+    /// spends `steps` env steps, and `keep_best_every` and the guard
+    /// apply to both.
+    #[serde(default, skip_serializing_if = "FinetuneAlgorithm::is_learner")]
+    pub algorithm: FinetuneAlgorithm,
+    /// The search's settings for `algorithm = "ars"` (left out: the defaults).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ars: Option<ArsConfig>,
+}
+
+/// What an `algorithm = "ars"` finetuning spends ([`FinetuneConfig::ars_plan`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ArsPlan {
+    /// Iterations.
+    pub iterations: u64,
+    /// Env steps of each (2 N · falls episodes at full length).
+    pub per_iteration: u64,
+    /// The iterations after which the head is judged, counted from 1.
+    pub judged: Vec<u64>,
+}
+
+impl ArsPlan {
+    /// Env steps of the whole search.
+    pub fn steps(&self) -> u64 {
+        self.iterations * self.per_iteration
+    }
+}
+
+/// How a finetuning changes the policy (`[finetune] algorithm`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FinetuneAlgorithm {
+    /// The checkpoint's own off-policy learner (SAC or CrossQ) on a fresh
+    /// replay buffer: the paper's finetuning.
+    #[default]
+    Learner,
+    /// Augmented random search (Mania et al. 2018) on the actor's mean
+    /// head, scored by the deterministic return co-design measures.
+    Ars,
+}
+
+impl FinetuneAlgorithm {
+    /// The name in config files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FinetuneAlgorithm::Learner => "learner",
+            FinetuneAlgorithm::Ars => "ars",
+        }
+    }
+
+    fn is_learner(&self) -> bool {
+        *self == FinetuneAlgorithm::Learner
+    }
+}
+
+/// The settings of an `algorithm = "ars"` finetuning (`[finetune.ars]`),
+/// named as in Mania et al.'s Algorithm 2: N directions, the top b of
+/// them, noise ν and step α; each direction is scored on `falls` falls.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArsConfig {
+    /// N: directions drawn per iteration (each scored at +ν and −ν).
+    pub directions: usize,
+    /// b: of them, the ones whose better side scored highest make the
+    /// step (0: all N).
+    pub top: usize,
+    /// Falls each policy of an iteration is scored on, the same falls for
+    /// all of them (fresh falls each iteration, drawn over the pool).
+    pub falls: usize,
+    /// ν: the perturbation's scale, in units of the actor's pre-squash
+    /// mean (a weight's share is scaled by 1/√fan-in).
+    pub noise: f64,
+    /// α: the step, in the same units, per standard deviation of the
+    /// returns the step uses.
+    pub step: f64,
+}
+
+impl Default for ArsConfig {
+    fn default() -> Self {
+        Self {
+            directions: 8,
+            top: 0,
+            falls: 16,
+            noise: 0.03,
+            step: 0.02,
+        }
+    }
+}
+
+impl ArsConfig {
+    /// The directions that make each step (b).
+    pub fn top_directions(&self) -> usize {
+        if self.top == 0 {
+            self.directions
+        } else {
+            self.top.min(self.directions)
+        }
+    }
+
+    /// Env steps one iteration spends with episodes of `episode_steps`.
+    pub fn steps_per_iteration(&self, episode_steps: u64) -> u64 {
+        2 * self.directions as u64 * self.falls as u64 * episode_steps
+    }
+
+    fn check(&self) -> Result<(), (String, String, String)> {
+        let bad = |name: &str, value: &dyn std::fmt::Display, allowed: &str| {
+            Err((
+                format!("finetune.ars.{name}"),
+                value.to_string(),
+                allowed.to_string(),
+            ))
+        };
+        if !(1..=1024).contains(&self.directions) {
+            return bad("directions", &self.directions, "must be in 1..=1024");
+        }
+        if self.top > self.directions {
+            return bad(
+                "top",
+                &self.top,
+                &format!(
+                    "must be in 0..=finetune.ars.directions = {} (0: all of them)",
+                    self.directions
+                ),
+            );
+        }
+        if !(1..=10_000).contains(&self.falls) {
+            return bad("falls", &self.falls, "must be in 1..=10000");
+        }
+        for (name, v) in [("noise", self.noise), ("step", self.step)] {
+            if !(v.is_finite() && v > 0.0 && v <= 10.0) {
+                return bad(name, &v, "must be in (0, 10]");
+            }
+        }
+        Ok(())
+    }
 }
 
 impl FinetuneConfig {
@@ -167,6 +304,8 @@ impl FinetuneConfig {
             keep_best_every: 0,
             keep_best_falls: 0,
             log_every: None,
+            algorithm: FinetuneAlgorithm::Learner,
+            ars: None,
         }
     }
 
@@ -215,6 +354,34 @@ impl FinetuneConfig {
             .collect();
         at.push(self.steps);
         at
+    }
+
+    /// An `algorithm = "ars"` finetuning's plan for episodes of
+    /// `episode_steps` control steps: its iterations (those that fit in
+    /// `steps`, at least one), the env steps of each, and the iterations
+    /// after which the head is judged (`keep_best_every`: the first
+    /// iteration end at or past each multiple of it, and the last; none
+    /// when off), counted from 1.
+    pub fn ars_plan(&self, episode_steps: u64) -> ArsPlan {
+        let ars = self.ars.clone().unwrap_or_default();
+        let per_iteration = ars.steps_per_iteration(episode_steps).max(1);
+        let iterations = (self.steps / per_iteration).max(1);
+        let mut judged = Vec::new();
+        if self.keep_best_every > 0 {
+            let mut passed = 0;
+            for t in 1..=iterations {
+                let at = t * per_iteration / self.keep_best_every;
+                if at > passed || t == iterations {
+                    judged.push(t);
+                    passed = at;
+                }
+            }
+        }
+        ArsPlan {
+            iterations,
+            per_iteration,
+            judged,
+        }
     }
 
     /// Checks every value; `Err((name, value, allowed))` names the first bad one.
@@ -346,6 +513,9 @@ impl FinetuneConfig {
                 &0,
                 "must be at least 1 env step (or left out for the trainer's 200)",
             );
+        }
+        if let Some(ars) = &self.ars {
+            ars.check()?;
         }
         if self.accept == Accept::IfBetter && self.guard_episodes == 0 {
             return bad(

@@ -22,7 +22,7 @@ use robocraft_env::vector::VectorEnv;
 use robocraft_env::{CompiledRobot, Policy};
 
 use crate::controller::{Controller, ControllerError, ControllerLoader, FinetuneStats};
-use crate::finetune::FinetuneConfig;
+use crate::finetune::{FinetuneAlgorithm, FinetuneConfig};
 use crate::paired::PairedGain;
 
 /// The shipped pretrained multi-design policy (`assets/policy/`), if present.
@@ -75,6 +75,9 @@ impl Controller for AgentController {
         seed: u64,
         logger: Option<Box<dyn ScalarSink>>,
     ) -> Result<FinetuneStats, ControllerError> {
+        if settings.algorithm == FinetuneAlgorithm::Ars {
+            return self.finetune_by_search(pool, settings, seed, logger);
+        }
         let steps = settings.steps;
         let envs = (0..self.envs)
             .map(|_| FallRecoveryEnv::new(pool.clone(), self.env.clone()))
@@ -150,6 +153,48 @@ impl Controller for AgentController {
         }
         std::fs::rename(&tmp, dir)?;
         Ok(())
+    }
+}
+
+impl AgentController {
+    /// `algorithm = "ars"`: the search of [`crate::ars`] on the actor's mean
+    /// head, judged like the learner's checkpoints with `keep_best_every`.
+    fn finetune_by_search(
+        &mut self,
+        pool: Vec<Arc<CompiledRobot>>,
+        settings: &FinetuneConfig,
+        seed: u64,
+        logger: Option<Box<dyn ScalarSink>>,
+    ) -> Result<FinetuneStats, ControllerError> {
+        let mut judge = (settings.keep_best_every > 0)
+            .then(|| CheckpointJudge::new(&pool, &self.env, settings, seed, &self.agent))
+            .transpose()?;
+        let outcome = crate::ars::search(
+            &mut self.agent,
+            &pool,
+            &self.env,
+            settings,
+            seed,
+            self.threads,
+            logger,
+            &mut |agent, at| match judge.as_mut() {
+                Some(j) => Ok(j.judge(agent, at)?),
+                None => Ok(()),
+            },
+        )?;
+        let (kept_at, checkpoint_gains) = match judge {
+            Some(j) => {
+                self.agent.restore_snapshot(&j.best)?;
+                (Some(j.best_at), j.gains)
+            }
+            None => (None, Vec::new()),
+        };
+        Ok(FinetuneStats {
+            steps: outcome.steps,
+            mean_return: outcome.mean_return,
+            kept_at,
+            checkpoint_gains,
+        })
     }
 }
 

@@ -14,7 +14,9 @@
 //! | [`search`] | the morphology searchers behind one ask/tell trait | [`search::Searcher`] |
 //! | `priority_buffer.rs` | the Top-K of morphologies | [`PriorityBuffer`] |
 //! | `controller.rs`, `learner.rs` | the policy side the loop drives | [`Controller`], [`AgentController`] |
+//! | `ars.rs` | augmented random search on the actor's mean head: the `algorithm = "ars"` finetuning | [`ArsConfig`] |
 //! | `decomposition.rs`, `result.rs`, [`report`] | RQ1-RQ3 figures of finished runs | [`Decomposition`], [`RunResult`] |
+mod ars;
 mod codesign_loop;
 mod config;
 mod config_error;
@@ -36,7 +38,10 @@ pub use config_error::ConfigError;
 pub use controller::{Controller, ControllerError, ControllerLoader, FinetuneStats};
 pub use decomposition::{Decomposition, FourEvaluations, rq3_ratio};
 pub use falls::FallSet;
-pub use finetune::{ACTOR_LR_RAMP_PIECES, Accept, FinetuneConfig, FinetuneLog, FinetuneRecord};
+pub use finetune::{
+    ACTOR_LR_RAMP_PIECES, Accept, ArsConfig, ArsPlan, FinetuneAlgorithm, FinetuneConfig,
+    FinetuneLog, FinetuneRecord,
+};
 pub use learner::{AgentController, AgentLoader, shipped_policy};
 pub use paired::PairedGain;
 pub use preset::{PRESETS, Preset, PresetSpec};

@@ -24,6 +24,10 @@
 //! updates   = N_i · (finetune.steps − learning_starts) · updates_per_step   (finetuning on)
 //! ```
 //!
+//! An `algorithm = "ars"` finetuning spends the env steps of its plan
+//! (`FinetuneConfig::ars_plan`: whole iterations of 2 N · falls episodes)
+//! and no updates, and is judged after the iterations its plan names.
+//!
 //! A `[final_finetune]` adds one more finetuning with its own settings,
 //! counted the same way on one design (ψN, and ψ0 with a `base_share`)
 //! and guarded on ψN alone (2 · guard_episodes).
@@ -52,6 +56,7 @@ use anyhow::Context;
 use robocraft_codesign::Accept;
 use robocraft_codesign::CodesignConfig;
 use robocraft_codesign::FinetuneConfig;
+use robocraft_codesign::FinetuneAlgorithm;
 use robocraft_codesign::shipped_policy;
 use robocraft_env::Env;
 use robocraft_env::fall_recovery::{FallId, FallRecoveryConfig, FallRecoveryEnv, FallResetOptions};
@@ -207,16 +212,26 @@ impl Counts {
             return;
         }
         let judged = designs + if ft.base_share > 0.0 { 1.0 } else { 0.0 };
-        self.episodes +=
-            times * (ft.keep_best_checkpoints().len() * ft.keep_best_falls) as f64 * judged;
         if ft.accept == Accept::IfBetter {
             self.episodes += times * 2.0 * guarded * ft.guard_episodes as f64;
         }
-        let steps = times * ft.steps as f64;
+        let (steps, checkpoints, updates) = match ft.algorithm {
+            FinetuneAlgorithm::Learner => (
+                ft.steps,
+                ft.keep_best_checkpoints().len(),
+                ft.steps.saturating_sub(ft.learning_starts) as f64 * ft.updates_per_step,
+            ),
+            // A search's episodes are all physics and acting: no updates.
+            FinetuneAlgorithm::Ars => {
+                let plan = ft.ars_plan(max_steps as u64);
+                (plan.steps(), plan.judged.len(), 0.0)
+            }
+        };
+        self.episodes += times * (checkpoints * ft.keep_best_falls) as f64 * judged;
+        let steps = times * steps as f64;
         self.env_steps += steps;
         self.resets += steps / max_steps;
-        self.updates +=
-            times * ft.steps.saturating_sub(ft.learning_starts) as f64 * ft.updates_per_step;
+        self.updates += times * updates;
     }
 }
 

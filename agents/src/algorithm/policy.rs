@@ -86,6 +86,23 @@ impl PolicyHandle {
         self
     }
 
+    /// The same snapshot with its SAC/CrossQ actor edited by `edit` (a
+    /// copy: the handle it came from keeps its own): what a search over
+    /// the actor's weights scores. A PPO policy is an error.
+    pub fn with_edited_actor(&self, edit: impl FnOnce(&mut Mlp)) -> Result<Self> {
+        let Actor::Fused(actor) = &self.actor else {
+            return Err(AgentError::Other(
+                "with_edited_actor: a PPO policy's actor is not a fused network".into(),
+            ));
+        };
+        let mut actor = Mlp::clone(actor);
+        edit(&mut actor);
+        Ok(Self {
+            actor: Actor::Fused(Arc::new(actor)),
+            ..self.clone()
+        })
+    }
+
     /// Observation width.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
