@@ -5,7 +5,9 @@
 use std::path::Path;
 
 use robocraft_codesign::search::SearcherKind;
-use robocraft_codesign::{Accept, CodesignConfig, FinetuneConfig, Preset};
+use robocraft_codesign::{
+    Accept, ArsConfig, CodesignConfig, FinetuneAlgorithm, FinetuneConfig, Preset,
+};
 use robocraft_grid::collate::{self, Collated, shares};
 use robocraft_grid::cost::{Counts, EnvRates, LearnerShape, Rates, parse_learner_bench};
 use robocraft_grid::{GridFolder, GridSpec, slurm};
@@ -159,6 +161,24 @@ fn cost_model_counts_and_scaling() {
     assert_eq!(with.episodes - c.episodes, 3.0 * 20.0 + 2.0 * 50.0);
     let max_steps = paper.env.max_steps() as f64;
     assert_eq!(with.env_steps - c.env_steps, 10_000.0 + 160.0 * max_steps);
+    // The same stage by ARS: whole iterations of 2 · 8 directions · 16
+    // falls (three fit), no updates, judged at the first iteration end
+    // past 2 iterations' steps and at the last.
+    let per = 2.0 * 8.0 * 16.0 * max_steps;
+    let mut ars = last.clone();
+    if let Some(ft) = ars.final_finetune.as_mut() {
+        ft.algorithm = FinetuneAlgorithm::Ars;
+        ft.ars = Some(ArsConfig::default());
+        ft.steps = 3 * per as u64 + 5;
+        ft.keep_best_every = 2 * per as u64;
+    }
+    let by_search = Counts::of(&ars);
+    assert_eq!(by_search.updates, c.updates);
+    assert_eq!(by_search.episodes - c.episodes, 2.0 * 20.0 + 2.0 * 50.0);
+    assert_eq!(
+        by_search.env_steps - c.env_steps,
+        3.0 * per + 140.0 * max_steps
+    );
     let rates = Rates {
         env: vec![EnvRates {
             robot: "bez1".into(),
