@@ -4,6 +4,8 @@
 //! them, as `robocraft codesign --config` does), then scores the policy
 //! before and after on the same held-out falls and prints the paired gain
 //! and its standard error: the evidence the co-design loop's guard weighs.
+//! A file with `[finetune] algorithm = "ars"` measures the search of
+//! `codesign/src/ars.rs` instead, its iterations' scores printed as they come.
 //!
 //! ```text
 //! cargo run --release --example finetune_gain -- [robot] [--config FILE] [--steps N] [--falls N] [--seed S] [--policy CKPT] [--policy-noise]
@@ -20,8 +22,8 @@ use std::path::{Path, PathBuf};
 use robocraft_agents::run::tensorboard::ScalarSink;
 use robocraft_agents::run::{episode_returns, mean};
 use robocraft_codesign::{
-    AgentLoader, CodesignConfig, ControllerLoader, PairedGain, Preset, search::SearcherKind,
-    shipped_policy,
+    AgentLoader, CodesignConfig, ControllerLoader, FinetuneAlgorithm, PairedGain, Preset,
+    search::SearcherKind, shipped_policy,
 };
 use robocraft_env::fall_recovery::FallRecoveryEnv;
 
@@ -97,16 +99,22 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let mut controller = loader.load(Path::new(&policy))?;
     let base = robocraft_env::robots::compile(&robot)?;
     let mut env = FallRecoveryEnv::new(vec![base.clone()], config.env.clone())?;
+    let method = match settings.algorithm {
+        FinetuneAlgorithm::Learner => format!(
+            "actor lr {} (ramped over {} steps), explore_log_std {:?}, ent_coef {:?}, anchor {:?}",
+            settings.actor_lr,
+            settings.actor_lr_ramp,
+            settings.explore_log_std,
+            settings.ent_coef,
+            settings.anchor,
+        ),
+        FinetuneAlgorithm::Ars => format!("ARS {:?}", settings.ars.clone().unwrap_or_default()),
+    };
     println!(
-        "finetuning {} on {} (ψ0): {} steps, actor lr {} (ramped over {} steps), explore_log_std {:?}, ent_coef {:?}, anchor {:?}; scored on {falls} held-out falls",
+        "finetuning {} on {} (ψ0): {} steps, {method}; scored on {falls} held-out falls",
         policy.display(),
         common::describe_robot(&robot)?,
         settings.steps,
-        settings.actor_lr,
-        settings.actor_lr_ramp,
-        settings.explore_log_std,
-        settings.ent_coef,
-        settings.anchor,
     );
     let before = episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED)?;
     let started = std::time::Instant::now();

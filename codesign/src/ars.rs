@@ -118,98 +118,121 @@ pub(crate) struct ArsOutcome {
     pub mean_return: Option<f64>,
 }
 
-/// Runs `finetune`'s search ([`FinetuneConfig::ars_plan`]) on `agent`'s
-/// actor in place; `judge(agent, env steps so far)` is called after each
-/// iteration the plan judges. The `logger` gets each iteration's mean
-/// score of its candidates (`finetune/ars_mean_return`) and its step's
-/// size in head coordinates (`finetune/ars_step_norm`), at its env steps.
-pub(crate) fn search(
-    agent: &mut Agent,
-    pool: &[Arc<CompiledRobot>],
-    env: &FallRecoveryConfig,
-    finetune: &FinetuneConfig,
-    seed: u64,
-    threads: usize,
-    mut logger: Option<Box<dyn ScalarSink>>,
-    judge: &mut dyn FnMut(&Agent, u64) -> Result<(), ControllerError>,
-) -> Result<ArsOutcome, ControllerError> {
-    let settings = &finetune.ars.clone().unwrap_or_default();
-    let plan = finetune.ars_plan(env.max_steps() as u64);
-    let head = MeanHead::of(agent.actor(), agent.act_dim())?;
-    let n = settings.directions;
-    let b = settings.top_directions();
-    let cache = FallCache::new();
-    let workers = threads.clamp(1, 2 * n);
-    let mut envs = (0..workers)
-        .map(|_| {
-            FallRecoveryEnv::new(pool.to_vec(), env.clone())
-                .map(|e| e.with_fall_cache(cache.clone()))
-        })
-        .collect::<robocraft_env::Result<Vec<_>>>()?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ DIRECTIONS_STREAM);
-    let falls_seed = seed ^ FALLS_STREAM;
-    let mut last_mean = None;
-    for t in 0..plan.iterations {
-        let deltas: Vec<Vec<f32>> = (0..n)
+/// One finetuning's search: what it runs on and how.
+pub(crate) struct Search<'a> {
+    /// The designs whose falls score the policies.
+    pub pool: &'a [Arc<CompiledRobot>],
+    /// Their env settings.
+    pub env: &'a FallRecoveryConfig,
+    /// `steps`, `keep_best_every` and `[finetune.ars]`.
+    pub finetune: &'a FinetuneConfig,
+    /// Seeds the directions and the falls.
+    pub seed: u64,
+    /// Threads that score an iteration's policies.
+    pub threads: usize,
+}
+
+impl Search<'_> {
+    /// Runs the search ([`FinetuneConfig::ars_plan`]) on `agent`'s actor in
+    /// place; `judge(agent, env steps so far)` is called after each
+    /// iteration the plan judges. The `logger` gets each iteration's mean
+    /// score of its candidates (`finetune/ars_mean_return`) and its step's
+    /// size in head coordinates (`finetune/ars_step_norm`), at its env steps.
+    pub(crate) fn run(
+        &self,
+        agent: &mut Agent,
+        mut logger: Option<Box<dyn ScalarSink>>,
+        judge: &mut dyn FnMut(&Agent, u64) -> Result<(), ControllerError>,
+    ) -> Result<ArsOutcome, ControllerError> {
+        let Self {
+            pool,
+            env,
+            finetune,
+            seed,
+            threads,
+        } = *self;
+        let settings = &finetune.ars.clone().unwrap_or_default();
+        let plan = finetune.ars_plan(env.max_steps() as u64);
+        let head = MeanHead::of(agent.actor(), agent.act_dim())?;
+        let n = settings.directions;
+        let b = settings.top_directions();
+        let cache = FallCache::new();
+        let workers = threads.clamp(1, 2 * n);
+        let mut envs = (0..workers)
             .map(|_| {
-                (0..head.len())
-                    .map(|_| StandardNormal.sample(&mut rng))
-                    .collect()
+                FallRecoveryEnv::new(pool.to_vec(), env.clone())
+                    .map(|e| e.with_fall_cache(cache.clone()))
             })
-            .collect();
-        let base = PolicyHandle::from_agent(agent, seed);
-        // Candidate 2k is θ + νδ_k, 2k + 1 is θ − νδ_k.
-        let policies = (0..2 * n)
-            .map(|c| {
-                let sign = if c % 2 == 0 { 1.0 } else { -1.0 };
-                base.with_edited_actor(|a| {
-                    head.add(a, &deltas[c / 2], sign * settings.noise as f32)
+            .collect::<robocraft_env::Result<Vec<_>>>()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ DIRECTIONS_STREAM);
+        let falls_seed = seed ^ FALLS_STREAM;
+        let mut last_mean = None;
+        for t in 0..plan.iterations {
+            let deltas: Vec<Vec<f32>> = (0..n)
+                .map(|_| {
+                    (0..head.len())
+                        .map(|_| StandardNormal.sample(&mut rng))
+                        .collect()
                 })
-            })
-            .collect::<robocraft_agents::Result<Vec<_>>>()?;
-        let fall0 = falls_seed.wrapping_add(t * settings.falls as u64);
-        let scores = score_all(&policies, &mut envs, settings.falls, fall0)?;
-        last_mean = Some(mean(&scores));
-        let mut order: Vec<usize> = (0..n).collect();
-        let best_side = |k: usize| scores[2 * k].max(scores[2 * k + 1]);
-        order.sort_by(|&x, &y| best_side(y).total_cmp(&best_side(x)).then(x.cmp(&y)));
-        let used = &order[..b];
-        let returns: Vec<f64> = used
-            .iter()
-            .flat_map(|&k| [scores[2 * k], scores[2 * k + 1]])
-            .collect();
-        let m = mean(&returns);
-        let mut step_norm = 0.0;
-        let sd =
-            (returns.iter().map(|r| (r - m).powi(2)).sum::<f64>() / returns.len() as f64).sqrt();
-        if sd > 1e-9 {
-            let mut step = vec![0f32; head.len()];
-            for &k in used {
-                let w =
-                    ((scores[2 * k] - scores[2 * k + 1]) * settings.step / (b as f64 * sd)) as f32;
-                for (s, d) in step.iter_mut().zip(&deltas[k]) {
-                    *s += w * d;
+                .collect();
+            let base = PolicyHandle::from_agent(agent, seed);
+            // Candidate 2k is θ + νδ_k, 2k + 1 is θ − νδ_k.
+            let policies = (0..2 * n)
+                .map(|c| {
+                    let sign = if c % 2 == 0 { 1.0 } else { -1.0 };
+                    base.with_edited_actor(|a| {
+                        head.add(a, &deltas[c / 2], sign * settings.noise as f32)
+                    })
+                })
+                .collect::<robocraft_agents::Result<Vec<_>>>()?;
+            let fall0 = falls_seed.wrapping_add(t * settings.falls as u64);
+            let scores = score_all(&policies, &mut envs, settings.falls, fall0)?;
+            last_mean = Some(mean(&scores));
+            let mut order: Vec<usize> = (0..n).collect();
+            let best_side = |k: usize| scores[2 * k].max(scores[2 * k + 1]);
+            order.sort_by(|&x, &y| best_side(y).total_cmp(&best_side(x)).then(x.cmp(&y)));
+            let used = &order[..b];
+            let returns: Vec<f64> = used
+                .iter()
+                .flat_map(|&k| [scores[2 * k], scores[2 * k + 1]])
+                .collect();
+            let m = mean(&returns);
+            let mut step_norm = 0.0;
+            let sd = (returns.iter().map(|r| (r - m).powi(2)).sum::<f64>() / returns.len() as f64)
+                .sqrt();
+            if sd > 1e-9 {
+                let mut step = vec![0f32; head.len()];
+                for &k in used {
+                    let w = ((scores[2 * k] - scores[2 * k + 1]) * settings.step / (b as f64 * sd))
+                        as f32;
+                    for (s, d) in step.iter_mut().zip(&deltas[k]) {
+                        *s += w * d;
+                    }
                 }
+                head.add(agent.actor_mut(), &step, 1.0);
+                step_norm = step
+                    .iter()
+                    .map(|s| f64::from(*s).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
             }
-            head.add(agent.actor_mut(), &step, 1.0);
-            step_norm = step.iter().map(|s| f64::from(*s).powi(2)).sum::<f64>().sqrt();
+            if let Some(l) = logger.as_mut() {
+                let at = (t + 1) * plan.per_iteration;
+                l.scalar("finetune/ars_mean_return", at, mean(&scores));
+                l.scalar("finetune/ars_step_norm", at, step_norm);
+            }
+            if plan.judged.contains(&(t + 1)) {
+                judge(agent, (t + 1) * plan.per_iteration)?;
+            }
         }
         if let Some(l) = logger.as_mut() {
-            let at = (t + 1) * plan.per_iteration;
-            l.scalar("finetune/ars_mean_return", at, mean(&scores));
-            l.scalar("finetune/ars_step_norm", at, step_norm);
+            l.flush();
         }
-        if plan.judged.contains(&(t + 1)) {
-            judge(agent, (t + 1) * plan.per_iteration)?;
-        }
+        Ok(ArsOutcome {
+            steps: plan.steps(),
+            mean_return: last_mean,
+        })
     }
-    if let Some(l) = logger.as_mut() {
-        l.flush();
-    }
-    Ok(ArsOutcome {
-        steps: plan.steps(),
-        mean_return: last_mean,
-    })
 }
 
 /// Mean returns of each policy on the same `falls` falls from reset seed

@@ -367,14 +367,15 @@ impl FinetuneConfig {
         let per_iteration = ars.steps_per_iteration(episode_steps).max(1);
         let iterations = (self.steps / per_iteration).max(1);
         let mut judged = Vec::new();
-        if self.keep_best_every > 0 {
-            let mut passed = 0;
-            for t in 1..=iterations {
-                let at = t * per_iteration / self.keep_best_every;
-                if at > passed || t == iterations {
-                    judged.push(t);
-                    passed = at;
-                }
+        let mut passed = 0;
+        for t in 1..=iterations {
+            // keep_best_every = 0: judged never.
+            let Some(at) = (t * per_iteration).checked_div(self.keep_best_every) else {
+                break;
+            };
+            if at > passed || t == iterations {
+                judged.push(t);
+                passed = at;
             }
         }
         ArsPlan {
@@ -655,6 +656,34 @@ mod tests {
         }
         c.actor_lr_ramp = 3001;
         assert_eq!(c.check().unwrap_err().0, "finetune.actor_lr_ramp");
+    }
+
+    #[test]
+    fn an_ars_plan_is_whole_iterations_judged_past_each_multiple_and_at_the_end() {
+        let ars = super::ArsConfig {
+            directions: 2,
+            falls: 3,
+            ..super::ArsConfig::default()
+        };
+        // 2 · 2 · 3 episodes of 10 steps: 120 env steps an iteration.
+        let mut c = super::FinetuneConfig {
+            algorithm: super::FinetuneAlgorithm::Ars,
+            ars: Some(ars),
+            steps: 1000,
+            keep_best_every: 250,
+            ..super::FinetuneConfig::paper()
+        };
+        let plan = c.ars_plan(10);
+        assert_eq!((plan.iterations, plan.per_iteration), (8, 120));
+        assert_eq!(plan.steps(), 960);
+        // Ends at 120, 240, 360, ...: 360 is the first past 250, 600 past
+        // 500, 840 past 750, and 960 the last.
+        assert_eq!(plan.judged, vec![3, 5, 7, 8]);
+        c.steps = 50;
+        assert_eq!(c.ars_plan(10).iterations, 1, "at least one iteration");
+        c.keep_best_every = 0;
+        assert!(c.ars_plan(10).judged.is_empty());
+        assert_eq!(super::ArsConfig::default().top_directions(), 8);
     }
 
     #[test]

@@ -169,13 +169,15 @@ impl AgentController {
         let mut judge = (settings.keep_best_every > 0)
             .then(|| CheckpointJudge::new(&pool, &self.env, settings, seed, &self.agent))
             .transpose()?;
-        let outcome = crate::ars::search(
-            &mut self.agent,
-            &pool,
-            &self.env,
-            settings,
+        let search = crate::ars::Search {
+            pool: &pool,
+            env: &self.env,
+            finetune: settings,
             seed,
-            self.threads,
+            threads: self.threads,
+        };
+        let outcome = search.run(
+            &mut self.agent,
             logger,
             &mut |agent, at| match judge.as_mut() {
                 Some(j) => Ok(j.judge(agent, at)?),
