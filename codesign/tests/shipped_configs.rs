@@ -47,7 +47,14 @@ fn every_shipped_codesign_config_lays_over_the_quick_preset() {
         (last.steps, last.actor_lr, last.anchor),
         (16000, 3e-4, Some(0.0))
     );
-    assert_eq!((last.actor_lr_ramp, last.keep_best_every), (4000, 2000));
+    assert_eq!(
+        (
+            last.actor_lr_ramp,
+            last.keep_best_every,
+            last.keep_best_falls
+        ),
+        (4000, 2000, 96)
+    );
     assert_eq!(last.guard_episodes, 96);
     for (a, b) in [
         (last.explore_log_std, medium.finetune.explore_log_std),
