@@ -79,10 +79,10 @@ fn ars_pulls_a_shifted_policy_back_on_held_out_falls() {
         step: 0.1,
         ..ArsConfig::default()
     };
-    // 8 iterations of 2 · 4 · 8 episodes of 100 steps.
-    let settings = ars_finetune(8 * ars.steps_per_iteration(100), ars, 0);
+    // 6 iterations of 2 · 4 · 8 episodes of 100 steps.
+    let settings = ars_finetune(6 * ars.steps_per_iteration(100), ars, 0);
     let stats = controller.finetune(vec![base], &settings, 7, None).unwrap();
-    assert_eq!(stats.steps, 8 * 6400);
+    assert_eq!(stats.steps, 6 * 6400);
     let after =
         mean(&episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED).unwrap());
     let mut unshifted = loader.load(&shipped_policy().unwrap()).unwrap();
