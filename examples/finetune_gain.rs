@@ -108,7 +108,7 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
             settings.ent_coef,
             settings.anchor,
         ),
-        FinetuneAlgorithm::Ars => format!("ARS {:?}", settings.ars.clone().unwrap_or_default()),
+        FinetuneAlgorithm::Ars => format!("ARS {:?}", settings.ars_settings()),
     };
     println!(
         "finetuning {} on {} (ψ0): {} steps, {method}; scored on {falls} held-out falls",
@@ -118,8 +118,10 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     );
     let before = episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED)?;
     let started = std::time::Instant::now();
-    let progress: Box<dyn ScalarSink> = Box::new(PrintSearchProgress);
-    let stats = controller.finetune(vec![base], &settings, seed, Some(progress))?;
+    // Only the search's scalars are printed: the learner runs without a logger.
+    let progress = (settings.algorithm == FinetuneAlgorithm::Ars)
+        .then(|| Box::new(PrintSearchProgress) as Box<dyn ScalarSink>);
+    let stats = controller.finetune(vec![base], &settings, seed, progress)?;
     let after = episode_returns(&mut env, controller.as_mut(), falls, HELD_OUT_SEED)?;
     for (at, g) in &stats.checkpoint_gains {
         println!(

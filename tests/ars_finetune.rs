@@ -59,10 +59,9 @@ fn loader(threads: usize) -> AgentLoader {
 
 #[test]
 fn ars_pulls_a_shifted_policy_back_on_held_out_falls() {
-    if common::skip_without("bez1") {
+    let Some(dir) = common::tempdir_for("bez1") else {
         return;
-    }
-    let dir = tempfile::tempdir().unwrap();
+    };
     let shifted = dir.path().join("shifted");
     shifted_policy(&shifted, 0.6);
     let loader = loader(2);
@@ -103,10 +102,9 @@ fn ars_pulls_a_shifted_policy_back_on_held_out_falls() {
 
 #[test]
 fn ars_is_the_same_on_one_thread_and_on_two() {
-    if common::skip_without("bez1") {
+    let Some(dir) = common::tempdir_for("bez1") else {
         return;
-    }
-    let dir = tempfile::tempdir().unwrap();
+    };
     let shifted = dir.path().join("shifted");
     shifted_policy(&shifted, 0.3);
     let base = robocraft_env::robots::compile("bez1").unwrap();

@@ -151,7 +151,7 @@ impl Search<'_> {
             seed,
             threads,
         } = *self;
-        let settings = &finetune.ars.clone().unwrap_or_default();
+        let settings = &finetune.ars_settings();
         let plan = finetune.ars_plan(env.max_steps() as u64);
         let head = MeanHead::of(agent.actor(), agent.act_dim())?;
         let n = settings.directions;

@@ -185,14 +185,6 @@ pub enum FinetuneAlgorithm {
 }
 
 impl FinetuneAlgorithm {
-    /// The name in config files.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            FinetuneAlgorithm::Learner => "learner",
-            FinetuneAlgorithm::Ars => "ars",
-        }
-    }
-
     fn is_learner(&self) -> bool {
         *self == FinetuneAlgorithm::Learner
     }
@@ -356,6 +348,11 @@ impl FinetuneConfig {
         at
     }
 
+    /// The `[finetune.ars]` settings, the defaults where the table is left out.
+    pub fn ars_settings(&self) -> ArsConfig {
+        self.ars.clone().unwrap_or_default()
+    }
+
     /// An `algorithm = "ars"` finetuning's plan for episodes of
     /// `episode_steps` control steps: its iterations (those that fit in
     /// `steps`, at least one), the env steps of each, and the iterations
@@ -363,8 +360,10 @@ impl FinetuneConfig {
     /// iteration end at or past each multiple of it, and the last; none
     /// when off), counted from 1.
     pub fn ars_plan(&self, episode_steps: u64) -> ArsPlan {
-        let ars = self.ars.clone().unwrap_or_default();
-        let per_iteration = ars.steps_per_iteration(episode_steps).max(1);
+        let per_iteration = self
+            .ars_settings()
+            .steps_per_iteration(episode_steps)
+            .max(1);
         let iterations = (self.steps / per_iteration).max(1);
         let mut judged = Vec::new();
         let mut passed = 0;

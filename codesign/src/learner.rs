@@ -75,9 +75,39 @@ impl Controller for AgentController {
         seed: u64,
         logger: Option<Box<dyn ScalarSink>>,
     ) -> Result<FinetuneStats, ControllerError> {
-        if settings.algorithm == FinetuneAlgorithm::Ars {
-            return self.finetune_by_search(pool, settings, seed, logger);
+        let stats = match settings.algorithm {
+            FinetuneAlgorithm::Learner => self.finetune_by_learning(pool, settings, seed, logger),
+            FinetuneAlgorithm::Ars => self.finetune_by_search(pool, settings, seed, logger),
+        };
+        // Finished or not, the policy has trained under this env's settings.
+        self.agent
+            .set_task(Some(robocraft_agents::TaskRecord::of(&self.env)));
+        stats
+    }
+
+    fn save(&self, dir: &Path) -> Result<(), ControllerError> {
+        // Written beside, then renamed: a kill never leaves a half checkpoint under `dir`.
+        let tmp = dir.with_extension("partial");
+        let _ = std::fs::remove_dir_all(&tmp);
+        save_agent(&self.agent, &tmp)?;
+        if dir.exists() {
+            std::fs::remove_dir_all(dir)?;
         }
+        std::fs::rename(&tmp, dir)?;
+        Ok(())
+    }
+}
+
+impl AgentController {
+    /// `algorithm = "learner"`: the checkpoint's own SAC or CrossQ on a
+    /// fresh replay buffer, the critics first, then the actor.
+    fn finetune_by_learning(
+        &mut self,
+        pool: Vec<Arc<CompiledRobot>>,
+        settings: &FinetuneConfig,
+        seed: u64,
+        logger: Option<Box<dyn ScalarSink>>,
+    ) -> Result<FinetuneStats, ControllerError> {
         let steps = settings.steps;
         let envs = (0..self.envs)
             .map(|_| FallRecoveryEnv::new(pool.clone(), self.env.clone()))
@@ -104,9 +134,7 @@ impl Controller for AgentController {
         let warmup = settings.critic_warmup.min(steps);
         // π_i as it came, before the finetuning's σ and α are set: what a
         // finetuning whose every checkpoint scores lower gives back.
-        let mut judge = (settings.keep_best_every > 0)
-            .then(|| CheckpointJudge::new(&pool, &self.env, settings, seed, &self.agent))
-            .transpose()?;
+        let mut judge = CheckpointJudge::asked_for(&pool, &self.env, settings, seed, &self.agent)?;
         // The critics learn alone for the warm-up; the trainer owns the
         // lent agent, and dropping it puts the agent's training modes back.
         let agent = self.agent.finetuning(&settings.agent_settings(warmup > 0));
@@ -124,16 +152,8 @@ impl Controller for AgentController {
         }
         let episodes = trainer.take_episodes();
         drop(trainer);
-        let (kept_at, checkpoint_gains) = match (judge, &outcome) {
-            (Some(j), Ok(())) => {
-                self.agent.restore_snapshot(&j.best)?;
-                (Some(j.best_at), j.gains)
-            }
-            _ => (None, Vec::new()),
-        };
-        self.agent
-            .set_task(Some(robocraft_agents::TaskRecord::of(&self.env)));
         outcome?;
+        let (kept_at, checkpoint_gains) = CheckpointJudge::give_back(judge, &mut self.agent)?;
         let finished: Vec<f64> = episodes.iter().filter(|e| !e.cut).map(|e| e.ret).collect();
         Ok(FinetuneStats {
             steps,
@@ -143,20 +163,6 @@ impl Controller for AgentController {
         })
     }
 
-    fn save(&self, dir: &Path) -> Result<(), ControllerError> {
-        // Written beside, then renamed: a kill never leaves a half checkpoint under `dir`.
-        let tmp = dir.with_extension("partial");
-        let _ = std::fs::remove_dir_all(&tmp);
-        save_agent(&self.agent, &tmp)?;
-        if dir.exists() {
-            std::fs::remove_dir_all(dir)?;
-        }
-        std::fs::rename(&tmp, dir)?;
-        Ok(())
-    }
-}
-
-impl AgentController {
     /// `algorithm = "ars"`: the search of [`crate::ars`] on the actor's mean
     /// head, judged like the learner's checkpoints with `keep_best_every`.
     fn finetune_by_search(
@@ -166,9 +172,7 @@ impl AgentController {
         seed: u64,
         logger: Option<Box<dyn ScalarSink>>,
     ) -> Result<FinetuneStats, ControllerError> {
-        let mut judge = (settings.keep_best_every > 0)
-            .then(|| CheckpointJudge::new(&pool, &self.env, settings, seed, &self.agent))
-            .transpose()?;
+        let mut judge = CheckpointJudge::asked_for(&pool, &self.env, settings, seed, &self.agent)?;
         let search = crate::ars::Search {
             pool: &pool,
             env: &self.env,
@@ -184,13 +188,7 @@ impl AgentController {
                 None => Ok(()),
             },
         )?;
-        let (kept_at, checkpoint_gains) = match judge {
-            Some(j) => {
-                self.agent.restore_snapshot(&j.best)?;
-                (Some(j.best_at), j.gains)
-            }
-            None => (None, Vec::new()),
-        };
+        let (kept_at, checkpoint_gains) = CheckpointJudge::give_back(judge, &mut self.agent)?;
         Ok(FinetuneStats {
             steps: outcome.steps,
             mean_return: outcome.mean_return,
@@ -244,6 +242,10 @@ fn run_actor_phase<A: BorrowMut<Agent>>(
     Ok(())
 }
 
+/// What a finetuning's judge gives back: the env step of the checkpoint
+/// kept (0: the start) and every checkpoint's gain over the start.
+type Kept = (Option<u64>, Vec<(u64, PairedGain)>);
+
 /// Keeps the best of a finetuning's checkpoints (`keep_best_every`): each
 /// is scored, deterministically, on `keep_best_falls` falls of every
 /// distinct design of the pool, falls of its own that neither the
@@ -267,6 +269,30 @@ struct CheckpointJudge {
 }
 
 impl CheckpointJudge {
+    /// The judge `settings` ask for (`keep_best_every > 0`; `None` when off).
+    fn asked_for(
+        pool: &[Arc<CompiledRobot>],
+        env: &FallRecoveryConfig,
+        settings: &FinetuneConfig,
+        seed: u64,
+        start: &Agent,
+    ) -> Result<Option<Self>, ControllerError> {
+        (settings.keep_best_every > 0)
+            .then(|| Self::new(pool, env, settings, seed, start))
+            .transpose()
+    }
+
+    /// Puts `judge`'s best (the start where none beat it) into `agent`;
+    /// returns the env step it was kept at and every checkpoint's gain
+    /// (`None` and none without a judge).
+    fn give_back(judge: Option<Self>, agent: &mut Agent) -> Result<Kept, ControllerError> {
+        let Some(j) = judge else {
+            return Ok((None, Vec::new()));
+        };
+        agent.restore_snapshot(&j.best)?;
+        Ok((Some(j.best_at), j.gains))
+    }
+
     /// The judge of one finetuning, with `start` (π_i) scored as the reference.
     fn new(
         pool: &[Arc<CompiledRobot>],
