@@ -143,7 +143,7 @@ pub struct FinetuneConfig {
     pub log_every: Option<u64>,
     /// How the policy is finetuned: the checkpoint's own learner (SAC or
     /// CrossQ, with the settings above) or augmented random search on the
-    /// actor's mean head ([`crate::ars`], with `[finetune.ars]`). Either
+    /// actor's mean head (`codesign/src/ars.rs`, with `[finetune.ars]`). Either
     /// spends `steps` env steps, and `keep_best_every` and the guard
     /// apply to both.
     #[serde(default, skip_serializing_if = "FinetuneAlgorithm::is_learner")]
