@@ -86,6 +86,14 @@ pub struct FinetuneConfig {
     /// Share of finetuning episodes on the initial design ψ0 instead of the
     /// buffer's morphologies, in [0, 1).
     pub base_share: f64,
+    /// Share of the learner's training episodes on the seven robots the
+    /// shipped π0 was pretrained on, each as bundled
+    /// ([`robocraft_env::robots::PAPER_ROBOTS`]), in [0, 1): the fresh
+    /// replay then holds the states π0 learnt on beside the pool's, as its
+    /// pretraining buffer did. The judge and the guard still score the
+    /// pool's designs only. 0 (the default): none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rehearsal_share: f64,
     /// When π_{i+1} replaces π_i.
     pub accept: Accept,
     /// Guard falls per buffer morphology for `accept = "if_better"`.
@@ -182,6 +190,10 @@ pub enum FinetuneAlgorithm {
     /// Augmented random search (Mania et al. 2018) on the actor's mean
     /// head, scored by the deterministic return co-design measures.
     Ars,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl FinetuneAlgorithm {
@@ -286,6 +298,7 @@ impl FinetuneConfig {
             updates_per_step: 1.0,
             freeze_actor_stats: false,
             base_share: 0.0,
+            rehearsal_share: 0.0,
             accept: Accept::Always,
             guard_episodes: 10,
             guard_z: 0.0,
@@ -446,6 +459,20 @@ impl FinetuneConfig {
                 "must be in [0, 1) (1 would never train on the buffer's morphologies)",
             );
         }
+        if !(self.rehearsal_share.is_finite() && (0.0..1.0).contains(&self.rehearsal_share)) {
+            return bad(
+                "rehearsal_share",
+                &self.rehearsal_share,
+                "must be in [0, 1) (1 would never train on the pool's designs)",
+            );
+        }
+        if self.rehearsal_share > 0.0 && self.algorithm == FinetuneAlgorithm::Ars {
+            return bad(
+                "rehearsal_share",
+                &self.rehearsal_share,
+                "applies to algorithm = \"learner\" only (the search scores the pool's designs); leave it out or 0",
+            );
+        }
         if !(self.guard_z.is_finite() && (0.0..=10.0).contains(&self.guard_z)) {
             return bad(
                 "guard_z",
@@ -538,25 +565,41 @@ pub fn finetune_pool(
     base: Arc<CompiledRobot>,
     base_share: f64,
 ) -> Vec<Arc<CompiledRobot>> {
-    let k = members.len();
-    if base_share <= 0.0 || k == 0 {
-        return members;
-    }
-    let (b, m) = share_counts(k, base_share);
-    let mut pool = Vec::with_capacity(b + m * k);
-    for _ in 0..m {
-        pool.extend(members.iter().cloned());
-    }
-    pool.extend(std::iter::repeat_n(base, b));
-    pool
+    mixed_pool(members, &[base], base_share)
 }
 
-/// `(b, m)` with `b / (b + m k)` nearest `share` and `b + m k ≤ 64` (ties: fewest entries).
-fn share_counts(k: usize, share: f64) -> (usize, usize) {
+/// `pool` with `rehearsal` mixed in for `share` of the episodes: `m`
+/// copies of each of the `k` entries of `pool` and `b` of each of the `r`
+/// of `rehearsal`, with `b r / (b r + m k)` nearest the share (at most 64
+/// entries; `pool` itself when the share is 0 or either list is empty).
+pub(crate) fn mixed_pool(
+    pool: Vec<Arc<CompiledRobot>>,
+    rehearsal: &[Arc<CompiledRobot>],
+    share: f64,
+) -> Vec<Arc<CompiledRobot>> {
+    let (k, r) = (pool.len(), rehearsal.len());
+    if share <= 0.0 || k == 0 || r == 0 {
+        return pool;
+    }
+    let (b, m) = share_counts(k, r, share);
+    let mut mixed = Vec::with_capacity(b * r + m * k);
+    for _ in 0..m {
+        mixed.extend(pool.iter().cloned());
+    }
+    for _ in 0..b {
+        mixed.extend(rehearsal.iter().cloned());
+    }
+    mixed
+}
+
+/// `(b, m)` with `b r / (b r + m k)` nearest `share` and `b r + m k ≤ 64`
+/// (ties: fewest entries; `r` and `k` at least 1).
+fn share_counts(k: usize, r: usize, share: f64) -> (usize, usize) {
+    let (k, r) = (k.max(1), r.max(1));
     let mut best = (0, 1, f64::INFINITY);
-    for m in 1..=64 / k.max(1) {
-        for b in 0..=(64 - m * k) {
-            let err = (b as f64 / (b + m * k) as f64 - share).abs();
+    for m in 1..=(64 / k).max(1) {
+        for b in 0..=64usize.saturating_sub(m * k) / r {
+            let err = ((b * r) as f64 / (b * r + m * k) as f64 - share).abs();
             if err < best.2 - 1e-12 {
                 best = (b, m, err);
             }
@@ -631,6 +674,7 @@ pub struct FinetuneRecord {
 #[cfg(test)]
 mod tests {
     use super::share_counts;
+    use std::sync::Arc;
 
     #[test]
     fn the_actor_lr_ramp_rises_to_the_rate_and_ends_where_set() {
@@ -708,14 +752,55 @@ mod tests {
 
     #[test]
     fn share_counts_meet_the_share() {
-        for k in 1..=6 {
-            for share in [0.1, 0.25, 1.0 / 3.0, 0.5, 0.9] {
-                let (b, m) = share_counts(k, share);
-                assert!(b + m * k <= 64 && m >= 1);
-                let got = b as f64 / (b + m * k) as f64;
-                assert!((got - share).abs() < 0.03, "k {k} share {share}: {got}");
+        // r = 1: the ψ0 share; r = 7: the seven pretraining robots.
+        for r in [1, 7] {
+            for k in 1..=6 {
+                for share in [0.1, 0.25, 1.0 / 3.0, 0.5, 0.9] {
+                    let (b, m) = share_counts(k, r, share);
+                    assert!(b * r + m * k <= 64 && m >= 1);
+                    let got = (b * r) as f64 / (b * r + m * k) as f64;
+                    let tolerance = if r == 1 { 0.03 } else { 0.06 };
+                    assert!(
+                        (got - share).abs() < tolerance,
+                        "k {k} r {r} share {share}: {got}"
+                    );
+                }
             }
         }
-        assert_eq!(share_counts(2, 0.0).0, 0);
+        assert_eq!(share_counts(2, 1, 0.0).0, 0);
+        assert_eq!(share_counts(1, 7, 0.5), (1, 7));
+    }
+
+    #[test]
+    fn a_mixed_pool_holds_the_share_and_every_robot() {
+        use robocraft_env::robots::{PAPER_ROBOTS, compile, compile_pool};
+        let design = compile("bez1").unwrap();
+        let rehearsal = compile_pool(&PAPER_ROBOTS).unwrap();
+        let mixed = super::mixed_pool(vec![design.clone()], &rehearsal, 0.5);
+        // One of each of the seven, seven of the design (itself bez1's stock design).
+        assert_eq!(mixed.len(), 14);
+        for robot in &rehearsal {
+            assert!(mixed.iter().any(|m| m.hash == robot.hash));
+        }
+        let of_design = mixed.iter().filter(|m| Arc::ptr_eq(m, &design)).count();
+        assert_eq!(of_design, 7);
+        assert_eq!(
+            super::mixed_pool(vec![design.clone()], &rehearsal, 0.0).len(),
+            1
+        );
+        assert_eq!(super::mixed_pool(vec![design], &[], 0.5).len(), 1);
+    }
+
+    #[test]
+    fn rehearsal_share_is_checked() {
+        let mut c = super::FinetuneConfig::paper();
+        c.rehearsal_share = 1.0;
+        assert_eq!(c.check().unwrap_err().0, "finetune.rehearsal_share");
+        c.rehearsal_share = f64::NAN;
+        assert_eq!(c.check().unwrap_err().0, "finetune.rehearsal_share");
+        c.rehearsal_share = 0.5;
+        assert!(c.check().is_ok());
+        c.algorithm = super::FinetuneAlgorithm::Ars;
+        assert_eq!(c.check().unwrap_err().0, "finetune.rehearsal_share");
     }
 }

@@ -1,6 +1,8 @@
 //! The agents crate's learner (SAC / CrossQ) as the co-design loop's
 //! [`Controller`]: deterministic batched actions for evaluation, CrossQ
-//! finetuning on the priority buffer's morphologies, safetensors checkpoints.
+//! finetuning on the priority buffer's morphologies (with, for
+//! `rehearsal_share` of its episodes, the seven pretraining robots),
+//! safetensors checkpoints.
 //!
 //! Each finetuning starts a fresh replay buffer and trainer from the current
 //! networks and optimiser state, seeded by the loop, so it is a pure function
@@ -18,11 +20,12 @@ use robocraft_agents::run::{episode_returns, load_agent, mean, save_agent};
 use robocraft_agents::{Agent, AgentSnapshot, PolicyHandle};
 use robocraft_agents::{Trainer, TrainerConfig};
 use robocraft_env::fall_recovery::{FallRecoveryConfig, FallRecoveryEnv};
+use robocraft_env::robots::PAPER_ROBOTS;
 use robocraft_env::vector::VectorEnv;
 use robocraft_env::{CompiledRobot, Policy};
 
 use crate::controller::{Controller, ControllerError, ControllerLoader, FinetuneStats};
-use crate::finetune::{FinetuneAlgorithm, FinetuneConfig};
+use crate::finetune::{FinetuneAlgorithm, FinetuneConfig, mixed_pool};
 use crate::paired::PairedGain;
 
 /// The shipped pretrained multi-design policy (`assets/policy/`), if present.
@@ -109,8 +112,14 @@ impl AgentController {
         logger: Option<Box<dyn ScalarSink>>,
     ) -> Result<FinetuneStats, ControllerError> {
         let steps = settings.steps;
+        let training_pool = if settings.rehearsal_share > 0.0 {
+            let rehearsal = robocraft_env::robots::compile_pool(&PAPER_ROBOTS)?;
+            mixed_pool(pool.clone(), &rehearsal, settings.rehearsal_share)
+        } else {
+            pool.clone()
+        };
         let envs = (0..self.envs)
-            .map(|_| FallRecoveryEnv::new(pool.clone(), self.env.clone()))
+            .map(|_| FallRecoveryEnv::new(training_pool.clone(), self.env.clone()))
             .collect::<robocraft_env::Result<Vec<_>>>()?;
         let cache = envs[0].fall_cache().clone();
         let envs = envs
