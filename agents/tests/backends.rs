@@ -197,7 +197,7 @@ fn updates_agree_with_the_log_entropy_loss_and_a_policy_delay_of_two() {
 }
 
 #[test]
-fn finetuning_updates_agree_with_the_anchor_and_frozen_actor_statistics() {
+fn finetuning_updates_agree_with_the_anchor_and_frozen_statistics() {
     let cfg = AgentConfig {
         policy_delay: Some(1),
         ..config(Algorithm::CrossQ)
@@ -209,6 +209,9 @@ fn finetuning_updates_agree_with_the_anchor_and_frozen_actor_statistics() {
     });
     compare("CrossQ, frozen actor", &cfg, |agent| {
         agent.set_actor_frozen(true)
+    });
+    compare("CrossQ, frozen critic statistics", &cfg, |agent| {
+        agent.set_critic_stats_frozen(true)
     });
 }
 

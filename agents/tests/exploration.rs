@@ -3,7 +3,8 @@
 //! deterministic policy, exactly as they were; `Agent::set_ent_coef` sets α;
 //! `Agent::set_anchor` holds the means near where they were;
 //! `Agent::finetuning` applies a finetuning's settings as one value, as
-//! the setters one by one do, and puts the training modes back.
+//! the setters one by one do, and puts the training modes back; frozen
+//! critic statistics stay as they were while the critics train.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -103,6 +104,36 @@ fn an_anchor_holds_the_means_where_they_were() {
     );
 }
 
+#[test]
+fn frozen_critic_statistics_stay_while_the_critics_train() {
+    let (o, a) = (6, 2);
+    let buf = ReplayBuffer::uniform_noise(500, (o, a), 0.1, 1).unwrap();
+    let critics = |agent: &Agent| -> (Vec<f32>, Vec<f32>) {
+        let [c0, c1] = agent.critics();
+        (
+            [c0.params(), c1.params()].concat(),
+            [c0.stats(), c1.stats()].concat(),
+        )
+    };
+    for frozen in [false, true] {
+        let mut agent = small_agent(o, a);
+        let (params, stats) = critics(&agent);
+        agent.set_critic_stats_frozen(frozen);
+        let (mut rng, mut batch) = (ChaCha8Rng::seed_from_u64(3), Batch::default());
+        for _ in 0..50 {
+            buf.sample(32, &mut rng, &mut batch);
+            agent.update(&batch).unwrap();
+        }
+        let (params_after, stats_after) = critics(&agent);
+        assert_ne!(params_after, params, "the critics train (frozen {frozen})");
+        assert_eq!(
+            stats_after == stats,
+            frozen,
+            "critic statistics (frozen {frozen})"
+        );
+    }
+}
+
 /// The actor's and critics' parameters, all of them, in order.
 fn parameters(agent: &Agent) -> Vec<f32> {
     let mut p = agent.actor().params().to_vec();
@@ -122,6 +153,7 @@ fn finetuning_settings_are_the_setters_in_one_value_and_their_modes_are_put_back
         log_std: Some(-2.0),
         ent_coef: Some(0.01),
         freeze_actor_stats: true,
+        freeze_critic_stats: false,
         anchor: Some(3.0),
         actor_frozen: true,
     };
@@ -179,10 +211,21 @@ fn finetuning_settings_are_the_setters_in_one_value_and_their_modes_are_put_back
     );
 
     // Modes set before a finetuning are what it puts back.
+    one.set_critic_stats_frozen(true);
+    drop(one.finetuning(&FinetuneSettings {
+        freeze_critic_stats: false,
+        ..settings
+    }));
+    assert!(
+        one.critic_stats_frozen(),
+        "frozen critic statistics put back"
+    );
+    one.set_critic_stats_frozen(false);
     one.set_actor_frozen(true);
     drop(one.finetuning(&FinetuneSettings {
         actor_frozen: false,
         freeze_actor_stats: false,
+        freeze_critic_stats: false,
         anchor: None,
         ..settings
     }));

@@ -83,6 +83,12 @@ pub struct FinetuneConfig {
     /// statistics are those of all its designs, and one design's
     /// transitions replace them within a few hundred updates.
     pub freeze_actor_stats: bool,
+    /// Keep the critics' batch-renormalisation running statistics as π_i
+    /// has them (`Agent::set_critic_stats_frozen`), as `freeze_actor_stats`
+    /// does the actor's: the actor's step evaluates the critics with them.
+    /// `false` (the default): they move to the fresh replay's.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub freeze_critic_stats: bool,
     /// Share of finetuning episodes on the initial design ψ0 instead of the
     /// buffer's morphologies, in [0, 1).
     pub base_share: f64,
@@ -297,6 +303,7 @@ impl FinetuneConfig {
             replay_size: 100_000,
             updates_per_step: 1.0,
             freeze_actor_stats: false,
+            freeze_critic_stats: false,
             base_share: 0.0,
             rehearsal_share: 0.0,
             accept: Accept::Always,
@@ -323,6 +330,7 @@ impl FinetuneConfig {
             log_std: self.explore_log_std.map(|v| v as f32),
             ent_coef: self.ent_coef.map(|v| v as f32),
             freeze_actor_stats: self.freeze_actor_stats,
+            freeze_critic_stats: self.freeze_critic_stats,
             anchor: self.anchor.map(|w| w as f32),
             actor_frozen: critic_warmup,
         }

@@ -230,6 +230,7 @@ impl SmallPreset {
             replay_size: self.finetune_steps as usize,
             updates_per_step: 1.0,
             freeze_actor_stats: true,
+            freeze_critic_stats: false,
             base_share: 0.25,
             accept: Accept::IfBetter,
             guard_episodes: self.guard_episodes,

@@ -69,6 +69,7 @@ pub struct Agent {
     /// Updates leave the actor (and α) alone: a critic warm-up.
     actor_frozen: bool,
     actor_stats_frozen: bool,
+    critic_stats_frozen: bool,
     anchor: Option<Anchor>,
     learner: Learner,
 }
@@ -180,6 +181,7 @@ impl Agent {
             task: None,
             actor_frozen: false,
             actor_stats_frozen: false,
+            critic_stats_frozen: false,
             anchor: None,
             learner,
         })
@@ -211,6 +213,19 @@ impl Agent {
     /// guard score of 27.2 fell to 3.7 after 400 updates at learning rate 0.
     pub fn set_actor_stats_frozen(&mut self, frozen: bool) {
         self.actor_stats_frozen = frozen;
+    }
+
+    /// Freezes (or thaws) the critics' batch-renormalisation running
+    /// statistics, as [`Agent::set_actor_stats_frozen`] does the actor's:
+    /// the critics still train, but the statistics the actor's step
+    /// evaluates them with stay those of their pretraining data.
+    pub fn set_critic_stats_frozen(&mut self, frozen: bool) {
+        self.critic_stats_frozen = frozen;
+    }
+
+    /// Whether the critics' running statistics are frozen.
+    pub fn critic_stats_frozen(&self) -> bool {
+        self.critic_stats_frozen
     }
 
     /// Whether the actor's running statistics are frozen.
@@ -566,6 +581,7 @@ impl Agent {
             act_dim: self.act_dim,
             actor_due,
             actor_stats_frozen: self.actor_stats_frozen,
+            critic_stats_frozen: self.critic_stats_frozen,
             anchor,
             threads: self.threads,
         };

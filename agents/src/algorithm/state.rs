@@ -36,6 +36,8 @@ pub(crate) struct UpdateInputs<'a> {
     pub actor_due: bool,
     /// Leave the actor's running statistics as they are.
     pub actor_stats_frozen: bool,
+    /// Leave the critics' running statistics as they are.
+    pub critic_stats_frozen: bool,
     /// The finetuning anchor's actor and penalty weight.
     pub anchor: Option<(&'a mut Mlp, f32)>,
     /// The learner's threads (candle's: those of the host's Adam steps).

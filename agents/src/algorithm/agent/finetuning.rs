@@ -33,6 +33,9 @@ pub struct FinetuneSettings {
     /// Keep the actor's running statistics as they are
     /// ([`Agent::set_actor_stats_frozen`]).
     pub freeze_actor_stats: bool,
+    /// Keep the critics' running statistics as they are
+    /// ([`Agent::set_critic_stats_frozen`]).
+    pub freeze_critic_stats: bool,
     /// Weight of the penalty that holds the actor near its means at the
     /// start ([`Agent::set_anchor`]); `None` or 0: none.
     pub anchor: Option<f32>,
@@ -45,6 +48,7 @@ pub struct FinetuneSettings {
 struct Modes {
     actor_frozen: bool,
     actor_stats_frozen: bool,
+    critic_stats_frozen: bool,
     anchor: Option<Anchor>,
 }
 
@@ -66,10 +70,12 @@ impl Agent {
         let before = Modes {
             actor_frozen: self.actor_frozen,
             actor_stats_frozen: self.actor_stats_frozen,
+            critic_stats_frozen: self.critic_stats_frozen,
             anchor: self.anchor.take(),
         };
         self.set_learning_rates(settings.actor_lr, settings.critic_lr);
         self.set_actor_stats_frozen(settings.freeze_actor_stats);
+        self.set_critic_stats_frozen(settings.freeze_critic_stats);
         if let Some(log_std) = settings.log_std {
             self.set_log_std(log_std);
         }
@@ -89,6 +95,7 @@ impl Drop for Finetuning<'_> {
     fn drop(&mut self) {
         self.agent.actor_frozen = self.before.actor_frozen;
         self.agent.actor_stats_frozen = self.before.actor_stats_frozen;
+        self.agent.critic_stats_frozen = self.before.critic_stats_frozen;
         self.agent.anchor = self.before.anchor.take();
     }
 }

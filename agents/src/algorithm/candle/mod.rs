@@ -151,7 +151,9 @@ impl CandleLearner {
         let steps = state.critics.iter_mut().zip(&mut state.critic_opts);
         for ((c, opt), (stats, grads)) in steps.zip(batch_stats.iter().zip(&self.critic_grads)) {
             tick_brn_clock(c);
-            fold_batch_stats(c, stats)?;
+            if !inputs.critic_stats_frozen {
+                fold_batch_stats(c, stats)?;
+            }
             opt.step_on(c.params_mut(), grads, inputs.threads);
         }
         if let CriticTargets::Polyak(t) = &mut state.targets {

@@ -57,6 +57,8 @@ pub(crate) struct Workspace {
     /// Running statistics set aside while a training-mode pass must leave
     /// them as they were (the actor's when frozen, the anchor's always).
     pub stats_scratch: Vec<f32>,
+    /// The critics' running statistics set aside while frozen.
+    pub critic_stats_scratch: [Vec<f32>; 2],
     /// The standard normal draws of the latest sampled actions (kept for
     /// the backward pass through the squashed Gaussian).
     pub eps: Vec<f32>,

@@ -99,7 +99,14 @@ pub(crate) fn update(
     let next = (&mut ws.actions, &mut ws.log_prob);
     sample_actions(&mut state.noise_rng, next_raw, (b, a), &mut ws.eps, next);
 
-    // The critics' step.
+    // The critics' step; frozen statistics are put back after its
+    // training-mode pass (the backward pass reads the batch's own).
+    if inputs.critic_stats_frozen {
+        for (kept, c) in ws.critic_stats_scratch.iter_mut().zip(&state.critics) {
+            kept.clear();
+            kept.extend_from_slice(c.stats());
+        }
+    }
     let values = match &state.targets {
         CriticTargets::None => crossq::critic_values(
             &mut state.critics,
@@ -114,6 +121,11 @@ pub(crate) fn update(
             threads,
         ),
     };
+    if inputs.critic_stats_frozen {
+        for (kept, c) in ws.critic_stats_scratch.iter().zip(&mut state.critics) {
+            c.stats_mut().copy_from_slice(kept);
+        }
+    }
     let gamma = config.gamma;
     losses::soft_target(
         &mut ws.target_q,
